@@ -1,0 +1,41 @@
+//! The one error type of the store: what went wrong, and with which file.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// An error from reading, writing or validating a store or a source volume.
+///
+/// Its `Display` is one line: the file, then the fault, so that the CLI can print it as is.
+#[derive(Debug)]
+pub struct StoreError {
+    /// The file the fault is in (the store, the source volume, or an output).
+    pub path: PathBuf,
+    /// What is wrong, in words a user can act on.
+    pub message: String,
+}
+
+impl StoreError {
+    /// Makes an error about `path`.
+    pub fn new(path: impl AsRef<Path>, message: impl Into<String>) -> StoreError {
+        StoreError {
+            path: path.as_ref().to_path_buf(),
+            message: message.into(),
+        }
+    }
+
+    /// Makes an error about `path` from an I/O error, with what was being done.
+    pub fn io(path: impl AsRef<Path>, doing: &str, err: std::io::Error) -> StoreError {
+        StoreError::new(path, format!("{doing}: {err}"))
+    }
+}
+
+impl fmt::Display for StoreError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.path.display(), self.message)
+    }
+}
+
+impl std::error::Error for StoreError {}
+
+/// Result of store operations.
+pub type Result<T> = std::result::Result<T, StoreError>;

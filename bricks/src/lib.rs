@@ -1,0 +1,27 @@
+//! `pofvol-bricks`: the on-disk compressed brick store of pofvol.
+//!
+//! A volume is cut into cubic bricks (16³ voxels by default) with an apron of ghost voxels,
+//! each brick compressed with zstd and laid out along a Hilbert curve of the brick grid.
+//! See `FORMAT.md` for the byte layout. The store is read through memmap2; decoded bricks
+//! are held in an LRU cache bounded by bytes.
+
+pub mod atomic;
+pub mod cache;
+pub mod curve;
+pub mod dtype;
+pub mod error;
+pub mod format;
+pub mod grid;
+pub mod reader;
+pub mod source;
+pub mod writer;
+
+pub use cache::{BrickCache, CacheCounters, DecodedBrick};
+pub use curve::Curve;
+pub use dtype::Dtype;
+pub use error::{Result, StoreError};
+pub use format::{BrickEntry, Header};
+pub use grid::BrickGrid;
+pub use reader::Store;
+pub use source::{open_source, SourceInfo, SourceOverrides, VolumeSource};
+pub use writer::{convert, ConvertOptions, ConvertReport, NonFinite};

@@ -1,0 +1,100 @@
+//! Headerless raw volumes, optionally gzip-compressed.
+
+use super::{validate_info, SourceInfo, SourceOverrides, VolumeSource};
+use crate::error::{Result, StoreError};
+use std::fs::File;
+use std::io::{BufReader, Read};
+use std::path::{Path, PathBuf};
+
+/// A raw little-endian volume, X fastest; `.gz` files are decompressed on the fly.
+pub struct RawSource {
+    path: PathBuf,
+    info: SourceInfo,
+    reader: Box<dyn Read + Send>,
+}
+
+impl RawSource {
+    /// Opens `path`, taking dims and type from the flags or else from the file name.
+    /// A plain raw file must be exactly as long as its dims say.
+    pub fn open(path: &Path, over: &SourceOverrides) -> Result<RawSource> {
+        let file_name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let from_name = super::parse_name(&file_name);
+        let dims = over.dims.or(from_name.map(|n| n.0)).ok_or_else(|| {
+            StoreError::new(
+                path,
+                "dims unknown: give --dims X Y Z or name the file like name_XxYxZ_uint8.raw",
+            )
+        })?;
+        let dtype = over.dtype.or(from_name.map(|n| n.1)).ok_or_else(|| {
+            StoreError::new(
+                path,
+                "dtype unknown: give --dtype or name the file like name_XxYxZ_uint8.raw",
+            )
+        })?;
+        let info = SourceInfo {
+            dims,
+            dtype,
+            spacing: over.spacing.unwrap_or([1.0; 3]),
+        };
+        validate_info(path, &info)?;
+        let file = File::open(path).map_err(|e| StoreError::io(path, "cannot open", e))?;
+        let gz = file_name.to_ascii_lowercase().ends_with(".gz");
+        if !gz {
+            let len = file
+                .metadata()
+                .map_err(|e| StoreError::io(path, "cannot stat", e))?
+                .len();
+            let want = info.volume_bytes().unwrap_or(u64::MAX);
+            if len != want {
+                return Err(StoreError::new(
+                    path,
+                    format!(
+                        "file is {len} bytes but {}x{}x{} {} needs {want}",
+                        dims[0], dims[1], dims[2], dtype
+                    ),
+                ));
+            }
+        }
+        let buffered = BufReader::with_capacity(1 << 20, file);
+        let reader: Box<dyn Read + Send> = if gz {
+            Box::new(BufReader::with_capacity(
+                1 << 20,
+                flate2::read::MultiGzDecoder::new(buffered),
+            ))
+        } else {
+            Box::new(buffered)
+        };
+        Ok(RawSource {
+            path: path.to_path_buf(),
+            info,
+            reader,
+        })
+    }
+}
+
+impl VolumeSource for RawSource {
+    fn info(&self) -> &SourceInfo {
+        &self.info
+    }
+
+    fn read_slices(&mut self, buf: &mut [u8]) -> Result<()> {
+        read_exact_or_short(&mut self.reader, buf, &self.path)
+    }
+}
+
+/// `read_exact` with an error that says the file is too short.
+pub(crate) fn read_exact_or_short(r: &mut dyn Read, buf: &mut [u8], path: &Path) -> Result<()> {
+    r.read_exact(buf).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::UnexpectedEof {
+            StoreError::new(
+                path,
+                "file ends before the volume does (too short for its dims)",
+            )
+        } else {
+            StoreError::io(path, "cannot read", e)
+        }
+    })
+}

@@ -1,0 +1,294 @@
+//! Cameras exactly as the contract defines them: the eye direction from θ/φ, the view-up
+//! rule, pixel centres, orthographic and perspective projection, and the global sample grid
+//! P₀ + nΔ·dir anchored on the plane at distance R in front of the centre.
+
+use crate::error::{Error, Result};
+use glam::DVec3;
+
+/// How rays leave the image.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Projection {
+    /// Parallel rays; image half-height = R (the default).
+    Ortho,
+    /// Rays from an eye at distance R / sin(fov/2); `fov` is the vertical field of view in
+    /// degrees, in (0, 180).
+    Perspective {
+        /// Vertical field of view, degrees.
+        fov: f64,
+    },
+}
+
+/// A camera for a volume of a given world box.
+#[derive(Clone, Debug)]
+pub struct Camera {
+    /// Unit direction from the volume's centre to the eye.
+    pub d: DVec3,
+    /// Image right (unit).
+    pub right: DVec3,
+    /// Image up (unit).
+    pub up: DVec3,
+    /// Centre of the volume's world box.
+    pub center: DVec3,
+    /// Radius of the box's bounding sphere (half its diagonal).
+    pub radius: f64,
+    /// Image width in pixels.
+    pub width: usize,
+    /// Image height in pixels.
+    pub height: usize,
+    /// Projection.
+    pub projection: Projection,
+    /// θ, φ in degrees, as given.
+    pub angles: (f64, f64),
+}
+
+/// One ray: where its sample grid starts (P₀, world) and its unit direction.
+#[derive(Clone, Copy, Debug)]
+pub struct Ray {
+    /// P₀: the ray's crossing of the plane at distance R in front of the centre.
+    pub origin: DVec3,
+    /// Unit direction, away from the eye.
+    pub dir: DVec3,
+}
+
+impl Camera {
+    /// The camera of `--theta T --phi P` (degrees) for a box [0, extent], with a
+    /// `width`×`height` image.
+    pub fn new(
+        theta: f64,
+        phi: f64,
+        projection: Projection,
+        extent: DVec3,
+        width: usize,
+        height: usize,
+    ) -> Result<Camera> {
+        if !theta.is_finite() {
+            return Err(Error::new(
+                "--theta",
+                format!("{theta} is not a finite angle"),
+            ));
+        }
+        if !phi.is_finite() {
+            return Err(Error::new("--phi", format!("{phi} is not a finite angle")));
+        }
+        if let Projection::Perspective { fov } = projection {
+            if !(fov > 0.0 && fov < 180.0) {
+                return Err(Error::new(
+                    "--fov",
+                    format!("{fov} is not in (0, 180) degrees"),
+                ));
+            }
+        }
+        if width == 0 || height == 0 {
+            return Err(Error::new("--size", "width and height must be at least 1"));
+        }
+        let (t, p) = (theta.to_radians(), phi.to_radians());
+        let d = DVec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos()).normalize();
+        let world_up = if d.z.abs() > 0.999 {
+            DVec3::Y
+        } else {
+            DVec3::Z
+        };
+        let up = (world_up - world_up.dot(d) * d).normalize();
+        let right = up.cross(d).normalize();
+        let center = extent * 0.5;
+        // A volume of one voxel has no extent; keep the camera well defined.
+        let radius = (extent.length() * 0.5).max(0.5);
+        Ok(Camera {
+            d,
+            right,
+            up,
+            center,
+            radius,
+            width,
+            height,
+            projection,
+            angles: (theta, phi),
+        })
+    }
+
+    /// Image-plane half-height: R for ortho, tan(fov/2) at unit distance for perspective.
+    fn half_height(&self) -> f64 {
+        match self.projection {
+            Projection::Ortho => self.radius,
+            Projection::Perspective { fov } => (fov.to_radians() * 0.5).tan(),
+        }
+    }
+
+    /// The eye position (perspective only).
+    pub fn eye(&self) -> Option<DVec3> {
+        match self.projection {
+            Projection::Ortho => None,
+            Projection::Perspective { fov } => {
+                Some(self.center + self.d * (self.radius / (fov.to_radians() * 0.5).sin()))
+            }
+        }
+    }
+
+    /// Screen offsets (right, up) of pixel centre (i + 0.5, j + 0.5).
+    fn screen(&self, px: f64, py: f64) -> (f64, f64) {
+        let hh = self.half_height();
+        let hw = hh * self.width as f64 / self.height as f64;
+        let sx = (px / self.width as f64 * 2.0 - 1.0) * hw;
+        let sy = (1.0 - py / self.height as f64 * 2.0) * hh;
+        (sx, sy)
+    }
+
+    /// The ray through continuous pixel position (px, py); pixel (i, j)'s centre is
+    /// (i + 0.5, j + 0.5).
+    pub fn ray_at(&self, px: f64, py: f64) -> Ray {
+        let (sx, sy) = self.screen(px, py);
+        match self.eye() {
+            None => Ray {
+                origin: self.center + self.d * self.radius + self.right * sx + self.up * sy,
+                dir: -self.d,
+            },
+            Some(eye) => {
+                let dir = (-self.d + self.right * sx + self.up * sy).normalize();
+                // Distance along dir from the eye to the plane (x − C)·d = R.
+                let dist = (eye - self.center).dot(self.d);
+                let t0 = (dist - self.radius) / (-dir.dot(self.d));
+                Ray {
+                    origin: eye + dir * t0,
+                    dir,
+                }
+            }
+        }
+    }
+
+    /// The ray of pixel (i, j).
+    pub fn ray(&self, i: usize, j: usize) -> Ray {
+        self.ray_at(i as f64 + 0.5, j as f64 + 0.5)
+    }
+
+    /// Continuous pixel coordinates of world point `p` (inverse of `ray_at`).
+    pub fn project(&self, p: DVec3) -> (f64, f64) {
+        let hh = self.half_height();
+        let hw = hh * self.width as f64 / self.height as f64;
+        let (sx, sy) = match self.eye() {
+            None => {
+                let q = p - self.center;
+                (q.dot(self.right), q.dot(self.up))
+            }
+            Some(eye) => {
+                let q = p - eye;
+                let depth = -q.dot(self.d);
+                (q.dot(self.right) / depth, q.dot(self.up) / depth)
+            }
+        };
+        (
+            (sx / hw + 1.0) * 0.5 * self.width as f64,
+            (1.0 - sy / hh) * 0.5 * self.height as f64,
+        )
+    }
+
+    /// Pixels whose centres may see the world box [lo, hi]: the bounding rectangle of its
+    /// projected corners, as half-open pixel ranges clipped to the image; `None` if off-screen.
+    pub fn footprint(&self, lo: DVec3, hi: DVec3) -> Option<PixelRect> {
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for c in 0..8 {
+            let p = DVec3::new(
+                if c & 1 == 0 { lo.x } else { hi.x },
+                if c & 2 == 0 { lo.y } else { hi.y },
+                if c & 4 == 0 { lo.z } else { hi.z },
+            );
+            let (x, y) = self.project(p);
+            x0 = x0.min(x);
+            y0 = y0.min(y);
+            x1 = x1.max(x);
+            y1 = y1.max(y);
+        }
+        // Pixel i's centre is i + 0.5; widen by one pixel against rounding at the edges.
+        let clip = |a: f64, n: usize| a.clamp(0.0, n as f64) as usize;
+        let r = PixelRect {
+            x0: clip((x0 - 0.5).floor() - 1.0, self.width),
+            y0: clip((y0 - 0.5).floor() - 1.0, self.height),
+            x1: clip((x1 - 0.5).ceil() + 2.0, self.width),
+            y1: clip((y1 - 0.5).ceil() + 2.0, self.height),
+        };
+        (r.x0 < r.x1 && r.y0 < r.y1).then_some(r)
+    }
+
+    /// The view direction a brick at world point `p` is seen along (unit, toward the eye):
+    /// d for ortho, the direction to the eye for perspective.
+    pub fn view_dir_at(&self, p: DVec3) -> DVec3 {
+        match self.eye() {
+            None => self.d,
+            Some(eye) => (eye - p).normalize(),
+        }
+    }
+}
+
+/// A half-open rectangle of pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PixelRect {
+    /// First column.
+    pub x0: usize,
+    /// First row.
+    pub y0: usize,
+    /// One past the last column.
+    pub x1: usize,
+    /// One past the last row.
+    pub y1: usize,
+}
+
+impl PixelRect {
+    /// The overlap of two rectangles, if any.
+    pub fn intersect(&self, o: &PixelRect) -> Option<PixelRect> {
+        let r = PixelRect {
+            x0: self.x0.max(o.x0),
+            y0: self.y0.max(o.y0),
+            x1: self.x1.min(o.x1),
+            y1: self.y1.min(o.y1),
+        };
+        (r.x0 < r.x1 && r.y0 < r.y1).then_some(r)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn contract_conventions() {
+        let ext = DVec3::new(10.0, 20.0, 30.0);
+        let c = Camera::new(90.0, 0.0, Projection::Ortho, ext, 4, 2).unwrap();
+        assert!((c.d - DVec3::X).length() < 1e-12);
+        assert!((c.up - DVec3::Z).length() < 1e-12);
+        // right = up × d = z × x = y.
+        assert!((c.right - DVec3::Y).length() < 1e-12);
+        // Pixel (0,0) is top-left: left (−right) and up.
+        let r = c.ray(0, 0);
+        let q = r.origin - c.center;
+        assert!(q.dot(c.right) < 0.0 && q.dot(c.up) > 0.0);
+        assert!((q.dot(c.d) - c.radius).abs() < 1e-9);
+        // Half-height R, half-width R·W/H: pixel centre 0.5 of 2 rows is at R/2.
+        assert!((q.dot(c.up) - c.radius * 0.5).abs() < 1e-9);
+        // Poles use +y as view-up.
+        let p = Camera::new(0.0, 0.0, Projection::Ortho, ext, 4, 4).unwrap();
+        assert!((p.up - DVec3::Y).length() < 1e-12);
+    }
+
+    #[test]
+    fn project_inverts_ray_at_for_both_projections() {
+        let ext = DVec3::new(50.0, 40.0, 30.0);
+        for proj in [Projection::Ortho, Projection::Perspective { fov: 30.0 }] {
+            let c = Camera::new(63.0, -141.0, proj, ext, 300, 200).unwrap();
+            let r = c.ray_at(123.25, 77.5);
+            let (x, y) = c.project(r.origin + r.dir * 17.0);
+            assert!(
+                (x - 123.25).abs() < 1e-9 && (y - 77.5).abs() < 1e-9,
+                "{proj:?}"
+            );
+            assert!(((r.origin - c.center).dot(c.d) - c.radius).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn bad_values_are_errors() {
+        let ext = DVec3::ONE;
+        assert!(Camera::new(f64::NAN, 0.0, Projection::Ortho, ext, 1, 1).is_err());
+        assert!(Camera::new(0.0, f64::INFINITY, Projection::Ortho, ext, 1, 1).is_err());
+        assert!(Camera::new(0.0, 0.0, Projection::Perspective { fov: 0.0 }, ext, 1, 1).is_err());
+        assert!(Camera::new(0.0, 0.0, Projection::Ortho, ext, 0, 1).is_err());
+    }
+}

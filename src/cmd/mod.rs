@@ -1,0 +1,11 @@
+//! One file per command: each turns parsed flags into calls of the library.
+
+pub mod compare;
+pub mod demo;
+pub mod pof;
+pub mod render;
+pub mod store;
+pub mod sweep;
+pub mod synth;
+
+mod util;

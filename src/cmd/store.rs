@@ -1,0 +1,222 @@
+//! `convert`, `info`, `export`, `verify`: the store's own commands.
+
+use super::util::{check_output, progress_bar};
+use crate::cli::{ConvertArgs, ExportArgs, InfoArgs, VerifyArgs};
+use crate::error::{Error, Result};
+use pofvol_bricks::atomic::AtomicFile;
+use pofvol_bricks::{open_source, ConvertOptions, NonFinite, SourceOverrides, Store};
+use rayon::prelude::*;
+use serde_json::json;
+use std::io::{BufWriter, Write};
+
+/// `pofvol convert`.
+pub fn convert(a: ConvertArgs) -> Result<()> {
+    check_output("-o", &a.output)?;
+    let over = SourceOverrides {
+        dims: a.dims.map(|d| [d[0], d[1], d[2]]),
+        dtype: a
+            .dtype
+            .map(|t| t.parse().map_err(|e| Error::new("--dtype", e)))
+            .transpose()?,
+        spacing: a.spacing.map(|s| [s[0], s[1], s[2]]),
+    };
+    let opts = ConvertOptions {
+        brick: a.brick,
+        level: a.level,
+        curve: a.curve.parse().map_err(|e| Error::new("--curve", e))?,
+        non_finite: match a.non_finite.as_str() {
+            "reject" => NonFinite::Reject,
+            "zero" => NonFinite::Zero,
+            o => {
+                return Err(Error::new(
+                    "--non-finite",
+                    format!("'{o}' is not reject or zero"),
+                ))
+            }
+        },
+        ..ConvertOptions::default()
+    };
+    let mut src = open_source(&a.input, &over)?;
+    let started = std::time::Instant::now();
+    let bar = progress_bar(src.info().dims[2], "convert");
+    let report = pofvol_bricks::convert(src.as_mut(), &a.input, &a.output, &opts, &|done, _| {
+        bar.set_position(done)
+    })?;
+    bar.finish_and_clear();
+    let secs = started.elapsed().as_secs_f64();
+    println!(
+        "{}: {} bricks, {:.1} MB in, {:.1} MB out ({:.2}x), {:.1} MB/s",
+        a.output.display(),
+        report.header.brick_count,
+        report.bytes_in as f64 / 1e6,
+        report.bytes_out as f64 / 1e6,
+        report.bytes_in as f64 / report.bytes_out.max(1) as f64,
+        report.bytes_in as f64 / 1e6 / secs.max(1e-9)
+    );
+    Ok(())
+}
+
+/// `pofvol info`.
+pub fn info(a: InfoArgs) -> Result<()> {
+    let store = Store::open(&a.store)?;
+    let h = store.header();
+    let g = store.grid();
+    // "Empty" here is data-independent of any TF: a brick whose values are all equal
+    // (typically air). Renders report TF emptiness in their stats.
+    let constant = store.entries().iter().filter(|e| e.min == e.max).count();
+    let raw = h.dims.iter().product::<u64>() * h.dtype.size() as u64;
+    let v = json!({
+        "dims": h.dims, "dtype": h.dtype.name(), "spacing": h.spacing,
+        "brick": h.brick, "apron": h.apron, "bricks_per_axis": g.counts,
+        "bricks_total": g.len(), "bricks_empty": constant, "bricks_nonempty": g.len() - constant,
+        "value_min": h.value_min, "value_max": h.value_max,
+        "bytes_on_disk": h.file_len, "bytes_raw": raw,
+        "compression_ratio": raw as f64 / h.file_len as f64,
+        "curve": format!("{:?}", h.curve).to_lowercase(), "version": pofvol_bricks::format::VERSION,
+    });
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&v).expect("JSON"));
+    } else {
+        println!("store       {}", a.store.display());
+        println!(
+            "dims        {} x {} x {} {}",
+            h.dims[0], h.dims[1], h.dims[2], h.dtype
+        );
+        println!(
+            "spacing     {} {} {}",
+            h.spacing[0], h.spacing[1], h.spacing[2]
+        );
+        println!(
+            "bricks      {} ({} x {} x {} of {}³, apron {})",
+            g.len(),
+            g.counts[0],
+            g.counts[1],
+            g.counts[2],
+            h.brick,
+            h.apron
+        );
+        println!(
+            "empty       {constant} constant-valued, {} non-empty",
+            g.len() - constant
+        );
+        println!("values      {} .. {}", h.value_min, h.value_max);
+        println!(
+            "on disk     {} bytes ({:.2}x compression of {} raw bytes)",
+            h.file_len,
+            raw as f64 / h.file_len as f64,
+            raw
+        );
+    }
+    Ok(())
+}
+
+/// `pofvol export`: one brick layer at a time, so memory stays bounded.
+pub fn export(a: ExportArgs) -> Result<()> {
+    check_output("-o", &a.output)?;
+    let store = Store::open(&a.store)?;
+    let h = store.header().clone();
+    let g = *store.grid();
+    let (lo, hi) = match &a.region {
+        None => ([0; 3], h.dims),
+        Some(r) => parse_region(r, h.dims)?,
+    };
+    let s = h.dtype.size();
+    let p = g.padded();
+    let ap = g.apron as u64;
+    let b = g.brick as u64;
+    let (rx, ry) = ((hi[0] - lo[0]) as usize, (hi[1] - lo[1]) as usize);
+    let mut out = AtomicFile::create(&a.output)?;
+    {
+        let mut w = BufWriter::with_capacity(1 << 20, out.file());
+        let bz0 = (lo[2] / b) as u32;
+        let bz1 = hi[2].div_ceil(b) as u32;
+        for bz in bz0..bz1 {
+            let z0 = (bz as u64 * b).max(lo[2]);
+            let z1 = ((bz as u64 + 1) * b).min(hi[2]);
+            let mut slab = vec![0u8; rx * ry * (z1 - z0) as usize * s];
+            let bricks: Vec<[u32; 3]> = ((lo[1] / b) as u32..hi[1].div_ceil(b) as u32)
+                .flat_map(|by| {
+                    ((lo[0] / b) as u32..hi[0].div_ceil(b) as u32).map(move |bx| [bx, by, bz])
+                })
+                .collect();
+            let decoded: Vec<Result<([u32; 3], Vec<u8>)>> = bricks
+                .par_iter()
+                .map(|&c| {
+                    let mut buf = Vec::new();
+                    store.read_brick_bytes(g.id(c), &mut buf)?;
+                    Ok((c, buf))
+                })
+                .collect();
+            for d in decoded {
+                let (c, buf) = d?;
+                let o = g.origin(c);
+                let xr = (o[0].max(lo[0]), (o[0] + b).min(hi[0]));
+                let yr = (o[1].max(lo[1]), (o[1] + b).min(hi[1]));
+                for z in z0..z1 {
+                    for y in yr.0..yr.1 {
+                        let lz = (z - o[2] + ap) as usize;
+                        let ly = (y - o[1] + ap) as usize;
+                        let lx = (xr.0 - o[0] + ap) as usize;
+                        let src = ((lz * p + ly) * p + lx) * s;
+                        let n = (xr.1 - xr.0) as usize * s;
+                        let dst = (((z - z0) as usize * ry + (y - lo[1]) as usize) * rx
+                            + (xr.0 - lo[0]) as usize)
+                            * s;
+                        slab[dst..dst + n].copy_from_slice(&buf[src..src + n]);
+                    }
+                }
+            }
+            w.write_all(&slab)
+                .map_err(|e| Error::new(a.output.display(), format!("cannot write: {e}")))?;
+        }
+        w.flush()
+            .map_err(|e| Error::new(a.output.display(), format!("cannot write: {e}")))?;
+    }
+    out.commit()?;
+    Ok(())
+}
+
+fn parse_region(r: &str, dims: [u64; 3]) -> Result<([u64; 3], [u64; 3])> {
+    let v: Vec<u64> = r
+        .split(',')
+        .map(|x| x.trim().parse::<u64>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|_| Error::new("--region", format!("'{r}' is not X0,Y0,Z0,X1,Y1,Z1")))?;
+    if v.len() != 6 {
+        return Err(Error::new("--region", format!("'{r}' needs 6 numbers")));
+    }
+    let (lo, hi) = ([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
+    for a in 0..3 {
+        if lo[a] >= hi[a] || hi[a] > dims[a] {
+            return Err(Error::new(
+                "--region",
+                format!(
+                    "'{r}' is empty or outside the volume {}x{}x{}",
+                    dims[0], dims[1], dims[2]
+                ),
+            ));
+        }
+    }
+    Ok((lo, hi))
+}
+
+/// `pofvol verify`.
+pub fn verify(a: VerifyArgs) -> Result<()> {
+    let store = Store::open(&a.store)?;
+    let bad = store.verify();
+    if bad.is_empty() {
+        println!(
+            "{}: all {} bricks verified",
+            a.store.display(),
+            store.grid().len()
+        );
+        return Ok(());
+    }
+    for e in bad.iter().take(20) {
+        eprintln!("pofvol: {e}");
+    }
+    Err(Error::new(
+        a.store.display(),
+        format!("{} of {} bricks are corrupt", bad.len(), store.grid().len()),
+    ))
+}

@@ -1,0 +1,143 @@
+//! POF culling (the paper's 3.3 and 4.2.1): bricks front to back against a buffer of
+//! accumulated optical depth; a brick is culled when every pixel its box covers is already
+//! beyond the threshold; otherwise its POF lower bound is added to the pixels it speaks for.
+//! It reads POFs only: no voxel, no payload is touched. Screen tiles run in parallel; each
+//! pixel's decisions depend only on that pixel, so the result equals the sequential pass.
+
+use crate::pof::precompute::CHORD_RUN;
+pub use crate::pof::Combine;
+use crate::pof::PofStore;
+use crate::raycast::VoxelRay;
+use crate::render::{FrameContext, PlacedBrick};
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Tile edge of the culling pass.
+const CULL_TILE: usize = 64;
+
+/// The world length of `ray`'s chord through brick `b`'s owned box (0 if it misses).
+fn chord(ray: &VoxelRay, b: &PlacedBrick, delta: f32) -> f32 {
+    let mut t0 = f32::MIN;
+    let mut t1 = f32::MAX;
+    for a in 0..3 {
+        let (o, s) = (ray.o[a], ray.s[a]);
+        if s == 0.0 {
+            if o < b.lo[a] || o > b.hi[a] {
+                return 0.0;
+            }
+            continue;
+        }
+        let (mut u, mut v) = ((b.lo[a] - o) / s, (b.hi[a] - o) / s);
+        if u > v {
+            std::mem::swap(&mut u, &mut v);
+        }
+        t0 = t0.max(u);
+        t1 = t1.min(v);
+    }
+    ((t1 - t0) * delta).max(0.0)
+}
+
+/// The pixels whose ray crosses brick `b` (its footprint, tight).
+pub(crate) fn covered_pixels(
+    ctx: &FrameContext,
+    b: &PlacedBrick,
+    _spacing: &DVec3,
+) -> Vec<(usize, usize)> {
+    let w = ctx.camera.width;
+    let mut out = Vec::new();
+    for j in b.rect.y0..b.rect.y1 {
+        for i in b.rect.x0..b.rect.x1 {
+            if chord(&ctx.rays[j * w + i], b, ctx.delta) > 0.0 {
+                out.push((i, j));
+            }
+        }
+    }
+    out
+}
+
+/// Indices (into `ctx.bricks`) of the bricks POF culling keeps, in visibility order.
+pub(crate) fn pof_cull(
+    ctx: &FrameContext,
+    pofs: &PofStore,
+    k: &[f64],
+    threshold: f64,
+    combine: Combine,
+    spacing: &DVec3,
+) -> Vec<usize> {
+    let opaque = (-(1.0 - threshold).ln()) as f32;
+    // POF values once per brick (the same for every tile).
+    let depth: Vec<f32> = ctx
+        .bricks
+        .par_iter()
+        .map_init(Vec::new, |near, b| {
+            let c = (DVec3::from_array(b.lo.map(|v| v as f64))
+                + DVec3::from_array(b.hi.map(|v| v as f64)))
+                * 0.5;
+            let dir = ctx.camera.view_dir_at(c * *spacing);
+            pofs.depth(b.id, k, dir, combine, near) as f32
+        })
+        .collect();
+    let min_edge: Vec<f32> = ctx
+        .bricks
+        .iter()
+        .map(|b| {
+            (0..3)
+                .map(|a| (b.hi[a] - b.lo[a]) * spacing[a] as f32)
+                .fold(f32::MAX, f32::min)
+        })
+        .collect();
+    let (w, h) = (ctx.camera.width, ctx.camera.height);
+    let tiles: Vec<(usize, usize)> = (0..h.div_ceil(CULL_TILE))
+        .flat_map(|ty| (0..w.div_ceil(CULL_TILE)).map(move |tx| (tx, ty)))
+        .collect();
+    let flags: Vec<Vec<bool>> = tiles
+        .par_iter()
+        .map(|&(tx, ty)| {
+            let (x0, y0) = (tx * CULL_TILE, ty * CULL_TILE);
+            let (x1, y1) = ((x0 + CULL_TILE).min(w), (y0 + CULL_TILE).min(h));
+            let tw = x1 - x0;
+            let mut buf = vec![0f32; tw * (y1 - y0)];
+            let mut visible = vec![false; ctx.bricks.len()];
+            for (bi, b) in ctx.bricks.iter().enumerate() {
+                let (bx0, by0) = (b.rect.x0.max(x0), b.rect.y0.max(y0));
+                let (bx1, by1) = (b.rect.x1.min(x1), b.rect.y1.min(y1));
+                if bx0 >= bx1 || by0 >= by1 {
+                    continue;
+                }
+                // Visible as soon as one covered pixel is not yet opaque.
+                let mut seen = false;
+                'scan: for j in by0..by1 {
+                    for i in bx0..bx1 {
+                        if buf[(j - y0) * tw + (i - x0)] < opaque
+                            && chord(&ctx.rays[j * w + i], b, ctx.delta) > 0.0
+                        {
+                            seen = true;
+                            break 'scan;
+                        }
+                    }
+                }
+                if !seen {
+                    continue;
+                }
+                visible[bi] = true;
+                let d = depth[bi];
+                if d <= 0.0 {
+                    continue;
+                }
+                let need = CHORD_RUN as f32 * min_edge[bi];
+                for j in by0..by1 {
+                    for i in bx0..bx1 {
+                        let px = &mut buf[(j - y0) * tw + (i - x0)];
+                        if *px < opaque && chord(&ctx.rays[j * w + i], b, ctx.delta) >= need {
+                            *px += d;
+                        }
+                    }
+                }
+            }
+            visible
+        })
+        .collect();
+    (0..ctx.bricks.len())
+        .filter(|&bi| flags.iter().any(|f| f[bi]))
+        .collect()
+}

@@ -1,0 +1,429 @@
+//! Plenoptic opacity functions (the paper's section 3): per non-empty brick and per basis,
+//! the brick's minimum optical depth D = −ln(1 − α) over the rays it speaks for, from every
+//! sample view. Stored once per store and TF family, reused for every weighting kᵢ, since
+//! D' = Σ kᵢDᵢ is exact (equation 3 in optical depth).
+//!
+//! The one function culling calls is [`PofStore::depth`].
+
+pub mod poly;
+pub mod precompute;
+pub mod views;
+
+use crate::error::{Error, Result};
+use crate::tf::{BasisTables, TableAxis, TfFamily};
+use glam::DVec3;
+use pofvol_bricks::atomic::AtomicFile;
+use pofvol_bricks::Store;
+use precompute::{brick_pof, BrickGeometry, RangeMin};
+use rayon::prelude::*;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+pub use views::ViewGrid;
+
+const MAGIC: [u8; 8] = *b"PVPOF\0\0\0";
+const VERSION: u32 = 1;
+const HEADER_LEN: usize = 128;
+const NO_RECORD: u32 = u32::MAX;
+
+/// How a POF is stored.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Encoding {
+    /// One value per sample view (bfloat16, rounded down: conservative). The default.
+    Table,
+    /// The paper's cubic in (θ, φ), 10 coefficients, shifted below the table.
+    Poly,
+}
+
+/// How culling combines the bases' POFs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Combine {
+    /// Σ kᵢ·min Dᵢ: conservative (the default).
+    Bound,
+    /// The paper's POF sets: min over i of Σⱼ kⱼ·Dⱼ at basis i's minimal ray. Aggressive.
+    Sets,
+}
+
+/// Settings of a precompute.
+#[derive(Clone, Copy, Debug)]
+pub struct PofOptions {
+    /// Sample views; default 36×36.
+    pub views: ViewGrid,
+    /// Encoding; default `Table`.
+    pub encoding: Encoding,
+    /// Also store POF sets; default false.
+    pub sets: bool,
+}
+
+/// What a precompute did.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PofSummary {
+    /// Bricks with a POF.
+    pub bricks: usize,
+    /// Sample views per brick.
+    pub views: usize,
+    /// Bases.
+    pub bases: usize,
+    /// Wall time.
+    pub seconds: f64,
+    /// Bytes of the POF file.
+    pub bytes: u64,
+    /// Brick-views computed per second (all bases at once; the symmetric half counted too).
+    pub brick_views_per_s: f64,
+    /// Where it was written.
+    pub path: String,
+}
+
+/// The POF file of a store: `STORE.pof`.
+pub fn default_path(store: &Path) -> PathBuf {
+    let mut s = store.as_os_str().to_owned();
+    s.push(".pof");
+    PathBuf::from(s)
+}
+
+/// Computes the POFs of every brick non-empty under some basis and writes them atomically.
+pub fn precompute(
+    store: &Store,
+    tf: &TfFamily,
+    opts: PofOptions,
+    out: &Path,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<PofSummary> {
+    let started = std::time::Instant::now();
+    let h = store.header();
+    let grid = *store.grid();
+    let tables = BasisTables::new(tf, TableAxis::for_store(h));
+    let mins: Vec<RangeMin> = tables.sigma.iter().map(|s| RangeMin::new(s)).collect();
+    let ones = vec![1.0; tables.bases()];
+    let ids: Vec<u32> = (0..grid.len() as u32)
+        .filter(|&id| {
+            let e = store.entry(id);
+            !tables.empty(&ones, e.min, e.max)
+        })
+        .collect();
+    let spacing = DVec3::from_array(h.spacing);
+    let p = tables.bases();
+    let nv = opts.views.len();
+    let fitter = (opts.encoding == Encoding::Poly).then(|| poly::PolyFitter::new(opts.views));
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let records: Vec<Result<Vec<u8>>> = ids
+        .par_iter()
+        .map_init(
+            || (Vec::new(), Vec::new()),
+            |(raw, vals), &id| {
+                store.read_brick_f32(id, raw, vals)?;
+                let c = grid.coords(id);
+                let ob = grid.owned_box(c);
+                let o = grid.origin(c);
+                let geo = BrickGeometry {
+                    lo: [ob[0].0, ob[1].0, ob[2].0],
+                    hi: [ob[0].1, ob[1].1, ob[2].1],
+                    base: [0, 1, 2].map(|a| o[a] as i64 - grid.apron as i64),
+                    padded: grid.padded(),
+                };
+                let pof = brick_pof(vals, &geo, spacing, &tables, &mins, opts.views, opts.sets);
+                let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                if n % 64 == 0 {
+                    progress(n);
+                }
+                Ok(encode_record(
+                    &pof.table,
+                    pof.sets.as_deref(),
+                    p,
+                    opts.views,
+                    fitter.as_ref(),
+                ))
+            },
+        )
+        .collect();
+    let mut file = AtomicFile::create(out)?;
+    {
+        let werr = |e| Error::new(out.display(), format!("cannot write: {e}"));
+        let mut w = BufWriter::with_capacity(1 << 20, file.file());
+        let mut dir = vec![NO_RECORD; grid.len()];
+        for (r, &id) in ids.iter().enumerate() {
+            dir[id as usize] = r as u32;
+        }
+        let mut head = [0u8; HEADER_LEN];
+        head[0..8].copy_from_slice(&MAGIC);
+        head[8..12].copy_from_slice(&VERSION.to_le_bytes());
+        head[12..16].copy_from_slice(&(opts.encoding as u32).to_le_bytes());
+        head[16..20].copy_from_slice(&(opts.views.n_theta as u32).to_le_bytes());
+        head[20..24].copy_from_slice(&(opts.views.n_phi as u32).to_le_bytes());
+        head[24..28].copy_from_slice(&(p as u32).to_le_bytes());
+        head[28..32].copy_from_slice(&(opts.sets as u32).to_le_bytes());
+        head[32..40].copy_from_slice(&(grid.len() as u64).to_le_bytes());
+        head[40..48].copy_from_slice(&h.file_len.to_le_bytes());
+        head[48..52].copy_from_slice(&h.index_crc.to_le_bytes());
+        head[52..56].copy_from_slice(&(ids.len() as u32).to_le_bytes());
+        head[56..64].copy_from_slice(&tf.bases_hash().to_le_bytes());
+        let crc = crc32fast::hash(&head[..124]);
+        head[124..128].copy_from_slice(&crc.to_le_bytes());
+        w.write_all(&head).map_err(werr)?;
+        for d in &dir {
+            w.write_all(&d.to_le_bytes()).map_err(werr)?;
+        }
+        for r in records {
+            w.write_all(&r?).map_err(werr)?;
+        }
+        w.flush().map_err(werr)?;
+    }
+    file.commit()?;
+    let seconds = started.elapsed().as_secs_f64();
+    let bytes = std::fs::metadata(out).map(|m| m.len()).unwrap_or(0);
+    Ok(PofSummary {
+        bricks: ids.len(),
+        views: nv,
+        bases: p,
+        seconds,
+        bytes,
+        brick_views_per_s: (ids.len() * nv) as f64 / seconds.max(1e-9),
+        path: out.display().to_string(),
+    })
+}
+
+/// Rounds a non-negative f32 down to bfloat16 (truncation: never above the value).
+fn bf16_down(v: f32) -> u16 {
+    (v.max(0.0).to_bits() >> 16) as u16
+}
+
+fn bf16(b: u16) -> f32 {
+    f32::from_bits((b as u32) << 16)
+}
+
+/// A 3×3 minimum filter over the view grid (θ clamped, φ wrapped): after it, a value bounds
+/// its neighbourhood, so a polynomial below it bounds views between samples too.
+fn min_filter(table: &[f32], views: ViewGrid) -> Vec<f32> {
+    let (nt, np) = (views.n_theta, views.n_phi);
+    let mut out = vec![0f32; table.len()];
+    for i in 0..nt {
+        for j in 0..np {
+            let mut m = f32::MAX;
+            for di in [-1i64, 0, 1] {
+                let ii = (i as i64 + di).clamp(0, nt as i64 - 1) as usize;
+                for dj in [np - 1, 0, 1] {
+                    m = m.min(table[ii * np + (j + dj) % np]);
+                }
+            }
+            out[i * np + j] = m;
+        }
+    }
+    out
+}
+
+fn encode_record(
+    table: &[f32],
+    sets: Option<&[f32]>,
+    p: usize,
+    views: ViewGrid,
+    fitter: Option<&poly::PolyFitter>,
+) -> Vec<u8> {
+    let nv = views.len();
+    let mut out = Vec::new();
+    let mut put = |vals: &[f32]| match fitter {
+        None => {
+            for &v in vals {
+                out.extend_from_slice(&bf16_down(v).to_le_bytes());
+            }
+        }
+        Some(f) => {
+            for c in f.fit(&min_filter(vals, views)) {
+                out.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+    };
+    for k in 0..p {
+        put(&table[k * nv..(k + 1) * nv]);
+    }
+    if let Some(s) = sets {
+        for k in 0..p * p {
+            put(&s[k * nv..(k + 1) * nv]);
+        }
+    }
+    out
+}
+
+/// The POFs of a store, memory-mapped: only the records culling looks at are paged in.
+pub struct PofStore {
+    map: memmap2::Mmap,
+    views: ViewGrid,
+    encoding: Encoding,
+    bases: usize,
+    has_sets: bool,
+    dir: Vec<u32>,
+    records_at: usize,
+    record_len: usize,
+}
+
+impl PofStore {
+    /// Opens the POF file `path` made for `store` and `tf`; a file for another store or
+    /// another family is an error saying so.
+    pub fn open(path: &Path, store: &Store, tf: &TfFamily) -> Result<PofStore> {
+        let bad = |m: &str| Error::new(path.display(), m);
+        let file = std::fs::File::open(path)
+            .map_err(|e| Error::new(path.display(), format!("cannot open POF file: {e}")))?;
+        // SAFETY: POF files are written once, atomically, and never modified in place.
+        let map = unsafe { memmap2::Mmap::map(&file) }
+            .map_err(|e| Error::new(path.display(), format!("cannot map: {e}")))?;
+        if map.len() < HEADER_LEN || map[0..8] != MAGIC {
+            return Err(bad("not a pofvol POF file"));
+        }
+        let u32_at = |o: usize| u32::from_le_bytes(map[o..o + 4].try_into().unwrap());
+        let u64_at = |o: usize| u64::from_le_bytes(map[o..o + 8].try_into().unwrap());
+        if crc32fast::hash(&map[..124]) != u32_at(124) {
+            return Err(bad("POF header checksum mismatch"));
+        }
+        if u32_at(8) != VERSION {
+            return Err(bad("POF format version not supported by this build"));
+        }
+        let h = store.header();
+        if u64_at(40) != h.file_len
+            || u32_at(48) != h.index_crc
+            || u64_at(32) != store.grid().len() as u64
+        {
+            return Err(bad(
+                "these POFs were computed for another store: run `pofvol pof` again",
+            ));
+        }
+        if u64_at(56) != tf.bases_hash() || u32_at(24) as usize != tf.bases.len() {
+            return Err(bad(
+                "these POFs were computed for other TF bases: run `pofvol pof` again",
+            ));
+        }
+        let encoding = match u32_at(12) {
+            0 => Encoding::Table,
+            1 => Encoding::Poly,
+            _ => return Err(bad("unknown POF encoding")),
+        };
+        let views = ViewGrid {
+            n_theta: u32_at(16) as usize,
+            n_phi: u32_at(20) as usize,
+        };
+        if !(2..=360).contains(&views.n_theta) || !(2..=360).contains(&views.n_phi) {
+            return Err(bad("absurd view grid"));
+        }
+        let bases = tf.bases.len();
+        let has_sets = u32_at(28) != 0;
+        let records = u32_at(52) as usize;
+        let n = store.grid().len();
+        let per = match encoding {
+            Encoding::Table => views.len() * 2,
+            Encoding::Poly => poly::COEFFS * 4,
+        };
+        let record_len = per * (bases + if has_sets { bases * bases } else { 0 });
+        let records_at = HEADER_LEN + 4 * n;
+        if map.len() != records_at + records * record_len {
+            return Err(bad("POF file is truncated or has the wrong length"));
+        }
+        let dir: Vec<u32> = map[HEADER_LEN..records_at]
+            .chunks_exact(4)
+            .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
+            .collect();
+        if dir.iter().any(|&r| r != NO_RECORD && r as usize >= records) {
+            return Err(bad("POF directory points past its records"));
+        }
+        Ok(PofStore {
+            map,
+            views,
+            encoding,
+            bases,
+            has_sets,
+            dir,
+            records_at,
+            record_len,
+        })
+    }
+
+    /// The sample views.
+    pub fn views(&self) -> ViewGrid {
+        self.views
+    }
+
+    /// The encoding.
+    pub fn encoding(&self) -> Encoding {
+        self.encoding
+    }
+
+    /// Whether POF sets are stored.
+    pub fn has_sets(&self) -> bool {
+        self.has_sets
+    }
+
+    /// Value `v` of polynomial/table number `slot` of brick record `rec`, at view index
+    /// list `near` (table: the minimum over them) or at normalised angles (poly).
+    fn value(&self, rec: usize, slot: usize, near: &[(usize, usize)], xy: (f64, f64)) -> f32 {
+        let base = self.records_at + rec * self.record_len;
+        match self.encoding {
+            Encoding::Table => {
+                let nv = self.views.len();
+                let at = base + slot * nv * 2;
+                near.iter()
+                    .map(|&(i, j)| {
+                        let o = at + (i * self.views.n_phi + j) * 2;
+                        bf16(u16::from_le_bytes([self.map[o], self.map[o + 1]]))
+                    })
+                    .fold(f32::MAX, f32::min)
+            }
+            Encoding::Poly => {
+                let at = base + slot * poly::COEFFS * 4;
+                let mut c = [0f32; poly::COEFFS];
+                for (m, v) in c.iter_mut().enumerate() {
+                    let o = at + m * 4;
+                    *v = f32::from_le_bytes(self.map[o..o + 4].try_into().unwrap());
+                }
+                poly::eval(&c, xy)
+            }
+        }
+    }
+
+    /// **The lookup culling uses**: a lower bound of brick `id`'s optical depth under
+    /// weights `k`, seen along unit direction `dir` (toward the eye), over the pixels whose
+    /// ray crosses it for at least `precompute::CHORD_RUN` of its smallest edge. Bricks
+    /// without a record (empty under every basis) give 0.
+    pub fn depth(
+        &self,
+        id: u32,
+        k: &[f64],
+        dir: DVec3,
+        combine: Combine,
+        near: &mut Vec<(usize, usize)>,
+    ) -> f64 {
+        let rec = self.dir[id as usize];
+        if rec == NO_RECORD {
+            return 0.0;
+        }
+        let rec = rec as usize;
+        self.views.neighbours(dir, near);
+        let (t, p) = ViewGrid::angles(dir);
+        let xy = (t / 180.0, p / 360.0);
+        let bound = || {
+            (0..self.bases)
+                .map(|i| k[i] * self.value(rec, i, near, xy) as f64)
+                .sum::<f64>()
+        };
+        match combine {
+            Combine::Sets if self.has_sets => (0..self.bases)
+                .map(|i| {
+                    (0..self.bases)
+                        .map(|j| {
+                            k[j] * self.value(rec, self.bases + i * self.bases + j, near, xy) as f64
+                        })
+                        .sum::<f64>()
+                })
+                .fold(f64::MAX, f64::min),
+            _ => bound(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bf16_rounds_down() {
+        for v in [0.0f32, 1e-30, 0.1, 1.0, 3.3, 1e4, 3.0e38] {
+            let r = bf16(bf16_down(v));
+            assert!(r <= v && r >= v * 0.99, "{v} -> {r}");
+        }
+    }
+}

@@ -1,0 +1,247 @@
+//! Ray casting through bricks: rays in voxel units, the trilinear sampler over a brick with
+//! its apron, and the casters (scalar here, SIMD in `simd.rs`, the f64 reference in
+//! `reference.rs`).
+//!
+//! Every caster samples a ray at p(n) = o + n·s (voxel units), n = 0, 1, 2, …, the contract's
+//! global grid. A brick casts exactly the samples whose position it owns
+//! (`BrickGrid::owned_box`), so a ray's samples split between bricks without doubles or
+//! gaps, and a bricked render composites the same samples in the same order as a render of
+//! the whole volume.
+
+pub mod reference;
+pub mod simd;
+
+use crate::camera::{Camera, Ray};
+use crate::tf::FrameTable;
+use glam::DVec3;
+
+/// Transmittance below which a ray stops: its remaining contribution is < 1/512 per channel.
+pub const TERMINATE_BELOW: f32 = 1.0 / 512.0;
+
+/// A ray in voxel units: sample n lies at `o + n·s`.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct VoxelRay {
+    /// P₀ in voxel units.
+    pub o: [f32; 3],
+    /// One step, in voxel units.
+    pub s: [f32; 3],
+}
+
+impl VoxelRay {
+    /// The voxel-unit ray of a world ray, with steps of `delta` world units.
+    pub fn new(ray: &Ray, spacing: DVec3, delta: f64) -> VoxelRay {
+        let o = ray.origin / spacing;
+        let s = ray.dir * delta / spacing;
+        VoxelRay {
+            o: [o.x as f32, o.y as f32, o.z as f32],
+            s: [s.x as f32, s.y as f32, s.z as f32],
+        }
+    }
+
+    /// Position of sample n, computed the one way every caster computes it.
+    #[inline(always)]
+    pub fn at(&self, n: f32) -> [f32; 3] {
+        [
+            self.o[0] + n * self.s[0],
+            self.o[1] + n * self.s[1],
+            self.o[2] + n * self.s[2],
+        ]
+    }
+
+    /// Candidate samples [n0, n1) that may lie in the box [lo, hi] (voxel units); callers
+    /// still check ownership per sample, so the range is widened by one on each side.
+    pub fn sample_range(&self, lo: [f32; 3], hi: [f32; 3]) -> (u32, u32) {
+        let mut t0 = 0f64;
+        let mut t1 = f64::MAX;
+        for a in 0..3 {
+            let (o, s) = (self.o[a] as f64, self.s[a] as f64);
+            if s == 0.0 {
+                if o < lo[a] as f64 || o > hi[a] as f64 {
+                    return (0, 0);
+                }
+                continue;
+            }
+            let (mut u, mut v) = ((lo[a] as f64 - o) / s, (hi[a] as f64 - o) / s);
+            if u > v {
+                std::mem::swap(&mut u, &mut v);
+            }
+            t0 = t0.max(u);
+            t1 = t1.min(v);
+        }
+        if t0 > t1 + 1.0 {
+            return (0, 0);
+        }
+        let n0 = (t0.floor() - 1.0).max(0.0);
+        let n1 = (t1.ceil() + 2.0).min(u32::MAX as f64 / 2.0);
+        if n1 <= n0 {
+            return (0, 0);
+        }
+        (n0 as u32, n1 as u32)
+    }
+}
+
+/// A block of voxels with an apron, and the sample positions it owns.
+#[derive(Clone, Copy, Debug)]
+pub struct Sampler<'a> {
+    /// Voxels, X fastest, apron included.
+    pub data: &'a [f32],
+    /// Stored size along X, Y, Z (apron included).
+    pub size: [usize; 3],
+    /// Voxel-unit position of stored voxel (0, 0, 0).
+    pub base: [f32; 3],
+    /// Owned positions per axis: lo ≤ p < hi, or ≤ hi where `hi_inclusive`.
+    pub lo: [f32; 3],
+    /// See `lo`.
+    pub hi: [f32; 3],
+    /// Whether `hi` itself is owned (the last brick on an axis).
+    pub hi_inclusive: [bool; 3],
+}
+
+impl Sampler<'_> {
+    /// Whether this block owns position p.
+    #[inline(always)]
+    pub fn owns(&self, p: [f32; 3]) -> bool {
+        (0..3).all(|a| {
+            p[a] >= self.lo[a]
+                && (p[a] < self.hi[a] || (self.hi_inclusive[a] && p[a] <= self.hi[a]))
+        })
+    }
+
+    /// Trilinear value at an owned position p.
+    #[inline(always)]
+    pub fn sample(&self, p: [f32; 3]) -> f32 {
+        let sy = self.size[0];
+        let sz = self.size[0] * self.size[1];
+        let mut i = [0usize; 3];
+        let mut f = [0f32; 3];
+        for a in 0..3 {
+            let l = p[a] - self.base[a];
+            let fl = l.floor().clamp(0.0, (self.size[a] - 2) as f32);
+            i[a] = fl as usize;
+            f[a] = l - fl;
+        }
+        let b = i[0] + i[1] * sy + i[2] * sz;
+        let d = self.data;
+        let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
+        let c00 = lerp(d[b], d[b + 1], f[0]);
+        let c10 = lerp(d[b + sy], d[b + sy + 1], f[0]);
+        let c01 = lerp(d[b + sz], d[b + sz + 1], f[0]);
+        let c11 = lerp(d[b + sy + sz], d[b + sy + sz + 1], f[0]);
+        lerp(lerp(c00, c10, f[1]), lerp(c01, c11, f[1]), f[2])
+    }
+}
+
+/// A pixel being composited front to back: premultiplied colour and transmittance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PixelAcc {
+    /// Premultiplied linear RGB so far.
+    pub rgb: [f32; 3],
+    /// Transmittance so far (1 − opacity).
+    pub t: f32,
+}
+
+impl Default for PixelAcc {
+    fn default() -> PixelAcc {
+        PixelAcc {
+            rgb: [0.0; 3],
+            t: 1.0,
+        }
+    }
+}
+
+impl PixelAcc {
+    /// Whether the ray has stopped (early termination).
+    #[inline]
+    pub fn done(&self) -> bool {
+        self.t < TERMINATE_BELOW
+    }
+}
+
+/// Composites one sample of (σ, σr, σg, σb) over a segment of `delta` world units.
+#[inline(always)]
+pub fn composite(acc: &mut PixelAcc, e: [f32; 4], delta: f32) {
+    if e[0] <= 0.0 {
+        return;
+    }
+    let trans = (-e[0] * delta).exp();
+    // T·α·c with c = σc/σ.
+    let w = acc.t * (1.0 - trans) / e[0];
+    acc.rgb[0] += w * e[1];
+    acc.rgb[1] += w * e[2];
+    acc.rgb[2] += w * e[3];
+    acc.t *= trans;
+}
+
+/// The scalar caster: composites the samples in [n0, n1) that `block` owns into `acc`,
+/// stopping early once the ray is done. Returns the samples taken.
+pub fn cast_scalar(
+    ray: &VoxelRay,
+    n0: u32,
+    n1: u32,
+    block: &Sampler,
+    table: &FrameTable,
+    delta: f32,
+    acc: &mut PixelAcc,
+) -> u64 {
+    let mut taken = 0;
+    for n in n0..n1 {
+        if acc.done() {
+            break;
+        }
+        let p = ray.at(n as f32);
+        if !block.owns(p) {
+            continue;
+        }
+        taken += 1;
+        composite(acc, table.lookup(block.sample(p)), delta);
+    }
+    taken
+}
+
+/// The voxel-unit rays of every pixel of a camera, row by row.
+pub fn pixel_rays(camera: &Camera, spacing: DVec3, delta: f64) -> Vec<VoxelRay> {
+    let mut rays = Vec::with_capacity(camera.width * camera.height);
+    for j in 0..camera.height {
+        for i in 0..camera.width {
+            rays.push(VoxelRay::new(&camera.ray(i, j), spacing, delta));
+        }
+    }
+    rays
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sampler_is_trilinear_and_exact_at_voxels() {
+        // A 3×3×3 block of v = x + 10y + 100z is reproduced exactly by trilinear sampling.
+        let data: Vec<f32> = (0..27)
+            .map(|i| (i % 3 + 10 * ((i / 3) % 3) + 100 * (i / 9)) as f32)
+            .collect();
+        let s = Sampler {
+            data: &data,
+            size: [3, 3, 3],
+            base: [5.0, 5.0, 5.0],
+            lo: [5.0; 3],
+            hi: [7.0; 3],
+            hi_inclusive: [true; 3],
+        };
+        assert_eq!(s.sample([5.0, 5.0, 5.0]), 0.0);
+        assert_eq!(s.sample([7.0, 7.0, 7.0]), 222.0);
+        assert!((s.sample([5.5, 6.25, 6.75]) - (0.5 + 12.5 + 175.0)).abs() < 1e-4);
+        assert!(s.owns([7.0, 5.0, 5.0]) && !s.owns([7.01, 5.0, 5.0]) && !s.owns([4.99, 6.0, 6.0]));
+    }
+
+    #[test]
+    fn compositing_matches_the_closed_form() {
+        // n samples of constant σ: T = exp(−nσΔ), colour = c·(1 − T).
+        let mut acc = PixelAcc::default();
+        for _ in 0..100 {
+            composite(&mut acc, [0.3, 0.3 * 0.5, 0.3 * 0.25, 0.0], 0.1);
+        }
+        let t = (-0.3f64 * 0.1 * 100.0).exp();
+        assert!((acc.t as f64 - t).abs() < 1e-5);
+        assert!((acc.rgb[0] as f64 - 0.5 * (1.0 - t)).abs() < 1e-5);
+    }
+}

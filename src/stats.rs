@@ -1,0 +1,64 @@
+//! A frame's statistics, as `--stats` writes them (the contract's fields and a few more).
+
+use serde::Serialize;
+
+/// Counters and timings of one frame.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct FrameStats {
+    /// Bricks in the store.
+    pub bricks_total: usize,
+    /// Bricks with zero extinction under the frame's weights (never read).
+    pub bricks_empty: usize,
+    /// Non-empty bricks cast this frame.
+    pub bricks_visible: usize,
+    /// Non-empty bricks culled (never read).
+    pub bricks_culled: usize,
+    /// Non-empty bricks outside the image.
+    pub bricks_offscreen: usize,
+    /// Payload bytes read from the store file during this frame.
+    pub bytes_read: u64,
+    /// Decoded bricks served from the caches.
+    pub cache_hits: u64,
+    /// Bricks read and decoded.
+    pub cache_misses: u64,
+    /// Decoded bytes the caches hold after the frame.
+    pub cache_used_bytes: u64,
+    /// Samples taken.
+    pub samples: u64,
+    /// Wall time of the frame.
+    pub ms_total: f64,
+    /// Culling (POFs only for `pof`; for `exact`, the oracle's bookkeeping).
+    pub ms_cull: f64,
+    /// Reading and decoding bricks.
+    pub ms_io: f64,
+    /// Casting.
+    pub ms_raycast: f64,
+    /// Assembling the final image from the tiles.
+    pub ms_composite: f64,
+    /// Worker threads.
+    pub threads: usize,
+    /// Samples in the bricks each worker owns (static Hilbert-curve assignment).
+    pub worker_samples: Vec<u64>,
+    /// max / mean of `worker_samples` (1 = perfect balance).
+    pub imbalance: f64,
+}
+
+impl FrameStats {
+    /// Zeroed stats for a store of `bricks` bricks and `threads` workers.
+    pub fn new(bricks: usize, threads: usize) -> FrameStats {
+        FrameStats {
+            bricks_total: bricks,
+            threads,
+            worker_samples: vec![0; threads],
+            ..FrameStats::default()
+        }
+    }
+
+    /// Fills `imbalance` from `worker_samples`.
+    pub fn finish(&mut self) {
+        let n = self.worker_samples.len().max(1) as f64;
+        let mean = self.worker_samples.iter().sum::<u64>() as f64 / n;
+        let max = self.worker_samples.iter().copied().max().unwrap_or(0) as f64;
+        self.imbalance = if mean > 0.0 { max / mean } else { 1.0 };
+    }
+}
