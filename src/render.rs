@@ -205,7 +205,7 @@ impl Renderer {
         let ctx = FrameContext {
             camera,
             rays: raycast::pixel_rays(camera, self.spacing, delta),
-            table: self.tables.combine(k),
+            table: self.tables.combine(k, delta),
             delta: delta as f32,
             bricks,
         };
@@ -399,6 +399,22 @@ struct Tile {
     live: usize,
 }
 
+impl Tile {
+    /// Terminated pixels inside `r`.
+    fn done_in(&self, r: PixelRect) -> usize {
+        let w = self.rect.x1 - self.rect.x0;
+        (r.y0..r.y1)
+            .map(|j| {
+                let row = (j - self.rect.y0) * w;
+                self.acc[row + r.x0 - self.rect.x0..row + r.x1 - self.rect.x0]
+                    .iter()
+                    .filter(|a| a.done())
+                    .count()
+            })
+            .sum()
+    }
+}
+
 impl Tiles {
     fn new(width: usize, height: usize) -> Tiles {
         let across = width.div_ceil(TILE);
@@ -463,6 +479,7 @@ impl Tiles {
                         continue;
                     };
                     let sampler = b.sampler(&data[slot], padded);
+                    let done_before = tile.done_in(r);
                     let n = match caster {
                         CasterKind::Scalar => cast_rect_scalar(ctx, tile, r, &sampler),
                         CasterKind::Simd => {
@@ -471,7 +488,7 @@ impl Tiles {
                     };
                     total += n;
                     by_owner[owner[b.id as usize] as usize] += n;
-                    tile.live = tile.acc.iter().filter(|a| !a.done()).count();
+                    tile.live -= tile.done_in(r) - done_before;
                 }
                 (total, by_owner)
             })
@@ -508,7 +525,7 @@ fn cast_rect_scalar(ctx: &FrameContext, tile: &mut Tile, r: PixelRect, sampler: 
             }
             let ray = &ctx.rays[j * ctx.camera.width + i];
             let (n0, n1) = ray.sample_range(sampler.lo, sampler.hi);
-            n += cast_scalar(ray, n0, n1, sampler, &ctx.table, ctx.delta, acc);
+            n += cast_scalar(ray, n0, n1, sampler, &ctx.table, acc);
         }
     }
     n

@@ -341,22 +341,48 @@ impl BasisTables {
         (0..self.bases()).all(|i| k[i] == 0.0 || self.basis_empty(i, vmin, vmax))
     }
 
-    /// The combined table of one family member.
-    pub fn combine(&self, k: &[f64]) -> FrameTable {
+    /// The table one frame samples: weights `k`, samples `delta` world units apart.
+    ///
+    /// Each entry holds what one sample of that value does to a ray — its transmittance
+    /// exp(−σΔ) and its premultiplied colour (1 − exp(−σΔ))·c — computed in f64, so the
+    /// casters need no exp and no division per sample (VTK tabulates the same way). For
+    /// huge kᵢ the exponent saturates to an opaque sample, never ∞ or NaN.
+    pub fn combine(&self, k: &[f64], delta: f64) -> FrameTable {
         let n = self.axis.len;
-        let mut entries = vec![[0f32; 4]; n];
+        let mut entries = vec![[1f32, 0.0, 0.0, 0.0]; n];
         for (e, out) in entries.iter_mut().enumerate() {
-            let mut acc = [0f64; 4];
+            let mut sigma = 0f64;
+            let mut sc = [0f64; 3];
             for i in 0..self.bases() {
                 let s = k[i] * self.sigma[i][e] as f64;
-                acc[0] += s;
+                sigma += s;
                 for c in 0..3 {
-                    acc[1 + c] += s * self.color[i][e][c] as f64;
+                    sc[c] += s * self.color[i][e][c] as f64;
                 }
             }
-            // σ sums may overflow f32 for huge kᵢ: saturate to f32::MAX (opaque) not ∞, so
-            // that σ·Δ and 1 − exp(−σΔ) stay finite.
-            *out = acc.map(|x| x.min(f32::MAX as f64) as f32);
+            if sigma > 0.0 && sigma.is_finite() {
+                let trans = (-sigma * delta).exp();
+                let alpha = -(-sigma * delta).exp_m1();
+                *out = [
+                    trans as f32,
+                    (alpha * sc[0] / sigma) as f32,
+                    (alpha * sc[1] / sigma) as f32,
+                    (alpha * sc[2] / sigma) as f32,
+                ];
+            } else if sigma > 0.0 {
+                // σ overflowed f64: an opaque sample of the bases' mean colour.
+                let w: f64 = (0..self.bases())
+                    .filter(|&i| self.sigma[i][e] > 0.0)
+                    .count()
+                    .max(1) as f64;
+                let mut c = [0f64; 3];
+                for i in (0..self.bases()).filter(|&i| self.sigma[i][e] > 0.0) {
+                    for ch in 0..3 {
+                        c[ch] += self.color[i][e][ch] as f64 / w;
+                    }
+                }
+                *out = [0.0, c[0] as f32, c[1] as f32, c[2] as f32];
+            }
         }
         FrameTable {
             axis: self.axis,
@@ -365,17 +391,18 @@ impl BasisTables {
     }
 }
 
-/// The table one frame samples: per entry (σ, σ·r, σ·g, σ·b) for the chosen weights.
+/// The table one frame samples: per entry (transmittance, premultiplied r, g, b) of one
+/// sample, for the frame's weights and step.
 #[derive(Clone, Debug)]
 pub struct FrameTable {
     /// The value axis.
     pub axis: TableAxis,
-    /// (σ, σr, σg, σb) per entry.
+    /// (exp(−σΔ), αr, αg, αb) per entry.
     pub entries: Vec<[f32; 4]>,
 }
 
 impl FrameTable {
-    /// (σ, σr, σg, σb) at value `v`, linear between entries.
+    /// The entry at value `v`, linear between entries.
     #[inline]
     pub fn lookup(&self, v: f32) -> [f32; 4] {
         let u = self.axis.coord(v);
@@ -449,9 +476,15 @@ mod tests {
         assert!(t.empty(&[1.0, 1.0], 0.0, 899.0));
         assert!(!t.empty(&[1.0, 1.0], 0.0, 950.0));
         assert!(t.empty(&[0.0, 1.0], 950.0, 1100.0));
-        let ft = t.combine(&[2.0, 0.5]);
+        let ft = t.combine(&[2.0, 0.5], 0.5);
         let e = ft.lookup(1100.0);
-        assert!((e[0] as f64 - 2.0 * tf.bases[0].sigma_at(1100.0)).abs() < 1e-6);
-        assert!((e[1] / e[0] - 0.9).abs() < 1e-6);
+        let sigma = 2.0 * tf.bases[0].sigma_at(1100.0);
+        assert!((e[0] as f64 - (-sigma * 0.5).exp()).abs() < 1e-6);
+        assert!((e[1] as f64 - (1.0 - (-sigma * 0.5).exp()) * 0.9).abs() < 1e-6);
+        // Extreme weights stay finite: opaque, or transparent.
+        let hard = t.combine(&[1e30, 1e30], 0.5).lookup(2500.0);
+        assert!(hard.iter().all(|x| x.is_finite()) && hard[0] == 0.0);
+        let soft = t.combine(&[1e-4, 1e-4], 0.5).lookup(1100.0);
+        assert!(soft[0] < 1.0 && soft[0] > 0.99999);
     }
 }

@@ -51,11 +51,13 @@ impl VolumeSource for PhantomSource {
         let z0 = self.next_z;
         let phantom = &self.phantom;
         let dtype = self.info.dtype;
+        let dz = self.info.dims[2];
         buf.par_chunks_mut(sb).enumerate().for_each_init(
             Vec::new,
             |row: &mut Vec<u16>, (i, out)| {
                 row.resize(plane, 0);
-                phantom.fill_slice_u16(z0 + i as u64, row);
+                // Slices go top of the head last, so the contract's +z view-up shows it upright.
+                phantom.fill_slice_u16(dz - 1 - (z0 + i as u64), row);
                 match dtype {
                     Dtype::U8 => out
                         .iter_mut()

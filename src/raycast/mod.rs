@@ -49,30 +49,30 @@ impl VoxelRay {
     }
 
     /// Candidate samples [n0, n1) that may lie in the box [lo, hi] (voxel units); callers
-    /// still check ownership per sample, so the range is widened by one on each side.
+    /// still check ownership per sample, so the range is widened by one on each side and
+    /// f32 suffices.
+    #[inline]
     pub fn sample_range(&self, lo: [f32; 3], hi: [f32; 3]) -> (u32, u32) {
-        let mut t0 = 0f64;
-        let mut t1 = f64::MAX;
+        let mut t0 = 0f32;
+        let mut t1 = f32::MAX;
         for a in 0..3 {
-            let (o, s) = (self.o[a] as f64, self.s[a] as f64);
+            let (o, s) = (self.o[a], self.s[a]);
             if s == 0.0 {
-                if o < lo[a] as f64 || o > hi[a] as f64 {
+                if o < lo[a] || o > hi[a] {
                     return (0, 0);
                 }
                 continue;
             }
-            let (mut u, mut v) = ((lo[a] as f64 - o) / s, (hi[a] as f64 - o) / s);
-            if u > v {
-                std::mem::swap(&mut u, &mut v);
-            }
-            t0 = t0.max(u);
-            t1 = t1.min(v);
+            let inv = 1.0 / s;
+            let (u, v) = ((lo[a] - o) * inv, (hi[a] - o) * inv);
+            t0 = t0.max(u.min(v));
+            t1 = t1.min(u.max(v));
         }
         if t0 > t1 + 1.0 {
             return (0, 0);
         }
         let n0 = (t0.floor() - 1.0).max(0.0);
-        let n1 = (t1.ceil() + 2.0).min(u32::MAX as f64 / 2.0);
+        let n1 = (t1.ceil() + 2.0).min(8.0e6);
         if n1 <= n0 {
             return (0, 0);
         }
@@ -157,19 +157,13 @@ impl PixelAcc {
     }
 }
 
-/// Composites one sample of (σ, σr, σg, σb) over a segment of `delta` world units.
+/// Composites one sample, given as (transmittance, premultiplied r, g, b).
 #[inline(always)]
-pub fn composite(acc: &mut PixelAcc, e: [f32; 4], delta: f32) {
-    if e[0] <= 0.0 {
-        return;
-    }
-    let trans = (-e[0] * delta).exp();
-    // T·α·c with c = σc/σ.
-    let w = acc.t * (1.0 - trans) / e[0];
-    acc.rgb[0] += w * e[1];
-    acc.rgb[1] += w * e[2];
-    acc.rgb[2] += w * e[3];
-    acc.t *= trans;
+pub fn composite(acc: &mut PixelAcc, e: [f32; 4]) {
+    acc.rgb[0] += acc.t * e[1];
+    acc.rgb[1] += acc.t * e[2];
+    acc.rgb[2] += acc.t * e[3];
+    acc.t *= e[0];
 }
 
 /// The scalar caster: composites the samples in [n0, n1) that `block` owns into `acc`,
@@ -180,7 +174,6 @@ pub fn cast_scalar(
     n1: u32,
     block: &Sampler,
     table: &FrameTable,
-    delta: f32,
     acc: &mut PixelAcc,
 ) -> u64 {
     let mut taken = 0;
@@ -193,7 +186,7 @@ pub fn cast_scalar(
             continue;
         }
         taken += 1;
-        composite(acc, table.lookup(block.sample(p)), delta);
+        composite(acc, table.lookup(block.sample(p)));
     }
     taken
 }
@@ -237,8 +230,12 @@ mod tests {
     fn compositing_matches_the_closed_form() {
         // n samples of constant σ: T = exp(−nσΔ), colour = c·(1 − T).
         let mut acc = PixelAcc::default();
+        let trans = (-0.3f32 * 0.1).exp();
         for _ in 0..100 {
-            composite(&mut acc, [0.3, 0.3 * 0.5, 0.3 * 0.25, 0.0], 0.1);
+            composite(
+                &mut acc,
+                [trans, (1.0 - trans) * 0.5, (1.0 - trans) * 0.25, 0.0],
+            );
         }
         let t = (-0.3f64 * 0.1 * 100.0).exp();
         assert!((acc.t as f64 - t).abs() < 1e-5);

@@ -1,0 +1,146 @@
+//! Helpers shared by the integration tests: analytic volumes, stores, renderers.
+#![allow(dead_code)]
+
+use pofvol::camera::{Camera, Projection};
+use pofvol::render::{FrameSettings, Renderer};
+use pofvol::tf::TfFamily;
+use pofvol_bricks::{open_source, ConvertOptions, Curve, SourceOverrides, Store};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// The shared data folder, if present.
+pub fn data_dir() -> Option<PathBuf> {
+    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
+    d.is_dir().then_some(d)
+}
+
+/// A small deterministic RNG (xorshift64*).
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545F4914F6CDD1D)
+    }
+    /// Uniform in [0, 1).
+    pub fn f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// A random view (θ, φ) in degrees, uniform on the sphere.
+    pub fn view(&mut self) -> (f64, f64) {
+        (
+            (self.f64() * 2.0 - 1.0).acos().to_degrees(),
+            self.f64() * 360.0,
+        )
+    }
+}
+
+/// Writes a u8 raw volume from `f` and converts it into a store with `brick`.
+pub fn analytic_store(
+    dir: &Path,
+    dims: [u64; 3],
+    brick: u32,
+    f: impl Fn(f64, f64, f64) -> f64,
+) -> PathBuf {
+    let mut bytes = Vec::new();
+    for z in 0..dims[2] {
+        for y in 0..dims[1] {
+            for x in 0..dims[0] {
+                bytes.push(f(x as f64, y as f64, z as f64).clamp(0.0, 255.0) as u8);
+            }
+        }
+    }
+    let raw = dir.join(format!("v_{}x{}x{}_uint8.raw", dims[0], dims[1], dims[2]));
+    std::fs::write(&raw, &bytes).unwrap();
+    let store = dir.join(format!("v{brick}.store"));
+    convert(&raw, &store, brick, None);
+    store
+}
+
+/// Converts `input` into `store`.
+pub fn convert(input: &Path, store: &Path, brick: u32, spacing: Option<[f64; 3]>) {
+    let over = SourceOverrides {
+        spacing,
+        ..SourceOverrides::default()
+    };
+    let mut src = open_source(input, &over).unwrap();
+    let opts = ConvertOptions {
+        brick,
+        ..ConvertOptions::default()
+    };
+    pofvol_bricks::convert(src.as_mut(), input, store, &opts, &|_, _| {}).unwrap();
+}
+
+/// Blobs and shells: smooth, with values across the whole u8 range.
+pub fn blobs(x: f64, y: f64, z: f64) -> f64 {
+    let r1 = ((x - 15.0).powi(2) + (y - 12.0).powi(2) + (z - 20.0).powi(2)).sqrt();
+    let r2 = ((x - 26.0).powi(2) + (y - 18.0).powi(2) + (z - 30.0).powi(2)).sqrt();
+    let shell = (-((r1 - 9.0) / 2.5).powi(2)).exp() * 200.0;
+    let core = (-(r2 / 6.0).powi(2)).exp() * 250.0;
+    (shell + core + 20.0 * ((x * 0.3).sin() * (y * 0.2).cos()).abs()).min(255.0)
+}
+
+/// A two-basis TF for the u8 analytic volumes.
+pub const BLOB_TF: &str = r#"{ "bases": [
+  { "name": "soft", "opacity": [[20, 0.0], [80, 0.08], [140, 0.0]], "color": [[20, 1.0, 0.5, 0.2], [140, 0.9, 0.8, 0.3]] },
+  { "name": "hard", "opacity": [[120, 0.0], [200, 0.5], [255, 0.6]], "color": [[120, 0.3, 0.6, 1.0], [255, 1.0, 1.0, 1.0]] } ],
+  "weights": [1.0, 1.0] }"#;
+
+/// A renderer of `store` with `tf`, optionally with POFs from `pof`.
+pub fn renderer(store: &Path, tf: &TfFamily, pof: Option<&Path>, threads: usize) -> Renderer {
+    let store = Arc::new(Store::open(store).unwrap());
+    let pofs = pof.map(|p| pofvol::pof::PofStore::open(p, &store, tf).unwrap());
+    Renderer::new(store, tf, pofs, 512 << 20, threads, Curve::Hilbert)
+}
+
+/// Runs `f` on a pool of `n` threads.
+pub fn with_threads<T: Send>(n: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
+/// A camera for the renderer's volume.
+pub fn camera(r: &Renderer, theta: f64, phi: f64, proj: Projection, w: usize, h: usize) -> Camera {
+    Camera::new(theta, phi, proj, r.extent(), w, h).unwrap()
+}
+
+/// Renders one frame.
+pub fn render(r: &Renderer, cam: &Camera, k: &[f64], s: &FrameSettings) -> pofvol::image::Image {
+    r.render(cam, k, s).unwrap().0
+}
+
+/// The cthead store (spacing 1 1 2), converted once per test binary into a temp folder.
+pub fn cthead(dir: &Path) -> Option<PathBuf> {
+    let raw = data_dir()?.join("cthead_256x256x113_uint16.raw");
+    let store = dir.join("cthead.store");
+    convert(&raw, &store, 16, Some([1.0, 1.0, 2.0]));
+    Some(store)
+}
+
+/// The cthead TF family of the peers.
+pub fn cthead_tf() -> TfFamily {
+    TfFamily::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/peers/tf/cthead.json"))
+        .unwrap_or_else(|_| TfFamily::parse(CTHEAD_TF).unwrap())
+}
+
+/// A copy of ../shared/peers/tf/cthead.json, for machines without it.
+pub const CTHEAD_TF: &str = r#"{ "bases": [
+    { "name": "skin", "opacity": [[900, 0.0], [1000, 0.05], [1200, 0.05], [1300, 0.0]],
+      "color":   [[900, 0.9, 0.6, 0.5], [1300, 0.9, 0.6, 0.5]] },
+    { "name": "bone", "opacity": [[1400, 0.0], [2000, 0.8], [3272, 0.8]],
+      "color":   [[1400, 1.0, 1.0, 0.95], [3272, 1.0, 1.0, 0.95]] } ],
+  "weights": [1.0, 1.0] }"#;
+
+/// Max abs channel difference of two images (RGB and alpha).
+pub fn max_abs(a: &pofvol::image::Image, b: &pofvol::image::Image) -> f32 {
+    a.pixels
+        .iter()
+        .zip(&b.pixels)
+        .map(|(p, q)| (0..4).map(|c| (p[c] - q[c]).abs()).fold(0.0, f32::max))
+        .fold(0.0, f32::max)
+}

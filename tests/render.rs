@@ -1,0 +1,227 @@
+//! The renderer's invariants: bricked = whole volume, any thread count = same bits,
+//! SIMD ≈ scalar within a stated bound, and accuracy against the f64 reference.
+
+mod common;
+
+use common::*;
+use pofvol::camera::Projection;
+use pofvol::image::compare;
+use pofvol::raycast::reference::{render_reference, DenseVolume, REFERENCE_STEP};
+use pofvol::raycast::{cast_scalar, pixel_rays, PixelAcc, Sampler};
+use pofvol::render::{CasterKind, CullMode, FrameSettings};
+use pofvol::tf::{BasisTables, TableAxis, TfFamily};
+use pofvol_bricks::Store;
+
+/// Renders the volume held whole — one block with a clamped apron — on the same global
+/// sample grid, with no bricks at all.
+fn whole_volume_image(
+    store: &Store,
+    tf: &TfFamily,
+    k: &[f64],
+    cam: &pofvol::camera::Camera,
+    step: f64,
+) -> pofvol::image::Image {
+    let g = *store.grid();
+    let d = g.dims.map(|v| v as usize);
+    let size = [d[0] + 2, d[1] + 2, d[2] + 2];
+    // Dense values from an export of every brick's own voxels.
+    let mut dense = vec![0f32; d[0] * d[1] * d[2]];
+    let (mut raw, mut vals) = (Vec::new(), Vec::new());
+    let p = g.padded();
+    for id in 0..g.len() as u32 {
+        let c = g.coords(id);
+        let r = g.voxel_range(c);
+        store.read_brick_f32(id, &mut raw, &mut vals).unwrap();
+        let o = g.origin(c);
+        for z in r[2].0..r[2].1 {
+            for y in r[1].0..r[1].1 {
+                for x in r[0].0..r[0].1 {
+                    let l = (((z - o[2] + 1) as usize * p + (y - o[1] + 1) as usize) * p)
+                        + (x - o[0] + 1) as usize;
+                    dense[(z as usize * d[1] + y as usize) * d[0] + x as usize] = vals[l];
+                }
+            }
+        }
+    }
+    let mut padded = vec![0f32; size[0] * size[1] * size[2]];
+    for z in 0..size[2] {
+        for y in 0..size[1] {
+            for x in 0..size[0] {
+                let q = [x, y, z].map(|v| v as i64 - 1);
+                let c = [0, 1, 2].map(|a| q[a].clamp(0, d[a] as i64 - 1) as usize);
+                padded[(z * size[1] + y) * size[0] + x] = dense[(c[2] * d[1] + c[1]) * d[0] + c[0]];
+            }
+        }
+    }
+    let block = Sampler {
+        data: &padded,
+        size,
+        base: [-1.0; 3],
+        lo: [0.0; 3],
+        hi: [0, 1, 2].map(|a| (d[a] - 1) as f32),
+        hi_inclusive: [true; 3],
+    };
+    let spacing = glam::DVec3::from_array(store.header().spacing);
+    let delta = step * spacing.min_element();
+    let table = BasisTables::new(tf, TableAxis::for_store(store.header())).combine(k, delta);
+    let rays = pixel_rays(cam, spacing, delta);
+    let mut img = pofvol::image::Image::new(cam.width, cam.height);
+    for (px, ray) in img.pixels.iter_mut().zip(&rays) {
+        let mut acc = PixelAcc::default();
+        let (n0, n1) = ray.sample_range(block.lo, block.hi);
+        cast_scalar(ray, n0, n1, &block, &table, &mut acc);
+        *px = [acc.rgb[0], acc.rgb[1], acc.rgb[2], 1.0 - acc.t];
+    }
+    img
+}
+
+fn settings(caster: CasterKind, cull: CullMode, step: f64) -> FrameSettings {
+    FrameSettings {
+        step,
+        cull,
+        caster,
+        ..FrameSettings::default()
+    }
+}
+
+#[test]
+fn bricked_image_equals_whole_volume_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let tf = TfFamily::parse(BLOB_TF).unwrap();
+    // Dims that are not multiples of the brick: partial bricks on every far face.
+    for brick in [8, 16] {
+        let store_path = analytic_store(dir.path(), [37, 29, 45], brick, blobs);
+        let store = Store::open(&store_path).unwrap();
+        let r = renderer(&store_path, &tf, None, 2);
+        for (t, p, proj) in [
+            (63.0, 21.0, Projection::Ortho),
+            (90.0, 0.0, Projection::Ortho), // along an axis: rays on brick boundaries
+            (140.0, -100.0, Projection::Perspective { fov: 35.0 }),
+        ] {
+            let cam = camera(&r, t, p, proj, 64, 48);
+            let whole = whole_volume_image(&store, &tf, &tf.weights, &cam, 0.5);
+            let lit = whole.pixels.iter().filter(|p| p[3] > 0.2).count();
+            assert!(lit > 200, "the scene must show something ({lit} pixels)");
+            for caster in [CasterKind::Scalar, CasterKind::Simd] {
+                let img = render(
+                    &r,
+                    &cam,
+                    &tf.weights,
+                    &settings(caster, CullMode::None, 0.5),
+                );
+                let e = max_abs(&img, &whole);
+                // Same samples, same order: only the local-coordinate rounding differs.
+                assert!(
+                    e < 2e-4,
+                    "brick {brick}, view ({t},{p}) {proj:?}, {caster:?}: max abs {e}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn any_thread_count_gives_the_same_bits() {
+    let dir = tempfile::tempdir().unwrap();
+    let (store, tf) = match cthead(dir.path()) {
+        Some(s) => (s, cthead_tf()),
+        None => (
+            analytic_store(dir.path(), [37, 29, 45], 8, blobs),
+            TfFamily::parse(BLOB_TF).unwrap(),
+        ),
+    };
+    let mut reference: Option<Vec<[f32; 4]>> = None;
+    for n in [1, 2, 3, 7] {
+        let r = renderer(&store, &tf, None, n);
+        let img = with_threads(n, || {
+            let cam = camera(&r, 70.0, -50.0, Projection::Ortho, 96, 80);
+            let a = render(
+                &r,
+                &cam,
+                &tf.weights,
+                &settings(CasterKind::Simd, CullMode::None, 0.5),
+            );
+            let b = render(
+                &r,
+                &cam,
+                &tf.weights,
+                &settings(CasterKind::Simd, CullMode::Exact, 0.5),
+            );
+            [a.pixels, b.pixels].concat()
+        });
+        match &reference {
+            None => reference = Some(img),
+            Some(want) => {
+                let same = want
+                    .iter()
+                    .zip(&img)
+                    .all(|(a, b)| a.map(f32::to_bits) == b.map(f32::to_bits));
+                assert!(same, "{n} threads changed the image");
+            }
+        }
+    }
+}
+
+#[test]
+fn simd_caster_matches_scalar_on_real_data() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(store) = cthead(dir.path()) else {
+        return;
+    };
+    let tf = cthead_tf();
+    let r = renderer(&store, &tf, None, 2);
+    let mut rng = Rng(7);
+    for _ in 0..3 {
+        let (t, p) = rng.view();
+        let cam = camera(&r, t, p, Projection::Ortho, 128, 128);
+        let a = render(
+            &r,
+            &cam,
+            &tf.weights,
+            &settings(CasterKind::Scalar, CullMode::None, 0.5),
+        );
+        let b = render(
+            &r,
+            &cam,
+            &tf.weights,
+            &settings(CasterKind::Simd, CullMode::None, 0.5),
+        );
+        // Same positions and table entries in both; the bound allows for FMA contraction of
+        // the lerps over a few hundred composited samples.
+        let e = max_abs(&a, &b);
+        assert!(
+            e <= 1e-4,
+            "view ({t:.1}, {p:.1}): SIMD differs from scalar by {e}"
+        );
+    }
+}
+
+#[test]
+fn step_half_is_within_40_db_of_the_reference() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(store_path) = cthead(dir.path()) else {
+        return;
+    };
+    let tf = cthead_tf();
+    let store = Store::open(&store_path).unwrap();
+    let vol = DenseVolume::load(&store, &tf, &tf.weights).unwrap();
+    let r = renderer(&store_path, &tf, None, 2);
+    let mut rng = Rng(11);
+    for proj in [Projection::Ortho, Projection::Perspective { fov: 30.0 }] {
+        let (t, p) = rng.view();
+        let cam = camera(&r, t, p, proj, 96, 96);
+        let img = render(
+            &r,
+            &cam,
+            &tf.weights,
+            &settings(CasterKind::Simd, CullMode::None, 0.5),
+        );
+        let truth = render_reference(&vol, &tf, &tf.weights, &cam, r.spacing(), REFERENCE_STEP);
+        let c = compare(&img, &truth).unwrap();
+        assert!(
+            c.psnr >= 40.0,
+            "{proj:?} ({t:.1}, {p:.1}): PSNR {:.2} dB",
+            c.psnr
+        );
+    }
+}
