@@ -142,6 +142,9 @@ pub struct PofArgs {
     /// Also store the paper's POF sets (the aggressive multi-basis estimate).
     #[arg(long)]
     pub sets: bool,
+    /// Sub-footprints per side: S×S minima per view (1 = the paper's single minimum). [pofvol]
+    #[arg(long, default_value_t = 2)]
+    pub subdiv: usize,
     /// Worker threads [default: all cores].
     #[arg(long)]
     pub threads: Option<usize>,

@@ -341,7 +341,7 @@ impl Renderer {
         let mut visible = Vec::new();
         let p = self.store.grid().padded();
         for (bi, b) in ctx.bricks.iter().enumerate() {
-            let covered = cull::covered_pixels(ctx, b, &self.spacing);
+            let covered = cull::covered_pixels(ctx, b);
             let occluded = covered.iter().all(|&(i, j)| tiles.acc(i, j).t <= t_opaque);
             if occluded {
                 continue;

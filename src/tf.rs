@@ -9,6 +9,9 @@ use pofvol_bricks::{Dtype, Header};
 use serde::Deserialize;
 use std::path::Path;
 
+/// Most bases a family may have.
+pub const MAX_BASES: usize = 8;
+
 /// Bins of the table over a float volume's value range.
 pub const F32_TABLE_BINS: usize = 4096;
 
@@ -110,8 +113,8 @@ impl TfFamily {
         if file.bases.is_empty() {
             return Err("a TF needs at least one basis".into());
         }
-        if file.bases.len() > 64 {
-            return Err("at most 64 bases".into());
+        if file.bases.len() > MAX_BASES {
+            return Err(format!("at most {MAX_BASES} bases"));
         }
         let mut bases = Vec::new();
         for (i, b) in file.bases.into_iter().enumerate() {

@@ -64,6 +64,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
             views,
             encoding: Encoding::Table,
             sets: false,
+            subdiv: 2,
         },
         &pof::default_path(&store_path),
         &|_| {},

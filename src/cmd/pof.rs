@@ -42,6 +42,7 @@ pub fn pof(a: PofArgs) -> Result<()> {
                 views,
                 encoding,
                 sets: a.sets,
+                subdiv: a.subdiv,
             },
             &out,
             &|d| bar.set_position(d),

@@ -52,6 +52,8 @@ pub struct PofOptions {
     pub encoding: Encoding,
     /// Also store POF sets; default false.
     pub sets: bool,
+    /// Sub-footprints per side (S×S minima per view; 1 = the paper's); default 2.
+    pub subdiv: usize,
 }
 
 /// What a precompute did.
@@ -120,7 +122,16 @@ pub fn precompute(
                     base: [0, 1, 2].map(|a| o[a] as i64 - grid.apron as i64),
                     padded: grid.padded(),
                 };
-                let pof = brick_pof(vals, &geo, spacing, &tables, &mins, opts.views, opts.sets);
+                let pof = brick_pof(
+                    vals,
+                    &geo,
+                    spacing,
+                    &tables,
+                    &mins,
+                    opts.views,
+                    opts.subdiv,
+                    opts.sets,
+                );
                 let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 if n % 64 == 0 {
                     progress(n);
@@ -128,7 +139,7 @@ pub fn precompute(
                 Ok(encode_record(
                     &pof.table,
                     pof.sets.as_deref(),
-                    p,
+                    p * opts.subdiv * opts.subdiv,
                     opts.views,
                     fitter.as_ref(),
                 ))
@@ -156,6 +167,7 @@ pub fn precompute(
         head[48..52].copy_from_slice(&h.index_crc.to_le_bytes());
         head[52..56].copy_from_slice(&(ids.len() as u32).to_le_bytes());
         head[56..64].copy_from_slice(&tf.bases_hash().to_le_bytes());
+        head[64..68].copy_from_slice(&(opts.subdiv as u32).to_le_bytes());
         let crc = crc32fast::hash(&head[..124]);
         head[124..128].copy_from_slice(&crc.to_le_bytes());
         w.write_all(&head).map_err(werr)?;
@@ -210,10 +222,12 @@ fn min_filter(table: &[f32], views: ViewGrid) -> Vec<f32> {
     out
 }
 
+/// Encodes one brick: `series` value series of one value per view (bases × sub-footprints),
+/// then, with sets, `series`·bases more.
 fn encode_record(
     table: &[f32],
     sets: Option<&[f32]>,
-    p: usize,
+    series: usize,
     views: ViewGrid,
     fitter: Option<&poly::PolyFitter>,
 ) -> Vec<u8> {
@@ -231,11 +245,11 @@ fn encode_record(
             }
         }
     };
-    for k in 0..p {
+    for k in 0..series {
         put(&table[k * nv..(k + 1) * nv]);
     }
     if let Some(s) = sets {
-        for k in 0..p * p {
+        for k in 0..s.len() / nv {
             put(&s[k * nv..(k + 1) * nv]);
         }
     }
@@ -248,6 +262,7 @@ pub struct PofStore {
     views: ViewGrid,
     encoding: Encoding,
     bases: usize,
+    subdiv: usize,
     has_sets: bool,
     dir: Vec<u32>,
     records_at: usize,
@@ -302,6 +317,10 @@ impl PofStore {
             return Err(bad("absurd view grid"));
         }
         let bases = tf.bases.len();
+        let subdiv = u32_at(64) as usize;
+        if !(1..=8).contains(&subdiv) {
+            return Err(bad("absurd sub-footprint count"));
+        }
         let has_sets = u32_at(28) != 0;
         let records = u32_at(52) as usize;
         let n = store.grid().len();
@@ -309,7 +328,7 @@ impl PofStore {
             Encoding::Table => views.len() * 2,
             Encoding::Poly => poly::COEFFS * 4,
         };
-        let record_len = per * (bases + if has_sets { bases * bases } else { 0 });
+        let record_len = per * subdiv * subdiv * (bases + if has_sets { bases * bases } else { 0 });
         let records_at = HEADER_LEN + 4 * n;
         if map.len() != records_at + records * record_len {
             return Err(bad("POF file is truncated or has the wrong length"));
@@ -326,6 +345,7 @@ impl PofStore {
             views,
             encoding,
             bases,
+            subdiv,
             has_sets,
             dir,
             records_at,
@@ -375,42 +395,57 @@ impl PofStore {
         }
     }
 
-    /// **The lookup culling uses**: a lower bound of brick `id`'s optical depth under
-    /// weights `k`, seen along unit direction `dir` (toward the eye), over the pixels whose
-    /// ray crosses it for at least `precompute::CHORD_RUN` of its smallest edge. Bricks
-    /// without a record (empty under every basis) give 0.
-    pub fn depth(
+    /// Sub-footprints per side.
+    pub fn subdiv(&self) -> usize {
+        self.subdiv
+    }
+
+    /// **The lookup culling uses**: lower bounds of brick `id`'s optical depth under weights
+    /// `k`, seen along unit direction `dir` (toward the eye), one per sub-footprint (row-major
+    /// S×S over the box's footprint in `views::view_frame(dir)`), each speaking for the
+    /// pixels whose ray lies in it and crosses the brick for at least
+    /// `precompute::CHORD_RUN` of its smallest edge. Bricks without a record (empty under
+    /// every basis) give zeros.
+    pub fn depths(
         &self,
         id: u32,
         k: &[f64],
         dir: DVec3,
         combine: Combine,
         near: &mut Vec<(usize, usize)>,
-    ) -> f64 {
+        out: &mut Vec<f64>,
+    ) {
+        let ns = self.subdiv * self.subdiv;
+        out.clear();
+        out.resize(ns, 0.0);
         let rec = self.dir[id as usize];
         if rec == NO_RECORD {
-            return 0.0;
+            return;
         }
         let rec = rec as usize;
         self.views.neighbours(dir, near);
         let (t, p) = ViewGrid::angles(dir);
         let xy = (t / 180.0, p / 360.0);
-        let bound = || {
-            (0..self.bases)
-                .map(|i| k[i] * self.value(rec, i, near, xy) as f64)
-                .sum::<f64>()
-        };
-        match combine {
-            Combine::Sets if self.has_sets => (0..self.bases)
-                .map(|i| {
-                    (0..self.bases)
-                        .map(|j| {
-                            k[j] * self.value(rec, self.bases + i * self.bases + j, near, xy) as f64
-                        })
-                        .sum::<f64>()
-                })
-                .fold(f64::MAX, f64::min),
-            _ => bound(),
+        let pb = self.bases;
+        for (s, o) in out.iter_mut().enumerate() {
+            *o = match combine {
+                Combine::Sets if self.has_sets => (0..pb)
+                    .map(|i| {
+                        (0..pb)
+                            .filter(|&j| k[j] > 0.0)
+                            .map(|j| {
+                                k[j] * self.value(rec, pb * ns + (i * pb + j) * ns + s, near, xy)
+                                    as f64
+                            })
+                            .sum::<f64>()
+                    })
+                    .fold(f64::MAX, f64::min),
+                // kᵢ = 0 must not multiply an infinite depth into NaN.
+                _ => (0..pb)
+                    .filter(|&i| k[i] > 0.0)
+                    .map(|i| k[i] * self.value(rec, i * ns + s, near, xy) as f64)
+                    .sum(),
+            };
         }
     }
 }

@@ -1,24 +1,36 @@
-//! Computing one brick's POF: for every sample view, the brick's minimum optical depth
-//! D = −ln(1 − α) per basis over the rays it speaks for.
+//! Computing one brick's POF: for every sample view, per basis and per each of S×S
+//! sub-footprints (S = 1 is the paper's single minimum), the minimum over rays of the
+//! brick's optical depth D = −ln(1 − α) *per unit of chord* — so that a run-time pixel,
+//! whose ray crosses the brick for a chord c, is credited ρ·(c − Δ): grazing rays get
+//! little, rays through the core get the most, and none gets more than it has.
 //!
-//! Conservative by construction (see ARCHITECTURE.md, "POFs"):
+//! Conservative by construction (ARCHITECTURE.md, "POFs"):
 //! - the field integrated is a lower bound of the renderer's extinction: per cell, the
-//!   minimum of the table σᵢ over the cell's corner value range (trilinear values stay in it);
-//! - it is integrated exactly along each ray (3D DDA through the cells), and one voxel's
-//!   worth of the ray's largest σ is taken off, the most a sampled ray with step ≤ 1 can miss;
-//! - a value speaks only for rays whose chord through the brick is ≥ `CHORD_RUN`·L (L = the
-//!   brick's smallest edge); it is the minimum over a superset of those, rays with chord
-//!   ≥ `CHORD_PRE`·L, on a grid of one ray per voxel, so slightly different views and ray
-//!   positions at run time are still bounded.
+//!   minimum of the table σᵢ over the cell's corner value range (trilinear values stay in
+//!   it), and per slab of cells along the view's principal axis the minimum over the 2×2
+//!   cells a ray segment can touch in that slab — so each ray's sum bounds its exact
+//!   integral from below;
+//! - one slab's worth of the ray's largest σ is taken off, the most a sampled ray (step ≤ 1
+//!   voxel) can miss at the brick's ends;
+//! - a value speaks only for pixels whose ray crosses the brick for ≥ `CHORD_RUN`·L (L = the
+//!   brick's smallest edge) and whose position falls in the sub-footprint; it is the minimum
+//!   over a superset: rays with chord ≥ `CHORD_PRE`·L, one per voxel, within one voxel of
+//!   the sub-footprint.
 
-use super::views::ViewGrid;
+use super::views::{footprint_uv, view_frame, ViewGrid};
 use crate::tf::BasisTables;
 use glam::DVec3;
 
+/// Most bases a family may have (per-ray sums live on the stack).
+pub const MAX_BASES: usize = crate::tf::MAX_BASES;
+
+/// Sub-cells per voxel of the lower-bound field.
+pub const FIELD_RES: usize = 2;
+
 /// Precompute rays must cross the brick for at least this fraction of its smallest edge.
-pub const CHORD_PRE: f64 = 0.75;
+pub const CHORD_PRE: f64 = 0.2;
 /// Run-time pixels receive a brick's POF only if their ray crosses at least this fraction.
-pub const CHORD_RUN: f64 = 0.95;
+pub const CHORD_RUN: f64 = 0.25;
 
 /// Range minima of one basis' σ table in O(1) (a sparse table).
 pub struct RangeMin {
@@ -65,14 +77,15 @@ pub struct BrickGeometry {
 
 /// One brick's POF before encoding.
 pub struct BrickPof {
-    /// D per basis per view: `table[basis * views + view]`.
+    /// D per basis, sub-footprint and view: `table[(basis * S² + sub) * views + view]`.
     pub table: Vec<f32>,
-    /// With sets: `sets[(i * bases + j) * views + view]` = basis j's depth on the ray where
-    /// basis i is minimal.
+    /// With sets: `sets[((i * bases + j) * S² + sub) * views + view]` = basis j's depth on
+    /// the ray where basis i is minimal in that sub-footprint.
     pub sets: Option<Vec<f32>>,
 }
 
-/// Computes the POF of one brick from its decoded voxels.
+/// Computes the POF of one brick from its decoded voxels, with `subdiv`² sub-footprints.
+#[allow(clippy::too_many_arguments)]
 pub fn brick_pof(
     data: &[f32],
     geo: &BrickGeometry,
@@ -80,31 +93,32 @@ pub fn brick_pof(
     tables: &BasisTables,
     mins: &[RangeMin],
     views: ViewGrid,
+    subdiv: usize,
     sets: bool,
 ) -> BrickPof {
     let p = tables.bases();
     let nv = views.len();
-    let mut table = vec![f32::MAX; p * nv];
-    let mut set_vals = sets.then(|| vec![0f32; p * p * nv]);
-    let extent: [f64; 3] = [0, 1, 2].map(|a| (geo.hi[a] - geo.lo[a]) * spacing[a]);
-    let l = extent.iter().cloned().fold(f64::MAX, f64::min);
-    if l < spacing.min_element() * 0.999 {
+    let ns = subdiv * subdiv;
+    let mut table = vec![0f32; p * ns * nv];
+    let mut set_vals = sets.then(|| vec![0f32; p * p * ns * nv]);
+    let lo_w = DVec3::from_array(geo.lo) * spacing;
+    let hi_w = DVec3::from_array(geo.hi) * spacing;
+    let l = (hi_w - lo_w).min_element();
+    let ds = spacing.min_element();
+    if l < ds * 0.999 {
         // A brick thinner than a voxel (the last plane of a volume) speaks for nothing.
-        table.iter_mut().for_each(|v| *v = 0.0);
         return BrickPof {
             table,
             sets: set_vals,
         };
     }
-    let field = CellField::new(data, geo, tables, mins);
-    let ds = spacing.min_element();
-    let lo_w = DVec3::from_array(geo.lo) * spacing;
-    let hi_w = DVec3::from_array(geo.hi) * spacing;
+    let field = SlabField::new(data, geo, tables, mins);
     let center = (lo_w + hi_w) * 0.5;
     let radius = (hi_w - lo_w).length() * 0.5 + ds;
-    let mut acc = vec![0f64; p];
-    let mut peak = vec![0f32; p];
-    let mut best_ray: Vec<Vec<f32>> = vec![vec![0.0; p]; p];
+    // Per sub-footprint and basis: the minimum, and (sets) all bases on that ray.
+    let mut best = vec![f32::MAX; ns * p];
+    let mut best_set = vec![0f32; ns * p * p];
+    let mut ray_d = vec![0f32; p];
     let half = views.opposite(0, 0).is_some();
     for i in 0..views.n_theta {
         if half && i >= views.n_theta.div_ceil(2) {
@@ -112,80 +126,162 @@ pub fn brick_pof(
         }
         for j in 0..views.n_phi {
             let d = views.dir(i, j);
-            let world_up = if d.z.abs() > 0.999 {
-                DVec3::Y
-            } else {
-                DVec3::Z
-            };
-            let up = (world_up - world_up.dot(d) * d).normalize();
-            let right = up.cross(d).normalize();
-            let (mut u0, mut u1, mut v0, mut v1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-            for c in 0..8 {
-                let q = DVec3::new(
-                    if c & 1 == 0 { lo_w.x } else { hi_w.x },
-                    if c & 2 == 0 { lo_w.y } else { hi_w.y },
-                    if c & 4 == 0 { lo_w.z } else { hi_w.z },
-                ) - center;
-                u0 = u0.min(q.dot(right));
-                u1 = u1.max(q.dot(right));
-                v0 = v0.min(q.dot(up));
-                v1 = v1.max(q.dot(up));
-            }
+            let (right, up) = view_frame(d);
+            let [u0, u1, v0, v1] = footprint_uv(lo_w, hi_w, right, up);
+            let (du, dv) = ((u1 - u0) / subdiv as f64, (v1 - v0) / subdiv as f64);
             let nu = ((u1 - u0) / ds).ceil().max(1.0) as usize;
             let nvv = ((v1 - v0) / ds).ceil().max(1.0) as usize;
-            let mut view_min = vec![f32::MAX; p];
+            best.iter_mut().for_each(|b| *b = f32::MAX);
+            let axis = field.principal(d, spacing);
+            let fine = spacing / FIELD_RES as f64;
             for a in 0..nvv {
+                let v = v0 + (a as f64 + 0.5) * (v1 - v0) / nvv as f64;
                 for b in 0..nu {
                     let u = u0 + (b as f64 + 0.5) * (u1 - u0) / nu as f64;
-                    let v = v0 + (a as f64 + 0.5) * (v1 - v0) / nvv as f64;
                     let origin = center + right * u + up * v + d * radius;
-                    let dir = -d;
-                    let Some((t0, t1)) = slab(origin, dir, lo_w, hi_w) else {
+                    let Some((t0, t1)) = slab(origin, -d, lo_w, hi_w) else {
                         continue;
                     };
                     if t1 - t0 < CHORD_PRE * l {
                         continue;
                     }
-                    acc.iter_mut().for_each(|x| *x = 0.0);
-                    peak.iter_mut().for_each(|x| *x = 0.0);
-                    field.integrate(origin, dir, t0, t1, spacing, &mut acc, &mut peak);
-                    for k in 0..p {
-                        let dk = (acc[k] - peak[k] as f64 * ds).max(0.0) as f32;
-                        if dk < view_min[k] {
-                            view_min[k] = dk;
-                            if sets {
-                                for m in 0..p {
-                                    best_ray[k][m] = (acc[m] - peak[m] as f64 * ds).max(0.0) as f32;
+                    field.integrate(origin, -d, t0, t1, fine, axis, &mut ray_d);
+                    // Stored per unit length: the run-time pixel multiplies by its own chord.
+                    let inv_chord = (1.0 / (t1 - t0)) as f32;
+                    ray_d.iter_mut().for_each(|x| *x *= inv_chord);
+                    // Sub-footprints within one voxel of this ray.
+                    let range = |x: f64, x0: f64, w: f64| {
+                        let a = (((x - ds - x0) / w).floor().max(0.0) as usize).min(subdiv - 1);
+                        let b = (((x + ds - x0) / w).floor().max(0.0) as usize).min(subdiv - 1);
+                        a..=b
+                    };
+                    for sv in range(v, v0, dv) {
+                        for su in range(u, u0, du) {
+                            let s = sv * subdiv + su;
+                            for k in 0..p {
+                                if ray_d[k] < best[s * p + k] {
+                                    best[s * p + k] = ray_d[k];
+                                    if sets {
+                                        best_set[(s * p + k) * p..(s * p + k + 1) * p]
+                                            .copy_from_slice(&ray_d);
+                                    }
                                 }
                             }
                         }
                     }
                 }
             }
-            let mut put = |i: usize, j: usize| {
-                let view = i * views.n_phi + j;
-                for k in 0..p {
-                    table[k * nv + view] = if view_min[k] == f32::MAX {
-                        0.0
-                    } else {
-                        view_min[k]
-                    };
-                    if let Some(s) = set_vals.as_mut() {
-                        for m in 0..p {
-                            s[(k * p + m) * nv + view] = best_ray[k][m];
-                        }
-                    }
-                }
+            let out = Store {
+                table: &mut table,
+                sets: set_vals.as_mut(),
+                ns,
+                p,
+                nv,
+                n_phi: views.n_phi,
             };
-            put(i, j);
+            out.put(i, j, &best, &best_set);
             if let Some((oi, oj)) = views.opposite(i, j) {
-                put(oi, oj);
+                // The opposite view sees the same lines, mirrored left-right in its frame.
+                mirror_into(
+                    &mut best,
+                    &mut best_set,
+                    subdiv,
+                    p,
+                    views,
+                    (i, j),
+                    (oi, oj),
+                    sets,
+                );
+                let out = Store {
+                    table: &mut table,
+                    sets: set_vals.as_mut(),
+                    ns,
+                    p,
+                    nv,
+                    n_phi: views.n_phi,
+                };
+                out.put(oi, oj, &best, &best_set);
             }
         }
     }
     BrickPof {
         table,
         sets: set_vals,
+    }
+}
+
+/// Where a view's minima go in the brick's POF arrays.
+struct Store<'a> {
+    table: &'a mut [f32],
+    sets: Option<&'a mut Vec<f32>>,
+    ns: usize,
+    p: usize,
+    nv: usize,
+    n_phi: usize,
+}
+
+impl Store<'_> {
+    fn put(self, i: usize, j: usize, best: &[f32], best_set: &[f32]) {
+        let (ns, p, nv) = (self.ns, self.p, self.nv);
+        let view = i * self.n_phi + j;
+        let mut sets = self.sets;
+        for s in 0..ns {
+            for k in 0..p {
+                let v = best[s * p + k];
+                self.table[(k * ns + s) * nv + view] = if v == f32::MAX { 0.0 } else { v };
+                if let Some(sv) = sets.as_mut() {
+                    for m in 0..p {
+                        let x = if v == f32::MAX {
+                            0.0
+                        } else {
+                            best_set[(s * p + k) * p + m]
+                        };
+                        sv[((k * p + m) * ns + s) * nv + view] = x;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Re-indexes sub-footprints from view (i, j) to its opposite: a line at (u, v) in one
+/// frame is at (u', v') in the other, found by mapping each sub-footprint's centre.
+#[allow(clippy::too_many_arguments)]
+fn mirror_into(
+    best: &mut [f32],
+    best_set: &mut [f32],
+    subdiv: usize,
+    p: usize,
+    views: ViewGrid,
+    from: (usize, usize),
+    to: (usize, usize),
+    sets: bool,
+) {
+    if subdiv == 1 {
+        return;
+    }
+    let (r0, u0) = view_frame(views.dir(from.0, from.1));
+    let (r1, u1) = view_frame(views.dir(to.0, to.1));
+    let old = best.to_vec();
+    let old_set = best_set.to_vec();
+    for sv in 0..subdiv {
+        for su in 0..subdiv {
+            // Centre of target sub-footprint in the normalised [-1, 1]² frame of `to`, as a
+            // direction in the plane, expressed in the frame of `from`. The footprint of a
+            // box is symmetric, so normalised coordinates carry over.
+            let x = (su as f64 + 0.5) / subdiv as f64 * 2.0 - 1.0;
+            let y = (sv as f64 + 0.5) / subdiv as f64 * 2.0 - 1.0;
+            let w = r1 * x + u1 * y;
+            let (fx, fy) = (w.dot(r0), w.dot(u0));
+            let fu = (((fx + 1.0) * 0.5 * subdiv as f64).floor().max(0.0) as usize).min(subdiv - 1);
+            let fv = (((fy + 1.0) * 0.5 * subdiv as f64).floor().max(0.0) as usize).min(subdiv - 1);
+            let (s_to, s_from) = (sv * subdiv + su, fv * subdiv + fu);
+            best[s_to * p..(s_to + 1) * p].copy_from_slice(&old[s_from * p..(s_from + 1) * p]);
+            if sets {
+                best_set[s_to * p * p..(s_to + 1) * p * p]
+                    .copy_from_slice(&old_set[s_from * p * p..(s_from + 1) * p * p]);
+            }
+        }
     }
 }
 
@@ -210,43 +306,71 @@ pub fn slab(origin: DVec3, dir: DVec3, lo: DVec3, hi: DVec3) -> Option<(f64, f64
     (t1 > t0).then_some((t0, t1))
 }
 
-/// Per cell of the owned box, per basis, a lower bound of σ anywhere in the cell.
-struct CellField {
+/// The lower-bound field of a brick, ready for slab-wise integration along each axis.
+struct SlabField {
     /// First cell (voxel units).
     c0: [i64; 3],
     /// Cells per axis.
     n: [usize; 3],
     bases: usize,
-    /// `sigma[cell * bases + basis]`.
-    sigma: Vec<f32>,
+    /// Per principal axis a: per cell, per basis, the min of σ_lb over the 2×2 cells
+    /// (transverse to a) starting at that cell: `min2[a][cell * bases + basis]`.
+    min2: [Vec<f32>; 3],
 }
 
-impl CellField {
+impl SlabField {
+    /// Builds the field on sub-cells of 1/`FIELD_RES` voxel. The renderer's trilinear
+    /// interpolant is multilinear on every sub-cell too, so its range there is the range of
+    /// the sub-cell's 8 corner values: finer sub-cells give tighter bounds at material
+    /// boundaries, where a whole voxel cell straddles a gap in the TF.
     fn new(
         data: &[f32],
         geo: &BrickGeometry,
         tables: &BasisTables,
         mins: &[RangeMin],
-    ) -> CellField {
-        let c0 = [0, 1, 2].map(|a| geo.lo[a].floor() as i64);
-        let n = [0, 1, 2].map(|a| ((geo.hi[a].ceil() as i64 - c0[a]).max(1)) as usize);
+    ) -> SlabField {
+        let r = FIELD_RES as i64;
+        let c0 = [0, 1, 2].map(|a| geo.lo[a].floor() as i64 * r);
+        let n = [0, 1, 2].map(|a| ((geo.hi[a].ceil() as i64 * r - c0[a]).max(1)) as usize);
         let bases = tables.bases();
         let pd = geo.padded;
-        let mut sigma = Vec::with_capacity(n[0] * n[1] * n[2] * bases);
+        let cells = n[0] * n[1] * n[2];
+        // Interpolated values at the sub-cell corners.
+        let (gx, gy) = (n[0] + 1, n[1] + 1);
+        let mut corner = vec![0f32; gx * gy * (n[2] + 1)];
+        let at_voxel = |x: i64, y: i64, z: i64| {
+            let q = [x, y, z];
+            let q = [0, 1, 2].map(|a| (q[a] - geo.base[a]).clamp(0, pd as i64 - 1) as usize);
+            data[(q[2] * pd + q[1]) * pd + q[0]]
+        };
+        for k in 0..=n[2] {
+            for j in 0..=n[1] {
+                for i in 0..=n[0] {
+                    let g = [i, j, k].map(|v| v as i64);
+                    let v0 = [0, 1, 2].map(|a| (c0[a] + g[a]).div_euclid(r));
+                    let f = [0, 1, 2].map(|a| (c0[a] + g[a]).rem_euclid(r) as f32 / r as f32);
+                    let mut v = 0f32;
+                    for c in 0..8 {
+                        let d = [c & 1, (c >> 1) & 1, (c >> 2) & 1];
+                        let w: f32 = (0..3)
+                            .map(|a| if d[a] == 1 { f[a] } else { 1.0 - f[a] })
+                            .product();
+                        if w > 0.0 {
+                            v += w * at_voxel(v0[0] + d[0], v0[1] + d[1], v0[2] + d[2]);
+                        }
+                    }
+                    corner[(k * gy + j) * gx + i] = v;
+                }
+            }
+        }
+        let mut sigma = Vec::with_capacity(cells * bases);
         for z in 0..n[2] {
             for y in 0..n[1] {
                 for x in 0..n[0] {
-                    let l = [x, y, z].map(|v| v as i64);
-                    let idx = |dx: i64, dy: i64, dz: i64| {
-                        let q = [0, 1, 2].map(|a| {
-                            let d = [dx, dy, dz][a];
-                            (c0[a] + l[a] + d - geo.base[a]).clamp(0, pd as i64 - 1) as usize
-                        });
-                        (q[2] * pd + q[1]) * pd + q[0]
-                    };
                     let (mut mn, mut mx) = (f32::MAX, f32::MIN);
                     for c in 0..8 {
-                        let v = data[idx(c & 1, (c >> 1) & 1, (c >> 2) & 1)];
+                        let v = corner
+                            [((z + ((c >> 2) & 1)) * gy + y + ((c >> 1) & 1)) * gx + x + (c & 1)];
                         mn = mn.min(v);
                         mx = mx.max(v);
                     }
@@ -257,16 +381,46 @@ impl CellField {
                 }
             }
         }
-        CellField {
-            c0,
-            n,
-            bases,
-            sigma,
+        let at = |c: [usize; 3], k: usize| sigma[((c[2] * n[1] + c[1]) * n[0] + c[0]) * bases + k];
+        let min2 = [0, 1, 2].map(|a| {
+            let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+            let mut out = vec![0f32; cells * bases];
+            for z in 0..n[2] {
+                for y in 0..n[1] {
+                    for x in 0..n[0] {
+                        let cell = [x, y, z];
+                        for k in 0..bases {
+                            let mut m = f32::MAX;
+                            for (db, dc) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                                let mut q = cell;
+                                q[b] = (q[b] + db).min(n[b] - 1);
+                                q[c] = (q[c] + dc).min(n[c] - 1);
+                                m = m.min(at(q, k));
+                            }
+                            out[((z * n[1] + y) * n[0] + x) * bases + k] = m;
+                        }
+                    }
+                }
+            }
+            out
+        });
+        SlabField { c0, n, bases, min2 }
+    }
+
+    /// The axis along which the ray advances fastest in voxel units: per slab of cells along
+    /// it the ray moves at most one cell sideways, so it touches at most 2×2 cells.
+    fn principal(&self, d: DVec3, spacing: DVec3) -> usize {
+        let r = d.abs() / spacing;
+        if r.x >= r.y && r.x >= r.z {
+            0
+        } else if r.y >= r.z {
+            1
+        } else {
+            2
         }
     }
 
-    /// Adds ∫ σ_lb dt over [t0, t1] of the ray to `acc` per basis, and the largest cell
-    /// σ met to `peak`.
+    /// Lower bound of each basis' optical depth along the ray over [t0, t1].
     #[allow(clippy::too_many_arguments)]
     fn integrate(
         &self,
@@ -275,63 +429,49 @@ impl CellField {
         t0: f64,
         t1: f64,
         spacing: DVec3,
-        acc: &mut [f64],
-        peak: &mut [f32],
+        a: usize,
+        out: &mut [f32],
     ) {
-        let tm = 0.5 * (t0 + t1);
-        let q = (origin + dir * t0) / spacing;
-        let qm = (origin + dir * tm) / spacing;
-        let mut cell = [0i64; 3];
-        let mut step = [0i64; 3];
-        let mut t_max = [f64::MAX; 3];
-        let mut t_delta = [f64::MAX; 3];
-        for a in 0..3 {
-            // Start cell from a point just inside the segment, to avoid face ambiguity.
-            let start = q[a] + (qm[a] - q[a]) * 1e-9;
-            cell[a] = (start.floor() as i64 - self.c0[a]).clamp(0, self.n[a] as i64 - 1);
-            if dir[a] > 0.0 {
-                step[a] = 1;
-                let next = (self.c0[a] + cell[a] + 1) as f64;
-                t_max[a] = t0 + (next - q[a]) * spacing[a] / dir[a];
-                t_delta[a] = spacing[a] / dir[a];
-            } else if dir[a] < 0.0 {
-                step[a] = -1;
-                let next = (self.c0[a] + cell[a]) as f64;
-                t_max[a] = t0 + (next - q[a]) * spacing[a] / dir[a];
-                t_delta[a] = -spacing[a] / dir[a];
+        let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+        let q0 = (origin + dir * t0) / spacing;
+        let q1 = (origin + dir * t1) / spacing;
+        // Parameterise by the a-coordinate: world length per unit of a.
+        let da = (q1[a] - q0[a]).abs().max(1e-12);
+        let len_per_a = (t1 - t0) / da;
+        let (xa0, xa1) = (q0[a].min(q1[a]), q0[a].max(q1[a]));
+        let at = |x: f64| {
+            let f = (x - q0[a]) / (q1[a] - q0[a]);
+            (q0[b] + (q1[b] - q0[b]) * f, q0[c] + (q1[c] - q0[c]) * f)
+        };
+        let mut acc = [0f64; MAX_BASES];
+        let k0 = (xa0.floor() as i64 - self.c0[a]).max(0);
+        let k1 = ((xa1.ceil() as i64) - self.c0[a]).min(self.n[a] as i64);
+        let m2 = &self.min2[a];
+        for k in k0..k1 {
+            let s0 = (self.c0[a] + k) as f64;
+            let (x0, x1) = (s0.max(xa0), (s0 + 1.0).min(xa1));
+            if x1 <= x0 {
+                continue;
+            }
+            let (pb0, pc0) = at(x0);
+            let (pb1, pc1) = at(x1);
+            let cb = ((pb0.min(pb1)).floor() as i64 - self.c0[b]).clamp(0, self.n[b] as i64 - 1)
+                as usize;
+            let cc = ((pc0.min(pc1)).floor() as i64 - self.c0[c]).clamp(0, self.n[c] as i64 - 1)
+                as usize;
+            let mut cell = [0usize; 3];
+            cell[a] = k as usize;
+            cell[b] = cb;
+            cell[c] = cc;
+            let ci = (cell[2] * self.n[1] + cell[1]) * self.n[0] + cell[0];
+            let w = (x1 - x0) * len_per_a;
+            for kk in 0..self.bases {
+                let s = m2[ci * self.bases + kk];
+                acc[kk] += s as f64 * w;
             }
         }
-        let mut t = t0;
-        loop {
-            let a = if t_max[0] < t_max[1] {
-                if t_max[0] < t_max[2] {
-                    0
-                } else {
-                    2
-                }
-            } else if t_max[1] < t_max[2] {
-                1
-            } else {
-                2
-            };
-            let t_next = t_max[a].min(t1);
-            let len = (t_next - t).max(0.0);
-            let ci =
-                (cell[2] as usize * self.n[1] + cell[1] as usize) * self.n[0] + cell[0] as usize;
-            let s = &self.sigma[ci * self.bases..(ci + 1) * self.bases];
-            for k in 0..self.bases {
-                acc[k] += s[k] as f64 * len;
-                peak[k] = peak[k].max(s[k]);
-            }
-            if t_next >= t1 {
-                break;
-            }
-            t = t_next;
-            cell[a] += step[a];
-            if cell[a] < 0 || cell[a] >= self.n[a] as i64 {
-                break;
-            }
-            t_max[a] += t_delta[a];
+        for kk in 0..self.bases {
+            out[kk] = acc[kk] as f32;
         }
     }
 }
@@ -348,6 +488,61 @@ mod tests {
             for b in a..37 {
                 let m = v[a..=b].iter().cloned().fold(f32::MAX, f32::min);
                 assert_eq!(r.min(a, b), m);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod uniform_tests {
+    use super::*;
+    use crate::tf::{BasisTables, TableAxis, TfFamily};
+
+    /// A uniform brick of σ = −ln(0.5) seen from anywhere: every sub-footprint's minimum is
+    /// σ·(shortest admitted chord) less one voxel's worth, never more than σ times any chord.
+    #[test]
+    fn uniform_brick_depth_is_sigma_times_chord() {
+        let tf = TfFamily::parse(r#"{"bases": [{"opacity": [[0, 0.5], [255, 0.5]]}]}"#).unwrap();
+        let tables = BasisTables::new(
+            &tf,
+            TableAxis {
+                lo: 0.0,
+                scale: 1.0,
+                len: 256,
+            },
+        );
+        let mins: Vec<RangeMin> = tables.sigma.iter().map(|s| RangeMin::new(s)).collect();
+        let data = vec![100f32; 18 * 18 * 18];
+        let geo = BrickGeometry {
+            lo: [16.0; 3],
+            hi: [32.0; 3],
+            base: [15; 3],
+            padded: 18,
+        };
+        let views = ViewGrid {
+            n_theta: 8,
+            n_phi: 8,
+        };
+        let sigma = -(0.5f64).ln();
+        for subdiv in [1, 4] {
+            let pof = brick_pof(
+                &data,
+                &geo,
+                DVec3::ONE,
+                &tables,
+                &mins,
+                views,
+                subdiv,
+                false,
+            );
+            let (lo, hi) = pof
+                .table
+                .iter()
+                .fold((f32::MAX, 0f32), |(a, b), &v| (a.min(v), b.max(v)));
+            // Per unit chord: exactly σ wherever a ray was admitted, 0 where none was.
+            assert!(hi as f64 <= sigma * 1.0001, "subdiv {subdiv}: max {hi}");
+            if subdiv == 1 {
+                assert!(lo as f64 >= sigma * 0.9999, "subdiv {subdiv}: min {lo}");
             }
         }
     }

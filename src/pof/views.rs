@@ -105,3 +105,24 @@ mod tests {
         assert_eq!(out.len(), 36);
     }
 }
+
+/// The image frame (right, up) of view direction `d`, by the contract's view-up rule; both
+/// the precompute and the run-time lookup place sub-footprints in it.
+pub fn view_frame(d: DVec3) -> (DVec3, DVec3) {
+    let world_up = if d.z.abs() > 0.999 {
+        DVec3::Y
+    } else {
+        DVec3::Z
+    };
+    let up = (world_up - world_up.dot(d) * d).normalize();
+    (up.cross(d).normalize(), up)
+}
+
+/// Where a box lies in the frame (right, up) around its centre: (u0, u1, v0, v1).
+pub fn footprint_uv(lo: DVec3, hi: DVec3, right: DVec3, up: DVec3) -> [f64; 4] {
+    let h = (hi - lo) * 0.5;
+    // The projection of a box onto an axis is centred, with half-width Σ |hₐ·axisₐ|.
+    let ru = h.x * right.x.abs() + h.y * right.y.abs() + h.z * right.z.abs();
+    let rv = h.x * up.x.abs() + h.y * up.y.abs() + h.z * up.z.abs();
+    [-ru, ru, -rv, rv]
+}
