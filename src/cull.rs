@@ -4,10 +4,8 @@
 //! for. It reads POFs only: no voxel, no payload is touched. Screen tiles run in parallel;
 //! each pixel's decisions depend only on that pixel, so the result equals the sequential pass.
 
-use crate::pof::precompute::CHORD_RUN;
-use crate::pof::views::{footprint_uv, view_frame};
 pub use crate::pof::Combine;
-use crate::pof::PofStore;
+use crate::pof::{BrickBound, PofStore};
 use crate::raycast::VoxelRay;
 use crate::render::{FrameContext, PlacedBrick};
 use glam::{DVec3, Vec3};
@@ -50,41 +48,6 @@ pub(crate) fn covered_pixels(ctx: &FrameContext, b: &PlacedBrick) -> Vec<(usize,
     out
 }
 
-/// One brick's POF for this frame: sub-footprint values and where they lie on screen.
-struct BrickDepths {
-    /// Optical depth per unit chord, per sub-footprint (row-major S×S).
-    rho: Vec<f32>,
-    subdiv: usize,
-    center: Vec3,
-    right: Vec3,
-    up: Vec3,
-    /// u0, v0 of the footprint, and sub-footprints per unit of u and v.
-    uv0: [f32; 2],
-    inv: [f32; 2],
-    /// Chord a pixel's ray needs for the POF to speak for it.
-    need: f32,
-}
-
-impl BrickDepths {
-    /// The value for a pixel ray (voxel units; `spacing` converts to world).
-    fn at(&self, ray: &VoxelRay, spacing: Vec3) -> f32 {
-        if self.subdiv == 1 {
-            return self.rho[0];
-        }
-        let o = Vec3::from_array(ray.o) * spacing;
-        let d = Vec3::from_array(ray.s) * spacing;
-        // The ray's point nearest the brick's centre, in the brick's view frame.
-        let t = (self.center - o).dot(d) / d.length_squared();
-        let q = o + d * t - self.center;
-        let s = self.subdiv;
-        let cell =
-            |x: f32, x0: f32, inv: f32| (((x - x0) * inv).floor().max(0.0) as usize).min(s - 1);
-        let su = cell(q.dot(self.right), self.uv0[0], self.inv[0]);
-        let sv = cell(q.dot(self.up), self.uv0[1], self.inv[1]);
-        self.rho[sv * s + su]
-    }
-}
-
 /// Indices (into `ctx.bricks`) of the bricks POF culling keeps, in visibility order.
 pub(crate) fn pof_cull(
     ctx: &FrameContext,
@@ -95,37 +58,16 @@ pub(crate) fn pof_cull(
     spacing: &DVec3,
 ) -> Vec<usize> {
     let opaque = (-(1.0 - threshold).ln()) as f32;
-    let subdiv = pofs.subdiv();
     // POF values once per brick (the same for every tile).
-    let per_brick: Vec<BrickDepths> = ctx
+    let per_brick: Vec<BrickBound> = ctx
         .bricks
         .par_iter()
-        .map_init(
-            || (Vec::new(), Vec::new()),
-            |(near, out), b| {
-                let lo = DVec3::from_array(b.lo.map(|v| v as f64)) * *spacing;
-                let hi = DVec3::from_array(b.hi.map(|v| v as f64)) * *spacing;
-                let c = (lo + hi) * 0.5;
-                let dir = ctx.camera.view_dir_at(c);
-                pofs.depths(b.id, k, dir, combine, near, out);
-                let (right, up) = view_frame(dir);
-                let [u0, u1, v0, v1] = footprint_uv(lo, hi, right, up);
-                let n = subdiv as f64;
-                BrickDepths {
-                    rho: out.iter().map(|&d| d.min(f32::MAX as f64) as f32).collect(),
-                    subdiv,
-                    center: c.as_vec3(),
-                    right: right.as_vec3(),
-                    up: up.as_vec3(),
-                    uv0: [u0 as f32, v0 as f32],
-                    inv: [
-                        (n / (u1 - u0).max(1e-12)) as f32,
-                        (n / (v1 - v0).max(1e-12)) as f32,
-                    ],
-                    need: (CHORD_RUN * (hi - lo).min_element()) as f32,
-                }
-            },
-        )
+        .map_init(Vec::new, |near, b| {
+            let lo = DVec3::from_array(b.lo.map(|v| v as f64)) * *spacing;
+            let hi = DVec3::from_array(b.hi.map(|v| v as f64)) * *spacing;
+            let dir = ctx.camera.view_dir_at((lo + hi) * 0.5);
+            pofs.bound(b.id, k, dir, combine, lo, hi, near)
+        })
         .collect();
     let sp = spacing.as_vec3();
     let (w, h) = (ctx.camera.width, ctx.camera.height);
@@ -163,7 +105,7 @@ pub(crate) fn pof_cull(
                 }
                 visible[bi] = true;
                 let d = &per_brick[bi];
-                if d.rho.iter().all(|&x| x <= 0.0) {
+                if d.is_zero() {
                     continue;
                 }
                 for j in by0..by1 {
@@ -174,10 +116,8 @@ pub(crate) fn pof_cull(
                         }
                         let ray = &ctx.rays[j * w + i];
                         let c = chord(ray, b, ctx.delta);
-                        if c >= d.need {
-                            // The renderer puts at least c/Δ − 1 samples on a chord c.
-                            *px += d.at(ray, sp) * (c - ctx.delta).max(0.0);
-                        }
+                        let o = Vec3::from_array(ray.o) * sp;
+                        *px += d.credit(o, Vec3::from_array(ray.s) * sp, c, ctx.delta);
                     }
                 }
             }

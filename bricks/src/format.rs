@@ -191,7 +191,27 @@ impl Header {
         {
             return Err("value range is invalid".into());
         }
+        // The range sizes per-store tables over integer values: it must lie within what
+        // the type can hold, or a hostile header could ask for a table of 10¹² entries.
+        if let Some((lo, hi)) = integer_limits(self.dtype) {
+            if self.value_min < lo || self.value_max > hi {
+                return Err(format!(
+                    "value range {} .. {} is outside what {} holds",
+                    self.value_min, self.value_max, self.dtype
+                ));
+            }
+        }
         Ok(())
+    }
+}
+
+/// The smallest and largest value an integer type holds (`None` for floats).
+fn integer_limits(dtype: Dtype) -> Option<(f32, f32)> {
+    match dtype {
+        Dtype::U8 => Some((0.0, u8::MAX as f32)),
+        Dtype::U16 => Some((0.0, u16::MAX as f32)),
+        Dtype::I16 => Some((i16::MIN as f32, i16::MAX as f32)),
+        Dtype::F32 => None,
     }
 }
 

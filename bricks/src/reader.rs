@@ -77,10 +77,15 @@ impl Store {
                     format!("brick {id}: absurd payload length {}", e.len),
                 ));
             }
-            if !(e.min <= e.max) {
+            // Every brick's values (apron included) are voxels of the volume, so its range
+            // lies inside the header's; this also refuses NaN and infinite bounds.
+            if !(e.min <= e.max && e.min >= header.value_min && e.max <= header.value_max) {
                 return Err(StoreError::new(
                     path,
-                    format!("brick {id}: invalid value range"),
+                    format!(
+                        "brick {id}: invalid value range {} .. {} (the volume's is {} .. {})",
+                        e.min, e.max, header.value_min, header.value_max
+                    ),
                 ));
             }
             spans.push((e.offset, e.offset + e.len as u64, id));

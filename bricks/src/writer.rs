@@ -110,11 +110,25 @@ pub fn convert(
         File::create(&data_path).map_err(|e| StoreError::io(target, "cannot create", e))?;
     let mut data = BufWriter::with_capacity(1 << 20, data_file);
     let mut data_len = 0u64;
-    let mut entries = vec![BrickEntry::default(); grid.len()];
+    // Filled layer by layer in id order (a layer's ids are consecutive), so that its size
+    // follows the data actually read, never the dims a header claims.
+    let mut entries: Vec<BrickEntry> = Vec::new();
 
     // window holds slices [win_z0, win_z0 + win_n).
     let max_win = (b + 2 * a).min(dz) as usize;
-    let mut window = vec![0u8; max_win * slice_bytes];
+    let window_bytes = max_win.checked_mul(slice_bytes);
+    let mut window = window_bytes.and_then(zeroed_bytes).ok_or_else(|| {
+        StoreError::new(
+            src_path,
+            format!(
+                "a brick layer of {max_win} XY slices of {}x{} {} ({:.1} GB) does not fit in memory",
+                info.dims[0],
+                info.dims[1],
+                info.dtype,
+                max_win as f64 * slice_bytes as f64 / 1e9
+            ),
+        )
+    })?;
     let mut win_z0 = 0u64;
     let mut win_n = 0u64;
     let mut next_z = 0u64; // next slice to read from the source
@@ -166,13 +180,14 @@ pub fn convert(
         for (&id, (z, mn, mx)) in ids.iter().zip(packed) {
             vmin = vmin.min(mn);
             vmax = vmax.max(mx);
-            entries[id as usize] = BrickEntry {
+            debug_assert_eq!(id as usize, entries.len());
+            entries.push(BrickEntry {
                 offset: data_len,
                 len: z.len() as u32,
                 crc: crc32fast::hash(&z),
                 min: mn,
                 max: mx,
-            };
+            });
             data.write_all(&z)
                 .map_err(|e| StoreError::io(target, "cannot write", e))?;
             data_len += z.len() as u64;
@@ -236,6 +251,26 @@ pub fn convert(
         bytes_in: info.volume_bytes().unwrap_or(0),
         bytes_out: at,
     })
+}
+
+/// `n` zero bytes, or `None` if they cannot be allocated: an absurd size from a source's
+/// header is an error, not an abort. The allocation is zeroed lazily by the system (as
+/// `vec![0u8; n]` is), so pages are only touched as slices are read into them.
+fn zeroed_bytes(n: usize) -> Option<Vec<u8>> {
+    if n == 0 {
+        return Some(Vec::new());
+    }
+    let layout = std::alloc::Layout::array::<u8>(n).ok()?;
+    // SAFETY: `layout` has a non-zero size; a null result is handled; otherwise the block
+    // is `n` initialised (zero) bytes of alignment 1 from the global allocator, which is
+    // exactly what `Vec<u8>` with length and capacity `n` owns and frees.
+    unsafe {
+        let ptr = std::alloc::alloc_zeroed(layout);
+        if ptr.is_null() {
+            return None;
+        }
+        Some(Vec::from_raw_parts(ptr, n, n))
+    }
 }
 
 /// Deletes a temporary file when dropped.

@@ -450,6 +450,86 @@ impl PofStore {
     }
 }
 
+impl PofStore {
+    /// **The lookup culling uses**: brick `id`'s POF under weights `k`, seen along unit
+    /// direction `dir` (toward the eye), for its world box [lo, hi], ready to credit pixels.
+    #[allow(clippy::too_many_arguments)]
+    pub fn bound(
+        &self,
+        id: u32,
+        k: &[f64],
+        dir: DVec3,
+        combine: Combine,
+        lo: DVec3,
+        hi: DVec3,
+        near: &mut Vec<(usize, usize)>,
+    ) -> BrickBound {
+        let mut out = Vec::new();
+        self.depths(id, k, dir, combine, near, &mut out);
+        let (right, up) = views::view_frame(dir);
+        let [u0, u1, v0, v1] = views::footprint_uv(lo, hi, right, up);
+        let n = self.subdiv as f64;
+        BrickBound {
+            rho: out.iter().map(|&d| d.min(f32::MAX as f64) as f32).collect(),
+            subdiv: self.subdiv,
+            center: ((lo + hi) * 0.5).as_vec3(),
+            right: right.as_vec3(),
+            up: up.as_vec3(),
+            uv0: [u0 as f32, v0 as f32],
+            inv: [
+                (n / (u1 - u0).max(1e-12)) as f32,
+                (n / (v1 - v0).max(1e-12)) as f32,
+            ],
+            need: (precompute::CHORD_RUN * (hi - lo).min_element()) as f32,
+        }
+    }
+}
+
+/// One brick's POF for one frame: optical depth per unit chord for each sub-footprint, and
+/// where the sub-footprints lie.
+#[derive(Clone, Debug)]
+pub struct BrickBound {
+    rho: Vec<f32>,
+    subdiv: usize,
+    center: glam::Vec3,
+    right: glam::Vec3,
+    up: glam::Vec3,
+    uv0: [f32; 2],
+    inv: [f32; 2],
+    need: f32,
+}
+
+impl BrickBound {
+    /// Whether the brick claims no opacity anywhere.
+    pub fn is_zero(&self) -> bool {
+        self.rho.iter().all(|&r| r <= 0.0)
+    }
+
+    /// A lower bound of the optical depth the renderer accumulates in this brick along a
+    /// ray from world point `origin` in direction `dir` (any length) whose chord through the
+    /// brick is `chord`, sampled `delta` apart: ρ·(chord − Δ), since at least chord/Δ − 1
+    /// samples fall on it; 0 for chords below `CHORD_RUN` of the smallest edge.
+    pub fn credit(&self, origin: glam::Vec3, dir: glam::Vec3, chord: f32, delta: f32) -> f32 {
+        if chord < self.need {
+            return 0.0;
+        }
+        let rho = if self.subdiv == 1 {
+            self.rho[0]
+        } else {
+            // The ray's point nearest the brick's centre, in the brick's view frame.
+            let t = (self.center - origin).dot(dir) / dir.length_squared();
+            let q = origin + dir * t - self.center;
+            let s = self.subdiv;
+            let cell =
+                |x: f32, x0: f32, inv: f32| (((x - x0) * inv).floor().max(0.0) as usize).min(s - 1);
+            let su = cell(q.dot(self.right), self.uv0[0], self.inv[0]);
+            let sv = cell(q.dot(self.up), self.uv0[1], self.inv[1]);
+            self.rho[sv * s + su]
+        };
+        rho * (chord - delta).max(0.0)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

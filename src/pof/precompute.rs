@@ -25,7 +25,12 @@ use glam::DVec3;
 pub const MAX_BASES: usize = crate::tf::MAX_BASES;
 
 /// Sub-cells per voxel of the lower-bound field.
-pub const FIELD_RES: usize = 2;
+pub const FIELD_RES: usize = 1;
+
+/// Spacing of precompute rays in the view plane, in units of the smallest voxel spacing.
+/// Each ray's bound covers a tube ±1 cell wide around it (the 3×3 slab minimum), so rays
+/// two cells apart leave no line unbounded between them.
+pub const RAY_PITCH: f64 = 2.0;
 
 /// Precompute rays must cross the brick for at least this fraction of its smallest edge.
 pub const CHORD_PRE: f64 = 0.2;
@@ -129,8 +134,8 @@ pub fn brick_pof(
             let (right, up) = view_frame(d);
             let [u0, u1, v0, v1] = footprint_uv(lo_w, hi_w, right, up);
             let (du, dv) = ((u1 - u0) / subdiv as f64, (v1 - v0) / subdiv as f64);
-            let nu = ((u1 - u0) / ds).ceil().max(1.0) as usize;
-            let nvv = ((v1 - v0) / ds).ceil().max(1.0) as usize;
+            let nu = ((u1 - u0) / (ds * RAY_PITCH)).ceil().max(1.0) as usize;
+            let nvv = ((v1 - v0) / (ds * RAY_PITCH)).ceil().max(1.0) as usize;
             best.iter_mut().for_each(|b| *b = f32::MAX);
             let axis = field.principal(d, spacing);
             let fine = spacing / FIELD_RES as f64;
@@ -313,8 +318,8 @@ struct SlabField {
     /// Cells per axis.
     n: [usize; 3],
     bases: usize,
-    /// Per principal axis a: per cell, per basis, the min of σ_lb over the 2×2 cells
-    /// (transverse to a) starting at that cell: `min2[a][cell * bases + basis]`.
+    /// Per principal axis a: per cell, per basis, the min of σ_lb over the 3×3 cells
+    /// (transverse to a) centred on that cell: `min2[a][cell * bases + basis]`.
     min2: [Vec<f32>; 3],
 }
 
@@ -391,11 +396,13 @@ impl SlabField {
                         let cell = [x, y, z];
                         for k in 0..bases {
                             let mut m = f32::MAX;
-                            for (db, dc) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                                let mut q = cell;
-                                q[b] = (q[b] + db).min(n[b] - 1);
-                                q[c] = (q[c] + dc).min(n[c] - 1);
-                                m = m.min(at(q, k));
+                            for db in -1i64..=1 {
+                                for dc in -1i64..=1 {
+                                    let mut q = cell;
+                                    q[b] = (q[b] as i64 + db).clamp(0, n[b] as i64 - 1) as usize;
+                                    q[c] = (q[c] as i64 + dc).clamp(0, n[c] as i64 - 1) as usize;
+                                    m = m.min(at(q, k));
+                                }
                             }
                             out[((z * n[1] + y) * n[0] + x) * bases + k] = m;
                         }
@@ -420,7 +427,9 @@ impl SlabField {
         }
     }
 
-    /// Lower bound of each basis' optical depth along the ray over [t0, t1].
+    /// Lower bound of each basis' optical depth along the ray over [t0, t1]: per slab of
+    /// cells along axis `a`, the segment's length times the 3×3 minimum around the cell of
+    /// its midpoint (the segment moves at most ½ cell sideways from it each way).
     #[allow(clippy::too_many_arguments)]
     fn integrate(
         &self,
@@ -433,46 +442,46 @@ impl SlabField {
         out: &mut [f32],
     ) {
         let (b, c) = ((a + 1) % 3, (a + 2) % 3);
-        let q0 = (origin + dir * t0) / spacing;
-        let q1 = (origin + dir * t1) / spacing;
-        // Parameterise by the a-coordinate: world length per unit of a.
-        let da = (q1[a] - q0[a]).abs().max(1e-12);
-        let len_per_a = (t1 - t0) / da;
-        let (xa0, xa1) = (q0[a].min(q1[a]), q0[a].max(q1[a]));
-        let at = |x: f64| {
-            let f = (x - q0[a]) / (q1[a] - q0[a]);
-            (q0[b] + (q1[b] - q0[b]) * f, q0[c] + (q1[c] - q0[c]) * f)
-        };
-        let mut acc = [0f64; MAX_BASES];
-        let k0 = (xa0.floor() as i64 - self.c0[a]).max(0);
-        let k1 = ((xa1.ceil() as i64) - self.c0[a]).min(self.n[a] as i64);
+        let p0 = (origin + dir * t0) / spacing;
+        let p1 = (origin + dir * t1) / spacing;
+        let (qs, qe) = if p0[a] <= p1[a] { (p0, p1) } else { (p1, p0) };
+        let span = (qe[a] - qs[a]).max(1e-12);
+        let len_per_a = ((t1 - t0) / span) as f32;
+        let (gb, gc) = (
+            ((qe[b] - qs[b]) / span) as f32,
+            ((qe[c] - qs[c]) / span) as f32,
+        );
+        // Cell-relative coordinates in f32: a brick spans a few dozen cells.
+        let (sa, sb, sc) = (
+            (qs[a] - self.c0[a] as f64) as f32,
+            (qs[b] - self.c0[b] as f64) as f32,
+            (qs[c] - self.c0[c] as f64) as f32,
+        );
+        let ea = (qe[a] - self.c0[a] as f64) as f32;
+        let mut acc = [0f32; MAX_BASES];
+        let k0 = (sa.floor() as i64).max(0) as usize;
+        let k1 = (ea.ceil() as i64).clamp(0, self.n[a] as i64) as usize;
         let m2 = &self.min2[a];
+        let stride = [1, self.n[0], self.n[0] * self.n[1]];
+        let (nb, nc) = ((self.n[b] - 1) as f32, (self.n[c] - 1) as f32);
+        let bases = self.bases;
         for k in k0..k1 {
-            let s0 = (self.c0[a] + k) as f64;
-            let (x0, x1) = (s0.max(xa0), (s0 + 1.0).min(xa1));
+            let kf = k as f32;
+            let (x0, x1) = (kf.max(sa), (kf + 1.0).min(ea));
             if x1 <= x0 {
                 continue;
             }
-            let (pb0, pc0) = at(x0);
-            let (pb1, pc1) = at(x1);
-            let cb = ((pb0.min(pb1)).floor() as i64 - self.c0[b]).clamp(0, self.n[b] as i64 - 1)
-                as usize;
-            let cc = ((pc0.min(pc1)).floor() as i64 - self.c0[c]).clamp(0, self.n[c] as i64 - 1)
-                as usize;
-            let mut cell = [0usize; 3];
-            cell[a] = k as usize;
-            cell[b] = cb;
-            cell[c] = cc;
-            let ci = (cell[2] * self.n[1] + cell[1]) * self.n[0] + cell[0];
+            let mid = 0.5 * (x0 + x1) - sa;
+            let cb = (sb + gb * mid).floor().clamp(0.0, nb) as usize;
+            let cc = (sc + gc * mid).floor().clamp(0.0, nc) as usize;
+            let ci = k * stride[a] + cb * stride[b] + cc * stride[c];
             let w = (x1 - x0) * len_per_a;
-            for kk in 0..self.bases {
-                let s = m2[ci * self.bases + kk];
-                acc[kk] += s as f64 * w;
+            let cell = &m2[ci * bases..(ci + 1) * bases];
+            for (acc, &s) in acc.iter_mut().zip(cell) {
+                *acc += s * w;
             }
         }
-        for kk in 0..self.bases {
-            out[kk] = acc[kk] as f32;
-        }
+        out[..bases].copy_from_slice(&acc[..bases]);
     }
 }
 

@@ -1,0 +1,262 @@
+//! POFs are conservative, and culling with them changes no pixel by more than 1 − T.
+//!
+//! These tests draw random off-grid views and compare the POF's claim with the optical
+//! depth the renderer really accumulates — the quantity culling relies on — ray by ray.
+
+mod common;
+
+use common::*;
+use glam::DVec3;
+use pofvol::camera::Projection;
+use pofvol::pof::precompute::slab;
+use pofvol::pof::{self, Combine, Encoding, PofOptions, PofStore, ViewGrid};
+use pofvol::raycast::Sampler;
+use pofvol::render::{CasterKind, CullMode, FrameSettings};
+use pofvol::tf::{BasisTables, TableAxis, TfFamily};
+use pofvol_bricks::Store;
+use std::path::Path;
+
+fn precompute(store: &Path, tf: &TfFamily, encoding: Encoding, out: &Path) -> PofStore {
+    let s = Store::open(store).unwrap();
+    let opts = PofOptions {
+        views: ViewGrid {
+            n_theta: 36,
+            n_phi: 36,
+        },
+        encoding,
+        sets: true,
+        subdiv: 2,
+    };
+    with_threads(2, || pof::precompute(&s, tf, opts, out, &|_| {})).unwrap();
+    PofStore::open(out, &s, tf).unwrap()
+}
+
+/// Counts rays where a POF claims more optical depth than the renderer accumulates.
+fn violations(store_path: &Path, tf: &TfFamily, pofs: &PofStore, seed: u64) -> (usize, usize, f64) {
+    let store = Store::open(store_path).unwrap();
+    let g = *store.grid();
+    let spacing = DVec3::from_array(store.header().spacing);
+    let tables = BasisTables::new(tf, TableAxis::for_store(store.header()));
+    let mut rng = Rng(seed);
+    let ones = vec![1.0; tf.bases.len()];
+    let ids: Vec<u32> = (0..g.len() as u32)
+        .filter(|&id| !tables.empty(&ones, store.entry(id).min, store.entry(id).max))
+        .collect();
+    let (mut raw, mut vals, mut near) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut bad, mut checked, mut claimed) = (0, 0, 0.0);
+    for _ in 0..120 {
+        let id = ids[(rng.next_u64() % ids.len() as u64) as usize];
+        store.read_brick_f32(id, &mut raw, &mut vals).unwrap();
+        let c = g.coords(id);
+        let ob = g.owned_box(c);
+        let o = g.origin(c);
+        let block = Sampler {
+            data: &vals,
+            size: [g.padded(); 3],
+            base: [0, 1, 2].map(|a| o[a] as f32 - g.apron as f32),
+            lo: [0, 1, 2].map(|a| ob[a].0 as f32),
+            hi: [0, 1, 2].map(|a| ob[a].1 as f32),
+            hi_inclusive: [0, 1, 2].map(|a| ob[a].2),
+        };
+        let lo = DVec3::new(ob[0].0, ob[1].0, ob[2].0) * spacing;
+        let hi = DVec3::new(ob[0].1, ob[1].1, ob[2].1) * spacing;
+        for _ in 0..3 {
+            // Random weights, random off-grid view, random sample phase.
+            let k: Vec<f64> = (0..tf.bases.len()).map(|_| 0.2 + 3.0 * rng.f64()).collect();
+            let (t, p) = rng.view();
+            let (t, p) = (t.to_radians(), p.to_radians());
+            let d = DVec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos());
+            let delta = 0.5 * spacing.min_element();
+            let table = tables.combine(&k, delta);
+            for combine in [Combine::Bound] {
+                let bound = pofs.bound(id, &k, d, combine, lo, hi, &mut near);
+                let (right, up) = pof::views::view_frame(d);
+                let center = (lo + hi) * 0.5;
+                let r = (hi - lo).length() * 0.5;
+                for _ in 0..40 {
+                    let (u, v) = ((rng.f64() * 2.0 - 1.0) * r, (rng.f64() * 2.0 - 1.0) * r);
+                    let origin = center + right * u + up * v + d * (r + 1.0);
+                    let dir = -d;
+                    let Some((t0, t1)) = slab(origin, dir, lo, hi) else {
+                        continue;
+                    };
+                    let chord = (t1 - t0) as f32;
+                    let credit =
+                        bound.credit(origin.as_vec3(), dir.as_vec3(), chord, delta as f32) as f64;
+                    if credit <= 0.0 {
+                        continue;
+                    }
+                    // The renderer's own optical depth on this line: its samples in the
+                    // brick, through its own per-sample transmittance table.
+                    let phase = rng.f64();
+                    let mut depth = 0f64;
+                    let n0 = (t0 / delta).floor() as i64 - 1;
+                    let n1 = (t1 / delta).ceil() as i64 + 1;
+                    for n in n0..=n1 {
+                        let q = (origin + dir * ((n as f64 + phase) * delta)) / spacing;
+                        let q = [q.x as f32, q.y as f32, q.z as f32];
+                        if block.owns(q) {
+                            depth -= (table.lookup(block.sample(q))[0] as f64).ln();
+                        }
+                    }
+                    checked += 1;
+                    claimed += credit / depth.max(1e-12);
+                    if credit > depth * (1.0 + 1e-4) + 1e-5 {
+                        bad += 1;
+                        if bad <= 3 {
+                            eprintln!("brick {id} view ({:.1},{:.1}) ray ({u:.2},{v:.2}) chord {chord:.2}: claims {credit:.4}, has {depth:.4}", t.to_degrees(), p.to_degrees());
+                        }
+                    }
+                }
+            }
+        }
+    }
+    (bad, checked, claimed / checked.max(1) as f64)
+}
+
+#[test]
+fn pofs_never_claim_more_than_the_renderer_accumulates() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(store) = cthead(dir.path()) else {
+        return;
+    };
+    let tf = cthead_tf();
+    for encoding in [Encoding::Table, Encoding::Poly] {
+        let pofs = precompute(&store, &tf, encoding, &dir.path().join("ct.pof"));
+        let (bad, checked, tight) = violations(&store, &tf, &pofs, 5);
+        eprintln!("{encoding:?}: {bad} violations in {checked} rays with a claim; mean claim/actual {tight:.3}");
+        assert!(
+            checked > 500,
+            "too few rays with a claim ({checked}) to mean anything"
+        );
+        assert_eq!(bad, 0, "{encoding:?}: {bad} of {checked} rays over-claimed");
+    }
+}
+
+/// Culled against unculled: no pixel may move by more than 1 − T (+2/255 rounding).
+fn culling_error(
+    store: &Path,
+    tf: &TfFamily,
+    pof: &Path,
+    views: usize,
+    weights: &[Vec<f64>],
+    seed: u64,
+) -> (f32, usize, usize) {
+    let r = renderer(store, tf, Some(pof), 2);
+    let mut rng = Rng(seed);
+    let (mut worst, mut culled_pof, mut culled_exact) = (0f32, 0, 0);
+    for v in 0..views {
+        let (t, p) = rng.view();
+        let proj = if v % 2 == 0 {
+            Projection::Ortho
+        } else {
+            Projection::Perspective { fov: 30.0 }
+        };
+        let cam = camera(&r, t, p, proj, 128, 128);
+        for k in weights {
+            let s = |cull| FrameSettings {
+                cull,
+                caster: CasterKind::Simd,
+                ..FrameSettings::default()
+            };
+            let (none, _) = r.render(&cam, k, &s(CullMode::None)).unwrap();
+            let (pofimg, st) = r.render(&cam, k, &s(CullMode::Pof)).unwrap();
+            let (_, ex) = r.render(&cam, k, &s(CullMode::Exact)).unwrap();
+            worst = worst.max(max_abs(&none, &pofimg));
+            culled_pof += st.bricks_culled;
+            culled_exact += ex.bricks_culled;
+            assert!(
+                pofimg
+                    .pixels
+                    .iter()
+                    .all(|p| p.iter().all(|c| c.is_finite())),
+                "k {k:?}: non-finite pixels"
+            );
+        }
+    }
+    (worst, culled_pof, culled_exact)
+}
+
+#[test]
+fn pof_culling_changes_no_pixel_beyond_the_threshold_on_real_ct() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(store) = cthead(dir.path()) else {
+        return;
+    };
+    let tf = cthead_tf();
+    let pof_path = dir.path().join("ct.pof");
+    precompute(&store, &tf, Encoding::Table, &pof_path);
+    let mut rng = Rng(99);
+    let mut weights: Vec<Vec<f64>> = (0..2)
+        .map(|_| vec![0.3 + 3.0 * rng.f64(), 0.3 + 3.0 * rng.f64()])
+        .collect();
+    // The extremes of equation 3: images stay finite and culling stays within 1 − T.
+    weights.push(vec![1e4, 1e4]);
+    weights.push(vec![1e-4, 1e4]);
+    weights.push(vec![1e-4, 1e-4]);
+    let (worst, pof_culled, exact_culled) = culling_error(&store, &tf, &pof_path, 4, &weights, 3);
+    eprintln!("max pixel change {worst:.4}; POF culled {pof_culled}, exact culled {exact_culled}");
+    assert!(
+        worst <= 0.05 + 2.0 / 255.0,
+        "culling changed a pixel by {worst}"
+    );
+    assert!(pof_culled > 0, "POF culling culled nothing");
+}
+
+#[test]
+fn pof_culling_matches_the_oracle_on_an_opaque_block() {
+    // A solid occluder: per-brick minima are tight, so POF culling should cull (nearly)
+    // everything the exact oracle does.
+    let dir = tempfile::tempdir().unwrap();
+    let store = analytic_store(dir.path(), [64, 64, 64], 16, |x, y, z| {
+        150.0 + 40.0 * ((x * 0.2).sin() * (y * 0.3).cos() * (z * 0.1).sin())
+    });
+    let tf = TfFamily::parse(r#"{"bases": [{"opacity": [[100, 0.3], [255, 0.3]]}]}"#).unwrap();
+    let pof_path = dir.path().join("b.pof");
+    precompute(&store, &tf, Encoding::Table, &pof_path);
+    let (worst, pof_culled, exact_culled) =
+        culling_error(&store, &tf, &pof_path, 4, &[vec![1.0]], 8);
+    eprintln!(
+        "opaque block: max change {worst:.4}; POF culled {pof_culled}, exact culled {exact_culled}"
+    );
+    assert!(worst <= 0.05 + 2.0 / 255.0);
+    assert!(
+        pof_culled as f64 >= 0.9 * exact_culled as f64,
+        "POF {pof_culled} vs exact {exact_culled}"
+    );
+}
+
+#[test]
+fn equation_3_is_linear_in_k_at_the_extremes() {
+    let dir = tempfile::tempdir().unwrap();
+    let store_path = analytic_store(dir.path(), [40, 40, 40], 16, |x, y, _| 100.0 + 2.0 * x + y);
+    let tf = TfFamily::parse(
+        r#"{"bases": [{"opacity": [[90, 0.2], [200, 0.2]]}, {"opacity": [[100, 0.999999], [255, 0.999999]]}]}"#,
+    )
+    .unwrap();
+    let pofs = precompute(&store_path, &tf, Encoding::Table, &dir.path().join("x.pof"));
+    let store = Store::open(&store_path).unwrap();
+    let (mut near, mut one, mut scaled) = (Vec::new(), Vec::new(), Vec::new());
+    let d = DVec3::new(0.3, -0.5, 0.8).normalize();
+    let mut nonzero = 0;
+    for id in 0..store.grid().len() as u32 {
+        for basis in 0..2 {
+            let mut k = vec![0.0; 2];
+            k[basis] = 1.0;
+            pofs.depths(id, &k, d, Combine::Bound, &mut near, &mut one);
+            for factor in [1e-4, 1e4, 1e30] {
+                k[basis] = factor;
+                pofs.depths(id, &k, d, Combine::Bound, &mut near, &mut scaled);
+                for (a, b) in one.iter().zip(&scaled) {
+                    assert!(b.is_finite(), "k = {factor}: depth {b}");
+                    assert!(
+                        (b - a * factor).abs() <= 1e-12 * b.abs().max(1e-300),
+                        "{b} vs {a}·{factor}"
+                    );
+                    nonzero += (*a > 0.0) as usize;
+                }
+            }
+        }
+    }
+    assert!(nonzero > 0);
+}
