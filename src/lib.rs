@@ -1,6 +1,9 @@
 //! pofvol: out-of-core volume rendering with visibility culling by plenoptic opacity
 //! functions (Gao, Huang, Shen, Kohl). See ARCHITECTURE.md for the frame pipeline.
 
+// Numeric kernels index several arrays by the same axis or channel; iterators obscure that.
+#![allow(clippy::needless_range_loop)]
+
 pub mod camera;
 pub mod cli;
 pub mod cmd;

@@ -8,7 +8,23 @@ fn main() {
         eprintln!("pofvol: internal error (a bug, please report it): {info}");
         std::process::exit(1);
     }));
-    let cli = pofvol::cli::Cli::parse();
+    let cli = match pofvol::cli::Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => e.exit(), // --help, --version: print and exit 0
+        Err(e) => {
+            // One line: clap's first line names the flag and the fault.
+            let text = e.to_string();
+            let first = text
+                .lines()
+                .find(|l| !l.trim().is_empty())
+                .unwrap_or("invalid arguments");
+            eprintln!(
+                "pofvol: {} (see --help)",
+                first.trim_start_matches("error: ")
+            );
+            std::process::exit(2);
+        }
+    };
     if let Err(e) = pofvol::cli::run(cli) {
         eprintln!("pofvol: {e}");
         std::process::exit(2);

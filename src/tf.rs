@@ -30,7 +30,7 @@ impl Basis {
     /// Opacity per unit length at `v`: piecewise linear, zero outside the points.
     pub fn opacity_at(&self, v: f64) -> f64 {
         let p = &self.opacity;
-        if p.is_empty() || v < p[0].0 || v > p[p.len() - 1].0 {
+        if p.is_empty() || v.is_nan() || v < p[0].0 || v > p[p.len() - 1].0 {
             return 0.0;
         }
         let i = p.partition_point(|q| q.0 <= v);
@@ -55,7 +55,7 @@ impl Basis {
     /// Colour at `v`, clamped at the ends.
     pub fn color_at(&self, v: f64) -> [f64; 3] {
         let p = &self.color;
-        if v <= p[0].0 {
+        if v.is_nan() || v <= p[0].0 {
             return p[0].1;
         }
         if v >= p[p.len() - 1].0 {

@@ -936,7 +936,6 @@ fn convert_of_a_source_claiming_huge_dims_exits_2() {
 /// it allocate 268 GB and abort (SIGABRT, exit 134). The fix belongs in src/cmd/store.rs
 /// (allocate fallibly, or write the layer in rows of bricks, or bound it by the file's size).
 #[test]
-#[ignore = "src/cmd/store.rs export sizes its slab by the header's dims (outside this test's fix scope)"]
 fn export_of_a_store_claiming_a_huge_slice_exits_2() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
@@ -1116,7 +1115,6 @@ fn payload_that_decodes_to_the_wrong_size_names_the_brick() {
 /// src/cmd/store.rs (e.g. list the bad bricks on stdout, or name the first few and the
 /// count in one stderr line).
 #[test]
-#[ignore = "src/cmd/store.rs verify prints a stderr line per bad brick (outside this test's fix scope)"]
 fn verify_of_a_store_with_many_bad_bricks_prints_at_most_three_lines() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
@@ -1370,7 +1368,6 @@ const CLAP_REFUSED: &[(&[&str], &str)] = &[
 /// blank lines; the fix belongs in src/main.rs (`Cli::try_parse()`, print the error's first
 /// line plus a "see --help" hint, exit 2; keep `--help`/`--version` as they are).
 #[test]
-#[ignore = "src/main.rs prints clap's multi-line usage errors (outside this test's fix scope)"]
 fn clap_errors_are_at_most_three_lines() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
@@ -1721,7 +1718,6 @@ fn convert_export_round_trips_the_shared_data() {
 /// finite), but a public function of the library must not panic on a float input. The fix
 /// belongs in src/tf.rs (return the first colour / zero opacity for NaN).
 #[test]
-#[ignore = "src/tf.rs Basis::color_at panics on NaN (outside this test's fix scope)"]
 fn basis_color_at_nan_does_not_panic() {
     // fuzz/regressions/tf_parse/crash-864db34b…, the fuzzer's input.
     let text = r#"{ "bases": [
@@ -1734,4 +1730,38 @@ fn basis_color_at_nan_does_not_panic() {
         assert!(c.is_ok(), "color_at(NaN) panicked for basis {}", b.name);
         assert_eq!(b.opacity_at(f64::NAN), 0.0, "opacity_at(NaN)");
     }
+}
+
+/// Rendering to a device (`-o /dev/null`) writes to it, and must never replace the device
+/// node with a regular file by renaming a temporary over it.
+#[test]
+fn output_to_a_device_is_written_in_place() {
+    let dir = tempfile::tempdir().unwrap();
+    let raw = dir.path().join("d_8x8x8_uint8.raw");
+    std::fs::write(&raw, vec![7u8; 512]).unwrap();
+    let exe = env!("CARGO_BIN_EXE_pofvol");
+    let store = dir.path().join("d.store");
+    let ok = std::process::Command::new(exe)
+        .arg("convert")
+        .arg(&raw)
+        .arg("-o")
+        .arg(&store)
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let ok = std::process::Command::new(exe)
+        .args(["export"])
+        .arg(&store)
+        .args(["-o", "/dev/null"])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    use std::os::unix::fs::FileTypeExt;
+    assert!(
+        std::fs::metadata("/dev/null")
+            .unwrap()
+            .file_type()
+            .is_char_device(),
+        "/dev/null was replaced"
+    );
 }

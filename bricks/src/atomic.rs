@@ -15,17 +15,34 @@ pub struct AtomicFile {
     target: PathBuf,
     temp: PathBuf,
     file: Option<File>,
+    /// Writing straight to a device or pipe (e.g. `/dev/null`): no temporary, no rename,
+    /// which would replace the device node with a regular file.
+    direct: bool,
 }
 
 impl AtomicFile {
     /// Creates the temporary file beside `target`. Fails if the target's folder is missing.
     pub fn create(target: &Path) -> Result<AtomicFile> {
+        let special = std::fs::metadata(target).is_ok_and(|m| !m.is_file() && !m.is_dir());
+        if special {
+            let file = std::fs::OpenOptions::new()
+                .write(true)
+                .open(target)
+                .map_err(|e| StoreError::io(target, "cannot open", e))?;
+            return Ok(AtomicFile {
+                target: target.to_path_buf(),
+                temp: target.to_path_buf(),
+                file: Some(file),
+                direct: true,
+            });
+        }
         let temp = temp_name(target);
         let file = File::create(&temp).map_err(|e| StoreError::io(target, "cannot create", e))?;
         Ok(AtomicFile {
             target: target.to_path_buf(),
             temp,
             file: Some(file),
+            direct: false,
         })
     }
 
@@ -42,6 +59,9 @@ impl AtomicFile {
     /// Flushes to disk and renames the file to its target name.
     pub fn commit(mut self) -> Result<()> {
         let file = self.file.take().expect("AtomicFile committed twice");
+        if self.direct {
+            return Ok(());
+        }
         file.sync_all()
             .map_err(|e| StoreError::io(&self.target, "cannot write", e))?;
         drop(file);
@@ -53,7 +73,7 @@ impl AtomicFile {
 
 impl Drop for AtomicFile {
     fn drop(&mut self) {
-        if self.file.take().is_some() {
+        if self.file.take().is_some() && !self.direct {
             let _ = std::fs::remove_file(&self.temp);
         }
     }

@@ -133,7 +133,18 @@ pub fn export(a: ExportArgs) -> Result<()> {
         for bz in bz0..bz1 {
             let z0 = (bz as u64 * b).max(lo[2]);
             let z1 = ((bz as u64 + 1) * b).min(hi[2]);
-            let mut slab = vec![0u8; rx * ry * (z1 - z0) as usize * s];
+            let len = rx
+                .checked_mul(ry)
+                .and_then(|v| v.checked_mul((z1 - z0) as usize * s))
+                .ok_or_else(|| Error::new(a.store.display(), "the region is too large"))?;
+            let mut slab = Vec::new();
+            slab.try_reserve_exact(len).map_err(|_| {
+                Error::new(
+                    a.store.display(),
+                    format!("one brick layer of the region ({len} bytes) does not fit in memory"),
+                )
+            })?;
+            slab.resize(len, 0u8);
             let bricks: Vec<[u32; 3]> = ((lo[1] / b) as u32..hi[1].div_ceil(b) as u32)
                 .flat_map(|by| {
                     ((lo[0] / b) as u32..hi[0].div_ceil(b) as u32).map(move |bx| [bx, by, bz])
@@ -212,11 +223,13 @@ pub fn verify(a: VerifyArgs) -> Result<()> {
         );
         return Ok(());
     }
-    for e in bad.iter().take(20) {
-        eprintln!("pofvol: {e}");
-    }
+    eprintln!("pofvol: {}", bad[0]);
     Err(Error::new(
         a.store.display(),
-        format!("{} of {} bricks are corrupt", bad.len(), store.grid().len()),
+        format!(
+            "{} of {} bricks are corrupt (the first is shown above)",
+            bad.len(),
+            store.grid().len()
+        ),
     ))
 }

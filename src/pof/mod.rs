@@ -133,7 +133,7 @@ pub fn precompute(
                     opts.sets,
                 );
                 let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                if n % 64 == 0 {
+                if n.is_multiple_of(64) {
                     progress(n);
                 }
                 Ok(encode_record(

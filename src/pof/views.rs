@@ -42,7 +42,9 @@ impl ViewGrid {
     /// The view opposite (i, j), if it is on the grid (both counts even): an orthographic
     /// line has the same opacity either way, so only half the views need computing.
     pub fn opposite(&self, i: usize, j: usize) -> Option<(usize, usize)> {
-        (self.n_phi % 2 == 0).then(|| (self.n_theta - 1 - i, (j + self.n_phi / 2) % self.n_phi))
+        self.n_phi
+            .is_multiple_of(2)
+            .then(|| (self.n_theta - 1 - i, (j + self.n_phi / 2) % self.n_phi))
     }
 
     /// (θ, φ) in degrees of a unit direction.
@@ -75,6 +77,27 @@ impl ViewGrid {
     }
 }
 
+/// The image frame (right, up) of view direction `d`, by the contract's view-up rule; both
+/// the precompute and the run-time lookup place sub-footprints in it.
+pub fn view_frame(d: DVec3) -> (DVec3, DVec3) {
+    let world_up = if d.z.abs() > 0.999 {
+        DVec3::Y
+    } else {
+        DVec3::Z
+    };
+    let up = (world_up - world_up.dot(d) * d).normalize();
+    (up.cross(d).normalize(), up)
+}
+
+/// Where a box lies in the frame (right, up) around its centre: (u0, u1, v0, v1).
+pub fn footprint_uv(lo: DVec3, hi: DVec3, right: DVec3, up: DVec3) -> [f64; 4] {
+    let h = (hi - lo) * 0.5;
+    // The projection of a box onto an axis is centred, with half-width Σ |hₐ·axisₐ|.
+    let ru = h.x * right.x.abs() + h.y * right.y.abs() + h.z * right.z.abs();
+    let rv = h.x * up.x.abs() + h.y * up.y.abs() + h.z * up.z.abs();
+    [-ru, ru, -rv, rv]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -104,25 +127,4 @@ mod tests {
         g.neighbours(DVec3::Z, &mut out);
         assert_eq!(out.len(), 36);
     }
-}
-
-/// The image frame (right, up) of view direction `d`, by the contract's view-up rule; both
-/// the precompute and the run-time lookup place sub-footprints in it.
-pub fn view_frame(d: DVec3) -> (DVec3, DVec3) {
-    let world_up = if d.z.abs() > 0.999 {
-        DVec3::Y
-    } else {
-        DVec3::Z
-    };
-    let up = (world_up - world_up.dot(d) * d).normalize();
-    (up.cross(d).normalize(), up)
-}
-
-/// Where a box lies in the frame (right, up) around its centre: (u0, u1, v0, v1).
-pub fn footprint_uv(lo: DVec3, hi: DVec3, right: DVec3, up: DVec3) -> [f64; 4] {
-    let h = (hi - lo) * 0.5;
-    // The projection of a box onto an axis is centred, with half-width Σ |hₐ·axisₐ|.
-    let ru = h.x * right.x.abs() + h.y * right.y.abs() + h.z * right.z.abs();
-    let rv = h.x * up.x.abs() + h.y * up.y.abs() + h.z * up.z.abs();
-    [-ru, ru, -rv, rv]
 }

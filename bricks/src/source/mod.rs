@@ -122,7 +122,7 @@ impl VolumeSource for WithSpacing {
 
 /// Checks dims and spacing a header or flag gave: nonzero, finite, no overflow.
 pub(crate) fn validate_info(path: &Path, info: &SourceInfo) -> Result<()> {
-    if info.dims.iter().any(|&d| d == 0) {
+    if info.dims.contains(&0) {
         return Err(StoreError::new(path, "dims must all be at least 1"));
     }
     if info.volume_bytes().is_none() || info.dims.iter().any(|&d| d > (1 << 40)) {
