@@ -27,7 +27,7 @@ fn precompute(store: &Path, tf: &TfFamily, encoding: Encoding, out: &Path) -> Po
         sets: true,
         subdiv: 2,
     };
-    with_threads(2, || pof::precompute(&s, tf, opts, out, &|_| {})).unwrap();
+    with_threads(2, || pof::precompute(&s, tf, opts, out, &|_, _| {})).unwrap();
     PofStore::open(out, &s, tf).unwrap()
 }
 

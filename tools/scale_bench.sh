@@ -23,7 +23,8 @@
 # Environment (all optional):
 #   BIN=path/to/pofvol   TF=../shared/peers/tf/cthead.json   OUT=/work/scale/DIMS
 #   STEPS="synth info pof pof1 pof10 none1 none10"   LIMIT_STEPS="$STEPS"
-#   SUBDIV=1  SIZE=512x512  FRAMES=10  THETA=90  PHI=-90  THREADS=(all)
+#   STORE=path of the store (default OUT/phantom.store)
+#   POF=path of the POF file (default STORE.pof)   SUBDIV=1  SIZE=512x512  FRAMES=10  THETA=90  PHI=-90  THREADS=(all)
 #   KEEP=1 (reuse an existing store / .pof instead of failing on synth/pof when STEPS omits them)
 #   NO_DROP=1 (skip drop_caches; the "cold" figures are then not cold)
 # Output: OUT/<step>.{stdout,stderr,time,io,cg} per step, OUT/summary.md (table), OUT/summary.json.
@@ -56,7 +57,8 @@ LIMIT_STEPS=${LIMIT_STEPS:-$STEPS}
 SUBDIV=${SUBDIV:-1} SIZE=${SIZE:-512x512} FRAMES=${FRAMES:-10}
 THETA=${THETA:-90} PHI=${PHI:--90}
 THREADS_ARG=(); [ -n "${THREADS:-}" ] && THREADS_ARG=(--threads "$THREADS")
-STORE=$OUT/phantom.store
+STORE=${STORE:-$OUT/phantom.store}
+POF=${POF:-$STORE.pof}
 mkdir -p "$OUT"
 [ -x "$BIN" ] || { echo "scale_bench: no binary at $BIN" >&2; exit 2; }
 [ -x /usr/bin/time ] || { echo "scale_bench: /usr/bin/time missing (apt-get install time)" >&2; exit 2; }
@@ -147,10 +149,10 @@ render() { # STEP CULL FRAMES
     local step=$1 cull=$2 frames=$3
     drop_caches | tee -a "$OUT/commands.log"
     run "$step" "$BIN" render "$STORE" --tf "$TF" --theta "$THETA" --phi "$PHI" --size "$SIZE" \
-        --cull "$cull" --cache-mb "$CACHE_MB" --frames "$frames" "${THREADS_ARG[@]}" \
+        --cull "$cull" --pof "$POF" --cache-mb "$CACHE_MB" --frames "$frames" "${THREADS_ARG[@]}" \
         -o "$OUT/$step.png" --stats "$OUT/$step.json"
     # what of the store / POF file the page cache holds afterwards (a lower bound on what was read)
-    fincore -b -n -o RES,FILE "$STORE" "$STORE.pof" > "$OUT/$step.fincore" 2>/dev/null
+    fincore -b -n -o RES,FILE "$STORE" "$POF" > "$OUT/$step.fincore" 2>/dev/null
 }
 
 { echo "# scale_bench $DIMS limit=$MEMLIMIT ($CG_KIND) cache=$CACHE_MB views=$VIEWS subdiv=$SUBDIV size=$SIZE frames=$FRAMES"
@@ -161,7 +163,7 @@ for step in $STEPS; do
         synth) [ -e "$STORE" ] && rm -rf "$STORE" "$STORE.pof"
                run synth "$BIN" synth -o "$STORE" --dims "$DX" "$DY" "$DZ" --dtype u16;;
         info)  run info "$BIN" info "$STORE" --json;;
-        pof)   run pof "$BIN" pof "$STORE" --tf "$TF" --views "$VIEWS" --subdiv "$SUBDIV" "${THREADS_ARG[@]}" --json;;
+        pof)   run pof "$BIN" pof "$STORE" --tf "$TF" --views "$VIEWS" --subdiv "$SUBDIV" "${THREADS_ARG[@]}" -o "$POF" --json;;
         base)  drop_caches | tee -a "$OUT/commands.log"; run base "$BIN" --version;;
         pof1)  render pof1 pof 0;;
         pof10) render pof10 pof "$FRAMES";;
@@ -172,9 +174,9 @@ for step in $STEPS; do
 done
 
 # ---- summary --------------------------------------------------------------------------------
-DX=$DX DY=$DY DZ=$DZ OUT=$OUT STORE=$STORE CG_KIND=$CG_KIND MEMLIMIT=$MEMLIMIT CACHE_MB=$CACHE_MB VIEWS=$VIEWS python3 - <<'EOF'
+DX=$DX DY=$DY DZ=$DZ OUT=$OUT STORE=$STORE POF=$POF CG_KIND=$CG_KIND MEMLIMIT=$MEMLIMIT CACHE_MB=$CACHE_MB VIEWS=$VIEWS python3 - <<'EOF'
 import json, os, re
-out = os.environ["OUT"]; store = os.environ["STORE"]
+out = os.environ["OUT"]; store = os.environ["STORE"]; pofpath = os.environ["POF"]
 dx, dy, dz = (int(os.environ[k]) for k in ("DX", "DY", "DZ"))
 raw = dx * dy * dz * 2
 def rd(step, ext):
@@ -256,7 +258,7 @@ for step in ("pof1", "pof10", "none1", "none10"):
         for l in fc.split("\n"):
             if l.strip(): b, fn = l.split(None, 1); res[fn.strip()] = int(b)
         S[step]["fincore"] = res
-        row(f"{p}: page-cache resident after (store / .pof)", f"{res.get(store, 0)/MB:.1f} MB / {res.get(store + '.pof', 0)/MB:.1f} MB")
+        row(f"{p}: page-cache resident after (store / .pof)", f"{res.get(store, 0)/MB:.1f} MB / {res.get(pofpath, 0)/MB:.1f} MB")
     row(f"{p}: ms cull / io / raycast / composite", " / ".join(f(st.get(k)) for k in ("ms_cull", "ms_io", "ms_raycast", "ms_composite")))
     row(f"{p}: cache hits / misses, used MiB", f"{st.get('cache_hits')} / {st.get('cache_misses')}, {f((st.get('cache_used_bytes') or 0)/MiB)}")
     row(f"{p}: peak RSS / cgroup peak (incl. page cache) / failcnt / oom", f"{f((tv(step) or 0)/MiB)} MiB / {f(int(c.get('peak_bytes', 0) or 0)/MiB)} MiB / {c.get('failcnt', '—')} / {c.get('oom_kill', '—')}")

@@ -67,7 +67,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
             subdiv: 2,
         },
         &pof::default_path(&store_path),
-        &|_| {},
+        &|_, _| {},
     )?;
     println!("    {} bricks in {:.1} s", s.bricks, s.seconds);
     println!("3/4 rendering with POF culling");

@@ -45,7 +45,10 @@ pub fn pof(a: PofArgs) -> Result<()> {
                 subdiv: a.subdiv,
             },
             &out,
-            &|d| bar.set_position(d),
+            &|d, n| {
+                bar.set_length(n);
+                bar.set_position(d)
+            },
         )
     })??;
     bar.finish_and_clear();

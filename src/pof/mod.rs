@@ -88,7 +88,7 @@ pub fn precompute(
     tf: &TfFamily,
     opts: PofOptions,
     out: &Path,
-    progress: &(dyn Fn(u64) + Sync),
+    progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<PofSummary> {
     let started = std::time::Instant::now();
     let h = store.header();
@@ -134,7 +134,7 @@ pub fn precompute(
                 );
                 let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 if n.is_multiple_of(64) {
-                    progress(n);
+                    progress(n, ids.len() as u64);
                 }
                 Ok(encode_record(
                     &pof.table,

@@ -27,6 +27,9 @@ pub const MAX_BASES: usize = crate::tf::MAX_BASES;
 /// Sub-cells per voxel of the lower-bound field.
 pub const FIELD_RES: usize = 1;
 
+/// Relative spread of cell bounds below which a brick counts as homogeneous.
+pub const HOMOGENEOUS: f32 = 0.02;
+
 /// Spacing of precompute rays in the view plane, in units of the smallest voxel spacing.
 /// Each ray's bound covers a tube ±1 cell wide around it (the 3×3 slab minimum), so rays
 /// two cells apart leave no line unbounded between them.
@@ -118,6 +121,30 @@ pub fn brick_pof(
         };
     }
     let field = SlabField::new(data, geo, tables, mins);
+    // A brick whose cells all bound σ alike (within `HOMOGENEOUS`) needs no rays: the
+    // smallest cell bound is a lower bound of any ray's depth per unit chord, and no view
+    // could claim much more. Most bricks inside a body are like this.
+    if field
+        .range
+        .iter()
+        .all(|&(a, b)| a >= b * (1.0 - HOMOGENEOUS))
+    {
+        for k in 0..p {
+            table[k * ns * nv..(k + 1) * ns * nv].fill(field.range[k].0);
+        }
+        if let Some(sv) = set_vals.as_mut() {
+            for i in 0..p {
+                for m in 0..p {
+                    let at = (i * p + m) * ns * nv;
+                    sv[at..at + ns * nv].fill(field.range[m].0);
+                }
+            }
+        }
+        return BrickPof {
+            table,
+            sets: set_vals,
+        };
+    }
     let center = (lo_w + hi_w) * 0.5;
     let radius = (hi_w - lo_w).length() * 0.5 + ds;
     // Per sub-footprint and basis: the minimum, and (sets) all bases on that ray.
@@ -321,6 +348,8 @@ struct SlabField {
     /// Per principal axis a: per cell, per basis, the min of σ_lb over the 3×3 cells
     /// (transverse to a) centred on that cell: `min2[a][cell * bases + basis]`.
     min2: [Vec<f32>; 3],
+    /// Per basis, the smallest and largest cell σ_lb of the brick.
+    range: Vec<(f32, f32)>,
 }
 
 impl SlabField {
@@ -411,7 +440,21 @@ impl SlabField {
             }
             out
         });
-        SlabField { c0, n, bases, min2 }
+        let range = (0..bases)
+            .map(|k| {
+                sigma[k..]
+                    .iter()
+                    .step_by(bases)
+                    .fold((f32::MAX, 0f32), |(a, b), &x| (a.min(x), b.max(x)))
+            })
+            .collect();
+        SlabField {
+            c0,
+            n,
+            bases,
+            min2,
+            range,
+        }
     }
 
     /// The axis along which the ray advances fastest in voxel units: per slab of cells along
