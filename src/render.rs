@@ -12,7 +12,7 @@ use crate::raycast::{self, cast_scalar, PixelAcc, Sampler, VoxelRay};
 use crate::stats::FrameStats;
 use crate::tf::{BasisTables, FrameTable, TableAxis, TfFamily};
 use glam::DVec3;
-use pofvol_bricks::{BrickCache, Curve, DecodedBrick, Store};
+use pofvol_bricks::{Brick, BrickCache, Curve, DecodedBrick, Store};
 use rayon::prelude::*;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
@@ -90,14 +90,21 @@ pub(crate) struct PlacedBrick {
 }
 
 impl PlacedBrick {
-    pub(crate) fn sampler<'a>(&self, data: &'a [f32], p: usize) -> Sampler<'a> {
+    pub(crate) fn sampler<'a>(
+        &self,
+        brick: &'a Brick,
+        occupied: &'a [bool],
+        p: usize,
+    ) -> Sampler<'a> {
         Sampler {
-            data,
+            data: &brick.values,
             size: [p; 3],
             base: self.base,
             lo: self.lo,
             hi: self.hi,
             hi_inclusive: self.hi_inclusive,
+            occupied,
+            cells: brick.cells,
         }
     }
 }
@@ -464,6 +471,16 @@ impl Tiles {
         stats: &mut FrameStats,
     ) {
         let workers = stats.worker_samples.len();
+        // Which macro cells of each brick this frame's table can see.
+        let occupied: Vec<Vec<bool>> = data
+            .par_iter()
+            .map(|b| {
+                b.ranges
+                    .iter()
+                    .map(|&(mn, mx)| !ctx.table.transparent(mn, mx))
+                    .collect()
+            })
+            .collect();
         let per_tile: Vec<(u64, Vec<u64>)> = self
             .tiles
             .par_iter_mut()
@@ -478,7 +495,7 @@ impl Tiles {
                     let Some(r) = b.rect.intersect(&tile.rect) else {
                         continue;
                     };
-                    let sampler = b.sampler(&data[slot], padded);
+                    let sampler = b.sampler(&data[slot], &occupied[slot], padded);
                     let done_before = tile.done_in(r);
                     let n = match caster {
                         CasterKind::Scalar => cast_rect_scalar(ctx, tile, r, &sampler),

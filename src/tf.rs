@@ -12,6 +12,9 @@ use std::path::Path;
 /// Most bases a family may have.
 pub const MAX_BASES: usize = 8;
 
+/// Fewest table entries over an integer volume's value range.
+pub const MIN_INTEGER_ENTRIES: usize = 1024;
+
 /// Bins of the table over a float volume's value range.
 pub const F32_TABLE_BINS: usize = 4096;
 
@@ -238,21 +241,21 @@ pub struct TableAxis {
 }
 
 impl TableAxis {
-    /// The axis for a store: integers get one entry per value over the store's range (u8:
-    /// all 256); floats get `F32_TABLE_BINS` entries over [min, max].
+    /// The axis for a store: integer types get at least `MIN_INTEGER_ENTRIES` entries over
+    /// the store's value range, a whole number per value (casters read the nearest entry,
+    /// so this bounds the value error by 1/(2·scale)); floats get `F32_TABLE_BINS`.
     pub fn for_store(h: &Header) -> TableAxis {
         let (lo, hi) = (h.value_min as f64, h.value_max as f64);
         match h.dtype {
-            Dtype::U8 => TableAxis {
-                lo: 0.0,
-                scale: 1.0,
-                len: 256,
-            },
-            Dtype::U16 | Dtype::I16 => TableAxis {
-                lo: lo as f32,
-                scale: 1.0,
-                len: ((hi - lo) as usize + 1).max(2),
-            },
+            Dtype::U8 | Dtype::U16 | Dtype::I16 => {
+                let range = (hi - lo).max(1.0);
+                let scale = (MIN_INTEGER_ENTRIES as f64 / range).ceil().clamp(1.0, 16.0);
+                TableAxis {
+                    lo: lo as f32,
+                    scale: scale as f32,
+                    len: (range * scale) as usize + 1,
+                }
+            }
             Dtype::F32 => {
                 let span = (hi - lo).max(f64::MIN_POSITIVE);
                 let len = F32_TABLE_BINS;
@@ -387,9 +390,17 @@ impl BasisTables {
                 *out = [0.0, c[0] as f32, c[1] as f32, c[2] as f32];
             }
         }
+        let mut opaque_prefix = Vec::with_capacity(n + 1);
+        opaque_prefix.push(0u32);
+        for e in &entries {
+            opaque_prefix.push(opaque_prefix.last().unwrap() + (e[0] < 1.0) as u32);
+        }
+        let channels = [0, 1, 2, 3].map(|c| entries.iter().map(|e| e[c]).collect());
         FrameTable {
             axis: self.axis,
             entries,
+            opaque_prefix,
+            channels,
         }
     }
 }
@@ -402,17 +413,30 @@ pub struct FrameTable {
     pub axis: TableAxis,
     /// (exp(−σΔ), αr, αg, αb) per entry.
     pub entries: Vec<[f32; 4]>,
+    /// Prefix counts of entries that attenuate (transmittance < 1).
+    opaque_prefix: Vec<u32>,
+    /// The entries as four separate channels, for gathers in SIMD lanes.
+    pub channels: [Vec<f32>; 4],
 }
 
 impl FrameTable {
-    /// The entry at value `v`, linear between entries.
+    /// The entry nearest value `v`.
     #[inline]
     pub fn lookup(&self, v: f32) -> [f32; 4] {
-        let u = self.axis.coord(v);
-        let i = (u as usize).min(self.axis.len - 2);
-        let f = u - i as f32;
-        let (a, b) = (self.entries[i], self.entries[i + 1]);
-        [0, 1, 2, 3].map(|c| a[c] + (b[c] - a[c]) * f)
+        self.entries[self.index(v)]
+    }
+
+    /// Index of the entry nearest value `v` (the SIMD caster computes the same in lanes).
+    #[inline]
+    pub fn index(&self, v: f32) -> usize {
+        (self.axis.coord(v) + 0.5) as usize
+    }
+
+    /// Whether every value in [vmin, vmax] is a transparent sample (skippable).
+    pub fn transparent(&self, vmin: f32, vmax: f32) -> bool {
+        let a = self.index(vmin);
+        let b = self.index(vmax);
+        self.opaque_prefix[b + 1] == self.opaque_prefix[a]
     }
 }
 

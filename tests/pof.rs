@@ -57,6 +57,8 @@ fn violations(store_path: &Path, tf: &TfFamily, pofs: &PofStore, seed: u64) -> (
             lo: [0, 1, 2].map(|a| ob[a].0 as f32),
             hi: [0, 1, 2].map(|a| ob[a].1 as f32),
             hi_inclusive: [0, 1, 2].map(|a| ob[a].2),
+            occupied: &[],
+            cells: 1,
         };
         let lo = DVec3::new(ob[0].0, ob[1].0, ob[2].0) * spacing;
         let hi = DVec3::new(ob[0].1, ob[1].1, ob[2].1) * spacing;

@@ -60,6 +60,8 @@ fn whole_volume_image(
         lo: [0.0; 3],
         hi: [0, 1, 2].map(|a| (d[a] - 1) as f32),
         hi_inclusive: [true; 3],
+        occupied: &[],
+        cells: 1,
     };
     let spacing = glam::DVec3::from_array(store.header().spacing);
     let delta = step * spacing.min_element();

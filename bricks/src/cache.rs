@@ -5,8 +5,56 @@ use crate::reader::Store;
 use lru::LruCache;
 use std::sync::Arc;
 
-/// A decoded brick: f32 values with apron, X fastest.
-pub type DecodedBrick = Arc<Vec<f32>>;
+/// Edge of a macro cell, in voxels: the unit of empty-space skipping inside a brick.
+pub const MACRO: usize = 4;
+
+/// A decoded brick: f32 values with apron (X fastest) and the value range of each macro
+/// cell, which a caster uses to skip samples a TF maps to nothing without touching voxels.
+#[derive(Debug)]
+pub struct Brick {
+    /// Values, (B + 2A)³, X fastest.
+    pub values: Vec<f32>,
+    /// Macro cells per axis: ⌈B / MACRO⌉.
+    pub cells: usize,
+    /// Per macro cell (X fastest), min and max of every voxel a trilinear sample in it can
+    /// touch (the cell's voxels and the next one on each axis).
+    pub ranges: Vec<(f32, f32)>,
+}
+
+impl Brick {
+    /// Wraps decoded values of a brick of edge `brick` with `apron`.
+    pub fn new(values: Vec<f32>, brick: usize, apron: usize) -> Brick {
+        let p = brick + 2 * apron;
+        let cells = brick.div_ceil(MACRO);
+        let mut ranges = Vec::with_capacity(cells * cells * cells);
+        for cz in 0..cells {
+            for cy in 0..cells {
+                for cx in 0..cells {
+                    let span = |c: usize| (apron + c * MACRO, (apron + (c + 1) * MACRO + 1).min(p));
+                    let ((x0, x1), (y0, y1), (z0, z1)) = (span(cx), span(cy), span(cz));
+                    let (mut mn, mut mx) = (f32::INFINITY, f32::NEG_INFINITY);
+                    for z in z0..z1 {
+                        for y in y0..y1 {
+                            for &v in &values[(z * p + y) * p + x0..(z * p + y) * p + x1] {
+                                mn = mn.min(v);
+                                mx = mx.max(v);
+                            }
+                        }
+                    }
+                    ranges.push((mn, mx));
+                }
+            }
+        }
+        Brick {
+            values,
+            cells,
+            ranges,
+        }
+    }
+}
+
+/// A decoded brick as the cache hands it out.
+pub type DecodedBrick = Arc<Brick>;
 
 /// Counters of one cache.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -44,7 +92,7 @@ impl BrickCache {
 
     /// Decoded bytes of one brick as held here.
     fn cost(b: &DecodedBrick) -> usize {
-        b.len() * std::mem::size_of::<f32>()
+        b.values.len() * std::mem::size_of::<f32>() + b.ranges.len() * 8
     }
 
     /// Brick `id`, from memory or decoded from `store`.
@@ -57,7 +105,8 @@ impl BrickCache {
         self.counters.bytes_read += store.entry(id).len as u64;
         let mut values = Vec::new();
         store.read_brick_f32(id, &mut self.scratch, &mut values)?;
-        let brick = Arc::new(values);
+        let g = store.grid();
+        let brick = Arc::new(Brick::new(values, g.brick as usize, g.apron as usize));
         let cost = Self::cost(&brick);
         if cost <= self.budget {
             while self.used + cost > self.budget {

@@ -15,8 +15,8 @@ use crate::camera::{Camera, Ray};
 use crate::tf::FrameTable;
 use glam::DVec3;
 
-/// Transmittance below which a ray stops: its remaining contribution is < 1/512 per channel.
-pub const TERMINATE_BELOW: f32 = 1.0 / 512.0;
+/// Transmittance below which a ray stops: its remaining contribution is < 1/256 per channel.
+pub const TERMINATE_BELOW: f32 = 1.0 / 256.0;
 
 /// A ray in voxel units: sample n lies at `o + n·s`.
 #[derive(Clone, Copy, Debug, Default)]
@@ -95,9 +95,27 @@ pub struct Sampler<'a> {
     pub hi: [f32; 3],
     /// Whether `hi` itself is owned (the last brick on an axis).
     pub hi_inclusive: [bool; 3],
+    /// Per macro cell of `pofvol_bricks::MACRO` voxels from `lo` (X fastest, `cells` per
+    /// axis), whether a sample there can attenuate under this frame's table; empty: no
+    /// skipping. Skipped samples are exact no-ops (transmittance 1, no colour).
+    pub occupied: &'a [bool],
+    /// Macro cells per axis.
+    pub cells: usize,
 }
 
 impl Sampler<'_> {
+    /// Whether position p lies in a macro cell that can attenuate.
+    #[inline(always)]
+    pub fn occupied_at(&self, p: [f32; 3]) -> bool {
+        if self.occupied.is_empty() {
+            return true;
+        }
+        let c = self.cells;
+        let inv = 1.0 / pofvol_bricks::MACRO as f32;
+        let i = |a: usize| (((p[a] - self.lo[a]) * inv) as usize).min(c - 1);
+        self.occupied[(i(2) * c + i(1)) * c + i(0)]
+    }
+
     /// Whether this block owns position p.
     #[inline(always)]
     pub fn owns(&self, p: [f32; 3]) -> bool {
@@ -186,6 +204,9 @@ pub fn cast_scalar(
             continue;
         }
         taken += 1;
+        if !block.occupied_at(p) {
+            continue;
+        }
         composite(acc, table.lookup(block.sample(p)));
     }
     taken
@@ -219,6 +240,8 @@ mod tests {
             lo: [5.0; 3],
             hi: [7.0; 3],
             hi_inclusive: [true; 3],
+            occupied: &[],
+            cells: 1,
         };
         assert_eq!(s.sample([5.0, 5.0, 5.0]), 0.0);
         assert_eq!(s.sample([7.0, 7.0, 7.0]), 222.0);

@@ -101,7 +101,6 @@ fn cast_packet(
         f32x8::splat(axis.scale),
         f32x8::splat((axis.len - 1) as f32),
     );
-    let tmax_i = f32x8::splat((axis.len - 2) as f32);
     let stop = f32x8::splat(TERMINATE_BELOW);
     let zero = f32x8::ZERO;
     let one = f32x8::ONE;
@@ -113,7 +112,10 @@ fn cast_packet(
         }
     }))
     .cmp_gt(zero);
-    let entries = &ctx.table.entries;
+    let channels = &ctx.table.channels;
+    let macro_inv = f32x8::splat(1.0 / pofvol_bricks::MACRO as f32);
+    let cells_max = f32x8::splat(block.cells.max(1) as f32 - 1.0);
+    let cell_stride = [1, block.cells as i32, (block.cells * block.cells) as i32];
     let data = block.data;
     let mut count = 0u64;
     let mut n = first;
@@ -145,6 +147,30 @@ fn cast_packet(
             continue;
         }
         count += owned.move_mask().count_ones() as u64;
+        if !block.occupied.is_empty() {
+            // Empty-space skipping: lanes in macro cells this frame's table makes
+            // transparent are no-ops; if all are, skip the gathers.
+            let mut cell = i32x8::ZERO;
+            for a in 0..3 {
+                let ci = ((p[a] - lo[a]) * macro_inv)
+                    .max(zero)
+                    .min(cells_max)
+                    .trunc_int();
+                cell += ci * i32x8::splat(cell_stride[a]);
+            }
+            let cell = cell.to_array();
+            let keep: [f32; LANES] = std::array::from_fn(|l| {
+                if block.occupied[cell[l] as usize] {
+                    1.0
+                } else {
+                    0.0
+                }
+            });
+            owned &= f32x8::from(keep).cmp_gt(zero);
+            if owned.none() {
+                continue;
+            }
+        }
         let mut fr = [zero; 3];
         let mut idx = i32x8::ZERO;
         for a in 0..3 {
@@ -158,52 +184,21 @@ fn cast_packet(
                 _ => ia * i32x8::splat(stride_z),
             };
         }
-        let ids = idx.to_array();
-        let mut c = [[0f32; LANES]; 8];
-        let (y, z) = (stride_y as usize, stride_z as usize);
-        for l in 0..LANES {
-            let b = ids[l] as usize;
-            // Every lane gathers, active or not: indices are clamped per axis to
-            // [0, size − 2], so all eight corners lie inside the block, and a branch-free
-            // loop is faster than skipping idle lanes.
-            debug_assert!(b + y + z + 1 < data.len());
-            // SAFETY: see above; the block is size[0]·size[1]·size[2] voxels.
-            unsafe {
-                c[0][l] = *data.get_unchecked(b);
-                c[1][l] = *data.get_unchecked(b + 1);
-                c[2][l] = *data.get_unchecked(b + y);
-                c[3][l] = *data.get_unchecked(b + y + 1);
-                c[4][l] = *data.get_unchecked(b + z);
-                c[5][l] = *data.get_unchecked(b + z + 1);
-                c[6][l] = *data.get_unchecked(b + y + z);
-                c[7][l] = *data.get_unchecked(b + y + z + 1);
-            }
-        }
-        let c = c.map(f32x8::from);
+        let (y, z) = (stride_y, stride_z);
+        // Corner indices lie inside the block: each axis index is clamped to [0, size − 2].
+        let c = [0, 1, y, y + 1, z, z + 1, y + z, y + z + 1]
+            .map(|o| gather(data, idx + i32x8::splat(o)));
         let lerp = |a: f32x8, b: f32x8, t: f32x8| a + (b - a) * t;
         let c00 = lerp(c[0], c[1], fr[0]);
         let c10 = lerp(c[2], c[3], fr[0]);
         let c01 = lerp(c[4], c[5], fr[0]);
         let c11 = lerp(c[6], c[7], fr[0]);
         let value = lerp(lerp(c00, c10, fr[1]), lerp(c01, c11, fr[1]), fr[2]);
-        // Table coordinate, as TableAxis::coord and FrameTable::lookup do it.
-        let u = ((value - tlo) * tscale).max(zero).min(tmax);
-        let ui = u.floor().min(tmax_i);
-        let f = u - ui;
-        let ei = ui.trunc_int().to_array();
-        let mut e0 = [[0f32; LANES]; 4];
-        let mut e1 = [[0f32; LANES]; 4];
-        for l in 0..LANES {
-            let i = ei[l] as usize;
-            debug_assert!(i + 1 < entries.len());
-            // SAFETY: u is clamped to [0, len − 1] and its floor to len − 2, so i + 1 < len.
-            let (a, b) = unsafe { (*entries.get_unchecked(i), *entries.get_unchecked(i + 1)) };
-            for ch in 0..4 {
-                e0[ch][l] = a[ch];
-                e1[ch][l] = b[ch];
-            }
-        }
-        let e = [0, 1, 2, 3].map(|ch| lerp(f32x8::from(e0[ch]), f32x8::from(e1[ch]), f));
+        // Nearest table entry, as FrameTable::index computes it.
+        let u = ((value - tlo) * tscale).max(zero).min(tmax) + f32x8::splat(0.5);
+        let ei = u.trunc_int();
+        // u is clamped to [0, len − 1] before adding ½, so every index is inside the table.
+        let e = [0, 1, 2, 3].map(|ch| gather(&channels[ch], ei));
         // Lanes that are not owned keep their state: a transparent sample.
         let trans = owned.blend(e[0], one);
         cr += owned.blend(t * e[1], zero);
@@ -219,4 +214,30 @@ fn cast_packet(
         };
     }
     count
+}
+
+/// `values[idx[l]]` in every lane. Callers guarantee every index is in bounds; it is checked
+/// in debug builds.
+#[inline(always)]
+fn gather(values: &[f32], idx: i32x8) -> f32x8 {
+    let ids = idx.to_array();
+    debug_assert!(ids.iter().all(|&i| i >= 0 && (i as usize) < values.len()));
+    #[cfg(target_feature = "avx2")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: AVX2 is enabled at compile time; all indices are in bounds (callers clamp
+        // them), so every lane reads inside `values`.
+        unsafe {
+            let vi = _mm256_loadu_si256(ids.as_ptr() as *const __m256i);
+            let g = _mm256_i32gather_ps::<4>(values.as_ptr(), vi);
+            let mut out = [0f32; LANES];
+            _mm256_storeu_ps(out.as_mut_ptr(), g);
+            f32x8::from(out)
+        }
+    }
+    #[cfg(not(target_feature = "avx2"))]
+    {
+        // SAFETY: all indices are in bounds (callers clamp them).
+        f32x8::from(ids.map(|i| unsafe { *values.get_unchecked(i as usize) }))
+    }
 }
