@@ -22,7 +22,7 @@
 #
 # Environment (all optional):
 #   BIN=path/to/pofvol   TF=../shared/peers/tf/cthead.json   OUT=/work/scale/DIMS
-#   STEPS="synth info pof pof1 pof10 none1 none10"   LIMIT_STEPS="$STEPS"
+#   STEPS="synth info pof base pof1 pof10 none1 none10"   LIMIT_STEPS="$STEPS"
 #   STORE=path of the store (default OUT/phantom.store)
 #   POF=path of the POF file (default STORE.pof)   SUBDIV=1  SIZE=512x512  FRAMES=10  THETA=90  PHI=-90  THREADS=(all)
 #   KEEP=1 (reuse an existing store / .pof instead of failing on synth/pof when STEPS omits them)
@@ -53,7 +53,7 @@ BIN=${BIN:-$HERE/../target/release/pofvol}
 TF=${TF:-$HERE/../../shared/peers/tf/cthead.json}
 OUT=${OUT:-/work/scale/$DIMS}
 STEPS=${STEPS:-synth info pof base pof1 pof10 none1 none10}
-LIMIT_STEPS=${LIMIT_STEPS:-$STEPS}
+LIMIT_STEPS=${LIMIT_STEPS-$STEPS}
 SUBDIV=${SUBDIV:-1} SIZE=${SIZE:-512x512} FRAMES=${FRAMES:-10}
 THETA=${THETA:-90} PHI=${PHI:--90}
 THREADS_ARG=(); [ -n "${THREADS:-}" ] && THREADS_ARG=(--threads "$THREADS")
