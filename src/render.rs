@@ -241,6 +241,7 @@ impl Renderer {
             stats.ms_cull = ms(t_cull);
         }
         stats.bricks_visible = visible.len();
+        stats.visible_ids = visible.iter().map(|&b| ctx.bricks[b].id).collect();
         stats.bricks_culled = ctx.bricks.len() - visible.len();
         stats.bricks_offscreen = ids.len() - ctx.bricks.len();
 

@@ -41,6 +41,9 @@ pub struct FrameStats {
     pub worker_samples: Vec<u64>,
     /// max / mean of `worker_samples` (1 = perfect balance).
     pub imbalance: f64,
+    /// Ids of the bricks cast, in visibility order (not written to the stats file).
+    #[serde(skip)]
+    pub visible_ids: Vec<u32>,
 }
 
 impl FrameStats {

@@ -262,3 +262,50 @@ fn equation_3_is_linear_in_k_at_the_extremes() {
     }
     assert!(nonzero > 0);
 }
+
+#[test]
+fn culled_bricks_are_never_read_and_new_weights_touch_no_stored_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = analytic_store(dir.path(), [64, 64, 64], 16, |x, y, z| {
+        150.0 + 40.0 * ((x * 0.2).sin() * (y * 0.3).cos() * (z * 0.1).sin())
+    });
+    let tf = TfFamily::parse(r#"{"bases": [{"opacity": [[100, 0.3], [255, 0.3]]}, {"opacity": [[0, 0.0], [120, 0.01], [255, 0.0]]}]}"#).unwrap();
+    let pof_path = dir.path().join("b.pof");
+    precompute(&store, &tf, Encoding::Table, &pof_path);
+    let before = (
+        std::fs::read(&store).unwrap(),
+        std::fs::read(&pof_path).unwrap(),
+    );
+    let s = Store::open(&store).unwrap();
+    let mut rng = Rng(4);
+    for _ in 0..3 {
+        // A fresh renderer each time: cold caches, so every visible brick is read once.
+        let r = renderer(&store, &tf, Some(&pof_path), 2);
+        let k = vec![0.1 + 5.0 * rng.f64(), 10.0 * rng.f64()];
+        let (t, p) = rng.view();
+        let cam = camera(&r, t, p, Projection::Ortho, 96, 96);
+        let settings = FrameSettings {
+            cull: CullMode::Pof,
+            ..FrameSettings::default()
+        };
+        let (_, st) = r.render(&cam, &k, &settings).unwrap();
+        assert!(st.bricks_culled > 0, "the opaque block must cull");
+        let visible_bytes: u64 = st
+            .visible_ids
+            .iter()
+            .map(|&id| s.entry(id).len as u64)
+            .sum();
+        assert_eq!(
+            st.bytes_read, visible_bytes,
+            "bytes read must be exactly the visible bricks'"
+        );
+    }
+    let after = (
+        std::fs::read(&store).unwrap(),
+        std::fs::read(&pof_path).unwrap(),
+    );
+    assert!(
+        before == after,
+        "rendering with new weights changed a stored file"
+    );
+}
