@@ -53,6 +53,8 @@ pub struct FrameSettings {
     pub combine: Combine,
     /// Caster; default `Simd`.
     pub caster: CasterKind,
+    /// Gradient shading; default off.
+    pub shade: bool,
 }
 
 impl Default for FrameSettings {
@@ -63,6 +65,7 @@ impl Default for FrameSettings {
             threshold: 0.95,
             combine: Combine::Bound,
             caster: CasterKind::Simd,
+            shade: false,
         }
     }
 }
@@ -116,6 +119,7 @@ pub(crate) struct FrameContext<'a> {
     pub table: FrameTable,
     pub delta: f32,
     pub bricks: Vec<PlacedBrick>,
+    pub shading: Option<raycast::Shading>,
 }
 
 impl Renderer {
@@ -215,6 +219,7 @@ impl Renderer {
             table: self.tables.combine(k, delta),
             delta: delta as f32,
             bricks,
+            shading: s.shade.then(|| raycast::Shading::new(self.spacing)),
         };
 
         let mut tiles = Tiles::new(camera.width, camera.height);
@@ -543,7 +548,7 @@ fn cast_rect_scalar(ctx: &FrameContext, tile: &mut Tile, r: PixelRect, sampler: 
             }
             let ray = &ctx.rays[j * ctx.camera.width + i];
             let (n0, n1) = ray.sample_range(sampler.lo, sampler.hi);
-            n += cast_scalar(ray, n0, n1, sampler, &ctx.table, acc);
+            n += cast_scalar(ray, n0, n1, sampler, &ctx.table, ctx.shading.as_ref(), acc);
         }
     }
     n

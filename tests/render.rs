@@ -71,7 +71,7 @@ fn whole_volume_image(
     for (px, ray) in img.pixels.iter_mut().zip(&rays) {
         let mut acc = PixelAcc::default();
         let (n0, n1) = ray.sample_range(block.lo, block.hi);
-        cast_scalar(ray, n0, n1, &block, &table, &mut acc);
+        cast_scalar(ray, n0, n1, &block, &table, None, &mut acc);
         *px = [acc.rgb[0], acc.rgb[1], acc.rgb[2], 1.0 - acc.t];
     }
     img
@@ -218,12 +218,62 @@ fn step_half_is_within_40_db_of_the_reference() {
             &tf.weights,
             &settings(CasterKind::Simd, CullMode::None, 0.5),
         );
-        let truth = render_reference(&vol, &tf, &tf.weights, &cam, r.spacing(), REFERENCE_STEP);
+        let truth = render_reference(
+            &vol,
+            &tf,
+            &tf.weights,
+            &cam,
+            r.spacing(),
+            REFERENCE_STEP,
+            false,
+        );
         let c = compare(&img, &truth).unwrap();
         assert!(
             c.psnr >= 40.0,
             "{proj:?} ({t:.1}, {p:.1}): PSNR {:.2} dB",
             c.psnr
         );
+    }
+}
+
+#[test]
+fn shading_simd_matches_scalar_and_the_reference() {
+    let dir = tempfile::tempdir().unwrap();
+    let store_path = analytic_store(dir.path(), [37, 29, 45], 16, blobs);
+    let tf = TfFamily::parse(BLOB_TF).unwrap();
+    let store = Store::open(&store_path).unwrap();
+    let r = renderer(&store_path, &tf, None, 2);
+    let vol = DenseVolume::load(&store, &tf, &tf.weights).unwrap();
+    for proj in [Projection::Ortho, Projection::Perspective { fov: 40.0 }] {
+        let cam = camera(&r, 55.0, 130.0, proj, 64, 64);
+        let shaded = |caster| FrameSettings {
+            shade: true,
+            ..settings(caster, CullMode::None, 0.25)
+        };
+        let a = render(&r, &cam, &tf.weights, &shaded(CasterKind::Simd));
+        let b = render(&r, &cam, &tf.weights, &shaded(CasterKind::Scalar));
+        assert!(
+            max_abs(&a, &b) < 1e-4,
+            "{proj:?}: SIMD vs scalar {}",
+            max_abs(&a, &b)
+        );
+        let plain = render(
+            &r,
+            &cam,
+            &tf.weights,
+            &settings(CasterKind::Simd, CullMode::None, 0.25),
+        );
+        assert!(max_abs(&a, &plain) > 0.01, "shading must change the image");
+        let truth = render_reference(
+            &vol,
+            &tf,
+            &tf.weights,
+            &cam,
+            r.spacing(),
+            REFERENCE_STEP,
+            true,
+        );
+        let c = compare(&a, &truth).unwrap();
+        assert!(c.psnr >= 35.0, "{proj:?}: shaded PSNR {:.1}", c.psnr);
     }
 }

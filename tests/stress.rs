@@ -63,7 +63,7 @@ fn rays_of_thousands_of_samples_accumulate_like_the_f64_reference() {
     let r = renderer(&store_path, &tf, None, 2);
     let cam = camera(&r, 0.0, 0.0, Projection::Ortho, 128, 128);
     let img = render(&r, &cam, &[1.0], &frame(1.0 / 16.0, CasterKind::Simd));
-    let truth = render_reference(&vol, &tf, &[1.0], &cam, r.spacing(), 1.0 / 16.0);
+    let truth = render_reference(&vol, &tf, &[1.0], &cam, r.spacing(), 1.0 / 16.0, false);
     let c = compare(&img, &truth).unwrap();
     let lit = truth.pixels.iter().filter(|p| p[3] > 0.2).count();
     assert!(lit > 0, "the long rays must accumulate something");

@@ -101,12 +101,6 @@ pub(crate) fn open_scene(a: &RenderArgs) -> Result<Scene> {
             ))
         }
     };
-    if a.shade {
-        return Err(Error::new(
-            "--shade",
-            "gradient shading is not implemented in this build",
-        ));
-    }
     let curve = a.curve.parse().map_err(|e| Error::new("--curve", e))?;
     let step = a
         .step
@@ -136,6 +130,7 @@ pub(crate) fn open_scene(a: &RenderArgs) -> Result<Scene> {
             threshold: a.threshold,
             combine,
             caster,
+            shade: a.shade,
         },
         camera,
     })
@@ -163,6 +158,7 @@ pub fn render(a: RenderArgs) -> Result<()> {
                 &scene.camera,
                 scene.renderer.spacing(),
                 scene.settings.step,
+                scene.settings.shade,
             );
             let ms = t.elapsed().as_secs_f64() * 1e3;
             let v = serde_json::json!({"reference": true, "step": scene.settings.step, "ms_total": ms, "ms_first": ms, "threads": n});

@@ -228,8 +228,15 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         for (vi, &(theta, phi)) in views.iter().enumerate() {
             let camera = Camera::new(theta, phi, Projection::Ortho, extent, w, h)?;
             bar.set_message(format!("ref {vi}"));
-            let reference =
-                render_reference(&vol, &probe.tf, &probe.k, &camera, spacing, REFERENCE_STEP);
+            let reference = render_reference(
+                &vol,
+                &probe.tf,
+                &probe.k,
+                &camera,
+                spacing,
+                REFERENCE_STEP,
+                false,
+            );
             check_finite(&reference, &a.store, &format!("reference of view {vi}"))?;
             reference.write_pfm(&a.output.join(format!("ref_view{vi}.pfm")))?;
             bar.inc(1);

@@ -18,6 +18,64 @@ use glam::DVec3;
 /// Transmittance below which a ray stops: its remaining contribution is < 1/256 per channel.
 pub const TERMINATE_BELOW: f32 = 1.0 / 256.0;
 
+/// Gradient shading with a headlight (`--shade`): colour × (ambient + diffuse·|n·l|) +
+/// specular·|n·l|^power, n the normalised gradient of the trilinear interpolant (world
+/// units), l the direction to the eye. Off by default: then images depend only on the TF.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shading {
+    /// Ambient weight; 0.3.
+    pub ambient: f32,
+    /// Diffuse weight; 0.7.
+    pub diffuse: f32,
+    /// Specular weight (white); 0.2.
+    pub specular: f32,
+    /// Specular power; 10 (VTK's default).
+    pub power: i32,
+    /// 1 / spacing, to turn voxel-unit gradients into world units.
+    pub inv_spacing: [f32; 3],
+}
+
+impl Shading {
+    /// The default lighting for a volume of `spacing`.
+    pub fn new(spacing: DVec3) -> Shading {
+        Shading {
+            ambient: 0.3,
+            diffuse: 0.7,
+            specular: 0.2,
+            power: 10,
+            inv_spacing: [
+                (1.0 / spacing.x) as f32,
+                (1.0 / spacing.y) as f32,
+                (1.0 / spacing.z) as f32,
+            ],
+        }
+    }
+
+    /// (colour factor, specular term) for voxel-unit gradient `g` and unit light `l`.
+    #[inline(always)]
+    pub fn light(&self, g: [f32; 3], l: [f32; 3]) -> (f32, f32) {
+        let n = [
+            g[0] * self.inv_spacing[0],
+            g[1] * self.inv_spacing[1],
+            g[2] * self.inv_spacing[2],
+        ];
+        let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+        if len < 1e-12 {
+            // No surface: ambient + diffuse, as if lit head-on, without highlight.
+            return (self.ambient + self.diffuse, 0.0);
+        }
+        let ndl = ((n[0] * l[0] + n[1] * l[1] + n[2] * l[2]) / len)
+            .abs()
+            .min(1.0);
+        // Repeated multiplication, exactly as the SIMD caster does it.
+        let mut p = 1f32;
+        for _ in 0..self.power {
+            p *= ndl;
+        }
+        (self.ambient + self.diffuse * ndl, self.specular * p)
+    }
+}
+
 /// A ray in voxel units: sample n lies at `o + n·s`.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct VoxelRay {
@@ -25,6 +83,8 @@ pub struct VoxelRay {
     pub o: [f32; 3],
     /// One step, in voxel units.
     pub s: [f32; 3],
+    /// Unit world direction toward the eye (for shading).
+    pub light: [f32; 3],
 }
 
 impl VoxelRay {
@@ -35,7 +95,13 @@ impl VoxelRay {
         VoxelRay {
             o: [o.x as f32, o.y as f32, o.z as f32],
             s: [s.x as f32, s.y as f32, s.z as f32],
+            light: [-ray.dir.x as f32, -ray.dir.y as f32, -ray.dir.z as f32],
         }
+    }
+
+    /// Unit direction toward the eye in world units (the headlight), from the step.
+    pub fn light(&self) -> [f32; 3] {
+        self.light
     }
 
     /// Position of sample n, computed the one way every caster computes it.
@@ -125,6 +191,48 @@ impl Sampler<'_> {
         })
     }
 
+    /// Trilinear value and its gradient (voxel units, the interpolant's own derivative, so
+    /// it needs no voxel beyond the cell) at an owned position p.
+    #[inline(always)]
+    pub fn sample_gradient(&self, p: [f32; 3]) -> (f32, [f32; 3]) {
+        let sy = self.size[0];
+        let sz = self.size[0] * self.size[1];
+        let mut i = [0usize; 3];
+        let mut f = [0f32; 3];
+        for a in 0..3 {
+            let l = p[a] - self.base[a];
+            let fl = l.floor().clamp(0.0, (self.size[a] - 2) as f32);
+            i[a] = fl as usize;
+            f[a] = l - fl;
+        }
+        let b = i[0] + i[1] * sy + i[2] * sz;
+        let d = self.data;
+        let c = [
+            d[b],
+            d[b + 1],
+            d[b + sy],
+            d[b + sy + 1],
+            d[b + sz],
+            d[b + sz + 1],
+            d[b + sy + sz],
+            d[b + sy + sz + 1],
+        ];
+        let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
+        let c00 = lerp(c[0], c[1], f[0]);
+        let c10 = lerp(c[2], c[3], f[0]);
+        let c01 = lerp(c[4], c[5], f[0]);
+        let c11 = lerp(c[6], c[7], f[0]);
+        let v = lerp(lerp(c00, c10, f[1]), lerp(c01, c11, f[1]), f[2]);
+        let gx = lerp(
+            lerp(c[1] - c[0], c[3] - c[2], f[1]),
+            lerp(c[5] - c[4], c[7] - c[6], f[1]),
+            f[2],
+        );
+        let gy = lerp(c10 - c00, c11 - c01, f[2]);
+        let gz = lerp(c01, c11, f[1]) - lerp(c00, c10, f[1]);
+        (v, [gx, gy, gz])
+    }
+
     /// Trilinear value at an owned position p.
     #[inline(always)]
     pub fn sample(&self, p: [f32; 3]) -> f32 {
@@ -175,6 +283,17 @@ impl PixelAcc {
     }
 }
 
+/// Composites one shaded sample: colour scaled by `factor`, plus a white highlight `spec`
+/// weighted by the sample's opacity.
+#[inline(always)]
+pub fn composite_shaded(acc: &mut PixelAcc, e: [f32; 4], factor: f32, spec: f32) {
+    let hl = (1.0 - e[0]) * spec;
+    acc.rgb[0] += acc.t * (e[1] * factor + hl);
+    acc.rgb[1] += acc.t * (e[2] * factor + hl);
+    acc.rgb[2] += acc.t * (e[3] * factor + hl);
+    acc.t *= e[0];
+}
+
 /// Composites one sample, given as (transmittance, premultiplied r, g, b).
 #[inline(always)]
 pub fn composite(acc: &mut PixelAcc, e: [f32; 4]) {
@@ -192,6 +311,7 @@ pub fn cast_scalar(
     n1: u32,
     block: &Sampler,
     table: &FrameTable,
+    shading: Option<&Shading>,
     acc: &mut PixelAcc,
 ) -> u64 {
     let mut taken = 0;
@@ -207,7 +327,14 @@ pub fn cast_scalar(
         if !block.occupied_at(p) {
             continue;
         }
-        composite(acc, table.lookup(block.sample(p)));
+        match shading {
+            None => composite(acc, table.lookup(block.sample(p))),
+            Some(sh) => {
+                let (v, g) = block.sample_gradient(p);
+                let (factor, spec) = sh.light(g, ray.light());
+                composite_shaded(acc, table.lookup(v), factor, spec);
+            }
+        }
     }
     taken
 }

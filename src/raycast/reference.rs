@@ -68,6 +68,40 @@ impl DenseVolume {
         })
     }
 
+    /// Trilinear value and its gradient (voxel units) at voxel position q.
+    fn sample_gradient(&self, q: DVec3) -> (f64, [f64; 3]) {
+        let d = self.dims;
+        let mut i = [0usize; 3];
+        let mut f = [0f64; 3];
+        for a in 0..3 {
+            let x = q[a].clamp(0.0, (d[a] - 1) as f64);
+            let fl = x.floor().min((d[a].max(2) - 2) as f64).max(0.0);
+            i[a] = fl as usize;
+            f[a] = x - fl;
+        }
+        let at = |x: usize, y: usize, z: usize| {
+            let (x, y, z) = (x.min(d[0] - 1), y.min(d[1] - 1), z.min(d[2] - 1));
+            self.values[(z * d[1] + y) * d[0] + x] as f64
+        };
+        let c: [f64; 8] = std::array::from_fn(|k| {
+            at(i[0] + (k & 1), i[1] + ((k >> 1) & 1), i[2] + ((k >> 2) & 1))
+        });
+        let l = |a: f64, b: f64, t: f64| a + (b - a) * t;
+        let c00 = l(c[0], c[1], f[0]);
+        let c10 = l(c[2], c[3], f[0]);
+        let c01 = l(c[4], c[5], f[0]);
+        let c11 = l(c[6], c[7], f[0]);
+        let v = l(l(c00, c10, f[1]), l(c01, c11, f[1]), f[2]);
+        let gx = l(
+            l(c[1] - c[0], c[3] - c[2], f[1]),
+            l(c[5] - c[4], c[7] - c[6], f[1]),
+            f[2],
+        );
+        let gy = l(c10 - c00, c11 - c01, f[2]);
+        let gz = l(c01, c11, f[1]) - l(c00, c10, f[1]);
+        (v, [gx, gy, gz])
+    }
+
     /// Trilinear value at voxel position q (inside the box).
     fn sample(&self, q: DVec3) -> f64 {
         let d = self.dims;
@@ -109,7 +143,9 @@ pub fn render_reference(
     camera: &Camera,
     spacing: DVec3,
     step: f64,
+    shade: bool,
 ) -> Image {
+    let sh = super::Shading::new(spacing);
     let h = step * spacing.min_element();
     let hi = DVec3::new(
         (vol.dims[0] - 1) as f64,
@@ -135,7 +171,11 @@ pub fn render_reference(
                     if vol.empty_at(q) {
                         continue;
                     }
-                    let v = vol.sample(q);
+                    let (v, grad) = if shade {
+                        vol.sample_gradient(q)
+                    } else {
+                        (vol.sample(q), [0.0; 3])
+                    };
                     let (mut sig, mut sc) = (0f64, [0f64; 3]);
                     for (b, kb) in tf.bases.iter().zip(k) {
                         let s = kb * b.sigma_at(v);
@@ -152,8 +192,27 @@ pub fn render_reference(
                     }
                     let trans = (-sig * len).exp();
                     let w = t * (1.0 - trans) / sig;
+                    let (factor, spec) = if shade {
+                        let n: [f64; 3] =
+                            std::array::from_fn(|a| grad[a] * sh.inv_spacing[a] as f64);
+                        let m = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+                        if m < 1e-12 {
+                            ((sh.ambient + sh.diffuse) as f64, 0.0)
+                        } else {
+                            let ndl = ((-n[0] * ray.dir.x - n[1] * ray.dir.y - n[2] * ray.dir.z)
+                                / m)
+                                .abs()
+                                .min(1.0);
+                            (
+                                sh.ambient as f64 + sh.diffuse as f64 * ndl,
+                                sh.specular as f64 * ndl.powi(sh.power),
+                            )
+                        }
+                    } else {
+                        (1.0, 0.0)
+                    };
                     for ch in 0..3 {
-                        c[ch] += w * sc[ch];
+                        c[ch] += w * sc[ch] * factor + t * (1.0 - trans) * spec;
                     }
                     t *= trans;
                 }

@@ -84,6 +84,11 @@ fn cast_packet(
     if first >= last {
         return 0;
     }
+    let light: [f32x8; 3] = std::array::from_fn(|a| {
+        f32x8::from(std::array::from_fn::<f32, LANES, _>(|l| {
+            rays.get(l).map_or(0.0, |r| r.light[a])
+        }))
+    });
     let v = |a: [f32; LANES]| f32x8::from(a);
     let (ox, oy, oz, sx, sy, sz) = (v(ox), v(oy), v(oz), v(sx), v(sy), v(sz));
     let (n_lo, n_hi) = (v(n_lo), v(n_hi));
@@ -201,9 +206,28 @@ fn cast_packet(
         let e = [0, 1, 2, 3].map(|ch| gather(&channels[ch], ei));
         // Lanes that are not owned keep their state: a transparent sample.
         let trans = owned.blend(e[0], one);
-        cr += owned.blend(t * e[1], zero);
-        cg += owned.blend(t * e[2], zero);
-        cb += owned.blend(t * e[3], zero);
+        match &ctx.shading {
+            None => {
+                cr += owned.blend(t * e[1], zero);
+                cg += owned.blend(t * e[2], zero);
+                cb += owned.blend(t * e[3], zero);
+            }
+            Some(sh) => {
+                // The trilinear interpolant's own gradient, from the same 8 corners.
+                let gx = lerp(
+                    lerp(c[1] - c[0], c[3] - c[2], fr[1]),
+                    lerp(c[5] - c[4], c[7] - c[6], fr[1]),
+                    fr[2],
+                );
+                let gy = lerp(c10 - c00, c11 - c01, fr[2]);
+                let gz = lerp(c01, c11, fr[1]) - lerp(c00, c10, fr[1]);
+                let (factor, spec) = shade_lanes(sh, [gx, gy, gz], light);
+                let hl = (one - e[0]) * spec;
+                cr += owned.blend(t * (e[1] * factor + hl), zero);
+                cg += owned.blend(t * (e[2] * factor + hl), zero);
+                cb += owned.blend(t * (e[3] * factor + hl), zero);
+            }
+        }
         t *= trans;
     }
     let (t, cr, cg, cb) = (t.to_array(), cr.to_array(), cg.to_array(), cb.to_array());
@@ -240,4 +264,25 @@ fn gather(values: &[f32], idx: i32x8) -> f32x8 {
         // SAFETY: all indices are in bounds (callers clamp them).
         f32x8::from(ids.map(|i| unsafe { *values.get_unchecked(i as usize) }))
     }
+}
+
+/// `Shading::light` in lanes: (colour factor, specular term).
+#[inline(always)]
+fn shade_lanes(sh: &super::Shading, g: [f32x8; 3], l: [f32x8; 3]) -> (f32x8, f32x8) {
+    let n = [0, 1, 2].map(|a| g[a] * f32x8::splat(sh.inv_spacing[a]));
+    let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+    let flat = len.cmp_lt(f32x8::splat(1e-12));
+    let ndl = ((n[0] * l[0] + n[1] * l[1] + n[2] * l[2]) / len.max(f32x8::splat(1e-12)))
+        .abs()
+        .min(f32x8::ONE);
+    let mut p = f32x8::ONE;
+    for _ in 0..sh.power {
+        p *= ndl;
+    }
+    let factor = flat.blend(
+        f32x8::splat(sh.ambient + sh.diffuse),
+        f32x8::splat(sh.ambient) + f32x8::splat(sh.diffuse) * ndl,
+    );
+    let spec = flat.blend(f32x8::ZERO, f32x8::splat(sh.specular) * p);
+    (factor, spec)
 }
