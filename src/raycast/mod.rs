@@ -33,6 +33,8 @@ pub struct Shading {
     pub power: i32,
     /// 1 / spacing, to turn voxel-unit gradients into world units.
     pub inv_spacing: [f32; 3],
+    /// Spacing, to turn voxel-unit ray steps into world directions.
+    pub spacing: [f32; 3],
 }
 
 impl Shading {
@@ -48,6 +50,7 @@ impl Shading {
                 (1.0 / spacing.y) as f32,
                 (1.0 / spacing.z) as f32,
             ],
+            spacing: [spacing.x as f32, spacing.y as f32, spacing.z as f32],
         }
     }
 
@@ -83,8 +86,6 @@ pub struct VoxelRay {
     pub o: [f32; 3],
     /// One step, in voxel units.
     pub s: [f32; 3],
-    /// Unit world direction toward the eye (for shading).
-    pub light: [f32; 3],
 }
 
 impl VoxelRay {
@@ -95,13 +96,21 @@ impl VoxelRay {
         VoxelRay {
             o: [o.x as f32, o.y as f32, o.z as f32],
             s: [s.x as f32, s.y as f32, s.z as f32],
-            light: [-ray.dir.x as f32, -ray.dir.y as f32, -ray.dir.z as f32],
         }
     }
 
-    /// Unit direction toward the eye in world units (the headlight), from the step.
-    pub fn light(&self) -> [f32; 3] {
-        self.light
+    /// Unit direction toward the eye in world units (the headlight), from the step;
+    /// `spacing` converts voxel units to world.
+    pub fn light(&self, spacing: [f32; 3]) -> [f32; 3] {
+        let w = [
+            -self.s[0] * spacing[0],
+            -self.s[1] * spacing[1],
+            -self.s[2] * spacing[2],
+        ];
+        let len = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+            .sqrt()
+            .max(f32::MIN_POSITIVE);
+        [w[0] / len, w[1] / len, w[2] / len]
     }
 
     /// Position of sample n, computed the one way every caster computes it.
@@ -331,7 +340,7 @@ pub fn cast_scalar(
             None => composite(acc, table.lookup(block.sample(p))),
             Some(sh) => {
                 let (v, g) = block.sample_gradient(p);
-                let (factor, spec) = sh.light(g, ray.light());
+                let (factor, spec) = sh.light(g, ray.light(sh.spacing));
                 composite_shaded(acc, table.lookup(v), factor, spec);
             }
         }

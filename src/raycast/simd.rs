@@ -84,11 +84,14 @@ fn cast_packet(
     if first >= last {
         return 0;
     }
-    let light: [f32x8; 3] = std::array::from_fn(|a| {
-        f32x8::from(std::array::from_fn::<f32, LANES, _>(|l| {
-            rays.get(l).map_or(0.0, |r| r.light[a])
-        }))
-    });
+    let light: [f32x8; 3] = match &ctx.shading {
+        None => [f32x8::ZERO; 3],
+        Some(sh) => {
+            let l: [[f32; 3]; LANES] =
+                std::array::from_fn(|i| rays.get(i).map_or([0.0; 3], |r| r.light(sh.spacing)));
+            std::array::from_fn(|a| f32x8::from(l.map(|v| v[a])))
+        }
+    };
     let v = |a: [f32; LANES]| f32x8::from(a);
     let (ox, oy, oz, sx, sy, sz) = (v(ox), v(oy), v(oz), v(sx), v(sy), v(sz));
     let (n_lo, n_hi) = (v(n_lo), v(n_hi));
