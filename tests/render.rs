@@ -277,3 +277,53 @@ fn shading_simd_matches_scalar_and_the_reference() {
         assert!(c.psnr >= 35.0, "{proj:?}: shaded PSNR {:.1}", c.psnr);
     }
 }
+
+#[test]
+fn the_cache_budget_holds_over_many_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let store_path = analytic_store(dir.path(), [64, 64, 64], 8, blobs);
+    let tf = TfFamily::parse(BLOB_TF).unwrap();
+    let store = std::sync::Arc::new(Store::open(&store_path).unwrap());
+    // Room for about 20 of the bricks a frame needs: every frame must evict and re-read.
+    let per_brick = store.grid().padded_voxels() * 4;
+    let budget = 20 * per_brick;
+    let r = pofvol::render::Renderer::new(
+        store.clone(),
+        &tf,
+        None,
+        budget,
+        2,
+        pofvol_bricks::Curve::Hilbert,
+    );
+    let mut rng = Rng(21);
+    let mut misses = 0;
+    for _ in 0..12 {
+        let (t, p) = rng.view();
+        let cam = camera(&r, t, p, Projection::Ortho, 48, 48);
+        let before = r.cache_counters();
+        let (_, st) = r
+            .render(
+                &cam,
+                &tf.weights,
+                &settings(CasterKind::Simd, CullMode::None, 1.0),
+            )
+            .unwrap();
+        let after = r.cache_counters();
+        assert!(
+            st.cache_used_bytes as usize <= budget,
+            "caches hold {} > budget {budget}",
+            st.cache_used_bytes
+        );
+        assert!(
+            st.bricks_visible > 20,
+            "the frame must need more bricks than fit"
+        );
+        assert_eq!(
+            after.misses - before.misses + after.hits - before.hits,
+            st.bricks_visible as u64
+        );
+        misses += after.misses - before.misses;
+        assert_eq!(after.bytes_read - before.bytes_read, st.bytes_read);
+    }
+    assert!(misses > 12 * 20, "a budget this small must keep missing");
+}

@@ -1,0 +1,117 @@
+//! Ray-casting throughput (issue 6, "Measure").
+//!
+//! `frame512_<dataset>/<caster>/<N>t`: one warm 512×512 orthographic frame (front view,
+//! θ = 90°, φ = −90°) at step 0.5, no culling, with the SIMD or the scalar caster, on a rayon
+//! pool of N = 1 or 2 threads with a renderer of N workers. Unit: `Throughput::Elements` =
+//! `FrameStats::samples` of the frame, so criterion reports samples/s; SIMD/scalar and
+//! 2-vs-1-thread ratios are ratios of these rates (same scene, same sample count).
+//!
+//! "Warm": each renderer has a 1 GiB cache and renders the frame once before timing, so every
+//! brick is decoded and held; the timed loop is casting plus per-frame set-up.
+//!
+//! Data: `../shared/data/cthead_256x256x113_uint16.raw` (spacing 1 1 2) with
+//! `../shared/peers/tf/cthead.json`, relative to `CARGO_MANIFEST_DIR`; without them a 128³ u16
+//! phantom with the demo's TF. The store (bricks of 16) is made once in a temporary folder.
+
+use criterion::{
+    criterion_group, criterion_main, BenchmarkId, Criterion, SamplingMode, Throughput,
+};
+use pofvol::camera::{Camera, Projection};
+use pofvol::cmd::synth::PhantomSource;
+use pofvol::render::{CasterKind, CullMode, FrameSettings, Renderer};
+use pofvol::tf::TfFamily;
+use pofvol_bricks::{convert, open_source, ConvertOptions, Curve, Dtype, SourceOverrides, Store};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Image edge in pixels.
+const SIZE: usize = 512;
+
+/// Decoded-brick cache of each renderer: holds every brick of the scene.
+const CACHE_BYTES: usize = 1 << 30;
+
+fn shared() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared")
+}
+
+/// Converts cthead (or a phantom) into `dir` and loads its TF: (label, store, TF).
+fn scene(dir: &Path) -> (&'static str, Store, TfFamily) {
+    let data = shared().join("data/cthead_256x256x113_uint16.raw");
+    let tf_path = shared().join("peers/tf/cthead.json");
+    let target = dir.join("scene.store");
+    let opts = ConvertOptions::default();
+    if data.is_file() && tf_path.is_file() {
+        let over = SourceOverrides {
+            spacing: Some([1.0, 1.0, 2.0]),
+            ..SourceOverrides::default()
+        };
+        let mut src = open_source(&data, &over).expect("open cthead");
+        convert(&mut *src, &data, &target, &opts, &|_, _| {}).expect("convert cthead");
+        let tf = TfFamily::load(&tf_path).expect("cthead TF");
+        ("cthead", Store::open(&target).expect("open store"), tf)
+    } else {
+        eprintln!(
+            "raycast bench: no cthead in {}, using a phantom",
+            shared().display()
+        );
+        let mut src = PhantomSource::new([128; 3], Dtype::U16, 1).expect("phantom");
+        convert(&mut src, Path::new("synth"), &target, &opts, &|_, _| {}).expect("convert");
+        let tf = TfFamily::parse(pofvol::cmd::demo::PHANTOM_TF).expect("phantom TF");
+        ("phantom128", Store::open(&target).expect("open store"), tf)
+    }
+}
+
+fn bench_frames(c: &mut Criterion) {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let (label, store, tf) = scene(tmp.path());
+    let store = Arc::new(store);
+    let k = tf.weights.clone();
+    let mut group = c.benchmark_group(format!("frame512_{label}"));
+    group.sample_size(10);
+    group.sampling_mode(SamplingMode::Flat);
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("rayon pool");
+        let renderer = Renderer::new(
+            store.clone(),
+            &tf,
+            None,
+            CACHE_BYTES,
+            threads,
+            Curve::Hilbert,
+        );
+        let camera = Camera::new(
+            90.0,
+            -90.0,
+            Projection::Ortho,
+            renderer.extent(),
+            SIZE,
+            SIZE,
+        )
+        .expect("camera");
+        for (caster, name) in [(CasterKind::Simd, "simd"), (CasterKind::Scalar, "scalar")] {
+            let settings = FrameSettings {
+                step: 0.5,
+                cull: CullMode::None,
+                caster,
+                ..FrameSettings::default()
+            };
+            let frame = || {
+                pool.install(|| renderer.render(&camera, &k, &settings))
+                    .expect("render")
+            };
+            // Warm the cache; the sample count is the same for every frame of this scene.
+            let (_, stats) = frame();
+            group.throughput(Throughput::Elements(stats.samples));
+            group.bench_function(BenchmarkId::new(name, format!("{threads}t")), |b| {
+                b.iter(frame)
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_frames);
+criterion_main!(benches);
