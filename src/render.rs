@@ -246,7 +246,9 @@ impl Renderer {
             stats.ms_cull = ms(t_cull);
         }
         stats.bricks_visible = visible.len();
-        stats.visible_ids = visible.iter().map(|&b| ctx.bricks[b].id).collect();
+        if s.cull == CullMode::Exact {
+            stats.visible_ids = visible.iter().map(|&b| ctx.bricks[b].id).collect();
+        }
         stats.bricks_culled = ctx.bricks.len() - visible.len();
         stats.bricks_offscreen = ids.len() - ctx.bricks.len();
 
@@ -259,8 +261,22 @@ impl Renderer {
                 .iter()
                 .map(|c| c.lock().unwrap().budget())
                 .sum::<usize>();
-            let chunk = (budget / per_brick.max(1)).max(self.caches.len()).max(1);
-            for part in visible.chunks(chunk) {
+            // Chunks also let early ray termination reach across bricks: before a chunk is
+            // paged in, a brick whose every footprint pixel has already stopped is skipped —
+            // exactly, since a stopped pixel takes no more samples.
+            let fits = (budget / per_brick.max(1)).max(self.caches.len()).max(1);
+            let chunk = fits.min((visible.len() / 16).max(64));
+            for span in visible.chunks(chunk) {
+                let part: Vec<usize> = span
+                    .iter()
+                    .copied()
+                    .filter(|&b| !tiles.all_done(ctx.bricks[b].rect))
+                    .collect();
+                stats.bricks_terminated += span.len() - part.len();
+                stats
+                    .visible_ids
+                    .extend(part.iter().map(|&b| ctx.bricks[b].id));
+                let part = &part[..];
                 let t_io = Instant::now();
                 let data = self.page_in(&ctx, part)?;
                 stats.ms_io += ms(t_io);
@@ -455,6 +471,27 @@ impl Tiles {
             across,
             tiles,
         }
+    }
+
+    /// Whether every pixel of `r` has stopped (early ray termination).
+    fn all_done(&self, r: PixelRect) -> bool {
+        let (tx0, tx1) = (r.x0 / TILE, (r.x1 - 1) / TILE);
+        let (ty0, ty1) = (r.y0 / TILE, (r.y1 - 1) / TILE);
+        for ty in ty0..=ty1 {
+            for tx in tx0..=tx1 {
+                let t = &self.tiles[ty * self.across + tx];
+                if t.live == 0 {
+                    continue;
+                }
+                if let Some(q) = r.intersect(&t.rect) {
+                    let area = (q.x1 - q.x0) * (q.y1 - q.y0);
+                    if t.done_in(q) < area {
+                        return false;
+                    }
+                }
+            }
+        }
+        true
     }
 
     fn acc(&self, i: usize, j: usize) -> PixelAcc {

@@ -15,6 +15,9 @@ pub struct FrameStats {
     pub bricks_culled: usize,
     /// Non-empty bricks outside the image.
     pub bricks_offscreen: usize,
+    /// Visible bricks skipped because every ray through them had already stopped (early
+    /// termination across bricks; exact, never read).
+    pub bricks_terminated: usize,
     /// Payload bytes read from the store file during this frame.
     pub bytes_read: u64,
     /// Decoded bricks served from the caches.
@@ -41,7 +44,7 @@ pub struct FrameStats {
     pub worker_samples: Vec<u64>,
     /// max / mean of `worker_samples` (1 = perfect balance).
     pub imbalance: f64,
-    /// Ids of the bricks cast, in visibility order (not written to the stats file).
+    /// Ids of the bricks read and cast, in visibility order (not written to the stats file).
     #[serde(skip)]
     pub visible_ids: Vec<u32>,
 }
