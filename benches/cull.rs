@@ -93,7 +93,7 @@ fn bench_cull(c: &mut Criterion) {
         sets: false,
         subdiv: 2,
     };
-    pool.install(|| precompute(&store, &tf, opts, &pof_path, &|_| {}))
+    pool.install(|| precompute(&store, &tf, opts, &pof_path, &|_, _| {}))
         .expect("precompute");
     let pofs = PofStore::open(&pof_path, &store, &tf).expect("open POFs");
     let store = Arc::new(store);

@@ -79,7 +79,7 @@ fn bench_precompute(c: &mut Criterion) {
             sets: false,
             subdiv,
         };
-        pool.install(|| precompute(&store, &tf, opts, &out, &|_| {}))
+        pool.install(|| precompute(&store, &tf, opts, &out, &|_, _| {}))
             .expect("precompute")
     };
     // Which bricks get a POF does not depend on the views: count them on a tiny grid.
