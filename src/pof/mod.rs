@@ -107,45 +107,48 @@ pub fn precompute(
     let nv = opts.views.len();
     let fitter = (opts.encoding == Encoding::Poly).then(|| poly::PolyFitter::new(opts.views));
     let done = std::sync::atomic::AtomicU64::new(0);
-    let records: Vec<Result<Vec<u8>>> = ids
-        .par_iter()
-        .map_init(
-            || (Vec::new(), Vec::new()),
-            |(raw, vals), &id| {
-                store.read_brick_f32(id, raw, vals)?;
-                let c = grid.coords(id);
-                let ob = grid.owned_box(c);
-                let o = grid.origin(c);
-                let geo = BrickGeometry {
-                    lo: [ob[0].0, ob[1].0, ob[2].0],
-                    hi: [ob[0].1, ob[1].1, ob[2].1],
-                    base: [0, 1, 2].map(|a| o[a] as i64 - grid.apron as i64),
-                    padded: grid.padded(),
-                };
-                let pof = brick_pof(
-                    vals,
-                    &geo,
-                    spacing,
-                    &tables,
-                    &mins,
-                    opts.views,
-                    opts.subdiv,
-                    opts.sets,
-                );
-                let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                if n.is_multiple_of(64) {
-                    progress(n, ids.len() as u64);
-                }
-                Ok(encode_record(
-                    &pof.table,
-                    pof.sets.as_deref(),
-                    p * opts.subdiv * opts.subdiv,
-                    opts.views,
-                    fitter.as_ref(),
-                ))
-            },
-        )
-        .collect();
+    // Records are computed a slab of bricks at a time and written as they come, so memory
+    // holds one slab of records, not the whole file.
+    let compute = |slab: &[u32]| -> Vec<Result<Vec<u8>>> {
+        slab.par_iter()
+            .map_init(
+                || (Vec::new(), Vec::new()),
+                |(raw, vals), &id| {
+                    store.read_brick_f32(id, raw, vals)?;
+                    let c = grid.coords(id);
+                    let ob = grid.owned_box(c);
+                    let o = grid.origin(c);
+                    let geo = BrickGeometry {
+                        lo: [ob[0].0, ob[1].0, ob[2].0],
+                        hi: [ob[0].1, ob[1].1, ob[2].1],
+                        base: [0, 1, 2].map(|a| o[a] as i64 - grid.apron as i64),
+                        padded: grid.padded(),
+                    };
+                    let pof = brick_pof(
+                        vals,
+                        &geo,
+                        spacing,
+                        &tables,
+                        &mins,
+                        opts.views,
+                        opts.subdiv,
+                        opts.sets,
+                    );
+                    let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    if n.is_multiple_of(64) {
+                        progress(n, ids.len() as u64);
+                    }
+                    Ok(encode_record(
+                        &pof.table,
+                        pof.sets.as_deref(),
+                        p * opts.subdiv * opts.subdiv,
+                        opts.views,
+                        fitter.as_ref(),
+                    ))
+                },
+            )
+            .collect()
+    };
     let mut file = AtomicFile::create(out)?;
     {
         let werr = |e| Error::new(out.display(), format!("cannot write: {e}"));
@@ -174,8 +177,10 @@ pub fn precompute(
         for d in &dir {
             w.write_all(&d.to_le_bytes()).map_err(werr)?;
         }
-        for r in records {
-            w.write_all(&r?).map_err(werr)?;
+        for slab in ids.chunks(1024) {
+            for r in compute(slab) {
+                w.write_all(&r?).map_err(werr)?;
+            }
         }
         w.flush().map_err(werr)?;
     }
