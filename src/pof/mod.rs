@@ -237,25 +237,29 @@ fn encode_record(
     fitter: Option<&poly::PolyFitter>,
 ) -> Vec<u8> {
     let nv = views.len();
+    let all: Vec<&[f32]> = (0..series)
+        .map(|k| &table[k * nv..(k + 1) * nv])
+        .chain(
+            sets.into_iter()
+                .flat_map(|s| (0..s.len() / nv).map(move |k| &s[k * nv..(k + 1) * nv])),
+        )
+        .collect();
     let mut out = Vec::new();
-    let mut put = |vals: &[f32]| match fitter {
+    match fitter {
+        // View-major: the few views a lookup reads sit together (one page per brick).
         None => {
-            for &v in vals {
-                out.extend_from_slice(&bf16_down(v).to_le_bytes());
+            for v in 0..nv {
+                for vals in &all {
+                    out.extend_from_slice(&bf16_down(vals[v]).to_le_bytes());
+                }
             }
         }
         Some(f) => {
-            for c in f.fit(&min_filter(vals, views)) {
-                out.extend_from_slice(&c.to_le_bytes());
+            for vals in &all {
+                for c in f.fit(&min_filter(vals, views)) {
+                    out.extend_from_slice(&c.to_le_bytes());
+                }
             }
-        }
-    };
-    for k in 0..series {
-        put(&table[k * nv..(k + 1) * nv]);
-    }
-    if let Some(s) = sets {
-        for k in 0..s.len() / nv {
-            put(&s[k * nv..(k + 1) * nv]);
         }
     }
     out
@@ -379,11 +383,10 @@ impl PofStore {
         let base = self.records_at + rec * self.record_len;
         match self.encoding {
             Encoding::Table => {
-                let nv = self.views.len();
-                let at = base + slot * nv * 2;
+                let series = self.record_len / (self.views.len() * 2);
                 near.iter()
                     .map(|&(i, j)| {
-                        let o = at + (i * self.views.n_phi + j) * 2;
+                        let o = base + ((i * self.views.n_phi + j) * series + slot) * 2;
                         bf16(u16::from_le_bytes([self.map[o], self.map[o + 1]]))
                     })
                     .fold(f32::MAX, f32::min)
