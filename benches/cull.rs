@@ -19,14 +19,14 @@
 //! `../shared/peers/tf/cthead.json`, relative to `CARGO_MANIFEST_DIR`; without them a 128³ u16
 //! phantom with the demo's TF. Store and POFs are made once in a temporary folder.
 
+mod common;
+
+use common::scene;
 use criterion::{criterion_group, criterion_main, Criterion, SamplingMode, Throughput};
 use pofvol::camera::{Camera, Projection};
-use pofvol::cmd::synth::PhantomSource;
 use pofvol::pof::{precompute, Encoding, PofOptions, PofStore, ViewGrid};
 use pofvol::render::{CasterKind, CullMode, FrameSettings, Renderer};
-use pofvol::tf::TfFamily;
-use pofvol_bricks::{convert, open_source, ConvertOptions, Curve, Dtype, SourceOverrides, Store};
-use std::path::{Path, PathBuf};
+use pofvol_bricks::Curve;
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -41,37 +41,6 @@ const CACHE_BYTES: usize = 1 << 30;
 
 /// Frames averaged for the printed `ms_cull` share.
 const SHARE_FRAMES: usize = 5;
-
-fn shared() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared")
-}
-
-/// Converts cthead (or a phantom) into `dir` and loads its TF: (label, store, TF).
-fn scene(dir: &Path) -> (&'static str, Store, TfFamily) {
-    let data = shared().join("data/cthead_256x256x113_uint16.raw");
-    let tf_path = shared().join("peers/tf/cthead.json");
-    let target = dir.join("scene.store");
-    let opts = ConvertOptions::default();
-    if data.is_file() && tf_path.is_file() {
-        let over = SourceOverrides {
-            spacing: Some([1.0, 1.0, 2.0]),
-            ..SourceOverrides::default()
-        };
-        let mut src = open_source(&data, &over).expect("open cthead");
-        convert(&mut *src, &data, &target, &opts, &|_, _| {}).expect("convert cthead");
-        let tf = TfFamily::load(&tf_path).expect("cthead TF");
-        ("cthead", Store::open(&target).expect("open store"), tf)
-    } else {
-        eprintln!(
-            "cull bench: no cthead in {}, using a phantom",
-            shared().display()
-        );
-        let mut src = PhantomSource::new([128; 3], Dtype::U16, 1).expect("phantom");
-        convert(&mut src, Path::new("synth"), &target, &opts, &|_, _| {}).expect("convert");
-        let tf = TfFamily::parse(pofvol::cmd::demo::PHANTOM_TF).expect("phantom TF");
-        ("phantom128", Store::open(&target).expect("open store"), tf)
-    }
-}
 
 fn views() -> ViewGrid {
     let s = std::env::var("POFVOL_BENCH_CULL_VIEWS").unwrap_or_else(|_| "12x12".into());

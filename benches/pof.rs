@@ -15,48 +15,16 @@
 //! phantom with the demo's TF. The store (bricks of 16) is made once, outside the timed loop, in
 //! a temporary folder. Bytes stored per brick are printed after each configuration.
 
+mod common;
+
+use common::scene;
 use criterion::{
     criterion_group, criterion_main, BenchmarkId, Criterion, SamplingMode, Throughput,
 };
-use pofvol::cmd::synth::PhantomSource;
 use pofvol::pof::{precompute, Encoding, PofOptions, PofSummary, ViewGrid};
-use pofvol::tf::TfFamily;
-use pofvol_bricks::{convert, open_source, ConvertOptions, Dtype, SourceOverrides, Store};
-use std::path::{Path, PathBuf};
 
 /// Threads of the precompute pool.
 const THREADS: usize = 2;
-
-fn shared() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared")
-}
-
-/// Converts cthead (or a phantom) into `dir` and loads its TF: (label, store, TF).
-fn scene(dir: &Path) -> (&'static str, Store, TfFamily) {
-    let data = shared().join("data/cthead_256x256x113_uint16.raw");
-    let tf_path = shared().join("peers/tf/cthead.json");
-    let target = dir.join("scene.store");
-    let opts = ConvertOptions::default();
-    if data.is_file() && tf_path.is_file() {
-        let over = SourceOverrides {
-            spacing: Some([1.0, 1.0, 2.0]),
-            ..SourceOverrides::default()
-        };
-        let mut src = open_source(&data, &over).expect("open cthead");
-        convert(&mut *src, &data, &target, &opts, &|_, _| {}).expect("convert cthead");
-        let tf = TfFamily::load(&tf_path).expect("cthead TF");
-        ("cthead", Store::open(&target).expect("open store"), tf)
-    } else {
-        eprintln!(
-            "pof bench: no cthead in {}, using a phantom",
-            shared().display()
-        );
-        let mut src = PhantomSource::new([128; 3], Dtype::U16, 1).expect("phantom");
-        convert(&mut src, Path::new("synth"), &target, &opts, &|_, _| {}).expect("convert");
-        let tf = TfFamily::parse(pofvol::cmd::demo::PHANTOM_TF).expect("phantom TF");
-        ("phantom128", Store::open(&target).expect("open store"), tf)
-    }
-}
 
 fn views() -> ViewGrid {
     let s = std::env::var("POFVOL_BENCH_POF_VIEWS").unwrap_or_else(|_| "12x12".into());

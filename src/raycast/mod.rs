@@ -200,10 +200,9 @@ impl Sampler<'_> {
         })
     }
 
-    /// Trilinear value and its gradient (voxel units, the interpolant's own derivative, so
-    /// it needs no voxel beyond the cell) at an owned position p.
+    /// The 8 corner values of the cell holding p (X fastest) and p's position in it.
     #[inline(always)]
-    pub fn sample_gradient(&self, p: [f32; 3]) -> (f32, [f32; 3]) {
+    fn cell(&self, p: [f32; 3]) -> ([f32; 8], [f32; 3]) {
         let sy = self.size[0];
         let sz = self.size[0] * self.size[1];
         let mut i = [0usize; 3];
@@ -226,44 +225,44 @@ impl Sampler<'_> {
             d[b + sy + sz],
             d[b + sy + sz + 1],
         ];
-        let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
-        let c00 = lerp(c[0], c[1], f[0]);
-        let c10 = lerp(c[2], c[3], f[0]);
-        let c01 = lerp(c[4], c[5], f[0]);
-        let c11 = lerp(c[6], c[7], f[0]);
-        let v = lerp(lerp(c00, c10, f[1]), lerp(c01, c11, f[1]), f[2]);
-        let gx = lerp(
-            lerp(c[1] - c[0], c[3] - c[2], f[1]),
-            lerp(c[5] - c[4], c[7] - c[6], f[1]),
-            f[2],
-        );
-        let gy = lerp(c10 - c00, c11 - c01, f[2]);
-        let gz = lerp(c01, c11, f[1]) - lerp(c00, c10, f[1]);
-        (v, [gx, gy, gz])
+        (c, f)
+    }
+
+    /// Trilinear value and its gradient (voxel units, the interpolant's own derivative, so
+    /// it needs no voxel beyond the cell) at an owned position p.
+    #[inline(always)]
+    pub fn sample_gradient(&self, p: [f32; 3]) -> (f32, [f32; 3]) {
+        let (c, f) = self.cell(p);
+        trilinear(&c, f)
     }
 
     /// Trilinear value at an owned position p.
     #[inline(always)]
     pub fn sample(&self, p: [f32; 3]) -> f32 {
-        let sy = self.size[0];
-        let sz = self.size[0] * self.size[1];
-        let mut i = [0usize; 3];
-        let mut f = [0f32; 3];
-        for a in 0..3 {
-            let l = p[a] - self.base[a];
-            let fl = l.floor().clamp(0.0, (self.size[a] - 2) as f32);
-            i[a] = fl as usize;
-            f[a] = l - fl;
-        }
-        let b = i[0] + i[1] * sy + i[2] * sz;
-        let d = self.data;
-        let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
-        let c00 = lerp(d[b], d[b + 1], f[0]);
-        let c10 = lerp(d[b + sy], d[b + sy + 1], f[0]);
-        let c01 = lerp(d[b + sz], d[b + sz + 1], f[0]);
-        let c11 = lerp(d[b + sy + sz], d[b + sy + sz + 1], f[0]);
-        lerp(lerp(c00, c10, f[1]), lerp(c01, c11, f[1]), f[2])
+        let (c, f) = self.cell(p);
+        trilinear(&c, f).0
     }
+}
+
+/// Trilinear interpolation of 8 corners (X fastest) at `f`, and its gradient.
+#[inline(always)]
+pub fn trilinear<T>(c: &[T; 8], f: [T; 3]) -> (T, [T; 3])
+where
+    T: Copy + std::ops::Add<Output = T> + std::ops::Sub<Output = T> + std::ops::Mul<Output = T>,
+{
+    let lerp = |a: T, b: T, t: T| a + (b - a) * t;
+    let c00 = lerp(c[0], c[1], f[0]);
+    let c10 = lerp(c[2], c[3], f[0]);
+    let c01 = lerp(c[4], c[5], f[0]);
+    let c11 = lerp(c[6], c[7], f[0]);
+    let (y0, y1) = (lerp(c00, c10, f[1]), lerp(c01, c11, f[1]));
+    let gx = lerp(
+        lerp(c[1] - c[0], c[3] - c[2], f[1]),
+        lerp(c[5] - c[4], c[7] - c[6], f[1]),
+        f[2],
+    );
+    let gy = lerp(c10 - c00, c11 - c01, f[2]);
+    (lerp(y0, y1, f[2]), [gx, gy, y1 - y0])
 }
 
 /// A pixel being composited front to back: premultiplied colour and transmittance.

@@ -68,7 +68,7 @@ impl DenseVolume {
         })
     }
 
-    /// Trilinear value and its gradient (voxel units) at voxel position q.
+    /// Trilinear value and its gradient (voxel units) at voxel position q (inside the box).
     fn sample_gradient(&self, q: DVec3) -> (f64, [f64; 3]) {
         let d = self.dims;
         let mut i = [0usize; 3];
@@ -86,47 +86,7 @@ impl DenseVolume {
         let c: [f64; 8] = std::array::from_fn(|k| {
             at(i[0] + (k & 1), i[1] + ((k >> 1) & 1), i[2] + ((k >> 2) & 1))
         });
-        let l = |a: f64, b: f64, t: f64| a + (b - a) * t;
-        let c00 = l(c[0], c[1], f[0]);
-        let c10 = l(c[2], c[3], f[0]);
-        let c01 = l(c[4], c[5], f[0]);
-        let c11 = l(c[6], c[7], f[0]);
-        let v = l(l(c00, c10, f[1]), l(c01, c11, f[1]), f[2]);
-        let gx = l(
-            l(c[1] - c[0], c[3] - c[2], f[1]),
-            l(c[5] - c[4], c[7] - c[6], f[1]),
-            f[2],
-        );
-        let gy = l(c10 - c00, c11 - c01, f[2]);
-        let gz = l(c01, c11, f[1]) - l(c00, c10, f[1]);
-        (v, [gx, gy, gz])
-    }
-
-    /// Trilinear value at voxel position q (inside the box).
-    fn sample(&self, q: DVec3) -> f64 {
-        let d = self.dims;
-        let mut i = [0usize; 3];
-        let mut f = [0f64; 3];
-        for a in 0..3 {
-            let x = q[a].clamp(0.0, (d[a] - 1) as f64);
-            let fl = x.floor().min((d[a].max(2) - 2) as f64).max(0.0);
-            i[a] = fl as usize;
-            f[a] = x - fl;
-        }
-        let at = |x: usize, y: usize, z: usize| {
-            let (x, y, z) = (x.min(d[0] - 1), y.min(d[1] - 1), z.min(d[2] - 1));
-            self.values[(z * d[1] + y) * d[0] + x] as f64
-        };
-        let l = |a: f64, b: f64, t: f64| a + (b - a) * t;
-        let c00 = l(at(i[0], i[1], i[2]), at(i[0] + 1, i[1], i[2]), f[0]);
-        let c10 = l(at(i[0], i[1] + 1, i[2]), at(i[0] + 1, i[1] + 1, i[2]), f[0]);
-        let c01 = l(at(i[0], i[1], i[2] + 1), at(i[0] + 1, i[1], i[2] + 1), f[0]);
-        let c11 = l(
-            at(i[0], i[1] + 1, i[2] + 1),
-            at(i[0] + 1, i[1] + 1, i[2] + 1),
-            f[0],
-        );
-        l(l(c00, c10, f[1]), l(c01, c11, f[1]), f[2])
+        super::trilinear(&c, f)
     }
 
     fn empty_at(&self, q: DVec3) -> bool {
@@ -171,11 +131,7 @@ pub fn render_reference(
                     if vol.empty_at(q) {
                         continue;
                     }
-                    let (v, grad) = if shade {
-                        vol.sample_gradient(q)
-                    } else {
-                        (vol.sample(q), [0.0; 3])
-                    };
+                    let (v, grad) = vol.sample_gradient(q);
                     let (mut sig, mut sc) = (0f64, [0f64; 3]);
                     for (b, kb) in tf.bases.iter().zip(k) {
                         let s = kb * b.sigma_at(v);

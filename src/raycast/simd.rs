@@ -196,12 +196,9 @@ fn cast_packet(
         // Corner indices lie inside the block: each axis index is clamped to [0, size − 2].
         let c = [0, 1, y, y + 1, z, z + 1, y + z, y + z + 1]
             .map(|o| gather(data, idx + i32x8::splat(o)));
-        let lerp = |a: f32x8, b: f32x8, t: f32x8| a + (b - a) * t;
-        let c00 = lerp(c[0], c[1], fr[0]);
-        let c10 = lerp(c[2], c[3], fr[0]);
-        let c01 = lerp(c[4], c[5], fr[0]);
-        let c11 = lerp(c[6], c[7], fr[0]);
-        let value = lerp(lerp(c00, c10, fr[1]), lerp(c01, c11, fr[1]), fr[2]);
+        // The same trilinear as the scalar caster, in lanes (the gradient is dropped by the
+        // compiler when not shading).
+        let (value, grad) = super::trilinear(&c, fr);
         // Nearest table entry, as FrameTable::index computes it.
         let u = ((value - tlo) * tscale).max(zero).min(tmax) + f32x8::splat(0.5);
         let ei = u.trunc_int();
@@ -216,15 +213,7 @@ fn cast_packet(
                 cb += owned.blend(t * e[3], zero);
             }
             Some(sh) => {
-                // The trilinear interpolant's own gradient, from the same 8 corners.
-                let gx = lerp(
-                    lerp(c[1] - c[0], c[3] - c[2], fr[1]),
-                    lerp(c[5] - c[4], c[7] - c[6], fr[1]),
-                    fr[2],
-                );
-                let gy = lerp(c10 - c00, c11 - c01, fr[2]);
-                let gz = lerp(c01, c11, fr[1]) - lerp(c00, c10, fr[1]);
-                let (factor, spec) = shade_lanes(sh, [gx, gy, gz], light);
+                let (factor, spec) = shade_lanes(sh, grad, light);
                 let hl = (one - e[0]) * spec;
                 cr += owned.blend(t * (e[1] * factor + hl), zero);
                 cg += owned.blend(t * (e[2] * factor + hl), zero);

@@ -1,0 +1,39 @@
+//! Set-up the benches share: the scene they measure, made once outside the timed loops.
+#![allow(dead_code)]
+
+use pofvol::cmd::synth::PhantomSource;
+use pofvol::tf::TfFamily;
+use pofvol_bricks::{convert, open_source, ConvertOptions, Dtype, SourceOverrides, Store};
+use std::path::{Path, PathBuf};
+
+/// The shared folder beside the repository (data and peers).
+pub fn shared() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared")
+}
+
+/// Converts cthead (or a phantom) into `dir` and loads its TF: (label, store, TF).
+pub fn scene(dir: &Path) -> (&'static str, Store, TfFamily) {
+    let data = shared().join("data/cthead_256x256x113_uint16.raw");
+    let tf_path = shared().join("peers/tf/cthead.json");
+    let target = dir.join("scene.store");
+    let opts = ConvertOptions::default();
+    if data.is_file() && tf_path.is_file() {
+        let over = SourceOverrides {
+            spacing: Some([1.0, 1.0, 2.0]),
+            ..SourceOverrides::default()
+        };
+        let mut src = open_source(&data, &over).expect("open cthead");
+        convert(&mut *src, &data, &target, &opts, &|_, _| {}).expect("convert cthead");
+        let tf = TfFamily::load(&tf_path).expect("cthead TF");
+        ("cthead", Store::open(&target).expect("open store"), tf)
+    } else {
+        eprintln!(
+            "bench: no cthead in {}, using a phantom",
+            shared().display()
+        );
+        let mut src = PhantomSource::new([128; 3], Dtype::U16, 1).expect("phantom");
+        convert(&mut src, Path::new("synth"), &target, &opts, &|_, _| {}).expect("convert");
+        let tf = TfFamily::parse(pofvol::cmd::demo::PHANTOM_TF).expect("phantom TF");
+        ("phantom128", Store::open(&target).expect("open store"), tf)
+    }
+}
