@@ -117,6 +117,32 @@ fn violations(store_path: &Path, tf: &TfFamily, pofs: &PofStore, seed: u64) -> (
 }
 
 #[test]
+fn pofs_stay_conservative_across_file_slabs() {
+    // The chest CT has more non-empty bricks than one slab of the POF file (1024), so
+    // lookups cross slab boundaries of the view-major layout.
+    let dir = tempfile::tempdir().unwrap();
+    let Some(data) = data_dir() else { return };
+    let store = dir.path().join("chest.store");
+    convert(
+        &data.join("lidc_chest_256x256x133_uint8.raw.gz"),
+        &store,
+        16,
+        Some([1.40625, 1.40625, 2.5]),
+    );
+    let tf = TfFamily::parse(
+        r#"{ "bases": [
+            { "opacity": [[8, 0.0], [20, 0.03], [50, 0.03], [60, 0.0]] },
+            { "opacity": [[150, 0.0], [200, 0.6], [255, 0.8]] } ] }"#,
+    )
+    .unwrap();
+    let pofs = precompute(&store, &tf, Encoding::Table, &dir.path().join("c.pof"));
+    let (bad, checked, tight) = violations(&store, &tf, &pofs, 17);
+    eprintln!("chest: {bad} violations in {checked} rays; mean claim/actual {tight:.3}");
+    assert!(checked > 20, "too few rays with a claim ({checked})");
+    assert_eq!(bad, 0);
+}
+
+#[test]
 fn pofs_never_claim_more_than_the_renderer_accumulates() {
     let dir = tempfile::tempdir().unwrap();
     let Some(store) = cthead(dir.path()) else {

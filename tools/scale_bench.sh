@@ -146,10 +146,12 @@ run() {
 }
 
 render() { # STEP CULL FRAMES
-    local step=$1 cull=$2 frames=$3
+    local step=$1 cull=$2 frames=$3 pofarg=()
+    # --cull none needs no POFs: name the file only when it exists (or when culling needs it)
+    if [ "$cull" != none ] || [ -e "$POF" ]; then pofarg=(--pof "$POF"); fi
     drop_caches | tee -a "$OUT/commands.log"
     run "$step" "$BIN" render "$STORE" --tf "$TF" --theta "$THETA" --phi "$PHI" --size "$SIZE" \
-        --cull "$cull" --pof "$POF" --cache-mb "$CACHE_MB" --frames "$frames" "${THREADS_ARG[@]}" \
+        --cull "$cull" "${pofarg[@]}" --cache-mb "$CACHE_MB" --frames "$frames" "${THREADS_ARG[@]}" \
         -o "$OUT/$step.png" --stats "$OUT/$step.json"
     # what of the store / POF file the page cache holds afterwards (a lower bound on what was read)
     fincore -b -n -o RES,FILE "$STORE" "$POF" > "$OUT/$step.fincore" 2>/dev/null

@@ -24,6 +24,8 @@ const MAGIC: [u8; 8] = *b"PVPOF\0\0\0";
 const VERSION: u32 = 1;
 const HEADER_LEN: usize = 128;
 const NO_RECORD: u32 = u32::MAX;
+/// Bricks per slab of the POF file (the unit of its view-major layout).
+const SLAB: usize = 1024;
 
 /// How a POF is stored.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -177,9 +179,22 @@ pub fn precompute(
         for d in &dir {
             w.write_all(&d.to_le_bytes()).map_err(werr)?;
         }
-        for slab in ids.chunks(1024) {
-            for r in compute(slab) {
-                w.write_all(&r?).map_err(werr)?;
+        for slab in ids.chunks(SLAB) {
+            let recs = compute(slab).into_iter().collect::<Result<Vec<_>>>()?;
+            if opts.encoding == Encoding::Table {
+                // Within a slab, view-major across bricks: a frame's culling, which reads
+                // the same few views of every brick, touches a few KB per slab.
+                let per_view = recs[0].len() / nv;
+                for v in 0..nv {
+                    for r in &recs {
+                        w.write_all(&r[v * per_view..(v + 1) * per_view])
+                            .map_err(werr)?;
+                    }
+                }
+            } else {
+                for r in &recs {
+                    w.write_all(r).map_err(werr)?;
+                }
             }
         }
         w.flush().map_err(werr)?;
@@ -276,6 +291,7 @@ pub struct PofStore {
     dir: Vec<u32>,
     records_at: usize,
     record_len: usize,
+    records: usize,
 }
 
 impl PofStore {
@@ -359,6 +375,7 @@ impl PofStore {
             dir,
             records_at,
             record_len,
+            records,
         })
     }
 
@@ -384,9 +401,13 @@ impl PofStore {
         match self.encoding {
             Encoding::Table => {
                 let series = self.record_len / (self.views.len() * 2);
+                let (slab, at) = (rec / SLAB, rec % SLAB);
+                let in_slab = SLAB.min(self.records - slab * SLAB);
+                let slab_at = self.records_at + slab * SLAB * self.record_len;
                 near.iter()
                     .map(|&(i, j)| {
-                        let o = base + ((i * self.views.n_phi + j) * series + slot) * 2;
+                        let view = i * self.views.n_phi + j;
+                        let o = slab_at + ((view * in_slab + at) * series + slot) * 2;
                         bf16(u16::from_le_bytes([self.map[o], self.map[o + 1]]))
                     })
                     .fold(f32::MAX, f32::min)
