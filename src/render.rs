@@ -266,6 +266,7 @@ impl Renderer {
             // exactly, since a stopped pixel takes no more samples.
             let fits = (budget / per_brick.max(1)).max(self.caches.len()).max(1);
             let chunk = fits.min((visible.len() / 16).max(64));
+            let mut taken = vec![0usize; self.caches.len()];
             for span in visible.chunks(chunk) {
                 let part: Vec<usize> = span
                     .iter()
@@ -278,7 +279,7 @@ impl Renderer {
                     .extend(part.iter().map(|&b| ctx.bricks[b].id));
                 let part = &part[..];
                 let t_io = Instant::now();
-                let data = self.page_in(&ctx, part)?;
+                let data = self.page_in(&ctx, part, &mut taken)?;
                 stats.ms_io += ms(t_io);
                 let t_cast = Instant::now();
                 tiles.cast(
@@ -328,20 +329,40 @@ impl Renderer {
 
     /// Decodes the bricks `part` (indices into ctx.bricks): each worker pages in its own
     /// bricks through its own cache, in parallel; no lock is shared between workers.
-    fn page_in(&self, ctx: &FrameContext, part: &[usize]) -> Result<Vec<DecodedBrick>> {
+    /// `taken[w]` counts the bricks worker w has handed out this frame; beyond what its
+    /// cache can hold, bricks are decoded without being kept (see `BrickCache::get_with`).
+    fn page_in(
+        &self,
+        ctx: &FrameContext,
+        part: &[usize],
+        taken: &mut [usize],
+    ) -> Result<Vec<DecodedBrick>> {
         let n = self.caches.len();
+        let g = self.store.grid();
+        // What the cache charges for one brick: its values and its macro-cell ranges.
+        let per_brick =
+            g.padded_voxels() * 4 + (g.brick as usize).div_ceil(pofvol_bricks::MACRO).pow(3) * 8;
         let mut mine: Vec<Vec<usize>> = vec![Vec::new(); n];
         for (slot, &b) in part.iter().enumerate() {
             mine[self.owner[ctx.bricks[b].id as usize] as usize].push(slot);
         }
         let loaded: Vec<Result<Vec<(usize, DecodedBrick)>>> = mine
             .par_iter()
+            .zip(taken.par_iter_mut())
             .enumerate()
-            .map(|(w, slots)| {
+            .map(|(w, (slots, taken))| {
                 let mut cache = self.caches[w].lock().unwrap();
+                let fits = cache.budget() / per_brick.max(1);
                 slots
                     .iter()
-                    .map(|&slot| Ok((slot, cache.get(&self.store, ctx.bricks[part[slot]].id)?)))
+                    .map(|&slot| {
+                        let keep = *taken < fits;
+                        *taken += 1;
+                        Ok((
+                            slot,
+                            cache.get_with(&self.store, ctx.bricks[part[slot]].id, keep)?,
+                        ))
+                    })
                     .collect()
             })
             .collect();
@@ -368,6 +389,7 @@ impl Renderer {
     ) -> Result<Vec<usize>> {
         let t_opaque = (1.0 - s.threshold) as f32;
         let mut visible = Vec::new();
+        let mut taken = vec![0usize; self.caches.len()];
         let p = self.store.grid().padded();
         for (bi, b) in ctx.bricks.iter().enumerate() {
             let covered = cull::covered_pixels(ctx, b);
@@ -377,7 +399,7 @@ impl Renderer {
             }
             visible.push(bi);
             let t_io = Instant::now();
-            let data = self.page_in(ctx, &[bi])?;
+            let data = self.page_in(ctx, &[bi], &mut taken)?;
             stats.ms_io += ms(t_io);
             let t_cast = Instant::now();
             tiles.cast(ctx, &[bi], &data, p, s.caster, &self.owner, stats);

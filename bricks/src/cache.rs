@@ -95,8 +95,16 @@ impl BrickCache {
         b.values.len() * std::mem::size_of::<f32>() + b.ranges.len() * 8
     }
 
-    /// Brick `id`, from memory or decoded from `store`.
+    /// Brick `id`, from memory or decoded from `store` (and kept).
     pub fn get(&mut self, store: &Store, id: u32) -> Result<DecodedBrick> {
+        self.get_with(store, id, true)
+    }
+
+    /// Brick `id`, from memory or decoded from `store`; a decoded brick is kept only if
+    /// `keep`. A caller that cycles through more bricks than fit passes `keep = false` for
+    /// those beyond the budget: LRU would otherwise evict each brick just before it is
+    /// needed again and never hit.
+    pub fn get_with(&mut self, store: &Store, id: u32, keep: bool) -> Result<DecodedBrick> {
         if let Some(b) = self.lru.get(&id) {
             self.counters.hits += 1;
             return Ok(b.clone());
@@ -108,7 +116,7 @@ impl BrickCache {
         let g = store.grid();
         let brick = Arc::new(Brick::new(values, g.brick as usize, g.apron as usize));
         let cost = Self::cost(&brick);
-        if cost <= self.budget {
+        if keep && cost <= self.budget {
             while self.used + cost > self.budget {
                 match self.lru.pop_lru() {
                     Some((_, old)) => self.used -= Self::cost(&old),
