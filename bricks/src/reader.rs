@@ -46,6 +46,8 @@ impl Store {
         // replaced by rename keeps this mapping's inode alive.
         let map = unsafe { memmap2::Mmap::map(&file) }
             .map_err(|e| StoreError::io(path, "cannot map store", e))?;
+        // Culling decides which payloads are read; readahead would read the culled ones too.
+        let _ = map.advise(memmap2::Advice::Random);
         let header =
             Header::decode(&map[..HEADER_LEN], len).map_err(|m| StoreError::new(path, m))?;
         let index_bytes = &map[header.index_offset as usize..header.data_offset as usize];

@@ -304,6 +304,8 @@ impl PofStore {
         // SAFETY: POF files are written once, atomically, and never modified in place.
         let map = unsafe { memmap2::Mmap::map(&file) }
             .map_err(|e| Error::new(path.display(), format!("cannot map: {e}")))?;
+        // Culling reads a few KB per slab: readahead would read the whole file.
+        let _ = map.advise(memmap2::Advice::Random);
         if map.len() < HEADER_LEN || map[0..8] != MAGIC {
             return Err(bad("not a pofvol POF file"));
         }
