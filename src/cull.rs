@@ -76,6 +76,8 @@ pub(crate) fn pof_cull(
         .collect();
     let flags: Vec<Vec<bool>> = tiles
         .par_iter()
+        // One task per tile: their costs differ widely (see `Tiles::cast`).
+        .with_max_len(1)
         .map(|&(tx, ty)| {
             let (x0, y0) = (tx * CULL_TILE, ty * CULL_TILE);
             let (x1, y1) = ((x0 + CULL_TILE).min(w), (y0 + CULL_TILE).min(h));

@@ -96,7 +96,7 @@ impl PlacedBrick {
     pub(crate) fn sampler<'a>(
         &self,
         brick: &'a Brick,
-        occupied: &'a [bool],
+        occupied: &'a [i32],
         p: usize,
     ) -> Sampler<'a> {
         Sampler {
@@ -267,7 +267,7 @@ impl Renderer {
             let fits = (budget / per_brick.max(1)).max(self.caches.len()).max(1);
             let chunk = fits.min((visible.len() / 16).max(64));
             let mut taken = vec![0usize; self.caches.len()];
-            for span in visible.chunks(chunk) {
+            for span in self.spans(&ctx, &visible, chunk, fits) {
                 let part: Vec<usize> = span
                     .iter()
                     .copied()
@@ -305,6 +305,37 @@ impl Renderer {
         }
         stats.ms_total = ms(t_start);
         Ok((image, stats))
+    }
+
+    /// Cuts the visible list into the spans a frame pages in and casts one after another:
+    /// at most `fits` bricks each (what the caches hold), and at most `chunk` bricks that
+    /// must be read. Bricks already cached cost no I/O, so they do not end a span: a warm
+    /// frame is one span, cast over all tiles at once (no barrier between spans, no tile
+    /// idle while another works), and a cold one still checks for terminated pixels before
+    /// each `chunk` of reads.
+    fn spans<'v>(
+        &self,
+        ctx: &FrameContext,
+        visible: &'v [usize],
+        chunk: usize,
+        fits: usize,
+    ) -> Vec<&'v [usize]> {
+        let caches: Vec<_> = self.caches.iter().map(|c| c.lock().unwrap()).collect();
+        let mut spans = Vec::new();
+        let (mut start, mut reads) = (0, 0);
+        for (k, &b) in visible.iter().enumerate() {
+            let id = ctx.bricks[b].id;
+            let cached = caches[self.owner[id as usize] as usize].contains(id);
+            if k - start == fits || (!cached && reads == chunk) {
+                spans.push(&visible[start..k]);
+                (start, reads) = (k, 0);
+            }
+            reads += usize::from(!cached);
+        }
+        if start < visible.len() {
+            spans.push(&visible[start..]);
+        }
+        spans
     }
 
     /// Where brick `id` lies on screen and which samples it owns; `None` if off-screen.
@@ -537,18 +568,21 @@ impl Tiles {
     ) {
         let workers = stats.worker_samples.len();
         // Which macro cells of each brick this frame's table can see.
-        let occupied: Vec<Vec<bool>> = data
+        let occupied: Vec<Vec<i32>> = data
             .par_iter()
             .map(|b| {
                 b.ranges
                     .iter()
-                    .map(|&(mn, mx)| !ctx.table.transparent(mn, mx))
+                    .map(|&(mn, mx)| -i32::from(!ctx.table.transparent(mn, mx)))
                     .collect()
             })
             .collect();
         let per_tile: Vec<(u64, Vec<u64>)> = self
             .tiles
             .par_iter_mut()
+            // Tiles differ in cost by orders of magnitude (centre against corner): one task
+            // each, so that work stealing balances them (rayon's default halves would not).
+            .with_max_len(1)
             .map(|tile| {
                 let mut by_owner = vec![0u64; workers];
                 let mut total = 0;
@@ -585,13 +619,20 @@ impl Tiles {
 
     fn image(&self) -> Image {
         let mut img = Image::new(self.width, self.height);
-        for t in &self.tiles {
-            let w = t.rect.x1 - t.rect.x0;
-            for (k, a) in t.acc.iter().enumerate() {
-                let (i, j) = (t.rect.x0 + k % w, t.rect.y0 + k / w);
-                img.pixels[j * self.width + i] = [a.rgb[0], a.rgb[1], a.rgb[2], 1.0 - a.t];
-            }
-        }
+        let width = self.width;
+        // One band of tiles per chunk of TILE rows, filled in parallel.
+        img.pixels
+            .par_chunks_mut((width * TILE).max(1))
+            .enumerate()
+            .for_each(|(ty, band)| {
+                for t in &self.tiles[ty * self.across..(ty + 1) * self.across] {
+                    let w = t.rect.x1 - t.rect.x0;
+                    for (k, a) in t.acc.iter().enumerate() {
+                        let (i, j) = (t.rect.x0 + k % w, k / w);
+                        band[j * width + i] = [a.rgb[0], a.rgb[1], a.rgb[2], 1.0 - a.t];
+                    }
+                }
+            });
         img
     }
 }

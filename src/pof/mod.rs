@@ -113,6 +113,9 @@ pub fn precompute(
     // holds one slab of records, not the whole file.
     let compute = |slab: &[u32]| -> Vec<Result<Vec<u8>>> {
         slab.par_iter()
+            // One task per brick: a homogeneous brick costs nothing and a detailed one
+            // much, and rayon's default halving would leave one thread the heavy half.
+            .with_max_len(1)
             .map_init(
                 || (Vec::new(), Vec::new()),
                 |(raw, vals), &id| {

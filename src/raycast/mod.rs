@@ -171,24 +171,49 @@ pub struct Sampler<'a> {
     /// Whether `hi` itself is owned (the last brick on an axis).
     pub hi_inclusive: [bool; 3],
     /// Per macro cell of `pofvol_bricks::MACRO` voxels from `lo` (X fastest, `cells` per
-    /// axis), whether a sample there can attenuate under this frame's table; empty: no
-    /// skipping. Skipped samples are exact no-ops (transmittance 1, no colour).
-    pub occupied: &'a [bool],
+    /// axis), −1 where a sample there can attenuate under this frame's table and 0 where it
+    /// cannot (an `i32` mask, so that SIMD lanes gather it); empty: no skipping. Skipped
+    /// samples are exact no-ops (transmittance 1, no colour).
+    pub occupied: &'a [i32],
     /// Macro cells per axis.
     pub cells: usize,
 }
 
 impl Sampler<'_> {
-    /// Whether position p lies in a macro cell that can attenuate.
+    /// Stored voxels before `lo` on each axis (the apron): macro cell 0 starts there.
     #[inline(always)]
-    pub fn occupied_at(&self, p: [f32; 3]) -> bool {
+    pub fn apron(&self) -> i32 {
+        (self.lo[0] - self.base[0]) as i32
+    }
+
+    /// Whether a sample interpolating from stored cell `i` (the index of its lowest corner)
+    /// lies in a macro cell that can attenuate. The macro cell is found from the voxels
+    /// the sample reads, not from its position, so that it is exactly the cell whose value
+    /// range covers them; the SIMD caster computes the same in lanes.
+    #[inline(always)]
+    pub fn occupied_cell(&self, i: [usize; 3]) -> bool {
         if self.occupied.is_empty() {
             return true;
         }
         let c = self.cells;
-        let inv = 1.0 / pofvol_bricks::MACRO as f32;
-        let i = |a: usize| (((p[a] - self.lo[a]) * inv) as usize).min(c - 1);
-        self.occupied[(i(2) * c + i(1)) * c + i(0)]
+        let a = self.apron() as usize;
+        let m = |k: usize| ((i[k].saturating_sub(a)) / pofvol_bricks::MACRO).min(c - 1);
+        self.occupied[(m(2) * c + m(1)) * c + m(0)] != 0
+    }
+
+    /// The samples [n0, n1) of `ray` this block owns, exactly. Ownership along a ray is one
+    /// interval, because each coordinate of `VoxelRay::at` is monotone in n (rounding is
+    /// monotone), so the widened range of `sample_range` is trimmed at both ends.
+    #[inline]
+    pub fn owned_samples(&self, ray: &VoxelRay) -> (u32, u32) {
+        let (mut n0, mut n1) = ray.sample_range(self.lo, self.hi);
+        while n0 < n1 && !self.owns(ray.at(n0 as f32)) {
+            n0 += 1;
+        }
+        while n1 > n0 && !self.owns(ray.at((n1 - 1) as f32)) {
+            n1 -= 1;
+        }
+        (n0, n1)
     }
 
     /// Whether this block owns position p.
@@ -200,11 +225,10 @@ impl Sampler<'_> {
         })
     }
 
-    /// The 8 corner values of the cell holding p (X fastest) and p's position in it.
+    /// The stored cell holding p: its lowest corner (clamped inside the block) and p's
+    /// position in it.
     #[inline(always)]
-    fn cell(&self, p: [f32; 3]) -> ([f32; 8], [f32; 3]) {
-        let sy = self.size[0];
-        let sz = self.size[0] * self.size[1];
+    pub fn locate(&self, p: [f32; 3]) -> ([usize; 3], [f32; 3]) {
         let mut i = [0usize; 3];
         let mut f = [0f32; 3];
         for a in 0..3 {
@@ -213,9 +237,17 @@ impl Sampler<'_> {
             i[a] = fl as usize;
             f[a] = l - fl;
         }
+        (i, f)
+    }
+
+    /// The 8 corner values of stored cell `i` (X fastest).
+    #[inline(always)]
+    fn corners(&self, i: [usize; 3]) -> [f32; 8] {
+        let sy = self.size[0];
+        let sz = self.size[0] * self.size[1];
         let b = i[0] + i[1] * sy + i[2] * sz;
         let d = self.data;
-        let c = [
+        [
             d[b],
             d[b + 1],
             d[b + sy],
@@ -224,23 +256,22 @@ impl Sampler<'_> {
             d[b + sz + 1],
             d[b + sy + sz],
             d[b + sy + sz + 1],
-        ];
-        (c, f)
+        ]
     }
 
     /// Trilinear value and its gradient (voxel units, the interpolant's own derivative, so
     /// it needs no voxel beyond the cell) at an owned position p.
     #[inline(always)]
     pub fn sample_gradient(&self, p: [f32; 3]) -> (f32, [f32; 3]) {
-        let (c, f) = self.cell(p);
-        trilinear(&c, f)
+        let (i, f) = self.locate(p);
+        trilinear(&self.corners(i), f)
     }
 
     /// Trilinear value at an owned position p.
     #[inline(always)]
     pub fn sample(&self, p: [f32; 3]) -> f32 {
-        let (c, f) = self.cell(p);
-        trilinear(&c, f).0
+        let (i, f) = self.locate(p);
+        trilinear(&self.corners(i), f).0
     }
 }
 
@@ -332,13 +363,15 @@ pub fn cast_scalar(
             continue;
         }
         taken += 1;
-        if !block.occupied_at(p) {
+        let (i, f) = block.locate(p);
+        if !block.occupied_cell(i) {
             continue;
         }
+        let c = block.corners(i);
         match shading {
-            None => composite(acc, table.lookup(block.sample(p))),
+            None => composite(acc, table.lookup(trilinear(&c, f).0)),
             Some(sh) => {
-                let (v, g) = block.sample_gradient(p);
+                let (v, g) = trilinear(&c, f);
                 let (factor, spec) = sh.light(g, ray.light(sh.spacing));
                 composite_shaded(acc, table.lookup(v), factor, spec);
             }
@@ -349,12 +382,16 @@ pub fn cast_scalar(
 
 /// The voxel-unit rays of every pixel of a camera, row by row.
 pub fn pixel_rays(camera: &Camera, spacing: DVec3, delta: f64) -> Vec<VoxelRay> {
-    let mut rays = Vec::with_capacity(camera.width * camera.height);
-    for j in 0..camera.height {
-        for i in 0..camera.width {
-            rays.push(VoxelRay::new(&camera.ray(i, j), spacing, delta));
-        }
-    }
+    use rayon::prelude::*;
+    let w = camera.width;
+    let mut rays = vec![VoxelRay::default(); w * camera.height];
+    rays.par_chunks_mut(w.max(1))
+        .enumerate()
+        .for_each(|(j, row)| {
+            for (i, r) in row.iter_mut().enumerate() {
+                *r = VoxelRay::new(&camera.ray(i, j), spacing, delta);
+            }
+        });
     rays
 }
 

@@ -13,7 +13,7 @@
 use super::{PixelAcc, Sampler, VoxelRay, TERMINATE_BELOW};
 use crate::camera::PixelRect;
 use crate::render::FrameContext;
-use wide::{f32x8, i32x8, CmpGe, CmpGt, CmpLe, CmpLt};
+use wide::{f32x8, i32x8, CmpGe, CmpLt};
 
 /// Lanes per packet.
 pub const LANES: usize = 8;
@@ -49,6 +49,9 @@ fn cast_packet(
     ctx: &FrameContext,
 ) -> u64 {
     let lanes = rays.len();
+    // Each lane's owned samples [n_lo, n_hi), exactly: ownership along a ray is one interval
+    // (every coordinate of o + n·s is monotone in n, rounding included), so the loop below
+    // needs no per-sample ownership test. Idle lanes keep an empty range.
     let mut n_lo = [0f32; LANES];
     let mut n_hi = [0f32; LANES];
     let (mut first, mut last) = (u32::MAX, 0u32);
@@ -70,7 +73,7 @@ fn cast_packet(
             continue;
         }
         let ray = &rays[l];
-        let (a0, a1) = ray.sample_range(block.lo, block.hi);
+        let (a0, a1) = block.owned_samples(ray);
         if a0 >= a1 {
             continue;
         }
@@ -92,13 +95,12 @@ fn cast_packet(
             std::array::from_fn(|a| f32x8::from(l.map(|v| v[a])))
         }
     };
+    let starts = n_lo;
     let v = |a: [f32; LANES]| f32x8::from(a);
     let (ox, oy, oz, sx, sy, sz) = (v(ox), v(oy), v(oz), v(sx), v(sy), v(sz));
     let (n_lo, n_hi) = (v(n_lo), v(n_hi));
     let mut t = v(t);
     let (mut cr, mut cg, mut cb) = (v(cr), v(cg), v(cb));
-    let lo = block.lo.map(f32x8::splat);
-    let hi = block.hi.map(f32x8::splat);
     let base = block.base.map(f32x8::splat);
     let maxf = block.size.map(|s| f32x8::splat((s - 2) as f32));
     let stride_y = block.size[0] as i32;
@@ -112,112 +114,90 @@ fn cast_packet(
     let stop = f32x8::splat(TERMINATE_BELOW);
     let zero = f32x8::ZERO;
     let one = f32x8::ONE;
-    let lane_valid = f32x8::from(std::array::from_fn::<f32, LANES, _>(|l| {
-        if l < lanes {
-            1.0
-        } else {
-            0.0
-        }
-    }))
-    .cmp_gt(zero);
-    let channels = &ctx.table.channels;
-    let macro_inv = f32x8::splat(1.0 / pofvol_bricks::MACRO as f32);
-    let cells_max = f32x8::splat(block.cells.max(1) as f32 - 1.0);
+    let entries: &[f32] = bytemuck::cast_slice(&ctx.table.entries);
+    let skipping = !block.occupied.is_empty();
+    let apron = i32x8::splat(block.apron());
+    let cells_max = i32x8::splat(block.cells.max(1) as i32 - 1);
     let cell_stride = [1, block.cells as i32, (block.cells * block.cells) as i32];
     let data = block.data;
     let mut count = 0u64;
     let mut n = first;
     while n < last {
         let nf = f32x8::splat(n as f32);
-        let live = lane_valid & t.cmp_ge(stop) & nf.cmp_ge(n_lo) & nf.cmp_lt(n_hi);
+        let live = t.cmp_ge(stop) & nf.cmp_ge(n_lo) & nf.cmp_lt(n_hi);
         if live.none() {
-            // Lanes whose range is over or that terminated never come back; lanes not yet
-            // started do, so only stop when no lane has samples ahead.
-            if (lane_valid & t.cmp_ge(stop) & nf.cmp_lt(n_hi)).none() {
+            // Lanes whose range is over or that terminated never come back; jump to the
+            // next lane that has yet to start, if any.
+            let waiting = t.cmp_ge(stop) & nf.cmp_lt(n_lo);
+            if waiting.none() {
                 break;
             }
-            n += 1;
+            let mask = waiting.move_mask();
+            n = (0..LANES)
+                .filter(|&l| mask & (1 << l) != 0)
+                .map(|l| starts[l] as u32)
+                .min()
+                .unwrap_or(last);
             continue;
-        }
-        // The same arithmetic as VoxelRay::at: o + n·s, separately rounded.
-        let p = [ox + nf * sx, oy + nf * sy, oz + nf * sz];
-        let mut owned = live;
-        for a in 0..3 {
-            let upper = if block.hi_inclusive[a] {
-                p[a].cmp_le(hi[a])
-            } else {
-                p[a].cmp_lt(hi[a])
-            };
-            owned = owned & p[a].cmp_ge(lo[a]) & upper;
         }
         n += 1;
-        if owned.none() {
-            continue;
-        }
-        count += owned.move_mask().count_ones() as u64;
-        if !block.occupied.is_empty() {
-            // Empty-space skipping: lanes in macro cells this frame's table makes
-            // transparent are no-ops; if all are, skip the gathers.
-            let mut cell = i32x8::ZERO;
-            for a in 0..3 {
-                let ci = ((p[a] - lo[a]) * macro_inv)
-                    .max(zero)
-                    .min(cells_max)
-                    .trunc_int();
-                cell += ci * i32x8::splat(cell_stride[a]);
-            }
-            let cell = cell.to_array();
-            let keep: [f32; LANES] = std::array::from_fn(|l| {
-                if block.occupied[cell[l] as usize] {
-                    1.0
-                } else {
-                    0.0
-                }
-            });
-            owned &= f32x8::from(keep).cmp_gt(zero);
-            if owned.none() {
-                continue;
-            }
-        }
+        count += live.move_mask().count_ones() as u64;
+        // The same arithmetic as VoxelRay::at: o + n·s, separately rounded.
+        let p = [ox + nf * sx, oy + nf * sy, oz + nf * sz];
         let mut fr = [zero; 3];
-        let mut idx = i32x8::ZERO;
+        let mut ia = [i32x8::ZERO; 3];
         for a in 0..3 {
             let l = p[a] - base[a];
             let fl = l.floor().max(zero).min(maxf[a]);
             fr[a] = l - fl;
-            let ia = fl.trunc_int();
-            idx += match a {
-                0 => ia,
-                1 => ia * i32x8::splat(stride_y),
-                _ => ia * i32x8::splat(stride_z),
-            };
+            ia[a] = fl.trunc_int();
         }
+        let mut used = live;
+        if skipping {
+            // Empty-space skipping: a lane whose interpolation cell lies in a macro cell this
+            // frame's table makes transparent is an exact no-op; if all are, no gathers.
+            let mut cell = i32x8::ZERO;
+            for a in 0..3 {
+                let c = ((ia[a] - apron) >> MACRO_SHIFT)
+                    .max(i32x8::ZERO)
+                    .min(cells_max);
+                cell += c * i32x8::splat(cell_stride[a]);
+            }
+            let occ: f32x8 = bytemuck::cast(gather_i32(block.occupied, cell));
+            used &= occ;
+            if used.none() {
+                continue;
+            }
+        }
+        let idx = ia[0] + ia[1] * i32x8::splat(stride_y) + ia[2] * i32x8::splat(stride_z);
         let (y, z) = (stride_y, stride_z);
         // Corner indices lie inside the block: each axis index is clamped to [0, size − 2].
-        let c = [0, 1, y, y + 1, z, z + 1, y + z, y + z + 1]
-            .map(|o| gather(data, idx + i32x8::splat(o)));
+        let [(c0, c1), (c2, c3), (c4, c5), (c6, c7)] =
+            [0, y, z, y + z].map(|o| gather_pair(data, idx + i32x8::splat(o)));
+        let c = [c0, c1, c2, c3, c4, c5, c6, c7];
         // The same trilinear as the scalar caster, in lanes (the gradient is dropped by the
         // compiler when not shading).
         let (value, grad) = super::trilinear(&c, fr);
         // Nearest table entry, as FrameTable::index computes it.
         let u = ((value - tlo) * tscale).max(zero).min(tmax) + f32x8::splat(0.5);
-        let ei = u.trunc_int();
-        // u is clamped to [0, len − 1] before adding ½, so every index is inside the table.
-        let e = [0, 1, 2, 3].map(|ch| gather(&channels[ch], ei));
-        // Lanes that are not owned keep their state: a transparent sample.
-        let trans = owned.blend(e[0], one);
+        // u is clamped to [0, len − 1] before adding ½, so every entry is inside the table.
+        let ei = u.trunc_int() * i32x8::splat(4);
+        let (e0, e1) = gather_pair(entries, ei);
+        let (e2, e3) = gather_pair(entries, ei + i32x8::splat(2));
+        // Lanes that take no sample keep their state.
+        let trans = used.blend(e0, one);
         match &ctx.shading {
             None => {
-                cr += owned.blend(t * e[1], zero);
-                cg += owned.blend(t * e[2], zero);
-                cb += owned.blend(t * e[3], zero);
+                cr += used.blend(t * e1, zero);
+                cg += used.blend(t * e2, zero);
+                cb += used.blend(t * e3, zero);
             }
             Some(sh) => {
                 let (factor, spec) = shade_lanes(sh, grad, light);
-                let hl = (one - e[0]) * spec;
-                cr += owned.blend(t * (e[1] * factor + hl), zero);
-                cg += owned.blend(t * (e[2] * factor + hl), zero);
-                cb += owned.blend(t * (e[3] * factor + hl), zero);
+                let hl = (one - e0) * spec;
+                cr += used.blend(t * (e1 * factor + hl), zero);
+                cg += used.blend(t * (e2 * factor + hl), zero);
+                cb += used.blend(t * (e3 * factor + hl), zero);
             }
         }
         t *= trans;
@@ -232,8 +212,64 @@ fn cast_packet(
     count
 }
 
+/// log2 of `pofvol_bricks::MACRO`: a voxel index becomes a macro-cell index by a shift.
+const MACRO_SHIFT: i32 = pofvol_bricks::MACRO.trailing_zeros() as i32;
+const _: () = assert!(pofvol_bricks::MACRO.is_power_of_two());
+
+/// `values[idx[l]]` in every lane, for 32-bit values. Callers guarantee every index is in
+/// bounds; it is checked in debug builds.
+#[inline(always)]
+fn gather_i32(values: &[i32], idx: i32x8) -> i32x8 {
+    let ids = idx.to_array();
+    debug_assert!(ids.iter().all(|&i| i >= 0 && (i as usize) < values.len()));
+    #[cfg(target_feature = "avx2")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: AVX2 is enabled at compile time; all indices are in bounds (callers clamp
+        // them), so every lane reads inside `values`.
+        unsafe {
+            let vi: __m256i = std::mem::transmute(idx);
+            std::mem::transmute(_mm256_i32gather_epi32::<4>(values.as_ptr(), vi))
+        }
+    }
+    #[cfg(not(target_feature = "avx2"))]
+    {
+        // SAFETY: all indices are in bounds (callers clamp them).
+        i32x8::from(ids.map(|i| unsafe { *values.get_unchecked(i as usize) }))
+    }
+}
+
+/// `(values[idx[l]], values[idx[l] + 1])` in every lane: two neighbours per lane, with one
+/// 64-bit gather where AVX-512 has it (half the gathers of two 32-bit ones). Callers
+/// guarantee `idx[l] + 1` is in bounds; it is checked in debug builds.
+#[inline(always)]
+fn gather_pair(values: &[f32], idx: i32x8) -> (f32x8, f32x8) {
+    let ids = idx.to_array();
+    debug_assert!(ids
+        .iter()
+        .all(|&i| i >= 0 && (i as usize + 1) < values.len()));
+    #[cfg(target_feature = "avx512f")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: AVX-512F is enabled at compile time; every lane reads 8 bytes at
+        // values[idx], inside `values` (callers clamp idx to len − 2).
+        unsafe {
+            let vi: __m256i = std::mem::transmute(idx);
+            let g = _mm512_i32gather_epi64::<4>(vi, values.as_ptr() as *const i64);
+            let lo = _mm512_cvtepi64_epi32(g);
+            let hi = _mm512_cvtepi64_epi32(_mm512_srli_epi64::<32>(g));
+            (std::mem::transmute(lo), std::mem::transmute(hi))
+        }
+    }
+    #[cfg(not(target_feature = "avx512f"))]
+    {
+        (gather(values, idx), gather(values, idx + i32x8::splat(1)))
+    }
+}
+
 /// `values[idx[l]]` in every lane. Callers guarantee every index is in bounds; it is checked
 /// in debug builds.
+#[cfg_attr(target_feature = "avx512f", allow(dead_code))]
 #[inline(always)]
 fn gather(values: &[f32], idx: i32x8) -> f32x8 {
     let ids = idx.to_array();
@@ -244,11 +280,8 @@ fn gather(values: &[f32], idx: i32x8) -> f32x8 {
         // SAFETY: AVX2 is enabled at compile time; all indices are in bounds (callers clamp
         // them), so every lane reads inside `values`.
         unsafe {
-            let vi = _mm256_loadu_si256(ids.as_ptr() as *const __m256i);
-            let g = _mm256_i32gather_ps::<4>(values.as_ptr(), vi);
-            let mut out = [0f32; LANES];
-            _mm256_storeu_ps(out.as_mut_ptr(), g);
-            f32x8::from(out)
+            let vi: __m256i = std::mem::transmute(idx);
+            std::mem::transmute(_mm256_i32gather_ps::<4>(values.as_ptr(), vi))
         }
     }
     #[cfg(not(target_feature = "avx2"))]
