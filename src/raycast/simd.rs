@@ -258,7 +258,10 @@ fn gather_pair(values: &[f32], idx: i32x8) -> (f32x8, f32x8) {
             let g = _mm512_i32gather_epi64::<4>(vi, values.as_ptr() as *const i64);
             let lo = _mm512_cvtepi64_epi32(g);
             let hi = _mm512_cvtepi64_epi32(_mm512_srli_epi64::<32>(g));
-            (std::mem::transmute(lo), std::mem::transmute(hi))
+            (
+                std::mem::transmute::<__m256i, f32x8>(lo),
+                std::mem::transmute::<__m256i, f32x8>(hi),
+            )
         }
     }
     #[cfg(not(target_feature = "avx512f"))]
