@@ -1,5 +1,5 @@
 //! The renderer's invariants: bricked = whole volume, any thread count = same bits,
-//! SIMD ≈ scalar within a stated bound, and accuracy against the f64 reference.
+//! SIMD = scalar bit for bit, and accuracy against the f64 reference.
 
 mod common;
 
@@ -164,6 +164,14 @@ fn any_thread_count_gives_the_same_bits() {
     }
 }
 
+/// Whether two images are equal bit for bit.
+fn same_bits(a: &pofvol::image::Image, b: &pofvol::image::Image) -> bool {
+    a.pixels
+        .iter()
+        .zip(&b.pixels)
+        .all(|(x, y)| x.map(f32::to_bits) == y.map(f32::to_bits))
+}
+
 #[test]
 fn simd_caster_matches_scalar_on_real_data() {
     let dir = tempfile::tempdir().unwrap();
@@ -173,9 +181,13 @@ fn simd_caster_matches_scalar_on_real_data() {
     let tf = cthead_tf();
     let r = renderer(&store, &tf, None, 2);
     let mut rng = Rng(7);
-    for _ in 0..3 {
+    for proj in [
+        Projection::Ortho,
+        Projection::Ortho,
+        Projection::Perspective { fov: 35.0 },
+    ] {
         let (t, p) = rng.view();
-        let cam = camera(&r, t, p, Projection::Ortho, 128, 128);
+        let cam = camera(&r, t, p, proj, 128, 128);
         let a = render(
             &r,
             &cam,
@@ -188,12 +200,12 @@ fn simd_caster_matches_scalar_on_real_data() {
             &tf.weights,
             &settings(CasterKind::Simd, CullMode::None, 0.5),
         );
-        // Same positions and table entries in both; the bound allows for FMA contraction of
-        // the lerps over a few hundred composited samples.
-        let e = max_abs(&a, &b);
+        // The bound is zero: both take the same samples with the same operations in the same
+        // order (separately rounded, no FMA contraction), and composite in ray order.
         assert!(
-            e <= 1e-4,
-            "view ({t:.1}, {p:.1}): SIMD differs from scalar by {e}"
+            same_bits(&a, &b),
+            "{proj:?} ({t:.1}, {p:.1}): SIMD differs from scalar by {}",
+            max_abs(&a, &b)
         );
     }
 }
@@ -253,7 +265,7 @@ fn shading_simd_matches_scalar_and_the_reference() {
         let a = render(&r, &cam, &tf.weights, &shaded(CasterKind::Simd));
         let b = render(&r, &cam, &tf.weights, &shaded(CasterKind::Scalar));
         assert!(
-            max_abs(&a, &b) < 1e-4,
+            same_bits(&a, &b),
             "{proj:?}: SIMD vs scalar {}",
             max_abs(&a, &b)
         );
