@@ -242,6 +242,11 @@ impl PixelRect {
         };
         (r.x0 < r.x1 && r.y0 < r.y1).then_some(r)
     }
+
+    /// Pixels inside.
+    pub fn area(&self) -> usize {
+        (self.x1 - self.x0) * (self.y1 - self.y0)
+    }
 }
 
 #[cfg(test)]

@@ -537,8 +537,7 @@ impl Tiles {
                     continue;
                 }
                 if let Some(q) = r.intersect(&t.rect) {
-                    let area = (q.x1 - q.x0) * (q.y1 - q.y0);
-                    if t.done_in(q) < area {
+                    if t.done_in(q) < q.area() {
                         return false;
                     }
                 }
@@ -594,8 +593,12 @@ impl Tiles {
                     let Some(r) = b.rect.intersect(&tile.rect) else {
                         continue;
                     };
-                    let sampler = b.sampler(&data[slot], &occupied[slot], padded);
                     let done_before = tile.done_in(r);
+                    if done_before == r.area() {
+                        // Every pixel it covers here has stopped (early ray termination).
+                        continue;
+                    }
+                    let sampler = b.sampler(&data[slot], &occupied[slot], padded);
                     let n = match caster {
                         CasterKind::Scalar => cast_rect_scalar(ctx, tile, r, &sampler),
                         CasterKind::Simd => {

@@ -86,6 +86,8 @@ pub struct VoxelRay {
     pub o: [f32; 3],
     /// One step, in voxel units.
     pub s: [f32; 3],
+    /// 1 / s per axis (infinite where s is 0), computed once per frame for the slab tests.
+    pub inv: [f32; 3],
 }
 
 impl VoxelRay {
@@ -93,9 +95,18 @@ impl VoxelRay {
     pub fn new(ray: &Ray, spacing: DVec3, delta: f64) -> VoxelRay {
         let o = ray.origin / spacing;
         let s = ray.dir * delta / spacing;
+        VoxelRay::from_parts(
+            [o.x as f32, o.y as f32, o.z as f32],
+            [s.x as f32, s.y as f32, s.z as f32],
+        )
+    }
+
+    /// The ray with sample n at `o + n·s` (voxel units).
+    pub fn from_parts(o: [f32; 3], s: [f32; 3]) -> VoxelRay {
         VoxelRay {
-            o: [o.x as f32, o.y as f32, o.z as f32],
-            s: [s.x as f32, s.y as f32, s.z as f32],
+            o,
+            s,
+            inv: s.map(|v| 1.0 / v),
         }
     }
 
@@ -138,7 +149,7 @@ impl VoxelRay {
                 }
                 continue;
             }
-            let inv = 1.0 / s;
+            let inv = self.inv[a];
             let (u, v) = ((lo[a] - o) * inv, (hi[a] - o) * inv);
             t0 = t0.max(u.min(v));
             t1 = t1.min(u.max(v));

@@ -1,31 +1,31 @@
-//! The explicit-SIMD packet caster: 8 rays of one pixel row per packet (`wide::f32x8`),
-//! through one brick at a time.
+//! The explicit-SIMD caster (`wide::f32x8`): packets of 8 rays of a pixel row through one
+//! brick at a time, each ray sampled 8 consecutive samples at a time.
 //!
-//! - Each lane's owned samples are found once per packet, exactly (`owned_ranges`), so the
-//!   loop has no per-sample ownership test.
-//! - Two samples per iteration (n and n + 1): their reads are independent, so the second
-//!   one's gathers overlap the first one's latency.
-//! - Empty-space skipping per lane by 4³ macro cells, from a 64-bit mask held in registers;
-//!   an iteration whose lanes are all in cells this frame's table makes transparent takes no
-//!   gathers.
-//! - Voxels and table entries are gathered in pairs (x and x + 1; transmittance and red,
-//!   green and blue) with 64-bit gathers where AVX-512 has them, 32-bit AVX2 gathers or
-//!   loads elsewhere. The table holds each value's per-sample transmittance exp(−σΔ) and
-//!   premultiplied colour, so there is no exp per sample.
-//! - Lanes drop out when they leave the brick or terminate; the packet ends when every lane
-//!   has.
+//! - Per packet, every lane's owned samples are found at once and exactly
+//!   (`owned_ranges`), so no sample needs an ownership test.
+//! - Per ray, vectors of 8 consecutive samples: their positions and reads are independent,
+//!   they read neighbouring voxels, and a 4³ macro cell is empty or not for most of a vector
+//!   at once. A vector whose samples all lie in cells this frame's table makes transparent
+//!   (a 64-bit mask in registers) takes no gathers.
+//! - Corners and table entries are gathered with AVX2 gathers (scalar loads elsewhere). The
+//!   table holds each value's per-sample transmittance exp(−σΔ) and premultiplied colour,
+//!   so there is no exp per sample.
+//! - Compositing stays front to back: the transmittance before each sample of a vector is
+//!   the ray's transmittance times an exclusive prefix product over the lanes, and the ray
+//!   stops at the first sample where it is below the threshold, as in the scalar caster.
 //!
-//! It takes exactly the samples the scalar caster takes, with the same operations in the
-//! same order (`o + n·s`, the trilinear, the nearest entry, front-to-back compositing, all
-//! separately rounded), so its images equal the scalar caster's bit for bit; the
-//! conformance test in `tests/render.rs` checks that on real data.
+//! It takes exactly the samples the scalar caster takes, at the same positions (`o + n·s`),
+//! with the same trilinear and table entries. Only the grouping of the compositing products
+//! and sums differs (prefix products in 3 steps, colour summed per lane and reduced once per
+//! brick), so images differ from the scalar caster's by float rounding, a few ulps per
+//! sample; the conformance test in `tests/render.rs` bounds that on real data.
 
 use super::{PixelAcc, Sampler, VoxelRay, TERMINATE_BELOW};
 use crate::camera::PixelRect;
 use crate::render::FrameContext;
 use wide::{f32x8, i32x8, CmpEq, CmpGe, CmpGt, CmpLe, CmpLt};
 
-/// Lanes per packet.
+/// Lanes per packet and samples per vector.
 pub const LANES: usize = 8;
 
 /// Casts the pixels of `r` (inside tile `tile`, whose accumulators are `acc`) through one
@@ -38,26 +38,26 @@ pub(crate) fn cast_rect(
     block: &Sampler,
 ) -> u64 {
     let w = tile.x1 - tile.x0;
-    let mut taken = 0;
     // A brick of up to 64 macro cells (4³ for bricks of 16) keeps its mask as 64 bits.
     let bits = (block.occupied.len() <= 64).then(|| {
-        let b = block
+        block
             .occupied
             .iter()
             .enumerate()
-            .fold(0u64, |b, (k, &o)| b | (u64::from(o != 0) << k));
-        [
-            i32x8::splat(b as u32 as i32),
-            i32x8::splat((b >> 32) as u32 as i32),
-        ]
+            .fold(0u64, |b, (k, &o)| b | (u64::from(o != 0) << k))
     });
+    let mut taken = 0;
     for j in r.y0..r.y1 {
         let mut i = r.x0;
         while i < r.x1 {
             let lanes = (r.x1 - i).min(LANES);
             let row = (j - tile.y0) * w + (i - tile.x0);
-            let rays = &ctx.rays[j * ctx.camera.width + i..j * ctx.camera.width + i + lanes];
-            taken += cast_packet(rays, &mut acc[row..row + lanes], block, bits, ctx);
+            let acc = &mut acc[row..row + lanes];
+            // Pixels that have stopped take nothing: skip them before any set-up.
+            if !acc.iter().all(PixelAcc::done) {
+                let first = j * ctx.camera.width + i;
+                taken += cast_packet(&ctx.rays[first..first + lanes], acc, block, bits, ctx);
+            }
             i += lanes;
         }
     }
@@ -65,71 +65,40 @@ pub(crate) fn cast_rect(
 }
 
 /// Casts one packet of up to 8 adjacent rays of a row through `block`; `bits` is the
-/// block's macro-cell mask as 64 bits (low and high word, splat), where it fits.
+/// block's macro-cell mask as 64 bits, where it fits.
 fn cast_packet(
     rays: &[VoxelRay],
     acc: &mut [PixelAcc],
     block: &Sampler,
-    bits: Option<[i32x8; 2]>,
+    bits: Option<u64>,
     ctx: &FrameContext,
 ) -> u64 {
     let lanes = rays.len();
-    let mut t = [1f32; LANES];
-    let mut cr = [0f32; LANES];
-    let mut cg = [0f32; LANES];
-    let mut cb = [0f32; LANES];
     let mut o = [[0f32; LANES]; 3];
     let mut st = [[0f32; LANES]; 3];
+    let mut inv = [[1f32; LANES]; 3];
+    let mut want = [0f32; LANES];
     for l in 0..lanes {
-        let a = &acc[l];
-        t[l] = a.t;
-        [cr[l], cg[l], cb[l]] = a.rgb;
-        for k in 0..3 {
-            o[k][l] = rays[l].o[k];
-            st[k][l] = rays[l].s[k];
+        if !acc[l].done() {
+            want[l] = 1.0;
+        }
+        for a in 0..3 {
+            o[a][l] = rays[l].o[a];
+            st[a][l] = rays[l].s[a];
+            inv[a][l] = rays[l].inv[a];
         }
     }
     let v = |a: [f32; LANES]| f32x8::from(a);
-    let (o, st) = (o.map(v), st.map(v));
-    let mut t = v(t);
-    let (mut cr, mut cg, mut cb) = (v(cr), v(cg), v(cb));
-    let stop = f32x8::splat(TERMINATE_BELOW);
-    let lane_valid = f32x8::from(std::array::from_fn::<f32, LANES, _>(|l| {
-        if l < lanes {
-            1.0
-        } else {
-            0.0
-        }
-    }))
-    .cmp_gt(f32x8::ZERO);
-    let (n_lo, n_hi) = owned_ranges(block, o, st, lane_valid & t.cmp_ge(stop));
-    let active = n_lo.cmp_lt(n_hi);
-    if active.none() {
-        return 0;
-    }
-    let (first, last) = (
-        active
-            .blend(n_lo, f32x8::splat(f32::MAX))
-            .to_array()
-            .into_iter()
-            .fold(f32::MAX, f32::min) as u32,
-        active
-            .blend(n_hi, f32x8::ZERO)
-            .to_array()
-            .into_iter()
-            .fold(0.0, f32::max) as u32,
+    let (n_lo, n_hi) = owned_ranges(
+        block,
+        o.map(v),
+        st.map(v),
+        inv.map(v),
+        v(want).cmp_gt(f32x8::ZERO),
     );
-    let starts = n_lo.to_array();
-    let [ox, oy, oz] = o;
-    let [sx, sy, sz] = st;
-    let light: [f32x8; 3] = match &ctx.shading {
-        None => [f32x8::ZERO; 3],
-        Some(sh) => {
-            let l: [[f32; 3]; LANES] =
-                std::array::from_fn(|i| rays.get(i).map_or([0.0; 3], |r| r.light(sh.spacing)));
-            std::array::from_fn(|a| f32x8::from(l.map(|v| v[a])))
-        }
-    };
+    let (starts, ends) = (n_lo.to_array(), n_hi.to_array());
+
+    let zero = f32x8::ZERO;
     let base = block.base.map(f32x8::splat);
     let maxf = block.size.map(|s| f32x8::splat((s - 2) as f32));
     let stride_y = block.size[0] as i32;
@@ -140,21 +109,30 @@ fn cast_packet(
         f32x8::splat(axis.scale),
         f32x8::splat((axis.len - 1) as f32),
     );
-    let zero = f32x8::ZERO;
-    let entries: &[f32] = bytemuck::cast_slice(&ctx.table.entries);
+    let stop = f32x8::splat(TERMINATE_BELOW);
+    let channels = &ctx.table.channels;
     let skipping = !block.occupied.is_empty();
-    let all = f32x8::splat(-1.0).cmp_lt(f32x8::ZERO);
     let apron = i32x8::splat(block.apron());
     let cells_max = i32x8::splat(block.cells.max(1) as i32 - 1);
     let cell_stride = [1, block.cells as i32, (block.cells * block.cells) as i32];
+    let words = bits.map(|b| {
+        [
+            i32x8::splat(b as u32 as i32),
+            i32x8::splat((b >> 32) as u32 as i32),
+        ]
+    });
     let data = block.data;
-    let mut count = 0u64;
-    // Where sample n of every lane reads: fractional position, voxel index of its cell's
-    // lowest corner, and whether that cell can attenuate at all.
-    let locate = |n: u32| {
-        let nf = f32x8::splat(n as f32);
+    let iota = f32x8::from(std::array::from_fn::<f32, LANES, _>(|k| k as f32));
+    let bit_of_lane = i32x8::from(std::array::from_fn::<i32, LANES, _>(|k| 1 << k));
+    let lanes_of = |m: u32| -> f32x8 {
+        bytemuck::cast(!(i32x8::splat(m as i32) & bit_of_lane).cmp_eq(i32x8::ZERO))
+    };
+
+    // Where 8 samples read: position in the cell, voxel index of the cell's lowest corner,
+    // and whether the cell can attenuate at all.
+    let locate = |o: [f32x8; 3], s: [f32x8; 3], nf: f32x8| {
         // The same arithmetic as VoxelRay::at: o + n·s, separately rounded.
-        let p = [ox + nf * sx, oy + nf * sy, oz + nf * sz];
+        let p = [o[0] + nf * s[0], o[1] + nf * s[1], o[2] + nf * s[2]];
         let mut fr = [zero; 3];
         let mut ia = [i32x8::ZERO; 3];
         for a in 0..3 {
@@ -163,8 +141,8 @@ fn cast_packet(
             fr[a] = l - fl;
             ia[a] = fl.trunc_int();
         }
-        let occupied = if skipping {
-            // Empty-space skipping: a lane whose interpolation cell lies in a macro cell
+        let occupied: f32x8 = if skipping {
+            // Empty-space skipping: a sample whose interpolation cell lies in a macro cell
             // this frame's table makes transparent is an exact no-op.
             let mut cell = i32x8::ZERO;
             for a in 0..3 {
@@ -173,9 +151,8 @@ fn cast_packet(
                     .min(cells_max);
                 cell += c * i32x8::splat(cell_stride[a]);
             }
-            match bits {
-                // One bit per macro cell, in registers: a shift instead of a gather, whose
-                // latency would hold up the skip test.
+            match words {
+                // One bit per cell in registers: a shift, not a gather.
                 Some([lo, hi]) => {
                     let word = cell.cmp_lt(i32x8::splat(32)).blend(lo, hi);
                     bytemuck::cast(((word >> cell) & i32x8::splat(1)).cmp_eq(i32x8::splat(1)))
@@ -183,123 +160,112 @@ fn cast_packet(
                 None => bytemuck::cast(gather_i32(block.occupied, cell)),
             }
         } else {
-            all
+            f32x8::splat(-1.0).cmp_lt(zero)
         };
         let idx = ia[0] + ia[1] * i32x8::splat(stride_y) + ia[2] * i32x8::splat(stride_z);
-        (nf.cmp_ge(n_lo) & nf.cmp_lt(n_hi), fr, idx, occupied)
+        (fr, idx, occupied)
     };
-    // The sample's (transmittance, premultiplied colour) and gradient.
+    // The samples' (transmittance, premultiplied colour) and gradients.
     let fetch = |fr: [f32x8; 3], idx: i32x8| {
         let (y, z) = (stride_y, stride_z);
         // Corner indices lie inside the block: each axis index is clamped to [0, size − 2].
-        let [(c0, c1), (c2, c3), (c4, c5), (c6, c7)] =
-            [0, y, z, y + z].map(|o| gather_pair(data, idx + i32x8::splat(o)));
+        let c = [0, 1, y, y + 1, z, z + 1, y + z, y + z + 1]
+            .map(|o| gather(data, idx + i32x8::splat(o)));
         // The same trilinear as the scalar caster, in lanes (the gradient is dropped by the
         // compiler when not shading).
-        let (value, grad) = super::trilinear(&[c0, c1, c2, c3, c4, c5, c6, c7], fr);
+        let (value, grad) = super::trilinear(&c, fr);
         // Nearest table entry, as FrameTable::index computes it.
         let u = ((value - tlo) * tscale).max(zero).min(tmax) + f32x8::splat(0.5);
-        // u is clamped to [0, len − 1] before adding ½, so every entry is inside the table.
-        let ei = u.trunc_int() * i32x8::splat(4);
-        let (e0, e1) = gather_pair(entries, ei);
-        let (e2, e3) = gather_pair(entries, ei + i32x8::splat(2));
-        ([e0, e1, e2, e3], grad)
+        // u is clamped to [0, len − 1] before adding ½, so every index is inside the table.
+        let ei = u.trunc_int();
+        ([0, 1, 2, 3].map(|ch| gather(&channels[ch], ei)), grad)
     };
-    let mut n = first;
-    // Two samples per iteration, n and n + 1: their reads are independent, so the second
-    // one's gathers overlap the first one's latency. Compositing stays in ray order, and a
-    // lane that terminates on sample n takes no sample n + 1, as in the scalar caster.
-    while n < last {
-        let (in_a, fr_a, idx_a, occ_a) = locate(n);
-        let (in_b, fr_b, idx_b, occ_b) = locate(n + 1);
-        let alive = t.cmp_ge(stop);
-        let live_a = alive & in_a;
-        if (live_a | (alive & in_b)).none() {
-            // Lanes whose range is over or that terminated never come back; jump to the
-            // next lane that has yet to start, if any.
-            let waiting = alive & f32x8::splat(n as f32).cmp_lt(n_lo);
-            if waiting.none() {
+
+    let mut count = 0u64;
+    for l in 0..lanes {
+        let (mut n, end) = (starts[l] as u32, ends[l] as u32);
+        if n >= end {
+            continue;
+        }
+        let o = rays[l].o.map(f32x8::splat);
+        let s = rays[l].s.map(f32x8::splat);
+        let light = ctx
+            .shading
+            .as_ref()
+            .map(|sh| rays[l].light(sh.spacing).map(f32x8::splat));
+        let mut a = acc[l];
+        // Colour is summed per lane and reduced once per ray and brick.
+        let mut sum = [zero; 3];
+        while n < end && !a.done() {
+            let k = (end - n).min(LANES as u32);
+            // n + k < 2^24, so these are the exact f32 values the scalar caster computes.
+            let nf = f32x8::splat(n as f32) + iota;
+            let (fr, idx, occ) = locate(o, s, nf);
+            let valid = iota.cmp_lt(f32x8::splat(k as f32));
+            let occ = (occ & valid).move_mask() as u32;
+            if occ == 0 {
+                count += u64::from(k);
+                n += k;
+                continue;
+            }
+            let (e, grad) = fetch(fr, idx);
+            let occupied = lanes_of(occ);
+            let rgb = match (&ctx.shading, light) {
+                (Some(sh), Some(light)) => {
+                    let (f, sp) = shade_lanes(sh, grad, light);
+                    let hl = (f32x8::ONE - e[0]) * sp;
+                    [e[1] * f + hl, e[2] * f + hl, e[3] * f + hl]
+                }
+                _ => [e[1], e[2], e[3]],
+            };
+            // Skipped samples are exact no-ops: transmittance 1, no colour.
+            let incl = prefix_product(occupied.blend(e[0], f32x8::ONE));
+            // Transmittance before each sample.
+            let before = f32x8::splat(a.t) * shift_in(incl, 1, 1.0);
+            // The ray takes samples until the transmittance before one is below the
+            // threshold (or the vector ends); the rest are dropped.
+            let stopped = (before.cmp_lt(stop) | !valid).move_mask() as u32 | 1 << LANES;
+            let taken = stopped.trailing_zeros();
+            count += u64::from(taken);
+            let w = (lanes_of((1 << taken) - 1) & occupied).blend(before, zero);
+            for c in 0..3 {
+                sum[c] += w * rgb[c];
+            }
+            if taken > 0 {
+                a.t *= incl.to_array()[taken as usize - 1];
+            }
+            if taken < k {
                 break;
             }
-            let mask = waiting.move_mask();
-            n = (0..LANES)
-                .filter(|&l| mask & (1 << l) != 0)
-                .map(|l| starts[l] as u32)
-                .min()
-                .unwrap_or(last);
-            continue;
+            n += k;
         }
-        n += 2;
-        let used_a = live_a & occ_a;
-        if (used_a | (alive & in_b & occ_b)).none() {
-            // Both samples are no-ops in every lane: t is unchanged, so sample n + 1 is
-            // taken by the same lanes.
-            count +=
-                (live_a.move_mask().count_ones() + (alive & in_b).move_mask().count_ones()) as u64;
-            continue;
+        for c in 0..3 {
+            a.rgb[c] += sum[c].reduce_add();
         }
-        let (e_a, g_a) = fetch(fr_a, idx_a);
-        let (e_b, g_b) = fetch(fr_b, idx_b);
-        count += live_a.move_mask().count_ones() as u64;
-        composite_lanes(
-            ctx,
-            &mut t,
-            [&mut cr, &mut cg, &mut cb],
-            used_a,
-            e_a,
-            g_a,
-            light,
-        );
-        let live_b = t.cmp_ge(stop) & in_b;
-        count += live_b.move_mask().count_ones() as u64;
-        composite_lanes(
-            ctx,
-            &mut t,
-            [&mut cr, &mut cg, &mut cb],
-            live_b & occ_b,
-            e_b,
-            g_b,
-            light,
-        );
-    }
-    let (t, cr, cg, cb) = (t.to_array(), cr.to_array(), cg.to_array(), cb.to_array());
-    for l in 0..lanes {
-        acc[l] = PixelAcc {
-            rgb: [cr[l], cg[l], cb[l]],
-            t: t[l],
-        };
+        acc[l] = a;
     }
     count
 }
 
-/// Composites one sample `e` (transmittance, premultiplied colour; gradient `grad` for
-/// shading) into the lanes of `used`; other lanes keep their state exactly.
+/// Inclusive prefix product over lanes: lane j holds v₀·v₁·…·v_j (in log₂ 8 = 3 steps).
 #[inline(always)]
-fn composite_lanes(
-    ctx: &FrameContext,
-    t: &mut f32x8,
-    [cr, cg, cb]: [&mut f32x8; 3],
-    used: f32x8,
-    [e0, e1, e2, e3]: [f32x8; 4],
-    grad: [f32x8; 3],
-    light: [f32x8; 3],
-) {
-    let zero = f32x8::ZERO;
-    match &ctx.shading {
-        None => {
-            *cr += used.blend(*t * e1, zero);
-            *cg += used.blend(*t * e2, zero);
-            *cb += used.blend(*t * e3, zero);
+fn prefix_product(v: f32x8) -> f32x8 {
+    let v = v * shift_in(v, 1, 1.0);
+    let v = v * shift_in(v, 2, 1.0);
+    v * shift_in(v, 4, 1.0)
+}
+
+/// Lanes moved up by `k`: lane j holds v[j − k], and `fill` for j < k.
+#[inline(always)]
+fn shift_in(v: f32x8, k: usize, fill: f32) -> f32x8 {
+    let a = v.to_array();
+    f32x8::from(std::array::from_fn::<f32, LANES, _>(|j| {
+        if j >= k {
+            a[j - k]
+        } else {
+            fill
         }
-        Some(sh) => {
-            let (factor, spec) = shade_lanes(sh, grad, light);
-            let hl = (f32x8::ONE - e0) * spec;
-            *cr += used.blend(*t * (e1 * factor + hl), zero);
-            *cg += used.blend(*t * (e2 * factor + hl), zero);
-            *cb += used.blend(*t * (e3 * factor + hl), zero);
-        }
-    }
-    *t *= used.blend(e0, f32x8::ONE);
+    }))
 }
 
 /// Each lane's owned samples [n_lo, n_hi) of `block`, exactly (empty where `want` is
@@ -309,7 +275,13 @@ fn composite_lanes(
 /// coordinate of o + n·s is monotone in n, rounding included). So the sampling loop needs
 /// no per-sample ownership test.
 #[inline(always)]
-fn owned_ranges(block: &Sampler, o: [f32x8; 3], s: [f32x8; 3], want: f32x8) -> (f32x8, f32x8) {
+fn owned_ranges(
+    block: &Sampler,
+    o: [f32x8; 3],
+    s: [f32x8; 3],
+    inv: [f32x8; 3],
+    want: f32x8,
+) -> (f32x8, f32x8) {
     let zero = f32x8::ZERO;
     let mut t0 = zero;
     let mut t1 = f32x8::splat(f32::MAX);
@@ -319,8 +291,7 @@ fn owned_ranges(block: &Sampler, o: [f32x8; 3], s: [f32x8; 3], want: f32x8) -> (
         let flat = s[a].cmp_eq(zero);
         // A ray parallel to the slab is inside it for every n, or for none.
         ok &= !(flat & (o[a].cmp_lt(lo) | o[a].cmp_gt(hi)));
-        let inv = f32x8::ONE / flat.blend(f32x8::ONE, s[a]);
-        let (u, w) = ((lo - o[a]) * inv, (hi - o[a]) * inv);
+        let (u, w) = ((lo - o[a]) * inv[a], (hi - o[a]) * inv[a]);
         t0 = flat.blend(t0, t0.max(u.min(w)));
         t1 = flat.blend(t1, t1.min(u.max(w)));
     }
@@ -388,40 +359,8 @@ fn gather_i32(values: &[i32], idx: i32x8) -> i32x8 {
     }
 }
 
-/// `(values[idx[l]], values[idx[l] + 1])` in every lane: two neighbours per lane, with one
-/// 64-bit gather where AVX-512 has it (half the gathers of two 32-bit ones). Callers
-/// guarantee `idx[l] + 1` is in bounds; it is checked in debug builds.
-#[inline(always)]
-fn gather_pair(values: &[f32], idx: i32x8) -> (f32x8, f32x8) {
-    let ids = idx.to_array();
-    debug_assert!(ids
-        .iter()
-        .all(|&i| i >= 0 && (i as usize + 1) < values.len()));
-    #[cfg(target_feature = "avx512f")]
-    {
-        use std::arch::x86_64::*;
-        // SAFETY: AVX-512F is enabled at compile time; every lane reads 8 bytes at
-        // values[idx], inside `values` (callers clamp idx to len − 2).
-        unsafe {
-            let vi: __m256i = std::mem::transmute(idx);
-            let g = _mm512_i32gather_epi64::<4>(vi, values.as_ptr() as *const i64);
-            let lo = _mm512_cvtepi64_epi32(g);
-            let hi = _mm512_cvtepi64_epi32(_mm512_srli_epi64::<32>(g));
-            (
-                std::mem::transmute::<__m256i, f32x8>(lo),
-                std::mem::transmute::<__m256i, f32x8>(hi),
-            )
-        }
-    }
-    #[cfg(not(target_feature = "avx512f"))]
-    {
-        (gather(values, idx), gather(values, idx + i32x8::splat(1)))
-    }
-}
-
 /// `values[idx[l]]` in every lane. Callers guarantee every index is in bounds; it is checked
 /// in debug builds.
-#[cfg_attr(target_feature = "avx512f", allow(dead_code))]
 #[inline(always)]
 fn gather(values: &[f32], idx: i32x8) -> f32x8 {
     let ids = idx.to_array();
@@ -509,12 +448,13 @@ mod tests {
                 for a in 0..3 {
                     o[a] = if l == 5 { 16.0 } else { rng.next() * 48.0 };
                 }
-                VoxelRay { o, s }
+                VoxelRay::from_parts(o, s)
             });
             let o = [0, 1, 2].map(|a| f32x8::from(rays.map(|r| r.o[a])));
             let s = [0, 1, 2].map(|a| f32x8::from(rays.map(|r| r.s[a])));
+            let inv = [0, 1, 2].map(|a| f32x8::from(rays.map(|r| r.inv[a])));
             let want = f32x8::splat(-1.0).cmp_lt(f32x8::ZERO);
-            let (n0, n1) = owned_ranges(&block, o, s, want);
+            let (n0, n1) = owned_ranges(&block, o, s, inv, want);
             let (n0, n1) = (n0.to_array(), n1.to_array());
             for (l, ray) in rays.iter().enumerate() {
                 let (a, b) = block.owned_samples(ray);
