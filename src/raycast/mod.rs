@@ -8,6 +8,8 @@
 //! gaps, and a bricked render composites the same samples in the same order as a render of
 //! the whole volume.
 
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+mod avx512;
 pub mod reference;
 pub mod simd;
 
@@ -79,8 +81,10 @@ impl Shading {
     }
 }
 
-/// A ray in voxel units: sample n lies at `o + n·s`.
+/// A ray in voxel units: sample n lies at `o + n·s`. Plain floats (`Pod`), so that the SIMD
+/// caster gathers a packet's rays lane by lane.
 #[derive(Clone, Copy, Debug, Default)]
+#[repr(C)]
 pub struct VoxelRay {
     /// P₀ in voxel units.
     pub o: [f32; 3],
@@ -90,11 +94,17 @@ pub struct VoxelRay {
     pub inv: [f32; 3],
 }
 
+// SAFETY: repr(C), nine f32 fields: no padding, every bit pattern valid.
+unsafe impl bytemuck::Zeroable for VoxelRay {}
+// SAFETY: as above.
+unsafe impl bytemuck::Pod for VoxelRay {}
+
 impl VoxelRay {
-    /// The voxel-unit ray of a world ray, with steps of `delta` world units.
-    pub fn new(ray: &Ray, spacing: DVec3, delta: f64) -> VoxelRay {
-        let o = ray.origin / spacing;
-        let s = ray.dir * delta / spacing;
+    /// The voxel-unit ray of a world ray, with steps of `delta` world units; `inv_spacing`
+    /// is 1 / spacing per axis.
+    pub fn new(ray: &Ray, inv_spacing: DVec3, delta: f64) -> VoxelRay {
+        let o = ray.origin * inv_spacing;
+        let s = ray.dir * (inv_spacing * delta);
         VoxelRay::from_parts(
             [o.x as f32, o.y as f32, o.z as f32],
             [s.x as f32, s.y as f32, s.z as f32],
@@ -309,12 +319,18 @@ where
 
 /// A pixel being composited front to back: premultiplied colour and transmittance.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)]
 pub struct PixelAcc {
     /// Premultiplied linear RGB so far.
     pub rgb: [f32; 3],
     /// Transmittance so far (1 − opacity).
     pub t: f32,
 }
+
+// SAFETY: repr(C), four f32s: no padding, every bit pattern valid.
+unsafe impl bytemuck::Zeroable for PixelAcc {}
+// SAFETY: as above.
+unsafe impl bytemuck::Pod for PixelAcc {}
 
 impl Default for PixelAcc {
     fn default() -> PixelAcc {
@@ -395,12 +411,13 @@ pub fn cast_scalar(
 pub fn pixel_rays(camera: &Camera, spacing: DVec3, delta: f64) -> Vec<VoxelRay> {
     use rayon::prelude::*;
     let w = camera.width;
+    let inv_spacing = spacing.recip();
     let mut rays = vec![VoxelRay::default(); w * camera.height];
     rays.par_chunks_mut(w.max(1))
         .enumerate()
         .for_each(|(j, row)| {
             for (i, r) in row.iter_mut().enumerate() {
-                *r = VoxelRay::new(&camera.ray(i, j), spacing, delta);
+                *r = VoxelRay::new(&camera.ray(i, j), inv_spacing, delta);
             }
         });
     rays

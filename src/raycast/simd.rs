@@ -1,29 +1,35 @@
-//! The explicit-SIMD caster (`wide::f32x8`): packets of 8 rays of a pixel row through one
-//! brick at a time, each ray sampled 8 consecutive samples at a time.
+//! The explicit-SIMD caster: packets of 8 rays of a pixel row through one brick at a time,
+//! each ray sampled 16 consecutive samples at a time in AVX-512 lanes (`avx512.rs`), or 8
+//! at a time in `wide::f32x8` lanes where AVX-512 is not compiled in.
 //!
-//! - Per packet, every lane's owned samples are found at once and exactly
-//!   (`owned_ranges`), so no sample needs an ownership test.
-//! - Per ray, vectors of 8 consecutive samples: their positions and reads are independent,
+//! - Per packet, the rays are gathered into lanes and every lane's owned samples are found
+//!   at once and exactly (`owned_ranges`), so no sample needs an ownership test.
+//! - Per ray, vectors of consecutive samples: their positions and reads are independent,
 //!   they read neighbouring voxels, and a 4³ macro cell is empty or not for most of a vector
 //!   at once. A vector whose samples all lie in cells this frame's table makes transparent
 //!   (a 64-bit mask in registers) takes no gathers.
-//! - Corners and table entries are gathered with AVX2 gathers (scalar loads elsewhere). The
-//!   table holds each value's per-sample transmittance exp(−σΔ) and premultiplied colour,
-//!   so there is no exp per sample.
+//! - Corners and table entries are gathered (AVX2/AVX-512 gathers; scalar loads elsewhere).
+//!   The table holds each value's per-sample transmittance exp(−σΔ) and premultiplied
+//!   colour, so there is no exp per sample.
 //! - Compositing stays front to back: the transmittance before each sample of a vector is
 //!   the ray's transmittance times an exclusive prefix product over the lanes, and the ray
 //!   stops at the first sample where it is below the threshold, as in the scalar caster.
 //!
 //! It takes exactly the samples the scalar caster takes, at the same positions (`o + n·s`),
 //! with the same trilinear and table entries. Only the grouping of the compositing products
-//! and sums differs (prefix products in 3 steps, colour summed per lane and reduced once per
-//! brick), so images differ from the scalar caster's by float rounding, a few ulps per
-//! sample; the conformance test in `tests/render.rs` bounds that on real data.
+//! and sums differs (prefix products in log₂(lanes) steps, colour summed per lane and
+//! reduced once per brick), so images differ from the scalar caster's by float rounding, a
+//! few ulps per sample; the conformance test in `tests/render.rs` bounds that on real data.
 
-use super::{PixelAcc, Sampler, VoxelRay, TERMINATE_BELOW};
+use super::{PixelAcc, Sampler, VoxelRay};
 use crate::camera::PixelRect;
 use crate::render::FrameContext;
 use wide::{f32x8, i32x8, CmpEq, CmpGe, CmpGt, CmpLe, CmpLt};
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+use {
+    super::{Shading, TERMINATE_BELOW},
+    crate::tf::FrameTable,
+};
 
 /// Lanes per packet and samples per vector.
 pub const LANES: usize = 8;
@@ -46,171 +52,213 @@ pub(crate) fn cast_rect(
             .enumerate()
             .fold(0u64, |b, (k, &o)| b | (u64::from(o != 0) << k))
     });
+    let lanes = BlockLanes::new(block, bits, &ctx.table, ctx.shading.as_ref());
     let mut taken = 0;
     for j in r.y0..r.y1 {
         let mut i = r.x0;
         while i < r.x1 {
-            let lanes = (r.x1 - i).min(LANES);
+            let n = (r.x1 - i).min(LANES);
             let row = (j - tile.y0) * w + (i - tile.x0);
-            let acc = &mut acc[row..row + lanes];
+            let acc = &mut acc[row..row + n];
             // Pixels that have stopped take nothing: skip them before any set-up.
             if !acc.iter().all(PixelAcc::done) {
                 let first = j * ctx.camera.width + i;
-                taken += cast_packet(&ctx.rays[first..first + lanes], acc, block, bits, ctx);
+                taken += cast_packet(&ctx.rays[first..first + n], acc, block, &lanes);
             }
-            i += lanes;
+            i += n;
         }
     }
     taken
 }
 
-/// Casts one packet of up to 8 adjacent rays of a row through `block`; `bits` is the
-/// block's macro-cell mask as 64 bits, where it fits.
+/// Casts one packet of up to 8 adjacent rays of a row through `block`: their owned ranges
+/// at once, then each ray along its range.
 fn cast_packet(
     rays: &[VoxelRay],
     acc: &mut [PixelAcc],
     block: &Sampler,
-    bits: Option<u64>,
-    ctx: &FrameContext,
+    lanes: &BlockLanes,
 ) -> u64 {
-    let lanes = rays.len();
-    let mut o = [[0f32; LANES]; 3];
-    let mut st = [[0f32; LANES]; 3];
-    let mut inv = [[1f32; LANES]; 3];
-    let mut want = [0f32; LANES];
-    for l in 0..lanes {
-        if !acc[l].done() {
-            want[l] = 1.0;
+    // The packet's rays and transmittances, gathered into lanes (idle lanes read lane 0's
+    // and take nothing).
+    const RAY: i32 = (std::mem::size_of::<VoxelRay>() / 4) as i32;
+    const ACC: i32 = (std::mem::size_of::<PixelAcc>() / 4) as i32;
+    let n = rays.len();
+    let lane = i32x8::from(std::array::from_fn::<i32, LANES, _>(|l| {
+        if l < n {
+            l as i32
+        } else {
+            0
         }
-        for a in 0..3 {
-            o[a][l] = rays[l].o[a];
-            st[a][l] = rays[l].s[a];
-            inv[a][l] = rays[l].inv[a];
+    }));
+    let floats: &[f32] = bytemuck::cast_slice(rays);
+    let at = |k: i32| gather(floats, lane * i32x8::splat(RAY) + i32x8::splat(k));
+    let t = gather(
+        bytemuck::cast_slice(acc),
+        lane * i32x8::splat(ACC) + i32x8::splat(3),
+    );
+    let idle = f32x8::from(std::array::from_fn::<f32, LANES, _>(|l| {
+        if l < n {
+            0.0
+        } else {
+            1.0
         }
-    }
-    let v = |a: [f32; LANES]| f32x8::from(a);
+    }));
     let (n_lo, n_hi) = owned_ranges(
         block,
-        o.map(v),
-        st.map(v),
-        inv.map(v),
-        v(want).cmp_gt(f32x8::ZERO),
+        [0, 1, 2].map(at),
+        [3, 4, 5].map(at),
+        [6, 7, 8].map(at),
+        t.cmp_ge(f32x8::splat(super::TERMINATE_BELOW)) & idle.cmp_eq(f32x8::ZERO),
     );
     let (starts, ends) = (n_lo.to_array(), n_hi.to_array());
-
-    let zero = f32x8::ZERO;
-    let base = block.base.map(f32x8::splat);
-    let maxf = block.size.map(|s| f32x8::splat((s - 2) as f32));
-    let stride_y = block.size[0] as i32;
-    let stride_z = (block.size[0] * block.size[1]) as i32;
-    let axis = ctx.table.axis;
-    let (tlo, tscale, tmax) = (
-        f32x8::splat(axis.lo),
-        f32x8::splat(axis.scale),
-        f32x8::splat((axis.len - 1) as f32),
-    );
-    let stop = f32x8::splat(TERMINATE_BELOW);
-    let channels = &ctx.table.channels;
-    let skipping = !block.occupied.is_empty();
-    let apron = i32x8::splat(block.apron());
-    let cells_max = i32x8::splat(block.cells.max(1) as i32 - 1);
-    let cell_stride = [1, block.cells as i32, (block.cells * block.cells) as i32];
-    let words = bits.map(|b| {
-        [
-            i32x8::splat(b as u32 as i32),
-            i32x8::splat((b >> 32) as u32 as i32),
-        ]
-    });
-    let data = block.data;
-    let iota = f32x8::from(std::array::from_fn::<f32, LANES, _>(|k| k as f32));
-    let bit_of_lane = i32x8::from(std::array::from_fn::<i32, LANES, _>(|k| 1 << k));
-    let lanes_of = |m: u32| -> f32x8 {
-        bytemuck::cast(!(i32x8::splat(m as i32) & bit_of_lane).cmp_eq(i32x8::ZERO))
-    };
-
-    // Where 8 samples read: position in the cell, voxel index of the cell's lowest corner,
-    // and whether the cell can attenuate at all.
-    let locate = |o: [f32x8; 3], s: [f32x8; 3], nf: f32x8| {
-        // The same arithmetic as VoxelRay::at: o + n·s, separately rounded.
-        let p = [o[0] + nf * s[0], o[1] + nf * s[1], o[2] + nf * s[2]];
-        let mut fr = [zero; 3];
-        let mut ia = [i32x8::ZERO; 3];
-        for a in 0..3 {
-            let l = p[a] - base[a];
-            let fl = l.floor().max(zero).min(maxf[a]);
-            fr[a] = l - fl;
-            ia[a] = fl.trunc_int();
+    let mut count = 0;
+    for l in 0..rays.len() {
+        let (n0, n1) = (starts[l] as u32, ends[l] as u32);
+        if n0 < n1 {
+            count += lanes.cast_ray(&rays[l], n0, n1, &mut acc[l]);
         }
-        let occupied: f32x8 = if skipping {
-            // Empty-space skipping: a sample whose interpolation cell lies in a macro cell
-            // this frame's table makes transparent is an exact no-op.
-            let mut cell = i32x8::ZERO;
-            for a in 0..3 {
-                let c = ((ia[a] - apron) >> MACRO_SHIFT)
-                    .max(i32x8::ZERO)
-                    .min(cells_max);
-                cell += c * i32x8::splat(cell_stride[a]);
-            }
-            match words {
-                // One bit per cell in registers: a shift, not a gather.
-                Some([lo, hi]) => {
-                    let word = cell.cmp_lt(i32x8::splat(32)).blend(lo, hi);
-                    bytemuck::cast(((word >> cell) & i32x8::splat(1)).cmp_eq(i32x8::splat(1)))
-                }
-                None => bytemuck::cast(gather_i32(block.occupied, cell)),
-            }
-        } else {
-            f32x8::splat(-1.0).cmp_lt(zero)
-        };
-        let idx = ia[0] + ia[1] * i32x8::splat(stride_y) + ia[2] * i32x8::splat(stride_z);
-        (fr, idx, occupied)
-    };
-    // The samples' (transmittance, premultiplied colour) and gradients.
-    let fetch = |fr: [f32x8; 3], idx: i32x8| {
-        let (y, z) = (stride_y, stride_z);
-        // Corner indices lie inside the block: each axis index is clamped to [0, size − 2].
-        let c = [0, 1, y, y + 1, z, z + 1, y + z, y + z + 1]
-            .map(|o| gather(data, idx + i32x8::splat(o)));
-        // The same trilinear as the scalar caster, in lanes (the gradient is dropped by the
-        // compiler when not shading).
-        let (value, grad) = super::trilinear(&c, fr);
-        // Nearest table entry, as FrameTable::index computes it.
-        let u = ((value - tlo) * tscale).max(zero).min(tmax) + f32x8::splat(0.5);
-        // u is clamped to [0, len − 1] before adding ½, so every index is inside the table.
-        let ei = u.trunc_int();
-        ([0, 1, 2, 3].map(|ch| gather(&channels[ch], ei)), grad)
-    };
+    }
+    count
+}
 
-    let mut count = 0u64;
-    for l in 0..lanes {
-        let (mut n, end) = (starts[l] as u32, ends[l] as u32);
-        if n >= end {
-            continue;
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+use super::avx512::BlockLanes;
+
+/// What every ray through one block needs, splat once per block, for 8 lanes.
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+pub(crate) struct BlockLanes<'a> {
+    block: &'a Sampler<'a>,
+    table: &'a FrameTable,
+    shading: Option<&'a Shading>,
+    base: [f32x8; 3],
+    maxf: [f32x8; 3],
+    strides: [i32; 2],
+    table_axis: [f32x8; 3],
+    apron: i32x8,
+    cells_max: i32x8,
+    cell_stride: [i32; 3],
+    /// The macro-cell mask as two 32-bit words, where it fits in 64 bits.
+    words: Option<[i32x8; 2]>,
+    iota: f32x8,
+    bit_of_lane: i32x8,
+}
+
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+impl<'a> BlockLanes<'a> {
+    /// The constants for `block`; `bits` is its macro-cell mask, where it fits in 64 bits.
+    pub(crate) fn new(
+        block: &'a Sampler<'a>,
+        bits: Option<u64>,
+        table: &'a FrameTable,
+        shading: Option<&'a Shading>,
+    ) -> BlockLanes<'a> {
+        let axis = table.axis;
+        BlockLanes {
+            block,
+            table,
+            shading,
+            base: block.base.map(f32x8::splat),
+            maxf: block.size.map(|s| f32x8::splat((s - 2) as f32)),
+            strides: [block.size[0] as i32, (block.size[0] * block.size[1]) as i32],
+            table_axis: [
+                f32x8::splat(axis.lo),
+                f32x8::splat(axis.scale),
+                f32x8::splat((axis.len - 1) as f32),
+            ],
+            apron: i32x8::splat(block.apron()),
+            cells_max: i32x8::splat(block.cells.max(1) as i32 - 1),
+            cell_stride: [1, block.cells as i32, (block.cells * block.cells) as i32],
+            words: bits.map(|b| {
+                [
+                    i32x8::splat(b as u32 as i32),
+                    i32x8::splat((b >> 32) as u32 as i32),
+                ]
+            }),
+            iota: f32x8::from(std::array::from_fn::<f32, LANES, _>(|k| k as f32)),
+            bit_of_lane: i32x8::from(std::array::from_fn::<i32, LANES, _>(|k| 1 << k)),
         }
-        let o = rays[l].o.map(f32x8::splat);
-        let s = rays[l].s.map(f32x8::splat);
-        let light = ctx
+    }
+
+    /// The lanes set in bit mask `m`, as a lane mask.
+    #[inline(always)]
+    fn lanes_of(&self, m: u32) -> f32x8 {
+        bytemuck::cast(!(i32x8::splat(m as i32) & self.bit_of_lane).cmp_eq(i32x8::ZERO))
+    }
+
+    /// Composites the samples [n0, n1) of `ray` (its owned range in this block) into `acc`,
+    /// stopping where the scalar caster stops. Returns the samples taken.
+    #[inline(always)]
+    pub(crate) fn cast_ray(&self, ray: &VoxelRay, n0: u32, n1: u32, acc: &mut PixelAcc) -> u64 {
+        let zero = f32x8::ZERO;
+        let block = self.block;
+        let o = ray.o.map(f32x8::splat);
+        let s = ray.s.map(f32x8::splat);
+        let light = self
             .shading
-            .as_ref()
-            .map(|sh| rays[l].light(sh.spacing).map(f32x8::splat));
-        let mut a = acc[l];
+            .map(|sh| ray.light(sh.spacing).map(f32x8::splat));
+        let stop = f32x8::splat(TERMINATE_BELOW);
+        let [sy, sz] = self.strides;
+        let mut a = *acc;
         // Colour is summed per lane and reduced once per ray and brick.
         let mut sum = [zero; 3];
-        while n < end && !a.done() {
-            let k = (end - n).min(LANES as u32);
+        let mut count = 0u64;
+        let mut n = n0;
+        while n < n1 && !a.done() {
+            let k = (n1 - n).min(LANES as u32);
             // n + k < 2^24, so these are the exact f32 values the scalar caster computes.
-            let nf = f32x8::splat(n as f32) + iota;
-            let (fr, idx, occ) = locate(o, s, nf);
-            let valid = iota.cmp_lt(f32x8::splat(k as f32));
-            let occ = (occ & valid).move_mask() as u32;
+            let nf = f32x8::splat(n as f32) + self.iota;
+            // The same arithmetic as VoxelRay::at: o + n·s, separately rounded.
+            let p = [o[0] + nf * s[0], o[1] + nf * s[1], o[2] + nf * s[2]];
+            let mut fr = [zero; 3];
+            let mut ia = [i32x8::ZERO; 3];
+            for ax in 0..3 {
+                let l = p[ax] - self.base[ax];
+                let fl = l.floor().max(zero).min(self.maxf[ax]);
+                fr[ax] = l - fl;
+                ia[ax] = fl.trunc_int();
+            }
+            let valid = self.iota.cmp_lt(f32x8::splat(k as f32));
+            let occupied: f32x8 = if block.occupied.is_empty() {
+                valid
+            } else {
+                // The macro cell of the voxels each sample reads (Sampler::occupied_cell).
+                let mut cell = i32x8::ZERO;
+                for ax in 0..3 {
+                    let c = ((ia[ax] - self.apron) >> MACRO_SHIFT)
+                        .max(i32x8::ZERO)
+                        .min(self.cells_max);
+                    cell += c * i32x8::splat(self.cell_stride[ax]);
+                }
+                let m: f32x8 = match self.words {
+                    // One bit per cell in registers: a shift, not a gather.
+                    Some([lo, hi]) => {
+                        let word = cell.cmp_lt(i32x8::splat(32)).blend(lo, hi);
+                        bytemuck::cast(((word >> cell) & i32x8::splat(1)).cmp_eq(i32x8::splat(1)))
+                    }
+                    None => bytemuck::cast(gather_i32(block.occupied, cell)),
+                };
+                m & valid
+            };
+            let occ = occupied.move_mask() as u32;
             if occ == 0 {
                 count += u64::from(k);
                 n += k;
                 continue;
             }
-            let (e, grad) = fetch(fr, idx);
-            let occupied = lanes_of(occ);
-            let rgb = match (&ctx.shading, light) {
+            let idx = ia[0] + ia[1] * i32x8::splat(sy) + ia[2] * i32x8::splat(sz);
+            // Each axis index is clamped to [0, size − 2], so every corner is in the block.
+            let c = [0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1]
+                .map(|off| gather(block.data, idx + i32x8::splat(off)));
+            // The same trilinear as the scalar caster, in lanes (the gradient is dropped by
+            // the compiler when not shading).
+            let (value, grad) = super::trilinear(&c, fr);
+            // Nearest table entry, as FrameTable::index; clamped to [0, len − 1] first.
+            let [tlo, tscale, tmax] = self.table_axis;
+            let u = ((value - tlo) * tscale).max(zero).min(tmax) + f32x8::splat(0.5);
+            let ei = u.trunc_int();
+            let e = [0, 1, 2, 3].map(|ch| gather(&self.table.channels[ch], ei));
+            let rgb = match (self.shading, light) {
                 (Some(sh), Some(light)) => {
                     let (f, sp) = shade_lanes(sh, grad, light);
                     let hl = (f32x8::ONE - e[0]) * sp;
@@ -218,6 +266,7 @@ fn cast_packet(
                 }
                 _ => [e[1], e[2], e[3]],
             };
+            let occupied = self.lanes_of(occ);
             // Skipped samples are exact no-ops: transmittance 1, no colour.
             let incl = prefix_product(occupied.blend(e[0], f32x8::ONE));
             // Transmittance before each sample.
@@ -227,9 +276,9 @@ fn cast_packet(
             let stopped = (before.cmp_lt(stop) | !valid).move_mask() as u32 | 1 << LANES;
             let taken = stopped.trailing_zeros();
             count += u64::from(taken);
-            let w = (lanes_of((1 << taken) - 1) & occupied).blend(before, zero);
-            for c in 0..3 {
-                sum[c] += w * rgb[c];
+            let w = (self.lanes_of((1 << taken) - 1) & occupied).blend(before, zero);
+            for ch in 0..3 {
+                sum[ch] += w * rgb[ch];
             }
             if taken > 0 {
                 a.t *= incl.to_array()[taken as usize - 1];
@@ -239,14 +288,15 @@ fn cast_packet(
             }
             n += k;
         }
-        for c in 0..3 {
-            a.rgb[c] += sum[c].reduce_add();
+        for ch in 0..3 {
+            a.rgb[ch] += sum[ch].reduce_add();
         }
-        acc[l] = a;
+        *acc = a;
+        count
     }
-    count
 }
 
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
 /// Inclusive prefix product over lanes: lane j holds v₀·v₁·…·v_j (in log₂ 8 = 3 steps).
 #[inline(always)]
 fn prefix_product(v: f32x8) -> f32x8 {
@@ -255,6 +305,7 @@ fn prefix_product(v: f32x8) -> f32x8 {
     v * shift_in(v, 4, 1.0)
 }
 
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
 /// Lanes moved up by `k`: lane j holds v[j − k], and `fill` for j < k.
 #[inline(always)]
 fn shift_in(v: f32x8, k: usize, fill: f32) -> f32x8 {
@@ -333,9 +384,10 @@ fn owned_ranges(
 }
 
 /// log2 of `pofvol_bricks::MACRO`: a voxel index becomes a macro-cell index by a shift.
-const MACRO_SHIFT: i32 = pofvol_bricks::MACRO.trailing_zeros() as i32;
+pub(crate) const MACRO_SHIFT: i32 = pofvol_bricks::MACRO.trailing_zeros() as i32;
 const _: () = assert!(pofvol_bricks::MACRO.is_power_of_two());
 
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
 /// `values[idx[l]]` in every lane, for 32-bit values. Callers guarantee every index is in
 /// bounds; it is checked in debug builds.
 #[inline(always)]
@@ -382,6 +434,7 @@ fn gather(values: &[f32], idx: i32x8) -> f32x8 {
     }
 }
 
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
 /// `Shading::light` in lanes: (colour factor, specular term).
 #[inline(always)]
 fn shade_lanes(sh: &super::Shading, g: [f32x8; 3], l: [f32x8; 3]) -> (f32x8, f32x8) {

@@ -1,0 +1,289 @@
+//! The per-ray loop of the SIMD caster in 16 AVX-512 lanes: one ray through one brick, 16
+//! consecutive samples at a time (`simd.rs` does the same with 8 `wide` lanes where AVX-512
+//! is not compiled in). Same samples, same positions, same trilinear and table entries, same
+//! exact early termination; only the lane count differs, which changes how compositing
+//! products and sums are grouped (float rounding only).
+
+use super::{trilinear, PixelAcc, Sampler, Shading, VoxelRay, TERMINATE_BELOW};
+use crate::tf::FrameTable;
+use std::arch::x86_64::*;
+use std::ops::{Add, Mul, Sub};
+
+/// Samples per vector.
+const LANES: u32 = 16;
+
+/// 16 floats, with the arithmetic `trilinear` needs (each operation separately rounded).
+#[derive(Clone, Copy)]
+struct F(__m512);
+
+impl Add for F {
+    type Output = F;
+    #[inline(always)]
+    fn add(self, o: F) -> F {
+        // SAFETY: this module is compiled only with AVX-512F enabled.
+        F(unsafe { _mm512_add_ps(self.0, o.0) })
+    }
+}
+
+impl Sub for F {
+    type Output = F;
+    #[inline(always)]
+    fn sub(self, o: F) -> F {
+        // SAFETY: as above.
+        F(unsafe { _mm512_sub_ps(self.0, o.0) })
+    }
+}
+
+impl Mul for F {
+    type Output = F;
+    #[inline(always)]
+    fn mul(self, o: F) -> F {
+        // SAFETY: as above.
+        F(unsafe { _mm512_mul_ps(self.0, o.0) })
+    }
+}
+
+/// What every ray through one block needs, splat once per block.
+pub(crate) struct BlockLanes<'a> {
+    block: &'a Sampler<'a>,
+    table: &'a FrameTable,
+    shading: Option<&'a Shading>,
+    base: [__m512; 3],
+    maxf: [__m512; 3],
+    strides: [i32; 2],
+    table_axis: [__m512; 3],
+    apron: __m512i,
+    cells_max: __m512i,
+    cell_stride: [__m512i; 3],
+    /// The macro-cell mask as two 32-bit words, where it fits in 64 bits.
+    words: Option<[__m512i; 2]>,
+    iota: __m512,
+    /// Lane j − k for each shift k of the prefix product (1, 2, 4, 8).
+    shift_index: [__m512i; 4],
+}
+
+impl<'a> BlockLanes<'a> {
+    /// The constants for `block`; `bits` is its macro-cell mask, where it fits in 64 bits.
+    pub(crate) fn new(
+        block: &'a Sampler<'a>,
+        bits: Option<u64>,
+        table: &'a FrameTable,
+        shading: Option<&'a Shading>,
+    ) -> BlockLanes<'a> {
+        // SAFETY: this module is compiled only with AVX-512F enabled.
+        unsafe {
+            let axis = table.axis;
+            BlockLanes {
+                block,
+                table,
+                shading,
+                base: block.base.map(|v| _mm512_set1_ps(v)),
+                maxf: block.size.map(|s| _mm512_set1_ps((s - 2) as f32)),
+                strides: [block.size[0] as i32, (block.size[0] * block.size[1]) as i32],
+                table_axis: [
+                    _mm512_set1_ps(axis.lo),
+                    _mm512_set1_ps(axis.scale),
+                    _mm512_set1_ps((axis.len - 1) as f32),
+                ],
+                apron: _mm512_set1_epi32(block.apron()),
+                cells_max: _mm512_set1_epi32(block.cells.max(1) as i32 - 1),
+                cell_stride: [1, block.cells as i32, (block.cells * block.cells) as i32]
+                    .map(|v| _mm512_set1_epi32(v)),
+                words: bits.map(|b| {
+                    [
+                        _mm512_set1_epi32(b as u32 as i32),
+                        _mm512_set1_epi32((b >> 32) as u32 as i32),
+                    ]
+                }),
+                iota: _mm512_setr_ps(
+                    0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 11.0, 12.0, 13.0, 14.0,
+                    15.0,
+                ),
+                shift_index: [1, 2, 4, 8].map(|k| {
+                    _mm512_sub_epi32(
+                        _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15),
+                        _mm512_set1_epi32(k),
+                    )
+                }),
+            }
+        }
+    }
+
+    /// Lanes moved up by `SHIFT[k]` = 1, 2, 4, 8, with `fill` below.
+    #[inline(always)]
+    unsafe fn shift_in(&self, v: __m512, k: usize, fill: __m512) -> __m512 {
+        let keep = (0xFFFFu32 << (1u32 << k)) as __mmask16;
+        _mm512_mask_permutexvar_ps(fill, keep, self.shift_index[k], v)
+    }
+
+    /// Composites the samples [n0, n1) of `ray` (its owned range in this block) into `acc`,
+    /// stopping where the scalar caster stops. Returns the samples taken.
+    #[inline(always)]
+    pub(crate) fn cast_ray(&self, ray: &VoxelRay, n0: u32, n1: u32, acc: &mut PixelAcc) -> u64 {
+        // SAFETY: this module is compiled only with AVX-512F enabled; every gather index is
+        // clamped inside the block or the table (see below).
+        unsafe { self.cast_ray_inner(ray, n0, n1, acc) }
+    }
+
+    #[inline(always)]
+    unsafe fn cast_ray_inner(&self, ray: &VoxelRay, n0: u32, n1: u32, acc: &mut PixelAcc) -> u64 {
+        let zero = _mm512_setzero_ps();
+        let one = _mm512_set1_ps(1.0);
+        let zeroi = _mm512_setzero_si512();
+        let o = ray.o.map(|v| _mm512_set1_ps(v));
+        let s = ray.s.map(|v| _mm512_set1_ps(v));
+        let light = self
+            .shading
+            .map(|sh| ray.light(sh.spacing).map(|v| _mm512_set1_ps(v)));
+        let stop = _mm512_set1_ps(TERMINATE_BELOW);
+        let data = self.block.data.as_ptr();
+        let [sy, sz] = self.strides;
+        let mut a = *acc;
+        // Colour is summed per lane and reduced once per ray and brick.
+        let mut sum = [zero; 3];
+        let mut count = 0u64;
+        let mut n = n0;
+        while n < n1 && !a.done() {
+            let k = (n1 - n).min(LANES);
+            let valid = ((1u32 << k) - 1) as __mmask16;
+            // n + k < 2^24: the exact f32 sample numbers of the scalar caster.
+            let nf = _mm512_add_ps(_mm512_set1_ps(n as f32), self.iota);
+            // o + n·s, separately rounded, as VoxelRay::at.
+            let p = [0, 1, 2].map(|a| _mm512_add_ps(o[a], _mm512_mul_ps(nf, s[a])));
+            let mut fr = [zero; 3];
+            let mut ia = [zeroi; 3];
+            for ax in 0..3 {
+                let l = _mm512_sub_ps(p[ax], self.base[ax]);
+                let fl = _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(l);
+                let fl = _mm512_min_ps(_mm512_max_ps(fl, zero), self.maxf[ax]);
+                fr[ax] = _mm512_sub_ps(l, fl);
+                ia[ax] = _mm512_cvttps_epi32(fl);
+            }
+            let occupied: __mmask16 = if self.block.occupied.is_empty() {
+                0xFFFF
+            } else {
+                // The macro cell of the voxels each sample reads (see Sampler::occupied_cell).
+                let mut cell = zeroi;
+                for ax in 0..3 {
+                    let c = _mm512_srav_epi32(
+                        _mm512_sub_epi32(ia[ax], self.apron),
+                        _mm512_set1_epi32(super::simd::MACRO_SHIFT),
+                    );
+                    let c = _mm512_min_epi32(_mm512_max_epi32(c, zeroi), self.cells_max);
+                    cell = _mm512_add_epi32(cell, _mm512_mullo_epi32(c, self.cell_stride[ax]));
+                }
+                match self.words {
+                    Some([lo, hi]) => {
+                        let low = _mm512_cmplt_epi32_mask(cell, _mm512_set1_epi32(32));
+                        let word = _mm512_mask_blend_epi32(low, hi, lo);
+                        let shift = _mm512_and_si512(cell, _mm512_set1_epi32(31));
+                        let bit =
+                            _mm512_and_si512(_mm512_srlv_epi32(word, shift), _mm512_set1_epi32(1));
+                        _mm512_test_epi32_mask(bit, bit)
+                    }
+                    None => {
+                        let g = _mm512_i32gather_epi32::<4>(cell, self.block.occupied.as_ptr());
+                        _mm512_test_epi32_mask(g, g)
+                    }
+                }
+            } & valid;
+            if occupied == 0 {
+                count += u64::from(k);
+                n += k;
+                continue;
+            }
+            let idx = _mm512_add_epi32(
+                ia[0],
+                _mm512_add_epi32(
+                    _mm512_mullo_epi32(ia[1], _mm512_set1_epi32(sy)),
+                    _mm512_mullo_epi32(ia[2], _mm512_set1_epi32(sz)),
+                ),
+            );
+            // Each axis index is clamped to [0, size − 2], so every corner is in the block.
+            let c = [0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1].map(|off| {
+                F(_mm512_i32gather_ps::<4>(
+                    _mm512_add_epi32(idx, _mm512_set1_epi32(off)),
+                    data,
+                ))
+            });
+            let (value, grad) = trilinear(&c, fr.map(F));
+            // Nearest table entry, as FrameTable::index; clamped to [0, len − 1] first.
+            let [tlo, tscale, tmax] = self.table_axis;
+            let u = _mm512_min_ps(
+                _mm512_max_ps(_mm512_mul_ps(_mm512_sub_ps(value.0, tlo), tscale), zero),
+                tmax,
+            );
+            let ei = _mm512_cvttps_epi32(_mm512_add_ps(u, _mm512_set1_ps(0.5)));
+            let e = [0, 1, 2, 3]
+                .map(|ch| _mm512_i32gather_ps::<4>(ei, self.table.channels[ch].as_ptr()));
+            let rgb = match (self.shading, light) {
+                (Some(sh), Some(light)) => {
+                    let (f, sp) = shade(sh, grad.map(|g| g.0), light);
+                    let hl = _mm512_mul_ps(_mm512_sub_ps(one, e[0]), sp);
+                    [1, 2, 3].map(|ch| _mm512_add_ps(_mm512_mul_ps(e[ch], f), hl))
+                }
+                _ => [e[1], e[2], e[3]],
+            };
+            // Skipped samples are exact no-ops: transmittance 1, no colour.
+            let mut incl = _mm512_mask_blend_ps(occupied, one, e[0]);
+            for step in 0..4 {
+                incl = _mm512_mul_ps(incl, self.shift_in(incl, step, one));
+            }
+            // Transmittance before each sample.
+            let before = _mm512_mul_ps(_mm512_set1_ps(a.t), self.shift_in(incl, 0, one));
+            // The ray takes samples until the transmittance before one is below the
+            // threshold (or the vector ends).
+            let stopped = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(before, stop) | !valid;
+            let taken = (u32::from(stopped) | 1 << LANES).trailing_zeros();
+            count += u64::from(taken);
+            let w = _mm512_maskz_mov_ps(((1u32 << taken) - 1) as __mmask16 & occupied, before);
+            for ch in 0..3 {
+                sum[ch] = _mm512_add_ps(sum[ch], _mm512_mul_ps(w, rgb[ch]));
+            }
+            if taken > 0 {
+                let mut lanes = [0f32; 16];
+                _mm512_storeu_ps(lanes.as_mut_ptr(), incl);
+                a.t *= lanes[taken as usize - 1];
+            }
+            if taken < k {
+                break;
+            }
+            n += k;
+        }
+        for ch in 0..3 {
+            a.rgb[ch] += _mm512_reduce_add_ps(sum[ch]);
+        }
+        *acc = a;
+        count
+    }
+}
+
+/// `Shading::light` in 16 lanes: (colour factor, specular term).
+#[inline(always)]
+unsafe fn shade(sh: &Shading, g: [__m512; 3], l: [__m512; 3]) -> (__m512, __m512) {
+    let n = [0, 1, 2].map(|a| _mm512_mul_ps(g[a], _mm512_set1_ps(sh.inv_spacing[a])));
+    let dot = |a: [__m512; 3], b: [__m512; 3]| {
+        _mm512_add_ps(
+            _mm512_add_ps(_mm512_mul_ps(a[0], b[0]), _mm512_mul_ps(a[1], b[1])),
+            _mm512_mul_ps(a[2], b[2]),
+        )
+    };
+    let len = _mm512_sqrt_ps(dot(n, n));
+    let tiny = _mm512_set1_ps(1e-12);
+    let flat = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(len, tiny);
+    let ndl = _mm512_min_ps(
+        _mm512_abs_ps(_mm512_div_ps(dot(n, l), _mm512_max_ps(len, tiny))),
+        _mm512_set1_ps(1.0),
+    );
+    let mut p = _mm512_set1_ps(1.0);
+    for _ in 0..sh.power {
+        p = _mm512_mul_ps(p, ndl);
+    }
+    let lit = _mm512_add_ps(
+        _mm512_set1_ps(sh.ambient),
+        _mm512_mul_ps(_mm512_set1_ps(sh.diffuse), ndl),
+    );
+    let factor = _mm512_mask_blend_ps(flat, lit, _mm512_set1_ps(sh.ambient + sh.diffuse));
+    let spec = _mm512_maskz_mov_ps(!flat, _mm512_mul_ps(_mm512_set1_ps(sh.specular), p));
+    (factor, spec)
+}
