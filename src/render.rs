@@ -100,7 +100,7 @@ impl PlacedBrick {
         p: usize,
     ) -> Sampler<'a> {
         Sampler {
-            data: &brick.values,
+            data: raycast::VoxelData::of(&brick.voxels),
             size: [p; 3],
             base: self.base,
             lo: self.lo,
@@ -255,7 +255,7 @@ impl Renderer {
         if s.cull != CullMode::Exact {
             // Page in and cast in chunks that fit the cache budget, in visibility order, so
             // an over-budget visible set streams instead of overflowing memory.
-            let per_brick = grid.padded_voxels() * 4;
+            let per_brick = self.brick_cost();
             let budget = self
                 .caches
                 .iter()
@@ -305,6 +305,17 @@ impl Renderer {
         }
         stats.ms_total = ms(t_start);
         Ok((image, stats))
+    }
+
+    /// What a cache charges for one decoded brick: its values (16-bit for integer stores)
+    /// and its macro-cell ranges (see `Brick::cost`).
+    fn brick_cost(&self) -> usize {
+        let g = self.store.grid();
+        let bytes = match self.store.header().dtype.narrow_offset() {
+            Some(_) => 2,
+            None => 4,
+        };
+        g.padded_voxels() * bytes + (g.brick as usize).div_ceil(pofvol_bricks::MACRO).pow(3) * 8
     }
 
     /// Cuts the visible list into the spans a frame pages in and casts one after another:
@@ -369,10 +380,7 @@ impl Renderer {
         taken: &mut [usize],
     ) -> Result<Vec<DecodedBrick>> {
         let n = self.caches.len();
-        let g = self.store.grid();
-        // What the cache charges for one brick: its values and its macro-cell ranges.
-        let per_brick =
-            g.padded_voxels() * 4 + (g.brick as usize).div_ceil(pofvol_bricks::MACRO).pow(3) * 8;
+        let per_brick = self.brick_cost();
         let mut mine: Vec<Vec<usize>> = vec![Vec::new(); n];
         for (slot, &b) in part.iter().enumerate() {
             mine[self.owner[ctx.bricks[b].id as usize] as usize].push(slot);

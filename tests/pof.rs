@@ -10,7 +10,7 @@ use glam::DVec3;
 use pofvol::camera::Projection;
 use pofvol::pof::precompute::slab;
 use pofvol::pof::{self, Combine, Encoding, PofOptions, PofStore, ViewGrid};
-use pofvol::raycast::Sampler;
+use pofvol::raycast::{Sampler, VoxelData};
 use pofvol::render::{CasterKind, CullMode, FrameSettings};
 use pofvol::tf::{BasisTables, TableAxis, TfFamily};
 use pofvol_bricks::Store;
@@ -51,7 +51,7 @@ fn violations(store_path: &Path, tf: &TfFamily, pofs: &PofStore, seed: u64) -> (
         let ob = g.owned_box(c);
         let o = g.origin(c);
         let block = Sampler {
-            data: &vals,
+            data: VoxelData::Wide(&vals),
             size: [g.padded(); 3],
             base: [0, 1, 2].map(|a| o[a] as f32 - g.apron as f32),
             lo: [0, 1, 2].map(|a| ob[a].0 as f32),

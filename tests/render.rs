@@ -7,7 +7,7 @@ use common::*;
 use pofvol::camera::Projection;
 use pofvol::image::compare;
 use pofvol::raycast::reference::{render_reference, DenseVolume, REFERENCE_STEP};
-use pofvol::raycast::{cast_scalar, pixel_rays, PixelAcc, Sampler};
+use pofvol::raycast::{cast_scalar, pixel_rays, PixelAcc, Sampler, VoxelData};
 use pofvol::render::{CasterKind, CullMode, FrameSettings};
 use pofvol::tf::{BasisTables, TableAxis, TfFamily};
 use pofvol_bricks::Store;
@@ -54,7 +54,7 @@ fn whole_volume_image(
         }
     }
     let block = Sampler {
-        data: &padded,
+        data: VoxelData::Wide(&padded),
         size,
         base: [-1.0; 3],
         lo: [0.0; 3],

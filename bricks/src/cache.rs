@@ -8,12 +8,15 @@ use std::sync::Arc;
 /// Edge of a macro cell, in voxels: the unit of empty-space skipping inside a brick.
 pub const MACRO: usize = 4;
 
-/// A decoded brick: f32 values with apron (X fastest) and the value range of each macro
+/// A decoded brick: its values with apron (X fastest) and the value range of each macro
 /// cell, which a caster uses to skip samples a TF maps to nothing without touching voxels.
+///
+/// Integer stores keep values as 16-bit integers (`Voxels::Narrow`): half the memory of
+/// f32, and a caster reads a voxel and its X neighbour with one 32-bit load.
 #[derive(Debug)]
 pub struct Brick {
     /// Values, (B + 2A)³, X fastest.
-    pub values: Vec<f32>,
+    pub voxels: Voxels,
     /// Macro cells per axis: ⌈B / MACRO⌉.
     pub cells: usize,
     /// Per macro cell (X fastest), min and max of every voxel a trilinear sample in it can
@@ -21,9 +24,48 @@ pub struct Brick {
     pub ranges: Vec<(f32, f32)>,
 }
 
+/// The values of a decoded brick.
+#[derive(Debug)]
+pub enum Voxels {
+    /// f32 values (f32 stores).
+    Wide(Vec<f32>),
+    /// value = `values[i] as f32 + offset`, exactly (integer stores; see
+    /// `Dtype::narrow_offset`).
+    Narrow {
+        /// The values less `offset`.
+        values: Vec<u16>,
+        /// 0 for unsigned types, −32768 for i16.
+        offset: f32,
+    },
+}
+
+impl Voxels {
+    /// Number of voxels.
+    pub fn len(&self) -> usize {
+        match self {
+            Voxels::Wide(v) => v.len(),
+            Voxels::Narrow { values, .. } => values.len(),
+        }
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        match self {
+            Voxels::Wide(v) => v.len() * 4,
+            Voxels::Narrow { values, .. } => values.len() * 2,
+        }
+    }
+}
+
 impl Brick {
-    /// Wraps decoded values of a brick of edge `brick` with `apron`.
-    pub fn new(values: Vec<f32>, brick: usize, apron: usize) -> Brick {
+    /// Wraps decoded values of a brick of edge `brick` with `apron`; with `narrow` (an
+    /// integer store's `Dtype::narrow_offset`) they are held as 16-bit integers.
+    pub fn new(values: Vec<f32>, brick: usize, apron: usize, narrow: Option<f32>) -> Brick {
         let p = brick + 2 * apron;
         let cells = brick.div_ceil(MACRO);
         let mut ranges = Vec::with_capacity(cells * cells * cells);
@@ -45,11 +87,24 @@ impl Brick {
                 }
             }
         }
+        let voxels = match narrow {
+            Some(offset) => Voxels::Narrow {
+                // Exact: integer values within 65535 of the offset (Dtype::narrow_offset).
+                values: values.iter().map(|&v| (v - offset) as u16).collect(),
+                offset,
+            },
+            None => Voxels::Wide(values),
+        };
         Brick {
-            values,
+            voxels,
             cells,
             ranges,
         }
+    }
+
+    /// Bytes a cache holding this brick charges for it.
+    pub fn cost(&self) -> usize {
+        self.voxels.bytes() + self.ranges.len() * 8
     }
 }
 
@@ -92,7 +147,7 @@ impl BrickCache {
 
     /// Decoded bytes of one brick as held here.
     fn cost(b: &DecodedBrick) -> usize {
-        b.values.len() * std::mem::size_of::<f32>() + b.ranges.len() * 8
+        b.cost()
     }
 
     /// Brick `id`, from memory or decoded from `store` (and kept).
@@ -114,7 +169,13 @@ impl BrickCache {
         let mut values = Vec::new();
         store.read_brick_f32(id, &mut self.scratch, &mut values)?;
         let g = store.grid();
-        let brick = Arc::new(Brick::new(values, g.brick as usize, g.apron as usize));
+        let narrow = store.header().dtype.narrow_offset();
+        let brick = Arc::new(Brick::new(
+            values,
+            g.brick as usize,
+            g.apron as usize,
+            narrow,
+        ));
         let cost = Self::cost(&brick);
         if keep && cost <= self.budget {
             while self.used + cost > self.budget {

@@ -26,6 +26,17 @@ impl Dtype {
         }
     }
 
+    /// For integer types, the offset that maps every value onto 0..=65535 exactly
+    /// (value = u16 + offset), so decoded bricks can be held as 16-bit integers; `None` for
+    /// f32.
+    pub fn narrow_offset(self) -> Option<f32> {
+        match self {
+            Dtype::U8 | Dtype::U16 => Some(0.0),
+            Dtype::I16 => Some(-32768.0),
+            Dtype::F32 => None,
+        }
+    }
+
     /// The code stored in the header.
     pub(crate) fn code(self) -> u8 {
         match self {

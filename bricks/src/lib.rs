@@ -16,7 +16,7 @@ pub mod reader;
 pub mod source;
 pub mod writer;
 
-pub use cache::{Brick, BrickCache, CacheCounters, DecodedBrick, MACRO};
+pub use cache::{Brick, BrickCache, CacheCounters, DecodedBrick, Voxels, MACRO};
 pub use curve::Curve;
 pub use dtype::Dtype;
 pub use error::{Result, StoreError};

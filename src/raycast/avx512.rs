@@ -4,7 +4,7 @@
 //! exact early termination; only the lane count differs, which changes how compositing
 //! products and sums are grouped (float rounding only).
 
-use super::{trilinear, PixelAcc, Sampler, Shading, VoxelRay, TERMINATE_BELOW};
+use super::{trilinear, PixelAcc, Sampler, Shading, VoxelData, VoxelRay, TERMINATE_BELOW};
 use crate::tf::FrameTable;
 use std::arch::x86_64::*;
 use std::ops::{Add, Mul, Sub};
@@ -136,7 +136,6 @@ impl<'a> BlockLanes<'a> {
             .shading
             .map(|sh| ray.light(sh.spacing).map(|v| _mm512_set1_ps(v)));
         let stop = _mm512_set1_ps(TERMINATE_BELOW);
-        let data = self.block.data.as_ptr();
         let [sy, sz] = self.strides;
         let mut a = *acc;
         // Colour is summed per lane and reduced once per ray and brick.
@@ -200,12 +199,37 @@ impl<'a> BlockLanes<'a> {
                 ),
             );
             // Each axis index is clamped to [0, size − 2], so every corner is in the block.
-            let c = [0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1].map(|off| {
-                F(_mm512_i32gather_ps::<4>(
-                    _mm512_add_epi32(idx, _mm512_set1_epi32(off)),
-                    data,
-                ))
-            });
+            // Masked gathers: lanes that take no sample read nothing.
+            let at = |off: i32| _mm512_add_epi32(idx, _mm512_set1_epi32(off));
+            let c = match self.block.data {
+                VoxelData::Wide(d) => {
+                    [0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1].map(|off| {
+                        F(_mm512_mask_i32gather_ps::<4>(
+                            zero,
+                            occupied,
+                            at(off),
+                            d.as_ptr(),
+                        ))
+                    })
+                }
+                VoxelData::Narrow { values, offset } => {
+                    // One 32-bit load per lane reads a voxel and its X neighbour (scale 2:
+                    // the index counts u16s; x ≤ size − 2, so both are in the block).
+                    let ptr = values.as_ptr() as *const i32;
+                    let low = _mm512_set1_epi32(0xFFFF);
+                    let off = _mm512_set1_ps(offset);
+                    let mut c = [F(zero); 8];
+                    for (k, o) in [0, sy, sz, sy + sz].into_iter().enumerate() {
+                        let w = _mm512_mask_i32gather_epi32::<2>(zeroi, occupied, at(o), ptr);
+                        let x0 = _mm512_cvtepi32_ps(_mm512_and_si512(w, low));
+                        let x1 = _mm512_cvtepi32_ps(_mm512_srli_epi32::<16>(w));
+                        // value = u16 + offset, as VoxelData::get.
+                        c[2 * k] = F(_mm512_add_ps(x0, off));
+                        c[2 * k + 1] = F(_mm512_add_ps(x1, off));
+                    }
+                    c
+                }
+            };
             let (value, grad) = trilinear(&c, fr.map(F));
             // Nearest table entry, as FrameTable::index; clamped to [0, len − 1] first.
             let [tlo, tscale, tmax] = self.table_axis;
@@ -214,8 +238,9 @@ impl<'a> BlockLanes<'a> {
                 tmax,
             );
             let ei = _mm512_cvttps_epi32(_mm512_add_ps(u, _mm512_set1_ps(0.5)));
-            let e = [0, 1, 2, 3]
-                .map(|ch| _mm512_i32gather_ps::<4>(ei, self.table.channels[ch].as_ptr()));
+            let e = [0, 1, 2, 3].map(|ch| {
+                _mm512_mask_i32gather_ps::<4>(one, occupied, ei, self.table.channels[ch].as_ptr())
+            });
             let rgb = match (self.shading, light) {
                 (Some(sh), Some(light)) => {
                     let (f, sp) = shade(sh, grad.map(|g| g.0), light);

@@ -176,11 +176,47 @@ impl VoxelRay {
     }
 }
 
+/// The voxels of a block, X fastest, apron included.
+#[derive(Clone, Copy, Debug)]
+pub enum VoxelData<'a> {
+    /// f32 values.
+    Wide(&'a [f32]),
+    /// value = `values[i] as f32 + offset` (integer stores, see `pofvol_bricks::Voxels`).
+    Narrow {
+        /// The values less `offset`.
+        values: &'a [u16],
+        /// Added back to each value.
+        offset: f32,
+    },
+}
+
+impl<'a> VoxelData<'a> {
+    /// The voxels of a decoded brick.
+    pub fn of(v: &'a pofvol_bricks::Voxels) -> VoxelData<'a> {
+        match v {
+            pofvol_bricks::Voxels::Wide(v) => VoxelData::Wide(v),
+            pofvol_bricks::Voxels::Narrow { values, offset } => VoxelData::Narrow {
+                values,
+                offset: *offset,
+            },
+        }
+    }
+
+    /// Voxel i.
+    #[inline(always)]
+    pub fn get(&self, i: usize) -> f32 {
+        match *self {
+            VoxelData::Wide(v) => v[i],
+            VoxelData::Narrow { values, offset } => values[i] as f32 + offset,
+        }
+    }
+}
+
 /// A block of voxels with an apron, and the sample positions it owns.
 #[derive(Clone, Copy, Debug)]
 pub struct Sampler<'a> {
     /// Voxels, X fastest, apron included.
-    pub data: &'a [f32],
+    pub data: VoxelData<'a>,
     /// Stored size along X, Y, Z (apron included).
     pub size: [usize; 3],
     /// Voxel-unit position of stored voxel (0, 0, 0).
@@ -267,17 +303,7 @@ impl Sampler<'_> {
         let sy = self.size[0];
         let sz = self.size[0] * self.size[1];
         let b = i[0] + i[1] * sy + i[2] * sz;
-        let d = self.data;
-        [
-            d[b],
-            d[b + 1],
-            d[b + sy],
-            d[b + sy + 1],
-            d[b + sz],
-            d[b + sz + 1],
-            d[b + sy + sz],
-            d[b + sy + sz + 1],
-        ]
+        [0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1].map(|o| self.data.get(b + o))
     }
 
     /// Trilinear value and its gradient (voxel units, the interpolant's own derivative, so
@@ -412,12 +438,25 @@ pub fn pixel_rays(camera: &Camera, spacing: DVec3, delta: f64) -> Vec<VoxelRay> 
     use rayon::prelude::*;
     let w = camera.width;
     let inv_spacing = spacing.recip();
+    // Orthographic rays share one direction: its step and inverse are computed once.
+    let shared = matches!(camera.projection, crate::camera::Projection::Ortho)
+        .then(|| VoxelRay::new(&camera.ray(0, 0), inv_spacing, delta));
     let mut rays = vec![VoxelRay::default(); w * camera.height];
     rays.par_chunks_mut(w.max(1))
         .enumerate()
         .for_each(|(j, row)| {
             for (i, r) in row.iter_mut().enumerate() {
-                *r = VoxelRay::new(&camera.ray(i, j), inv_spacing, delta);
+                let ray = camera.ray(i, j);
+                *r = match shared {
+                    Some(s) => {
+                        let o = ray.origin * inv_spacing;
+                        VoxelRay {
+                            o: [o.x as f32, o.y as f32, o.z as f32],
+                            ..s
+                        }
+                    }
+                    None => VoxelRay::new(&ray, inv_spacing, delta),
+                };
             }
         });
     rays
@@ -434,7 +473,7 @@ mod tests {
             .map(|i| (i % 3 + 10 * ((i / 3) % 3) + 100 * (i / 9)) as f32)
             .collect();
         let s = Sampler {
-            data: &data,
+            data: VoxelData::Wide(&data),
             size: [3, 3, 3],
             base: [5.0, 5.0, 5.0],
             lo: [5.0; 3],

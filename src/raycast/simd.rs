@@ -27,7 +27,7 @@ use crate::render::FrameContext;
 use wide::{f32x8, i32x8, CmpEq, CmpGe, CmpGt, CmpLe, CmpLt};
 #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
 use {
-    super::{Shading, TERMINATE_BELOW},
+    super::{Shading, VoxelData, TERMINATE_BELOW},
     crate::tf::FrameTable,
 };
 
@@ -248,8 +248,21 @@ impl<'a> BlockLanes<'a> {
             }
             let idx = ia[0] + ia[1] * i32x8::splat(sy) + ia[2] * i32x8::splat(sz);
             // Each axis index is clamped to [0, size − 2], so every corner is in the block.
-            let c = [0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1]
-                .map(|off| gather(block.data, idx + i32x8::splat(off)));
+            let at = |off: i32| idx + i32x8::splat(off);
+            let c = match block.data {
+                VoxelData::Wide(d) => [0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1]
+                    .map(|off| gather(d, at(off))),
+                VoxelData::Narrow { values, offset } => {
+                    let mut c = [zero; 8];
+                    for (k, o) in [0, sy, sz, sy + sz].into_iter().enumerate() {
+                        // A voxel and its X neighbour (x ≤ size − 2), as VoxelData::get.
+                        let (x0, x1) = gather_pair_u16(values, at(o));
+                        c[2 * k] = x0 + f32x8::splat(offset);
+                        c[2 * k + 1] = x1 + f32x8::splat(offset);
+                    }
+                    c
+                }
+            };
             // The same trilinear as the scalar caster, in lanes (the gradient is dropped by
             // the compiler when not shading).
             let (value, grad) = super::trilinear(&c, fr);
@@ -411,6 +424,39 @@ fn gather_i32(values: &[i32], idx: i32x8) -> i32x8 {
     }
 }
 
+/// `(values[idx[l]], values[idx[l] + 1])` as floats in every lane, for 16-bit values: one
+/// 32-bit load per lane. Callers guarantee `idx[l] + 1` is in bounds; it is checked in debug
+/// builds.
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+#[inline(always)]
+fn gather_pair_u16(values: &[u16], idx: i32x8) -> (f32x8, f32x8) {
+    let ids = idx.to_array();
+    debug_assert!(ids
+        .iter()
+        .all(|&i| i >= 0 && (i as usize + 1) < values.len()));
+    #[cfg(target_feature = "avx2")]
+    let w: i32x8 = {
+        use std::arch::x86_64::*;
+        // SAFETY: AVX2 is enabled at compile time; every lane reads 4 bytes at values[idx],
+        // inside `values` (callers keep idx + 1 in bounds). Gathers need no alignment.
+        unsafe {
+            let vi: __m256i = std::mem::transmute(idx);
+            std::mem::transmute::<__m256i, i32x8>(_mm256_i32gather_epi32::<2>(
+                values.as_ptr() as *const i32,
+                vi,
+            ))
+        }
+    };
+    #[cfg(not(target_feature = "avx2"))]
+    let w = i32x8::from(ids.map(|i| {
+        let i = i as usize;
+        values[i] as i32 | (values[i + 1] as i32) << 16
+    }));
+    let x0 = (w & i32x8::splat(0xFFFF)).round_float();
+    let x1 = ((w >> 16) & i32x8::splat(0xFFFF)).round_float();
+    (x0, x1)
+}
+
 /// `values[idx[l]]` in every lane. Callers guarantee every index is in bounds; it is checked
 /// in debug builds.
 #[inline(always)]
@@ -479,7 +525,7 @@ mod tests {
         for case in 0..2000 {
             let hi_inclusive = [case % 2 == 0, case % 3 == 0, case % 5 == 0];
             let block = Sampler {
-                data: &data,
+                data: super::super::VoxelData::Wide(&data),
                 size: [18; 3],
                 base: [15.0; 3],
                 lo: [16.0; 3],
