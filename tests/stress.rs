@@ -110,6 +110,13 @@ fn float_volumes_with_huge_and_tiny_values_render() {
     );
     let img = render(&r, &cam, &[1.0], &frame(0.5, CasterKind::Simd));
     assert!(finite_and_bounded(&img));
+    // f32 bricks take the casters' wide path (integer stores the 16-bit one): same bound.
+    let scalar = render(&r, &cam, &[1.0], &frame(0.5, CasterKind::Scalar));
+    assert!(
+        max_abs(&img, &scalar) <= 1e-4,
+        "SIMD vs scalar on f32 bricks: {}",
+        max_abs(&img, &scalar)
+    );
     assert!(
         img.pixels.iter().any(|p| p[3] > 0.01),
         "1e-30 values sit at opacity 0.5 and must show"
