@@ -453,7 +453,7 @@ fn gather_pair_u16(values: &[u16], idx: i32x8) -> (f32x8, f32x8) {
         values[i] as i32 | (values[i + 1] as i32) << 16
     }));
     let x0 = (w & i32x8::splat(0xFFFF)).round_float();
-    let x1 = ((w >> 16) & i32x8::splat(0xFFFF)).round_float();
+    let x1 = ((w >> 16_i32) & i32x8::splat(0xFFFF)).round_float();
     (x0, x1)
 }
 
