@@ -333,8 +333,8 @@ fn shift_in(v: f32x8, k: usize, fill: f32) -> f32x8 {
 }
 
 /// Each lane's owned samples [n_lo, n_hi) of `block`, exactly (empty where `want` is
-/// false): `Sampler::owned_samples` in lanes. The candidate range is `VoxelRay::sample_range`
-/// computed with the same operations; it is then trimmed at both ends until the end samples
+/// false): `Sampler::owned_samples` in lanes. The candidate range comes from the same slab
+/// test as `VoxelRay::sample_range`, one sample narrower on each side; it is then trimmed at both ends until the end samples
 /// are owned, which is exact because ownership along a ray is one interval (every
 /// coordinate of o + n·s is monotone in n, rounding included). So the sampling loop needs
 /// no per-sample ownership test.
@@ -360,8 +360,11 @@ fn owned_ranges(
         t1 = flat.blend(t1, t1.min(u.max(w)));
     }
     ok &= !t0.cmp_gt(t1 + f32x8::ONE);
-    let mut n0 = (t0.floor() - f32x8::ONE).max(zero);
-    let mut n1 = (t1.ceil() + f32x8::splat(2.0)).min(f32x8::splat(8.0e6));
+    // The candidate [⌈t0⌉ − 1, ⌊t1⌋ + 2) holds every owned sample as long as t0 and t1 are
+    // within one step of exact (they are within a few ulps), and is rarely more than one
+    // sample too wide at either end.
+    let mut n0 = (t0.ceil() - f32x8::ONE).max(zero);
+    let mut n1 = (t1.floor() + f32x8::splat(2.0)).min(f32x8::splat(8.0e6));
     ok &= n1.cmp_gt(n0);
     n0 = ok.blend(n0, zero);
     n1 = ok.blend(n1, zero);
