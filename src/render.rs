@@ -79,6 +79,9 @@ pub struct Renderer {
     /// Worker owning each brick: rank along the curve mod workers (the paper's 4.1).
     owner: Vec<u16>,
     spacing: DVec3,
+    /// The last frame's tiles, reset and reused by the next frame of the same size (no
+    /// fresh megabytes to zero and fault in every frame).
+    spare_tiles: Mutex<Option<Tiles>>,
 }
 
 /// A brick placed for one frame.
@@ -151,6 +154,7 @@ impl Renderer {
             caches,
             owner,
             spacing,
+            spare_tiles: Mutex::new(None),
         }
     }
 
@@ -222,7 +226,14 @@ impl Renderer {
             shading: s.shade.then(|| raycast::Shading::new(self.spacing)),
         };
 
-        let mut tiles = Tiles::new(camera.width, camera.height);
+        let spare = self.spare_tiles.lock().unwrap().take();
+        let mut tiles = match spare {
+            Some(mut t) if (t.width, t.height) == (camera.width, camera.height) => {
+                t.reset();
+                t
+            }
+            _ => Tiles::new(camera.width, camera.height),
+        };
         let t_cull = Instant::now();
         let visible: Vec<usize> = match s.cull {
             CullMode::None => (0..ctx.bricks.len()).collect(),
@@ -297,6 +308,7 @@ impl Renderer {
 
         let t_comp = Instant::now();
         let image = tiles.image();
+        *self.spare_tiles.lock().unwrap() = Some(tiles);
         stats.ms_composite = ms(t_comp);
         stats.bytes_read = self.store.bytes_read() - bytes_before;
         for c in &self.caches {
@@ -532,6 +544,14 @@ impl Tiles {
             across,
             tiles,
         }
+    }
+
+    /// Every pixel back to empty, for the next frame.
+    fn reset(&mut self) {
+        self.tiles.par_iter_mut().for_each(|t| {
+            t.acc.fill(PixelAcc::default());
+            t.live = t.acc.len();
+        });
     }
 
     /// Whether every pixel of `r` has stopped (early ray termination).

@@ -44,6 +44,17 @@ pub(crate) fn cast_rect(
     block: &Sampler,
 ) -> u64 {
     let w = tile.x1 - tile.x0;
+    // A brick whose every macro cell can attenuate skips nothing: no per-sample test.
+    let full;
+    let block = if !block.occupied.is_empty() && block.occupied.iter().all(|&o| o != 0) {
+        full = Sampler {
+            occupied: &[],
+            ..*block
+        };
+        &full
+    } else {
+        block
+    };
     // A brick of up to 64 macro cells (4³ for bricks of 16) keeps its mask as 64 bits.
     let bits = (block.occupied.len() <= 64).then(|| {
         block
