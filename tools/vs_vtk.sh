@@ -5,6 +5,7 @@
 #
 #   tools/vs_vtk.sh [RAW] [SPACING] [TF] [SIZE] [STEP] [VIEWS...]
 #   tools/vs_vtk.sh ../shared/data/cthead_256x256x113_uint16.raw "1 1 2" ../shared/peers/tf/cthead.json 512 0.5 "90 -90" "60 30" "120 200"
+#   RANDOM_VIEWS=8 SEED=1 tools/vs_vtk.sh     # 8 views drawn uniformly on the sphere
 set -euo pipefail
 top=$(cd "$(dirname "$0")/.." && pwd)
 raw=${1:-$top/../shared/data/cthead_256x256x113_uint16.raw}
@@ -14,6 +15,13 @@ size=${4:-512}
 step=${5:-0.5}
 shift $(( $# < 5 ? $# : 5 ))
 views=("$@")
+if [ -n "${RANDOM_VIEWS:-}" ]; then
+  mapfile -t views < <(python3 -c "
+import math, random
+r = random.Random(${SEED:-1})
+for _ in range(${RANDOM_VIEWS}):
+    print(f'{math.degrees(math.acos(1 - 2 * r.random())):.1f} {360 * r.random():.1f}')")
+fi
 [ ${#views[@]} -gt 0 ] || views=("90 -90" "60 30" "120 200")
 py=${PEERS_VENV:-$HOME/.cache/pofvol-peers}/bin/python
 pofvol=$top/target/release/pofvol
@@ -42,5 +50,10 @@ for v in "${views[@]}"; do
   vd=$("$pofvol" compare "$work/vtk.pfm" "$work/ref.pfm" --json | python3 -c "import json,sys;print(json.load(sys.stdin)['psnr'])")
   printf '%-12s %10.1f %10.1f %8.2f %10.2f %10.2f %8.1f\n' "$1,$2" "$pm" "$vm" \
       "$(python3 -c "print($vm/$pm)")" "$pd" "$vd" "$(python3 -c "print($t1-$t0)")"
+  echo "$vm $pm" >> "$work/ratios"
 done
+python3 -c "
+import statistics
+r = [float(v) / float(p) for v, p in (l.split() for l in open('$work/ratios'))]
+print(f'median ratio {statistics.median(r):.2f} (min {min(r):.2f}, max {max(r):.2f}) over {len(r)} views')"
 echo "load average: $(cut -d' ' -f1-3 /proc/loadavg)"
