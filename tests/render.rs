@@ -180,21 +180,29 @@ fn simd_caster_matches_scalar_on_real_data() {
     ] {
         let (t, p) = rng.view();
         let cam = camera(&r, t, p, proj, 128, 128);
-        let a = render(
-            &r,
-            &cam,
-            &tf.weights,
-            &settings(CasterKind::Scalar, CullMode::None, 0.5),
-        );
-        let b = render(
-            &r,
-            &cam,
-            &tf.weights,
-            &settings(CasterKind::Simd, CullMode::None, 0.5),
+        let (a, sa) = r
+            .render(
+                &cam,
+                &tf.weights,
+                &settings(CasterKind::Scalar, CullMode::None, 0.5),
+            )
+            .unwrap();
+        let (b, sb) = r
+            .render(
+                &cam,
+                &tf.weights,
+                &settings(CasterKind::Simd, CullMode::None, 0.5),
+            )
+            .unwrap();
+        // The same samples: the SIMD caster's skipped spans and vectors count as taken
+        // exactly where the scalar caster takes them.
+        assert_eq!(
+            sa.samples, sb.samples,
+            "{proj:?} ({t:.1}, {p:.1}): sample counts"
         );
         // Both take the same samples at the same positions with the same entries; the SIMD
         // caster only groups the compositing products and sums differently (prefix products
-        // over 8 lanes, colour reduced once per brick). That is a few ulps per sample: with
+        // over 8 or 16 lanes, colour reduced once per brick). That is a few ulps per sample: with
         // values ≤ 1 and at most a few thousand samples a ray, well under 1e-4 (seen: 1e-6).
         let e = max_abs(&a, &b);
         assert!(

@@ -64,6 +64,7 @@ pub(crate) fn cast_rect(
             .fold(0u64, |b, (k, &o)| b | (u64::from(o != 0) << k))
     });
     let lanes = BlockLanes::new(block, bits, &ctx.table, ctx.shading.as_ref());
+    let occupied = occupied_box(block);
     let mut taken = 0;
     for j in r.y0..r.y1 {
         let mut i = r.x0;
@@ -74,7 +75,8 @@ pub(crate) fn cast_rect(
             // Pixels that have stopped take nothing: skip them before any set-up.
             if !acc.iter().all(PixelAcc::done) {
                 let first = j * ctx.camera.width + i;
-                taken += cast_packet(&ctx.rays[first..first + n], acc, block, &lanes);
+                let rays = &ctx.rays[first..first + n];
+                taken += cast_packet(rays, acc, block, occupied.as_ref(), &lanes);
             }
             i += n;
         }
@@ -88,6 +90,7 @@ fn cast_packet(
     rays: &[VoxelRay],
     acc: &mut [PixelAcc],
     block: &Sampler,
+    occupied: Option<&([f32; 3], [f32; 3])>,
     lanes: &BlockLanes,
 ) -> u64 {
     // The packet's rays and transmittances, gathered into lanes (idle lanes read lane 0's
@@ -115,19 +118,43 @@ fn cast_packet(
             1.0
         }
     }));
+    let (o, st, inv) = ([0, 1, 2].map(at), [3, 4, 5].map(at), [6, 7, 8].map(at));
     let (n_lo, n_hi) = owned_ranges(
         block,
-        [0, 1, 2].map(at),
-        [3, 4, 5].map(at),
-        [6, 7, 8].map(at),
+        o,
+        st,
+        inv,
         t.cmp_ge(f32x8::splat(super::TERMINATE_BELOW)) & idle.cmp_eq(f32x8::ZERO),
     );
     let (starts, ends) = (n_lo.to_array(), n_hi.to_array());
+    // Samples outside the box of occupied macro cells are no-ops: cast only the part of each
+    // range inside it, and count the rest as taken (those before it always are; those after
+    // it if the ray is still going).
+    let (from, to) = match occupied {
+        Some((lo, hi)) => {
+            let (c0, c1) = slab_samples(o, st, inv, *lo, *hi, n_lo.cmp_lt(n_hi));
+            let (c0, c1) = (c0.max(n_lo), c1.min(n_hi));
+            let none = c0.cmp_ge(c1);
+            (
+                none.blend(n_hi, c0).to_array(),
+                none.blend(n_hi, c1).to_array(),
+            )
+        }
+        None => (starts, ends),
+    };
     let mut count = 0;
     for l in 0..rays.len() {
         let (n0, n1) = (starts[l] as u32, ends[l] as u32);
-        if n0 < n1 {
-            count += lanes.cast_ray(&rays[l], n0, n1, &mut acc[l]);
+        if n0 >= n1 {
+            continue;
+        }
+        let (c0, c1) = (from[l] as u32, to[l] as u32);
+        count += u64::from(c0 - n0);
+        if c0 < c1 {
+            count += lanes.cast_ray(&rays[l], c0, c1, &mut acc[l]);
+        }
+        if !acc[l].done() {
+            count += u64::from(n1 - c1);
         }
     }
     count
@@ -358,27 +385,7 @@ fn owned_ranges(
     want: f32x8,
 ) -> (f32x8, f32x8) {
     let zero = f32x8::ZERO;
-    let mut t0 = zero;
-    let mut t1 = f32x8::splat(f32::MAX);
-    let mut ok = want;
-    for a in 0..3 {
-        let (lo, hi) = (f32x8::splat(block.lo[a]), f32x8::splat(block.hi[a]));
-        let flat = s[a].cmp_eq(zero);
-        // A ray parallel to the slab is inside it for every n, or for none.
-        ok &= !(flat & (o[a].cmp_lt(lo) | o[a].cmp_gt(hi)));
-        let (u, w) = ((lo - o[a]) * inv[a], (hi - o[a]) * inv[a]);
-        t0 = flat.blend(t0, t0.max(u.min(w)));
-        t1 = flat.blend(t1, t1.min(u.max(w)));
-    }
-    ok &= !t0.cmp_gt(t1 + f32x8::ONE);
-    // The candidate [⌈t0⌉ − 1, ⌊t1⌋ + 2) holds every owned sample as long as t0 and t1 are
-    // within one step of exact (they are within a few ulps), and is rarely more than one
-    // sample too wide at either end.
-    let mut n0 = (t0.ceil() - f32x8::ONE).max(zero);
-    let mut n1 = (t1.floor() + f32x8::splat(2.0)).min(f32x8::splat(8.0e6));
-    ok &= n1.cmp_gt(n0);
-    n0 = ok.blend(n0, zero);
-    n1 = ok.blend(n1, zero);
+    let (mut n0, mut n1) = slab_samples(o, s, inv, block.lo, block.hi, want);
     let owns = |n: f32x8| {
         let mut m = f32x8::splat(-1.0).cmp_lt(zero);
         for a in 0..3 {
@@ -408,6 +415,67 @@ fn owned_ranges(
         n1 -= shrink.blend(f32x8::ONE, zero);
     }
     (n0, n1)
+}
+
+/// Candidate samples [n0, n1) of each lane inside the box [lo, hi] (empty where `want` is
+/// false or the ray misses): [⌈t0⌉ − 1, ⌊t1⌋ + 2) from the slab test. It holds every
+/// sample inside the box as long as t0 and t1 are within one step of exact (they are within
+/// a few ulps), and is rarely more than one sample too wide at either end.
+#[inline(always)]
+fn slab_samples(
+    o: [f32x8; 3],
+    s: [f32x8; 3],
+    inv: [f32x8; 3],
+    lo: [f32; 3],
+    hi: [f32; 3],
+    want: f32x8,
+) -> (f32x8, f32x8) {
+    let zero = f32x8::ZERO;
+    let mut t0 = zero;
+    let mut t1 = f32x8::splat(f32::MAX);
+    let mut ok = want;
+    for a in 0..3 {
+        let (lo, hi) = (f32x8::splat(lo[a]), f32x8::splat(hi[a]));
+        let flat = s[a].cmp_eq(zero);
+        // A ray parallel to the slab is inside it for every n, or for none.
+        ok &= !(flat & (o[a].cmp_lt(lo) | o[a].cmp_gt(hi)));
+        let (u, w) = ((lo - o[a]) * inv[a], (hi - o[a]) * inv[a]);
+        t0 = flat.blend(t0, t0.max(u.min(w)));
+        t1 = flat.blend(t1, t1.min(u.max(w)));
+    }
+    ok &= !t0.cmp_gt(t1 + f32x8::ONE);
+    let n0 = (t0.ceil() - f32x8::ONE).max(zero);
+    let n1 = (t1.floor() + f32x8::splat(2.0)).min(f32x8::splat(8.0e6));
+    ok &= n1.cmp_gt(n0);
+    (ok.blend(n0, zero), ok.blend(n1, zero))
+}
+
+/// The box of a block's macro cells that can attenuate, in voxel-unit positions, widened by
+/// half a voxel (so rounding in the slab test cannot cut an occupied sample off); `None`
+/// when the block does no skipping.
+fn occupied_box(block: &Sampler) -> Option<([f32; 3], [f32; 3])> {
+    if block.occupied.is_empty() {
+        return None;
+    }
+    let c = block.cells;
+    let (mut c0, mut c1) = ([usize::MAX; 3], [0usize; 3]);
+    for (k, _) in block.occupied.iter().enumerate().filter(|(_, &o)| o != 0) {
+        let at = [k % c, (k / c) % c, k / (c * c)];
+        for a in 0..3 {
+            c0[a] = c0[a].min(at[a]);
+            c1[a] = c1[a].max(at[a]);
+        }
+    }
+    if c0[0] == usize::MAX {
+        // Nothing can attenuate: an empty box.
+        return Some(([0.0; 3], [-1.0; 3]));
+    }
+    // Cell k holds the samples whose lowest interpolation corner is voxel lo + 4k … lo + 4k + 3.
+    let m = pofvol_bricks::MACRO as f32;
+    Some((
+        [0, 1, 2].map(|a| block.lo[a] + m * c0[a] as f32 - 0.5),
+        [0, 1, 2].map(|a| block.lo[a] + m * (c1[a] + 1) as f32 + 0.5),
+    ))
 }
 
 /// log2 of `pofvol_bricks::MACRO`: a voxel index becomes a macro-cell index by a shift.
