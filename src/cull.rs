@@ -67,6 +67,7 @@ pub(crate) fn pof_cull(
             let hi = DVec3::from_array(b.hi.map(|v| v as f64)) * *spacing;
             let dir = ctx.camera.view_dir_at((lo + hi) * 0.5);
             pofs.bound(b.id, k, dir, combine, lo, hi, near)
+                .with_floor(ctx.table.min_sample_depth(b.range.0, b.range.1), ctx.delta)
         })
         .collect();
     let sp = spacing.as_vec3();

@@ -88,6 +88,8 @@ pub struct Renderer {
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct PlacedBrick {
     pub id: u32,
+    /// The brick's value range, apron included (from the store's index).
+    pub range: (f32, f32),
     pub rect: PixelRect,
     pub base: [f32; 3],
     pub lo: [f32; 3],
@@ -371,8 +373,10 @@ impl Renderer {
         let rect = camera.footprint(lo * self.spacing, hi * self.spacing)?;
         let o = grid.origin(c);
         let a = grid.apron as f32;
+        let e = self.store.entry(id);
         Some(PlacedBrick {
             id,
+            range: (e.min, e.max),
             rect,
             base: [0, 1, 2].map(|i| o[i] as f32 - a),
             lo: [0, 1, 2].map(|i| ob[i].0 as f32),

@@ -396,12 +396,55 @@ impl BasisTables {
             opaque_prefix.push(opaque_prefix.last().unwrap() + (e[0] < 1.0) as u32);
         }
         let channels = [0, 1, 2, 3].map(|c| entries.iter().map(|e| e[c]).collect());
+        let depth: Vec<f32> = entries
+            .iter()
+            .map(|e| {
+                if e[0] <= 0.0 {
+                    1e6
+                } else {
+                    ((-(e[0] as f64).ln() - 3e-7).max(0.0) as f32).min(1e6)
+                }
+            })
+            .collect();
         FrameTable {
             axis: self.axis,
             entries,
             opaque_prefix,
             channels,
+            depth: RangeMin::new(&depth),
         }
+    }
+}
+
+/// Range minima of a table in O(1) (a sparse table): per-basis σ for the POF precompute,
+/// per-sample optical depth for the culling pass.
+#[derive(Clone, Debug)]
+pub struct RangeMin {
+    levels: Vec<Vec<f32>>,
+}
+
+impl RangeMin {
+    /// Builds the sparse table of `values`.
+    pub fn new(values: &[f32]) -> RangeMin {
+        let mut levels = vec![values.to_vec()];
+        let mut w = 1;
+        while 2 * w <= values.len() {
+            let prev = levels.last().unwrap();
+            let next: Vec<f32> = (0..=values.len() - 2 * w)
+                .map(|i| prev[i].min(prev[i + w]))
+                .collect();
+            levels.push(next);
+            w *= 2;
+        }
+        RangeMin { levels }
+    }
+
+    /// min of values[a..=b].
+    pub fn min(&self, a: usize, b: usize) -> f32 {
+        let len = b - a + 1;
+        let k = (usize::BITS - 1 - len.leading_zeros()) as usize;
+        let l = &self.levels[k];
+        l[a].min(l[b + 1 - (1 << k)])
     }
 }
 
@@ -417,6 +460,9 @@ pub struct FrameTable {
     opaque_prefix: Vec<u32>,
     /// The entries as four separate channels, for gathers in SIMD lanes.
     pub channels: [Vec<f32>; 4],
+    /// Range minima of each entry's optical depth per sample, as the renderer accumulates
+    /// it, less a margin for float rounding (`min_sample_depth`).
+    depth: RangeMin,
 }
 
 impl FrameTable {
@@ -430,6 +476,15 @@ impl FrameTable {
     #[inline]
     pub fn index(&self, v: f32) -> usize {
         (self.axis.coord(v) + 0.5) as usize
+    }
+
+    /// A lower bound of the optical depth any one sample with a value in [vmin, vmax] adds
+    /// to a ray: the least −ln(transmittance) over the entries such values can take, less
+    /// 3·10⁻⁷ for the rounding of the f32 products the casters accumulate (each loses at
+    /// most ~6·10⁻⁸ of depth). Saturated entries count as 10⁶.
+    pub fn min_sample_depth(&self, vmin: f32, vmax: f32) -> f32 {
+        let (a, b) = self.axis.entry_range(vmin, vmax);
+        self.depth.min(a, b)
     }
 
     /// Whether every value in [vmin, vmax] is a transparent sample (skippable).

@@ -71,12 +71,20 @@ fn violations(store_path: &Path, tf: &TfFamily, pofs: &PofStore, seed: u64) -> (
             let delta = 0.5 * spacing.min_element();
             let table = tables.combine(&k, delta);
             for combine in [Combine::Bound] {
-                let bound = pofs.bound(id, &k, d, combine, lo, hi, &mut near);
+                // With the floor from the brick's value range, as the culling pass uses it
+                // (it also credits rays too short for the POF itself).
+                let e = store.entry(id);
+                let bound = pofs
+                    .bound(id, &k, d, combine, lo, hi, &mut near)
+                    .with_floor(table.min_sample_depth(e.min, e.max), delta as f32);
                 let (right, up) = pof::views::view_frame(d);
                 let center = (lo + hi) * 0.5;
                 let r = (hi - lo).length() * 0.5;
                 for _ in 0..40 {
                     let (u, v) = ((rng.f64() * 2.0 - 1.0) * r, (rng.f64() * 2.0 - 1.0) * r);
+                    // Drawn for every ray, so that which rays are drawn does not depend on
+                    // what the POFs claim.
+                    let phase = rng.f64();
                     let origin = center + right * u + up * v + d * (r + 1.0);
                     let dir = -d;
                     let Some((t0, t1)) = slab(origin, dir, lo, hi) else {
@@ -90,7 +98,6 @@ fn violations(store_path: &Path, tf: &TfFamily, pofs: &PofStore, seed: u64) -> (
                     }
                     // The renderer's own optical depth on this line: its samples in the
                     // brick, through its own per-sample transmittance table.
-                    let phase = rng.f64();
                     let mut depth = 0f64;
                     let n0 = (t0 / delta).floor() as i64 - 1;
                     let n1 = (t1 / delta).ceil() as i64 + 1;

@@ -515,6 +515,7 @@ impl PofStore {
                 (n / (v1 - v0).max(1e-12)) as f32,
             ],
             need: (precompute::CHORD_RUN * (hi - lo).min_element()) as f32,
+            floor: 0.0,
         }
     }
 }
@@ -531,21 +532,36 @@ pub struct BrickBound {
     uv0: [f32; 2],
     inv: [f32; 2],
     need: f32,
+    /// Optical depth per unit chord that every sample in the brick adds at least, from its
+    /// value range alone (`with_floor`); 0 until set.
+    floor: f32,
 }
 
 impl BrickBound {
     /// Whether the brick claims no opacity anywhere.
     pub fn is_zero(&self) -> bool {
-        self.rho.iter().all(|&r| r <= 0.0)
+        self.floor <= 0.0 && self.rho.iter().all(|&r| r <= 0.0)
+    }
+
+    /// The bound with a floor: `sample_depth` (`FrameTable::min_sample_depth` of the
+    /// brick's value range, apron included) is the least optical depth any of its samples
+    /// adds, so every ray, grazing or not and in any sub-footprint, gets at least
+    /// (sample_depth / Δ)·(chord − Δ). This is what lets pixels near brick edges, whose
+    /// chords are too short for the POF itself, accumulate opacity inside solid material.
+    pub fn with_floor(mut self, sample_depth: f32, delta: f32) -> BrickBound {
+        self.floor = (sample_depth / delta).max(0.0);
+        self
     }
 
     /// A lower bound of the optical depth the renderer accumulates in this brick along a
     /// ray from world point `origin` in direction `dir` (any length) whose chord through the
     /// brick is `chord`, sampled `delta` apart: ρ·(chord − Δ), since at least chord/Δ − 1
-    /// samples fall on it; 0 for chords below `CHORD_RUN` of the smallest edge.
+    /// samples fall on it; 0 for chords below `CHORD_RUN` of the smallest edge. Never less
+    /// than the floor (`with_floor`) for that chord.
     pub fn credit(&self, origin: glam::Vec3, dir: glam::Vec3, chord: f32, delta: f32) -> f32 {
+        let floor = self.floor * (chord - delta).max(0.0);
         if chord < self.need {
-            return 0.0;
+            return floor;
         }
         let rho = if self.subdiv == 1 {
             self.rho[0]
@@ -560,7 +576,7 @@ impl BrickBound {
             let sv = cell(q.dot(self.up), self.uv0[1], self.inv[1]);
             self.rho[sv * s + su]
         };
-        rho * (chord - delta).max(0.0)
+        (rho * (chord - delta).max(0.0)).max(floor)
     }
 }
 

@@ -19,6 +19,7 @@
 
 use super::views::{footprint_uv, view_frame, ViewGrid};
 use crate::tf::BasisTables;
+pub use crate::tf::RangeMin;
 use glam::DVec3;
 
 /// Most bases a family may have (per-ray sums live on the stack).
@@ -39,36 +40,6 @@ pub const RAY_PITCH: f64 = 2.0;
 pub const CHORD_PRE: f64 = 0.2;
 /// Run-time pixels receive a brick's POF only if their ray crosses at least this fraction.
 pub const CHORD_RUN: f64 = 0.25;
-
-/// Range minima of one basis' σ table in O(1) (a sparse table).
-pub struct RangeMin {
-    levels: Vec<Vec<f32>>,
-}
-
-impl RangeMin {
-    /// Builds the sparse table of `values`.
-    pub fn new(values: &[f32]) -> RangeMin {
-        let mut levels = vec![values.to_vec()];
-        let mut w = 1;
-        while 2 * w <= values.len() {
-            let prev = levels.last().unwrap();
-            let next: Vec<f32> = (0..=values.len() - 2 * w)
-                .map(|i| prev[i].min(prev[i + w]))
-                .collect();
-            levels.push(next);
-            w *= 2;
-        }
-        RangeMin { levels }
-    }
-
-    /// min of values[a..=b].
-    pub fn min(&self, a: usize, b: usize) -> f32 {
-        let len = b - a + 1;
-        let k = (usize::BITS - 1 - len.leading_zeros()) as usize;
-        let l = &self.levels[k];
-        l[a].min(l[b + 1 - (1 << k)])
-    }
-}
 
 /// Where a brick lies: its owned box in voxel units and its stored block.
 #[derive(Clone, Copy, Debug)]
