@@ -137,6 +137,23 @@ impl Camera {
     /// (i + 0.5, j + 0.5).
     pub fn ray_at(&self, px: f64, py: f64) -> Ray {
         let (sx, sy) = self.screen(px, py);
+        self.ray_screen(sx, sy)
+    }
+
+    /// Screen offsets of pixel columns and rows: `ray_screen(cols[i], rows[j])` is
+    /// `ray(i, j)`, bit for bit (the offsets of a column do not depend on the row).
+    pub fn pixel_offsets(&self) -> (Vec<f64>, Vec<f64>) {
+        let cols = (0..self.width)
+            .map(|i| self.screen(i as f64 + 0.5, 0.5).0)
+            .collect();
+        let rows = (0..self.height)
+            .map(|j| self.screen(0.5, j as f64 + 0.5).1)
+            .collect();
+        (cols, rows)
+    }
+
+    /// The ray through screen offsets (right, up) = (sx, sy).
+    pub fn ray_screen(&self, sx: f64, sy: f64) -> Ray {
         match self.eye() {
             None => Ray {
                 origin: self.center + self.d * self.radius + self.right * sx + self.up * sy,

@@ -625,13 +625,10 @@ impl Tiles {
                     let Some(r) = b.rect.intersect(&tile.rect) else {
                         continue;
                     };
-                    let done_before = tile.done_in(r);
-                    if done_before == r.area() {
-                        // Every pixel it covers here has stopped (early ray termination).
-                        continue;
-                    }
                     let sampler = b.sampler(&data[slot], &occupied[slot], padded);
-                    let n = match caster {
+                    // The casters skip pixels that have stopped and say how many stop here,
+                    // so the tile knows when it is finished without scanning its pixels.
+                    let (n, stopped) = match caster {
                         CasterKind::Scalar => cast_rect_scalar(ctx, tile, r, &sampler),
                         CasterKind::Simd => {
                             raycast::simd::cast_rect(ctx, &mut tile.acc, tile.rect, r, &sampler)
@@ -639,7 +636,7 @@ impl Tiles {
                     };
                     total += n;
                     by_owner[owner[b.id as usize] as usize] += n;
-                    tile.live -= tile.done_in(r) - done_before;
+                    tile.live -= stopped;
                 }
                 (total, by_owner)
             })
@@ -672,9 +669,15 @@ impl Tiles {
     }
 }
 
-fn cast_rect_scalar(ctx: &FrameContext, tile: &mut Tile, r: PixelRect, sampler: &Sampler) -> u64 {
+/// The scalar caster over the pixels of `r`: samples taken, pixels that stopped.
+fn cast_rect_scalar(
+    ctx: &FrameContext,
+    tile: &mut Tile,
+    r: PixelRect,
+    sampler: &Sampler,
+) -> (u64, usize) {
     let w = tile.rect.x1 - tile.rect.x0;
-    let mut n = 0;
+    let (mut n, mut stopped) = (0, 0);
     for j in r.y0..r.y1 {
         for i in r.x0..r.x1 {
             let acc = &mut tile.acc[(j - tile.rect.y0) * w + (i - tile.rect.x0)];
@@ -684,9 +687,10 @@ fn cast_rect_scalar(ctx: &FrameContext, tile: &mut Tile, r: PixelRect, sampler: 
             let ray = &ctx.rays[j * ctx.camera.width + i];
             let (n0, n1) = ray.sample_range(sampler.lo, sampler.hi);
             n += cast_scalar(ray, n0, n1, sampler, &ctx.table, ctx.shading.as_ref(), acc);
+            stopped += usize::from(acc.done());
         }
     }
-    n
+    (n, stopped)
 }
 
 impl Renderer {

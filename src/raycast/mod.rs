@@ -441,12 +441,14 @@ pub fn pixel_rays(camera: &Camera, spacing: DVec3, delta: f64) -> Vec<VoxelRay> 
     // Orthographic rays share one direction: its step and inverse are computed once.
     let shared = matches!(camera.projection, crate::camera::Projection::Ortho)
         .then(|| VoxelRay::new(&camera.ray(0, 0), inv_spacing, delta));
+    let (cols, rows) = camera.pixel_offsets();
     let mut rays = vec![VoxelRay::default(); w * camera.height];
     rays.par_chunks_mut(w.max(1))
         .enumerate()
         .for_each(|(j, row)| {
             for (i, r) in row.iter_mut().enumerate() {
-                let ray = camera.ray(i, j);
+                // camera.ray(i, j), without recomputing the offsets per pixel.
+                let ray = camera.ray_screen(cols[i], rows[j]);
                 *r = match shared {
                     Some(s) => {
                         let o = ray.origin * inv_spacing;

@@ -35,14 +35,15 @@ use {
 pub const LANES: usize = 8;
 
 /// Casts the pixels of `r` (inside tile `tile`, whose accumulators are `acc`) through one
-/// block, 8 pixels of a row at a time. Returns the samples taken.
+/// block, 8 pixels of a row at a time. Returns the samples taken and the pixels that
+/// stopped (early termination) on this block.
 pub(crate) fn cast_rect(
     ctx: &FrameContext,
     acc: &mut [PixelAcc],
     tile: PixelRect,
     r: PixelRect,
     block: &Sampler,
-) -> u64 {
+) -> (u64, usize) {
     let w = tile.x1 - tile.x0;
     // A brick whose every macro cell can attenuate skips nothing: no per-sample test.
     let full;
@@ -65,7 +66,7 @@ pub(crate) fn cast_rect(
     });
     let lanes = BlockLanes::new(block, bits, &ctx.table, ctx.shading.as_ref());
     let occupied = occupied_box(block);
-    let mut taken = 0;
+    let (mut taken, mut stopped) = (0, 0);
     for j in r.y0..r.y1 {
         let mut i = r.x0;
         while i < r.x1 {
@@ -73,15 +74,17 @@ pub(crate) fn cast_rect(
             let row = (j - tile.y0) * w + (i - tile.x0);
             let acc = &mut acc[row..row + n];
             // Pixels that have stopped take nothing: skip them before any set-up.
-            if !acc.iter().all(PixelAcc::done) {
+            let live = acc.iter().filter(|a| !a.done()).count();
+            if live > 0 {
                 let first = j * ctx.camera.width + i;
                 let rays = &ctx.rays[first..first + n];
                 taken += cast_packet(rays, acc, block, occupied.as_ref(), &lanes);
+                stopped += live - acc.iter().filter(|a| !a.done()).count();
             }
             i += n;
         }
     }
-    taken
+    (taken, stopped)
 }
 
 /// Casts one packet of up to 8 adjacent rays of a row through `block`: their owned ranges
