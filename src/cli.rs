@@ -211,7 +211,8 @@ pub struct RenderArgs {
     /// Gradient shading (off by default).
     #[arg(long)]
     pub shade: bool,
-    /// simd (default) or scalar.
+    /// simd (explicit SIMD, 16 AVX-512 or 8 lanes as built) or scalar (the conformance
+    /// reference).
     #[arg(long, default_value = "simd")]
     pub caster: String,
     /// Curve dealing bricks to workers: hilbert or z. [pofvol]

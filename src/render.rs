@@ -34,7 +34,7 @@ pub enum CullMode {
 /// Which caster samples the bricks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CasterKind {
-    /// Packets of 8 rays in SIMD lanes (default).
+    /// Explicit SIMD: consecutive samples of a ray in 16 AVX-512 or 8 `wide` lanes (default).
     Simd,
     /// One ray at a time (the conformance reference for the SIMD caster).
     Scalar,
