@@ -152,6 +152,16 @@ impl Camera {
         (cols, rows)
     }
 
+    /// Orthographic cameras: per column offset `sx`, the part of a ray's origin that does
+    /// not depend on the row, (C + d·R) + right·sx. Adding `up·sy` gives `ray_screen`'s
+    /// origin bit for bit (the same operations in the same order). `None` for perspective.
+    pub fn ortho_columns(&self, cols: &[f64]) -> Option<Vec<DVec3>> {
+        self.eye().is_none().then(|| {
+            let c = self.center + self.d * self.radius;
+            cols.iter().map(|&sx| c + self.right * sx).collect()
+        })
+    }
+
     /// The ray through screen offsets (right, up) = (sx, sy).
     pub fn ray_screen(&self, sx: f64, sy: f64) -> Ray {
         match self.eye() {

@@ -438,27 +438,33 @@ pub fn pixel_rays(camera: &Camera, spacing: DVec3, delta: f64) -> Vec<VoxelRay> 
     use rayon::prelude::*;
     let w = camera.width;
     let inv_spacing = spacing.recip();
-    // Orthographic rays share one direction: its step and inverse are computed once.
-    let shared = matches!(camera.projection, crate::camera::Projection::Ortho)
-        .then(|| VoxelRay::new(&camera.ray(0, 0), inv_spacing, delta));
     let (cols, rows) = camera.pixel_offsets();
+    // Orthographic rays share one direction (its step and inverse are computed once) and
+    // the column part of their origins.
+    let ortho = camera.ortho_columns(&cols).map(|c| {
+        let shared = VoxelRay::new(&camera.ray(0, 0), inv_spacing, delta);
+        (c, shared)
+    });
     let mut rays = vec![VoxelRay::default(); w * camera.height];
     rays.par_chunks_mut(w.max(1))
         .enumerate()
-        .for_each(|(j, row)| {
-            for (i, r) in row.iter_mut().enumerate() {
-                // camera.ray(i, j), without recomputing the offsets per pixel.
-                let ray = camera.ray_screen(cols[i], rows[j]);
-                *r = match shared {
-                    Some(s) => {
-                        let o = ray.origin * inv_spacing;
-                        VoxelRay {
-                            o: [o.x as f32, o.y as f32, o.z as f32],
-                            ..s
-                        }
-                    }
-                    None => VoxelRay::new(&ray, inv_spacing, delta),
-                };
+        .for_each(|(j, row)| match &ortho {
+            Some((columns, shared)) => {
+                let up = camera.up * rows[j];
+                for (r, &c) in row.iter_mut().zip(columns) {
+                    // camera.ray(i, j).origin, bit for bit.
+                    let o = (c + up) * inv_spacing;
+                    *r = VoxelRay {
+                        o: [o.x as f32, o.y as f32, o.z as f32],
+                        ..*shared
+                    };
+                }
+            }
+            None => {
+                for (i, r) in row.iter_mut().enumerate() {
+                    // camera.ray(i, j), without recomputing the offsets per pixel.
+                    *r = VoxelRay::new(&camera.ray_screen(cols[i], rows[j]), inv_spacing, delta);
+                }
             }
         });
     rays
@@ -488,6 +494,29 @@ mod tests {
         assert_eq!(s.sample([7.0, 7.0, 7.0]), 222.0);
         assert!((s.sample([5.5, 6.25, 6.75]) - (0.5 + 12.5 + 175.0)).abs() < 1e-4);
         assert!(s.owns([7.0, 5.0, 5.0]) && !s.owns([7.01, 5.0, 5.0]) && !s.owns([4.99, 6.0, 6.0]));
+    }
+
+    #[test]
+    fn pixel_rays_are_the_cameras_rays_bit_for_bit() {
+        use crate::camera::Projection;
+        let spacing = DVec3::new(1.0, 0.9, 2.0);
+        let extent = DVec3::new(63.0, 40.0, 30.0) * spacing;
+        for (t, p, proj) in [
+            (63.0, 21.0, Projection::Ortho),
+            (0.0, 0.0, Projection::Ortho),
+            (140.0, -100.0, Projection::Perspective { fov: 35.0 }),
+        ] {
+            let cam = Camera::new(t, p, proj, extent, 37, 23).unwrap();
+            let rays = pixel_rays(&cam, spacing, 0.5);
+            for j in 0..cam.height {
+                for i in 0..cam.width {
+                    let want = VoxelRay::new(&cam.ray(i, j), spacing.recip(), 0.5);
+                    let got = rays[j * cam.width + i];
+                    let bits = |r: &VoxelRay| [r.o, r.s, r.inv].map(|v| v.map(f32::to_bits));
+                    assert_eq!(bits(&got), bits(&want), "{proj:?} pixel ({i}, {j})");
+                }
+            }
+        }
     }
 
     #[test]

@@ -455,7 +455,7 @@ fn slab_samples(
 
 /// The box of a block's macro cells that can attenuate, in voxel-unit positions, widened by
 /// half a voxel (so rounding in the slab test cannot cut an occupied sample off); `None`
-/// when the block does no skipping.
+/// when the block does no skipping or the box is the whole block.
 fn occupied_box(block: &Sampler) -> Option<([f32; 3], [f32; 3])> {
     if block.occupied.is_empty() {
         return None;
@@ -472,6 +472,10 @@ fn occupied_box(block: &Sampler) -> Option<([f32; 3], [f32; 3])> {
     if c0[0] == usize::MAX {
         // Nothing can attenuate: an empty box.
         return Some(([0.0; 3], [-1.0; 3]));
+    }
+    if (0..3).all(|a| c0[a] == 0 && c1[a] == c - 1) {
+        // The box is the whole brick: clipping to it would change nothing.
+        return None;
     }
     // Cell k holds the samples whose lowest interpolation corner is voxel lo + 4k … lo + 4k + 3.
     let m = pofvol_bricks::MACRO as f32;
