@@ -23,8 +23,7 @@ mod common;
 
 use common::scene;
 use criterion::{criterion_group, criterion_main, Criterion, SamplingMode, Throughput};
-use pofvol::camera::{Camera, Projection};
-use pofvol::pof::{precompute, Encoding, PofOptions, PofStore, ViewGrid};
+use pofvol::pof::{precompute, Encoding, PofOptions, PofStore};
 use pofvol::render::{CasterKind, CullMode, FrameSettings, Renderer};
 use pofvol_bricks::Curve;
 use std::sync::Arc;
@@ -42,20 +41,12 @@ const CACHE_BYTES: usize = 1 << 30;
 /// Frames averaged for the printed `ms_cull` share.
 const SHARE_FRAMES: usize = 5;
 
-fn views() -> ViewGrid {
-    let s = std::env::var("POFVOL_BENCH_CULL_VIEWS").unwrap_or_else(|_| "12x12".into());
-    ViewGrid::parse(&s).unwrap_or_else(|| panic!("POFVOL_BENCH_CULL_VIEWS={s} is not TxP"))
-}
-
 fn bench_cull(c: &mut Criterion) {
     let tmp = tempfile::tempdir().expect("temp dir");
     let (label, store, tf) = scene(tmp.path());
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(THREADS)
-        .build()
-        .expect("rayon pool");
+    let pool = common::pool(THREADS);
     let pof_path = tmp.path().join("scene.pof");
-    let views = views();
+    let views = common::views_from_env("POFVOL_BENCH_CULL_VIEWS");
     let opts = PofOptions {
         views,
         encoding: Encoding::Table,
@@ -67,15 +58,7 @@ fn bench_cull(c: &mut Criterion) {
     let pofs = PofStore::open(&pof_path, &store, &tf).expect("open POFs");
     let store = Arc::new(store);
     let renderer = Renderer::new(store, &tf, Some(pofs), CACHE_BYTES, THREADS, Curve::Hilbert);
-    let camera = Camera::new(
-        90.0,
-        -90.0,
-        Projection::Ortho,
-        renderer.extent(),
-        SIZE,
-        SIZE,
-    )
-    .expect("camera");
+    let camera = common::front_camera(renderer.extent(), SIZE);
     let k = tf.weights.clone();
     let settings = |cull| FrameSettings {
         step: 0.5,

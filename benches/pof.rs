@@ -26,20 +26,12 @@ use pofvol::pof::{precompute, Encoding, PofOptions, PofSummary, ViewGrid};
 /// Threads of the precompute pool.
 const THREADS: usize = 2;
 
-fn views() -> ViewGrid {
-    let s = std::env::var("POFVOL_BENCH_POF_VIEWS").unwrap_or_else(|_| "12x12".into());
-    ViewGrid::parse(&s).unwrap_or_else(|| panic!("POFVOL_BENCH_POF_VIEWS={s} is not TxP"))
-}
-
 fn bench_precompute(c: &mut Criterion) {
     let tmp = tempfile::tempdir().expect("temp dir");
     let (label, store, tf) = scene(tmp.path());
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(THREADS)
-        .build()
-        .expect("rayon pool");
+    let pool = common::pool(THREADS);
     let out = tmp.path().join("scene.pof");
-    let views = views();
+    let views = common::views_from_env("POFVOL_BENCH_POF_VIEWS");
     let run = |encoding, subdiv, views| {
         let opts = PofOptions {
             views,

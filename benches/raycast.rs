@@ -19,7 +19,6 @@ use common::scene;
 use criterion::{
     criterion_group, criterion_main, BenchmarkId, Criterion, SamplingMode, Throughput,
 };
-use pofvol::camera::{Camera, Projection};
 use pofvol::render::{CasterKind, CullMode, FrameSettings, Renderer};
 use pofvol_bricks::Curve;
 use std::sync::Arc;
@@ -39,10 +38,7 @@ fn bench_frames(c: &mut Criterion) {
     group.sample_size(10);
     group.sampling_mode(SamplingMode::Flat);
     for threads in [1, 2] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("rayon pool");
+        let pool = common::pool(threads);
         let renderer = Renderer::new(
             store.clone(),
             &tf,
@@ -51,15 +47,7 @@ fn bench_frames(c: &mut Criterion) {
             threads,
             Curve::Hilbert,
         );
-        let camera = Camera::new(
-            90.0,
-            -90.0,
-            Projection::Ortho,
-            renderer.extent(),
-            SIZE,
-            SIZE,
-        )
-        .expect("camera");
+        let camera = common::front_camera(renderer.extent(), SIZE);
         for (caster, name) in [(CasterKind::Simd, "simd"), (CasterKind::Scalar, "scalar")] {
             let settings = FrameSettings {
                 step: 0.5,

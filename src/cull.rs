@@ -26,7 +26,7 @@ fn chord(ray: &VoxelRay, b: &PlacedBrick, delta: f32) -> f32 {
             }
             continue;
         }
-        let inv = 1.0 / s;
+        let inv = ray.inv[a];
         let (u, v) = ((b.lo[a] - o) * inv, (b.hi[a] - o) * inv);
         t0 = t0.max(u.min(v));
         t1 = t1.min(u.max(v));

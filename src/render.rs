@@ -321,15 +321,11 @@ impl Renderer {
         Ok((image, stats))
     }
 
-    /// What a cache charges for one decoded brick: its values (16-bit for integer stores)
-    /// and its macro-cell ranges (see `Brick::cost`).
+    /// What a cache charges for one decoded brick (`Brick::cost_for`).
     fn brick_cost(&self) -> usize {
         let g = self.store.grid();
-        let bytes = match self.store.header().dtype.narrow_offset() {
-            Some(_) => 2,
-            None => 4,
-        };
-        g.padded_voxels() * bytes + (g.brick as usize).div_ceil(pofvol_bricks::MACRO).pow(3) * 8
+        let narrow = self.store.header().dtype.narrow_offset().is_some();
+        pofvol_bricks::Brick::cost_for(g.brick as usize, g.apron as usize, narrow)
     }
 
     /// Cuts the visible list into the spans a frame pages in and casts one after another:
@@ -598,14 +594,21 @@ impl Tiles {
         stats: &mut FrameStats,
     ) {
         let workers = stats.worker_samples.len();
-        // Which macro cells of each brick this frame's table can see.
+        // Which macro cells of each brick this frame's table can see; empty (no per-sample
+        // test at all) for a brick whose every cell can.
         let occupied: Vec<Vec<i32>> = data
             .par_iter()
             .map(|b| {
-                b.ranges
+                let m: Vec<i32> = b
+                    .ranges
                     .iter()
                     .map(|&(mn, mx)| -i32::from(!ctx.table.transparent(mn, mx)))
-                    .collect()
+                    .collect();
+                if m.iter().all(|&o| o != 0) {
+                    Vec::new()
+                } else {
+                    m
+                }
             })
             .collect();
         let per_tile: Vec<(u64, Vec<u64>)> = self

@@ -1,7 +1,9 @@
 //! Set-up the benches share: the scene they measure, made once outside the timed loops.
 #![allow(dead_code)]
 
+use pofvol::camera::{Camera, Projection};
 use pofvol::cmd::synth::PhantomSource;
+use pofvol::pof::ViewGrid;
 use pofvol::tf::TfFamily;
 use pofvol_bricks::{convert, open_source, ConvertOptions, Dtype, SourceOverrides, Store};
 use std::path::{Path, PathBuf};
@@ -36,4 +38,24 @@ pub fn scene(dir: &Path) -> (&'static str, Store, TfFamily) {
         let tf = TfFamily::parse(pofvol::cmd::demo::PHANTOM_TF).expect("phantom TF");
         ("phantom128", Store::open(&target).expect("open store"), tf)
     }
+}
+
+/// The POF view grid from environment variable `var` (`TxP`), 12×12 by default.
+pub fn views_from_env(var: &str) -> ViewGrid {
+    let s = std::env::var(var).unwrap_or_else(|_| "12x12".into());
+    ViewGrid::parse(&s).unwrap_or_else(|| panic!("{var}={s} is not TxP"))
+}
+
+/// A rayon pool of `threads` threads.
+pub fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("rayon pool")
+}
+
+/// The benches' camera: front view (θ = 90°, φ = −90°), orthographic, `size`², for a box of
+/// `extent`.
+pub fn front_camera(extent: glam::DVec3, size: usize) -> Camera {
+    Camera::new(90.0, -90.0, Projection::Ortho, extent, size, size).expect("camera")
 }

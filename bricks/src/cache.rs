@@ -106,6 +106,13 @@ impl Brick {
     pub fn cost(&self) -> usize {
         self.voxels.bytes() + self.ranges.len() * 8
     }
+
+    /// What `cost` is for a brick of edge `brick` with `apron` (`narrow`: held as 16-bit
+    /// integers), before decoding it.
+    pub fn cost_for(brick: usize, apron: usize, narrow: bool) -> usize {
+        let voxels = (brick + 2 * apron).pow(3);
+        voxels * if narrow { 2 } else { 4 } + brick.div_ceil(MACRO).pow(3) * 8
+    }
 }
 
 /// A decoded brick as the cache hands it out.
@@ -145,11 +152,6 @@ impl BrickCache {
         }
     }
 
-    /// Decoded bytes of one brick as held here.
-    fn cost(b: &DecodedBrick) -> usize {
-        b.cost()
-    }
-
     /// Brick `id`, from memory or decoded from `store` (and kept).
     pub fn get(&mut self, store: &Store, id: u32) -> Result<DecodedBrick> {
         self.get_with(store, id, true)
@@ -176,11 +178,11 @@ impl BrickCache {
             g.apron as usize,
             narrow,
         ));
-        let cost = Self::cost(&brick);
+        let cost = brick.cost();
         if keep && cost <= self.budget {
             while self.used + cost > self.budget {
                 match self.lru.pop_lru() {
-                    Some((_, old)) => self.used -= Self::cost(&old),
+                    Some((_, old)) => self.used -= old.cost(),
                     None => break,
                 }
             }
@@ -208,5 +210,26 @@ impl BrickCache {
     /// Hits, misses and bytes read so far.
     pub fn counters(&self) -> CacheCounters {
         self.counters
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cost_before_decoding_is_the_cost_after() {
+        for (brick, apron) in [(16, 1), (8, 1), (5, 2)] {
+            let p = brick + 2 * apron;
+            let values: Vec<f32> = (0..p * p * p).map(|i| (i % 251) as f32).collect();
+            for narrow in [None, Some(0.0)] {
+                let b = Brick::new(values.clone(), brick, apron, narrow);
+                assert_eq!(
+                    b.cost(),
+                    Brick::cost_for(brick, apron, narrow.is_some()),
+                    "brick {brick}, apron {apron}, narrow {narrow:?}"
+                );
+            }
+        }
     }
 }

@@ -45,17 +45,6 @@ pub(crate) fn cast_rect(
     block: &Sampler,
 ) -> (u64, usize) {
     let w = tile.x1 - tile.x0;
-    // A brick whose every macro cell can attenuate skips nothing: no per-sample test.
-    let full;
-    let block = if !block.occupied.is_empty() && block.occupied.iter().all(|&o| o != 0) {
-        full = Sampler {
-            occupied: &[],
-            ..*block
-        };
-        &full
-    } else {
-        block
-    };
     // A brick of up to 64 macro cells (4³ for bricks of 16) keeps its mask as 64 bits.
     let bits = (block.occupied.len() <= 64).then(|| {
         block
@@ -490,27 +479,11 @@ pub(crate) const MACRO_SHIFT: i32 = pofvol_bricks::MACRO.trailing_zeros() as i32
 const _: () = assert!(pofvol_bricks::MACRO.is_power_of_two());
 
 #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
-/// `values[idx[l]]` in every lane, for 32-bit values. Callers guarantee every index is in
-/// bounds; it is checked in debug builds.
+/// `values[idx[l]]` in every lane, for 32-bit integers: `gather` on their bits (a gather
+/// moves bits, it does no arithmetic).
 #[inline(always)]
 fn gather_i32(values: &[i32], idx: i32x8) -> i32x8 {
-    let ids = idx.to_array();
-    debug_assert!(ids.iter().all(|&i| i >= 0 && (i as usize) < values.len()));
-    #[cfg(target_feature = "avx2")]
-    {
-        use std::arch::x86_64::*;
-        // SAFETY: AVX2 is enabled at compile time; all indices are in bounds (callers clamp
-        // them), so every lane reads inside `values`.
-        unsafe {
-            let vi: __m256i = std::mem::transmute(idx);
-            std::mem::transmute(_mm256_i32gather_epi32::<4>(values.as_ptr(), vi))
-        }
-    }
-    #[cfg(not(target_feature = "avx2"))]
-    {
-        // SAFETY: all indices are in bounds (callers clamp them).
-        i32x8::from(ids.map(|i| unsafe { *values.get_unchecked(i as usize) }))
-    }
+    bytemuck::cast(gather(bytemuck::cast_slice(values), idx))
 }
 
 /// `(values[idx[l]], values[idx[l] + 1])` as floats in every lane, for 16-bit values: one
