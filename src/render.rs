@@ -79,9 +79,9 @@ pub struct Renderer {
     /// Worker owning each brick: rank along the curve mod workers (the paper's 4.1).
     owner: Vec<u16>,
     spacing: DVec3,
-    /// The last frame's tiles, reset and reused by the next frame of the same size (no
-    /// fresh megabytes to zero and fault in every frame).
-    spare_tiles: Mutex<Option<Tiles>>,
+    /// The last frame's tiles and rays, reset and reused by the next frame of the same
+    /// size (no fresh megabytes to zero and fault in every frame).
+    spare: Mutex<Option<(Tiles, Vec<raycast::VoxelRay>)>>,
 }
 
 /// A brick placed for one frame.
@@ -156,7 +156,7 @@ impl Renderer {
             caches,
             owner,
             spacing,
-            spare_tiles: Mutex::new(None),
+            spare: Mutex::new(None),
         }
     }
 
@@ -219,23 +219,26 @@ impl Renderer {
             .iter()
             .filter_map(|&id| self.place(camera, id))
             .collect();
+        let (mut tiles, mut rays) = match self.spare.lock().unwrap().take() {
+            Some((mut t, rays)) if (t.width, t.height) == (camera.width, camera.height) => {
+                t.reset();
+                (t, rays)
+            }
+            spare => (
+                Tiles::new(camera.width, camera.height),
+                spare.map(|(_, r)| r).unwrap_or_default(),
+            ),
+        };
+        raycast::fill_pixel_rays(camera, self.spacing, delta, &mut rays);
         let ctx = FrameContext {
             camera,
-            rays: raycast::pixel_rays(camera, self.spacing, delta),
+            rays,
             table: self.tables.combine(k, delta),
             delta: delta as f32,
             bricks,
             shading: s.shade.then(|| raycast::Shading::new(self.spacing)),
         };
 
-        let spare = self.spare_tiles.lock().unwrap().take();
-        let mut tiles = match spare {
-            Some(mut t) if (t.width, t.height) == (camera.width, camera.height) => {
-                t.reset();
-                t
-            }
-            _ => Tiles::new(camera.width, camera.height),
-        };
         let t_cull = Instant::now();
         let visible: Vec<usize> = match s.cull {
             CullMode::None => (0..ctx.bricks.len()).collect(),
@@ -310,7 +313,7 @@ impl Renderer {
 
         let t_comp = Instant::now();
         let image = tiles.image();
-        *self.spare_tiles.lock().unwrap() = Some(tiles);
+        *self.spare.lock().unwrap() = Some((tiles, ctx.rays));
         stats.ms_composite = ms(t_comp);
         stats.bytes_read = self.store.bytes_read() - bytes_before;
         for c in &self.caches {

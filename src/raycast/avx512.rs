@@ -58,8 +58,6 @@ pub(crate) struct BlockLanes<'a> {
     /// The macro-cell mask as two 32-bit words, where it fits in 64 bits.
     words: Option<[__m512i; 2]>,
     iota: __m512,
-    /// Lane j − k for each shift k of the prefix product (1, 2, 4, 8).
-    shift_index: [__m512i; 4],
 }
 
 impl<'a> BlockLanes<'a> {
@@ -99,21 +97,21 @@ impl<'a> BlockLanes<'a> {
                     0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 11.0, 12.0, 13.0, 14.0,
                     15.0,
                 ),
-                shift_index: [1, 2, 4, 8].map(|k| {
-                    _mm512_sub_epi32(
-                        _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15),
-                        _mm512_set1_epi32(k),
-                    )
-                }),
             }
         }
     }
 
-    /// Lanes moved up by `SHIFT[k]` = 1, 2, 4, 8, with `fill` below.
+    /// Lanes moved up by 1, 2, 4, 8 (k = 0 … 3), with `fill` below: one `valignd` of
+    /// (v, fill).
     #[inline(always)]
     unsafe fn shift_in(&self, v: __m512, k: usize, fill: __m512) -> __m512 {
-        let keep = (0xFFFFu32 << (1u32 << k)) as __mmask16;
-        _mm512_mask_permutexvar_ps(fill, keep, self.shift_index[k], v)
+        let (v, f) = (_mm512_castps_si512(v), _mm512_castps_si512(fill));
+        _mm512_castsi512_ps(match k {
+            0 => _mm512_alignr_epi32::<15>(v, f),
+            1 => _mm512_alignr_epi32::<14>(v, f),
+            2 => _mm512_alignr_epi32::<12>(v, f),
+            _ => _mm512_alignr_epi32::<8>(v, f),
+        })
     }
 
     /// Composites the samples [n0, n1) of `ray` (its owned range in this block) into `acc`,

@@ -435,6 +435,18 @@ pub fn cast_scalar(
 
 /// The voxel-unit rays of every pixel of a camera, row by row.
 pub fn pixel_rays(camera: &Camera, spacing: DVec3, delta: f64) -> Vec<VoxelRay> {
+    let mut rays = Vec::new();
+    fill_pixel_rays(camera, spacing, delta, &mut rays);
+    rays
+}
+
+/// `pixel_rays` into `rays`, reusing its memory (a frame's rays are ~10 MB at 512²).
+pub(crate) fn fill_pixel_rays(
+    camera: &Camera,
+    spacing: DVec3,
+    delta: f64,
+    rays: &mut Vec<VoxelRay>,
+) {
     use rayon::prelude::*;
     let w = camera.width;
     let inv_spacing = spacing.recip();
@@ -445,7 +457,8 @@ pub fn pixel_rays(camera: &Camera, spacing: DVec3, delta: f64) -> Vec<VoxelRay> 
         let shared = VoxelRay::new(&camera.ray(0, 0), inv_spacing, delta);
         (c, shared)
     });
-    let mut rays = vec![VoxelRay::default(); w * camera.height];
+    // Every element is overwritten below.
+    rays.resize(w * camera.height, VoxelRay::default());
     rays.par_chunks_mut(w.max(1))
         .enumerate()
         .for_each(|(j, row)| match &ortho {
@@ -467,7 +480,6 @@ pub fn pixel_rays(camera: &Camera, spacing: DVec3, delta: f64) -> Vec<VoxelRay> 
                 }
             }
         });
-    rays
 }
 
 #[cfg(test)]
