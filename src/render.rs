@@ -665,9 +665,11 @@ impl Tiles {
             .for_each(|(ty, band)| {
                 for t in &self.tiles[ty * self.across..(ty + 1) * self.across] {
                     let w = t.rect.x1 - t.rect.x0;
-                    for (k, a) in t.acc.iter().enumerate() {
-                        let (i, j) = (t.rect.x0 + k % w, k / w);
-                        band[j * width + i] = [a.rgb[0], a.rgb[1], a.rgb[2], 1.0 - a.t];
+                    for (j, row) in t.acc.chunks_exact(w).enumerate() {
+                        let out = &mut band[j * width + t.rect.x0..][..w];
+                        for (p, a) in out.iter_mut().zip(row) {
+                            *p = [a.rgb[0], a.rgb[1], a.rgb[2], 1.0 - a.t];
+                        }
                     }
                 }
             });
