@@ -18,9 +18,11 @@
 //!   the sub-footprint.
 
 use super::views::{footprint_uv, view_frame, ViewGrid};
+use crate::raycast::simd::gather;
 use crate::tf::BasisTables;
 pub use crate::tf::RangeMin;
 use glam::DVec3;
+use wide::{f32x8, i32x8, CmpGt};
 
 /// Most bases a family may have (per-ray sums live on the stack).
 pub const MAX_BASES: usize = crate::tf::MAX_BASES;
@@ -121,7 +123,6 @@ pub fn brick_pof(
     // Per sub-footprint and basis: the minimum, and (sets) all bases on that ray.
     let mut best = vec![f32::MAX; ns * p];
     let mut best_set = vec![0f32; ns * p * p];
-    let mut ray_d = vec![0f32; p];
     let half = views.opposite(0, 0).is_some();
     for i in 0..views.n_theta {
         if half && i >= views.n_theta.div_ceil(2) {
@@ -137,6 +138,40 @@ pub fn brick_pof(
             best.iter_mut().for_each(|b| *b = f32::MAX);
             let axis = field.principal(d, spacing);
             let fine = spacing / FIELD_RES as f64;
+            // Rays are integrated 8 at a time, one per lane (`SlabField::integrate_lanes`).
+            let mut batch: Vec<PendingRay> = Vec::with_capacity(LANES);
+            let mut depths = [[0f32; MAX_BASES]; LANES];
+            let mut credit = |batch: &mut Vec<PendingRay>,
+                              depths: &mut [[f32; MAX_BASES]; LANES]| {
+                field.integrate_lanes(batch, axis, depths);
+                for (ray, d) in batch.iter().zip(depths.iter()) {
+                    // Stored per unit length: the run-time pixel multiplies by its own chord.
+                    let inv_chord = (1.0 / ray.chord) as f32;
+                    let ray_d: [f32; MAX_BASES] = std::array::from_fn(|k| d[k] * inv_chord);
+                    let ray_d = &ray_d[..p];
+                    // Sub-footprints within one voxel of this ray.
+                    let range = |x: f64, x0: f64, w: f64| {
+                        let a = (((x - ds - x0) / w).floor().max(0.0) as usize).min(subdiv - 1);
+                        let b = (((x + ds - x0) / w).floor().max(0.0) as usize).min(subdiv - 1);
+                        a..=b
+                    };
+                    for sv in range(ray.v, v0, dv) {
+                        for su in range(ray.u, u0, du) {
+                            let s = sv * subdiv + su;
+                            for k in 0..p {
+                                if ray_d[k] < best[s * p + k] {
+                                    best[s * p + k] = ray_d[k];
+                                    if sets {
+                                        best_set[(s * p + k) * p..(s * p + k + 1) * p]
+                                            .copy_from_slice(ray_d);
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+                batch.clear();
+            };
             for a in 0..nvv {
                 let v = v0 + (a as f64 + 0.5) * (v1 - v0) / nvv as f64;
                 for b in 0..nu {
@@ -148,31 +183,19 @@ pub fn brick_pof(
                     if t1 - t0 < CHORD_PRE * l {
                         continue;
                     }
-                    field.integrate(origin, -d, t0, t1, fine, axis, &mut ray_d);
-                    // Stored per unit length: the run-time pixel multiplies by its own chord.
-                    let inv_chord = (1.0 / (t1 - t0)) as f32;
-                    ray_d.iter_mut().for_each(|x| *x *= inv_chord);
-                    // Sub-footprints within one voxel of this ray.
-                    let range = |x: f64, x0: f64, w: f64| {
-                        let a = (((x - ds - x0) / w).floor().max(0.0) as usize).min(subdiv - 1);
-                        let b = (((x + ds - x0) / w).floor().max(0.0) as usize).min(subdiv - 1);
-                        a..=b
-                    };
-                    for sv in range(v, v0, dv) {
-                        for su in range(u, u0, du) {
-                            let s = sv * subdiv + su;
-                            for k in 0..p {
-                                if ray_d[k] < best[s * p + k] {
-                                    best[s * p + k] = ray_d[k];
-                                    if sets {
-                                        best_set[(s * p + k) * p..(s * p + k + 1) * p]
-                                            .copy_from_slice(&ray_d);
-                                    }
-                                }
-                            }
-                        }
+                    batch.push(PendingRay {
+                        u,
+                        v,
+                        chord: t1 - t0,
+                        segment: field.segment(origin, -d, t0, t1, fine, axis),
+                    });
+                    if batch.len() == LANES {
+                        credit(&mut batch, &mut depths);
                     }
                 }
+            }
+            if !batch.is_empty() {
+                credit(&mut batch, &mut depths);
             }
             let out = Store {
                 table: &mut table,
@@ -441,11 +464,9 @@ impl SlabField {
         }
     }
 
-    /// Lower bound of each basis' optical depth along the ray over [t0, t1]: per slab of
-    /// cells along axis `a`, the segment's length times the 3×3 minimum around the cell of
-    /// its midpoint (the segment moves at most ½ cell sideways from it each way).
-    #[allow(clippy::too_many_arguments)]
-    fn integrate(
+    /// The segment of the ray `origin + t·dir`, t in [t0, t1], in cell units along the
+    /// principal axis `a` (`spacing` is the field's cell size in world units).
+    fn segment(
         &self,
         origin: DVec3,
         dir: DVec3,
@@ -453,55 +474,235 @@ impl SlabField {
         t1: f64,
         spacing: DVec3,
         a: usize,
-        out: &mut [f32],
-    ) {
+    ) -> Segment {
         let (b, c) = ((a + 1) % 3, (a + 2) % 3);
         let p0 = (origin + dir * t0) / spacing;
         let p1 = (origin + dir * t1) / spacing;
         let (qs, qe) = if p0[a] <= p1[a] { (p0, p1) } else { (p1, p0) };
         let span = (qe[a] - qs[a]).max(1e-12);
-        let len_per_a = ((t1 - t0) / span) as f32;
-        let (gb, gc) = (
-            ((qe[b] - qs[b]) / span) as f32,
-            ((qe[c] - qs[c]) / span) as f32,
-        );
         // Cell-relative coordinates in f32: a brick spans a few dozen cells.
-        let (sa, sb, sc) = (
-            (qs[a] - self.c0[a] as f64) as f32,
-            (qs[b] - self.c0[b] as f64) as f32,
-            (qs[c] - self.c0[c] as f64) as f32,
-        );
+        let sa = (qs[a] - self.c0[a] as f64) as f32;
         let ea = (qe[a] - self.c0[a] as f64) as f32;
-        let mut acc = [0f32; MAX_BASES];
-        let k0 = (sa.floor() as i64).max(0) as usize;
-        let k1 = (ea.ceil() as i64).clamp(0, self.n[a] as i64) as usize;
+        Segment {
+            sa,
+            sb: (qs[b] - self.c0[b] as f64) as f32,
+            sc: (qs[c] - self.c0[c] as f64) as f32,
+            ea,
+            len_per_a: ((t1 - t0) / span) as f32,
+            gb: ((qe[b] - qs[b]) / span) as f32,
+            gc: ((qe[c] - qs[c]) / span) as f32,
+            k0: (sa.floor() as i64).max(0) as i32,
+            k1: (ea.ceil() as i64).clamp(0, self.n[a] as i64) as i32,
+        }
+    }
+
+    /// Lower bound of each basis' optical depth along each ray of `rays` (at most 8, one
+    /// per lane) into `out`: per slab of cells along axis `a`, the segment's length times
+    /// the 3×3 minimum around the cell of its midpoint (the segment moves at most ½ cell
+    /// sideways from it each way). Lanes step through the union of their slabs; a lane
+    /// outside its own adds exactly 0, so each lane's sum is `integrate_one`'s, bit for bit.
+    fn integrate_lanes(&self, rays: &[PendingRay], a: usize, out: &mut [[f32; MAX_BASES]; LANES]) {
+        let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+        let lane = |f: fn(&Segment) -> f32| {
+            f32x8::from(std::array::from_fn::<f32, LANES, _>(|l| {
+                rays.get(l).map_or(0.0, |r| f(&r.segment))
+            }))
+        };
+        let (sa, sb, sc, ea) = (
+            lane(|s| s.sa),
+            lane(|s| s.sb),
+            lane(|s| s.sc),
+            lane(|s| s.ea),
+        );
+        let (len_per_a, gb, gc) = (lane(|s| s.len_per_a), lane(|s| s.gb), lane(|s| s.gc));
+        let ks = |f: fn(&Segment) -> i32| {
+            i32x8::from(std::array::from_fn::<i32, LANES, _>(|l| {
+                rays.get(l).map_or(0, |r| f(&r.segment))
+            }))
+        };
+        let (k0, k1) = (ks(|s| s.k0), ks(|s| s.k1));
+        let first = rays.iter().map(|r| r.segment.k0).min().unwrap_or(0);
+        let last = rays.iter().map(|r| r.segment.k1).max().unwrap_or(0);
         let m2 = &self.min2[a];
-        let stride = [1, self.n[0], self.n[0] * self.n[1]];
-        let (nb, nc) = ((self.n[b] - 1) as f32, (self.n[c] - 1) as f32);
+        let stride = [1, self.n[0] as i32, (self.n[0] * self.n[1]) as i32];
+        let (nb, nc) = (
+            f32x8::splat((self.n[b] - 1) as f32),
+            f32x8::splat((self.n[c] - 1) as f32),
+        );
         let bases = self.bases;
-        for k in k0..k1 {
-            let kf = k as f32;
-            let (x0, x1) = (kf.max(sa), (kf + 1.0).min(ea));
-            if x1 <= x0 {
+        let mut acc = [f32x8::ZERO; MAX_BASES];
+        for k in first..last {
+            let kf = f32x8::splat(k as f32);
+            let (x0, x1) = (kf.max(sa), (kf + f32x8::ONE).min(ea));
+            let ki = i32x8::splat(k);
+            let in_slab: f32x8 = bytemuck::cast(!k0.cmp_gt(ki) & k1.cmp_gt(ki));
+            let live = in_slab & x1.cmp_gt(x0);
+            if live.none() {
                 continue;
             }
-            let mid = 0.5 * (x0 + x1) - sa;
-            let cb = (sb + gb * mid).floor().clamp(0.0, nb) as usize;
-            let cc = (sc + gc * mid).floor().clamp(0.0, nc) as usize;
-            let ci = k * stride[a] + cb * stride[b] + cc * stride[c];
-            let w = (x1 - x0) * len_per_a;
-            let cell = &m2[ci * bases..(ci + 1) * bases];
-            for (acc, &s) in acc.iter_mut().zip(cell) {
+            let mid = f32x8::splat(0.5) * (x0 + x1) - sa;
+            let cb = (sb + gb * mid).floor().max(f32x8::ZERO).min(nb).round_int();
+            let cc = (sc + gc * mid).floor().max(f32x8::ZERO).min(nc).round_int();
+            let ci = ki * i32x8::splat(stride[a])
+                + cb * i32x8::splat(stride[b])
+                + cc * i32x8::splat(stride[c]);
+            // Idle lanes read cell 0 and add 0.
+            let ci = (ci & bytemuck::cast::<f32x8, i32x8>(live)) * i32x8::splat(bases as i32);
+            let w = live.blend((x1 - x0) * len_per_a, f32x8::ZERO);
+            for (j, acc) in acc.iter_mut().enumerate().take(bases) {
+                let s = gather(m2, ci + i32x8::splat(j as i32));
                 *acc += s * w;
             }
         }
-        out[..bases].copy_from_slice(&acc[..bases]);
+        let lanes = acc.map(|v| v.to_array());
+        for (l, o) in out.iter_mut().enumerate().take(rays.len()) {
+            for (j, v) in o.iter_mut().enumerate().take(bases) {
+                *v = lanes[j][l];
+            }
+        }
     }
+
+    /// `integrate_lanes` for one segment, plainly: the reference its lanes must equal.
+    #[cfg(test)]
+    fn integrate_one(&self, seg: &Segment, a: usize) -> [f32; MAX_BASES] {
+        let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+        let mut acc = [0f32; MAX_BASES];
+        let m2 = &self.min2[a];
+        let stride = [1, self.n[0], self.n[0] * self.n[1]];
+        let (nb, nc) = ((self.n[b] - 1) as f32, (self.n[c] - 1) as f32);
+        for k in seg.k0..seg.k1 {
+            let kf = k as f32;
+            let (x0, x1) = (kf.max(seg.sa), (kf + 1.0).min(seg.ea));
+            if x1 <= x0 {
+                continue;
+            }
+            let mid = 0.5 * (x0 + x1) - seg.sa;
+            let cb = (seg.sb + seg.gb * mid).floor().clamp(0.0, nb) as usize;
+            let cc = (seg.sc + seg.gc * mid).floor().clamp(0.0, nc) as usize;
+            let ci = k as usize * stride[a] + cb * stride[b] + cc * stride[c];
+            let w = (x1 - x0) * seg.len_per_a;
+            for (acc, &s) in acc
+                .iter_mut()
+                .zip(&m2[ci * self.bases..(ci + 1) * self.bases])
+            {
+                *acc += s * w;
+            }
+        }
+        acc
+    }
+}
+
+/// Lanes of `SlabField::integrate_lanes`.
+const LANES: usize = 8;
+
+/// A ray's segment through the field: start and end along the principal axis a, start
+/// across it (b, c), slopes across per cell along a, length per cell along a, and the
+/// slabs [k0, k1) it may touch.
+#[derive(Clone, Copy, Debug)]
+struct Segment {
+    sa: f32,
+    sb: f32,
+    sc: f32,
+    ea: f32,
+    len_per_a: f32,
+    gb: f32,
+    gc: f32,
+    k0: i32,
+    k1: i32,
+}
+
+/// A precompute ray waiting for its batch: where it is in the view plane, its chord, and
+/// its segment.
+struct PendingRay {
+    u: f64,
+    v: f64,
+    chord: f64,
+    segment: Segment,
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Seeded: random rays through a random brick, in batches of 1 to 8, integrated in
+    /// lanes and one by one, agree bit for bit (the POF files do not depend on batching).
+    #[test]
+    fn lanes_integrate_as_the_scalar_reference() {
+        use crate::tf::{BasisTables, TableAxis, TfFamily};
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let tf = TfFamily::parse(
+            r#"{"bases": [{"opacity": [[20, 0.0], [90, 0.3], [140, 0.05]]},
+                          {"opacity": [[120, 0.0], [200, 0.9], [255, 0.9]]}]}"#,
+        )
+        .unwrap();
+        let tables = BasisTables::new(
+            &tf,
+            TableAxis {
+                lo: 0.0,
+                scale: 1.0,
+                len: 256,
+            },
+        );
+        let mins: Vec<RangeMin> = tables.sigma.iter().map(|s| RangeMin::new(s)).collect();
+        // Smooth material with noise: cells with a positive bound, and boundaries.
+        let data: Vec<f32> = (0..18 * 18 * 18)
+            .map(|i| {
+                let (x, y, z) = ((i % 18) as f64, ((i / 18) % 18) as f64, (i / 324) as f64);
+                let v = 150.0 + 70.0 * (x / 3.0).sin() * (y / 4.0 + z / 5.0).cos();
+                (v + 4.0 * next()).floor() as f32
+            })
+            .collect();
+        let geo = BrickGeometry {
+            lo: [16.0; 3],
+            hi: [32.0, 32.0, 28.0],
+            base: [15; 3],
+            padded: 18,
+        };
+        let field = SlabField::new(&data, &geo, &tables, &mins);
+        let spacing = DVec3::new(1.0, 0.8, 1.5);
+        let (lo, hi) = (
+            DVec3::from_array(geo.lo) * spacing,
+            DVec3::from_array(geo.hi) * spacing,
+        );
+        let mut checked = 0;
+        for _ in 0..300 {
+            let d = DVec3::new(next() - 0.5, next() - 0.5, next() - 0.5).normalize();
+            let axis = field.principal(d, spacing);
+            let n = 1 + (next() * 8.0) as usize % 8;
+            let rays: Vec<PendingRay> = (0..n)
+                .filter_map(|_| {
+                    let target = lo + (hi - lo) * DVec3::new(next(), next(), next());
+                    let origin = target - d * 40.0;
+                    let (t0, t1) = slab(origin, d, lo, hi)?;
+                    Some(PendingRay {
+                        u: 0.0,
+                        v: 0.0,
+                        chord: t1 - t0,
+                        segment: field.segment(origin, d, t0, t1, spacing, axis),
+                    })
+                })
+                .collect();
+            let mut out = [[0f32; MAX_BASES]; LANES];
+            field.integrate_lanes(&rays, axis, &mut out);
+            for (r, got) in rays.iter().zip(&out) {
+                let want = field.integrate_one(&r.segment, axis);
+                assert_eq!(
+                    got.map(f32::to_bits),
+                    want.map(f32::to_bits),
+                    "{:?}",
+                    r.segment
+                );
+                checked += usize::from(want[0] > 0.0 || want[1] > 0.0);
+            }
+        }
+        assert!(checked > 500, "only {checked} rays with depth");
+    }
 
     #[test]
     fn range_min_matches_brute_force() {

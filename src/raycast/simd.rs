@@ -522,7 +522,7 @@ fn gather_pair_u16(values: &[u16], idx: i32x8) -> (f32x8, f32x8) {
 /// `values[idx[l]]` in every lane. Callers guarantee every index is in bounds; it is checked
 /// in debug builds.
 #[inline(always)]
-fn gather(values: &[f32], idx: i32x8) -> f32x8 {
+pub(crate) fn gather(values: &[f32], idx: i32x8) -> f32x8 {
     let ids = idx.to_array();
     debug_assert!(ids.iter().all(|&i| i >= 0 && (i as usize) < values.len()));
     #[cfg(target_feature = "avx2")]
