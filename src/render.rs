@@ -502,6 +502,8 @@ struct Tile {
     acc: Vec<PixelAcc>,
     /// Pixels not yet terminated.
     live: usize,
+    /// Slots of the bricks being cast that cover this tile, in visibility order.
+    bricks: Vec<u32>,
 }
 
 impl Tile {
@@ -538,6 +540,7 @@ impl Tiles {
                     rect,
                     acc: vec![PixelAcc::default(); n],
                     live: n,
+                    bricks: Vec::new(),
                 });
             }
         }
@@ -614,6 +617,29 @@ impl Tiles {
                 }
             })
             .collect();
+        let masks: Vec<raycast::simd::CastMask> = part
+            .par_iter()
+            .enumerate()
+            .map(|(slot, &bi)| {
+                let sampler = ctx.bricks[bi].sampler(&data[slot], &occupied[slot], padded);
+                raycast::simd::CastMask::new(&sampler)
+            })
+            .collect();
+        // Each tile's bricks, in visibility order: binned once, not tested by every tile.
+        for t in &mut self.tiles {
+            t.bricks.clear();
+        }
+        for (slot, &bi) in part.iter().enumerate() {
+            let r = ctx.bricks[bi].rect;
+            if r.x0 >= r.x1 || r.y0 >= r.y1 {
+                continue;
+            }
+            for ty in r.y0 / TILE..=(r.y1 - 1) / TILE {
+                for tx in r.x0 / TILE..=(r.x1 - 1) / TILE {
+                    self.tiles[ty * self.across + tx].bricks.push(slot as u32);
+                }
+            }
+        }
         let per_tile: Vec<(u64, Vec<u64>)> = self
             .tiles
             .par_iter_mut()
@@ -623,11 +649,13 @@ impl Tiles {
             .map(|tile| {
                 let mut by_owner = vec![0u64; workers];
                 let mut total = 0;
-                for (slot, &bi) in part.iter().enumerate() {
+                let bricks = std::mem::take(&mut tile.bricks);
+                for &slot in &bricks {
                     if tile.live == 0 {
                         break;
                     }
-                    let b = &ctx.bricks[bi];
+                    let slot = slot as usize;
+                    let b = &ctx.bricks[part[slot]];
                     let Some(r) = b.rect.intersect(&tile.rect) else {
                         continue;
                     };
@@ -636,14 +664,20 @@ impl Tiles {
                     // so the tile knows when it is finished without scanning its pixels.
                     let (n, stopped) = match caster {
                         CasterKind::Scalar => cast_rect_scalar(ctx, tile, r, &sampler),
-                        CasterKind::Simd => {
-                            raycast::simd::cast_rect(ctx, &mut tile.acc, tile.rect, r, &sampler)
-                        }
+                        CasterKind::Simd => raycast::simd::cast_rect(
+                            ctx,
+                            &mut tile.acc,
+                            tile.rect,
+                            r,
+                            &sampler,
+                            &masks[slot],
+                        ),
                     };
                     total += n;
                     by_owner[owner[b.id as usize] as usize] += n;
                     tile.live -= stopped;
                 }
+                tile.bricks = bricks;
                 (total, by_owner)
             })
             .collect();

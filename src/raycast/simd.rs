@@ -34,27 +34,44 @@ use {
 /// Lanes per packet and samples per vector.
 pub const LANES: usize = 8;
 
+/// What the caster derives from a block's macro-cell mask, once per block and frame (not
+/// per tile rectangle it covers).
+pub(crate) struct CastMask {
+    /// The mask as 64 bits, for blocks of up to 64 macro cells (4³ for bricks of 16).
+    bits: Option<u64>,
+    /// The box of occupied macro cells (`occupied_box`).
+    occupied: Option<([f32; 3], [f32; 3])>,
+}
+
+impl CastMask {
+    pub(crate) fn new(block: &Sampler) -> CastMask {
+        CastMask {
+            bits: (block.occupied.len() <= 64).then(|| {
+                block
+                    .occupied
+                    .iter()
+                    .enumerate()
+                    .fold(0u64, |b, (k, &o)| b | (u64::from(o != 0) << k))
+            }),
+            occupied: occupied_box(block),
+        }
+    }
+}
+
 /// Casts the pixels of `r` (inside tile `tile`, whose accumulators are `acc`) through one
-/// block, 8 pixels of a row at a time. Returns the samples taken and the pixels that
-/// stopped (early termination) on this block.
+/// block (`mask` is its `CastMask`), 8 pixels of a row at a time. Returns the samples taken
+/// and the pixels that stopped (early termination) on this block.
 pub(crate) fn cast_rect(
     ctx: &FrameContext,
     acc: &mut [PixelAcc],
     tile: PixelRect,
     r: PixelRect,
     block: &Sampler,
+    mask: &CastMask,
 ) -> (u64, usize) {
     let w = tile.x1 - tile.x0;
-    // A brick of up to 64 macro cells (4³ for bricks of 16) keeps its mask as 64 bits.
-    let bits = (block.occupied.len() <= 64).then(|| {
-        block
-            .occupied
-            .iter()
-            .enumerate()
-            .fold(0u64, |b, (k, &o)| b | (u64::from(o != 0) << k))
-    });
-    let lanes = BlockLanes::new(block, bits, &ctx.table, ctx.shading.as_ref());
-    let occupied = occupied_box(block);
+    let lanes = BlockLanes::new(block, mask.bits, &ctx.table, ctx.shading.as_ref());
+    let occupied = mask.occupied;
     let (mut taken, mut stopped) = (0, 0);
     for j in r.y0..r.y1 {
         let mut i = r.x0;
