@@ -1,8 +1,8 @@
 //! The per-ray loop of the SIMD caster in 16 AVX-512 lanes: one ray through one brick, 16
-//! consecutive samples at a time (`simd.rs` does the same with 8 `wide` lanes where AVX-512
-//! is not compiled in). Same samples, same positions, same trilinear and table entries, same
-//! exact early termination; only the lane count differs, which changes how compositing
-//! products and sums are grouped (float rounding only).
+//! consecutive samples at a time (`simd.rs` has the same loop in 8 `wide` lanes, for short
+//! ranges and where AVX-512 is not compiled in). Same samples, same positions, same
+//! trilinear and table entries, same exact early termination; only the lane count differs,
+//! which changes how compositing products and sums are grouped (float rounding only).
 
 use super::{trilinear, PixelAcc, Sampler, Shading, VoxelData, VoxelRay, TERMINATE_BELOW};
 use crate::tf::FrameTable;
@@ -44,7 +44,7 @@ impl Mul for F {
 }
 
 /// What every ray through one block needs, splat once per block.
-pub(crate) struct BlockLanes<'a> {
+pub(crate) struct BlockLanes16<'a> {
     block: &'a Sampler<'a>,
     table: &'a FrameTable,
     shading: Option<&'a Shading>,
@@ -60,18 +60,18 @@ pub(crate) struct BlockLanes<'a> {
     iota: __m512,
 }
 
-impl<'a> BlockLanes<'a> {
+impl<'a> BlockLanes16<'a> {
     /// The constants for `block`; `bits` is its macro-cell mask, where it fits in 64 bits.
     pub(crate) fn new(
         block: &'a Sampler<'a>,
         bits: Option<u64>,
         table: &'a FrameTable,
         shading: Option<&'a Shading>,
-    ) -> BlockLanes<'a> {
+    ) -> BlockLanes16<'a> {
         // SAFETY: this module is compiled only with AVX-512F enabled.
         unsafe {
             let axis = table.axis;
-            BlockLanes {
+            BlockLanes16 {
                 block,
                 table,
                 shading,

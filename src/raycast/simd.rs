@@ -1,6 +1,7 @@
 //! The explicit-SIMD caster: packets of 8 rays of a pixel row through one brick at a time,
 //! each ray sampled 16 consecutive samples at a time in AVX-512 lanes (`avx512.rs`), or 8
-//! at a time in `wide::f32x8` lanes where AVX-512 is not compiled in.
+//! at a time in `wide::f32x8` lanes for ranges of at most 8 samples and where AVX-512 is
+//! not compiled in.
 //!
 //! - Per packet, the rays are gathered into lanes and every lane's owned samples are found
 //!   at once and exactly (`owned_ranges`), so no sample needs an ownership test.
@@ -22,14 +23,11 @@
 //! few ulps per sample; the conformance test in `tests/render.rs` bounds that on real data.
 
 use super::{PixelAcc, Sampler, VoxelRay};
+use super::{Shading, VoxelData, TERMINATE_BELOW};
 use crate::camera::PixelRect;
 use crate::render::FrameContext;
+use crate::tf::FrameTable;
 use wide::{f32x8, i32x8, CmpEq, CmpGe, CmpGt, CmpLe, CmpLt};
-#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
-use {
-    super::{Shading, VoxelData, TERMINATE_BELOW},
-    crate::tf::FrameTable,
-};
 
 /// Lanes per packet and samples per vector.
 pub const LANES: usize = 8;
@@ -169,12 +167,44 @@ fn cast_packet(
     count
 }
 
-#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-use super::avx512::BlockLanes;
+/// The per-ray loops for one block: 8 `wide` lanes, and on AVX-512 builds 16 lanes for
+/// owned ranges longer than 8 samples. A short range (a ray clipping a corner of the
+/// brick) fills at most half of a 16-lane vector, and 8 lanes do it for half the gathers.
+pub(crate) struct BlockLanes<'a> {
+    lanes8: BlockLanes8<'a>,
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+    lanes16: super::avx512::BlockLanes16<'a>,
+}
+
+impl<'a> BlockLanes<'a> {
+    /// The constants for `block`; `bits` is its macro-cell mask, where it fits in 64 bits.
+    pub(crate) fn new(
+        block: &'a Sampler<'a>,
+        bits: Option<u64>,
+        table: &'a FrameTable,
+        shading: Option<&'a Shading>,
+    ) -> BlockLanes<'a> {
+        BlockLanes {
+            lanes8: BlockLanes8::new(block, bits, table, shading),
+            #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+            lanes16: super::avx512::BlockLanes16::new(block, bits, table, shading),
+        }
+    }
+
+    /// Composites the samples [n0, n1) of `ray` (its owned range in this block) into `acc`,
+    /// stopping where the scalar caster stops. Returns the samples taken.
+    #[inline(always)]
+    pub(crate) fn cast_ray(&self, ray: &VoxelRay, n0: u32, n1: u32, acc: &mut PixelAcc) -> u64 {
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+        if n1 - n0 > LANES as u32 {
+            return self.lanes16.cast_ray(ray, n0, n1, acc);
+        }
+        self.lanes8.cast_ray(ray, n0, n1, acc)
+    }
+}
 
 /// What every ray through one block needs, splat once per block, for 8 lanes.
-#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
-pub(crate) struct BlockLanes<'a> {
+pub(crate) struct BlockLanes8<'a> {
     block: &'a Sampler<'a>,
     table: &'a FrameTable,
     shading: Option<&'a Shading>,
@@ -191,17 +221,16 @@ pub(crate) struct BlockLanes<'a> {
     bit_of_lane: i32x8,
 }
 
-#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
-impl<'a> BlockLanes<'a> {
+impl<'a> BlockLanes8<'a> {
     /// The constants for `block`; `bits` is its macro-cell mask, where it fits in 64 bits.
     pub(crate) fn new(
         block: &'a Sampler<'a>,
         bits: Option<u64>,
         table: &'a FrameTable,
         shading: Option<&'a Shading>,
-    ) -> BlockLanes<'a> {
+    ) -> BlockLanes8<'a> {
         let axis = table.axis;
-        BlockLanes {
+        BlockLanes8 {
             block,
             table,
             shading,
@@ -356,7 +385,6 @@ impl<'a> BlockLanes<'a> {
     }
 }
 
-#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
 /// Inclusive prefix product over lanes: lane j holds v₀·v₁·…·v_j (in log₂ 8 = 3 steps).
 #[inline(always)]
 fn prefix_product(v: f32x8) -> f32x8 {
@@ -365,7 +393,6 @@ fn prefix_product(v: f32x8) -> f32x8 {
     v * shift_in(v, 4, 1.0)
 }
 
-#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
 /// Lanes moved up by `k`: lane j holds v[j − k], and `fill` for j < k.
 #[inline(always)]
 fn shift_in(v: f32x8, k: usize, fill: f32) -> f32x8 {
@@ -495,7 +522,6 @@ fn occupied_box(block: &Sampler) -> Option<([f32; 3], [f32; 3])> {
 pub(crate) const MACRO_SHIFT: i32 = pofvol_bricks::MACRO.trailing_zeros() as i32;
 const _: () = assert!(pofvol_bricks::MACRO.is_power_of_two());
 
-#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
 /// `values[idx[l]]` in every lane, for 32-bit integers: `gather` on their bits (a gather
 /// moves bits, it does no arithmetic).
 #[inline(always)]
@@ -506,7 +532,6 @@ fn gather_i32(values: &[i32], idx: i32x8) -> i32x8 {
 /// `(values[idx[l]], values[idx[l] + 1])` as floats in every lane, for 16-bit values: one
 /// 32-bit load per lane. Callers guarantee `idx[l] + 1` is in bounds; it is checked in debug
 /// builds.
-#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
 #[inline(always)]
 fn gather_pair_u16(values: &[u16], idx: i32x8) -> (f32x8, f32x8) {
     let ids = idx.to_array();
@@ -559,7 +584,6 @@ pub(crate) fn gather(values: &[f32], idx: i32x8) -> f32x8 {
     }
 }
 
-#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
 /// `Shading::light` in lanes: (colour factor, specular term).
 #[inline(always)]
 fn shade_lanes(sh: &super::Shading, g: [f32x8; 3], l: [f32x8; 3]) -> (f32x8, f32x8) {
