@@ -620,6 +620,23 @@ struct PendingRay {
     segment: Segment,
 }
 
+/// Tables of the family `json` on a byte axis (one entry per value 0 … 255), and their
+/// range minima: the set-up of the tests below.
+#[cfg(test)]
+fn byte_tables(json: &str) -> (BasisTables, Vec<RangeMin>) {
+    let tf = crate::tf::TfFamily::parse(json).unwrap();
+    let tables = BasisTables::new(
+        &tf,
+        crate::tf::TableAxis {
+            lo: 0.0,
+            scale: 1.0,
+            len: 256,
+        },
+    );
+    let mins = tables.sigma.iter().map(|s| RangeMin::new(s)).collect();
+    (tables, mins)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -628,7 +645,6 @@ mod tests {
     /// lanes and one by one, agree bit for bit (the POF files do not depend on batching).
     #[test]
     fn lanes_integrate_as_the_scalar_reference() {
-        use crate::tf::{BasisTables, TableAxis, TfFamily};
         let mut seed = 0x9e37_79b9_7f4a_7c15u64;
         let mut next = move || {
             seed ^= seed << 13;
@@ -636,20 +652,10 @@ mod tests {
             seed ^= seed << 17;
             (seed >> 11) as f64 / (1u64 << 53) as f64
         };
-        let tf = TfFamily::parse(
+        let (tables, mins) = byte_tables(
             r#"{"bases": [{"opacity": [[20, 0.0], [90, 0.3], [140, 0.05]]},
                           {"opacity": [[120, 0.0], [200, 0.9], [255, 0.9]]}]}"#,
-        )
-        .unwrap();
-        let tables = BasisTables::new(
-            &tf,
-            TableAxis {
-                lo: 0.0,
-                scale: 1.0,
-                len: 256,
-            },
         );
-        let mins: Vec<RangeMin> = tables.sigma.iter().map(|s| RangeMin::new(s)).collect();
         // Smooth material with noise: cells with a positive bound, and boundaries.
         let data: Vec<f32> = (0..18 * 18 * 18)
             .map(|i| {
@@ -720,22 +726,12 @@ mod tests {
 #[cfg(test)]
 mod uniform_tests {
     use super::*;
-    use crate::tf::{BasisTables, TableAxis, TfFamily};
 
     /// A uniform brick of σ = −ln(0.5) seen from anywhere: every sub-footprint's minimum is
     /// σ·(shortest admitted chord) less one voxel's worth, never more than σ times any chord.
     #[test]
     fn uniform_brick_depth_is_sigma_times_chord() {
-        let tf = TfFamily::parse(r#"{"bases": [{"opacity": [[0, 0.5], [255, 0.5]]}]}"#).unwrap();
-        let tables = BasisTables::new(
-            &tf,
-            TableAxis {
-                lo: 0.0,
-                scale: 1.0,
-                len: 256,
-            },
-        );
-        let mins: Vec<RangeMin> = tables.sigma.iter().map(|s| RangeMin::new(s)).collect();
+        let (tables, mins) = byte_tables(r#"{"bases": [{"opacity": [[0, 0.5], [255, 0.5]]}]}"#);
         let data = vec![100f32; 18 * 18 * 18];
         let geo = BrickGeometry {
             lo: [16.0; 3],
