@@ -1,10 +1,11 @@
-//! The explicit-SIMD caster: packets of 8 rays of a pixel row through one brick at a time,
-//! each ray sampled 16 consecutive samples at a time in AVX-512 lanes (`avx512.rs`), or 8
-//! at a time in `wide::f32x8` lanes for ranges of at most 8 samples and where AVX-512 is
-//! not compiled in.
+//! The explicit-SIMD caster: packets of rays (8 columns by 2 rows in 16 AVX-512 lanes, or
+//! 8 columns of a row in `wide::f32x8` lanes) through one brick at a time, each ray sampled
+//! 16 consecutive samples at a time in AVX-512 lanes (`avx512.rs`), or 8 at a time in
+//! `wide` lanes for ranges of at most 8 samples and where AVX-512 is not compiled in.
 //!
-//! - Per packet, the rays are gathered into lanes and every lane's owned samples are found
-//!   at once and exactly (`owned_ranges`), so no sample needs an ownership test.
+//! - Per packet, the rays of the pixels still going are gathered into lanes and every
+//!   lane's owned samples are found at once and exactly (`owned_ranges`, over the `Lanes`
+//!   operations of either width), so no sample needs an ownership test.
 //! - Per ray, vectors of consecutive samples: their positions and reads are independent,
 //!   they read neighbouring voxels, and a 4³ macro cell is empty or not for most of a vector
 //!   at once. A vector whose samples all lie in cells this frame's table makes transparent
@@ -29,7 +30,8 @@ use crate::render::FrameContext;
 use crate::tf::FrameTable;
 use wide::{f32x8, i32x8, CmpEq, CmpGe, CmpGt, CmpLe, CmpLt};
 
-/// Lanes per packet and samples per vector.
+/// Lanes of the `wide` vectors: columns per packet, and samples per vector of the 8-lane
+/// loop.
 pub const LANES: usize = 8;
 
 /// What the caster derives from a block's macro-cell mask, once per block and frame (not
@@ -57,8 +59,9 @@ impl CastMask {
 }
 
 /// Casts the pixels of `r` (inside tile `tile`, whose accumulators are `acc`) through one
-/// block (`mask` is its `CastMask`), 8 pixels of a row at a time. Returns the samples taken
-/// and the pixels that stopped (early termination) on this block.
+/// block (`mask` is its `CastMask`), a packet of 8 columns by `PacketLanes::N / 8` rows at
+/// a time. Returns the samples taken and the pixels that stopped (early termination) on
+/// this block.
 pub(crate) fn cast_rect(
     ctx: &FrameContext,
     acc: &mut [PixelAcc],
@@ -71,100 +74,227 @@ pub(crate) fn cast_rect(
     let lanes = BlockLanes::new(block, mask.bits, &ctx.table, ctx.shading.as_ref());
     let occupied = mask.occupied;
     let (mut taken, mut stopped) = (0, 0);
-    for j in r.y0..r.y1 {
+    // A packet is 8 columns of one row, or of two rows with 16 lanes; only pixels still
+    // going get a lane.
+    let rows = PacketLanes::N / LANES;
+    let mut j = r.y0;
+    while j < r.y1 {
+        let nrows = (r.y1 - j).min(rows);
         let mut i = r.x0;
         while i < r.x1 {
-            let n = (r.x1 - i).min(LANES);
-            let row = (j - tile.y0) * w + (i - tile.x0);
-            let acc = &mut acc[row..row + n];
-            // Pixels that have stopped take nothing: skip them before any set-up.
-            let live = acc.iter().filter(|a| !a.done()).count();
-            if live > 0 {
-                let first = j * ctx.camera.width + i;
-                let rays = &ctx.rays[first..first + n];
-                taken += cast_packet(rays, acc, block, occupied.as_ref(), &lanes);
-                stopped += live - acc.iter().filter(|a| !a.done()).count();
+            let ncols = (r.x1 - i).min(LANES);
+            let (mut ray_at, mut acc_at) = ([0usize; MAX_LANES], [0usize; MAX_LANES]);
+            let mut n = 0;
+            for q in j..j + nrows {
+                for c in i..i + ncols {
+                    let a = (q - tile.y0) * w + (c - tile.x0);
+                    if !acc[a].done() {
+                        (ray_at[n], acc_at[n]) = (q * ctx.camera.width + c, a);
+                        n += 1;
+                    }
+                }
             }
-            i += n;
+            if n > 0 {
+                let packet = Packet {
+                    rays: &ray_at[..n],
+                    accs: &acc_at[..n],
+                };
+                taken += cast_packet::<PacketLanes>(
+                    &ctx.rays,
+                    packet,
+                    acc,
+                    block,
+                    occupied.as_ref(),
+                    &lanes,
+                );
+                stopped += acc_at[..n].iter().filter(|&&a| acc[a].done()).count();
+            }
+            i += ncols;
         }
+        j += nrows;
     }
     (taken, stopped)
 }
 
-/// Casts one packet of up to 8 adjacent rays of a row through `block`: their owned ranges
-/// at once, then each ray along its range.
-fn cast_packet(
+/// Lanes of the packet set-up: 16 on AVX-512 builds (8 columns × 2 rows: half the
+/// packets of 8 × 1, measured 6% of a frame), else 8.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+type PacketLanes = super::avx512::F;
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+type PacketLanes = f32x8;
+/// Most lanes any `Lanes` type has.
+const MAX_LANES: usize = 16;
+
+/// The pixels of one packet: each lane's index into the frame's rays and into the tile's
+/// accumulators.
+#[derive(Clone, Copy)]
+struct Packet<'a> {
+    rays: &'a [usize],
+    accs: &'a [usize],
+}
+
+/// Casts one packet (at most `L::N` pixels still going) through `block`: their owned
+/// ranges at once, then each ray along its range.
+fn cast_packet<L: Lanes>(
     rays: &[VoxelRay],
+    packet: Packet,
     acc: &mut [PixelAcc],
     block: &Sampler,
     occupied: Option<&([f32; 3], [f32; 3])>,
     lanes: &BlockLanes,
 ) -> u64 {
-    // The packet's rays and transmittances, gathered into lanes (idle lanes read lane 0's
-    // and take nothing).
-    const RAY: i32 = (std::mem::size_of::<VoxelRay>() / 4) as i32;
-    const ACC: i32 = (std::mem::size_of::<PixelAcc>() / 4) as i32;
-    let n = rays.len();
-    let lane = i32x8::from(std::array::from_fn::<i32, LANES, _>(|l| {
-        if l < n {
-            l as i32
-        } else {
-            0
-        }
-    }));
+    // The packet's rays, gathered into lanes (idle lanes read lane 0's and take nothing).
+    const RAY: usize = std::mem::size_of::<VoxelRay>() / 4;
+    let n = packet.rays.len();
+    let mut base = [0i32; MAX_LANES];
+    for (l, b) in base.iter_mut().enumerate().take(L::N) {
+        *b = (packet.rays[if l < n { l } else { 0 }] * RAY) as i32;
+    }
     let floats: &[f32] = bytemuck::cast_slice(rays);
-    let at = |k: i32| gather(floats, lane * i32x8::splat(RAY) + i32x8::splat(k));
-    let t = gather(
-        bytemuck::cast_slice(acc),
-        lane * i32x8::splat(ACC) + i32x8::splat(3),
-    );
-    let idle = f32x8::from(std::array::from_fn::<f32, LANES, _>(|l| {
-        if l < n {
-            0.0
-        } else {
-            1.0
-        }
-    }));
+    let at = |k: usize| L::gather(&floats[k..], &base[..L::N]);
+    let mut live = [0f32; MAX_LANES];
+    live[..n].fill(1.0);
     let (o, st, inv) = ([0, 1, 2].map(at), [3, 4, 5].map(at), [6, 7, 8].map(at));
-    let (n_lo, n_hi) = owned_ranges(
-        block,
-        o,
-        st,
-        inv,
-        t.cmp_ge(f32x8::splat(super::TERMINATE_BELOW)) & idle.cmp_eq(f32x8::ZERO),
-    );
-    let (starts, ends) = (n_lo.to_array(), n_hi.to_array());
+    let want = L::from_lanes(&live[..L::N]).equal(L::splat(1.0));
+    let (n_lo, n_hi) = owned_ranges(block, o, st, inv, want);
+    let (starts, ends) = (n_lo.to_lanes(), n_hi.to_lanes());
     // Samples outside the box of occupied macro cells are no-ops: cast only the part of each
     // range inside it, and count the rest as taken (those before it always are; those after
     // it if the ray is still going).
     let (from, to) = match occupied {
         Some((lo, hi)) => {
-            let (c0, c1) = slab_samples(o, st, inv, *lo, *hi, n_lo.cmp_lt(n_hi));
+            let (c0, c1) = slab_samples(o, st, inv, *lo, *hi, n_lo.less(n_hi));
             let (c0, c1) = (c0.max(n_lo), c1.min(n_hi));
-            let none = c0.cmp_ge(c1);
+            let none = c0.greater_eq(c1);
             (
-                none.blend(n_hi, c0).to_array(),
-                none.blend(n_hi, c1).to_array(),
+                none.blend(n_hi, c0).to_lanes(),
+                none.blend(n_hi, c1).to_lanes(),
             )
         }
         None => (starts, ends),
     };
     let mut count = 0;
-    for l in 0..rays.len() {
+    for l in 0..n {
         let (n0, n1) = (starts[l] as u32, ends[l] as u32);
         if n0 >= n1 {
             continue;
         }
         let (c0, c1) = (from[l] as u32, to[l] as u32);
+        let acc = &mut acc[packet.accs[l]];
         count += u64::from(c0 - n0);
         if c0 < c1 {
-            count += lanes.cast_ray(&rays[l], c0, c1, &mut acc[l]);
+            count += lanes.cast_ray(&rays[packet.rays[l]], c0, c1, acc);
         }
-        if !acc[l].done() {
+        if !acc.done() {
             count += u64::from(n1 - c1);
         }
     }
     count
+}
+
+/// The lane operations of the packet set-up (`cast_packet`, `owned_ranges`,
+/// `slab_samples`): `wide::f32x8`, and 16 AVX-512 lanes (`avx512::F`). A mask is a vector
+/// whose lanes are all ones or all zeros, as in `wide`.
+pub(crate) trait Lanes:
+    Copy
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::BitAnd<Output = Self>
+    + std::ops::BitOr<Output = Self>
+    + std::ops::Not<Output = Self>
+{
+    /// Lanes per vector (at most `MAX_LANES`).
+    const N: usize;
+    fn splat(v: f32) -> Self;
+    /// The first `N` entries of `v`.
+    fn from_lanes(v: &[f32]) -> Self;
+    /// The lanes, in the first `N` entries.
+    fn to_lanes(self) -> [f32; MAX_LANES];
+    /// `values[idx[l]]` in lane l; `idx` has `N` entries, each in bounds.
+    fn gather(values: &[f32], idx: &[i32]) -> Self;
+    fn less(self, o: Self) -> Self;
+    fn less_eq(self, o: Self) -> Self;
+    fn greater_eq(self, o: Self) -> Self;
+    fn greater(self, o: Self) -> Self;
+    fn equal(self, o: Self) -> Self;
+    /// `t` where this mask is set, else `f`.
+    fn blend(self, t: Self, f: Self) -> Self;
+    fn max(self, o: Self) -> Self;
+    fn min(self, o: Self) -> Self;
+    fn ceil(self) -> Self;
+    fn floor(self) -> Self;
+    /// Whether no lane of this mask is set.
+    fn none(self) -> bool;
+}
+
+impl Lanes for f32x8 {
+    const N: usize = LANES;
+    #[inline(always)]
+    fn splat(v: f32) -> f32x8 {
+        f32x8::splat(v)
+    }
+    #[inline(always)]
+    fn from_lanes(v: &[f32]) -> f32x8 {
+        f32x8::from(<[f32; LANES]>::try_from(&v[..LANES]).expect("8 lanes"))
+    }
+    #[inline(always)]
+    fn to_lanes(self) -> [f32; MAX_LANES] {
+        let mut out = [0f32; MAX_LANES];
+        out[..LANES].copy_from_slice(&self.to_array());
+        out
+    }
+    #[inline(always)]
+    fn gather(values: &[f32], idx: &[i32]) -> f32x8 {
+        gather(
+            values,
+            i32x8::from(<[i32; LANES]>::try_from(&idx[..LANES]).expect("8 lanes")),
+        )
+    }
+    #[inline(always)]
+    fn less(self, o: f32x8) -> f32x8 {
+        CmpLt::cmp_lt(self, o)
+    }
+    #[inline(always)]
+    fn less_eq(self, o: f32x8) -> f32x8 {
+        CmpLe::cmp_le(self, o)
+    }
+    #[inline(always)]
+    fn greater_eq(self, o: f32x8) -> f32x8 {
+        CmpGe::cmp_ge(self, o)
+    }
+    #[inline(always)]
+    fn greater(self, o: f32x8) -> f32x8 {
+        CmpGt::cmp_gt(self, o)
+    }
+    #[inline(always)]
+    fn equal(self, o: f32x8) -> f32x8 {
+        CmpEq::cmp_eq(self, o)
+    }
+    #[inline(always)]
+    fn blend(self, t: f32x8, f: f32x8) -> f32x8 {
+        f32x8::blend(self, t, f)
+    }
+    #[inline(always)]
+    fn max(self, o: f32x8) -> f32x8 {
+        f32x8::max(self, o)
+    }
+    #[inline(always)]
+    fn min(self, o: f32x8) -> f32x8 {
+        f32x8::min(self, o)
+    }
+    #[inline(always)]
+    fn ceil(self) -> f32x8 {
+        f32x8::ceil(self)
+    }
+    #[inline(always)]
+    fn floor(self) -> f32x8 {
+        f32x8::floor(self)
+    }
+    #[inline(always)]
+    fn none(self) -> bool {
+        f32x8::none(self)
+    }
 }
 
 /// The per-ray loops for one block: 8 `wide` lanes, and on AVX-512 builds 16 lanes for
@@ -413,42 +543,36 @@ fn shift_in(v: f32x8, k: usize, fill: f32) -> f32x8 {
 /// coordinate of o + n·s is monotone in n, rounding included). So the sampling loop needs
 /// no per-sample ownership test.
 #[inline(always)]
-fn owned_ranges(
-    block: &Sampler,
-    o: [f32x8; 3],
-    s: [f32x8; 3],
-    inv: [f32x8; 3],
-    want: f32x8,
-) -> (f32x8, f32x8) {
-    let zero = f32x8::ZERO;
+fn owned_ranges<L: Lanes>(block: &Sampler, o: [L; 3], s: [L; 3], inv: [L; 3], want: L) -> (L, L) {
+    let (zero, one) = (L::splat(0.0), L::splat(1.0));
     let (mut n0, mut n1) = slab_samples(o, s, inv, block.lo, block.hi, want);
-    let owns = |n: f32x8| {
-        let mut m = f32x8::splat(-1.0).cmp_lt(zero);
+    let owns = |n: L| {
+        let mut m = L::splat(-1.0).less(zero);
         for a in 0..3 {
             let p = o[a] + n * s[a];
-            let hi = f32x8::splat(block.hi[a]);
+            let hi = L::splat(block.hi[a]);
             let upper = if block.hi_inclusive[a] {
-                p.cmp_le(hi)
+                p.less_eq(hi)
             } else {
-                p.cmp_lt(hi)
+                p.less(hi)
             };
-            m &= p.cmp_ge(f32x8::splat(block.lo[a])) & upper;
+            m = m & (p.greater_eq(L::splat(block.lo[a])) & upper);
         }
         m
     };
     loop {
-        let grow = n0.cmp_lt(n1) & !owns(n0);
+        let grow = n0.less(n1) & !owns(n0);
         if grow.none() {
             break;
         }
-        n0 += grow.blend(f32x8::ONE, zero);
+        n0 = n0 + grow.blend(one, zero);
     }
     loop {
-        let shrink = n1.cmp_gt(n0) & !owns(n1 - f32x8::ONE);
+        let shrink = n1.greater(n0) & !owns(n1 - one);
         if shrink.none() {
             break;
         }
-        n1 -= shrink.blend(f32x8::ONE, zero);
+        n1 = n1 - shrink.blend(one, zero);
     }
     (n0, n1)
 }
@@ -458,31 +582,31 @@ fn owned_ranges(
 /// sample inside the box as long as t0 and t1 are within one step of exact (they are within
 /// a few ulps), and is rarely more than one sample too wide at either end.
 #[inline(always)]
-fn slab_samples(
-    o: [f32x8; 3],
-    s: [f32x8; 3],
-    inv: [f32x8; 3],
+fn slab_samples<L: Lanes>(
+    o: [L; 3],
+    s: [L; 3],
+    inv: [L; 3],
     lo: [f32; 3],
     hi: [f32; 3],
-    want: f32x8,
-) -> (f32x8, f32x8) {
-    let zero = f32x8::ZERO;
+    want: L,
+) -> (L, L) {
+    let (zero, one) = (L::splat(0.0), L::splat(1.0));
     let mut t0 = zero;
-    let mut t1 = f32x8::splat(f32::MAX);
+    let mut t1 = L::splat(f32::MAX);
     let mut ok = want;
     for a in 0..3 {
-        let (lo, hi) = (f32x8::splat(lo[a]), f32x8::splat(hi[a]));
-        let flat = s[a].cmp_eq(zero);
+        let (lo, hi) = (L::splat(lo[a]), L::splat(hi[a]));
+        let flat = s[a].equal(zero);
         // A ray parallel to the slab is inside it for every n, or for none.
-        ok &= !(flat & (o[a].cmp_lt(lo) | o[a].cmp_gt(hi)));
+        ok = ok & !(flat & (o[a].less(lo) | o[a].greater(hi)));
         let (u, w) = ((lo - o[a]) * inv[a], (hi - o[a]) * inv[a]);
         t0 = flat.blend(t0, t0.max(u.min(w)));
         t1 = flat.blend(t1, t1.min(u.max(w)));
     }
-    ok &= !t0.cmp_gt(t1 + f32x8::ONE);
-    let n0 = (t0.ceil() - f32x8::ONE).max(zero);
-    let n1 = (t1.floor() + f32x8::splat(2.0)).min(f32x8::splat(8.0e6));
-    ok &= n1.cmp_gt(n0);
+    ok = ok & !t0.greater(t1 + one);
+    let n0 = (t0.ceil() - one).max(zero);
+    let n1 = (t1.floor() + L::splat(2.0)).min(L::splat(8.0e6));
+    ok = ok & n1.greater(n0);
     (ok.blend(n0, zero), ok.blend(n1, zero))
 }
 
@@ -623,6 +747,13 @@ mod tests {
 
     #[test]
     fn lane_ranges_equal_the_scalar_owned_samples() {
+        check_lane_ranges::<f32x8>();
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+        check_lane_ranges::<super::super::avx512::F>();
+    }
+
+    /// `owned_ranges` in `L`'s lanes against `Sampler::owned_samples`, on seeded rays.
+    fn check_lane_ranges<L: Lanes>() {
         let data = vec![0f32; 18 * 18 * 18];
         let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
         for case in 0..2000 {
@@ -637,27 +768,32 @@ mod tests {
                 occupied: &[],
                 cells: 4,
             };
-            let rays: [VoxelRay; LANES] = std::array::from_fn(|l| {
-                let mut s = [0f32; 3];
-                for a in 0..3 {
-                    s[a] = (rng.next() - 0.5) * 1.4;
-                }
-                // Axis-parallel steps and rays along a face, where rounding decides.
-                if l % 3 == 0 {
-                    s[l % 3] = 0.0;
-                }
-                let mut o = [0f32; 3];
-                for a in 0..3 {
-                    o[a] = if l == 5 { 16.0 } else { rng.next() * 48.0 };
-                }
-                VoxelRay::from_parts(o, s)
-            });
-            let o = [0, 1, 2].map(|a| f32x8::from(rays.map(|r| r.o[a])));
-            let s = [0, 1, 2].map(|a| f32x8::from(rays.map(|r| r.s[a])));
-            let inv = [0, 1, 2].map(|a| f32x8::from(rays.map(|r| r.inv[a])));
-            let want = f32x8::splat(-1.0).cmp_lt(f32x8::ZERO);
+            let rays: Vec<VoxelRay> = (0..L::N)
+                .map(|l| {
+                    let mut s = [0f32; 3];
+                    for a in 0..3 {
+                        s[a] = (rng.next() - 0.5) * 1.4;
+                    }
+                    // Axis-parallel steps and rays along a face, where rounding decides.
+                    if l % 3 == 0 {
+                        s[l % 3] = 0.0;
+                    }
+                    let mut o = [0f32; 3];
+                    for a in 0..3 {
+                        o[a] = if l == 5 { 16.0 } else { rng.next() * 48.0 };
+                    }
+                    VoxelRay::from_parts(o, s)
+                })
+                .collect();
+            let field = |f: &dyn Fn(&VoxelRay) -> f32| {
+                L::from_lanes(&rays.iter().map(f).collect::<Vec<f32>>())
+            };
+            let o = [0, 1, 2].map(|a| field(&|r| r.o[a]));
+            let s = [0, 1, 2].map(|a| field(&|r| r.s[a]));
+            let inv = [0, 1, 2].map(|a| field(&|r| r.inv[a]));
+            let want = L::splat(-1.0).less(L::splat(0.0));
             let (n0, n1) = owned_ranges(&block, o, s, inv, want);
-            let (n0, n1) = (n0.to_array(), n1.to_array());
+            let (n0, n1) = (n0.to_lanes(), n1.to_lanes());
             for (l, ray) in rays.iter().enumerate() {
                 let (a, b) = block.owned_samples(ray);
                 let (a, b) = if a < b { (a, b) } else { (0, 0) };
