@@ -298,8 +298,10 @@ impl Lanes for f32x8 {
 }
 
 /// The per-ray loops for one block: 8 `wide` lanes, and on AVX-512 builds 16 lanes for
-/// owned ranges longer than 8 samples. A short range (a ray clipping a corner of the
-/// brick) fills at most half of a 16-lane vector, and 8 lanes do it for half the gathers.
+/// owned ranges longer than 8 samples. Measured faster than 16 lanes for every range, but
+/// as fast as that with the 8-lane loop merely compiled in, and removing it is 5–9%
+/// slower: what pays is how the compiler lays the code out, not the 8-lane gathers
+/// (ARCHITECTURE.md).
 pub(crate) struct BlockLanes<'a> {
     lanes8: BlockLanes8<'a>,
     #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
