@@ -206,6 +206,7 @@ pub(crate) trait Lanes:
 {
     /// Lanes per vector (at most `MAX_LANES`).
     const N: usize;
+    /// `v` in every lane.
     fn splat(v: f32) -> Self;
     /// The first `N` entries of `v`.
     fn from_lanes(v: &[f32]) -> Self;
@@ -213,16 +214,26 @@ pub(crate) trait Lanes:
     fn to_lanes(self) -> [f32; MAX_LANES];
     /// `values[idx[l]]` in lane l; `idx` has `N` entries, each in bounds.
     fn gather(values: &[f32], idx: &[i32]) -> Self;
+    /// The mask of lanes where `self < o` (ordered: false for NaN), as are the other
+    /// comparisons.
     fn less(self, o: Self) -> Self;
+    /// `self <= o`.
     fn less_eq(self, o: Self) -> Self;
+    /// `self >= o`.
     fn greater_eq(self, o: Self) -> Self;
+    /// `self > o`.
     fn greater(self, o: Self) -> Self;
+    /// `self == o`.
     fn equal(self, o: Self) -> Self;
     /// `t` where this mask is set, else `f`.
     fn blend(self, t: Self, f: Self) -> Self;
+    /// Lane-wise maximum (the lanes here are never NaN).
     fn max(self, o: Self) -> Self;
+    /// Lane-wise minimum.
     fn min(self, o: Self) -> Self;
+    /// Rounded up to an integer.
     fn ceil(self) -> Self;
+    /// Rounded down to an integer.
     fn floor(self) -> Self;
     /// Whether no lane of this mask is set.
     fn none(self) -> bool;
