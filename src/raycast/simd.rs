@@ -227,7 +227,8 @@ pub(crate) trait Lanes:
     fn equal(self, o: Self) -> Self;
     /// `t` where this mask is set, else `f`.
     fn blend(self, t: Self, f: Self) -> Self;
-    /// Lane-wise maximum (the lanes here are never NaN).
+    /// Lane-wise maximum. Which operand a NaN lane yields may differ between the widths;
+    /// no caller keeps such a lane (`slab_samples` blends flat rays' NaNs out).
     fn max(self, o: Self) -> Self;
     /// Lane-wise minimum.
     fn min(self, o: Self) -> Self;
