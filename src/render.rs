@@ -600,31 +600,25 @@ impl Tiles {
         stats: &mut FrameStats,
     ) {
         let workers = stats.worker_samples.len();
-        // Which macro cells of each brick this frame's table can see; empty (no per-sample
-        // test at all) for a brick whose every cell can.
-        let occupied: Vec<Vec<i32>> = data
+        // Which macro cells of each brick this frame's table can see (empty: no per-sample
+        // test at all, for a brick whose every cell can), and what the SIMD caster derives
+        // from that once per brick.
+        let (occupied, masks): (Vec<Vec<i32>>, Vec<raycast::simd::CastMask>) = part
             .par_iter()
-            .map(|b| {
-                let m: Vec<i32> = b
+            .zip(data)
+            .map(|(&bi, b)| {
+                let mut m: Vec<i32> = b
                     .ranges
                     .iter()
                     .map(|&(mn, mx)| -i32::from(!ctx.table.transparent(mn, mx)))
                     .collect();
                 if m.iter().all(|&o| o != 0) {
-                    Vec::new()
-                } else {
-                    m
+                    m.clear();
                 }
+                let mask = raycast::simd::CastMask::new(&ctx.bricks[bi].sampler(b, &m, padded));
+                (m, mask)
             })
-            .collect();
-        let masks: Vec<raycast::simd::CastMask> = part
-            .par_iter()
-            .enumerate()
-            .map(|(slot, &bi)| {
-                let sampler = ctx.bricks[bi].sampler(&data[slot], &occupied[slot], padded);
-                raycast::simd::CastMask::new(&sampler)
-            })
-            .collect();
+            .unzip();
         // Each tile's bricks, in visibility order: binned once, not tested by every tile.
         for t in &mut self.tiles {
             t.bricks.clear();

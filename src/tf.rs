@@ -396,22 +396,12 @@ impl BasisTables {
             opaque_prefix.push(opaque_prefix.last().unwrap() + (e[0] < 1.0) as u32);
         }
         let channels = [0, 1, 2, 3].map(|c| entries.iter().map(|e| e[c]).collect());
-        let depth: Vec<f32> = entries
-            .iter()
-            .map(|e| {
-                if e[0] <= 0.0 {
-                    1e6
-                } else {
-                    ((-(e[0] as f64).ln() - 3e-7).max(0.0) as f32).min(1e6)
-                }
-            })
-            .collect();
         FrameTable {
             axis: self.axis,
             entries,
             opaque_prefix,
             channels,
-            depth: RangeMin::new(&depth),
+            depth: std::sync::OnceLock::new(),
         }
     }
 }
@@ -461,8 +451,9 @@ pub struct FrameTable {
     /// The entries as four separate channels, for gathers in SIMD lanes.
     pub channels: [Vec<f32>; 4],
     /// Range minima of each entry's optical depth per sample, as the renderer accumulates
-    /// it, less a margin for float rounding (`min_sample_depth`).
-    depth: RangeMin,
+    /// it, less a margin for float rounding (`min_sample_depth`). Built on first use: only
+    /// POF culling asks, and a frame without it need not pay for a log and a sparse table.
+    depth: std::sync::OnceLock<RangeMin>,
 }
 
 impl FrameTable {
@@ -484,7 +475,21 @@ impl FrameTable {
     /// most ~6·10⁻⁸ of depth). Saturated entries count as 10⁶.
     pub fn min_sample_depth(&self, vmin: f32, vmax: f32) -> f32 {
         let (a, b) = self.axis.entry_range(vmin, vmax);
-        self.depth.min(a, b)
+        let depth = self.depth.get_or_init(|| {
+            let d: Vec<f32> = self
+                .entries
+                .iter()
+                .map(|e| {
+                    if e[0] <= 0.0 {
+                        1e6
+                    } else {
+                        ((-(e[0] as f64).ln() - 3e-7).max(0.0) as f32).min(1e6)
+                    }
+                })
+                .collect();
+            RangeMin::new(&d)
+        });
+        depth.min(a, b)
     }
 
     /// Whether every value in [vmin, vmax] is a transparent sample (skippable).

@@ -180,20 +180,11 @@ fn simd_caster_matches_scalar_on_real_data() {
     ] {
         let (t, p) = rng.view();
         let cam = camera(&r, t, p, proj, 128, 128);
-        let (a, sa) = r
-            .render(
-                &cam,
-                &tf.weights,
-                &settings(CasterKind::Scalar, CullMode::None, 0.5),
-            )
-            .unwrap();
-        let (b, sb) = r
-            .render(
-                &cam,
-                &tf.weights,
-                &settings(CasterKind::Simd, CullMode::None, 0.5),
-            )
-            .unwrap();
+        let run = |caster| {
+            r.render(&cam, &tf.weights, &settings(caster, CullMode::None, 0.5))
+                .unwrap()
+        };
+        let ((a, sa), (b, sb)) = (run(CasterKind::Scalar), run(CasterKind::Simd));
         // The same samples: the SIMD caster's skipped spans and vectors count as taken
         // exactly where the scalar caster takes them.
         assert_eq!(

@@ -552,10 +552,10 @@ fn shift_in(v: f32x8, k: usize, fill: f32) -> f32x8 {
 
 /// Each lane's owned samples [n_lo, n_hi) of `block`, exactly (empty where `want` is
 /// false): `Sampler::owned_samples` in lanes. The candidate range comes from the same slab
-/// test as `VoxelRay::sample_range`, one sample narrower on each side; it is then trimmed at both ends until the end samples
-/// are owned, which is exact because ownership along a ray is one interval (every
-/// coordinate of o + n·s is monotone in n, rounding included). So the sampling loop needs
-/// no per-sample ownership test.
+/// test as `VoxelRay::sample_range`, one sample narrower on each side; it is then trimmed
+/// at both ends until the end samples are owned, which is exact because ownership along a
+/// ray is one interval (every coordinate of o + n·s is monotone in n, rounding included).
+/// So the sampling loop needs no per-sample ownership test.
 #[inline(always)]
 fn owned_ranges<L: Lanes>(block: &Sampler, o: [L; 3], s: [L; 3], inv: [L; 3], want: L) -> (L, L) {
     let (zero, one) = (L::splat(0.0), L::splat(1.0));
