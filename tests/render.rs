@@ -1,5 +1,5 @@
 //! The renderer's invariants: bricked = whole volume, any thread count = same bits,
-//! SIMD ≈ scalar within a stated bound, and accuracy against the f64 reference.
+//! SIMD = scalar bit for bit, and accuracy against the f64 reference.
 
 mod common;
 
@@ -191,14 +191,11 @@ fn simd_caster_matches_scalar_on_real_data() {
             sa.samples, sb.samples,
             "{proj:?} ({t:.1}, {p:.1}): sample counts"
         );
-        // Both take the same samples at the same positions with the same entries; the SIMD
-        // caster only groups the compositing products and sums differently (prefix products
-        // over 8 or 16 lanes, colour reduced once per brick). That is a few ulps per sample: with
-        // values ≤ 1 and at most a few thousand samples a ray, well under 1e-4 (seen: 1e-6).
-        let e = max_abs(&a, &b);
+        // Each SIMD lane does the scalar caster's operations in its order: the same bits.
         assert!(
-            e <= 1e-4,
-            "{proj:?} ({t:.1}, {p:.1}): SIMD differs from scalar by {e}"
+            same_bits(&a, &b),
+            "{proj:?} ({t:.1}, {p:.1}): SIMD differs from scalar by {}",
+            max_abs(&a, &b)
         );
     }
 }
@@ -258,7 +255,7 @@ fn shading_simd_matches_scalar_and_the_reference() {
         let a = render(&r, &cam, &tf.weights, &shaded(CasterKind::Simd));
         let b = render(&r, &cam, &tf.weights, &shaded(CasterKind::Scalar));
         assert!(
-            max_abs(&a, &b) <= 1e-4,
+            same_bits(&a, &b),
             "{proj:?}: SIMD vs scalar {}",
             max_abs(&a, &b)
         );

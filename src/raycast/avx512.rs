@@ -1,17 +1,14 @@
-//! The per-ray loop of the SIMD caster in 16 AVX-512 lanes: one ray through one brick, 16
-//! consecutive samples at a time (`simd.rs` has the same loop in 8 `wide` lanes, for short
-//! ranges and where AVX-512 is not compiled in). Same samples, same positions, same
-//! trilinear and table entries, same exact early termination; only the lane count differs,
-//! which changes how compositing products and sums are grouped (float rounding only).
+//! The SIMD caster's packet loop in 16 AVX-512 lanes: a packet of 16 rays through one
+//! brick, one ray per lane, one sample of every ray per step (`simd.rs` has the same loop
+//! in 8 `wide` lanes, where AVX-512 is not compiled in). Each lane does the scalar
+//! caster's operations in the scalar caster's order, so images are the scalar caster's,
+//! bit for bit.
 
 use super::simd::Lanes;
-use super::{trilinear, PixelAcc, Sampler, Shading, VoxelData, VoxelRay, TERMINATE_BELOW};
+use super::{trilinear, PixelAcc, Sampler, Shading, VoxelData, TERMINATE_BELOW};
 use crate::tf::FrameTable;
 use std::arch::x86_64::*;
 use std::ops::{Add, BitAnd, BitOr, Mul, Not, Sub};
-
-/// Samples per vector.
-const LANES: u32 = 16;
 
 /// 16 floats, with the arithmetic `trilinear` needs (each operation separately rounded)
 /// and the lane operations of the packet set-up (`simd::Lanes`).
@@ -205,7 +202,6 @@ pub(crate) struct BlockLanes16<'a> {
     cell_stride: [__m512i; 3],
     /// The macro-cell mask as two 32-bit words, where it fits in 64 bits.
     words: Option<[__m512i; 2]>,
-    iota: __m512,
 }
 
 impl<'a> BlockLanes16<'a> {
@@ -241,191 +237,224 @@ impl<'a> BlockLanes16<'a> {
                         _mm512_set1_epi32((b >> 32) as u32 as i32),
                     ]
                 }),
-                iota: _mm512_setr_ps(
-                    0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 11.0, 12.0, 13.0, 14.0,
-                    15.0,
-                ),
             }
         }
     }
 
-    /// Lanes moved up by 1, 2, 4, 8 (k = 0 … 3), with `fill` below: one `valignd` of
-    /// (v, fill).
+    /// Each lane's voxel cell (clamped so every corner is in the block) and its fractions.
     #[inline(always)]
-    unsafe fn shift_in(&self, v: __m512, k: usize, fill: __m512) -> __m512 {
-        let (v, f) = (_mm512_castps_si512(v), _mm512_castps_si512(fill));
-        _mm512_castsi512_ps(match k {
-            0 => _mm512_alignr_epi32::<15>(v, f),
-            1 => _mm512_alignr_epi32::<14>(v, f),
-            2 => _mm512_alignr_epi32::<12>(v, f),
-            _ => _mm512_alignr_epi32::<8>(v, f),
-        })
-    }
-
-    /// Composites the samples [n0, n1) of `ray` (its owned range in this block) into `acc`,
-    /// stopping where the scalar caster stops. Returns the samples taken.
-    #[inline(always)]
-    pub(crate) fn cast_ray(&self, ray: &VoxelRay, n0: u32, n1: u32, acc: &mut PixelAcc) -> u64 {
-        // SAFETY: this module is compiled only with AVX-512F enabled; every gather index is
-        // clamped inside the block or the table (see below).
-        unsafe { self.cast_ray_inner(ray, n0, n1, acc) }
-    }
-
-    #[inline(always)]
-    unsafe fn cast_ray_inner(&self, ray: &VoxelRay, n0: u32, n1: u32, acc: &mut PixelAcc) -> u64 {
+    unsafe fn locate(&self, p: &[__m512; 3]) -> ([__m512; 3], [__m512i; 3]) {
         let zero = _mm512_setzero_ps();
-        let one = _mm512_set1_ps(1.0);
         let zeroi = _mm512_setzero_si512();
-        let o = ray.o.map(|v| _mm512_set1_ps(v));
-        let s = ray.s.map(|v| _mm512_set1_ps(v));
-        let light = self
-            .shading
-            .map(|sh| ray.light(sh.spacing).map(|v| _mm512_set1_ps(v)));
-        let stop = _mm512_set1_ps(TERMINATE_BELOW);
-        let [sy, sz] = self.strides;
-        let mut a = *acc;
-        // Colour is summed per lane and reduced once per ray and brick.
-        let mut sum = [zero; 3];
-        let mut count = 0u64;
-        let mut n = n0;
-        while n < n1 && !a.done() {
-            let k = (n1 - n).min(LANES);
-            let valid = ((1u32 << k) - 1) as __mmask16;
-            // n + k < 2^24: the exact f32 sample numbers of the scalar caster.
-            let nf = _mm512_add_ps(_mm512_set1_ps(n as f32), self.iota);
-            // o + n·s, separately rounded, as VoxelRay::at.
-            let p = [0, 1, 2].map(|a| _mm512_add_ps(o[a], _mm512_mul_ps(nf, s[a])));
-            let mut fr = [zero; 3];
-            let mut ia = [zeroi; 3];
+        let mut fr = [zero; 3];
+        let mut ia = [zeroi; 3];
+        for ax in 0..3 {
+            let l = _mm512_sub_ps(p[ax], self.base[ax]);
+            let fl = _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(l);
+            let fl = _mm512_min_ps(_mm512_max_ps(fl, zero), self.maxf[ax]);
+            fr[ax] = _mm512_sub_ps(l, fl);
+            ia[ax] = _mm512_cvttps_epi32(fl);
+        }
+        (fr, ia)
+    }
+
+    /// The lanes whose macro cell this frame's table can see.
+    #[inline(always)]
+    unsafe fn occupied(&self, ia: &[__m512i; 3]) -> __mmask16 {
+        let zeroi = _mm512_setzero_si512();
+        if self.block.occupied.is_empty() {
+            0xFFFF
+        } else {
+            // The macro cell of the voxels each sample reads (see Sampler::occupied_cell).
+            let mut cell = zeroi;
             for ax in 0..3 {
-                let l = _mm512_sub_ps(p[ax], self.base[ax]);
-                let fl = _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(l);
-                let fl = _mm512_min_ps(_mm512_max_ps(fl, zero), self.maxf[ax]);
-                fr[ax] = _mm512_sub_ps(l, fl);
-                ia[ax] = _mm512_cvttps_epi32(fl);
+                let c = _mm512_srav_epi32(
+                    _mm512_sub_epi32(ia[ax], self.apron),
+                    _mm512_set1_epi32(super::simd::MACRO_SHIFT),
+                );
+                let c = _mm512_min_epi32(_mm512_max_epi32(c, zeroi), self.cells_max);
+                cell = _mm512_add_epi32(cell, _mm512_mullo_epi32(c, self.cell_stride[ax]));
             }
-            let occupied: __mmask16 = if self.block.occupied.is_empty() {
-                0xFFFF
-            } else {
-                // The macro cell of the voxels each sample reads (see Sampler::occupied_cell).
-                let mut cell = zeroi;
-                for ax in 0..3 {
-                    let c = _mm512_srav_epi32(
-                        _mm512_sub_epi32(ia[ax], self.apron),
-                        _mm512_set1_epi32(super::simd::MACRO_SHIFT),
-                    );
-                    let c = _mm512_min_epi32(_mm512_max_epi32(c, zeroi), self.cells_max);
-                    cell = _mm512_add_epi32(cell, _mm512_mullo_epi32(c, self.cell_stride[ax]));
+            match self.words {
+                Some([lo, hi]) => {
+                    let low = _mm512_cmplt_epi32_mask(cell, _mm512_set1_epi32(32));
+                    let word = _mm512_mask_blend_epi32(low, hi, lo);
+                    let shift = _mm512_and_si512(cell, _mm512_set1_epi32(31));
+                    let bit =
+                        _mm512_and_si512(_mm512_srlv_epi32(word, shift), _mm512_set1_epi32(1));
+                    _mm512_test_epi32_mask(bit, bit)
                 }
-                match self.words {
-                    Some([lo, hi]) => {
-                        let low = _mm512_cmplt_epi32_mask(cell, _mm512_set1_epi32(32));
-                        let word = _mm512_mask_blend_epi32(low, hi, lo);
-                        let shift = _mm512_and_si512(cell, _mm512_set1_epi32(31));
-                        let bit =
-                            _mm512_and_si512(_mm512_srlv_epi32(word, shift), _mm512_set1_epi32(1));
-                        _mm512_test_epi32_mask(bit, bit)
-                    }
-                    None => {
-                        let g = _mm512_i32gather_epi32::<4>(cell, self.block.occupied.as_ptr());
-                        _mm512_test_epi32_mask(g, g)
-                    }
+                None => {
+                    let g = _mm512_i32gather_epi32::<4>(cell, self.block.occupied.as_ptr());
+                    _mm512_test_epi32_mask(g, g)
                 }
-            } & valid;
-            if occupied == 0 {
-                count += u64::from(k);
-                n += k;
-                continue;
             }
-            let idx = _mm512_add_epi32(
-                ia[0],
-                _mm512_add_epi32(
-                    _mm512_mullo_epi32(ia[1], _mm512_set1_epi32(sy)),
-                    _mm512_mullo_epi32(ia[2], _mm512_set1_epi32(sz)),
-                ),
-            );
-            // Each axis index is clamped to [0, size − 2], so every corner is in the block.
-            // Masked gathers: lanes that take no sample read nothing.
-            let at = |off: i32| _mm512_add_epi32(idx, _mm512_set1_epi32(off));
-            let c = match self.block.data {
-                VoxelData::Wide(d) => {
-                    [0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1].map(|off| {
-                        F(_mm512_mask_i32gather_ps::<4>(
-                            zero,
-                            occupied,
-                            at(off),
-                            d.as_ptr(),
-                        ))
-                    })
+        }
+    }
+
+    /// The table entries (transmittance, r, g, b) of the samples in lanes `occupied` (1 in
+    /// the others), and the gradient.
+    #[inline(always)]
+    unsafe fn lookup(
+        &self,
+        fr: &[__m512; 3],
+        ia: &[__m512i; 3],
+        occupied: __mmask16,
+    ) -> ([__m512; 4], [F; 3]) {
+        let zero = _mm512_setzero_ps();
+        let zeroi = _mm512_setzero_si512();
+        let one = _mm512_set1_ps(1.0);
+        let [sy, sz] = self.strides;
+        let idx = _mm512_add_epi32(
+            ia[0],
+            _mm512_add_epi32(
+                _mm512_mullo_epi32(ia[1], _mm512_set1_epi32(sy)),
+                _mm512_mullo_epi32(ia[2], _mm512_set1_epi32(sz)),
+            ),
+        );
+        // Each axis index is clamped to [0, size − 2], so every corner is in the block.
+        // Masked gathers: lanes that take no sample read nothing.
+        let at = |off: i32| _mm512_add_epi32(idx, _mm512_set1_epi32(off));
+        let c = match self.block.data {
+            VoxelData::Wide(d) => [0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1].map(|off| {
+                F(_mm512_mask_i32gather_ps::<4>(
+                    zero,
+                    occupied,
+                    at(off),
+                    d.as_ptr(),
+                ))
+            }),
+            VoxelData::Narrow { values, offset } => {
+                // One 32-bit load per lane reads a voxel and its X neighbour (scale 2:
+                // the index counts u16s; x ≤ size − 2, so both are in the block).
+                let ptr = values.as_ptr() as *const i32;
+                let low = _mm512_set1_epi32(0xFFFF);
+                let off = _mm512_set1_ps(offset);
+                let mut c = [F(zero); 8];
+                for (k, o) in [0, sy, sz, sy + sz].into_iter().enumerate() {
+                    let w = _mm512_mask_i32gather_epi32::<2>(zeroi, occupied, at(o), ptr);
+                    let x0 = _mm512_cvtepi32_ps(_mm512_and_si512(w, low));
+                    let x1 = _mm512_cvtepi32_ps(_mm512_srli_epi32::<16>(w));
+                    // value = u16 + offset, as VoxelData::get.
+                    c[2 * k] = F(_mm512_add_ps(x0, off));
+                    c[2 * k + 1] = F(_mm512_add_ps(x1, off));
                 }
-                VoxelData::Narrow { values, offset } => {
-                    // One 32-bit load per lane reads a voxel and its X neighbour (scale 2:
-                    // the index counts u16s; x ≤ size − 2, so both are in the block).
-                    let ptr = values.as_ptr() as *const i32;
-                    let low = _mm512_set1_epi32(0xFFFF);
-                    let off = _mm512_set1_ps(offset);
-                    let mut c = [F(zero); 8];
-                    for (k, o) in [0, sy, sz, sy + sz].into_iter().enumerate() {
-                        let w = _mm512_mask_i32gather_epi32::<2>(zeroi, occupied, at(o), ptr);
-                        let x0 = _mm512_cvtepi32_ps(_mm512_and_si512(w, low));
-                        let x1 = _mm512_cvtepi32_ps(_mm512_srli_epi32::<16>(w));
-                        // value = u16 + offset, as VoxelData::get.
-                        c[2 * k] = F(_mm512_add_ps(x0, off));
-                        c[2 * k + 1] = F(_mm512_add_ps(x1, off));
-                    }
-                    c
-                }
-            };
-            let (value, grad) = trilinear(&c, fr.map(F));
-            // Nearest table entry, as FrameTable::index; clamped to [0, len − 1] first.
-            let [tlo, tscale, tmax] = self.table_axis;
-            let u = _mm512_min_ps(
-                _mm512_max_ps(_mm512_mul_ps(_mm512_sub_ps(value.0, tlo), tscale), zero),
-                tmax,
-            );
-            let ei = _mm512_cvttps_epi32(_mm512_add_ps(u, _mm512_set1_ps(0.5)));
-            let e = [0, 1, 2, 3].map(|ch| {
-                _mm512_mask_i32gather_ps::<4>(one, occupied, ei, self.table.channels[ch].as_ptr())
+                c
+            }
+        };
+        let (value, grad) = trilinear(&c, fr.map(F));
+        // Nearest table entry, as FrameTable::index; clamped to [0, len − 1] first.
+        let [tlo, tscale, tmax] = self.table_axis;
+        let u = _mm512_min_ps(
+            _mm512_max_ps(_mm512_mul_ps(_mm512_sub_ps(value.0, tlo), tscale), zero),
+            tmax,
+        );
+        let ei = _mm512_cvttps_epi32(_mm512_add_ps(u, _mm512_set1_ps(0.5)));
+        let e = [0, 1, 2, 3].map(|ch| {
+            _mm512_mask_i32gather_ps::<4>(one, occupied, ei, self.table.channels[ch].as_ptr())
+        });
+        (e, grad)
+    }
+
+    /// Composites a packet of rays through this block, one ray per lane, one sample per
+    /// step: lane l takes samples [from[l], to[l]) of the ray `o + n·s`, into
+    /// `acc[accs[l]]`, for the first `accs.len()` lanes. Each lane does the scalar caster's
+    /// operations in its order, so the result is the scalar caster's, bit for bit. Returns
+    /// the samples taken.
+    #[inline(always)]
+    pub(crate) fn cast_packet(
+        &self,
+        o: [F; 3],
+        s: [F; 3],
+        from: F,
+        to: F,
+        accs: &[usize],
+        acc: &mut [PixelAcc],
+    ) -> u64 {
+        // SAFETY: this module is compiled only with AVX-512F enabled; every gather index is
+        // clamped inside the block or the table, and every accumulator index is in `acc`.
+        unsafe { self.cast_packet_inner(o, s, from, to, accs, acc) }
+    }
+
+    #[inline(always)]
+    unsafe fn cast_packet_inner(
+        &self,
+        o: [F; 3],
+        s: [F; 3],
+        from: F,
+        to: F,
+        accs: &[usize],
+        acc: &mut [PixelAcc],
+    ) -> u64 {
+        let one = _mm512_set1_ps(1.0);
+        let stop = _mm512_set1_ps(TERMINATE_BELOW);
+        let lanes = ((1u32 << accs.len()) - 1) as __mmask16;
+        let mut at = [0i32; 16];
+        for (l, &a) in accs.iter().enumerate() {
+            at[l] = (a * 4) as i32;
+        }
+        debug_assert!(accs.iter().all(|&a| a < acc.len()));
+        let at = _mm512_loadu_si512(at.as_ptr() as *const _);
+        let base = acc.as_mut_ptr() as *mut f32;
+        let channel = |ch: i32| _mm512_add_epi32(at, _mm512_set1_epi32(ch));
+        let load = |ch: i32| _mm512_mask_i32gather_ps::<4>(one, lanes, channel(ch), base);
+        let mut rgb = [load(0), load(1), load(2)];
+        let mut t = load(3);
+        let light = self.shading.map(|sh| {
+            // VoxelRay::light in lanes.
+            let w = [0, 1, 2].map(|a| {
+                // −s by its sign bit, as scalar negation (0 − s would turn −0 into +0).
+                let neg = _mm512_xor_si512(int(s[a]), _mm512_set1_epi32(i32::MIN));
+                _mm512_mul_ps(bits(neg), _mm512_set1_ps(sh.spacing[a]))
             });
-            let rgb = match (self.shading, light) {
-                (Some(sh), Some(light)) => {
-                    let (f, sp) = shade(sh, grad.map(|g| g.0), light);
-                    let hl = _mm512_mul_ps(_mm512_sub_ps(one, e[0]), sp);
-                    [1, 2, 3].map(|ch| _mm512_add_ps(_mm512_mul_ps(e[ch], f), hl))
+            let len = _mm512_max_ps(
+                _mm512_sqrt_ps(_mm512_add_ps(
+                    _mm512_add_ps(_mm512_mul_ps(w[0], w[0]), _mm512_mul_ps(w[1], w[1])),
+                    _mm512_mul_ps(w[2], w[2]),
+                )),
+                _mm512_set1_ps(f32::MIN_POSITIVE),
+            );
+            w.map(|v| _mm512_div_ps(v, len))
+        });
+        let (from, to) = (from.0, to.0);
+        // The next step's reads depend only on the sample numbers, not on the compositing
+        // (which waits on the gathers): so steps overlap. A lane that has stopped still
+        // reads until its range ends, but composites nothing and counts nothing.
+        let mut nf = from;
+        let mut taken = _mm512_setzero_ps();
+        let mut inrange = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(nf, to) & lanes;
+        let mut going = inrange & !_mm512_cmp_ps_mask::<_CMP_LT_OQ>(t, stop);
+        while going != 0 {
+            // o + n·s, separately rounded, as VoxelRay::at.
+            let p = [0, 1, 2].map(|a| _mm512_add_ps(o[a].0, _mm512_mul_ps(nf, s[a].0)));
+            let (fr, ia) = self.locate(&p);
+            let occupied = self.occupied(&ia) & inrange;
+            if occupied != 0 {
+                let (e, grad) = self.lookup(&fr, &ia, occupied);
+                let c = match (self.shading, light) {
+                    (Some(sh), Some(light)) => {
+                        let (f, sp) = shade(sh, grad.map(|g| g.0), light);
+                        let hl = _mm512_mul_ps(_mm512_sub_ps(one, e[0]), sp);
+                        [1, 2, 3].map(|ch| _mm512_add_ps(_mm512_mul_ps(e[ch], f), hl))
+                    }
+                    _ => [e[1], e[2], e[3]],
+                };
+                let take = occupied & going;
+                for ch in 0..3 {
+                    rgb[ch] = _mm512_mask_add_ps(rgb[ch], take, rgb[ch], _mm512_mul_ps(t, c[ch]));
                 }
-                _ => [e[1], e[2], e[3]],
-            };
-            // Skipped samples are exact no-ops: transmittance 1, no colour.
-            let mut incl = _mm512_mask_blend_ps(occupied, one, e[0]);
-            for step in 0..4 {
-                incl = _mm512_mul_ps(incl, self.shift_in(incl, step, one));
+                t = _mm512_mask_mul_ps(t, take, t, e[0]);
             }
-            // Transmittance before each sample.
-            let before = _mm512_mul_ps(_mm512_set1_ps(a.t), self.shift_in(incl, 0, one));
-            // The ray takes samples until the transmittance before one is below the
-            // threshold (or the vector ends).
-            let stopped = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(before, stop) | !valid;
-            let taken = (u32::from(stopped) | 1 << LANES).trailing_zeros();
-            count += u64::from(taken);
-            let w = _mm512_maskz_mov_ps(((1u32 << taken) - 1) as __mmask16 & occupied, before);
-            for ch in 0..3 {
-                sum[ch] = _mm512_add_ps(sum[ch], _mm512_mul_ps(w, rgb[ch]));
-            }
-            if taken > 0 {
-                let mut lanes = [0f32; 16];
-                _mm512_storeu_ps(lanes.as_mut_ptr(), incl);
-                a.t *= lanes[taken as usize - 1];
-            }
-            if taken < k {
-                break;
-            }
-            n += k;
+            taken = _mm512_mask_add_ps(taken, going, taken, one);
+            nf = _mm512_add_ps(nf, one);
+            inrange = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(nf, to) & lanes;
+            going = inrange & !_mm512_cmp_ps_mask::<_CMP_LT_OQ>(t, stop);
         }
-        for ch in 0..3 {
-            a.rgb[ch] += _mm512_reduce_add_ps(sum[ch]);
+        for (ch, v) in rgb.into_iter().chain([t]).enumerate() {
+            _mm512_mask_i32scatter_ps::<4>(base, lanes, channel(ch as i32), v);
         }
-        *acc = a;
-        count
+        // Sample numbers are exact integers in f32 (below 2^24), and so are their sums.
+        _mm512_mask_reduce_add_ps(lanes, taken) as u64
     }
 }
 

@@ -10,6 +10,8 @@
 
 #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
 mod avx512;
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+mod lanes8;
 pub mod reference;
 pub mod simd;
 

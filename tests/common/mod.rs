@@ -137,6 +137,15 @@ pub const CTHEAD_TF: &str = r#"{ "bases": [
   "weights": [1.0, 1.0] }"#;
 
 /// Max abs channel difference of two images (RGB and alpha).
+/// Whether two images are the same, bit for bit.
+pub fn same_bits(a: &pofvol::image::Image, b: &pofvol::image::Image) -> bool {
+    a.pixels.len() == b.pixels.len()
+        && a.pixels
+            .iter()
+            .zip(&b.pixels)
+            .all(|(p, q)| p.map(f32::to_bits) == q.map(f32::to_bits))
+}
+
 pub fn max_abs(a: &pofvol::image::Image, b: &pofvol::image::Image) -> f32 {
     a.pixels
         .iter()
