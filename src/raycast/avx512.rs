@@ -350,9 +350,29 @@ impl<'a> BlockLanes16<'a> {
             tmax,
         );
         let ei = _mm512_cvttps_epi32(_mm512_add_ps(u, _mm512_set1_ps(0.5)));
-        let e = [0, 1, 2, 3].map(|ch| {
-            _mm512_mask_i32gather_ps::<4>(one, occupied, ei, self.table.channels[ch].as_ptr())
-        });
+        // Each entry is (t, r, g, b): two 64-bit gathers per 8 lanes fetch (t, r) and
+        // (g, b), half the loads of four 32-bit gathers, then the pairs are unzipped.
+        let ptr = self.table.entries.as_ptr() as *const f64;
+        let halves = [_mm512_castsi512_si256(ei), _mm512_extracti64x4_epi64::<1>(ei)];
+        let masks = [occupied as u8, (occupied >> 8) as u8];
+        let pair = |h: usize, off: i32| {
+            let q = _mm256_add_epi32(_mm256_slli_epi32::<1>(halves[h]), _mm256_set1_epi32(off));
+            _mm512_castpd_ps(_mm512_mask_i32gather_pd::<8>(
+                _mm512_castps_pd(one),
+                masks[h],
+                q,
+                ptr,
+            ))
+        };
+        let even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+        let odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
+        let (tr, gb) = ([pair(0, 0), pair(1, 0)], [pair(0, 1), pair(1, 1)]);
+        let e = [
+            _mm512_permutex2var_ps(tr[0], even, tr[1]),
+            _mm512_permutex2var_ps(tr[0], odd, tr[1]),
+            _mm512_permutex2var_ps(gb[0], even, gb[1]),
+            _mm512_permutex2var_ps(gb[0], odd, gb[1]),
+        ];
         (e, grad)
     }
 
