@@ -292,18 +292,11 @@ impl<'a> BlockLanes16<'a> {
         }
     }
 
-    /// The table entries (transmittance, r, g, b) of the samples in lanes `occupied` (1 in
-    /// the others), and the gradient.
+    /// The 8 corners of every lane's cell, read in lanes `occupied` (0 in the others).
     #[inline(always)]
-    unsafe fn lookup(
-        &self,
-        fr: &[__m512; 3],
-        ia: &[__m512i; 3],
-        occupied: __mmask16,
-    ) -> ([__m512; 4], [F; 3]) {
+    unsafe fn corners(&self, ia: &[__m512i; 3], occupied: __mmask16) -> [F; 8] {
         let zero = _mm512_setzero_ps();
         let zeroi = _mm512_setzero_si512();
-        let one = _mm512_set1_ps(1.0);
         let [sy, sz] = self.strides;
         let idx = _mm512_add_epi32(
             ia[0],
@@ -315,7 +308,7 @@ impl<'a> BlockLanes16<'a> {
         // Each axis index is clamped to [0, size − 2], so every corner is in the block.
         // Masked gathers: lanes that take no sample read nothing.
         let at = |off: i32| _mm512_add_epi32(idx, _mm512_set1_epi32(off));
-        let c = match self.block.data {
+        match self.block.data {
             VoxelData::Wide(d) => [0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1].map(|off| {
                 F(_mm512_mask_i32gather_ps::<4>(
                     zero,
@@ -341,8 +334,21 @@ impl<'a> BlockLanes16<'a> {
                 }
                 c
             }
-        };
-        let (value, grad) = trilinear(&c, fr.map(F));
+        }
+    }
+
+    /// The table entries (transmittance, r, g, b) of the samples with corners `c` and
+    /// fractions `fr` in lanes `occupied` (1 in the others), and the gradient.
+    #[inline(always)]
+    unsafe fn entries(
+        &self,
+        c: &[F; 8],
+        fr: &[__m512; 3],
+        occupied: __mmask16,
+    ) -> ([__m512; 4], [F; 3]) {
+        let zero = _mm512_setzero_ps();
+        let one = _mm512_set1_ps(1.0);
+        let (value, grad) = trilinear(c, fr.map(F));
         // Nearest table entry, as FrameTable::index; clamped to [0, len − 1] first.
         let [tlo, tscale, tmax] = self.table_axis;
         let u = _mm512_min_ps(
@@ -444,13 +450,27 @@ impl<'a> BlockLanes16<'a> {
         let mut taken = _mm512_setzero_ps();
         let mut inrange = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(nf, to) & lanes;
         let mut going = inrange & !_mm512_cmp_ps_mask::<_CMP_LT_OQ>(t, stop);
-        while going != 0 {
+        // Software-pipelined: each step reads the next step's corners before it
+        // composites its own, so the reads are in flight while the compositing waits.
+        let front = |nf: __m512, inrange: __mmask16| {
             // o + n·s, separately rounded, as VoxelRay::at.
             let p = [0, 1, 2].map(|a| _mm512_add_ps(o[a].0, _mm512_mul_ps(nf, s[a].0)));
             let (fr, ia) = self.locate(&p);
             let occupied = self.occupied(&ia) & inrange;
+            let c = if occupied != 0 {
+                self.corners(&ia, occupied)
+            } else {
+                [F(_mm512_setzero_ps()); 8]
+            };
+            (fr, occupied, c)
+        };
+        let (mut fr, mut occupied, mut c) = front(nf, inrange);
+        while going != 0 {
+            let next_nf = _mm512_add_ps(nf, one);
+            let next_inrange = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(next_nf, to) & lanes;
+            let next = front(next_nf, next_inrange);
             if occupied != 0 {
-                let (e, grad) = self.lookup(&fr, &ia, occupied);
+                let (e, grad) = self.entries(&c, &fr, occupied);
                 let c = match (self.shading, light) {
                     (Some(sh), Some(light)) => {
                         let (f, sp) = shade(sh, grad.map(|g| g.0), light);
@@ -466,8 +486,9 @@ impl<'a> BlockLanes16<'a> {
                 t = _mm512_mask_mul_ps(t, take, t, e[0]);
             }
             taken = _mm512_mask_add_ps(taken, going, taken, one);
-            nf = _mm512_add_ps(nf, one);
-            inrange = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(nf, to) & lanes;
+            nf = next_nf;
+            inrange = next_inrange;
+            (fr, occupied, c) = next;
             going = inrange & !_mm512_cmp_ps_mask::<_CMP_LT_OQ>(t, stop);
         }
         for (ch, v) in rgb.into_iter().chain([t]).enumerate() {
