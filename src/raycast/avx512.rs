@@ -359,7 +359,10 @@ impl<'a> BlockLanes16<'a> {
         // Each entry is (t, r, g, b): two 64-bit gathers per 8 lanes fetch (t, r) and
         // (g, b), half the loads of four 32-bit gathers, then the pairs are unzipped.
         let ptr = self.table.entries.as_ptr() as *const f64;
-        let halves = [_mm512_castsi512_si256(ei), _mm512_extracti64x4_epi64::<1>(ei)];
+        let halves = [
+            _mm512_castsi512_si256(ei),
+            _mm512_extracti64x4_epi64::<1>(ei),
+        ];
         let masks = [occupied as u8, (occupied >> 8) as u8];
         let pair = |h: usize, off: i32| {
             let q = _mm256_add_epi32(_mm256_slli_epi32::<1>(halves[h]), _mm256_set1_epi32(off));

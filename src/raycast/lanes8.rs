@@ -101,14 +101,14 @@ impl<'a> BlockLanes8<'a> {
         }
     }
 
-    /// The table entries (transmittance, r, g, b) of every lane's sample, and the gradient.
+    /// The 8 corners of every lane's cell.
     #[inline(always)]
-    fn lookup(&self, fr: &[f32x8; 3], ia: &[i32x8; 3]) -> ([f32x8; 4], [f32x8; 3]) {
+    fn corners(&self, ia: &[i32x8; 3]) -> [f32x8; 8] {
         let [sy, sz] = self.strides;
         let idx = ia[0] + ia[1] * i32x8::splat(sy) + ia[2] * i32x8::splat(sz);
         // Each axis index is clamped to [0, size − 2], so every corner is in the block.
         let at = |off: i32| idx + i32x8::splat(off);
-        let c = match self.block.data {
+        match self.block.data {
             VoxelData::Wide(d) => {
                 [0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1].map(|off| gather(d, at(off)))
             }
@@ -122,18 +122,21 @@ impl<'a> BlockLanes8<'a> {
                 }
                 c
             }
-        };
+        }
+    }
+
+    /// The table entries (transmittance, r, g, b) of the samples with corners `c` and
+    /// fractions `fr`, and the gradient.
+    #[inline(always)]
+    fn entries(&self, c: &[f32x8; 8], fr: &[f32x8; 3]) -> ([f32x8; 4], [f32x8; 3]) {
         // The same trilinear as the scalar caster, in lanes (the gradient is dropped by
         // the compiler when not shading).
-        let (value, grad) = super::trilinear(&c, *fr);
+        let (value, grad) = super::trilinear(c, *fr);
         // Nearest table entry, as FrameTable::index; clamped to [0, len − 1] first.
         let [tlo, tscale, tmax] = self.table_axis;
         let u = ((value - tlo) * tscale).max(f32x8::ZERO).min(tmax) + f32x8::splat(0.5);
         let ei = u.trunc_int();
-        (
-            [0, 1, 2, 3].map(|ch| gather(&self.table.channels[ch], ei)),
-            grad,
-        )
+        (gather_entries(&self.table.entries, ei), grad)
     }
 
     /// Composites a packet of rays through this block, one ray per lane, one sample per
@@ -174,13 +177,27 @@ impl<'a> BlockLanes8<'a> {
         let mut taken = f32x8::ZERO;
         let mut inrange = nf.cmp_lt(to) & lanes;
         let mut going = inrange & !t.cmp_lt(stop);
-        while going.any() {
+        // Software-pipelined: each step reads the next step's corners before it
+        // composites its own, so the reads are in flight while the compositing waits.
+        let front = |nf: f32x8, inrange: f32x8| {
             // o + n·s, separately rounded, as VoxelRay::at.
             let p = [0, 1, 2].map(|a| o[a] + nf * s[a]);
             let (fr, ia) = self.locate(&p);
             let occupied = self.occupied(&ia) & inrange;
+            let c = if occupied.any() {
+                self.corners(&ia)
+            } else {
+                [f32x8::ZERO; 8]
+            };
+            (fr, occupied, c)
+        };
+        let (mut fr, mut occupied, mut c) = front(nf, inrange);
+        while going.any() {
+            let next_nf = nf + one;
+            let next_inrange = next_nf.cmp_lt(to) & lanes;
+            let next = front(next_nf, next_inrange);
             if occupied.any() {
-                let (e, grad) = self.lookup(&fr, &ia);
+                let (e, grad) = self.entries(&c, &fr);
                 let c = match (self.shading, light) {
                     (Some(sh), Some(light)) => {
                         let (f, sp) = shade_lanes(sh, grad, light);
@@ -196,8 +213,9 @@ impl<'a> BlockLanes8<'a> {
                 t = take.blend(t * e[0], t);
             }
             taken = going.blend(taken + one, taken);
-            nf += one;
-            inrange = nf.cmp_lt(to) & lanes;
+            nf = next_nf;
+            inrange = next_inrange;
+            (fr, occupied, c) = next;
             going = inrange & !t.cmp_lt(stop);
         }
         let (rgb, t) = (rgb.map(|v| v.to_array()), t.to_array());
@@ -270,4 +288,49 @@ fn shade_lanes(sh: &super::Shading, g: [f32x8; 3], l: [f32x8; 3]) -> (f32x8, f32
     );
     let spec = flat.blend(f32x8::ZERO, f32x8::splat(sh.specular) * p);
     (factor, spec)
+}
+
+/// The table entries `entries[ei[l]]` (transmittance, r, g, b) as four channels. With AVX2,
+/// 64-bit gathers fetch (t, r) and (g, b) for 4 lanes each, half the loads of four 32-bit
+/// gathers, and the pairs are unzipped by shuffles. Callers clamp every index into the
+/// table; it is checked in debug builds.
+#[inline(always)]
+fn gather_entries(entries: &[[f32; 4]], ei: i32x8) -> [f32x8; 4] {
+    let ids = ei.to_array();
+    debug_assert!(ids.iter().all(|&i| i >= 0 && (i as usize) < entries.len()));
+    #[cfg(target_feature = "avx2")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: AVX2 is enabled at compile time; every lane reads the 16 bytes of
+        // entries[ei], inside `entries` (callers clamp ei). Gathers need no alignment.
+        unsafe {
+            let vi: __m256i = std::mem::transmute(ei);
+            let ptr = entries.as_ptr() as *const f64;
+            // Entry i is the 64-bit words 2i (t, r) and 2i + 1 (g, b).
+            let q = _mm256_slli_epi32::<1>(vi);
+            let halves = [_mm256_castsi256_si128(q), _mm256_extracti128_si256::<1>(q)];
+            let pair = |h: usize, off: i32| {
+                let i = _mm_add_epi32(halves[h], _mm_set1_epi32(off));
+                _mm256_castpd_ps(_mm256_i32gather_pd::<8>(ptr, i))
+            };
+            // Unzip [x0 y0 x1 y1 | x2 y2 x3 y3] and the next four lanes: the shuffle gives
+            // [x0 x1 x4 x5 | x2 x3 x6 x7], the permute puts the 64-bit quarters in order.
+            let unzip = |lo: __m256, hi: __m256| {
+                let even = _mm256_shuffle_ps::<0b10_00_10_00>(lo, hi);
+                let odd = _mm256_shuffle_ps::<0b11_01_11_01>(lo, hi);
+                let order = |v: __m256| {
+                    _mm256_castpd_ps(_mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_castps_pd(v)))
+                };
+                (order(even), order(odd))
+            };
+            let (t, r) = unzip(pair(0, 0), pair(1, 0));
+            let (g, b) = unzip(pair(0, 1), pair(1, 1));
+            [t, r, g, b].map(|v| std::mem::transmute::<__m256, f32x8>(v))
+        }
+    }
+    #[cfg(not(target_feature = "avx2"))]
+    {
+        let e = ids.map(|i| entries[i as usize]);
+        [0, 1, 2, 3].map(|ch| f32x8::from(std::array::from_fn::<f32, LANES, _>(|l| e[l][ch])))
+    }
 }
