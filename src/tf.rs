@@ -395,12 +395,10 @@ impl BasisTables {
         for e in &entries {
             opaque_prefix.push(opaque_prefix.last().unwrap() + (e[0] < 1.0) as u32);
         }
-        let channels = [0, 1, 2, 3].map(|c| entries.iter().map(|e| e[c]).collect());
         FrameTable {
             axis: self.axis,
             entries,
             opaque_prefix,
-            channels,
             depth: std::sync::OnceLock::new(),
         }
     }
@@ -448,8 +446,6 @@ pub struct FrameTable {
     pub entries: Vec<[f32; 4]>,
     /// Prefix counts of entries that attenuate (transmittance < 1).
     opaque_prefix: Vec<u32>,
-    /// The entries as four separate channels, for gathers in SIMD lanes.
-    pub channels: [Vec<f32>; 4],
     /// Range minima of each entry's optical depth per sample, as the renderer accumulates
     /// it, less a margin for float rounding (`min_sample_depth`). Built on first use: only
     /// POF culling asks, and a frame without it need not pay for a log and a sparse table.

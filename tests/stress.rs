@@ -110,10 +110,11 @@ fn float_volumes_with_huge_and_tiny_values_render() {
     );
     let img = render(&r, &cam, &[1.0], &frame(0.5, CasterKind::Simd));
     assert!(finite_and_bounded(&img));
-    // f32 bricks take the casters' wide path (integer stores the 16-bit one): same bound.
+    // f32 bricks take the casters' wide path (integer stores the 16-bit one): the same
+    // bits as the scalar caster.
     let scalar = render(&r, &cam, &[1.0], &frame(0.5, CasterKind::Scalar));
     assert!(
-        max_abs(&img, &scalar) <= 1e-4,
+        same_bits(&img, &scalar),
         "SIMD vs scalar on f32 bricks: {}",
         max_abs(&img, &scalar)
     );
