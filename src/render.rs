@@ -121,6 +121,8 @@ impl PlacedBrick {
 pub(crate) struct FrameContext<'a> {
     pub camera: &'a Camera,
     pub rays: Vec<VoxelRay>,
+    /// For orthographic cameras, a ray whose step and inverse step every ray shares.
+    pub shared_step: Option<VoxelRay>,
     pub table: FrameTable,
     pub delta: f32,
     pub bricks: Vec<PlacedBrick>,
@@ -229,10 +231,11 @@ impl Renderer {
                 spare.map(|(_, r)| r).unwrap_or_default(),
             ),
         };
-        raycast::fill_pixel_rays(camera, self.spacing, delta, &mut rays);
+        let shared_step = raycast::fill_pixel_rays(camera, self.spacing, delta, &mut rays);
         let ctx = FrameContext {
             camera,
             rays,
+            shared_step,
             table: self.tables.combine(k, delta),
             delta: delta as f32,
             bricks,

@@ -443,12 +443,14 @@ pub fn pixel_rays(camera: &Camera, spacing: DVec3, delta: f64) -> Vec<VoxelRay> 
 }
 
 /// `pixel_rays` into `rays`, reusing its memory (a frame's rays are ~10 MB at 512²).
+/// Returns the ray every ray shares its step and inverse step with, for orthographic
+/// cameras (its origin is pixel (0, 0)'s).
 pub(crate) fn fill_pixel_rays(
     camera: &Camera,
     spacing: DVec3,
     delta: f64,
     rays: &mut Vec<VoxelRay>,
-) {
+) -> Option<VoxelRay> {
     use rayon::prelude::*;
     let w = camera.width;
     let inv_spacing = spacing.recip();
@@ -482,6 +484,7 @@ pub(crate) fn fill_pixel_rays(
                 }
             }
         });
+    ortho.map(|(_, shared)| shared)
 }
 
 #[cfg(test)]
@@ -521,13 +524,19 @@ mod tests {
             (140.0, -100.0, Projection::Perspective { fov: 35.0 }),
         ] {
             let cam = Camera::new(t, p, proj, extent, 37, 23).unwrap();
-            let rays = pixel_rays(&cam, spacing, 0.5);
+            let mut rays = Vec::new();
+            let shared = fill_pixel_rays(&cam, spacing, 0.5, &mut rays);
+            assert_eq!(shared.is_some(), proj == Projection::Ortho);
             for j in 0..cam.height {
                 for i in 0..cam.width {
                     let want = VoxelRay::new(&cam.ray(i, j), spacing.recip(), 0.5);
                     let got = rays[j * cam.width + i];
                     let bits = |r: &VoxelRay| [r.o, r.s, r.inv].map(|v| v.map(f32::to_bits));
                     assert_eq!(bits(&got), bits(&want), "{proj:?} pixel ({i}, {j})");
+                    // The casters splat the shared step instead of reading each ray's.
+                    if let Some(sh) = shared {
+                        assert_eq!(bits(&sh)[1..], bits(&want)[1..], "shared step ({i}, {j})");
+                    }
                 }
             }
         }

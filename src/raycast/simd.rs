@@ -71,7 +71,7 @@ pub(crate) fn cast_rect(
     let occupied = mask.occupied;
     let (mut taken, mut stopped) = (0, 0);
     let mut cast = |packet: Packet, acc: &mut [PixelAcc]| {
-        taken += cast_packet(&ctx.rays, packet, acc, block, occupied.as_ref(), &lanes);
+        taken += cast_packet(ctx, packet, acc, block, occupied.as_ref(), &lanes);
         stopped += packet.accs.iter().filter(|&&a| acc[a].done()).count();
     };
     let mut i = r.x0;
@@ -140,7 +140,7 @@ struct Packet<'a> {
 /// Casts one packet (at most `PacketLanes::N` pixels still going) through `block`: their
 /// owned ranges at once, then the packet loop.
 fn cast_packet(
-    rays: &[VoxelRay],
+    ctx: &FrameContext,
     packet: Packet,
     acc: &mut [PixelAcc],
     block: &Sampler,
@@ -155,11 +155,16 @@ fn cast_packet(
     for (l, b) in base.iter_mut().enumerate().take(L::N) {
         *b = (packet.rays[if l < n { l } else { 0 }] * RAY) as i32;
     }
-    let floats: &[f32] = bytemuck::cast_slice(rays);
+    let floats: &[f32] = bytemuck::cast_slice(&ctx.rays);
     let at = |k: usize| L::gather(&floats[k..], &base[..L::N]);
     let mut live = [0f32; MAX_LANES];
     live[..n].fill(1.0);
-    let (o, st, inv) = ([0, 1, 2].map(at), [3, 4, 5].map(at), [6, 7, 8].map(at));
+    let o = [0, 1, 2].map(at);
+    // Orthographic rays share one step: splat it rather than gather it.
+    let (st, inv) = match &ctx.shared_step {
+        Some(r) => (r.s.map(L::splat), r.inv.map(L::splat)),
+        None => ([3, 4, 5].map(at), [6, 7, 8].map(at)),
+    };
     let want = L::from_lanes(&live[..L::N]).equal(L::splat(1.0));
     let (n_lo, n_hi) = owned_ranges(block, o, st, inv, want);
     // Samples outside the box of occupied macro cells are no-ops: cast only the part of each
