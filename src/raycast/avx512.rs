@@ -104,6 +104,7 @@ impl Lanes for F {
         // SAFETY: as above; 16 floats are read from `v`.
         F(unsafe { _mm512_loadu_ps(v.as_ptr()) })
     }
+    #[cfg(test)]
     #[inline(always)]
     fn to_lanes(self) -> [f32; 16] {
         let mut out = [0f32; 16];
@@ -386,35 +387,40 @@ impl<'a> BlockLanes16<'a> {
     }
 
     /// Composites a packet of rays through this block, one ray per lane, one sample per
-    /// step: lane l takes samples [from[l], to[l]) of the ray `o + n·s`, into
-    /// `acc[accs[l]]`, for the first `accs.len()` lanes. Each lane does the scalar caster's
-    /// operations in its order, so the result is the scalar caster's, bit for bit. Returns
-    /// the samples taken.
+    /// step: lane l owns samples [owned.0[l], owned.1[l]) of the ray `o + n·s` and steps
+    /// through [from[l], to[l]) of them (the rest are transparent), into `acc[accs[l]]`, for
+    /// the first `accs.len()` lanes. Each lane does the scalar caster's operations in its
+    /// order, so the result is the scalar caster's, bit for bit. Returns the samples taken
+    /// (as the scalar caster counts them) and the pixels that stopped.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn cast_packet(
         &self,
         o: [F; 3],
         s: [F; 3],
+        owned: (F, F),
         from: F,
         to: F,
         accs: &[usize],
         acc: &mut [PixelAcc],
-    ) -> u64 {
+    ) -> (u64, usize) {
         // SAFETY: this module is compiled only with AVX-512F enabled; every gather index is
         // clamped inside the block or the table, and every accumulator index is in `acc`.
-        unsafe { self.cast_packet_inner(o, s, from, to, accs, acc) }
+        unsafe { self.cast_packet_inner(o, s, owned, from, to, accs, acc) }
     }
 
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     unsafe fn cast_packet_inner(
         &self,
         o: [F; 3],
         s: [F; 3],
+        owned: (F, F),
         from: F,
         to: F,
         accs: &[usize],
         acc: &mut [PixelAcc],
-    ) -> u64 {
+    ) -> (u64, usize) {
         let one = _mm512_set1_ps(1.0);
         let stop = _mm512_set1_ps(TERMINATE_BELOW);
         let lanes = ((1u32 << accs.len()) - 1) as __mmask16;
@@ -497,8 +503,19 @@ impl<'a> BlockLanes16<'a> {
         for (ch, v) in rgb.into_iter().chain([t]).enumerate() {
             _mm512_mask_i32scatter_ps::<4>(base, lanes, channel(ch as i32), v);
         }
+        // Owned samples outside [from, to) count as taken: those before always, those after
+        // if the ray is still going (as the scalar caster, which steps through them).
+        let (n_lo, n_hi) = (owned.0 .0, owned.1 .0);
+        let owns = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(n_lo, n_hi) & lanes;
+        let stopped = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(t, stop) & lanes;
+        let before = _mm512_maskz_sub_ps(owns, from, n_lo);
+        let after = _mm512_maskz_sub_ps(owns & !stopped, n_hi, to);
         // Sample numbers are exact integers in f32 (below 2^24), and so are their sums.
-        _mm512_mask_reduce_add_ps(lanes, taken) as u64
+        let count = _mm512_add_ps(taken, _mm512_add_ps(before, after));
+        (
+            _mm512_mask_reduce_add_ps(lanes, count) as u64,
+            stopped.count_ones() as usize,
+        )
     }
 }
 

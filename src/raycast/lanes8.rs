@@ -140,18 +140,22 @@ impl<'a> BlockLanes8<'a> {
     }
 
     /// Composites a packet of rays through this block, one ray per lane, one sample per
-    /// step: lane l takes samples [from[l], to[l]) of the ray `o + n·s`, into
-    /// `acc[accs[l]]`, for the first `accs.len()` lanes. Returns the samples taken.
+    /// step: lane l owns samples [owned.0[l], owned.1[l]) of the ray `o + n·s` and steps
+    /// through [from[l], to[l]) of them (the rest are transparent), into `acc[accs[l]]`, for
+    /// the first `accs.len()` lanes. Returns the samples taken (as the scalar caster counts
+    /// them) and the pixels that stopped.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn cast_packet(
         &self,
         o: [f32x8; 3],
         s: [f32x8; 3],
+        owned: (f32x8, f32x8),
         from: f32x8,
         to: f32x8,
         accs: &[usize],
         acc: &mut [PixelAcc],
-    ) -> u64 {
+    ) -> (u64, usize) {
         let one = f32x8::ONE;
         let stop = f32x8::splat(TERMINATE_BELOW);
         let lanes = self.iota.cmp_lt(f32x8::splat(accs.len() as f32));
@@ -218,6 +222,14 @@ impl<'a> BlockLanes8<'a> {
             (fr, occupied, c) = next;
             going = inrange & !t.cmp_lt(stop);
         }
+        // Owned samples outside [from, to) count as taken: those before always, those after
+        // if the ray is still going (as the scalar caster, which steps through them).
+        let (n_lo, n_hi) = owned;
+        let owns = n_lo.cmp_lt(n_hi) & lanes;
+        let stopped = t.cmp_lt(stop) & lanes;
+        let before = owns.blend(from - n_lo, f32x8::ZERO);
+        let after = (owns & !stopped).blend(n_hi - to, f32x8::ZERO);
+        let stopped = stopped.move_mask().count_ones() as usize;
         let (rgb, t) = (rgb.map(|v| v.to_array()), t.to_array());
         for (l, &a) in accs.iter().enumerate() {
             acc[a] = PixelAcc {
@@ -226,7 +238,7 @@ impl<'a> BlockLanes8<'a> {
             };
         }
         // Sample numbers are exact integers in f32 (below 2^24), and so are their sums.
-        taken.reduce_add() as u64
+        ((taken + before + after).reduce_add() as u64, stopped)
     }
 }
 

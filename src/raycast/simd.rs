@@ -71,8 +71,9 @@ pub(crate) fn cast_rect(
     let occupied = mask.occupied;
     let (mut taken, mut stopped) = (0, 0);
     let mut cast = |packet: Packet, acc: &mut [PixelAcc]| {
-        taken += cast_packet(ctx, packet, acc, block, occupied.as_ref(), &lanes);
-        stopped += packet.accs.iter().filter(|&&a| acc[a].done()).count();
+        let (n, s) = cast_packet(ctx, packet, acc, block, occupied.as_ref(), &lanes);
+        taken += n;
+        stopped += s;
     };
     let mut i = r.x0;
     while i < r.x1 {
@@ -138,7 +139,8 @@ struct Packet<'a> {
 }
 
 /// Casts one packet (at most `PacketLanes::N` pixels still going) through `block`: their
-/// owned ranges at once, then the packet loop.
+/// owned ranges at once, then the packet loop. Returns the samples taken and the pixels
+/// that stopped.
 fn cast_packet(
     ctx: &FrameContext,
     packet: Packet,
@@ -146,7 +148,7 @@ fn cast_packet(
     block: &Sampler,
     occupied: Option<&([f32; 3], [f32; 3])>,
     lanes: &PacketBlock,
-) -> u64 {
+) -> (u64, usize) {
     type L = PacketLanes;
     // The packet's rays, gathered into lanes (idle lanes read lane 0's and take nothing).
     const RAY: usize = std::mem::size_of::<VoxelRay>() / 4;
@@ -179,18 +181,7 @@ fn cast_packet(
         }
         None => (n_lo, n_hi),
     };
-    let mut count = lanes.cast_packet(o, st, from, to, packet.accs, acc);
-    let (starts, ends) = (n_lo.to_lanes(), n_hi.to_lanes());
-    let (from, to) = (from.to_lanes(), to.to_lanes());
-    for l in 0..n {
-        if starts[l] < ends[l] {
-            count += (from[l] - starts[l]) as u64;
-            if !acc[packet.accs[l]].done() {
-                count += (ends[l] - to[l]) as u64;
-            }
-        }
-    }
-    count
+    lanes.cast_packet(o, st, (n_lo, n_hi), from, to, packet.accs, acc)
 }
 
 /// The lane operations of the packet set-up (`cast_packet`, `owned_ranges`,
@@ -211,7 +202,8 @@ pub(crate) trait Lanes:
     fn splat(v: f32) -> Self;
     /// The first `N` entries of `v`.
     fn from_lanes(v: &[f32]) -> Self;
-    /// The lanes, in the first `N` entries.
+    /// The lanes, in the first `N` entries (for tests: the casters keep lanes in vectors).
+    #[cfg(test)]
     fn to_lanes(self) -> [f32; MAX_LANES];
     /// `values[idx[l]]` in lane l; `idx` has `N` entries, each in bounds.
     fn gather(values: &[f32], idx: &[i32]) -> Self;
@@ -251,6 +243,7 @@ impl Lanes for f32x8 {
     fn from_lanes(v: &[f32]) -> f32x8 {
         f32x8::from(<[f32; LANES]>::try_from(&v[..LANES]).expect("8 lanes"))
     }
+    #[cfg(test)]
     #[inline(always)]
     fn to_lanes(self) -> [f32; MAX_LANES] {
         let mut out = [0f32; MAX_LANES];
