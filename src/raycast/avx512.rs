@@ -99,6 +99,13 @@ impl Lanes for F {
         F(unsafe { _mm512_set1_ps(v) })
     }
     #[inline(always)]
+    fn first(n: usize) -> F {
+        debug_assert!(n <= 16);
+        // SAFETY: as above.
+        unsafe { from_mask(((1u32 << n) - 1) as __mmask16) }
+    }
+    #[cfg(test)]
+    #[inline(always)]
     fn from_lanes(v: &[f32]) -> F {
         let v: &[f32; 16] = v[..16].try_into().expect("16 lanes");
         // SAFETY: as above; 16 floats are read from `v`.

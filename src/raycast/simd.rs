@@ -159,15 +159,13 @@ fn cast_packet(
     }
     let floats: &[f32] = bytemuck::cast_slice(&ctx.rays);
     let at = |k: usize| L::gather(&floats[k..], &base[..L::N]);
-    let mut live = [0f32; MAX_LANES];
-    live[..n].fill(1.0);
     let o = [0, 1, 2].map(at);
     // Orthographic rays share one step: splat it rather than gather it.
     let (st, inv) = match &ctx.shared_step {
         Some(r) => (r.s.map(L::splat), r.inv.map(L::splat)),
         None => ([3, 4, 5].map(at), [6, 7, 8].map(at)),
     };
-    let want = L::from_lanes(&live[..L::N]).equal(L::splat(1.0));
+    let want = L::first(n);
     let (n_lo, n_hi) = owned_ranges(block, o, st, inv, want);
     // Samples outside the box of occupied macro cells are no-ops: cast only the part of each
     // range inside it, and count the rest as taken (those before it always are; those after
@@ -200,7 +198,10 @@ pub(crate) trait Lanes:
     const N: usize;
     /// `v` in every lane.
     fn splat(v: f32) -> Self;
-    /// The first `N` entries of `v`.
+    /// The mask of the first `n` lanes (`n ≤ N`).
+    fn first(n: usize) -> Self;
+    /// The first `N` entries of `v` (for tests).
+    #[cfg(test)]
     fn from_lanes(v: &[f32]) -> Self;
     /// The lanes, in the first `N` entries (for tests: the casters keep lanes in vectors).
     #[cfg(test)]
@@ -239,6 +240,12 @@ impl Lanes for f32x8 {
     fn splat(v: f32) -> f32x8 {
         f32x8::splat(v)
     }
+    #[inline(always)]
+    fn first(n: usize) -> f32x8 {
+        let iota = f32x8::from([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]);
+        iota.cmp_lt(f32x8::splat(n as f32))
+    }
+    #[cfg(test)]
     #[inline(always)]
     fn from_lanes(v: &[f32]) -> f32x8 {
         f32x8::from(<[f32; LANES]>::try_from(&v[..LANES]).expect("8 lanes"))
