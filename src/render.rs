@@ -687,10 +687,12 @@ impl Tiles {
     }
 
     fn image(&self) -> Image {
-        let mut img = Image::new(self.width, self.height);
         let width = self.width;
+        let n = width * self.height;
+        // Written in place, not zeroed first: the tiles cover the image exactly.
+        let mut pixels: Vec<[f32; 4]> = Vec::with_capacity(n);
         // One band of tiles per chunk of TILE rows, filled in parallel.
-        img.pixels
+        pixels.spare_capacity_mut()[..n]
             .par_chunks_mut((width * TILE).max(1))
             .enumerate()
             .for_each(|(ty, band)| {
@@ -699,12 +701,18 @@ impl Tiles {
                     for (j, row) in t.acc.chunks_exact(w).enumerate() {
                         let out = &mut band[j * width + t.rect.x0..][..w];
                         for (p, a) in out.iter_mut().zip(row) {
-                            *p = [a.rgb[0], a.rgb[1], a.rgb[2], 1.0 - a.t];
+                            p.write([a.rgb[0], a.rgb[1], a.rgb[2], 1.0 - a.t]);
                         }
                     }
                 }
             });
-        img
+        // SAFETY: the tiles partition the image, so every one of the n pixels was written.
+        unsafe { pixels.set_len(n) };
+        Image {
+            width,
+            height: self.height,
+            pixels,
+        }
     }
 }
 
