@@ -40,7 +40,7 @@ pub(crate) fn covered_pixels(ctx: &FrameContext, b: &PlacedBrick) -> Vec<(usize,
     let mut out = Vec::new();
     for j in b.rect.y0..b.rect.y1 {
         for i in b.rect.x0..b.rect.x1 {
-            if chord(&ctx.rays[j * w + i], b, ctx.delta) > 0.0 {
+            if chord(&ctx.rays.get(j * w + i), b, ctx.delta) > 0.0 {
                 out.push((i, j));
             }
         }
@@ -96,7 +96,7 @@ pub(crate) fn pof_cull(
                 'scan: for j in by0..by1 {
                     for i in bx0..bx1 {
                         if buf[(j - y0) * tw + (i - x0)] < opaque
-                            && chord(&ctx.rays[j * w + i], b, ctx.delta) > 0.0
+                            && chord(&ctx.rays.get(j * w + i), b, ctx.delta) > 0.0
                         {
                             seen = true;
                             break 'scan;
@@ -117,7 +117,7 @@ pub(crate) fn pof_cull(
                         if *px >= opaque {
                             continue;
                         }
-                        let ray = &ctx.rays[j * w + i];
+                        let ray = &ctx.rays.get(j * w + i);
                         let c = chord(ray, b, ctx.delta);
                         let o = Vec3::from_array(ray.o) * sp;
                         *px += d.credit(o, Vec3::from_array(ray.s) * sp, c, ctx.delta);

@@ -8,7 +8,7 @@ use crate::cull::{self, Combine};
 use crate::error::{Error, Result};
 use crate::image::Image;
 use crate::pof::PofStore;
-use crate::raycast::{self, cast_scalar, PixelAcc, Sampler, VoxelRay};
+use crate::raycast::{self, cast_scalar, PixelAcc, Sampler};
 use crate::stats::FrameStats;
 use crate::tf::{BasisTables, FrameTable, TableAxis, TfFamily};
 use glam::DVec3;
@@ -81,7 +81,7 @@ pub struct Renderer {
     spacing: DVec3,
     /// The last frame's tiles and rays, reset and reused by the next frame of the same
     /// size (no fresh megabytes to zero and fault in every frame).
-    spare: Mutex<Option<(Tiles, Vec<raycast::VoxelRay>)>>,
+    spare: Mutex<Option<(Tiles, raycast::PixelRays)>>,
 }
 
 /// A brick placed for one frame.
@@ -120,9 +120,7 @@ impl PlacedBrick {
 /// What the frame pipeline shares between its stages.
 pub(crate) struct FrameContext<'a> {
     pub camera: &'a Camera,
-    pub rays: Vec<VoxelRay>,
-    /// For orthographic cameras, a ray whose step and inverse step every ray shares.
-    pub shared_step: Option<VoxelRay>,
+    pub rays: raycast::PixelRays,
     pub table: FrameTable,
     pub delta: f32,
     pub bricks: Vec<PlacedBrick>,
@@ -231,11 +229,10 @@ impl Renderer {
                 spare.map(|(_, r)| r).unwrap_or_default(),
             ),
         };
-        let shared_step = raycast::fill_pixel_rays(camera, self.spacing, delta, &mut rays);
+        rays.fill(camera, self.spacing, delta);
         let ctx = FrameContext {
             camera,
             rays,
-            shared_step,
             table: self.tables.combine(k, delta),
             delta: delta as f32,
             bricks,
@@ -731,7 +728,7 @@ fn cast_rect_scalar(
             if acc.done() {
                 continue;
             }
-            let ray = &ctx.rays[j * ctx.camera.width + i];
+            let ray = &ctx.rays.get(j * ctx.camera.width + i);
             let (n0, n1) = ray.sample_range(sampler.lo, sampler.hi);
             n += cast_scalar(ray, n0, n1, sampler, &ctx.table, ctx.shading.as_ref(), acc);
             stopped += usize::from(acc.done());

@@ -437,54 +437,101 @@ pub fn cast_scalar(
 
 /// The voxel-unit rays of every pixel of a camera, row by row.
 pub fn pixel_rays(camera: &Camera, spacing: DVec3, delta: f64) -> Vec<VoxelRay> {
-    let mut rays = Vec::new();
-    fill_pixel_rays(camera, spacing, delta, &mut rays);
-    rays
+    let mut rays = PixelRays::default();
+    rays.fill(camera, spacing, delta);
+    (0..camera.width * camera.height)
+        .map(|p| rays.get(p))
+        .collect()
 }
 
-/// `pixel_rays` into `rays`, reusing its memory (a frame's rays are ~10 MB at 512²).
-/// Returns the ray every ray shares its step and inverse step with, for orthographic
-/// cameras (its origin is pixel (0, 0)'s).
-pub(crate) fn fill_pixel_rays(
-    camera: &Camera,
-    spacing: DVec3,
-    delta: f64,
-    rays: &mut Vec<VoxelRay>,
-) -> Option<VoxelRay> {
-    use rayon::prelude::*;
-    let w = camera.width;
-    let inv_spacing = spacing.recip();
-    let (cols, rows) = camera.pixel_offsets();
-    // Orthographic rays share one direction (its step and inverse are computed once) and
-    // the column part of their origins.
-    let ortho = camera.ortho_columns(&cols).map(|c| {
-        let shared = VoxelRay::new(&camera.ray(0, 0), inv_spacing, delta);
-        (c, shared)
-    });
-    // Every element is overwritten below.
-    rays.resize(w * camera.height, VoxelRay::default());
-    rays.par_chunks_mut(w.max(1))
-        .enumerate()
-        .for_each(|(j, row)| match &ortho {
-            Some((columns, shared)) => {
-                let up = camera.up * rows[j];
-                for (r, &c) in row.iter_mut().zip(columns) {
-                    // camera.ray(i, j).origin, bit for bit.
-                    let o = (c + up) * inv_spacing;
-                    *r = VoxelRay {
-                        o: [o.x as f32, o.y as f32, o.z as f32],
-                        ..*shared
-                    };
-                }
+/// A frame's pixel rays, row by row, kept from frame to frame to reuse the memory.
+/// Orthographic rays share one step, so only their origins are stored: 12 bytes a pixel
+/// instead of 36, a third of the memory traffic to fill them and to gather them.
+#[derive(Default)]
+pub(crate) struct PixelRays {
+    /// Orthographic cameras: every ray's origin (the rest is `shared`'s).
+    origins: Vec<[f32; 3]>,
+    /// Perspective cameras: every ray.
+    rays: Vec<VoxelRay>,
+    /// Orthographic cameras: pixel (0, 0)'s ray, whose step and inverse step every ray has.
+    shared: Option<VoxelRay>,
+}
+
+impl PixelRays {
+    /// The rays of `camera`, bit for bit `VoxelRay::new(&camera.ray(i, j), …)`.
+    pub(crate) fn fill(&mut self, camera: &Camera, spacing: DVec3, delta: f64) {
+        use rayon::prelude::*;
+        let (w, n) = (camera.width.max(1), camera.width * camera.height);
+        let inv_spacing = spacing.recip();
+        let (cols, rows) = camera.pixel_offsets();
+        match camera.ortho_columns(&cols) {
+            // Orthographic rays share one direction (its step and inverse are computed
+            // once) and the column part of their origins.
+            Some(columns) => {
+                self.shared = Some(VoxelRay::new(&camera.ray(0, 0), inv_spacing, delta));
+                self.rays = Vec::new();
+                // Every element is overwritten below.
+                self.origins.resize(n, [0.0; 3]);
+                self.origins
+                    .par_chunks_mut(w)
+                    .enumerate()
+                    .for_each(|(j, row)| {
+                        let up = camera.up * rows[j];
+                        for (r, &c) in row.iter_mut().zip(&columns) {
+                            // camera.ray(i, j).origin, bit for bit.
+                            let o = (c + up) * inv_spacing;
+                            *r = [o.x as f32, o.y as f32, o.z as f32];
+                        }
+                    });
             }
             None => {
-                for (i, r) in row.iter_mut().enumerate() {
-                    // camera.ray(i, j), without recomputing the offsets per pixel.
-                    *r = VoxelRay::new(&camera.ray_screen(cols[i], rows[j]), inv_spacing, delta);
-                }
+                self.shared = None;
+                self.origins = Vec::new();
+                self.rays.resize(n, VoxelRay::default());
+                self.rays
+                    .par_chunks_mut(w)
+                    .enumerate()
+                    .for_each(|(j, row)| {
+                        for (i, r) in row.iter_mut().enumerate() {
+                            // camera.ray(i, j), without recomputing the offsets per pixel.
+                            *r = VoxelRay::new(
+                                &camera.ray_screen(cols[i], rows[j]),
+                                inv_spacing,
+                                delta,
+                            );
+                        }
+                    });
             }
-        });
-    ortho.map(|(_, shared)| shared)
+        }
+    }
+
+    /// The ray of pixel `p` (row-major).
+    #[inline]
+    pub(crate) fn get(&self, p: usize) -> VoxelRay {
+        match &self.shared {
+            Some(shared) => VoxelRay {
+                o: self.origins[p],
+                ..*shared
+            },
+            None => self.rays[p],
+        }
+    }
+
+    /// For orthographic cameras, a ray with the step and inverse step every ray has.
+    #[inline]
+    pub(crate) fn shared(&self) -> Option<&VoxelRay> {
+        self.shared.as_ref()
+    }
+
+    /// The stored floats, for gathers in lanes, and the floats per pixel: each pixel's
+    /// origin first, then (perspective only) its step and inverse step.
+    #[inline]
+    pub(crate) fn floats(&self) -> (&[f32], usize) {
+        match self.shared {
+            Some(_) => (bytemuck::cast_slice(&self.origins), 3),
+            None => (bytemuck::cast_slice(&self.rays), 9),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -524,13 +571,14 @@ mod tests {
             (140.0, -100.0, Projection::Perspective { fov: 35.0 }),
         ] {
             let cam = Camera::new(t, p, proj, extent, 37, 23).unwrap();
-            let mut rays = Vec::new();
-            let shared = fill_pixel_rays(&cam, spacing, 0.5, &mut rays);
+            let mut rays = PixelRays::default();
+            rays.fill(&cam, spacing, 0.5);
+            let shared = rays.shared().copied();
             assert_eq!(shared.is_some(), proj == Projection::Ortho);
             for j in 0..cam.height {
                 for i in 0..cam.width {
                     let want = VoxelRay::new(&cam.ray(i, j), spacing.recip(), 0.5);
-                    let got = rays[j * cam.width + i];
+                    let got = rays.get(j * cam.width + i);
                     let bits = |r: &VoxelRay| [r.o, r.s, r.inv].map(|v| v.map(f32::to_bits));
                     assert_eq!(bits(&got), bits(&want), "{proj:?} pixel ({i}, {j})");
                     // The casters splat the shared step instead of reading each ray's.

@@ -23,7 +23,7 @@
 //! same compositing and the same stop. Images are the scalar caster's, bit for bit; the
 //! conformance test in `tests/render.rs` checks that on real data.
 
-use super::{PixelAcc, Sampler, VoxelRay};
+use super::{PixelAcc, Sampler};
 use crate::camera::PixelRect;
 use crate::render::FrameContext;
 use wide::{f32x8, i32x8, CmpEq, CmpGe, CmpGt, CmpLe, CmpLt};
@@ -151,17 +151,16 @@ fn cast_packet(
 ) -> (u64, usize) {
     type L = PacketLanes;
     // The packet's rays, gathered into lanes (idle lanes read lane 0's and take nothing).
-    const RAY: usize = std::mem::size_of::<VoxelRay>() / 4;
+    let (floats, stride) = ctx.rays.floats();
     let n = packet.rays.len();
     let mut base = [0i32; MAX_LANES];
     for (l, b) in base.iter_mut().enumerate().take(L::N) {
-        *b = (packet.rays[if l < n { l } else { 0 }] * RAY) as i32;
+        *b = (packet.rays[if l < n { l } else { 0 }] * stride) as i32;
     }
-    let floats: &[f32] = bytemuck::cast_slice(&ctx.rays);
     let at = |k: usize| L::gather(&floats[k..], &base[..L::N]);
     let o = [0, 1, 2].map(at);
     // Orthographic rays share one step: splat it rather than gather it.
-    let (st, inv) = match &ctx.shared_step {
+    let (st, inv) = match ctx.rays.shared() {
         Some(r) => (r.s.map(L::splat), r.inv.map(L::splat)),
         None => ([3, 4, 5].map(at), [6, 7, 8].map(at)),
     };
@@ -446,6 +445,7 @@ pub(crate) fn gather(values: &[f32], idx: i32x8) -> f32x8 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::raycast::VoxelRay;
 
     /// A small xorshift generator: seeded, so failures reproduce.
     struct Rng(u64);
