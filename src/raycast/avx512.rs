@@ -274,17 +274,21 @@ impl<'a> BlockLanes16<'a> {
             0xFFFF
         } else {
             // The macro cell of the voxels each sample reads (see Sampler::occupied_cell).
-            let mut cell = zeroi;
-            for ax in 0..3 {
-                let c = _mm512_srav_epi32(
-                    _mm512_sub_epi32(ia[ax], self.apron),
-                    _mm512_set1_epi32(super::simd::MACRO_SHIFT),
-                );
-                let c = _mm512_min_epi32(_mm512_max_epi32(c, zeroi), self.cells_max);
-                cell = _mm512_add_epi32(cell, _mm512_mullo_epi32(c, self.cell_stride[ax]));
-            }
+            let shift = _mm512_set1_epi32(super::simd::MACRO_SHIFT);
+            let cells = ia.map(|i| _mm512_srav_epi32(_mm512_sub_epi32(i, self.apron), shift));
             match self.words {
                 Some([lo, hi]) => {
+                    // Bit x + 4y + 16z (`CastMask::bits`). A lane taking a sample reads voxels
+                    // of its own brick, so its cell is in range unclamped (as the scalar
+                    // caster's clamped one); other lanes' bits are masked off by the caller,
+                    // and nothing is read from memory here.
+                    let cell = _mm512_add_epi32(
+                        cells[0],
+                        _mm512_add_epi32(
+                            _mm512_slli_epi32::<2>(cells[1]),
+                            _mm512_slli_epi32::<4>(cells[2]),
+                        ),
+                    );
                     let low = _mm512_cmplt_epi32_mask(cell, _mm512_set1_epi32(32));
                     let word = _mm512_mask_blend_epi32(low, hi, lo);
                     let shift = _mm512_and_si512(cell, _mm512_set1_epi32(31));
@@ -293,6 +297,12 @@ impl<'a> BlockLanes16<'a> {
                     _mm512_test_epi32_mask(bit, bit)
                 }
                 None => {
+                    // Clamped: this gather reads memory for every lane.
+                    let mut cell = zeroi;
+                    for (c, stride) in cells.into_iter().zip(self.cell_stride) {
+                        let c = _mm512_min_epi32(_mm512_max_epi32(c, zeroi), self.cells_max);
+                        cell = _mm512_add_epi32(cell, _mm512_mullo_epi32(c, stride));
+                    }
                     let g = _mm512_i32gather_epi32::<4>(cell, self.block.occupied.as_ptr());
                     _mm512_test_epi32_mask(g, g)
                 }

@@ -84,20 +84,26 @@ impl<'a> BlockLanes8<'a> {
             return f32x8::splat(-1.0).cmp_lt(f32x8::ZERO);
         }
         // The macro cell of the voxels each sample reads (Sampler::occupied_cell).
-        let mut cell = i32x8::ZERO;
-        for ax in 0..3 {
-            let c = ((ia[ax] - self.apron) >> MACRO_SHIFT)
-                .max(i32x8::ZERO)
-                .min(self.cells_max);
-            cell += c * i32x8::splat(self.cell_stride[ax]);
-        }
+        let cells = ia.map(|i| (i - self.apron) >> MACRO_SHIFT);
         match self.words {
-            // One bit per cell in registers: a shift, not a gather.
+            // One bit per cell in registers: a shift, not a gather. Bit x + 4y + 16z
+            // (`CastMask::bits`); a lane taking a sample reads voxels of its own brick, so
+            // its cell is in range unclamped, and other lanes' bits are masked off.
             Some([lo, hi]) => {
+                let cell = cells[0] + (cells[1] << 2_i32) + (cells[2] << 4_i32);
                 let word = cell.cmp_lt(i32x8::splat(32)).blend(lo, hi);
-                bytemuck::cast(((word >> cell) & i32x8::splat(1)).cmp_eq(i32x8::splat(1)))
+                bytemuck::cast(
+                    ((word >> (cell & i32x8::splat(31))) & i32x8::splat(1)).cmp_eq(i32x8::splat(1)),
+                )
             }
-            None => bytemuck::cast(gather_i32(self.block.occupied, cell)),
+            // Clamped: this gather reads memory for every lane.
+            None => {
+                let mut cell = i32x8::ZERO;
+                for (c, stride) in cells.into_iter().zip(self.cell_stride) {
+                    cell += c.max(i32x8::ZERO).min(self.cells_max) * i32x8::splat(stride);
+                }
+                bytemuck::cast(gather_i32(self.block.occupied, cell))
+            }
         }
     }
 

@@ -34,7 +34,9 @@ pub const LANES: usize = 8;
 /// What the caster derives from a block's macro-cell mask, once per block and frame (not
 /// per tile rectangle it covers).
 pub(crate) struct CastMask {
-    /// The mask as 64 bits, for blocks of up to 64 macro cells (4³ for bricks of 16).
+    /// The mask as 64 bits, for blocks of at most 4 macro cells a side (bricks of up to 16):
+    /// cell (x, y, z) at bit x + 4y + 16z whatever the block's cell count, so the casters
+    /// find a cell's bit with shifts (`mask_bit`).
     bits: Option<u64>,
     /// The box of occupied macro cells (`occupied_box`).
     occupied: Option<([f32; 3], [f32; 3])>,
@@ -43,12 +45,12 @@ pub(crate) struct CastMask {
 impl CastMask {
     pub(crate) fn new(block: &Sampler) -> CastMask {
         CastMask {
-            bits: (block.occupied.len() <= 64).then(|| {
-                block
-                    .occupied
-                    .iter()
-                    .enumerate()
-                    .fold(0u64, |b, (k, &o)| b | (u64::from(o != 0) << k))
+            bits: (block.cells <= 4).then(|| {
+                let c = block.cells;
+                block.occupied.iter().enumerate().fold(0u64, |b, (k, &o)| {
+                    let (x, y, z) = (k % c, k / c % c, k / (c * c));
+                    b | (u64::from(o != 0) << (x + 4 * y + 16 * z))
+                })
             }),
             occupied: occupied_box(block),
         }
