@@ -4,7 +4,7 @@
 //! caster's operations in the scalar caster's order, so images are the scalar caster's,
 //! bit for bit.
 
-use super::simd::Lanes;
+use super::simd::{LaneRanges, Lanes};
 use super::{trilinear, PixelAcc, Sampler, Shading, VoxelData, TERMINATE_BELOW};
 use crate::tf::FrameTable;
 use std::arch::x86_64::*;
@@ -404,40 +404,38 @@ impl<'a> BlockLanes16<'a> {
     }
 
     /// Composites a packet of rays through this block, one ray per lane, one sample per
-    /// step: lane l owns samples [owned.0[l], owned.1[l]) of the ray `o + n·s` and steps
-    /// through [from[l], to[l]) of them (the rest are transparent), into `acc[accs[l]]`, for
-    /// the first `accs.len()` lanes. Each lane does the scalar caster's operations in its
+    /// step: lane l takes its `ranges` of the ray `o + n·s` into `acc[accs[l]]`, for the
+    /// first `accs.len()` lanes. Each lane does the scalar caster's operations in its
     /// order, so the result is the scalar caster's, bit for bit. Returns the samples taken
     /// (as the scalar caster counts them) and the pixels that stopped.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
     pub(crate) fn cast_packet(
         &self,
         o: [F; 3],
         s: [F; 3],
-        owned: (F, F),
-        from: F,
-        to: F,
+        ranges: LaneRanges<F>,
         accs: &[usize],
         acc: &mut [PixelAcc],
     ) -> (u64, usize) {
         // SAFETY: this module is compiled only with AVX-512F enabled; every gather index is
-        // clamped inside the block or the table, and every accumulator index is in `acc`.
-        unsafe { self.cast_packet_inner(o, s, owned, from, to, accs, acc) }
+        // clamped inside the block or the table (or masked off), and every accumulator
+        // index is in `acc`.
+        unsafe { self.cast_packet_unchecked(o, s, ranges, accs, acc) }
     }
 
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn cast_packet_inner(
+    unsafe fn cast_packet_unchecked(
         &self,
         o: [F; 3],
         s: [F; 3],
-        owned: (F, F),
-        from: F,
-        to: F,
+        ranges: LaneRanges<F>,
         accs: &[usize],
         acc: &mut [PixelAcc],
     ) -> (u64, usize) {
+        let LaneRanges {
+            owned,
+            cast: (from, to),
+        } = ranges;
         let one = _mm512_set1_ps(1.0);
         let stop = _mm512_set1_ps(TERMINATE_BELOW);
         let lanes = ((1u32 << accs.len()) - 1) as __mmask16;

@@ -3,7 +3,7 @@
 //! ray per lane, one sample of every ray per step. Each lane does the scalar caster's
 //! operations in the scalar caster's order, so images are the scalar caster's, bit for bit.
 
-use super::simd::{gather, MACRO_SHIFT};
+use super::simd::{gather, LaneRanges, MACRO_SHIFT};
 use super::{PixelAcc, Sampler, Shading, VoxelData, TERMINATE_BELOW};
 use crate::tf::FrameTable;
 use wide::{f32x8, i32x8, CmpEq, CmpLt};
@@ -146,22 +146,22 @@ impl<'a> BlockLanes8<'a> {
     }
 
     /// Composites a packet of rays through this block, one ray per lane, one sample per
-    /// step: lane l owns samples [owned.0[l], owned.1[l]) of the ray `o + n·s` and steps
-    /// through [from[l], to[l]) of them (the rest are transparent), into `acc[accs[l]]`, for
-    /// the first `accs.len()` lanes. Returns the samples taken (as the scalar caster counts
+    /// step: lane l takes its `ranges` of the ray `o + n·s` into `acc[accs[l]]`, for the
+    /// first `accs.len()` lanes. Returns the samples taken (as the scalar caster counts
     /// them) and the pixels that stopped.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
     pub(crate) fn cast_packet(
         &self,
         o: [f32x8; 3],
         s: [f32x8; 3],
-        owned: (f32x8, f32x8),
-        from: f32x8,
-        to: f32x8,
+        ranges: LaneRanges<f32x8>,
         accs: &[usize],
         acc: &mut [PixelAcc],
     ) -> (u64, usize) {
+        let LaneRanges {
+            owned,
+            cast: (from, to),
+        } = ranges;
         let one = f32x8::ONE;
         let stop = f32x8::splat(TERMINATE_BELOW);
         let lanes = self.iota.cmp_lt(f32x8::splat(accs.len() as f32));

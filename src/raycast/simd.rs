@@ -180,7 +180,20 @@ fn cast_packet(
         }
         None => (n_lo, n_hi),
     };
-    lanes.cast_packet(o, st, (n_lo, n_hi), from, to, packet.accs, acc)
+    let ranges = LaneRanges {
+        owned: (n_lo, n_hi),
+        cast: (from, to),
+    };
+    lanes.cast_packet(o, st, ranges, packet.accs, acc)
+}
+
+/// Each lane's samples through one block: those it owns, [owned.0, owned.1), and of
+/// those the ones it steps through, [cast.0, cast.1) (the rest lie outside the block's
+/// occupied cells, and are counted as taken without being stepped).
+#[derive(Clone, Copy)]
+pub(crate) struct LaneRanges<L> {
+    pub(crate) owned: (L, L),
+    pub(crate) cast: (L, L),
 }
 
 /// The lane operations of the packet set-up (`cast_packet`, `owned_ranges`,
