@@ -72,7 +72,8 @@ pub(crate) fn cast_rect(
     let lanes = PacketBlock::new(block, mask.bits, &ctx.table, ctx.shading.as_ref());
     let occupied = mask.occupied;
     let (mut taken, mut stopped) = (0, 0);
-    let mut cast = |packet: Packet, acc: &mut [PixelAcc]| {
+    let mut cast = |rays: &[usize], accs: &[usize], acc: &mut [PixelAcc]| {
+        let packet = Packet { rays, accs };
         let (n, s) = cast_packet(ctx, packet, acc, block, occupied.as_ref(), &lanes);
         taken += n;
         stopped += s;
@@ -89,26 +90,14 @@ pub(crate) fn cast_rect(
                     (ray_at[n], acc_at[n]) = (q * ctx.camera.width + c, a);
                     n += 1;
                     if n == PacketLanes::N {
-                        cast(
-                            Packet {
-                                rays: &ray_at[..n],
-                                accs: &acc_at[..n],
-                            },
-                            acc,
-                        );
+                        cast(&ray_at[..n], &acc_at[..n], acc);
                         n = 0;
                     }
                 }
             }
         }
         if n > 0 {
-            cast(
-                Packet {
-                    rays: &ray_at[..n],
-                    accs: &acc_at[..n],
-                },
-                acc,
-            );
+            cast(&ray_at[..n], &acc_at[..n], acc);
         }
         i += ncols;
     }
