@@ -36,7 +36,7 @@ pub const LANES: usize = 8;
 pub(crate) struct CastMask {
     /// The mask as 64 bits, for blocks of at most 4 macro cells a side (bricks of up to 16):
     /// cell (x, y, z) at bit x + 4y + 16z whatever the block's cell count, so the casters
-    /// find a cell's bit with shifts (`mask_bit`).
+    /// find a cell's bit with shifts.
     bits: Option<u64>,
     /// The box of occupied macro cells (`occupied_box`).
     occupied: Option<([f32; 3], [f32; 3])>,
