@@ -1,6 +1,8 @@
 //! Command-line flags (clap) and dispatch to the commands in `cmd/`.
 //!
 //! The flags are those of `../shared/CONTRACT.md`; additions are marked in their help.
+// The "[pofvol]" that marks an addition in `--help` is text, not a rustdoc link.
+#![allow(rustdoc::broken_intra_doc_links)]
 
 use crate::error::Result;
 use clap::{Args, Parser, Subcommand};

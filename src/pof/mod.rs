@@ -3,7 +3,7 @@
 //! sample view. Stored once per store and TF family, reused for every weighting kᵢ, since
 //! D' = Σ kᵢDᵢ is exact (equation 3 in optical depth).
 //!
-//! The one function culling calls is [`PofStore::depth`].
+//! The one function culling calls is [`PofStore::depths`].
 
 pub mod poly;
 pub mod precompute;
