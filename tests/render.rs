@@ -238,6 +238,35 @@ fn step_half_is_within_40_db_of_the_reference() {
     }
 }
 
+/// Bricks of 32 have 8³ macro cells: the casters test cells through the clamped gather
+/// path, not the 64-bit mask; bricks of 8 and 16 (above) take the mask. Both must give the
+/// scalar caster's bits, edge bricks included (dims not multiples of 32).
+#[test]
+fn simd_matches_scalar_with_bricks_of_32() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = analytic_store(dir.path(), [70, 45, 66], 32, blobs);
+    let tf = TfFamily::parse(BLOB_TF).unwrap();
+    let r = renderer(&store, &tf, None, 2);
+    for proj in [Projection::Ortho, Projection::Perspective { fov: 40.0 }] {
+        let cam = camera(&r, 65.0, 140.0, proj, 64, 48);
+        let run = |caster| {
+            r.render(&cam, &tf.weights, &settings(caster, CullMode::None, 0.5))
+                .unwrap()
+        };
+        let ((a, sa), (b, sb)) = (run(CasterKind::Scalar), run(CasterKind::Simd));
+        assert_eq!(sa.samples, sb.samples, "{proj:?}: sample counts");
+        assert!(
+            a.pixels.iter().any(|p| p[3] > 0.1),
+            "{proj:?}: the blobs must show"
+        );
+        assert!(
+            same_bits(&a, &b),
+            "{proj:?}: SIMD differs from scalar by {}",
+            max_abs(&a, &b)
+        );
+    }
+}
+
 #[test]
 fn shading_simd_matches_scalar_and_the_reference() {
     let dir = tempfile::tempdir().unwrap();
