@@ -185,8 +185,8 @@ fn simd_caster_matches_scalar_on_real_data() {
                 .unwrap()
         };
         let ((a, sa), (b, sb)) = (run(CasterKind::Scalar), run(CasterKind::Simd));
-        // The same samples: the SIMD caster's skipped spans and vectors count as taken
-        // exactly where the scalar caster takes them.
+        // The same samples: the samples the SIMD caster skips (outside the occupied box,
+        // or in transparent cells) count as taken exactly where the scalar caster takes them.
         assert_eq!(
             sa.samples, sb.samples,
             "{proj:?} ({t:.1}, {p:.1}): sample counts"

@@ -291,9 +291,8 @@ impl<'a> BlockLanes16<'a> {
                     );
                     let low = _mm512_cmplt_epi32_mask(cell, _mm512_set1_epi32(32));
                     let word = _mm512_mask_blend_epi32(low, hi, lo);
-                    let shift = _mm512_and_si512(cell, _mm512_set1_epi32(31));
-                    let bit =
-                        _mm512_and_si512(_mm512_srlv_epi32(word, shift), _mm512_set1_epi32(1));
+                    let at = _mm512_and_si512(cell, _mm512_set1_epi32(31));
+                    let bit = _mm512_and_si512(_mm512_srlv_epi32(word, at), _mm512_set1_epi32(1));
                     _mm512_test_epi32_mask(bit, bit)
                 }
                 None => {
@@ -495,7 +494,7 @@ impl<'a> BlockLanes16<'a> {
             let next = front(next_nf, next_inrange);
             if occupied != 0 {
                 let (e, grad) = self.entries(&c, &fr, occupied);
-                let c = match (self.shading, light) {
+                let colour = match (self.shading, light) {
                     (Some(sh), Some(light)) => {
                         let (f, sp) = shade(sh, grad.map(|g| g.0), light);
                         let hl = _mm512_mul_ps(_mm512_sub_ps(one, e[0]), sp);
@@ -505,7 +504,8 @@ impl<'a> BlockLanes16<'a> {
                 };
                 let take = occupied & going;
                 for ch in 0..3 {
-                    rgb[ch] = _mm512_mask_add_ps(rgb[ch], take, rgb[ch], _mm512_mul_ps(t, c[ch]));
+                    let add = _mm512_mul_ps(t, colour[ch]);
+                    rgb[ch] = _mm512_mask_add_ps(rgb[ch], take, rgb[ch], add);
                 }
                 t = _mm512_mask_mul_ps(t, take, t, e[0]);
             }

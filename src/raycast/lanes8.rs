@@ -3,7 +3,7 @@
 //! ray per lane, one sample of every ray per step. Each lane does the scalar caster's
 //! operations in the scalar caster's order, so images are the scalar caster's, bit for bit.
 
-use super::simd::{gather, LaneRanges, MACRO_SHIFT};
+use super::simd::{gather, LaneRanges, Lanes, MACRO_SHIFT};
 use super::{PixelAcc, Sampler, Shading, VoxelData, TERMINATE_BELOW};
 use crate::tf::FrameTable;
 use wide::{f32x8, i32x8, CmpEq, CmpLt};
@@ -25,7 +25,6 @@ pub(crate) struct BlockLanes8<'a> {
     cell_stride: [i32; 3],
     /// The macro-cell mask as two 32-bit words, where it fits in 64 bits.
     words: Option<[i32x8; 2]>,
-    iota: f32x8,
 }
 
 impl<'a> BlockLanes8<'a> {
@@ -58,7 +57,6 @@ impl<'a> BlockLanes8<'a> {
                     i32x8::splat((b >> 32) as u32 as i32),
                 ]
             }),
-            iota: f32x8::from(std::array::from_fn::<f32, LANES, _>(|k| k as f32)),
         }
     }
 
@@ -81,7 +79,7 @@ impl<'a> BlockLanes8<'a> {
     #[inline(always)]
     fn occupied(&self, ia: &[i32x8; 3]) -> f32x8 {
         if self.block.occupied.is_empty() {
-            return f32x8::splat(-1.0).cmp_lt(f32x8::ZERO);
+            return <f32x8 as Lanes>::first(LANES);
         }
         // The macro cell of the voxels each sample reads (Sampler::occupied_cell).
         let cells = ia.map(|i| (i - self.apron) >> MACRO_SHIFT);
@@ -164,7 +162,7 @@ impl<'a> BlockLanes8<'a> {
         } = ranges;
         let one = f32x8::ONE;
         let stop = f32x8::splat(TERMINATE_BELOW);
-        let lanes = self.iota.cmp_lt(f32x8::splat(accs.len() as f32));
+        let lanes = <f32x8 as Lanes>::first(accs.len());
         let mut state = [[0f32; LANES]; 4];
         for (l, &a) in accs.iter().enumerate() {
             let p = acc[a];
@@ -208,7 +206,7 @@ impl<'a> BlockLanes8<'a> {
             let next = front(next_nf, next_inrange);
             if occupied.any() {
                 let (e, grad) = self.entries(&c, &fr);
-                let c = match (self.shading, light) {
+                let colour = match (self.shading, light) {
                     (Some(sh), Some(light)) => {
                         let (f, sp) = shade_lanes(sh, grad, light);
                         let hl = (one - e[0]) * sp;
@@ -218,7 +216,7 @@ impl<'a> BlockLanes8<'a> {
                 };
                 let take = occupied & going;
                 for ch in 0..3 {
-                    rgb[ch] = take.blend(rgb[ch] + t * c[ch], rgb[ch]);
+                    rgb[ch] = take.blend(rgb[ch] + t * colour[ch], rgb[ch]);
                 }
                 t = take.blend(t * e[0], t);
             }

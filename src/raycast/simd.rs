@@ -34,9 +34,9 @@ pub const LANES: usize = 8;
 /// What the caster derives from a block's macro-cell mask, once per block and frame (not
 /// per tile rectangle it covers).
 pub(crate) struct CastMask {
-    /// The mask as 64 bits, for blocks of at most 4 macro cells a side (bricks of up to 16):
-    /// cell (x, y, z) at bit x + 4y + 16z whatever the block's cell count, so the casters
-    /// find a cell's bit with shifts.
+    /// The mask as 64 bits, for blocks that test cells and have at most 4 a side (bricks of
+    /// up to 16): cell (x, y, z) at bit x + 4y + 16z whatever the block's cell count, so the
+    /// casters find a cell's bit with shifts.
     bits: Option<u64>,
     /// The box of occupied macro cells (`occupied_box`).
     occupied: Option<([f32; 3], [f32; 3])>,
@@ -45,7 +45,7 @@ pub(crate) struct CastMask {
 impl CastMask {
     pub(crate) fn new(block: &Sampler) -> CastMask {
         CastMask {
-            bits: (block.cells <= 4).then(|| {
+            bits: (!block.occupied.is_empty() && block.cells <= 4).then(|| {
                 let c = block.cells;
                 block.occupied.iter().enumerate().fold(0u64, |b, (k, &o)| {
                     let (x, y, z) = (k % c, k / c % c, k / (c * c));
@@ -324,7 +324,7 @@ fn owned_ranges<L: Lanes>(block: &Sampler, o: [L; 3], s: [L; 3], inv: [L; 3], wa
     let (zero, one) = (L::splat(0.0), L::splat(1.0));
     let (mut n0, mut n1) = slab_samples(o, s, inv, block.lo, block.hi, want);
     let owns = |n: L| {
-        let mut m = L::splat(-1.0).less(zero);
+        let mut m = L::first(L::N);
         for a in 0..3 {
             let p = o[a] + n * s[a];
             let hi = L::splat(block.hi[a]);

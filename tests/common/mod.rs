@@ -136,7 +136,6 @@ pub const CTHEAD_TF: &str = r#"{ "bases": [
       "color":   [[1400, 1.0, 1.0, 0.95], [3272, 1.0, 1.0, 0.95]] } ],
   "weights": [1.0, 1.0] }"#;
 
-/// Max abs channel difference of two images (RGB and alpha).
 /// Whether two images are the same, bit for bit.
 pub fn same_bits(a: &pofvol::image::Image, b: &pofvol::image::Image) -> bool {
     a.pixels.len() == b.pixels.len()
@@ -146,6 +145,7 @@ pub fn same_bits(a: &pofvol::image::Image, b: &pofvol::image::Image) -> bool {
             .all(|(p, q)| p.map(f32::to_bits) == q.map(f32::to_bits))
 }
 
+/// Max abs channel difference of two images (RGB and alpha).
 pub fn max_abs(a: &pofvol::image::Image, b: &pofvol::image::Image) -> f32 {
     a.pixels
         .iter()
