@@ -105,7 +105,7 @@ pub(crate) fn cast_rect(
 }
 
 /// Width of the strips packets are cut from. Measured on CThead at (60°, 30°) with 16
-/// lanes: 4 columns against 8, 5% faster; against 2 or 16, 4% and 16% faster.
+/// lanes: 4 columns against 8, 5% faster; against 2 or 16, 3% and 14% faster.
 const PACKET_COLUMNS: usize = 4;
 
 /// Lanes of a packet, and the packet loop's per-block constants: 16 on AVX-512 builds,
