@@ -1,21 +1,33 @@
 //! pofvol: out-of-core volume rendering with visibility culling by plenoptic opacity
 //! functions (Gao, Huang, Shen, Kohl). See ARCHITECTURE.md for the frame pipeline.
+//!
+//! Modules from the bottom layer up (each imports only those before it): `error`, `stats`,
+//! `image`, `camera`, `synth`, `tf`, `simd`, `rays`, `sampler`, `composite`, `shading`,
+//! `order`, `pof`, `frame`, `cull`, `raycast`, `render`.
 
 // Numeric kernels index several arrays by the same axis or channel; iterators obscure that.
 #![allow(clippy::needless_range_loop)]
 
 pub mod camera;
-pub mod cli;
-pub mod cmd;
+pub mod composite;
 pub mod cull;
 pub mod error;
+pub mod frame;
 pub mod image;
 pub mod order;
 pub mod pof;
 pub mod raycast;
+pub mod rays;
 pub mod render;
+pub mod sampler;
+pub mod shading;
+pub mod simd;
 pub mod stats;
 pub mod synth;
 pub mod tf;
+
+// The command line (binary only) still lives here until it moves under src/main.rs.
+pub mod cli;
+pub mod cmd;
 
 pub use error::{Error, Result};

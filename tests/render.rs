@@ -104,7 +104,10 @@ fn bricked_image_equals_whole_volume_image() {
             let whole = whole_volume_image(&store, &tf, &tf.weights, &cam, 0.5);
             let lit = whole.pixels.iter().filter(|p| p[3] > 0.2).count();
             assert!(lit > 200, "the scene must show something ({lit} pixels)");
-            for caster in [CasterKind::Scalar, CasterKind::Simd] {
+            for caster in [CasterKind::Scalar]
+                .into_iter()
+                .chain(CasterKind::simd_widths())
+            {
                 let img = render(
                     &r,
                     &cam,
@@ -184,19 +187,23 @@ fn simd_caster_matches_scalar_on_real_data() {
             r.render(&cam, &tf.weights, &settings(caster, CullMode::None, 0.5))
                 .unwrap()
         };
-        let ((a, sa), (b, sb)) = (run(CasterKind::Scalar), run(CasterKind::Simd));
-        // The same samples: the samples the SIMD caster skips (outside the occupied box,
-        // or in transparent cells) count as taken exactly where the scalar caster takes them.
-        assert_eq!(
-            sa.samples, sb.samples,
-            "{proj:?} ({t:.1}, {p:.1}): sample counts"
-        );
-        // Each SIMD lane does the scalar caster's operations in its order: the same bits.
-        assert!(
-            same_bits(&a, &b),
-            "{proj:?} ({t:.1}, {p:.1}): SIMD differs from scalar by {}",
-            max_abs(&a, &b)
-        );
+        let (a, sa) = run(CasterKind::Scalar);
+        for simd in CasterKind::simd_widths() {
+            let (b, sb) = run(simd);
+            // The same samples: the samples the SIMD caster skips (outside the occupied
+            // box, or in transparent cells) count as taken exactly where the scalar caster
+            // takes them.
+            assert_eq!(
+                sa.samples, sb.samples,
+                "{proj:?} ({t:.1}, {p:.1}) {simd:?}: sample counts"
+            );
+            // Each SIMD lane does the scalar caster's operations in its order: the same bits.
+            assert!(
+                same_bits(&a, &b),
+                "{proj:?} ({t:.1}, {p:.1}): {simd:?} differs from scalar by {}",
+                max_abs(&a, &b)
+            );
+        }
     }
 }
 
@@ -253,17 +260,20 @@ fn simd_matches_scalar_with_bricks_of_32() {
             r.render(&cam, &tf.weights, &settings(caster, CullMode::None, 0.5))
                 .unwrap()
         };
-        let ((a, sa), (b, sb)) = (run(CasterKind::Scalar), run(CasterKind::Simd));
-        assert_eq!(sa.samples, sb.samples, "{proj:?}: sample counts");
+        let (a, sa) = run(CasterKind::Scalar);
         assert!(
             a.pixels.iter().any(|p| p[3] > 0.1),
             "{proj:?}: the blobs must show"
         );
-        assert!(
-            same_bits(&a, &b),
-            "{proj:?}: SIMD differs from scalar by {}",
-            max_abs(&a, &b)
-        );
+        for simd in CasterKind::simd_widths() {
+            let (b, sb) = run(simd);
+            assert_eq!(sa.samples, sb.samples, "{proj:?} {simd:?}: sample counts");
+            assert!(
+                same_bits(&a, &b),
+                "{proj:?}: {simd:?} differs from scalar by {}",
+                max_abs(&a, &b)
+            );
+        }
     }
 }
 
@@ -283,11 +293,14 @@ fn shading_simd_matches_scalar_and_the_reference() {
         };
         let a = render(&r, &cam, &tf.weights, &shaded(CasterKind::Simd));
         let b = render(&r, &cam, &tf.weights, &shaded(CasterKind::Scalar));
-        assert!(
-            same_bits(&a, &b),
-            "{proj:?}: SIMD vs scalar {}",
-            max_abs(&a, &b)
-        );
+        for simd in CasterKind::simd_widths() {
+            let a = render(&r, &cam, &tf.weights, &shaded(simd));
+            assert!(
+                same_bits(&a, &b),
+                "{proj:?}: {simd:?} vs scalar {}",
+                max_abs(&a, &b)
+            );
+        }
         let plain = render(
             &r,
             &cam,

@@ -39,11 +39,22 @@ fn opacities_next_to_one_stay_finite_and_transmittance_non_negative() {
         let r = renderer(&store, &tf, None, 2);
         for k in [1e-4, 1.0, 1e4] {
             let cam = camera(&r, 33.0, 71.0, Projection::Ortho, 40, 40);
-            for caster in [CasterKind::Simd, CasterKind::Scalar] {
+            for caster in [CasterKind::Scalar]
+                .into_iter()
+                .chain(CasterKind::simd_widths())
+            {
                 let img = render(&r, &cam, &[k], &frame(0.5, caster));
                 assert!(finite_and_bounded(&img), "a {a}, k {k}, {caster:?}");
                 // Alpha = 1 − T never exceeds 1, so T never went negative.
                 assert!(img.pixels.iter().all(|p| p[3] <= 1.0));
+                // And the volume was composited at all: with k ≥ 1 every ray through it
+                // is all but opaque (a black image would pass the bounds above).
+                let opaque = img.pixels.iter().filter(|p| p[3] > 0.9).count();
+                let seen = img.pixels.iter().filter(|p| p[3] > 0.0).count();
+                assert!(seen > 100, "a {a}, k {k}, {caster:?}: {seen} pixels show");
+                if k >= 1.0 {
+                    assert!(opaque > 100, "a {a}, k {k}, {caster:?}: {opaque} opaque");
+                }
             }
         }
     }
@@ -113,11 +124,14 @@ fn float_volumes_with_huge_and_tiny_values_render() {
     // f32 bricks take the casters' wide path (integer stores the 16-bit one): the same
     // bits as the scalar caster.
     let scalar = render(&r, &cam, &[1.0], &frame(0.5, CasterKind::Scalar));
-    assert!(
-        same_bits(&img, &scalar),
-        "SIMD vs scalar on f32 bricks: {}",
-        max_abs(&img, &scalar)
-    );
+    for simd in CasterKind::simd_widths() {
+        let img = render(&r, &cam, &[1.0], &frame(0.5, simd));
+        assert!(
+            same_bits(&img, &scalar),
+            "{simd:?} vs scalar on f32 bricks: {}",
+            max_abs(&img, &scalar)
+        );
+    }
     assert!(
         img.pixels.iter().any(|p| p[3] > 0.01),
         "1e-30 values sit at opacity 0.5 and must show"
@@ -144,14 +158,17 @@ fn axis_views_poles_and_brick_boundaries_match_the_scalar_caster_and_stay_finite
         for proj in [Projection::Ortho, Projection::Perspective { fov: 50.0 }] {
             // 33 px over the box: pixel rays fall on voxel and brick planes.
             let cam = camera(&r, t, p, proj, 33, 33);
-            let a = render(&r, &cam, &tf.weights, &frame(1.0, CasterKind::Simd));
             let b = render(&r, &cam, &tf.weights, &frame(1.0, CasterKind::Scalar));
-            assert!(finite_and_bounded(&a), "({t},{p}) {proj:?}");
-            assert!(
-                max_abs(&a, &b) < 1e-5,
-                "({t},{p}) {proj:?}: SIMD vs scalar {}",
-                max_abs(&a, &b)
-            );
+            let a = render(&r, &cam, &tf.weights, &frame(1.0, CasterKind::Simd));
+            for simd in CasterKind::simd_widths() {
+                let a = render(&r, &cam, &tf.weights, &frame(1.0, simd));
+                assert!(finite_and_bounded(&a), "({t},{p}) {proj:?} {simd:?}");
+                assert!(
+                    same_bits(&a, &b),
+                    "({t},{p}) {proj:?}: {simd:?} vs scalar {}",
+                    max_abs(&a, &b)
+                );
+            }
             assert!(
                 a.pixels.iter().any(|q| q[3] > 0.05),
                 "({t},{p}) {proj:?}: blank image"

@@ -18,7 +18,8 @@
 //!   the sub-footprint.
 
 use super::views::{footprint_uv, view_frame, ViewGrid};
-use crate::raycast::simd::gather;
+use crate::rays::slab;
+use crate::simd::wide8::gather;
 use crate::tf::BasisTables;
 pub use crate::tf::RangeMin;
 use glam::DVec3;
@@ -309,27 +310,6 @@ fn mirror_into(
             }
         }
     }
-}
-
-/// Ray–box intersection in world units; `None` if the ray misses.
-pub fn slab(origin: DVec3, dir: DVec3, lo: DVec3, hi: DVec3) -> Option<(f64, f64)> {
-    let mut t0 = f64::MIN;
-    let mut t1 = f64::MAX;
-    for a in 0..3 {
-        if dir[a].abs() < 1e-300 {
-            if origin[a] < lo[a] || origin[a] > hi[a] {
-                return None;
-            }
-            continue;
-        }
-        let (mut u, mut v) = ((lo[a] - origin[a]) / dir[a], (hi[a] - origin[a]) / dir[a]);
-        if u > v {
-            std::mem::swap(&mut u, &mut v);
-        }
-        t0 = t0.max(u);
-        t1 = t1.min(v);
-    }
-    (t1 > t0).then_some((t0, t1))
 }
 
 /// The lower-bound field of a brick, ready for slab-wise integration along each axis.

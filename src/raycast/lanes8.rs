@@ -1,15 +1,43 @@
-//! The SIMD caster's packet loop in 8 `wide::f32x8` lanes, for builds without AVX-512
-//! (`avx512.rs` has the same loop in 16 lanes): a packet of 8 rays through one brick, one
-//! ray per lane, one sample of every ray per step. Each lane does the scalar caster's
-//! operations in the scalar caster's order, so images are the scalar caster's, bit for bit.
+//! The SIMD caster's packet loop in 8 `wide::f32x8` lanes, compiled on every build
+//! (`lanes16.rs` has the same loop in 16 AVX-512 lanes): a packet of 8 rays through one
+//! brick, one ray per lane, one sample of every ray per step. Each lane does the scalar
+//! caster's operations in the scalar caster's order, so images are the scalar caster's, bit
+//! for bit.
 
-use super::simd::{gather, LaneRanges, Lanes, MACRO_SHIFT};
-use super::{PixelAcc, Sampler, Shading, VoxelData, TERMINATE_BELOW};
+use super::packet::{LaneRanges, PacketLoop};
+use crate::composite::{PixelAcc, TERMINATE_BELOW};
+use crate::sampler::{trilinear, Sampler, VoxelData, MACRO_SHIFT};
+use crate::shading::Shading;
+use crate::simd::wide8::{gather, gather_entries, gather_i32, gather_pair_u16, LANES};
+use crate::simd::Lanes;
 use crate::tf::FrameTable;
 use wide::{f32x8, i32x8, CmpEq, CmpLt};
 
-/// Lanes per vector.
-const LANES: usize = 8;
+impl PacketLoop for f32x8 {
+    type Block<'a> = BlockLanes8<'a>;
+
+    #[inline(always)]
+    fn block<'a>(
+        block: &'a Sampler<'a>,
+        bits: Option<u64>,
+        table: &'a FrameTable,
+        shading: Option<&'a Shading>,
+    ) -> BlockLanes8<'a> {
+        BlockLanes8::new(block, bits, table, shading)
+    }
+
+    #[inline(always)]
+    fn cast_packet(
+        block: &BlockLanes8<'_>,
+        o: [f32x8; 3],
+        s: [f32x8; 3],
+        ranges: LaneRanges<f32x8>,
+        accs: &[usize],
+        acc: &mut [PixelAcc],
+    ) -> (u64, usize) {
+        block.cast_packet(o, s, ranges, accs, acc)
+    }
+}
 
 /// What every ray through one block needs, splat once per block, for 8 lanes.
 pub(crate) struct BlockLanes8<'a> {
@@ -135,7 +163,7 @@ impl<'a> BlockLanes8<'a> {
     fn entries(&self, c: &[f32x8; 8], fr: &[f32x8; 3]) -> ([f32x8; 4], [f32x8; 3]) {
         // The same trilinear as the scalar caster, in lanes (the gradient is dropped by
         // the compiler when not shading).
-        let (value, grad) = super::trilinear(c, *fr);
+        let (value, grad) = trilinear(c, *fr);
         // Nearest table entry, as FrameTable::index; clamped to [0, len − 1] first.
         let [tlo, tscale, tmax] = self.table_axis;
         let u = ((value - tlo) * tscale).max(f32x8::ZERO).min(tmax) + f32x8::splat(0.5);
@@ -246,48 +274,9 @@ impl<'a> BlockLanes8<'a> {
     }
 }
 
-/// `values[idx[l]]` in every lane, for 32-bit integers: `gather` on their bits (a gather
-/// moves bits, it does no arithmetic).
-#[inline(always)]
-fn gather_i32(values: &[i32], idx: i32x8) -> i32x8 {
-    bytemuck::cast(gather(bytemuck::cast_slice(values), idx))
-}
-
-/// `(values[idx[l]], values[idx[l] + 1])` as floats in every lane, for 16-bit values: one
-/// 32-bit load per lane. Callers guarantee `idx[l] + 1` is in bounds; it is checked in debug
-/// builds.
-#[inline(always)]
-fn gather_pair_u16(values: &[u16], idx: i32x8) -> (f32x8, f32x8) {
-    let ids = idx.to_array();
-    debug_assert!(ids
-        .iter()
-        .all(|&i| i >= 0 && (i as usize + 1) < values.len()));
-    #[cfg(target_feature = "avx2")]
-    let w: i32x8 = {
-        use std::arch::x86_64::*;
-        // SAFETY: AVX2 is enabled at compile time; every lane reads 4 bytes at values[idx],
-        // inside `values` (callers keep idx + 1 in bounds). Gathers need no alignment.
-        unsafe {
-            let vi: __m256i = std::mem::transmute(idx);
-            std::mem::transmute::<__m256i, i32x8>(_mm256_i32gather_epi32::<2>(
-                values.as_ptr() as *const i32,
-                vi,
-            ))
-        }
-    };
-    #[cfg(not(target_feature = "avx2"))]
-    let w = i32x8::from(ids.map(|i| {
-        let i = i as usize;
-        values[i] as i32 | (values[i + 1] as i32) << 16
-    }));
-    let x0 = (w & i32x8::splat(0xFFFF)).round_float();
-    let x1 = ((w >> 16_i32) & i32x8::splat(0xFFFF)).round_float();
-    (x0, x1)
-}
-
 /// `Shading::light` in lanes: (colour factor, specular term).
 #[inline(always)]
-fn shade_lanes(sh: &super::Shading, g: [f32x8; 3], l: [f32x8; 3]) -> (f32x8, f32x8) {
+fn shade_lanes(sh: &Shading, g: [f32x8; 3], l: [f32x8; 3]) -> (f32x8, f32x8) {
     let n = [0, 1, 2].map(|a| g[a] * f32x8::splat(sh.inv_spacing[a]));
     let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
     let flat = len.cmp_lt(f32x8::splat(1e-12));
@@ -304,49 +293,4 @@ fn shade_lanes(sh: &super::Shading, g: [f32x8; 3], l: [f32x8; 3]) -> (f32x8, f32
     );
     let spec = flat.blend(f32x8::ZERO, f32x8::splat(sh.specular) * p);
     (factor, spec)
-}
-
-/// The table entries `entries[ei[l]]` (transmittance, r, g, b) as four channels. With AVX2,
-/// 64-bit gathers fetch (t, r) and (g, b) for 4 lanes each, half the loads of four 32-bit
-/// gathers, and the pairs are unzipped by shuffles. Callers clamp every index into the
-/// table; it is checked in debug builds.
-#[inline(always)]
-fn gather_entries(entries: &[[f32; 4]], ei: i32x8) -> [f32x8; 4] {
-    let ids = ei.to_array();
-    debug_assert!(ids.iter().all(|&i| i >= 0 && (i as usize) < entries.len()));
-    #[cfg(target_feature = "avx2")]
-    {
-        use std::arch::x86_64::*;
-        // SAFETY: AVX2 is enabled at compile time; every lane reads the 16 bytes of
-        // entries[ei], inside `entries` (callers clamp ei). Gathers need no alignment.
-        unsafe {
-            let vi: __m256i = std::mem::transmute(ei);
-            let ptr = entries.as_ptr() as *const f64;
-            // Entry i is the 64-bit words 2i (t, r) and 2i + 1 (g, b).
-            let q = _mm256_slli_epi32::<1>(vi);
-            let halves = [_mm256_castsi256_si128(q), _mm256_extracti128_si256::<1>(q)];
-            let pair = |h: usize, off: i32| {
-                let i = _mm_add_epi32(halves[h], _mm_set1_epi32(off));
-                _mm256_castpd_ps(_mm256_i32gather_pd::<8>(ptr, i))
-            };
-            // Unzip [x0 y0 x1 y1 | x2 y2 x3 y3] and the next four lanes: the shuffle gives
-            // [x0 x1 x4 x5 | x2 x3 x6 x7], the permute puts the 64-bit quarters in order.
-            let unzip = |lo: __m256, hi: __m256| {
-                let even = _mm256_shuffle_ps::<0b10_00_10_00>(lo, hi);
-                let odd = _mm256_shuffle_ps::<0b11_01_11_01>(lo, hi);
-                let order = |v: __m256| {
-                    _mm256_castpd_ps(_mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_castps_pd(v)))
-                };
-                (order(even), order(odd))
-            };
-            let (t, r) = unzip(pair(0, 0), pair(1, 0));
-            let (g, b) = unzip(pair(0, 1), pair(1, 1));
-            [t, r, g, b].map(|v| std::mem::transmute::<__m256, f32x8>(v))
-        }
-    }
-    #[cfg(not(target_feature = "avx2"))]
-    {
-        let e = ids.map(|i| entries[i as usize]);
-        [0, 1, 2, 3].map(|ch| f32x8::from(std::array::from_fn::<f32, LANES, _>(|l| e[l][ch])))
-    }
 }

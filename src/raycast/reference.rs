@@ -6,7 +6,7 @@
 use crate::camera::Camera;
 use crate::error::Result;
 use crate::image::Image;
-use crate::pof::precompute::slab;
+use crate::rays::slab;
 use crate::tf::{BasisTables, TableAxis, TfFamily};
 use glam::DVec3;
 use pofvol_bricks::Store;

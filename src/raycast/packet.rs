@@ -1,6 +1,7 @@
-//! The explicit-SIMD caster: packets of rays through one brick at a time, one ray per lane
-//! (16 AVX-512 lanes in `avx512.rs`, or 8 `wide::f32x8` lanes here where AVX-512 is not
-//! compiled in), one sample of every ray per step.
+//! The explicit-SIMD caster: packets of rays through one brick at a time, one ray per lane,
+//! one sample of every ray per step, at either width: 8 `wide::f32x8` lanes (`lanes8.rs`,
+//! every build) or 16 AVX-512 lanes (`lanes16.rs`, builds with `avx512f`). The set-up here
+//! is written once over [`Lanes`]; each width's packet loop implements `PacketLoop`.
 //!
 //! - A packet is the next pixels still going in a strip 4 columns wide (4 × 4 pixels with
 //!   16 lanes, 4 × 2 with 8 where none have stopped): neighbouring rays enter and leave a
@@ -23,13 +24,39 @@
 //! same compositing and the same stop. Images are the scalar caster's, bit for bit; the
 //! conformance test in `tests/render.rs` checks that on real data.
 
-use super::{PixelAcc, Sampler};
 use crate::camera::PixelRect;
-use crate::render::FrameContext;
-use wide::{f32x8, i32x8, CmpEq, CmpGe, CmpGt, CmpLe, CmpLt};
+use crate::composite::PixelAcc;
+use crate::frame::FrameContext;
+use crate::sampler::Sampler;
+use crate::shading::Shading;
+use crate::simd::{Lanes, MAX_LANES};
+use crate::tf::FrameTable;
 
-/// Lanes of the `wide` vectors.
-pub const LANES: usize = 8;
+/// One width's packet loop: the per-block constants, splat once per block, and the loop
+/// that composites a packet through the block (`lanes8.rs`, `lanes16.rs`).
+pub(crate) trait PacketLoop: Lanes {
+    /// What every ray through one block needs, in this width's registers.
+    type Block<'a>;
+    /// The constants for `block`; `bits` is its macro-cell mask, where it fits in 64 bits.
+    fn block<'a>(
+        block: &'a Sampler<'a>,
+        bits: Option<u64>,
+        table: &'a FrameTable,
+        shading: Option<&'a Shading>,
+    ) -> Self::Block<'a>;
+    /// Composites a packet of rays through the block, one ray per lane, one sample per
+    /// step: lane l takes its `ranges` of the ray `o + n·s` into `acc[accs[l]]`, for the
+    /// first `accs.len()` lanes. Returns the samples taken (as the scalar caster counts
+    /// them) and the pixels that stopped.
+    fn cast_packet(
+        block: &Self::Block<'_>,
+        o: [Self; 3],
+        s: [Self; 3],
+        ranges: LaneRanges<Self>,
+        accs: &[usize],
+        acc: &mut [PixelAcc],
+    ) -> (u64, usize);
+}
 
 /// What the caster derives from a block's macro-cell mask, once per block and frame (not
 /// per tile rectangle it covers).
@@ -60,7 +87,7 @@ impl CastMask {
 /// Casts the pixels of `r` (inside tile `tile`, whose accumulators are `acc`) through one
 /// block (`mask` is its `CastMask`), a packet at a time. Returns the samples taken and the
 /// pixels that stopped (early termination) on this block.
-pub(crate) fn cast_rect(
+pub(crate) fn cast_rect<L: PacketLoop>(
     ctx: &FrameContext,
     acc: &mut [PixelAcc],
     tile: PixelRect,
@@ -69,12 +96,12 @@ pub(crate) fn cast_rect(
     mask: &CastMask,
 ) -> (u64, usize) {
     let w = tile.x1 - tile.x0;
-    let lanes = PacketBlock::new(block, mask.bits, &ctx.table, ctx.shading.as_ref());
+    let lanes = L::block(block, mask.bits, &ctx.table, ctx.shading.as_ref());
     let occupied = mask.occupied;
     let (mut taken, mut stopped) = (0, 0);
     let mut cast = |rays: &[usize], accs: &[usize], acc: &mut [PixelAcc]| {
         let packet = Packet { rays, accs };
-        let (n, s) = cast_packet(ctx, packet, acc, block, occupied.as_ref(), &lanes);
+        let (n, s) = cast_packet::<L>(ctx, packet, acc, block, occupied.as_ref(), &lanes);
         taken += n;
         stopped += s;
     };
@@ -89,7 +116,7 @@ pub(crate) fn cast_rect(
                 if !acc[a].done() {
                     (ray_at[n], acc_at[n]) = (q * ctx.camera.width + c, a);
                     n += 1;
-                    if n == PacketLanes::N {
+                    if n == L::N {
                         cast(&ray_at[..n], &acc_at[..n], acc);
                         n = 0;
                     }
@@ -108,19 +135,6 @@ pub(crate) fn cast_rect(
 /// lanes: 4 columns against 8, 5% faster; against 2 or 16, 3% and 14% faster.
 const PACKET_COLUMNS: usize = 4;
 
-/// Lanes of a packet, and the packet loop's per-block constants: 16 on AVX-512 builds,
-/// else 8.
-#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-type PacketLanes = super::avx512::F;
-#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-type PacketBlock<'a> = super::avx512::BlockLanes16<'a>;
-#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
-type PacketLanes = f32x8;
-#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
-type PacketBlock<'a> = super::lanes8::BlockLanes8<'a>;
-/// Most lanes any `Lanes` type has.
-const MAX_LANES: usize = 16;
-
 /// The pixels of one packet: each lane's index into the frame's rays and into the tile's
 /// accumulators.
 #[derive(Clone, Copy)]
@@ -129,18 +143,17 @@ struct Packet<'a> {
     accs: &'a [usize],
 }
 
-/// Casts one packet (at most `PacketLanes::N` pixels still going) through `block`: their
-/// owned ranges at once, then the packet loop. Returns the samples taken and the pixels
-/// that stopped.
-fn cast_packet(
+/// Casts one packet (at most `L::N` pixels still going) through `block`: their owned
+/// ranges at once, then the packet loop. Returns the samples taken and the pixels that
+/// stopped.
+fn cast_packet<L: PacketLoop>(
     ctx: &FrameContext,
     packet: Packet,
     acc: &mut [PixelAcc],
     block: &Sampler,
     occupied: Option<&([f32; 3], [f32; 3])>,
-    lanes: &PacketBlock,
+    lanes: &L::Block<'_>,
 ) -> (u64, usize) {
-    type L = PacketLanes;
     // The packet's rays, gathered into lanes (idle lanes read lane 0's and take nothing).
     let (floats, stride) = ctx.rays.floats();
     let n = packet.rays.len();
@@ -173,7 +186,7 @@ fn cast_packet(
         owned: (n_lo, n_hi),
         cast: (from, to),
     };
-    lanes.cast_packet(o, st, ranges, packet.accs, acc)
+    L::cast_packet(lanes, o, st, ranges, packet.accs, acc)
 }
 
 /// Each lane's samples through one block: those it owns, [owned.0, owned.1), and of
@@ -183,134 +196,6 @@ fn cast_packet(
 pub(crate) struct LaneRanges<L> {
     pub(crate) owned: (L, L),
     pub(crate) cast: (L, L),
-}
-
-/// The lane operations of the packet set-up (`cast_packet`, `owned_ranges`,
-/// `slab_samples`): `wide::f32x8`, and 16 AVX-512 lanes (`avx512::F`). A mask is a vector
-/// whose lanes are all ones or all zeros, as in `wide`.
-pub(crate) trait Lanes:
-    Copy
-    + std::ops::Add<Output = Self>
-    + std::ops::Sub<Output = Self>
-    + std::ops::Mul<Output = Self>
-    + std::ops::BitAnd<Output = Self>
-    + std::ops::BitOr<Output = Self>
-    + std::ops::Not<Output = Self>
-{
-    /// Lanes per vector (at most `MAX_LANES`).
-    const N: usize;
-    /// `v` in every lane.
-    fn splat(v: f32) -> Self;
-    /// The mask of the first `n` lanes (`n ≤ N`).
-    fn first(n: usize) -> Self;
-    /// The first `N` entries of `v` (for tests).
-    #[cfg(test)]
-    fn from_lanes(v: &[f32]) -> Self;
-    /// The lanes, in the first `N` entries (for tests: the casters keep lanes in vectors).
-    #[cfg(test)]
-    fn to_lanes(self) -> [f32; MAX_LANES];
-    /// `values[idx[l]]` in lane l; `idx` has `N` entries, each in bounds.
-    fn gather(values: &[f32], idx: &[i32]) -> Self;
-    /// The mask of lanes where `self < o` (ordered: false for NaN), as are the other
-    /// comparisons.
-    fn less(self, o: Self) -> Self;
-    /// `self <= o`.
-    fn less_eq(self, o: Self) -> Self;
-    /// `self >= o`.
-    fn greater_eq(self, o: Self) -> Self;
-    /// `self > o`.
-    fn greater(self, o: Self) -> Self;
-    /// `self == o`.
-    fn equal(self, o: Self) -> Self;
-    /// `t` where this mask is set, else `f`.
-    fn blend(self, t: Self, f: Self) -> Self;
-    /// Lane-wise maximum. Which operand a NaN lane yields may differ between the widths;
-    /// no caller keeps such a lane (`slab_samples` blends flat rays' NaNs out).
-    fn max(self, o: Self) -> Self;
-    /// Lane-wise minimum.
-    fn min(self, o: Self) -> Self;
-    /// Rounded up to an integer.
-    fn ceil(self) -> Self;
-    /// Rounded down to an integer.
-    fn floor(self) -> Self;
-    /// Whether no lane of this mask is set.
-    fn none(self) -> bool;
-}
-
-impl Lanes for f32x8 {
-    const N: usize = LANES;
-    #[inline(always)]
-    fn splat(v: f32) -> f32x8 {
-        f32x8::splat(v)
-    }
-    #[inline(always)]
-    fn first(n: usize) -> f32x8 {
-        let iota = f32x8::from([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]);
-        iota.cmp_lt(f32x8::splat(n as f32))
-    }
-    #[cfg(test)]
-    #[inline(always)]
-    fn from_lanes(v: &[f32]) -> f32x8 {
-        f32x8::from(<[f32; LANES]>::try_from(&v[..LANES]).expect("8 lanes"))
-    }
-    #[cfg(test)]
-    #[inline(always)]
-    fn to_lanes(self) -> [f32; MAX_LANES] {
-        let mut out = [0f32; MAX_LANES];
-        out[..LANES].copy_from_slice(&self.to_array());
-        out
-    }
-    #[inline(always)]
-    fn gather(values: &[f32], idx: &[i32]) -> f32x8 {
-        gather(
-            values,
-            i32x8::from(<[i32; LANES]>::try_from(&idx[..LANES]).expect("8 lanes")),
-        )
-    }
-    #[inline(always)]
-    fn less(self, o: f32x8) -> f32x8 {
-        CmpLt::cmp_lt(self, o)
-    }
-    #[inline(always)]
-    fn less_eq(self, o: f32x8) -> f32x8 {
-        CmpLe::cmp_le(self, o)
-    }
-    #[inline(always)]
-    fn greater_eq(self, o: f32x8) -> f32x8 {
-        CmpGe::cmp_ge(self, o)
-    }
-    #[inline(always)]
-    fn greater(self, o: f32x8) -> f32x8 {
-        CmpGt::cmp_gt(self, o)
-    }
-    #[inline(always)]
-    fn equal(self, o: f32x8) -> f32x8 {
-        CmpEq::cmp_eq(self, o)
-    }
-    #[inline(always)]
-    fn blend(self, t: f32x8, f: f32x8) -> f32x8 {
-        f32x8::blend(self, t, f)
-    }
-    #[inline(always)]
-    fn max(self, o: f32x8) -> f32x8 {
-        f32x8::max(self, o)
-    }
-    #[inline(always)]
-    fn min(self, o: f32x8) -> f32x8 {
-        f32x8::min(self, o)
-    }
-    #[inline(always)]
-    fn ceil(self) -> f32x8 {
-        f32x8::ceil(self)
-    }
-    #[inline(always)]
-    fn floor(self) -> f32x8 {
-        f32x8::floor(self)
-    }
-    #[inline(always)]
-    fn none(self) -> bool {
-        f32x8::none(self)
-    }
 }
 
 /// Each lane's owned samples [n_lo, n_hi) of `block`, exactly (empty where `want` is
@@ -419,37 +304,10 @@ fn occupied_box(block: &Sampler) -> Option<([f32; 3], [f32; 3])> {
     ))
 }
 
-/// log2 of `pofvol_bricks::MACRO`: a voxel index becomes a macro-cell index by a shift.
-pub(crate) const MACRO_SHIFT: i32 = pofvol_bricks::MACRO.trailing_zeros() as i32;
-const _: () = assert!(pofvol_bricks::MACRO.is_power_of_two());
-
-/// `values[idx[l]]` in every lane. Callers guarantee every index is in bounds; it is checked
-/// in debug builds.
-#[inline(always)]
-pub(crate) fn gather(values: &[f32], idx: i32x8) -> f32x8 {
-    let ids = idx.to_array();
-    debug_assert!(ids.iter().all(|&i| i >= 0 && (i as usize) < values.len()));
-    #[cfg(target_feature = "avx2")]
-    {
-        use std::arch::x86_64::*;
-        // SAFETY: AVX2 is enabled at compile time; all indices are in bounds (callers clamp
-        // them), so every lane reads inside `values`.
-        unsafe {
-            let vi: __m256i = std::mem::transmute(idx);
-            std::mem::transmute(_mm256_i32gather_ps::<4>(values.as_ptr(), vi))
-        }
-    }
-    #[cfg(not(target_feature = "avx2"))]
-    {
-        // SAFETY: all indices are in bounds (callers clamp them).
-        f32x8::from(ids.map(|i| unsafe { *values.get_unchecked(i as usize) }))
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::raycast::VoxelRay;
+    use crate::rays::VoxelRay;
 
     /// A small xorshift generator: seeded, so failures reproduce.
     struct Rng(u64);
@@ -465,9 +323,9 @@ mod tests {
 
     #[test]
     fn lane_ranges_equal_the_scalar_owned_samples() {
-        check_lane_ranges::<f32x8>();
+        check_lane_ranges::<wide::f32x8>();
         #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-        check_lane_ranges::<super::super::avx512::F>();
+        check_lane_ranges::<crate::simd::avx512::F>();
     }
 
     /// `owned_ranges` in `L`'s lanes against `Sampler::owned_samples`, on seeded rays.
@@ -477,7 +335,7 @@ mod tests {
         for case in 0..2000 {
             let hi_inclusive = [case % 2 == 0, case % 3 == 0, case % 5 == 0];
             let block = Sampler {
-                data: super::super::VoxelData::Wide(&data),
+                data: crate::sampler::VoxelData::Wide(&data),
                 size: [18; 3],
                 base: [15.0; 3],
                 lo: [16.0; 3],

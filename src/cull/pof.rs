@@ -4,49 +4,13 @@
 //! for. It reads POFs only: no voxel, no payload is touched. Screen tiles run in parallel;
 //! each pixel's decisions depend only on that pixel, so the result equals the sequential pass.
 
-pub use crate::pof::Combine;
-use crate::pof::{BrickBound, PofStore};
-use crate::raycast::VoxelRay;
-use crate::render::{FrameContext, PlacedBrick};
+use crate::frame::FrameContext;
+use crate::pof::{BrickBound, Combine, PofStore};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
 /// Tile edge of the culling pass.
 const CULL_TILE: usize = 64;
-
-/// The world length of `ray`'s chord through brick `b`'s owned box (0 if it misses).
-fn chord(ray: &VoxelRay, b: &PlacedBrick, delta: f32) -> f32 {
-    let mut t0 = f32::MIN;
-    let mut t1 = f32::MAX;
-    for a in 0..3 {
-        let (o, s) = (ray.o[a], ray.s[a]);
-        if s == 0.0 {
-            if o < b.lo[a] || o > b.hi[a] {
-                return 0.0;
-            }
-            continue;
-        }
-        let inv = ray.inv[a];
-        let (u, v) = ((b.lo[a] - o) * inv, (b.hi[a] - o) * inv);
-        t0 = t0.max(u.min(v));
-        t1 = t1.min(u.max(v));
-    }
-    ((t1 - t0) * delta).max(0.0)
-}
-
-/// The pixels whose ray crosses brick `b` (its footprint, tight).
-pub(crate) fn covered_pixels(ctx: &FrameContext, b: &PlacedBrick) -> Vec<(usize, usize)> {
-    let w = ctx.camera.width;
-    let mut out = Vec::new();
-    for j in b.rect.y0..b.rect.y1 {
-        for i in b.rect.x0..b.rect.x1 {
-            if chord(&ctx.rays.get(j * w + i), b, ctx.delta) > 0.0 {
-                out.push((i, j));
-            }
-        }
-    }
-    out
-}
 
 /// Indices (into `ctx.bricks`) of the bricks POF culling keeps, in visibility order.
 pub(crate) fn pof_cull(
@@ -77,7 +41,7 @@ pub(crate) fn pof_cull(
         .collect();
     let flags: Vec<Vec<bool>> = tiles
         .par_iter()
-        // One task per tile: their costs differ widely (see `Tiles::cast`).
+        // One task per tile: their costs differ widely (see `render::tiles`).
         .with_max_len(1)
         .map(|&(tx, ty)| {
             let (x0, y0) = (tx * CULL_TILE, ty * CULL_TILE);
@@ -96,7 +60,7 @@ pub(crate) fn pof_cull(
                 'scan: for j in by0..by1 {
                     for i in bx0..bx1 {
                         if buf[(j - y0) * tw + (i - x0)] < opaque
-                            && chord(&ctx.rays.get(j * w + i), b, ctx.delta) > 0.0
+                            && ctx.rays.get(j * w + i).chord(b.lo, b.hi, ctx.delta) > 0.0
                         {
                             seen = true;
                             break 'scan;
@@ -118,7 +82,7 @@ pub(crate) fn pof_cull(
                             continue;
                         }
                         let ray = &ctx.rays.get(j * w + i);
-                        let c = chord(ray, b, ctx.delta);
+                        let c = ray.chord(b.lo, b.hi, ctx.delta);
                         let o = Vec3::from_array(ray.o) * sp;
                         *px += d.credit(o, Vec3::from_array(ray.s) * sp, c, ctx.delta);
                     }

@@ -1,0 +1,149 @@
+//! What the frame's stages share: the settings of a frame, the bricks placed on screen and
+//! the frame context (camera, pixel rays, the frame's table, shading) that every stage after
+//! placement reads. The stages, in order: order (`order`) → cull (`cull`) → page in
+//! (`render::paging`) → cast (`raycast`, per screen tile in `render::tiles`) → composite
+//! (`render::tiles`). Each stage takes a `FrameContext` and imports nothing above it.
+
+use crate::camera::{Camera, PixelRect};
+use crate::pof::Combine;
+use crate::rays::PixelRays;
+use crate::sampler::{Sampler, VoxelData};
+use crate::shading::Shading;
+use crate::tf::FrameTable;
+use pofvol_bricks::Brick;
+
+/// Which bricks a frame culls.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CullMode {
+    /// Render every non-empty brick.
+    None,
+    /// Cull with the precomputed POFs (default when they exist).
+    Pof,
+    /// The sequential oracle: cull on the real composited image.
+    Exact,
+}
+
+/// Which caster samples the bricks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CasterKind {
+    /// Explicit SIMD at the widest width built: [`CasterKind::Simd16`] where AVX-512 is
+    /// compiled in, else [`CasterKind::Simd8`] (default).
+    Simd,
+    /// Explicit SIMD, 8 `wide` lanes (every build).
+    Simd8,
+    /// Explicit SIMD, 16 AVX-512 lanes (builds with `avx512f` only; elsewhere a frame
+    /// refuses it).
+    Simd16,
+    /// One ray at a time (the conformance reference for the SIMD caster).
+    Scalar,
+}
+
+impl CasterKind {
+    /// Whether this build has the caster (only `Simd16` may be missing).
+    pub const fn is_built(self) -> bool {
+        match self {
+            CasterKind::Simd16 => cfg!(all(target_arch = "x86_64", target_feature = "avx512f")),
+            _ => true,
+        }
+    }
+
+    /// The SIMD widths this build compiles, narrowest first: what conformance tests cover.
+    pub fn simd_widths() -> Vec<CasterKind> {
+        [CasterKind::Simd8, CasterKind::Simd16]
+            .into_iter()
+            .filter(|c| c.is_built())
+            .collect()
+    }
+
+    /// `Simd` resolved to the width it runs at; other kinds unchanged.
+    pub const fn resolved(self) -> CasterKind {
+        match self {
+            CasterKind::Simd if CasterKind::Simd16.is_built() => CasterKind::Simd16,
+            CasterKind::Simd => CasterKind::Simd8,
+            other => other,
+        }
+    }
+}
+
+/// Per-frame settings.
+#[derive(Clone, Debug)]
+pub struct FrameSettings {
+    /// Sample distance in units of the smallest spacing; default 0.5.
+    pub step: f64,
+    /// Culling; default `None` (the command line picks `Pof` when POFs exist).
+    pub cull: CullMode,
+    /// Opacity at which a pixel counts as opaque for culling; default 0.95.
+    pub threshold: f64,
+    /// How POF bases combine; default `Bound`.
+    pub combine: Combine,
+    /// Caster; default `Simd`.
+    pub caster: CasterKind,
+    /// Gradient shading; default off.
+    pub shade: bool,
+}
+
+impl Default for FrameSettings {
+    fn default() -> FrameSettings {
+        FrameSettings {
+            step: 0.5,
+            cull: CullMode::None,
+            threshold: 0.95,
+            combine: Combine::Bound,
+            caster: CasterKind::Simd,
+            shade: false,
+        }
+    }
+}
+
+/// A brick placed for one frame.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PlacedBrick {
+    pub id: u32,
+    /// The brick's value range, apron included (from the store's index).
+    pub range: (f32, f32),
+    /// Its footprint on screen.
+    pub rect: PixelRect,
+    /// Voxel-unit position of its stored voxel (0, 0, 0).
+    pub base: [f32; 3],
+    /// Its owned box, voxel units (`BrickGrid::owned_box`).
+    pub lo: [f32; 3],
+    pub hi: [f32; 3],
+    pub hi_inclusive: [bool; 3],
+}
+
+impl PlacedBrick {
+    /// The sampler over the decoded `brick` (`p` voxels a side, apron included), with the
+    /// frame's macro-cell mask `occupied`.
+    pub(crate) fn sampler<'a>(
+        &self,
+        brick: &'a Brick,
+        occupied: &'a [i32],
+        p: usize,
+    ) -> Sampler<'a> {
+        Sampler {
+            data: VoxelData::of(&brick.voxels),
+            size: [p; 3],
+            base: self.base,
+            lo: self.lo,
+            hi: self.hi,
+            hi_inclusive: self.hi_inclusive,
+            occupied,
+            cells: brick.cells,
+        }
+    }
+}
+
+/// What the frame pipeline shares between its stages.
+pub(crate) struct FrameContext<'a> {
+    pub camera: &'a Camera,
+    /// Every pixel's ray, row by row.
+    pub rays: PixelRays,
+    /// The frame's table (weights and step applied).
+    pub table: FrameTable,
+    /// Sample distance, world units.
+    pub delta: f32,
+    /// The non-empty bricks on screen, front to back.
+    pub bricks: Vec<PlacedBrick>,
+    /// Shading, when on.
+    pub shading: Option<Shading>,
+}

@@ -1,0 +1,278 @@
+//! Rays and ray–box clipping: the voxel-unit rays every frame stage walks (culling,
+//! casters), a frame's pixel rays, and the f64 slab test of the precompute and the
+//! reference caster.
+
+use crate::camera::{Camera, Ray};
+use glam::DVec3;
+
+/// A ray in voxel units: sample n lies at `o + n·s`. Plain floats (`Pod`), so that the SIMD
+/// caster gathers a packet's rays lane by lane.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C)]
+pub struct VoxelRay {
+    /// P₀ in voxel units.
+    pub o: [f32; 3],
+    /// One step, in voxel units.
+    pub s: [f32; 3],
+    /// 1 / s per axis (infinite where s is 0), computed once per frame for the slab tests.
+    pub inv: [f32; 3],
+}
+
+// SAFETY: repr(C), nine f32 fields: no padding, every bit pattern valid.
+unsafe impl bytemuck::Zeroable for VoxelRay {}
+// SAFETY: as above.
+unsafe impl bytemuck::Pod for VoxelRay {}
+
+impl VoxelRay {
+    /// The voxel-unit ray of a world ray, with steps of `delta` world units; `inv_spacing`
+    /// is 1 / spacing per axis.
+    pub fn new(ray: &Ray, inv_spacing: DVec3, delta: f64) -> VoxelRay {
+        let o = ray.origin * inv_spacing;
+        let s = ray.dir * (inv_spacing * delta);
+        VoxelRay::from_parts(
+            [o.x as f32, o.y as f32, o.z as f32],
+            [s.x as f32, s.y as f32, s.z as f32],
+        )
+    }
+
+    /// The ray with sample n at `o + n·s` (voxel units).
+    pub fn from_parts(o: [f32; 3], s: [f32; 3]) -> VoxelRay {
+        VoxelRay {
+            o,
+            s,
+            inv: s.map(|v| 1.0 / v),
+        }
+    }
+
+    /// Unit direction toward the eye in world units (the headlight), from the step;
+    /// `spacing` converts voxel units to world.
+    pub fn light(&self, spacing: [f32; 3]) -> [f32; 3] {
+        let w = [
+            -self.s[0] * spacing[0],
+            -self.s[1] * spacing[1],
+            -self.s[2] * spacing[2],
+        ];
+        let len = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+            .sqrt()
+            .max(f32::MIN_POSITIVE);
+        [w[0] / len, w[1] / len, w[2] / len]
+    }
+
+    /// Position of sample n, computed the one way every caster computes it.
+    #[inline(always)]
+    pub fn at(&self, n: f32) -> [f32; 3] {
+        [
+            self.o[0] + n * self.s[0],
+            self.o[1] + n * self.s[1],
+            self.o[2] + n * self.s[2],
+        ]
+    }
+
+    /// The world length of this ray's chord through the box [lo, hi] (voxel units), for
+    /// steps of `delta` world units; 0 if it misses.
+    #[inline]
+    pub fn chord(&self, lo: [f32; 3], hi: [f32; 3], delta: f32) -> f32 {
+        let mut t0 = f32::MIN;
+        let mut t1 = f32::MAX;
+        for a in 0..3 {
+            let (o, s) = (self.o[a], self.s[a]);
+            if s == 0.0 {
+                if o < lo[a] || o > hi[a] {
+                    return 0.0;
+                }
+                continue;
+            }
+            let inv = self.inv[a];
+            let (u, v) = ((lo[a] - o) * inv, (hi[a] - o) * inv);
+            t0 = t0.max(u.min(v));
+            t1 = t1.min(u.max(v));
+        }
+        ((t1 - t0) * delta).max(0.0)
+    }
+
+    /// Candidate samples [n0, n1) that may lie in the box [lo, hi] (voxel units); callers
+    /// still check ownership per sample, so the range is widened by one on each side and
+    /// f32 suffices.
+    #[inline]
+    pub fn sample_range(&self, lo: [f32; 3], hi: [f32; 3]) -> (u32, u32) {
+        let mut t0 = 0f32;
+        let mut t1 = f32::MAX;
+        for a in 0..3 {
+            let (o, s) = (self.o[a], self.s[a]);
+            if s == 0.0 {
+                if o < lo[a] || o > hi[a] {
+                    return (0, 0);
+                }
+                continue;
+            }
+            let inv = self.inv[a];
+            let (u, v) = ((lo[a] - o) * inv, (hi[a] - o) * inv);
+            t0 = t0.max(u.min(v));
+            t1 = t1.min(u.max(v));
+        }
+        if t0 > t1 + 1.0 {
+            return (0, 0);
+        }
+        let n0 = (t0.floor() - 1.0).max(0.0);
+        let n1 = (t1.ceil() + 2.0).min(8.0e6);
+        if n1 <= n0 {
+            return (0, 0);
+        }
+        (n0 as u32, n1 as u32)
+    }
+}
+
+/// The voxel-unit rays of every pixel of a camera, row by row.
+pub fn pixel_rays(camera: &Camera, spacing: DVec3, delta: f64) -> Vec<VoxelRay> {
+    let mut rays = PixelRays::default();
+    rays.fill(camera, spacing, delta);
+    (0..camera.width * camera.height)
+        .map(|p| rays.get(p))
+        .collect()
+}
+
+/// A frame's pixel rays, row by row, kept from frame to frame to reuse the memory.
+/// Orthographic rays share one step, so only their origins are stored: 12 bytes a pixel
+/// instead of 36, a third of the memory traffic to fill them and to gather them.
+#[derive(Default)]
+pub(crate) struct PixelRays {
+    /// Orthographic cameras: every ray's origin (the rest is `shared`'s).
+    origins: Vec<[f32; 3]>,
+    /// Perspective cameras: every ray.
+    rays: Vec<VoxelRay>,
+    /// Orthographic cameras: pixel (0, 0)'s ray, whose step and inverse step every ray has.
+    shared: Option<VoxelRay>,
+}
+
+impl PixelRays {
+    /// The rays of `camera`, bit for bit `VoxelRay::new(&camera.ray(i, j), …)`.
+    pub(crate) fn fill(&mut self, camera: &Camera, spacing: DVec3, delta: f64) {
+        use rayon::prelude::*;
+        let (w, n) = (camera.width.max(1), camera.width * camera.height);
+        let inv_spacing = spacing.recip();
+        let (cols, rows) = camera.pixel_offsets();
+        match camera.ortho_columns(&cols) {
+            // Orthographic rays share one direction (its step and inverse are computed
+            // once) and the column part of their origins.
+            Some(columns) => {
+                self.shared = Some(VoxelRay::new(&camera.ray(0, 0), inv_spacing, delta));
+                self.rays = Vec::new();
+                // Every element is overwritten below.
+                self.origins.resize(n, [0.0; 3]);
+                self.origins
+                    .par_chunks_mut(w)
+                    .enumerate()
+                    .for_each(|(j, row)| {
+                        let up = camera.up * rows[j];
+                        for (r, &c) in row.iter_mut().zip(&columns) {
+                            // camera.ray(i, j).origin, bit for bit.
+                            let o = (c + up) * inv_spacing;
+                            *r = [o.x as f32, o.y as f32, o.z as f32];
+                        }
+                    });
+            }
+            None => {
+                self.shared = None;
+                self.origins = Vec::new();
+                self.rays.resize(n, VoxelRay::default());
+                self.rays
+                    .par_chunks_mut(w)
+                    .enumerate()
+                    .for_each(|(j, row)| {
+                        for (i, r) in row.iter_mut().enumerate() {
+                            // camera.ray(i, j), without recomputing the offsets per pixel.
+                            *r = VoxelRay::new(
+                                &camera.ray_screen(cols[i], rows[j]),
+                                inv_spacing,
+                                delta,
+                            );
+                        }
+                    });
+            }
+        }
+    }
+
+    /// The ray of pixel `p` (row-major).
+    #[inline]
+    pub(crate) fn get(&self, p: usize) -> VoxelRay {
+        match &self.shared {
+            Some(shared) => VoxelRay {
+                o: self.origins[p],
+                ..*shared
+            },
+            None => self.rays[p],
+        }
+    }
+
+    /// For orthographic cameras, a ray with the step and inverse step every ray has.
+    #[inline]
+    pub(crate) fn shared(&self) -> Option<&VoxelRay> {
+        self.shared.as_ref()
+    }
+
+    /// The stored floats, for gathers in lanes, and the floats per pixel: each pixel's
+    /// origin first, then (perspective only) its step and inverse step.
+    #[inline]
+    pub(crate) fn floats(&self) -> (&[f32], usize) {
+        match self.shared {
+            Some(_) => (bytemuck::cast_slice(&self.origins), 3),
+            None => (bytemuck::cast_slice(&self.rays), 9),
+        }
+    }
+}
+
+/// Ray–box intersection in world units; `None` if the ray misses.
+pub fn slab(origin: DVec3, dir: DVec3, lo: DVec3, hi: DVec3) -> Option<(f64, f64)> {
+    let mut t0 = f64::MIN;
+    let mut t1 = f64::MAX;
+    for a in 0..3 {
+        if dir[a].abs() < 1e-300 {
+            if origin[a] < lo[a] || origin[a] > hi[a] {
+                return None;
+            }
+            continue;
+        }
+        let (mut u, mut v) = ((lo[a] - origin[a]) / dir[a], (hi[a] - origin[a]) / dir[a]);
+        if u > v {
+            std::mem::swap(&mut u, &mut v);
+        }
+        t0 = t0.max(u);
+        t1 = t1.min(v);
+    }
+    (t1 > t0).then_some((t0, t1))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pixel_rays_are_the_cameras_rays_bit_for_bit() {
+        use crate::camera::Projection;
+        let spacing = DVec3::new(1.0, 0.9, 2.0);
+        let extent = DVec3::new(63.0, 40.0, 30.0) * spacing;
+        for (t, p, proj) in [
+            (63.0, 21.0, Projection::Ortho),
+            (0.0, 0.0, Projection::Ortho),
+            (140.0, -100.0, Projection::Perspective { fov: 35.0 }),
+        ] {
+            let cam = Camera::new(t, p, proj, extent, 37, 23).unwrap();
+            let mut rays = PixelRays::default();
+            rays.fill(&cam, spacing, 0.5);
+            let shared = rays.shared().copied();
+            assert_eq!(shared.is_some(), proj == Projection::Ortho);
+            for j in 0..cam.height {
+                for i in 0..cam.width {
+                    let want = VoxelRay::new(&cam.ray(i, j), spacing.recip(), 0.5);
+                    let got = rays.get(j * cam.width + i);
+                    let bits = |r: &VoxelRay| [r.o, r.s, r.inv].map(|v| v.map(f32::to_bits));
+                    assert_eq!(bits(&got), bits(&want), "{proj:?} pixel ({i}, {j})");
+                    // The casters splat the shared step instead of reading each ray's.
+                    if let Some(sh) = shared {
+                        assert_eq!(bits(&sh)[1..], bits(&want)[1..], "shared step ({i}, {j})");
+                    }
+                }
+            }
+        }
+    }
+}

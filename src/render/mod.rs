@@ -1,0 +1,333 @@
+//! One frame, flowing one way through its stages:
+//!
+//! 1. **order** — weights → empty-brick skip → front-to-back order (`order`) → bricks placed
+//!    on screen, the [`FrameContext`](crate::frame) built;
+//! 2. **cull** — POFs only, no voxel touched (`cull::pof`), or the exact oracle
+//!    (`cull::exact`) → the visible list;
+//! 3. **page in** — per-worker caches, static Hilbert-curve ownership ([`paging`]), in spans
+//!    that fit the caches;
+//! 4. **cast** — per screen tile, brick by brick in visibility order ([`tiles`], casters in
+//!    `raycast`);
+//! 5. **composite** — the tiles into the image, and the frame's stats.
+//!
+//! A stage reads what the earlier ones left in the frame context and imports no module
+//! above it; a new stage (a reader ahead of the casters, a feedback pass between cull and
+//! cast) slots in between two of these.
+
+pub mod paging;
+pub mod tiles;
+
+use crate::camera::Camera;
+use crate::cull::exact::{exact_cull, OracleImage};
+use crate::error::{Error, Result};
+pub use crate::frame::{CasterKind, CullMode, FrameSettings};
+use crate::frame::{FrameContext, PlacedBrick};
+use crate::image::Image;
+use crate::pof::PofStore;
+use crate::rays::PixelRays;
+use crate::shading::Shading;
+use crate::stats::FrameStats;
+use crate::tf::{BasisTables, TableAxis, TfFamily};
+use glam::DVec3;
+use paging::Pager;
+use pofvol_bricks::{Curve, Store};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+use tiles::Tiles;
+
+/// A store opened for rendering with one TF family: tables, POFs, worker caches.
+pub struct Renderer {
+    store: Arc<Store>,
+    tables: BasisTables,
+    pofs: Option<PofStore>,
+    pager: Pager,
+    spacing: DVec3,
+    /// The last frame's tiles and rays, reset and reused by the next frame of the same
+    /// size (no fresh megabytes to zero and fault in every frame).
+    spare: Mutex<Option<(Tiles, PixelRays)>>,
+}
+
+impl Renderer {
+    /// Opens `store` for `tf`, with `cache_bytes` of decoded bricks shared out over
+    /// `threads` workers, bricks dealt along `curve`.
+    pub fn new(
+        store: Arc<Store>,
+        tf: &TfFamily,
+        pofs: Option<PofStore>,
+        cache_bytes: usize,
+        threads: usize,
+        curve: Curve,
+    ) -> Renderer {
+        let h = store.header();
+        let tables = BasisTables::new(tf, TableAxis::for_store(h));
+        let pager = Pager::new(&store, cache_bytes, threads, curve);
+        let spacing = DVec3::from_array(h.spacing);
+        Renderer {
+            store,
+            tables,
+            pofs,
+            pager,
+            spacing,
+            spare: Mutex::new(None),
+        }
+    }
+
+    /// The store.
+    pub fn store(&self) -> &Store {
+        &self.store
+    }
+
+    /// The per-basis tables.
+    pub fn tables(&self) -> &BasisTables {
+        &self.tables
+    }
+
+    /// Whether POFs are loaded.
+    pub fn has_pofs(&self) -> bool {
+        self.pofs.is_some()
+    }
+
+    /// The POFs, if loaded.
+    pub fn pofs(&self) -> Option<&PofStore> {
+        self.pofs.as_ref()
+    }
+
+    /// World spacing.
+    pub fn spacing(&self) -> DVec3 {
+        self.spacing
+    }
+
+    /// Number of workers (threads) this renderer deals bricks to.
+    pub fn caches_len(&self) -> usize {
+        self.pager.workers()
+    }
+
+    /// Counters of every worker's cache, summed.
+    pub fn cache_counters(&self) -> pofvol_bricks::CacheCounters {
+        self.pager.counters()
+    }
+
+    /// World extent of the volume's box.
+    pub fn extent(&self) -> DVec3 {
+        let d = self.store.header().dims;
+        DVec3::new(d[0] as f64 - 1.0, d[1] as f64 - 1.0, d[2] as f64 - 1.0) * self.spacing
+    }
+
+    /// Renders one frame with weights `k`.
+    pub fn render(
+        &self,
+        camera: &Camera,
+        k: &[f64],
+        s: &FrameSettings,
+    ) -> Result<(Image, FrameStats)> {
+        let t_start = Instant::now();
+        if !(s.step > 0.0 && s.step.is_finite()) {
+            return Err(Error::new(
+                "--step",
+                format!("{} is not a positive number", s.step),
+            ));
+        }
+        if !(s.threshold > 0.0 && s.threshold < 1.0) {
+            return Err(Error::new(
+                "--threshold",
+                format!("{} is not in (0, 1)", s.threshold),
+            ));
+        }
+        if !s.caster.is_built() {
+            return Err(Error::new(
+                "--caster",
+                format!("{:?} is not in this build", s.caster).to_lowercase(),
+            ));
+        }
+        let grid = *self.store.grid();
+        let mut stats = FrameStats::new(grid.len(), self.pager.workers());
+        let bytes_before = self.store.bytes_read();
+        let delta = s.step * self.spacing.min_element();
+
+        // Stage 1, order. Empty bricks: zero extinction over their value range for every
+        // weighted basis.
+        let mut ids: Vec<u32> = (0..grid.len() as u32)
+            .filter(|&id| {
+                let e = self.store.entry(id);
+                !self.tables.empty(k, e.min, e.max)
+            })
+            .collect();
+        stats.bricks_empty = grid.len() - ids.len();
+        crate::order::front_to_back(&mut ids, &grid, camera, self.spacing);
+        let bricks: Vec<PlacedBrick> = ids
+            .iter()
+            .filter_map(|&id| self.place(camera, id))
+            .collect();
+        let (mut tiles, mut rays) = match self.spare.lock().unwrap().take() {
+            Some((mut t, rays)) if t.size() == (camera.width, camera.height) => {
+                t.reset();
+                (t, rays)
+            }
+            spare => (
+                Tiles::new(camera.width, camera.height),
+                spare.map(|(_, r)| r).unwrap_or_default(),
+            ),
+        };
+        rays.fill(camera, self.spacing, delta);
+        let ctx = FrameContext {
+            camera,
+            rays,
+            table: self.tables.combine(k, delta),
+            delta: delta as f32,
+            bricks,
+            shading: s.shade.then(|| Shading::new(self.spacing)),
+        };
+
+        // Stage 2, cull.
+        let t_cull = Instant::now();
+        let visible: Vec<usize> = match s.cull {
+            CullMode::None => (0..ctx.bricks.len()).collect(),
+            CullMode::Pof => {
+                let pofs = self.pofs.as_ref().ok_or_else(|| {
+                    Error::new(
+                        "--cull pof",
+                        "no POFs for this store and TF: run `pofvol pof` first",
+                    )
+                })?;
+                crate::cull::pof::pof_cull(&ctx, pofs, k, s.threshold, s.combine, &self.spacing)
+            }
+            CullMode::Exact => {
+                // The oracle renders while it culls (stages 3 and 4 per brick, in order).
+                let mut oracle = Oracle {
+                    renderer: self,
+                    ctx: &ctx,
+                    caster: s.caster,
+                    tiles: &mut tiles,
+                    stats: &mut stats,
+                    taken: vec![0; self.pager.workers()],
+                };
+                let vis = exact_cull(&ctx, s.threshold, &mut oracle)?;
+                stats.ms_cull = ms(t_cull);
+                vis
+            }
+        };
+        if s.cull != CullMode::Exact {
+            stats.ms_cull = ms(t_cull);
+        }
+        stats.bricks_visible = visible.len();
+        if s.cull == CullMode::Exact {
+            stats.visible_ids = visible.iter().map(|&b| ctx.bricks[b].id).collect();
+        }
+        stats.bricks_culled = ctx.bricks.len() - visible.len();
+        stats.bricks_offscreen = ids.len() - ctx.bricks.len();
+
+        if s.cull != CullMode::Exact {
+            // Stages 3 and 4: page in and cast in chunks that fit the cache budget, in
+            // visibility order, so an over-budget visible set streams instead of
+            // overflowing memory.
+            let per_brick = Pager::brick_cost(&self.store);
+            let budget = self.pager.budget();
+            // Chunks also let early ray termination reach across bricks: before a chunk is
+            // paged in, a brick whose every footprint pixel has already stopped is skipped —
+            // exactly, since a stopped pixel takes no more samples.
+            let workers = self.pager.workers();
+            let fits = (budget / per_brick.max(1)).max(workers).max(1);
+            let chunk = fits.min((visible.len() / 16).max(64));
+            let mut taken = vec![0usize; workers];
+            for span in self.pager.spans(&ctx, &visible, chunk, fits) {
+                let part: Vec<usize> = span
+                    .iter()
+                    .copied()
+                    .filter(|&b| !tiles.all_done(ctx.bricks[b].rect))
+                    .collect();
+                stats.bricks_terminated += span.len() - part.len();
+                stats
+                    .visible_ids
+                    .extend(part.iter().map(|&b| ctx.bricks[b].id));
+                let part = &part[..];
+                let t_io = Instant::now();
+                let data = self.pager.page_in(&self.store, &ctx, part, &mut taken)?;
+                stats.ms_io += ms(t_io);
+                let t_cast = Instant::now();
+                tiles.cast(
+                    &ctx,
+                    part,
+                    &data,
+                    grid.padded(),
+                    s.caster,
+                    self.pager.owner(),
+                    &mut stats,
+                );
+                stats.ms_raycast += ms(t_cast);
+            }
+        }
+
+        // Stage 5, composite.
+        let t_comp = Instant::now();
+        let image = tiles.image();
+        *self.spare.lock().unwrap() = Some((tiles, ctx.rays));
+        stats.ms_composite = ms(t_comp);
+        stats.bytes_read = self.store.bytes_read() - bytes_before;
+        stats.cache_used_bytes += self.pager.used_bytes();
+        stats.ms_total = ms(t_start);
+        Ok((image, stats))
+    }
+
+    /// Where brick `id` lies on screen and which samples it owns; `None` if off-screen.
+    fn place(&self, camera: &Camera, id: u32) -> Option<PlacedBrick> {
+        let grid = self.store.grid();
+        let c = grid.coords(id);
+        let ob = grid.owned_box(c);
+        let lo = DVec3::new(ob[0].0, ob[1].0, ob[2].0);
+        let hi = DVec3::new(ob[0].1, ob[1].1, ob[2].1);
+        let rect = camera.footprint(lo * self.spacing, hi * self.spacing)?;
+        let o = grid.origin(c);
+        let a = grid.apron as f32;
+        let e = self.store.entry(id);
+        Some(PlacedBrick {
+            id,
+            range: (e.min, e.max),
+            rect,
+            base: [0, 1, 2].map(|i| o[i] as f32 - a),
+            lo: [0, 1, 2].map(|i| ob[i].0 as f32),
+            hi: [0, 1, 2].map(|i| ob[i].1 as f32),
+            hi_inclusive: [0, 1, 2].map(|i| ob[i].2),
+        })
+    }
+}
+
+/// The exact oracle's image: the frame's tiles, each kept brick paged in and cast as the
+/// oracle decides.
+struct Oracle<'r, 'f> {
+    renderer: &'r Renderer,
+    ctx: &'f FrameContext<'f>,
+    caster: CasterKind,
+    tiles: &'f mut Tiles,
+    stats: &'f mut FrameStats,
+    taken: Vec<usize>,
+}
+
+impl OracleImage for Oracle<'_, '_> {
+    fn transmittance(&self, i: usize, j: usize) -> f32 {
+        self.tiles.acc(i, j).t
+    }
+
+    fn cast(&mut self, b: usize) -> Result<()> {
+        let r = self.renderer;
+        let t_io = Instant::now();
+        let data = r.pager.page_in(&r.store, self.ctx, &[b], &mut self.taken)?;
+        self.stats.ms_io += ms(t_io);
+        let t_cast = Instant::now();
+        let p = r.store.grid().padded();
+        self.tiles.cast(
+            self.ctx,
+            &[b],
+            &data,
+            p,
+            self.caster,
+            r.pager.owner(),
+            self.stats,
+        );
+        self.stats.ms_raycast += ms(t_cast);
+        Ok(())
+    }
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}

@@ -1,0 +1,193 @@
+//! 8 lanes in `wide::f32x8` (AVX2 where compiled in, else SSE or scalar code paths): the
+//! [`Lanes`] operations and the gathers, compiled on every build.
+
+use super::Lanes;
+#[cfg(test)]
+use super::MAX_LANES;
+use wide::{f32x8, i32x8, CmpEq, CmpGe, CmpGt, CmpLe, CmpLt};
+
+/// Lanes of the `wide` vectors.
+pub const LANES: usize = 8;
+
+impl Lanes for f32x8 {
+    const N: usize = LANES;
+    #[inline(always)]
+    fn splat(v: f32) -> f32x8 {
+        f32x8::splat(v)
+    }
+    #[inline(always)]
+    fn first(n: usize) -> f32x8 {
+        let iota = f32x8::from([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]);
+        iota.cmp_lt(f32x8::splat(n as f32))
+    }
+    #[cfg(test)]
+    #[inline(always)]
+    fn from_lanes(v: &[f32]) -> f32x8 {
+        f32x8::from(<[f32; LANES]>::try_from(&v[..LANES]).expect("8 lanes"))
+    }
+    #[cfg(test)]
+    #[inline(always)]
+    fn to_lanes(self) -> [f32; MAX_LANES] {
+        let mut out = [0f32; MAX_LANES];
+        out[..LANES].copy_from_slice(&self.to_array());
+        out
+    }
+    #[inline(always)]
+    fn gather(values: &[f32], idx: &[i32]) -> f32x8 {
+        gather(
+            values,
+            i32x8::from(<[i32; LANES]>::try_from(&idx[..LANES]).expect("8 lanes")),
+        )
+    }
+    #[inline(always)]
+    fn less(self, o: f32x8) -> f32x8 {
+        CmpLt::cmp_lt(self, o)
+    }
+    #[inline(always)]
+    fn less_eq(self, o: f32x8) -> f32x8 {
+        CmpLe::cmp_le(self, o)
+    }
+    #[inline(always)]
+    fn greater_eq(self, o: f32x8) -> f32x8 {
+        CmpGe::cmp_ge(self, o)
+    }
+    #[inline(always)]
+    fn greater(self, o: f32x8) -> f32x8 {
+        CmpGt::cmp_gt(self, o)
+    }
+    #[inline(always)]
+    fn equal(self, o: f32x8) -> f32x8 {
+        CmpEq::cmp_eq(self, o)
+    }
+    #[inline(always)]
+    fn blend(self, t: f32x8, f: f32x8) -> f32x8 {
+        f32x8::blend(self, t, f)
+    }
+    #[inline(always)]
+    fn max(self, o: f32x8) -> f32x8 {
+        f32x8::max(self, o)
+    }
+    #[inline(always)]
+    fn min(self, o: f32x8) -> f32x8 {
+        f32x8::min(self, o)
+    }
+    #[inline(always)]
+    fn ceil(self) -> f32x8 {
+        f32x8::ceil(self)
+    }
+    #[inline(always)]
+    fn floor(self) -> f32x8 {
+        f32x8::floor(self)
+    }
+    #[inline(always)]
+    fn none(self) -> bool {
+        f32x8::none(self)
+    }
+}
+
+/// `values[idx[l]]` in every lane. Callers guarantee every index is in bounds; it is checked
+/// in debug builds.
+#[inline(always)]
+pub fn gather(values: &[f32], idx: i32x8) -> f32x8 {
+    let ids = idx.to_array();
+    debug_assert!(ids.iter().all(|&i| i >= 0 && (i as usize) < values.len()));
+    #[cfg(target_feature = "avx2")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: AVX2 is enabled at compile time; all indices are in bounds (callers clamp
+        // them), so every lane reads inside `values`.
+        unsafe {
+            let vi: __m256i = std::mem::transmute(idx);
+            std::mem::transmute(_mm256_i32gather_ps::<4>(values.as_ptr(), vi))
+        }
+    }
+    #[cfg(not(target_feature = "avx2"))]
+    {
+        // SAFETY: all indices are in bounds (callers clamp them).
+        f32x8::from(ids.map(|i| unsafe { *values.get_unchecked(i as usize) }))
+    }
+}
+
+/// `values[idx[l]]` in every lane, for 32-bit integers: `gather` on their bits (a gather
+/// moves bits, it does no arithmetic).
+#[inline(always)]
+pub(crate) fn gather_i32(values: &[i32], idx: i32x8) -> i32x8 {
+    bytemuck::cast(gather(bytemuck::cast_slice(values), idx))
+}
+
+/// `(values[idx[l]], values[idx[l] + 1])` as floats in every lane, for 16-bit values: one
+/// 32-bit load per lane. Callers guarantee `idx[l] + 1` is in bounds; it is checked in debug
+/// builds.
+#[inline(always)]
+pub(crate) fn gather_pair_u16(values: &[u16], idx: i32x8) -> (f32x8, f32x8) {
+    let ids = idx.to_array();
+    debug_assert!(ids
+        .iter()
+        .all(|&i| i >= 0 && (i as usize + 1) < values.len()));
+    #[cfg(target_feature = "avx2")]
+    let w: i32x8 = {
+        use std::arch::x86_64::*;
+        // SAFETY: AVX2 is enabled at compile time; every lane reads 4 bytes at values[idx],
+        // inside `values` (callers keep idx + 1 in bounds). Gathers need no alignment.
+        unsafe {
+            let vi: __m256i = std::mem::transmute(idx);
+            std::mem::transmute::<__m256i, i32x8>(_mm256_i32gather_epi32::<2>(
+                values.as_ptr() as *const i32,
+                vi,
+            ))
+        }
+    };
+    #[cfg(not(target_feature = "avx2"))]
+    let w = i32x8::from(ids.map(|i| {
+        let i = i as usize;
+        values[i] as i32 | (values[i + 1] as i32) << 16
+    }));
+    let x0 = (w & i32x8::splat(0xFFFF)).round_float();
+    let x1 = ((w >> 16_i32) & i32x8::splat(0xFFFF)).round_float();
+    (x0, x1)
+}
+
+/// The table entries `entries[ei[l]]` (transmittance, r, g, b) as four channels. With AVX2,
+/// 64-bit gathers fetch (t, r) and (g, b) for 4 lanes each, half the loads of four 32-bit
+/// gathers, and the pairs are unzipped by shuffles. Callers clamp every index into the
+/// table; it is checked in debug builds.
+#[inline(always)]
+pub(crate) fn gather_entries(entries: &[[f32; 4]], ei: i32x8) -> [f32x8; 4] {
+    let ids = ei.to_array();
+    debug_assert!(ids.iter().all(|&i| i >= 0 && (i as usize) < entries.len()));
+    #[cfg(target_feature = "avx2")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: AVX2 is enabled at compile time; every lane reads the 16 bytes of
+        // entries[ei], inside `entries` (callers clamp ei). Gathers need no alignment.
+        unsafe {
+            let vi: __m256i = std::mem::transmute(ei);
+            let ptr = entries.as_ptr() as *const f64;
+            // Entry i is the 64-bit words 2i (t, r) and 2i + 1 (g, b).
+            let q = _mm256_slli_epi32::<1>(vi);
+            let halves = [_mm256_castsi256_si128(q), _mm256_extracti128_si256::<1>(q)];
+            let pair = |h: usize, off: i32| {
+                let i = _mm_add_epi32(halves[h], _mm_set1_epi32(off));
+                _mm256_castpd_ps(_mm256_i32gather_pd::<8>(ptr, i))
+            };
+            // Unzip [x0 y0 x1 y1 | x2 y2 x3 y3] and the next four lanes: the shuffle gives
+            // [x0 x1 x4 x5 | x2 x3 x6 x7], the permute puts the 64-bit quarters in order.
+            let unzip = |lo: __m256, hi: __m256| {
+                let even = _mm256_shuffle_ps::<0b10_00_10_00>(lo, hi);
+                let odd = _mm256_shuffle_ps::<0b11_01_11_01>(lo, hi);
+                let order = |v: __m256| {
+                    _mm256_castpd_ps(_mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_castps_pd(v)))
+                };
+                (order(even), order(odd))
+            };
+            let (t, r) = unzip(pair(0, 0), pair(1, 0));
+            let (g, b) = unzip(pair(0, 1), pair(1, 1));
+            [t, r, g, b].map(|v| std::mem::transmute::<__m256, f32x8>(v))
+        }
+    }
+    #[cfg(not(target_feature = "avx2"))]
+    {
+        let e = ids.map(|i| entries[i as usize]);
+        [0, 1, 2, 3].map(|ch| f32x8::from(std::array::from_fn::<f32, LANES, _>(|l| e[l][ch])))
+    }
+}
