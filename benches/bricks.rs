@@ -21,7 +21,7 @@
 use criterion::{
     black_box, criterion_group, criterion_main, BenchmarkId, Criterion, SamplingMode, Throughput,
 };
-use pofvol::cmd::synth::PhantomSource;
+use pofvol::synth::PhantomSource;
 use pofvol_bricks::{
     convert, open_source, ConvertOptions, Dtype, SourceOverrides, Store, VolumeSource,
 };

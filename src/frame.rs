@@ -38,7 +38,28 @@ pub enum CasterKind {
     Scalar,
 }
 
+impl CullMode {
+    /// The contract's spelling (`--cull`, the stats' `cull`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            CullMode::None => "none",
+            CullMode::Pof => "pof",
+            CullMode::Exact => "exact",
+        }
+    }
+}
+
 impl CasterKind {
+    /// The `--caster` spelling (the stats' `caster`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            CasterKind::Simd => "simd",
+            CasterKind::Simd8 => "simd8",
+            CasterKind::Simd16 => "simd16",
+            CasterKind::Scalar => "scalar",
+        }
+    }
+
     /// Whether this build has the caster (only `Simd16` may be missing).
     pub const fn is_built(self) -> bool {
         match self {

@@ -3,7 +3,8 @@
 //!
 //! Modules from the bottom layer up (each imports only those before it): `error`, `stats`,
 //! `image`, `camera`, `synth`, `tf`, `simd`, `rays`, `sampler`, `composite`, `shading`,
-//! `order`, `pof`, `frame`, `cull`, `raycast`, `render`.
+//! `order`, `pof`, `frame`, `cull`, `raycast`, `render`, `scene`. The command line lives in
+//! the binary (`src/bin/pofvol/`), not here.
 
 // Numeric kernels index several arrays by the same axis or channel; iterators obscure that.
 #![allow(clippy::needless_range_loop)]
@@ -20,14 +21,11 @@ pub mod raycast;
 pub mod rays;
 pub mod render;
 pub mod sampler;
+pub mod scene;
 pub mod shading;
 pub mod simd;
 pub mod stats;
 pub mod synth;
 pub mod tf;
-
-// The command line (binary only) still lives here until it moves under src/main.rs.
-pub mod cli;
-pub mod cmd;
 
 pub use error::{Error, Result};

@@ -2,8 +2,8 @@
 #![allow(dead_code)]
 
 use pofvol::camera::{Camera, Projection};
-use pofvol::cmd::synth::PhantomSource;
 use pofvol::pof::ViewGrid;
+use pofvol::synth::PhantomSource;
 use pofvol::tf::TfFamily;
 use pofvol_bricks::{convert, open_source, ConvertOptions, Dtype, SourceOverrides, Store};
 use std::path::{Path, PathBuf};
@@ -35,7 +35,7 @@ pub fn scene(dir: &Path) -> (&'static str, Store, TfFamily) {
         );
         let mut src = PhantomSource::new([128; 3], Dtype::U16, 1).expect("phantom");
         convert(&mut src, Path::new("synth"), &target, &opts, &|_, _| {}).expect("convert");
-        let tf = TfFamily::parse(pofvol::cmd::demo::PHANTOM_TF).expect("phantom TF");
+        let tf = TfFamily::parse(pofvol::synth::PHANTOM_TF).expect("phantom TF");
         ("phantom128", Store::open(&target).expect("open store"), tf)
     }
 }

@@ -136,7 +136,7 @@ impl Renderer {
         if !s.caster.is_built() {
             return Err(Error::new(
                 "--caster",
-                format!("{:?} is not in this build", s.caster).to_lowercase(),
+                format!("{} is not in this build", s.caster.name()),
             ));
         }
         let grid = *self.store.grid();

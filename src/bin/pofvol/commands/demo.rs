@@ -1,22 +1,28 @@
 //! `pofvol demo`: the README's first command. Everything it needs it makes itself.
 
-use super::synth::PhantomSource;
+use super::render::{render_to, Outputs};
 use super::util::check_output;
-use crate::cli::{DemoArgs, RenderArgs};
-use crate::error::{Error, Result};
-use crate::pof::{self, Encoding, PofOptions, ViewGrid};
-use crate::tf::TfFamily;
+use clap::Args;
+use pofvol::error::{Error, Result};
+use pofvol::frame::CullMode;
+use pofvol::pof::{self, Encoding, PofOptions, ViewGrid};
+use pofvol::scene::RenderSettings;
+use pofvol::synth::{PhantomSource, PHANTOM_TF};
+use pofvol::tf::TfFamily;
 use pofvol_bricks::{ConvertOptions, Dtype, Store};
 use std::path::Path;
+use std::path::PathBuf;
 
-/// A TF family for the phantom (CThead's u16 scale): faint skin, a solid skull.
-pub const PHANTOM_TF: &str = r#"{ "bases": [
-    { "name": "skin", "opacity": [[900, 0.0], [1000, 0.03], [1150, 0.03], [1250, 0.0]],
-      "color": [[900, 0.95, 0.65, 0.55], [1250, 0.95, 0.7, 0.6]] },
-    { "name": "bone", "opacity": [[1450, 0.0], [1900, 0.25], [2600, 0.6]],
-      "color": [[1450, 0.9, 0.85, 0.7], [2600, 1.0, 1.0, 0.95]] } ],
-  "weights": [0.6, 1.0] }
-"#;
+/// `pofvol demo`.
+#[derive(Args, Debug)]
+pub struct DemoArgs {
+    /// Output image.
+    #[arg(short, long, default_value = "demo.png")]
+    pub output: PathBuf,
+    /// Phantom edge in voxels. [pofvol]
+    #[arg(long, default_value_t = 128)]
+    pub size: u64,
+}
 
 /// `pofvol demo`.
 pub fn demo(a: DemoArgs) -> Result<()> {
@@ -71,32 +77,22 @@ pub fn demo(a: DemoArgs) -> Result<()> {
     )?;
     println!("    {} bricks in {:.1} s", s.bricks, s.seconds);
     println!("3/4 rendering with POF culling");
-    let args = RenderArgs {
-        store: store_path.clone(),
-        tf: tf_path.clone(),
+    let settings = RenderSettings {
         k: Some("1.5,0.5".into()),
         theta: 80.0,
         phi: -70.0,
-        ortho: false,
-        fov: None,
-        size: "512x512".into(),
         step: Some(0.25),
-        cull: Some("pof".into()),
-        threshold: 0.95,
-        pof_combine: "bound".into(),
-        pof: None,
+        cull: Some(CullMode::Pof),
         cache_mb: 256,
-        threads: None,
-        reference: false,
         shade: true,
-        caster: "simd".into(),
-        curve: "hilbert".into(),
-        frames: 0,
-        output: a.output.clone(),
-        float: None,
-        stats: Some(stats_path.clone()),
+        ..RenderSettings::new(&store_path, &tf_path)
     };
-    super::render::render(args)?;
+    let out = Outputs {
+        png: &a.output,
+        float: None,
+        stats: Some(&stats_path),
+    };
+    render_to(&settings, 0, &out)?;
     let stats = std::fs::read_to_string(&stats_path).unwrap_or_default();
     println!("4/4 done: image {}", a.output.display());
     println!(

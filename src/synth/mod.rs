@@ -5,6 +5,19 @@
 //! (up to tens of gigavoxels) can be generated without storing a source
 //! dataset. See [`Phantom`] for the value scale and geometry.
 
+mod source;
+
+pub use source::PhantomSource;
+
+/// A TF family for the phantom (CThead's u16 scale): faint skin, a solid skull.
+pub const PHANTOM_TF: &str = r#"{ "bases": [
+    { "name": "skin", "opacity": [[900, 0.0], [1000, 0.03], [1150, 0.03], [1250, 0.0]],
+      "color": [[900, 0.95, 0.65, 0.55], [1250, 0.95, 0.7, 0.6]] },
+    { "name": "bone", "opacity": [[1450, 0.0], [1900, 0.25], [2600, 0.6]],
+      "color": [[1450, 0.9, 0.85, 0.7], [2600, 1.0, 1.0, 0.95]] } ],
+  "weights": [0.6, 1.0] }
+"#;
+
 /// Width in voxels of the smooth ramp used for every tissue boundary.
 ///
 /// 1.5 voxels removes staircase aliasing while keeping edges crisp.

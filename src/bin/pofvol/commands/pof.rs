@@ -1,11 +1,44 @@
 //! `pofvol pof`.
 
 use super::util::{check_output, in_pool, progress_bar, threads};
-use crate::cli::PofArgs;
-use crate::error::{Error, Result};
-use crate::pof::{self, Encoding, PofOptions, ViewGrid};
-use crate::tf::TfFamily;
+use crate::values::EncodingArg;
+use clap::Args;
+use pofvol::error::{Error, Result};
+use pofvol::pof::{self, Encoding, PofOptions, ViewGrid};
+use pofvol::tf::TfFamily;
 use pofvol_bricks::Store;
+use std::path::PathBuf;
+
+/// `pofvol pof`.
+#[derive(Args, Debug)]
+pub struct PofArgs {
+    /// The store.
+    pub store: PathBuf,
+    /// Transfer-function family (JSON, see the contract).
+    #[arg(long)]
+    pub tf: PathBuf,
+    /// Sample views as THETAxPHI.
+    #[arg(long, default_value = "36x36")]
+    pub views: String,
+    /// table (exact minima per view) or poly (cubic in θ, φ, shifted down to stay conservative).
+    #[arg(long, value_enum, default_value_t = EncodingArg::Table)]
+    pub encoding: EncodingArg,
+    /// Also store the paper's POF sets (the aggressive multi-basis estimate).
+    #[arg(long)]
+    pub sets: bool,
+    /// Sub-footprints per side: S×S minima per view (1 = the paper's single minimum). [pofvol]
+    #[arg(long, default_value_t = 2)]
+    pub subdiv: usize,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output POF file [default: STORE.pof beside the store]. [pofvol]
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
 
 /// `pofvol pof`.
 pub fn pof(a: PofArgs) -> Result<()> {
@@ -17,16 +50,7 @@ pub fn pof(a: PofArgs) -> Result<()> {
             format!("'{}' is not THETAxPHI with each in 2..=360", a.views),
         )
     })?;
-    let encoding = match a.encoding.as_str() {
-        "table" => Encoding::Table,
-        "poly" => Encoding::Poly,
-        o => {
-            return Err(Error::new(
-                "--encoding",
-                format!("'{o}' is not table or poly"),
-            ))
-        }
-    };
+    let encoding: Encoding = a.encoding.into();
     let out = a
         .output
         .clone()

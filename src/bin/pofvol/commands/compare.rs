@@ -1,8 +1,21 @@
 //! `pofvol compare`.
 
-use crate::cli::CompareArgs;
-use crate::error::{Error, Result};
-use crate::image::{compare as diff, Image};
+use clap::Args;
+use pofvol::error::{Error, Result};
+use pofvol::image::{compare as diff, Image};
+use std::path::PathBuf;
+
+/// `pofvol compare`.
+#[derive(Args, Debug)]
+pub struct CompareArgs {
+    /// First image (PNG or PFM).
+    pub a: PathBuf,
+    /// Second image (PNG or PFM).
+    pub b: PathBuf,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
 
 /// `pofvol compare`.
 pub fn compare(a: CompareArgs) -> Result<()> {

@@ -2,6 +2,7 @@
 
 pub mod compare;
 pub mod demo;
+mod plot;
 pub mod pof;
 pub mod render;
 pub mod store;

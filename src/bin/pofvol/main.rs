@@ -1,4 +1,13 @@
-//! The `pofvol` command line: parses flags and hands over to the library.
+//! The `pofvol` command line: parses flags and hands over to the library. The CLI is
+//! private to this binary: `cli.rs` (the subcommands), `commands/` (one file per command,
+//! each owning its arguments), `values.rs` (the enumeration flags).
+
+// The "[pofvol]" that marks an addition in `--help` is text, not a rustdoc link.
+#![allow(rustdoc::broken_intra_doc_links)]
+
+mod cli;
+mod commands;
+mod values;
 
 use clap::Parser;
 
@@ -8,7 +17,7 @@ fn main() {
         eprintln!("pofvol: internal error (a bug, please report it): {info}");
         std::process::exit(1);
     }));
-    let cli = match pofvol::cli::Cli::try_parse() {
+    let cli = match cli::Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) if !e.use_stderr() => e.exit(), // --help, --version: print and exit 0
         Err(e) => {
@@ -25,7 +34,7 @@ fn main() {
             std::process::exit(2);
         }
     };
-    if let Err(e) = pofvol::cli::run(cli) {
+    if let Err(e) = cli::run(cli) {
         eprintln!("pofvol: {e}");
         std::process::exit(2);
     }

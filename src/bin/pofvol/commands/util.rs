@@ -1,11 +1,11 @@
 //! Small pieces the commands share: progress bars, output checks, flag parsing.
 
-use crate::error::{Error, Result};
 use indicatif::{ProgressBar, ProgressStyle};
+use pofvol::error::{Error, Result};
 use std::path::Path;
 
 /// A progress bar on stderr, drawn only when stderr is a terminal.
-pub(crate) fn progress_bar(len: u64, what: &str) -> ProgressBar {
+pub fn progress_bar(len: u64, what: &str) -> ProgressBar {
     let bar = ProgressBar::new(len);
     bar.set_style(
         ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} ({eta} left)")
@@ -17,7 +17,7 @@ pub(crate) fn progress_bar(len: u64, what: &str) -> ProgressBar {
 }
 
 /// Checks that `path` can be written: its folder exists.
-pub(crate) fn check_output(flag: &str, path: &Path) -> Result<()> {
+pub fn check_output(flag: &str, path: &Path) -> Result<()> {
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
     if let Some(d) = dir {
         if !d.is_dir() {
@@ -34,7 +34,7 @@ pub(crate) fn check_output(flag: &str, path: &Path) -> Result<()> {
 }
 
 /// Parses `WxH` (both ≥ 1, at most 16384).
-pub(crate) fn parse_size(flag: &str, s: &str) -> Result<(usize, usize)> {
+pub fn parse_size(flag: &str, s: &str) -> Result<(usize, usize)> {
     let bad = || Error::new(flag, format!("'{s}' is not WxH with W, H in 1..=16384"));
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
     let w: usize = w.trim().parse().map_err(|_| bad())?;
@@ -46,7 +46,7 @@ pub(crate) fn parse_size(flag: &str, s: &str) -> Result<(usize, usize)> {
 }
 
 /// The thread count: the flag, or all cores; 0 is refused.
-pub(crate) fn threads(flag: Option<usize>) -> Result<usize> {
+pub fn threads(flag: Option<usize>) -> Result<usize> {
     match flag {
         Some(0) => Err(Error::new("--threads", "must be at least 1")),
         Some(n) if n > 1024 => Err(Error::new("--threads", "at most 1024")),
@@ -56,7 +56,7 @@ pub(crate) fn threads(flag: Option<usize>) -> Result<usize> {
 }
 
 /// Runs `f` in a rayon pool of `n` threads.
-pub(crate) fn in_pool<T: Send>(n: usize, f: impl FnOnce() -> T + Send) -> Result<T> {
+pub fn in_pool<T: Send>(n: usize, f: impl FnOnce() -> T + Send) -> Result<T> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(n)
         .build()
@@ -65,7 +65,7 @@ pub(crate) fn in_pool<T: Send>(n: usize, f: impl FnOnce() -> T + Send) -> Result
 }
 
 /// Writes a JSON value atomically to `path`, or to stdout when `path` is `-`.
-pub(crate) fn write_json(path: &Path, value: &serde_json::Value) -> Result<()> {
+pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<()> {
     let text = serde_json::to_string_pretty(value).expect("JSON values serialise");
     if path == Path::new("-") {
         println!("{text}");

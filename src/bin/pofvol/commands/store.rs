@@ -1,39 +1,90 @@
 //! `convert`, `info`, `export`, `verify`: the store's own commands.
 
 use super::util::{check_output, progress_bar};
-use crate::cli::{ConvertArgs, ExportArgs, InfoArgs, VerifyArgs};
-use crate::error::{Error, Result};
+use crate::values::{CurveArg, DtypeArg, NonFiniteArg};
+use clap::Args;
+use pofvol::error::{Error, Result};
 use pofvol_bricks::atomic::AtomicFile;
-use pofvol_bricks::{open_source, ConvertOptions, NonFinite, SourceOverrides, Store};
+use pofvol_bricks::{open_source, ConvertOptions, SourceOverrides, Store};
 use rayon::prelude::*;
 use serde_json::json;
 use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+
+/// `pofvol convert`.
+#[derive(Args, Debug)]
+pub struct ConvertArgs {
+    /// Input volume: .raw, .raw.gz, .nrrd/.nhdr, .nii, .nii.gz.
+    pub input: PathBuf,
+    /// Output store.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Voxels along X Y Z (raw input; else from the name like name_256x256x128_uint8.raw).
+    #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"])]
+    pub dims: Option<Vec<u64>>,
+    /// Voxel type: u8, u16, i16, f32 (raw input; else from the name).
+    #[arg(long, value_enum, ignore_case = true)]
+    pub dtype: Option<DtypeArg>,
+    /// World distance between voxels along X Y Z [default: 1 1 1, or the header's].
+    #[arg(long, num_args = 3, value_names = ["SX", "SY", "SZ"], allow_negative_numbers = true)]
+    pub spacing: Option<Vec<f64>>,
+    /// Brick edge in voxels.
+    #[arg(long, default_value_t = 16)]
+    pub brick: u32,
+    /// zstd compression level (1–22).
+    #[arg(long, default_value_t = 3)]
+    pub level: i32,
+    /// NaN/inf in float volumes: reject (default) or zero (NaN → 0, ±inf → ±max). [pofvol]
+    #[arg(long, value_enum, default_value_t = NonFiniteArg::Reject)]
+    pub non_finite: NonFiniteArg,
+    /// Payload layout curve: hilbert or z. [pofvol]
+    #[arg(long, value_enum, default_value_t = CurveArg::Hilbert)]
+    pub curve: CurveArg,
+}
+
+/// `pofvol info`.
+#[derive(Args, Debug)]
+pub struct InfoArgs {
+    /// The store.
+    pub store: PathBuf,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `pofvol export`.
+#[derive(Args, Debug)]
+pub struct ExportArgs {
+    /// The store.
+    pub store: PathBuf,
+    /// Output raw file.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Half-open voxel region X0,Y0,Z0,X1,Y1,Z1 [default: the whole volume].
+    #[arg(long)]
+    pub region: Option<String>,
+}
+
+/// `pofvol verify`.
+#[derive(Args, Debug)]
+pub struct VerifyArgs {
+    /// The store.
+    pub store: PathBuf,
+}
 
 /// `pofvol convert`.
 pub fn convert(a: ConvertArgs) -> Result<()> {
     check_output("-o", &a.output)?;
     let over = SourceOverrides {
         dims: a.dims.map(|d| [d[0], d[1], d[2]]),
-        dtype: a
-            .dtype
-            .map(|t| t.parse().map_err(|e| Error::new("--dtype", e)))
-            .transpose()?,
+        dtype: a.dtype.map(Into::into),
         spacing: a.spacing.map(|s| [s[0], s[1], s[2]]),
     };
     let opts = ConvertOptions {
         brick: a.brick,
         level: a.level,
-        curve: a.curve.parse().map_err(|e| Error::new("--curve", e))?,
-        non_finite: match a.non_finite.as_str() {
-            "reject" => NonFinite::Reject,
-            "zero" => NonFinite::Zero,
-            o => {
-                return Err(Error::new(
-                    "--non-finite",
-                    format!("'{o}' is not reject or zero"),
-                ))
-            }
-        },
+        curve: a.curve.into(),
+        non_finite: a.non_finite.into(),
         ..ConvertOptions::default()
     };
     let mut src = open_source(&a.input, &over)?;

@@ -1,0 +1,63 @@
+//! The top of the command line: the subcommands, each with the arguments its module in
+//! `commands/` owns, and the dispatch. The flags are those of `../shared/CONTRACT.md`;
+//! additions are marked `[pofvol]` in their help.
+
+use crate::commands::{compare, demo, pof, render, store, sweep, synth};
+use clap::{Parser, Subcommand};
+use pofvol::Result;
+
+/// Out-of-core volume rendering with plenoptic-opacity-function visibility culling.
+///
+/// A volume is converted once into a compressed brick store; its plenoptic opacity functions
+/// (POFs) are precomputed once per transfer-function family; every frame then culls occluded
+/// bricks from the POFs alone before a voxel is read.
+#[derive(Parser, Debug)]
+#[command(name = "pofvol", version, about, long_about = None)]
+pub struct Cli {
+    /// The command to run.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+// Parsed once per process: the size difference between variants does not matter.
+#[allow(clippy::large_enum_variant)]
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Convert a raw / raw.gz / NRRD / NIfTI volume into a brick store, streaming.
+    Convert(store::ConvertArgs),
+    /// Print a store's dims, type, bricks, value range and compression.
+    Info(store::InfoArgs),
+    /// Write a store's voxels (or a region) back out as raw little-endian bytes.
+    Export(store::ExportArgs),
+    /// Check every brick's checksum and size; exit 2 naming the bad bricks.
+    Verify(store::VerifyArgs),
+    /// Write a deterministic CT-like head phantom of any size, raw or straight into a store.
+    Synth(synth::SynthArgs),
+    /// Precompute the plenoptic opacity functions of every non-empty brick.
+    Pof(pof::PofArgs),
+    /// Render one image (or N warm frames) of a store.
+    Render(render::RenderArgs),
+    /// Compare two images (PNG or PFM): RMSE, PSNR, max abs error, pixels off.
+    Compare(compare::CompareArgs),
+    /// Time against error: render a grid of settings from seeded views against --reference.
+    Sweep(sweep::SweepArgs),
+    /// Synthesise a small phantom, convert, precompute POFs and render it with culling.
+    Demo(demo::DemoArgs),
+}
+
+/// Runs one parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Convert(a) => store::convert(a),
+        Command::Info(a) => store::info(a),
+        Command::Export(a) => store::export(a),
+        Command::Verify(a) => store::verify(a),
+        Command::Synth(a) => synth::synth(a),
+        Command::Pof(a) => pof::pof(a),
+        Command::Render(a) => render::render(a),
+        Command::Compare(a) => compare::compare(a),
+        Command::Sweep(a) => sweep::sweep(a),
+        Command::Demo(a) => demo::demo(a),
+    }
+}

@@ -1,0 +1,218 @@
+//! `pofvol render`.
+
+use super::util::{check_output, in_pool, parse_size, threads, write_json};
+use crate::values::{CasterArg, CombineArg, CullArg, CurveArg};
+use clap::Args;
+use pofvol::camera::Projection;
+use pofvol::error::{Error, Result};
+use pofvol::raycast::reference::{render_reference, DenseVolume};
+use pofvol::scene::{RenderSettings, Scene};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+
+/// `pofvol render`.
+#[derive(Args, Debug, Clone)]
+pub struct RenderArgs {
+    /// The store.
+    pub store: PathBuf,
+    /// Transfer-function family (JSON, see the contract).
+    #[arg(long)]
+    pub tf: PathBuf,
+    /// Weights k0,k1,... overriding the file's (one per basis, each ≥ 0).
+    #[arg(long, allow_negative_numbers = true)]
+    pub k: Option<String>,
+    /// Polar angle of the eye direction, degrees.
+    #[arg(long, default_value_t = 90.0, allow_negative_numbers = true)]
+    pub theta: f64,
+    /// Azimuth of the eye direction, degrees.
+    #[arg(long, default_value_t = -90.0, allow_negative_numbers = true)]
+    pub phi: f64,
+    /// Orthographic projection (the default).
+    #[arg(long, conflicts_with = "fov")]
+    pub ortho: bool,
+    /// Perspective projection with this vertical field of view, degrees.
+    #[arg(long, allow_negative_numbers = true)]
+    pub fov: Option<f64>,
+    /// Image size WxH.
+    #[arg(long, default_value = "512x512")]
+    pub size: String,
+    /// Sample distance in units of the smallest voxel spacing.
+    #[arg(long, allow_negative_numbers = true)]
+    pub step: Option<f64>,
+    /// none, pof (default when POFs exist) or exact (the sequential oracle).
+    #[arg(long, value_enum)]
+    pub cull: Option<CullArg>,
+    /// Opacity beyond which a pixel counts as opaque for culling.
+    #[arg(long, default_value_t = 0.95, allow_negative_numbers = true)]
+    pub threshold: f64,
+    /// bound (Σ kᵢ·min Dᵢ, conservative) or sets (POF sets, aggressive).
+    #[arg(long, value_enum, default_value_t = CombineArg::Bound)]
+    pub pof_combine: CombineArg,
+    /// POF file [default: STORE.pof]. [pofvol]
+    #[arg(long)]
+    pub pof: Option<PathBuf>,
+    /// Memory budget of decoded bricks, MiB.
+    #[arg(long, default_value_t = 1024)]
+    pub cache_mb: u64,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// The f64 reference: image order, exact clipping, step 1/16, no culling or early stop.
+    #[arg(long)]
+    pub reference: bool,
+    /// Gradient shading (off by default).
+    #[arg(long)]
+    pub shade: bool,
+    /// simd (explicit SIMD, 16 AVX-512 or 8 lanes as built; simd8 and simd16 pick the
+    /// width) or scalar (the conformance reference).
+    #[arg(long, value_enum, default_value_t = CasterArg::Simd)]
+    pub caster: CasterArg,
+    /// Curve dealing bricks to workers: hilbert or z. [pofvol]
+    #[arg(long, value_enum, default_value_t = CurveArg::Hilbert)]
+    pub curve: CurveArg,
+    /// Render N more warm frames after the first and report their times.
+    #[arg(long, default_value_t = 0)]
+    pub frames: usize,
+    /// Output PNG (8-bit RGB over black).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Also write the linear premultiplied RGB as PFM.
+    #[arg(long)]
+    pub float: Option<PathBuf>,
+    /// Write the frame's statistics as JSON.
+    #[arg(long)]
+    pub stats: Option<PathBuf>,
+}
+
+impl RenderArgs {
+    /// The library's render settings for these flags.
+    pub fn settings(&self) -> Result<RenderSettings> {
+        Ok(RenderSettings {
+            k: self.k.clone(),
+            theta: self.theta,
+            phi: self.phi,
+            projection: match self.fov {
+                Some(fov) => Projection::Perspective { fov },
+                None => Projection::Ortho,
+            },
+            size: parse_size("--size", &self.size)?,
+            step: self.step,
+            cull: self.cull.map(Into::into),
+            threshold: self.threshold,
+            combine: self.pof_combine.into(),
+            pof: self.pof.clone(),
+            cache_mb: self.cache_mb,
+            threads: threads(self.threads)?,
+            reference: self.reference,
+            shade: self.shade,
+            caster: self.caster.into(),
+            curve: self.curve.into(),
+            ..RenderSettings::new(&self.store, &self.tf)
+        })
+    }
+}
+
+/// Where a render writes: the PNG, and optionally the PFM and the stats.
+pub struct Outputs<'a> {
+    /// The PNG.
+    pub png: &'a Path,
+    /// The linear premultiplied RGB as PFM.
+    pub float: Option<&'a Path>,
+    /// The frame's statistics as JSON.
+    pub stats: Option<&'a Path>,
+}
+
+/// `pofvol render`.
+pub fn render(a: RenderArgs) -> Result<()> {
+    let out = Outputs {
+        png: &a.output,
+        float: a.float.as_deref(),
+        stats: a.stats.as_deref(),
+    };
+    check_outputs(&out)?;
+    render_to(&a.settings()?, a.frames, &out)
+}
+
+/// Checks every output's folder before any work.
+fn check_outputs(out: &Outputs) -> Result<()> {
+    check_output("-o", out.png)?;
+    if let Some(f) = out.float {
+        check_output("--float", f)?;
+    }
+    if let Some(s) = out.stats {
+        check_output("--stats", s)?;
+    }
+    Ok(())
+}
+
+/// Renders `settings` (and `frames` more warm frames) to `out`.
+pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Result<()> {
+    check_outputs(out)?;
+    let scene: Scene = settings.open()?;
+    let n = scene.renderer.caches_len();
+    let (image, stats_json) = in_pool(n, || -> Result<_> {
+        if settings.reference {
+            let t = std::time::Instant::now();
+            let vol = DenseVolume::load(scene.renderer.store(), &scene.tf, &scene.k)?;
+            let img = render_reference(
+                &vol,
+                &scene.tf,
+                &scene.k,
+                &scene.camera,
+                scene.renderer.spacing(),
+                scene.settings.step,
+                scene.settings.shade,
+            );
+            let ms = t.elapsed().as_secs_f64() * 1e3;
+            let v = json!({"reference": true, "step": scene.settings.step, "ms_total": ms, "ms_first": ms, "threads": n});
+            return Ok((img, v));
+        }
+        let before = scene.renderer.cache_counters();
+        let (img, mut stats) = scene
+            .renderer
+            .render(&scene.camera, &scene.k, &scene.settings)?;
+        let after = scene.renderer.cache_counters();
+        stats.cache_hits = after.hits - before.hits;
+        stats.cache_misses = after.misses - before.misses;
+        stats.finish();
+        let first = stats.ms_total;
+        let mut times = Vec::new();
+        for _ in 0..frames {
+            let (_, s) = scene
+                .renderer
+                .render(&scene.camera, &scene.k, &scene.settings)?;
+            times.push(s.ms_total);
+        }
+        let mut v = serde_json::to_value(&stats).expect("stats serialise");
+        v["ms_first"] = first.into();
+        v["cull"] = scene.settings.cull.name().into();
+        v["step"] = scene.settings.step.into();
+        v["caster"] = scene.settings.caster.name().into();
+        if !times.is_empty() {
+            times.sort_by(f64::total_cmp);
+            v["frames"] = times.len().into();
+            v["ms_median"] = times[times.len() / 2].into();
+            v["ms_min"] = times[0].into();
+            v["ms_max"] = times[times.len() - 1].into();
+        }
+        Ok((img, v))
+    })??;
+    if image
+        .pixels
+        .iter()
+        .any(|p| p.iter().any(|c| !c.is_finite()))
+    {
+        return Err(Error::new(
+            settings.store.display(),
+            "the image has non-finite pixels (a numerical fault; not written)",
+        ));
+    }
+    image.write_png(out.png)?;
+    if let Some(f) = out.float {
+        image.write_pfm(f)?;
+    }
+    if let Some(s) = out.stats {
+        write_json(s, &stats_json)?;
+    }
+    Ok(())
+}

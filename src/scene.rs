@@ -1,0 +1,196 @@
+//! A scene opened for rendering: [`RenderSettings`] (with documented defaults) opened into
+//! a store, TF family, POFs, renderer, camera and frame settings, every value checked. What
+//! `pofvol render`, `sweep` and `demo` share, so no command copies another's defaults.
+
+use crate::camera::{Camera, Projection};
+use crate::error::{Error, Result};
+use crate::frame::{CasterKind, CullMode, FrameSettings};
+use crate::pof::{self, Combine, PofStore};
+use crate::raycast::reference::REFERENCE_STEP;
+use crate::render::Renderer;
+use crate::tf::TfFamily;
+use pofvol_bricks::{Curve, Store};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// How to open and render a scene. [`RenderSettings::new`] gives the defaults.
+#[derive(Clone, Debug)]
+pub struct RenderSettings {
+    /// The store.
+    pub store: PathBuf,
+    /// The transfer-function family (JSON, see the contract).
+    pub tf: PathBuf,
+    /// Weights `k0,k1,...` overriding the file's; default `None` (the file's).
+    pub k: Option<String>,
+    /// Polar angle of the eye direction, degrees; default 90.
+    pub theta: f64,
+    /// Azimuth of the eye direction, degrees; default −90.
+    pub phi: f64,
+    /// Projection; default orthographic.
+    pub projection: Projection,
+    /// Image width and height; default 512 × 512.
+    pub size: (usize, usize),
+    /// Sample distance in units of the smallest spacing; default `None`: 0.5, or
+    /// [`REFERENCE_STEP`] for the reference.
+    pub step: Option<f64>,
+    /// Culling; default `None`: `Pof` when POFs exist, else no culling.
+    pub cull: Option<CullMode>,
+    /// Opacity beyond which a pixel counts as opaque for culling; default 0.95.
+    pub threshold: f64,
+    /// How POF bases combine; default `Bound`.
+    pub combine: Combine,
+    /// POF file; default `None`: STORE.pof, used when it exists and matches.
+    pub pof: Option<PathBuf>,
+    /// Memory budget of decoded bricks, MiB; default 1024.
+    pub cache_mb: u64,
+    /// Worker threads; default all cores.
+    pub threads: usize,
+    /// Render the f64 reference instead (image order, exact clipping); default off.
+    pub reference: bool,
+    /// Gradient shading; default off.
+    pub shade: bool,
+    /// Caster; default `Simd`.
+    pub caster: CasterKind,
+    /// Curve dealing bricks to workers; default Hilbert.
+    pub curve: Curve,
+}
+
+/// Everything a render needs, validated.
+pub struct Scene {
+    /// The renderer over the store, with the POFs if any.
+    pub renderer: Renderer,
+    /// The TF family.
+    pub tf: TfFamily,
+    /// The weights.
+    pub k: Vec<f64>,
+    /// The frame settings.
+    pub settings: FrameSettings,
+    /// The camera.
+    pub camera: Camera,
+}
+
+impl RenderSettings {
+    /// The defaults (see each field) for `store` and `tf`.
+    pub fn new(store: impl Into<PathBuf>, tf: impl Into<PathBuf>) -> RenderSettings {
+        RenderSettings {
+            store: store.into(),
+            tf: tf.into(),
+            k: None,
+            theta: 90.0,
+            phi: -90.0,
+            projection: Projection::Ortho,
+            size: (512, 512),
+            step: None,
+            cull: None,
+            threshold: 0.95,
+            combine: Combine::Bound,
+            pof: None,
+            cache_mb: 1024,
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            reference: false,
+            shade: false,
+            caster: CasterKind::Simd,
+            curve: Curve::Hilbert,
+        }
+    }
+
+    /// Opens store, TF and POFs and checks every setting.
+    pub fn open(&self) -> Result<Scene> {
+        let store = Arc::new(Store::open(&self.store)?);
+        let tf = TfFamily::load(&self.tf)?;
+        let k = match &self.k {
+            Some(s) => tf.parse_weights(s)?,
+            None => tf.weights.clone(),
+        };
+        let (w, h) = self.size;
+        if self.threads == 0 {
+            return Err(Error::new("--threads", "must be at least 1"));
+        }
+        if self.cache_mb == 0 {
+            return Err(Error::new("--cache-mb", "must be at least 1"));
+        }
+        let pof_path = self
+            .pof
+            .clone()
+            .unwrap_or_else(|| pof::default_path(&self.store));
+        let pofs = if pof_path.exists() {
+            match PofStore::open(&pof_path, &store, &tf) {
+                Ok(p) => Some(p),
+                // Explicitly asked-for POFs must be right; the default file may just be stale.
+                Err(e) if self.pof.is_some() || self.cull == Some(CullMode::Pof) => return Err(e),
+                Err(_) => None,
+            }
+        } else if self.pof.is_some() {
+            return Err(Error::new(pof_path.display(), "POF file does not exist"));
+        } else {
+            None
+        };
+        let cull = match self.cull {
+            None if pofs.is_some() => CullMode::Pof,
+            None => CullMode::None,
+            Some(c) => c,
+        };
+        if cull == CullMode::Pof && pofs.is_none() {
+            return Err(Error::new(
+                "--cull pof",
+                format!(
+                    "no POFs at {}: run `pofvol pof {} --tf {}` first",
+                    pof_path.display(),
+                    self.store.display(),
+                    self.tf.display()
+                ),
+            ));
+        }
+        if self.combine == Combine::Sets && !pofs.as_ref().is_some_and(|p| p.has_sets()) {
+            return Err(Error::new(
+                "--pof-combine sets",
+                "the POFs were computed without --sets",
+            ));
+        }
+        if !self.caster.is_built() {
+            return Err(Error::new(
+                "--caster",
+                format!("{} is not in this build", self.caster.name()),
+            ));
+        }
+        let step = self
+            .step
+            .unwrap_or(if self.reference { REFERENCE_STEP } else { 0.5 });
+        if !(step > 0.0 && step.is_finite() && step <= 1e4) {
+            return Err(Error::new(
+                "--step",
+                format!("{step} is not a positive number"),
+            ));
+        }
+        if !(self.threshold > 0.0 && self.threshold < 1.0) {
+            return Err(Error::new(
+                "--threshold",
+                format!("{} is not in (0, 1)", self.threshold),
+            ));
+        }
+        let cache = (self.cache_mb as usize).saturating_mul(1 << 20);
+        let renderer = Renderer::new(store, &tf, pofs, cache, self.threads, self.curve);
+        let camera = Camera::new(
+            self.theta,
+            self.phi,
+            self.projection,
+            renderer.extent(),
+            w,
+            h,
+        )?;
+        Ok(Scene {
+            renderer,
+            tf,
+            k,
+            settings: FrameSettings {
+                step,
+                cull,
+                threshold: self.threshold,
+                combine: self.combine,
+                caster: self.caster,
+                shade: self.shade,
+            },
+            camera,
+        })
+    }
+}

@@ -1,0 +1,218 @@
+//! The tables of a family on a store's value axis: per-basis extinction and colour, built
+//! once per store and family, and range minima over a table.
+
+use super::{FrameTable, TfFamily};
+use pofvol_bricks::{Dtype, Header};
+
+/// Fewest table entries over an integer volume's value range.
+pub const MIN_INTEGER_ENTRIES: usize = 1024;
+
+/// Bins of the table over a float volume's value range.
+pub const F32_TABLE_BINS: usize = 4096;
+
+/// The value axis of the tables: entry e is at value `lo + e / scale`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TableAxis {
+    /// Value of entry 0.
+    pub lo: f32,
+    /// Entries per unit of value.
+    pub scale: f32,
+    /// Number of entries (≥ 2).
+    pub len: usize,
+}
+
+impl TableAxis {
+    /// The axis for a store: integer types get at least `MIN_INTEGER_ENTRIES` entries over
+    /// the store's value range, a whole number per value (casters read the nearest entry,
+    /// so this bounds the value error by 1/(2·scale)); floats get `F32_TABLE_BINS`.
+    pub fn for_store(h: &Header) -> TableAxis {
+        let (lo, hi) = (h.value_min as f64, h.value_max as f64);
+        match h.dtype {
+            Dtype::U8 | Dtype::U16 | Dtype::I16 => {
+                let range = (hi - lo).max(1.0);
+                let scale = (MIN_INTEGER_ENTRIES as f64 / range).ceil().clamp(1.0, 16.0);
+                TableAxis {
+                    lo: lo as f32,
+                    scale: scale as f32,
+                    len: (range * scale) as usize + 1,
+                }
+            }
+            Dtype::F32 => {
+                let span = (hi - lo).max(f64::MIN_POSITIVE);
+                let len = F32_TABLE_BINS;
+                TableAxis {
+                    lo: lo as f32,
+                    scale: ((len - 1) as f64 / span) as f32,
+                    len,
+                }
+            }
+        }
+    }
+
+    /// Value of entry `e`.
+    pub fn value(&self, e: usize) -> f64 {
+        self.lo as f64 + e as f64 / self.scale as f64
+    }
+
+    /// Table coordinate of value `v` (fractional, clamped to the table).
+    #[inline]
+    pub fn coord(&self, v: f32) -> f32 {
+        ((v - self.lo) * self.scale).clamp(0.0, (self.len - 1) as f32)
+    }
+
+    /// Entries that values in [vmin, vmax] interpolate between.
+    pub fn entry_range(&self, vmin: f32, vmax: f32) -> (usize, usize) {
+        let a = self.coord(vmin).floor() as usize;
+        let b = (self.coord(vmax).ceil() as usize).min(self.len - 1);
+        (a, b)
+    }
+}
+
+/// Per-basis extinction σᵢ and colour tabulated on one axis: built once per store and family.
+#[derive(Clone, Debug)]
+pub struct BasisTables {
+    /// The value axis.
+    pub axis: TableAxis,
+    /// σᵢ per entry, per basis.
+    pub sigma: Vec<Vec<f32>>,
+    /// Colour per entry, per basis.
+    pub color: Vec<Vec<[f32; 3]>>,
+    /// Per basis, prefix counts of entries with σᵢ > 0 (emptiness of a value range in O(1)).
+    nonzero_prefix: Vec<Vec<u32>>,
+}
+
+impl BasisTables {
+    /// Tabulates `tf` on `axis`.
+    pub fn new(tf: &TfFamily, axis: TableAxis) -> BasisTables {
+        let mut sigma = Vec::new();
+        let mut color = Vec::new();
+        let mut nonzero_prefix = Vec::new();
+        for b in &tf.bases {
+            let s: Vec<f32> = (0..axis.len)
+                .map(|e| b.sigma_at(axis.value(e)) as f32)
+                .collect();
+            let c: Vec<[f32; 3]> = (0..axis.len)
+                .map(|e| b.color_at(axis.value(e)).map(|x| x as f32))
+                .collect();
+            let mut pre = Vec::with_capacity(axis.len + 1);
+            pre.push(0u32);
+            for &x in &s {
+                pre.push(pre.last().unwrap() + (x > 0.0) as u32);
+            }
+            sigma.push(s);
+            color.push(c);
+            nonzero_prefix.push(pre);
+        }
+        BasisTables {
+            axis,
+            sigma,
+            color,
+            nonzero_prefix,
+        }
+    }
+
+    /// Number of bases.
+    pub fn bases(&self) -> usize {
+        self.sigma.len()
+    }
+
+    /// Whether basis `i` has zero extinction for every value in [vmin, vmax].
+    pub fn basis_empty(&self, i: usize, vmin: f32, vmax: f32) -> bool {
+        let (a, b) = self.axis.entry_range(vmin, vmax);
+        let p = &self.nonzero_prefix[i];
+        p[b + 1] == p[a]
+    }
+
+    /// Whether a brick of values [vmin, vmax] is empty under weights `k`.
+    pub fn empty(&self, k: &[f64], vmin: f32, vmax: f32) -> bool {
+        (0..self.bases()).all(|i| k[i] == 0.0 || self.basis_empty(i, vmin, vmax))
+    }
+
+    /// The table one frame samples: weights `k`, samples `delta` world units apart.
+    ///
+    /// Each entry holds what one sample of that value does to a ray — its transmittance
+    /// exp(−σΔ) and its premultiplied colour (1 − exp(−σΔ))·c — computed in f64, so the
+    /// casters need no exp and no division per sample (VTK tabulates the same way). For
+    /// huge kᵢ the exponent saturates to an opaque sample, never ∞ or NaN.
+    pub fn combine(&self, k: &[f64], delta: f64) -> FrameTable {
+        let n = self.axis.len;
+        let mut entries = vec![[1f32, 0.0, 0.0, 0.0]; n];
+        for (e, out) in entries.iter_mut().enumerate() {
+            let mut sigma = 0f64;
+            let mut sc = [0f64; 3];
+            for i in 0..self.bases() {
+                let s = k[i] * self.sigma[i][e] as f64;
+                sigma += s;
+                for c in 0..3 {
+                    sc[c] += s * self.color[i][e][c] as f64;
+                }
+            }
+            if sigma > 0.0 && sigma.is_finite() {
+                let trans = (-sigma * delta).exp();
+                let alpha = -(-sigma * delta).exp_m1();
+                *out = [
+                    trans as f32,
+                    (alpha * sc[0] / sigma) as f32,
+                    (alpha * sc[1] / sigma) as f32,
+                    (alpha * sc[2] / sigma) as f32,
+                ];
+            } else if sigma > 0.0 {
+                // σ overflowed f64: an opaque sample of the bases' mean colour.
+                let w: f64 = (0..self.bases())
+                    .filter(|&i| self.sigma[i][e] > 0.0)
+                    .count()
+                    .max(1) as f64;
+                let mut c = [0f64; 3];
+                for i in (0..self.bases()).filter(|&i| self.sigma[i][e] > 0.0) {
+                    for ch in 0..3 {
+                        c[ch] += self.color[i][e][ch] as f64 / w;
+                    }
+                }
+                *out = [0.0, c[0] as f32, c[1] as f32, c[2] as f32];
+            }
+        }
+        let mut opaque_prefix = Vec::with_capacity(n + 1);
+        opaque_prefix.push(0u32);
+        for e in &entries {
+            opaque_prefix.push(opaque_prefix.last().unwrap() + (e[0] < 1.0) as u32);
+        }
+        FrameTable {
+            axis: self.axis,
+            entries,
+            opaque_prefix,
+            depth: std::sync::OnceLock::new(),
+        }
+    }
+}
+
+/// Range minima of a table in O(1) (a sparse table): per-basis σ for the POF precompute,
+/// per-sample optical depth for the culling pass.
+#[derive(Clone, Debug)]
+pub struct RangeMin {
+    levels: Vec<Vec<f32>>,
+}
+
+impl RangeMin {
+    /// Builds the sparse table of `values`.
+    pub fn new(values: &[f32]) -> RangeMin {
+        let mut levels = vec![values.to_vec()];
+        let mut w = 1;
+        while 2 * w <= values.len() {
+            let prev = levels.last().unwrap();
+            let next: Vec<f32> = (0..=values.len() - 2 * w)
+                .map(|i| prev[i].min(prev[i + w]))
+                .collect();
+            levels.push(next);
+            w *= 2;
+        }
+        RangeMin { levels }
+    }
+
+    /// min of values[a..=b].
+    pub fn min(&self, a: usize, b: usize) -> f32 {
+        let len = b - a + 1;
+        let k = (usize::BITS - 1 - len.leading_zeros()) as usize;
+        let l = &self.levels[k];
+        l[a].min(l[b + 1 - (1 << k)])
+    }
+}
