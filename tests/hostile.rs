@@ -1672,6 +1672,12 @@ fn convert_export_round_trips_the_shared_data() {
         PathBuf::from("/work/shared/data")
     };
     let Ok(entries) = fs::read_dir(&data) else {
+        // CI has the data: there a missing folder is a failure, not a pass.
+        assert!(
+            std::env::var("CI").map_or(true, |v| v != "true"),
+            "{} is missing and CI=true: this test must not skip under CI",
+            data.display()
+        );
         eprintln!("{} missing; skipping", data.display());
         return;
     };

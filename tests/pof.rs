@@ -255,6 +255,12 @@ fn pof_culling_matches_the_oracle_on_an_opaque_block() {
         "opaque block: max change {worst:.4}; POF culled {pof_culled}, exact culled {exact_culled}"
     );
     assert!(worst <= 0.05 + 2.0 / 255.0);
+    // The ratio means something only if the oracle culls: a solid block hides most of
+    // its bricks from every view.
+    assert!(
+        exact_culled > 4 * 16,
+        "the oracle culled only {exact_culled} bricks over 4 views"
+    );
     assert!(
         pof_culled as f64 >= 0.9 * exact_culled as f64,
         "POF {pof_culled} vs exact {exact_culled}"

@@ -328,8 +328,11 @@ fn the_cache_budget_holds_over_many_frames() {
     let store_path = analytic_store(dir.path(), [64, 64, 64], 8, blobs);
     let tf = TfFamily::parse(BLOB_TF).unwrap();
     let store = std::sync::Arc::new(Store::open(&store_path).unwrap());
-    // Room for about 20 of the bricks a frame needs: every frame must evict and re-read.
-    let per_brick = store.grid().padded_voxels() * 4;
+    // Room for 20 of the bricks a frame needs (what a cache charges per decoded brick: u8
+    // voxels are held as 16-bit integers): every frame must evict and re-read.
+    let g = store.grid();
+    let narrow = store.header().dtype.narrow_offset().is_some();
+    let per_brick = pofvol_bricks::Brick::cost_for(g.brick as usize, g.apron as usize, narrow);
     let budget = 20 * per_brick;
     let r = pofvol::render::Renderer::new(
         store.clone(),
@@ -359,8 +362,9 @@ fn the_cache_budget_holds_over_many_frames() {
             st.cache_used_bytes
         );
         assert!(
-            st.bricks_visible > 20,
-            "the frame must need more bricks than fit"
+            st.bricks_visible > budget / per_brick,
+            "the frame must need more bricks than fit ({} visible)",
+            st.bricks_visible
         );
         assert_eq!(
             after.misses - before.misses + after.hits - before.hits,

@@ -8,10 +8,23 @@ use pofvol_bricks::{open_source, ConvertOptions, Curve, SourceOverrides, Store};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// The shared data folder, if present.
+/// The shared data folder, if present. Under CI (`CI=true`) it must be: a missing folder
+/// fails the test instead of letting it pass without checking anything.
 pub fn data_dir() -> Option<PathBuf> {
     let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
-    d.is_dir().then_some(d)
+    require_under_ci(d.is_dir().then_some(d), "../shared/data")
+}
+
+/// `found`, or — when it is `None` and `CI=true` — a panic naming `what`: tests that need
+/// outside data skip only outside CI.
+pub fn require_under_ci<T>(found: Option<T>, what: &str) -> Option<T> {
+    if found.is_none() && std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!("{what} is missing and CI=true: this test must not skip under CI");
+    }
+    if found.is_none() {
+        eprintln!("{what} missing; skipping");
+    }
+    found
 }
 
 /// A small deterministic RNG (xorshift64*).
