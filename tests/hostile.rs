@@ -1,5 +1,6 @@
 //! Hostile input and faults (issue 8): every bad file, corrupt store or bad flag must end
-//! with exit status 2, one to three non-empty lines on stderr naming what is wrong, no panic,
+//! with exit status 2, one non-empty line on stderr naming what is wrong (two for `verify`:
+//! the first bad brick, then the count), no panic,
 //! and no file left under the requested output name. Also: a convert killed half-way leaves
 //! nothing under its target name, and convert → export gives back the input byte for byte.
 //!
@@ -83,9 +84,16 @@ fn ok<S: AsRef<OsStr>>(args: &[S]) -> Output {
 fn fails<S: AsRef<OsStr>>(args: &[S], output: Option<&Path>, mention: &[&str]) -> String {
     let (stderr, shown) = fails_loosely(args, output, mention);
     let lines: Vec<&str> = stderr.lines().collect();
+    // One line, as README.md and the contract say; `verify` puts the first bad brick on a
+    // line of its own before the summary.
+    let most = if args.first().is_some_and(|a| a.as_ref() == "verify") {
+        2
+    } else {
+        1
+    };
     assert!(
-        !lines.is_empty() && lines.len() <= 3,
-        "stderr must have 1..=3 lines: {shown}"
+        !lines.is_empty() && lines.len() <= most,
+        "stderr must have 1..={most} lines: {shown}"
     );
     assert!(
         lines.iter().all(|l| !l.trim().is_empty()),
@@ -933,7 +941,7 @@ fn convert_of_a_source_claiming_huge_dims_exits_2() {
 
 /// `export` allocates one brick layer of the output (X·Y·brick voxels) before decoding a
 /// brick, so a 100 KB store whose header claims 1024000x256x256 f32 in bricks of 256 makes
-/// it allocate 268 GB and abort (SIGABRT, exit 134). The fix belongs in src/cmd/store.rs
+/// it allocate 268 GB and abort (SIGABRT, exit 134). The fix belongs in src/bin/pofvol/commands/store.rs
 /// (allocate fallibly, or write the layer in rows of bricks, or bound it by the file's size).
 #[test]
 fn export_of_a_store_claiming_a_huge_slice_exits_2() {
@@ -1112,7 +1120,7 @@ fn payload_that_decodes_to_the_wrong_size_names_the_brick() {
 
 /// `verify` of a store whose every brick is bad prints one line per bad brick (up to 20)
 /// plus a summary: more than the contract's three stderr lines. The fix belongs in
-/// src/cmd/store.rs (e.g. list the bad bricks on stdout, or name the first few and the
+/// src/bin/pofvol/commands/store.rs (e.g. list the bad bricks on stdout, or name the first few and the
 /// count in one stderr line).
 #[test]
 fn verify_of_a_store_with_many_bad_bricks_prints_at_most_three_lines() {
@@ -1717,12 +1725,12 @@ fn convert_export_round_trips_the_shared_data() {
 // ---------------------------------------------------------------------------------------
 
 /// Found by `fuzz/fuzz_targets/tf_parse.rs` on its very first seed (peers' tooth.json):
-/// `Basis::color_at(NaN)` panics with an index underflow (src/tf.rs `color_at`: no
+/// `Basis::color_at(NaN)` panics with an index underflow (src/tf/mod.rs `color_at`: no
 /// comparison with NaN holds, `partition_point` returns 0 and `p[i - 1]` is read).
 /// `opacity_at(NaN)` does not panic but returns the first point's opacity instead of 0.
 /// Not reachable from the CLI today (stores refuse non-finite voxels and table axes are
 /// finite), but a public function of the library must not panic on a float input. The fix
-/// belongs in src/tf.rs (return the first colour / zero opacity for NaN).
+/// belongs in src/tf/mod.rs (return the first colour / zero opacity for NaN).
 #[test]
 fn basis_color_at_nan_does_not_panic() {
     // fuzz/regressions/tf_parse/crash-864db34b…, the fuzzer's input.

@@ -3,7 +3,8 @@
 //! sample view. Stored once per store and TF family, reused for every weighting kᵢ, since
 //! D' = Σ kᵢDᵢ is exact (equation 3 in optical depth).
 //!
-//! The one function culling calls is [`PofStore::depths`].
+//! The one function culling calls is [`PofStore::bound`] (which combines the
+//! sub-footprint bounds of [`PofStore::depths`]).
 
 pub mod poly;
 pub mod precompute;
@@ -434,7 +435,7 @@ impl PofStore {
         self.subdiv
     }
 
-    /// **The lookup culling uses**: lower bounds of brick `id`'s optical depth under weights
+    /// The lookup [`PofStore::bound`] is built on: lower bounds of brick `id`'s optical depth under weights
     /// `k`, seen along unit direction `dir` (toward the eye), one per sub-footprint (row-major
     /// S×S over the box's footprint in `views::view_frame(dir)`), each speaking for the
     /// pixels whose ray lies in it and crosses the brick for at least

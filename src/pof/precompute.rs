@@ -7,15 +7,17 @@
 //! Conservative by construction (ARCHITECTURE.md, "POFs"):
 //! - the field integrated is a lower bound of the renderer's extinction: per cell, the
 //!   minimum of the table σᵢ over the cell's corner value range (trilinear values stay in
-//!   it), and per slab of cells along the view's principal axis the minimum over the 2×2
-//!   cells a ray segment can touch in that slab — so each ray's sum bounds its exact
-//!   integral from below;
+//!   it), and per slab of cells along the view's principal axis the minimum over the 3×3
+//!   cells (transverse to the axis) centred on the cell of the segment's midpoint, which
+//!   hold every cell the segment can touch in that slab — so each ray's sum bounds its
+//!   exact integral from below, and also that of every ray within one cell of it;
 //! - one slab's worth of the ray's largest σ is taken off, the most a sampled ray (step ≤ 1
 //!   voxel) can miss at the brick's ends;
 //! - a value speaks only for pixels whose ray crosses the brick for ≥ `CHORD_RUN`·L (L = the
 //!   brick's smallest edge) and whose position falls in the sub-footprint; it is the minimum
-//!   over a superset: rays with chord ≥ `CHORD_PRE`·L, one per voxel, within one voxel of
-//!   the sub-footprint.
+//!   over a superset: rays with chord ≥ `CHORD_PRE`·L, `RAY_PITCH` (2) voxels apart (each
+//!   bound covers a tube ±1 cell wide, so no line between two rays goes unbounded), within
+//!   one voxel of the sub-footprint.
 
 use super::views::{footprint_uv, view_frame, ViewGrid};
 use crate::rays::slab;

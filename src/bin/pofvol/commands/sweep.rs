@@ -8,8 +8,8 @@
 //!
 //! Measurement protocol, per view and setting:
 //!
-//! * the renderer is opened afresh (`open_scene`, exactly as `pofvol render` opens it with the
-//!   same flags), so its brick caches start empty;
+//! * the renderer is opened afresh (`RenderSettings::open`, exactly as `pofvol render`
+//!   opens it with the same flags), so its brick caches start empty;
 //! * the first render is the warm-up. Its stats give `bytes_read`: the bytes of brick data
 //!   this setting reads from the store for this view with a cold cache (the OS page cache
 //!   may still hold the file; the figure counts what pofvol asks for, not disk traffic).
