@@ -4,8 +4,9 @@
 //! for. It reads POFs only: no voxel, no payload is touched. Screen tiles run in parallel;
 //! each pixel's decisions depend only on that pixel, so the result equals the sequential pass.
 
+use crate::error::Result;
 pub use crate::pof::Combine;
-use crate::pof::{BrickBound, PofStore};
+use crate::pof::{BrickBound, PofCursor, PofStore};
 use crate::raycast::VoxelRay;
 use crate::render::{FrameContext, PlacedBrick};
 use glam::{DVec3, Vec3};
@@ -48,7 +49,8 @@ pub(crate) fn covered_pixels(ctx: &FrameContext, b: &PlacedBrick) -> Vec<(usize,
     out
 }
 
-/// Indices (into `ctx.bricks`) of the bricks POF culling keeps, in visibility order.
+/// Indices (into `ctx.bricks`) of the bricks POF culling keeps, in visibility order; a POF
+/// record that cannot be read is an error.
 pub(crate) fn pof_cull(
     ctx: &FrameContext,
     pofs: &PofStore,
@@ -56,20 +58,21 @@ pub(crate) fn pof_cull(
     threshold: f64,
     combine: Combine,
     spacing: &DVec3,
-) -> Vec<usize> {
+) -> Result<Vec<usize>> {
     let opaque = (-(1.0 - threshold).ln()) as f32;
     // POF values once per brick (the same for every tile).
     let per_brick: Vec<BrickBound> = ctx
         .bricks
         .par_iter()
-        .map_init(Vec::new, |near, b| {
+        .map_init(PofCursor::default, |cur, b| {
             let lo = DVec3::from_array(b.lo.map(|v| v as f64)) * *spacing;
             let hi = DVec3::from_array(b.hi.map(|v| v as f64)) * *spacing;
             let dir = ctx.camera.view_dir_at((lo + hi) * 0.5);
-            pofs.bound(b.id, k, dir, combine, lo, hi, near)
-                .with_floor(ctx.table.min_sample_depth(b.range.0, b.range.1), ctx.delta)
+            Ok(pofs
+                .bound(b.id, k, dir, combine, lo, hi, cur)?
+                .with_floor(ctx.table.min_sample_depth(b.range.0, b.range.1), ctx.delta))
         })
-        .collect();
+        .collect::<Result<_>>()?;
     let sp = spacing.as_vec3();
     let (w, h) = (ctx.camera.width, ctx.camera.height);
     let tiles: Vec<(usize, usize)> = (0..h.div_ceil(CULL_TILE))
@@ -127,7 +130,7 @@ pub(crate) fn pof_cull(
             visible
         })
         .collect();
-    (0..ctx.bricks.len())
+    Ok((0..ctx.bricks.len())
         .filter(|&bi| flags.iter().any(|f| f[bi]))
-        .collect()
+        .collect())
 }

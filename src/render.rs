@@ -249,7 +249,7 @@ impl Renderer {
                         "no POFs for this store and TF: run `pofvol pof` first",
                     )
                 })?;
-                cull::pof_cull(&ctx, pofs, k, s.threshold, s.combine, &self.spacing)
+                cull::pof_cull(&ctx, pofs, k, s.threshold, s.combine, &self.spacing)?
             }
             CullMode::Exact => {
                 // The oracle renders while it culls; it is sequential by definition.

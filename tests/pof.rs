@@ -42,7 +42,8 @@ fn violations(store_path: &Path, tf: &TfFamily, pofs: &PofStore, seed: u64) -> (
     let ids: Vec<u32> = (0..g.len() as u32)
         .filter(|&id| !tables.empty(&ones, store.entry(id).min, store.entry(id).max))
         .collect();
-    let (mut raw, mut vals, mut near) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut raw, mut vals) = (Vec::new(), Vec::new());
+    let mut near = pof::PofCursor::default();
     let (mut bad, mut checked, mut claimed) = (0, 0, 0.0);
     for _ in 0..120 {
         let id = ids[(rng.next_u64() % ids.len() as u64) as usize];
@@ -76,6 +77,7 @@ fn violations(store_path: &Path, tf: &TfFamily, pofs: &PofStore, seed: u64) -> (
                 let e = store.entry(id);
                 let bound = pofs
                     .bound(id, &k, d, combine, lo, hi, &mut near)
+                    .unwrap()
                     .with_floor(table.min_sample_depth(e.min, e.max), delta as f32);
                 let (right, up) = pof::views::view_frame(d);
                 let center = (lo + hi) * 0.5;
@@ -271,17 +273,20 @@ fn equation_3_is_linear_in_k_at_the_extremes() {
     .unwrap();
     let pofs = precompute(&store_path, &tf, Encoding::Table, &dir.path().join("x.pof"));
     let store = Store::open(&store_path).unwrap();
-    let (mut near, mut one, mut scaled) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut one, mut scaled) = (Vec::new(), Vec::new());
+    let mut near = pof::PofCursor::default();
     let d = DVec3::new(0.3, -0.5, 0.8).normalize();
     let mut nonzero = 0;
     for id in 0..store.grid().len() as u32 {
         for basis in 0..2 {
             let mut k = vec![0.0; 2];
             k[basis] = 1.0;
-            pofs.depths(id, &k, d, Combine::Bound, &mut near, &mut one);
+            pofs.depths(id, &k, d, Combine::Bound, &mut near, &mut one)
+                .unwrap();
             for factor in [1e-4, 1e4, 1e30] {
                 k[basis] = factor;
-                pofs.depths(id, &k, d, Combine::Bound, &mut near, &mut scaled);
+                pofs.depths(id, &k, d, Combine::Bound, &mut near, &mut scaled)
+                    .unwrap();
                 for (a, b) in one.iter().zip(&scaled) {
                     assert!(b.is_finite(), "k = {factor}: depth {b}");
                     assert!(

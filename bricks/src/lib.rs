@@ -2,7 +2,7 @@
 //!
 //! A volume is cut into cubic bricks (16³ voxels by default) with an apron of ghost voxels,
 //! each brick compressed with zstd and laid out along a Hilbert curve of the brick grid.
-//! See `FORMAT.md` for the byte layout. The store is read through memmap2; decoded bricks
+//! See `FORMAT.md` for the byte layout. The store is read by positioned reads (`pread`); decoded bricks
 //! are held in an LRU cache bounded by bytes.
 
 pub mod atomic;
@@ -22,6 +22,6 @@ pub use dtype::Dtype;
 pub use error::{Result, StoreError};
 pub use format::{BrickEntry, Header};
 pub use grid::BrickGrid;
-pub use reader::Store;
+pub use reader::{PayloadReader, Store};
 pub use source::{open_source, SourceInfo, SourceOverrides, VolumeSource};
 pub use writer::{convert, ConvertOptions, ConvertReport, NonFinite};

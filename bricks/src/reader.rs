@@ -1,17 +1,60 @@
-//! Reading a store through memmap2: open and validate, decode bricks, verify checksums.
+//! Reading a store: open and validate, decode bricks, verify checksums.
+//!
+//! Every byte comes through positioned reads of one open file (`pread`, see
+//! [`PayloadReader`]), not a memory map: a file that shrinks or fails under a running frame
+//! then gives an error naming the file and the brick, where a mapped page past the new end
+//! would raise SIGBUS. The open descriptor keeps a store replaced by rename readable as it
+//! was.
 
 use crate::error::{Result, StoreError};
 use crate::format::{BrickEntry, Header, ENTRY_LEN, HEADER_LEN};
 use crate::grid::BrickGrid;
 use std::cell::RefCell;
 use std::fs::File;
+use std::os::unix::fs::FileExt;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// An open store: the file mapped, header and index validated.
+/// Positioned reads of an open file: the one way the store's bytes are fetched.
+///
+/// Why not a map: payloads are small (a few KB) and each is read once into a decoder, so a
+/// copy costs nothing beside zstd, while a mapped read of a page the file no longer has (a
+/// truncation, a device error) is a signal, not an error. One `pread` per payload is also
+/// one I/O request on a cold cache where a map faults page by page.
+#[derive(Debug)]
+pub struct PayloadReader {
+    file: File,
+}
+
+impl PayloadReader {
+    /// Reads through `file`, which stays open (and its inode alive) as long as the reader.
+    pub fn new(file: File) -> PayloadReader {
+        PayloadReader { file }
+    }
+
+    /// Reads `buf.len()` bytes at `offset`; a short file is `UnexpectedEof`.
+    pub fn read_at(&self, buf: &mut [u8], offset: u64) -> std::io::Result<()> {
+        self.file.read_exact_at(buf, offset)
+    }
+}
+
+/// What a failed read of `what` at `offset` means, in words: a file shorter than it was at
+/// open was truncated while in use.
+pub fn read_fault(what: &str, offset: u64, len: usize, err: &std::io::Error) -> String {
+    if err.kind() == std::io::ErrorKind::UnexpectedEof {
+        format!(
+            "{what}: cannot read {len} bytes at byte {offset}: the file is shorter than when \
+             it was opened (truncated while in use)"
+        )
+    } else {
+        format!("{what}: cannot read {len} bytes at byte {offset}: {err}")
+    }
+}
+
+/// An open store: the file open for positioned reads, header and index validated.
 pub struct Store {
     path: PathBuf,
-    map: memmap2::Mmap,
+    reader: PayloadReader,
     header: Header,
     grid: BrickGrid,
     index: Vec<BrickEntry>,
@@ -20,6 +63,8 @@ pub struct Store {
 
 thread_local! {
     static DECOMPRESSOR: RefCell<Option<zstd::bulk::Decompressor<'static>>> = const { RefCell::new(None) };
+    /// The compressed bytes of the payload being decoded (reused: no allocation per brick).
+    static PAYLOAD: RefCell<Vec<u8>> = const { RefCell::new(Vec::new()) };
 }
 
 impl Store {
@@ -42,16 +87,22 @@ impl Store {
                     .unwrap_or_else(|| "truncated".into()),
             ));
         }
-        // SAFETY: stores are written once, atomically, and never modified in place; a store
-        // replaced by rename keeps this mapping's inode alive.
-        let map = unsafe { memmap2::Mmap::map(&file) }
-            .map_err(|e| StoreError::io(path, "cannot map store", e))?;
-        // Culling decides which payloads are read; readahead would read the culled ones too.
-        let _ = map.advise(memmap2::Advice::Random);
-        let header =
-            Header::decode(&map[..HEADER_LEN], len).map_err(|m| StoreError::new(path, m))?;
-        let index_bytes = &map[header.index_offset as usize..header.data_offset as usize];
-        if crc32fast::hash(index_bytes) != header.index_crc {
+        let reader = PayloadReader::new(file);
+        let read = |at: u64, n: usize, what: &str| -> Result<Vec<u8>> {
+            let mut buf = vec![0u8; n];
+            reader
+                .read_at(&mut buf, at)
+                .map_err(|e| StoreError::new(path, read_fault(what, at, n, &e)))?;
+            Ok(buf)
+        };
+        let head = read(0, HEADER_LEN, "header")?;
+        let header = Header::decode(&head, len).map_err(|m| StoreError::new(path, m))?;
+        let index_bytes = read(
+            header.index_offset,
+            (header.data_offset - header.index_offset) as usize,
+            "brick index",
+        )?;
+        if crc32fast::hash(&index_bytes) != header.index_crc {
             return Err(StoreError::new(
                 path,
                 "brick index checksum mismatch (the index is corrupt)",
@@ -103,7 +154,7 @@ impl Store {
         }
         Ok(Store {
             path: path.to_path_buf(),
-            map,
+            reader,
             header,
             grid,
             index,
@@ -153,14 +204,28 @@ impl Store {
             .index
             .get(id as usize)
             .ok_or_else(|| StoreError::new(&self.path, format!("brick {id} does not exist")))?;
-        let payload = &self.map[e.offset as usize..e.offset as usize + e.len as usize];
         self.bytes_read.fetch_add(e.len as u64, Ordering::Relaxed);
-        if crc32fast::hash(payload) != e.crc {
-            return Err(StoreError::new(
-                &self.path,
-                format!("brick {id}: checksum mismatch (corrupt payload)"),
-            ));
-        }
+        PAYLOAD.with(|p| {
+            let mut payload = p.borrow_mut();
+            payload.resize(e.len as usize, 0);
+            self.reader.read_at(&mut payload, e.offset).map_err(|err| {
+                StoreError::new(
+                    &self.path,
+                    read_fault(&format!("brick {id}"), e.offset, e.len as usize, &err),
+                )
+            })?;
+            if crc32fast::hash(&payload) != e.crc {
+                return Err(StoreError::new(
+                    &self.path,
+                    format!("brick {id}: checksum mismatch (corrupt payload)"),
+                ));
+            }
+            self.decode(id, &payload, out)
+        })
+    }
+
+    /// Decodes payload `payload` of brick `id` into `out`, checking its decoded size.
+    fn decode(&self, id: u32, payload: &[u8], out: &mut Vec<u8>) -> Result<()> {
         let want = self.brick_bytes();
         out.clear();
         out.reserve(want);

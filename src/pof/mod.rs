@@ -5,12 +5,15 @@
 //!
 //! The one function culling calls is [`PofStore::depths`].
 
+mod chunks;
 pub mod poly;
 pub mod precompute;
 pub mod views;
 
 use crate::error::{Error, Result};
 use crate::tf::{BasisTables, TableAxis, TfFamily};
+use chunks::{Chunks, Run, POLY_CHUNK};
+pub use chunks::{PofCursor, CHUNK_CACHE_BYTES};
 use glam::DVec3;
 use pofvol_bricks::atomic::AtomicFile;
 use pofvol_bricks::Store;
@@ -283,9 +286,11 @@ fn encode_record(
     out
 }
 
-/// The POFs of a store, memory-mapped: only the records culling looks at are paged in.
+/// The POFs of a store, read by positioned reads a chunk at a time (`chunks.rs`): only
+/// the views culling looks at are read, and a file that shrinks or fails under a running
+/// frame gives an error, not a signal.
 pub struct PofStore {
-    map: memmap2::Mmap,
+    chunks: Chunks,
     views: ViewGrid,
     encoding: Encoding,
     bases: usize,
@@ -297,24 +302,37 @@ pub struct PofStore {
     records: usize,
 }
 
+/// Lookups in a cursor's own chunks before it lets them go (bounds its memory).
+const CURSOR_CHUNKS: usize = 128;
+
 impl PofStore {
     /// Opens the POF file `path` made for `store` and `tf`; a file for another store or
-    /// another family is an error saying so.
+    /// another family is an error saying so. The file stays open: a POF file replaced by
+    /// rename while this is open is not seen (nor mixed in).
     pub fn open(path: &Path, store: &Store, tf: &TfFamily) -> Result<PofStore> {
         let bad = |m: &str| Error::new(path.display(), m);
         let file = std::fs::File::open(path)
             .map_err(|e| Error::new(path.display(), format!("cannot open POF file: {e}")))?;
-        // SAFETY: POF files are written once, atomically, and never modified in place.
-        let map = unsafe { memmap2::Mmap::map(&file) }
-            .map_err(|e| Error::new(path.display(), format!("cannot map: {e}")))?;
-        // Culling reads a few KB per slab: readahead would read the whole file.
-        let _ = map.advise(memmap2::Advice::Random);
-        if map.len() < HEADER_LEN || map[0..8] != MAGIC {
+        let file_len = file
+            .metadata()
+            .map_err(|e| Error::new(path.display(), format!("cannot stat POF file: {e}")))?
+            .len();
+        let chunks = Chunks::new(
+            path.to_path_buf(),
+            pofvol_bricks::PayloadReader::new(file),
+            CHUNK_CACHE_BYTES,
+        );
+        if file_len < HEADER_LEN as u64 {
             return Err(bad("not a pofvol POF file"));
         }
-        let u32_at = |o: usize| u32::from_le_bytes(map[o..o + 4].try_into().unwrap());
-        let u64_at = |o: usize| u64::from_le_bytes(map[o..o + 8].try_into().unwrap());
-        if crc32fast::hash(&map[..124]) != u32_at(124) {
+        let mut head = [0u8; HEADER_LEN];
+        chunks.read(&mut head, 0, "POF header")?;
+        if head[0..8] != MAGIC {
+            return Err(bad("not a pofvol POF file"));
+        }
+        let u32_at = |o: usize| u32::from_le_bytes(head[o..o + 4].try_into().unwrap());
+        let u64_at = |o: usize| u64::from_le_bytes(head[o..o + 8].try_into().unwrap());
+        if crc32fast::hash(&head[..124]) != u32_at(124) {
             return Err(bad("POF header checksum mismatch"));
         }
         if u32_at(8) != VERSION {
@@ -360,10 +378,12 @@ impl PofStore {
         };
         let record_len = per * subdiv * subdiv * (bases + if has_sets { bases * bases } else { 0 });
         let records_at = HEADER_LEN + 4 * n;
-        if map.len() != records_at + records * record_len {
+        if file_len != (records_at + records * record_len) as u64 {
             return Err(bad("POF file is truncated or has the wrong length"));
         }
-        let dir: Vec<u32> = map[HEADER_LEN..records_at]
+        let mut dir_bytes = vec![0u8; 4 * n];
+        chunks.read(&mut dir_bytes, HEADER_LEN as u64, "POF directory")?;
+        let dir: Vec<u32> = dir_bytes
             .chunks_exact(4)
             .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
             .collect();
@@ -371,7 +391,7 @@ impl PofStore {
             return Err(bad("POF directory points past its records"));
         }
         Ok(PofStore {
-            map,
+            chunks,
             views,
             encoding,
             bases,
@@ -382,6 +402,52 @@ impl PofStore {
             record_len,
             records,
         })
+    }
+
+    /// Series per record (bases × sub-footprints, and the sets').
+    fn series(&self) -> usize {
+        match self.encoding {
+            Encoding::Table => self.record_len / (self.views.len() * 2),
+            Encoding::Poly => self.record_len / (poly::COEFFS * 4),
+        }
+    }
+
+    /// Where chunk `key` lies in the file. Table view v: in each slab (view-major), the
+    /// run of view v across the slab's bricks; concatenated, brick record r's series of
+    /// that view sit at r·series·2. Polynomials: all records, one run.
+    fn runs(&self, key: usize) -> Vec<Run> {
+        if key == POLY_CHUNK {
+            return vec![(self.records_at as u64, self.records * self.record_len)];
+        }
+        let row = self.series() * 2;
+        (0..self.records.div_ceil(SLAB))
+            .map(|slab| {
+                let in_slab = SLAB.min(self.records - slab * SLAB);
+                let at = self.records_at + slab * SLAB * self.record_len + key * in_slab * row;
+                (at as u64, in_slab * row)
+            })
+            .collect()
+    }
+
+    /// Makes `cur` hold the chunks brick `id` needs at the views in `cur.near`.
+    fn fetch(&self, id: u32, cur: &mut PofCursor) -> Result<()> {
+        if cur.mine.len() + cur.near.len() > CURSOR_CHUNKS {
+            cur.mine.clear();
+        }
+        cur.near_chunks.clear();
+        let keys: Vec<usize> = match self.encoding {
+            Encoding::Table => cur
+                .near
+                .iter()
+                .map(|&(i, j)| i * self.views.n_phi + j)
+                .collect(),
+            Encoding::Poly => vec![POLY_CHUNK],
+        };
+        for key in keys {
+            let c = cur.chunk(key, || self.chunks.get(key, &self.runs(key), id))?;
+            cur.near_chunks.push(c);
+        }
+        Ok(())
     }
 
     /// The sample views.
@@ -399,30 +465,27 @@ impl PofStore {
         self.has_sets
     }
 
-    /// Value `v` of polynomial/table number `slot` of brick record `rec`, at view index
-    /// list `near` (table: the minimum over them) or at normalised angles (poly).
-    fn value(&self, rec: usize, slot: usize, near: &[(usize, usize)], xy: (f64, f64)) -> f32 {
-        let base = self.records_at + rec * self.record_len;
+    /// Value of series `slot` of brick record `rec` from the chunks `cur` holds (`fetch`):
+    /// a table's minimum over the near views, or the polynomial at normalised angles `xy`.
+    fn value(&self, rec: usize, slot: usize, cur: &PofCursor, xy: (f64, f64)) -> f32 {
+        let series = self.series();
         match self.encoding {
-            Encoding::Table => {
-                let series = self.record_len / (self.views.len() * 2);
-                let (slab, at) = (rec / SLAB, rec % SLAB);
-                let in_slab = SLAB.min(self.records - slab * SLAB);
-                let slab_at = self.records_at + slab * SLAB * self.record_len;
-                near.iter()
-                    .map(|&(i, j)| {
-                        let view = i * self.views.n_phi + j;
-                        let o = slab_at + ((view * in_slab + at) * series + slot) * 2;
-                        bf16(u16::from_le_bytes([self.map[o], self.map[o + 1]]))
-                    })
-                    .fold(f32::MAX, f32::min)
-            }
+            Encoding::Table => cur
+                .near_chunks
+                .iter()
+                .map(|&c| {
+                    let o = (rec * series + slot) * 2;
+                    let chunk = &cur.mine[c].1;
+                    bf16(u16::from_le_bytes([chunk[o], chunk[o + 1]]))
+                })
+                .fold(f32::MAX, f32::min),
             Encoding::Poly => {
-                let at = base + slot * poly::COEFFS * 4;
+                let chunk = &cur.mine[cur.near_chunks[0]].1;
+                let at = rec * self.record_len + slot * poly::COEFFS * 4;
                 let mut c = [0f32; poly::COEFFS];
                 for (m, v) in c.iter_mut().enumerate() {
                     let o = at + m * 4;
-                    *v = f32::from_le_bytes(self.map[o..o + 4].try_into().unwrap());
+                    *v = f32::from_le_bytes(chunk[o..o + 4].try_into().unwrap());
                 }
                 poly::eval(&c, xy)
             }
@@ -439,25 +502,27 @@ impl PofStore {
     /// S×S over the box's footprint in `views::view_frame(dir)`), each speaking for the
     /// pixels whose ray lies in it and crosses the brick for at least
     /// `precompute::CHORD_RUN` of its smallest edge. Bricks without a record (empty under
-    /// every basis) give zeros.
+    /// every basis) give zeros. `cur` is the calling thread's cursor. A record that cannot
+    /// be read (the file shrank or failed) is an error naming the file and the brick.
     pub fn depths(
         &self,
         id: u32,
         k: &[f64],
         dir: DVec3,
         combine: Combine,
-        near: &mut Vec<(usize, usize)>,
+        cur: &mut PofCursor,
         out: &mut Vec<f64>,
-    ) {
+    ) -> Result<()> {
         let ns = self.subdiv * self.subdiv;
         out.clear();
         out.resize(ns, 0.0);
         let rec = self.dir[id as usize];
         if rec == NO_RECORD {
-            return;
+            return Ok(());
         }
         let rec = rec as usize;
-        self.views.neighbours(dir, near);
+        self.views.neighbours(dir, &mut cur.near);
+        self.fetch(id, cur)?;
         let (t, p) = ViewGrid::angles(dir);
         let xy = (t / 180.0, p / 360.0);
         let pb = self.bases;
@@ -468,7 +533,7 @@ impl PofStore {
                         (0..pb)
                             .filter(|&j| k[j] > 0.0)
                             .map(|j| {
-                                k[j] * self.value(rec, pb * ns + (i * pb + j) * ns + s, near, xy)
+                                k[j] * self.value(rec, pb * ns + (i * pb + j) * ns + s, cur, xy)
                                     as f64
                             })
                             .sum::<f64>()
@@ -477,16 +542,18 @@ impl PofStore {
                 // kᵢ = 0 must not multiply an infinite depth into NaN.
                 _ => (0..pb)
                     .filter(|&i| k[i] > 0.0)
-                    .map(|i| k[i] * self.value(rec, i * ns + s, near, xy) as f64)
+                    .map(|i| k[i] * self.value(rec, i * ns + s, cur, xy) as f64)
                     .sum(),
             };
         }
+        Ok(())
     }
 }
 
 impl PofStore {
     /// **The lookup culling uses**: brick `id`'s POF under weights `k`, seen along unit
     /// direction `dir` (toward the eye), for its world box [lo, hi], ready to credit pixels.
+    /// Errors as `depths`.
     #[allow(clippy::too_many_arguments)]
     pub fn bound(
         &self,
@@ -496,14 +563,14 @@ impl PofStore {
         combine: Combine,
         lo: DVec3,
         hi: DVec3,
-        near: &mut Vec<(usize, usize)>,
-    ) -> BrickBound {
+        cur: &mut PofCursor,
+    ) -> Result<BrickBound> {
         let mut out = Vec::new();
-        self.depths(id, k, dir, combine, near, &mut out);
+        self.depths(id, k, dir, combine, cur, &mut out)?;
         let (right, up) = views::view_frame(dir);
         let [u0, u1, v0, v1] = views::footprint_uv(lo, hi, right, up);
         let n = self.subdiv as f64;
-        BrickBound {
+        Ok(BrickBound {
             rho: out.iter().map(|&d| d.min(f32::MAX as f64) as f32).collect(),
             subdiv: self.subdiv,
             center: ((lo + hi) * 0.5).as_vec3(),
@@ -516,7 +583,7 @@ impl PofStore {
             ],
             need: (precompute::CHORD_RUN * (hi - lo).min_element()) as f32,
             floor: 0.0,
-        }
+        })
     }
 }
 
