@@ -23,9 +23,10 @@ fn everywhere(x: f64, y: f64, z: f64) -> f64 {
     90.0 + 60.0 * (x * 0.21).sin() * (y * 0.17).cos() + 40.0 * (z * 0.13).sin()
 }
 
-/// A second volume, different from `blobs`, for replacing a store.
+/// A second volume for replacing a store: nearly opaque everywhere, so its POFs would cull
+/// most of `blobs` if a frame mixed them in.
 fn other(x: f64, y: f64, z: f64) -> f64 {
-    blobs(z, y, x) * 0.7 + 30.0
+    200.0 + 20.0 * (x * 0.3).sin() * (y * 0.2 + z * 0.1).cos()
 }
 
 fn tf() -> TfFamily {
@@ -207,14 +208,15 @@ fn pofvol() -> Command {
     c
 }
 
-/// Bytes the process has read through read(2)/pread(2) so far (0 once it is gone).
-fn rchar(pid: u32) -> u64 {
-    std::fs::read_to_string(format!("/proc/{pid}/io"))
+/// CPU time the process has used so far, in clock ticks (0 once it is gone).
+fn cpu_ticks(pid: u32) -> u64 {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
         .ok()
         .and_then(|s| {
-            s.lines()
-                .find_map(|l| l.strip_prefix("rchar: ").map(|v| v.trim().parse().ok()))
-                .flatten()
+            // Fields after the command name (in parentheses): utime and stime are 14 and 15.
+            let rest = &s[s.rfind(')')? + 2..];
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            Some(f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?)
         })
         .unwrap_or(0)
 }
@@ -256,10 +258,11 @@ fn the_binary_exits_2_with_one_line_when_the_store_is_truncated_mid_run() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Past the open and into the frames: it has read the store's payloads twice over.
+    // Past the open (milliseconds) and into the frames: it has used 30 ticks of CPU time
+    // (0.3 s at the usual 100 a second).
     let len = std::fs::metadata(&store).unwrap().len();
     let started = Instant::now();
-    while rchar(child.id()) < 2 * len {
+    while cpu_ticks(child.id()) < 30 {
         assert!(
             child.try_wait().unwrap().is_none(),
             "the render ended early"
