@@ -221,6 +221,16 @@ fn cpu_ticks(pid: u32) -> u64 {
         .unwrap_or(0)
 }
 
+/// A child process killed when the test ends, passed or failed (its frames never end).
+struct Killed(std::process::Child);
+
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 #[test]
 fn the_binary_exits_2_with_one_line_when_the_store_is_truncated_mid_run() {
     let dir = tempfile::tempdir().unwrap();
@@ -229,35 +239,38 @@ fn the_binary_exits_2_with_one_line_when_the_store_is_truncated_mid_run() {
     let store = analytic_store(dir.path(), [96, 96, 96], 16, everywhere);
     let tf_path = write_tf(dir.path());
     let out = dir.path().join("out.png");
-    let mut child = pofvol()
-        .args([
-            "render",
-            store.to_str().unwrap(),
-            "--tf",
-            tf_path.to_str().unwrap(),
-        ])
-        .args([
-            "--theta",
-            "60",
-            "--phi",
-            "30",
-            "--size",
-            "24x24",
-            "--cache-mb",
-            "1",
-        ])
-        .args([
-            "--cull",
-            "none",
-            "--frames",
-            "100000000",
-            "-o",
-            out.to_str().unwrap(),
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut guard = Killed(
+        pofvol()
+            .args([
+                "render",
+                store.to_str().unwrap(),
+                "--tf",
+                tf_path.to_str().unwrap(),
+            ])
+            .args([
+                "--theta",
+                "60",
+                "--phi",
+                "30",
+                "--size",
+                "24x24",
+                "--cache-mb",
+                "1",
+            ])
+            .args([
+                "--cull",
+                "none",
+                "--frames",
+                "100000000",
+                "-o",
+                out.to_str().unwrap(),
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let child = &mut guard.0;
     // Past the open (milliseconds) and into the frames: it has used 30 ticks of CPU time
     // (0.3 s at the usual 100 a second).
     let len = std::fs::metadata(&store).unwrap().len();
@@ -277,7 +290,6 @@ fn the_binary_exits_2_with_one_line_when_the_store_is_truncated_mid_run() {
             break s;
         }
         if done.elapsed() > Duration::from_secs(120) {
-            child.kill().unwrap();
             panic!("the render went on over a truncated store");
         }
         std::thread::sleep(Duration::from_millis(5));
