@@ -29,6 +29,12 @@ pub struct PayloadReader {
 impl PayloadReader {
     /// Reads through `file`, which stays open (and its inode alive) as long as the reader.
     pub fn new(file: File) -> PayloadReader {
+        // Culling decides which payloads are read; readahead would read the culled ones too.
+        // SAFETY: a hint on a descriptor this reader owns; failure changes nothing.
+        unsafe {
+            use std::os::fd::AsRawFd;
+            libc::posix_fadvise(file.as_raw_fd(), 0, 0, libc::POSIX_FADV_RANDOM);
+        }
         PayloadReader { file }
     }
 

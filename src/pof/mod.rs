@@ -435,17 +435,16 @@ impl PofStore {
             cur.mine.clear();
         }
         cur.near_chunks.clear();
-        let keys: Vec<usize> = match self.encoding {
-            Encoding::Table => cur
-                .near
-                .iter()
-                .map(|&(i, j)| i * self.views.n_phi + j)
-                .collect(),
-            Encoding::Poly => vec![POLY_CHUNK],
-        };
-        for key in keys {
+        for n in 0..cur.near.len() {
+            let key = match self.encoding {
+                Encoding::Table => cur.near[n].0 * self.views.n_phi + cur.near[n].1,
+                Encoding::Poly => POLY_CHUNK,
+            };
             let c = cur.chunk(key, || self.chunks.get(key, &self.runs(key), id))?;
             cur.near_chunks.push(c);
+            if self.encoding == Encoding::Poly {
+                break;
+            }
         }
         Ok(())
     }
