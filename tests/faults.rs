@@ -112,10 +112,10 @@ fn a_store_truncated_between_frames_is_an_error_naming_the_file_and_the_brick() 
     let len = std::fs::metadata(&store).unwrap().len();
     truncate(&store, len / 2);
     for cull in [CullMode::None, CullMode::Exact] {
-        let err = frame(&r, 60.0, 30.0, cull)
-            .err()
-            .expect("a frame over a truncated store fails")
-            .to_string();
+        let Err(err) = frame(&r, 60.0, 30.0, cull) else {
+            panic!("a frame over a truncated store rendered");
+        };
+        let err = err.to_string();
         assert_names_file_and_brick(&err, &store);
     }
     // The same for a reader outside the frame (the reference and `pof` read so).
@@ -143,10 +143,10 @@ fn a_pof_file_truncated_between_frames_is_an_error_naming_the_file_and_the_brick
             frame(&r, 60.0, 30.0, CullMode::Pof).expect("the first frame renders");
         }
         truncate(&pof_path, 200);
-        let err = frame(&r, 130.0, 250.0, CullMode::Pof)
-            .err()
-            .expect("a frame over a truncated POF file fails")
-            .to_string();
+        let Err(err) = frame(&r, 130.0, 250.0, CullMode::Pof) else {
+            panic!("a frame over a truncated POF file rendered");
+        };
+        let err = err.to_string();
         assert_names_file_and_brick(&err, &pof_path);
     }
 }
