@@ -189,7 +189,7 @@ impl Renderer {
                         "no POFs for this store and TF: run `pofvol pof` first",
                     )
                 })?;
-                crate::cull::pof::pof_cull(&ctx, pofs, k, s.threshold, s.combine, &self.spacing)
+                crate::cull::pof::pof_cull(&ctx, pofs, k, s.threshold, s.combine, &self.spacing)?
             }
             CullMode::Exact => {
                 // The oracle renders while it culls (stages 3 and 4 per brick, in order).
