@@ -36,6 +36,8 @@ pub enum Command {
     Verify(VerifyArgs),
     /// Write a deterministic CT-like head phantom of any size, raw or straight into a store.
     Synth(SynthArgs),
+    /// Add resolution levels (a pyramid) to a store, atomically.
+    Pyramid(PyramidArgs),
     /// Precompute the plenoptic opacity functions of every non-empty brick.
     Pof(PofArgs),
     /// Render one image (or N warm frames) of a store.
@@ -77,6 +79,22 @@ pub struct ConvertArgs {
     /// Payload layout curve: hilbert or z. [pofvol]
     #[arg(long, default_value = "hilbert")]
     pub curve: String,
+    /// Resolution levels beside level 0: auto (halve until one brick holds a level) or N.
+    #[arg(long, default_value = "auto")]
+    pub levels: String,
+}
+
+/// `pofvol pyramid`.
+#[derive(Args, Debug)]
+pub struct PyramidArgs {
+    /// The store (rewritten in place, atomically).
+    pub store: PathBuf,
+    /// Resolution levels beside level 0: auto (halve until one brick holds a level) or N.
+    #[arg(long, default_value = "auto")]
+    pub levels: String,
+    /// zstd compression level (1–22) of the new levels.
+    #[arg(long, default_value_t = 3)]
+    pub level: i32,
 }
 
 /// `pofvol info`.
@@ -127,6 +145,9 @@ pub struct SynthArgs {
     /// Brick edge when writing a store.
     #[arg(long, default_value_t = 16)]
     pub brick: u32,
+    /// Resolution levels beside level 0 when writing a store: auto or N.
+    #[arg(long, default_value = "auto")]
+    pub levels: String,
 }
 
 /// `pofvol pof`.
@@ -291,6 +312,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Export(a) => cmd::store::export(a),
         Command::Verify(a) => cmd::store::verify(a),
         Command::Synth(a) => cmd::synth::synth(a),
+        Command::Pyramid(a) => cmd::store::pyramid(a),
         Command::Pof(a) => cmd::pof::pof(a),
         Command::Render(a) => cmd::render::render(a),
         Command::Compare(a) => cmd::compare::compare(a),

@@ -726,8 +726,8 @@ fn garbage_random_wrong_magic_and_future_version_stores_exit_2() {
 
     // A version from the future, with a header CRC that matches: must say "version".
     let mut b = good.clone();
-    assert_eq!(u32_at(&b, H_VERSION), 1);
-    put_u32(&mut b, H_VERSION, 2);
+    assert_eq!(u32_at(&b, H_VERSION), 2);
+    put_u32(&mut b, H_VERSION, 3);
     fix_header_crc(&mut b);
     assert_store_rejected(d, "future.store", &b, &["version"]);
     put_u32(&mut b, H_VERSION, u32::MAX);

@@ -129,11 +129,16 @@ pub struct CacheCounters {
     pub bytes_read: u64,
 }
 
-/// Decoded bricks, least recently used evicted first, never more than `budget` bytes held.
+/// Which brick a cache entry is: (level, linear id within that level's grid).
+pub type BrickKey = (u32, u32);
+
+/// Decoded bricks of any level, least recently used evicted first, never more than `budget`
+/// bytes held.
 ///
-/// A brick larger than the whole budget is decoded and returned but not kept.
+/// A brick larger than the whole budget is decoded and returned but not kept. The methods
+/// without a level are level 0's.
 pub struct BrickCache {
-    lru: LruCache<u32, DecodedBrick>,
+    lru: LruCache<BrickKey, DecodedBrick>,
     budget: usize,
     used: usize,
     counters: CacheCounters,
@@ -162,14 +167,36 @@ impl BrickCache {
     /// those beyond the budget: LRU would otherwise evict each brick just before it is
     /// needed again and never hit.
     pub fn get_with(&mut self, store: &Store, id: u32, keep: bool) -> Result<DecodedBrick> {
-        if let Some(b) = self.lru.get(&id) {
+        self.get_level_with(store, 0, id, keep)
+    }
+
+    /// Brick `id` of level `level`, from memory or decoded from `store` (and kept).
+    pub fn get_level(&mut self, store: &Store, level: usize, id: u32) -> Result<DecodedBrick> {
+        self.get_level_with(store, level, id, true)
+    }
+
+    /// Brick `id` of level `level`, kept only if `keep` (see `get_with`).
+    pub fn get_level_with(
+        &mut self,
+        store: &Store,
+        level: usize,
+        id: u32,
+        keep: bool,
+    ) -> Result<DecodedBrick> {
+        let key = (level as u32, id);
+        if let Some(b) = self.lru.get(&key) {
             self.counters.hits += 1;
             return Ok(b.clone());
         }
         self.counters.misses += 1;
-        self.counters.bytes_read += store.entry(id).len as u64;
+        if let Some(e) = (level < store.levels())
+            .then(|| store.level(level).entries().get(id as usize))
+            .flatten()
+        {
+            self.counters.bytes_read += e.len as u64;
+        }
         let mut values = Vec::new();
-        store.read_brick_f32(id, &mut self.scratch, &mut values)?;
+        store.read_level_brick_f32(level, id, &mut self.scratch, &mut values)?;
         let g = store.grid();
         let narrow = store.header().dtype.narrow_offset();
         let brick = Arc::new(Brick::new(
@@ -187,14 +214,19 @@ impl BrickCache {
                 }
             }
             self.used += cost;
-            self.lru.put(id, brick.clone());
+            self.lru.put(key, brick.clone());
         }
         Ok(brick)
     }
 
-    /// Whether brick `id` is held.
+    /// Whether brick `id` of level 0 is held.
     pub fn contains(&self, id: u32) -> bool {
-        self.lru.contains(&id)
+        self.lru.contains(&(0, id))
+    }
+
+    /// Whether brick `id` of level `level` is held.
+    pub fn contains_level(&self, level: usize, id: u32) -> bool {
+        self.lru.contains(&(level as u32, id))
     }
 
     /// Decoded bytes held now (≤ budget).

@@ -50,6 +50,25 @@ impl Curve {
         keyed.into_iter().map(|(_, id)| id).collect()
     }
 
+    /// Cells of one `nx`×`ny` layer of a grid in the 2D curve's order: `order[rank] = x +
+    /// nx·y`. The store lays each brick layer's payloads out along it.
+    pub fn order_layer(self, nx: u32, ny: u32) -> Vec<u32> {
+        let side = nx.max(ny).max(1);
+        let bits = 32 - (side - 1).leading_zeros();
+        let mut keyed: Vec<(u64, u32)> = (0..ny)
+            .flat_map(|y| (0..nx).map(move |x| (x, y)))
+            .map(|(x, y)| {
+                let key = match self {
+                    Curve::Hilbert => hilbert_index_2d(x, y, bits),
+                    Curve::Z => morton_index([x, y, 0], bits),
+                };
+                (key, x + nx * y)
+            })
+            .collect();
+        keyed.sort_unstable();
+        keyed.into_iter().map(|(_, id)| id).collect()
+    }
+
     /// `rank[id]` = position of cell `id` along the curve (the inverse of `order`).
     pub fn ranks(self, counts: [u32; 3]) -> Vec<u32> {
         let order = self.order(counts);
@@ -108,6 +127,27 @@ fn hilbert_index(p: [u32; 3], bits: u32) -> u64 {
     h
 }
 
+/// The 2D Hilbert index of (x, y) in a square of side 2^bits (the classic rotate-and-flip).
+fn hilbert_index_2d(mut x: u32, mut y: u32, bits: u32) -> u64 {
+    let mut d = 0u64;
+    let mut s = if bits == 0 { 0 } else { 1u32 << (bits - 1) };
+    while s > 0 {
+        let rx = u32::from(x & s != 0);
+        let ry = u32::from(y & s != 0);
+        d += (s as u64) * (s as u64) * ((3 * rx) ^ ry) as u64;
+        if ry == 0 {
+            if rx == 1 {
+                // Flip the bits below s (higher bits are no longer read).
+                x ^= s.wrapping_mul(2).wrapping_sub(1);
+                y ^= s.wrapping_mul(2).wrapping_sub(1);
+            }
+            std::mem::swap(&mut x, &mut y);
+        }
+        s >>= 1;
+    }
+    d
+}
+
 fn morton_index(p: [u32; 3], bits: u32) -> u64 {
     let mut h = 0u64;
     for b in (0..bits).rev() {
@@ -140,6 +180,19 @@ mod tests {
             let d: i64 = (0..3).map(|i| (a[i] - b[i]).abs()).sum();
             assert_eq!(d, 1, "{a:?} -> {b:?}");
         }
+    }
+
+    #[test]
+    fn layer_hilbert_steps_are_neighbours_on_a_square() {
+        let order = Curve::Hilbert.order_layer(8, 8);
+        for w in order.windows(2) {
+            let (a, b) = ((w[0] % 8, w[0] / 8), (w[1] % 8, w[1] / 8));
+            let d = a.0.abs_diff(b.0) + a.1.abs_diff(b.1);
+            assert_eq!(d, 1, "{a:?} -> {b:?}");
+        }
+        let mut odd = Curve::Hilbert.order_layer(5, 3);
+        odd.sort_unstable();
+        assert_eq!(odd, (0..15).collect::<Vec<_>>());
     }
 
     #[test]

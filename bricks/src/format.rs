@@ -3,11 +3,13 @@
 use crate::curve::Curve;
 use crate::dtype::Dtype;
 use crate::grid::BrickGrid;
+use crate::source::SourceFormat;
 
 /// First 8 bytes of every store.
 pub const MAGIC: [u8; 8] = *b"PVBRICK\0";
-/// The format version this build writes and reads.
-pub const VERSION: u32 = 1;
+/// The format version this build writes (it reads every version up to it). Version 2 added
+/// the resolution levels; a version-1 store is a version-2 store with one level.
+pub const VERSION: u32 = 2;
 /// Bytes of the fixed header.
 pub const HEADER_LEN: usize = 128;
 /// Bytes of one index entry.
@@ -44,14 +46,27 @@ pub struct Header {
     pub value_min: f32,
     /// Largest voxel value in the volume.
     pub value_max: f32,
-    /// CRC-32 of the index bytes.
+    /// CRC-32 of every byte between the header and the payloads: the indices of all levels.
     pub index_crc: u32,
+    /// Resolution levels, level 0 (full resolution) included; 1 for a store without a
+    /// pyramid and for every version-1 store. See [`crate::pyramid`].
+    pub levels: u32,
+    /// What the volume was converted from (`Unknown` in version-1 stores).
+    pub source_format: SourceFormat,
 }
 
 impl Header {
-    /// The brick grid this header describes.
+    /// The brick grid this header describes (level 0).
     pub fn grid(&self) -> BrickGrid {
         BrickGrid::new(self.dims, self.brick, self.apron)
+    }
+
+    /// The brick grid of every level, level 0 first.
+    pub fn level_grids(&self) -> Vec<BrickGrid> {
+        crate::pyramid::level_dims(self.dims, self.levels as usize)
+            .into_iter()
+            .map(|d| BrickGrid::new(d, self.brick, self.apron))
+            .collect()
     }
 
     /// Encodes the header, its CRC-32 in the last 4 bytes.
@@ -69,6 +84,7 @@ impl Header {
             Curve::Hilbert => 0,
             Curve::Z => 1,
         };
+        b[66] = self.source_format.code();
         b[68..72].copy_from_slice(&self.brick.to_le_bytes());
         b[72..76].copy_from_slice(&self.apron.to_le_bytes());
         b[76..80].copy_from_slice(&self.index_crc.to_le_bytes());
@@ -78,6 +94,7 @@ impl Header {
         b[104..112].copy_from_slice(&self.file_len.to_le_bytes());
         b[112..116].copy_from_slice(&self.value_min.to_le_bytes());
         b[116..120].copy_from_slice(&self.value_max.to_le_bytes());
+        b[120..124].copy_from_slice(&self.levels.to_le_bytes());
         let crc = crc32fast::hash(&b[..124]);
         b[124..128].copy_from_slice(&crc.to_le_bytes());
         b
@@ -137,6 +154,9 @@ impl Header {
             file_len: u64_at(104),
             value_min: f32_at(112),
             value_max: f32_at(116),
+            // Reserved (0) in version 1, whose stores have level 0 only.
+            levels: if version >= 2 { u32_at(120) } else { 1 },
+            source_format: SourceFormat::from_code(b[66]),
         };
         h.validate(file_len)?;
         Ok(h)
@@ -170,13 +190,22 @@ impl Header {
                 grid.len()
             ));
         }
+        let most = crate::pyramid::auto_levels(self.dims, self.brick);
+        if self.levels == 0 || self.levels as usize > most {
+            return Err(format!(
+                "{} levels declared, but this volume has 1 to {most}",
+                self.levels
+            ));
+        }
         if self.file_len != file_len {
             return Err(format!(
                 "truncated or extended: the header says {} bytes, the file has {file_len}",
                 self.file_len
             ));
         }
-        let index_end = (self.brick_count)
+        // The levels' indices follow each other; their sizes are bounded by level 0's.
+        let entries: u64 = self.level_grids().iter().map(|g| g.len() as u64).sum();
+        let index_end = entries
             .checked_mul(ENTRY_LEN as u64)
             .and_then(|n| n.checked_add(self.index_offset));
         if self.index_offset != HEADER_LEN as u64 || index_end != Some(self.data_offset) {

@@ -12,16 +12,21 @@ pub mod dtype;
 pub mod error;
 pub mod format;
 pub mod grid;
+mod layer;
+pub mod pyramid;
 pub mod reader;
 pub mod source;
 pub mod writer;
 
-pub use cache::{Brick, BrickCache, CacheCounters, DecodedBrick, Voxels, MACRO};
+pub use cache::{Brick, BrickCache, BrickKey, CacheCounters, DecodedBrick, Voxels, MACRO};
 pub use curve::Curve;
 pub use dtype::Dtype;
 pub use error::{Result, StoreError};
 pub use format::{BrickEntry, Header};
 pub use grid::BrickGrid;
-pub use reader::Store;
-pub use source::{open_source, SourceInfo, SourceOverrides, VolumeSource};
-pub use writer::{convert, ConvertOptions, ConvertReport, NonFinite};
+pub use pyramid::Placement;
+pub use reader::{Level, Store};
+pub use source::{open_source, SourceFormat, SourceInfo, SourceOverrides, VolumeSource};
+pub use writer::{
+    add_levels, convert, ConvertOptions, ConvertReport, ConvertTimings, Levels, NonFinite,
+};

@@ -1,21 +1,75 @@
-//! Reading a store through memmap2: open and validate, decode bricks, verify checksums.
+//! Reading a store through memmap2: open and validate, decode bricks of any level, verify
+//! checksums.
 
 use crate::error::{Result, StoreError};
 use crate::format::{BrickEntry, Header, ENTRY_LEN, HEADER_LEN};
 use crate::grid::BrickGrid;
+use crate::pyramid::Placement;
 use std::cell::RefCell;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// An open store: the file mapped, header and index validated.
+/// An open store: the file mapped, header and the indices of every level validated.
+///
+/// Level 0 is the volume at full resolution; the methods without a level (`grid`, `entry`,
+/// `entries`, `read_brick_bytes`, `read_brick_f32`) are level 0's. `levels()` and
+/// `level(l)` give the pyramid (see `crate::pyramid` for how levels are made and placed).
 pub struct Store {
     path: PathBuf,
     map: memmap2::Mmap,
     header: Header,
+    levels: Vec<Level>,
+    bytes_read: AtomicU64,
+}
+
+/// One resolution level of a store: its brick grid, index and world placement.
+///
+/// Bricks of every level have the store's brick edge and apron, so a decoded brick of any
+/// level has the same size and layout as one of level 0.
+#[derive(Clone, Debug)]
+pub struct Level {
+    number: usize,
     grid: BrickGrid,
     index: Vec<BrickEntry>,
-    bytes_read: AtomicU64,
+    placement: Placement,
+}
+
+impl Level {
+    /// The level's number: 0 is full resolution, each next one halves every axis.
+    pub fn number(&self) -> usize {
+        self.number
+    }
+
+    /// The level's brick grid (its `dims` are the level's voxels).
+    pub fn grid(&self) -> &BrickGrid {
+        &self.grid
+    }
+
+    /// The level's voxels along X, Y, Z.
+    pub fn dims(&self) -> [u64; 3] {
+        self.grid.dims
+    }
+
+    /// Index entry of brick `id` of this level (payload, checksum, min/max, apron included).
+    pub fn entry(&self, id: u32) -> &BrickEntry {
+        &self.index[id as usize]
+    }
+
+    /// All index entries of this level, by linear brick id.
+    pub fn entries(&self) -> &[BrickEntry] {
+        &self.index
+    }
+
+    /// Where the level's voxels lie in the world (origin of voxel 0, spacing).
+    pub fn placement(&self) -> Placement {
+        self.placement
+    }
+
+    /// Compressed bytes of this level's payloads.
+    pub fn payload_bytes(&self) -> u64 {
+        self.index.iter().map(|e| e.len as u64).sum()
+    }
 }
 
 thread_local! {
@@ -24,7 +78,8 @@ thread_local! {
 
 impl Store {
     /// Opens and validates `path`: magic, version, header checksum, index checksum, and
-    /// that every payload lies inside the data area without overlapping another.
+    /// that every payload of every level lies inside the data area without overlapping
+    /// another.
     pub fn open(path: &Path) -> Result<Store> {
         let file = File::open(path).map_err(|e| StoreError::io(path, "cannot open store", e))?;
         let len = file
@@ -57,56 +112,73 @@ impl Store {
                 "brick index checksum mismatch (the index is corrupt)",
             ));
         }
-        let index: Vec<BrickEntry> = index_bytes
-            .chunks_exact(ENTRY_LEN)
-            .map(BrickEntry::decode)
+        let mut entries = index_bytes.chunks_exact(ENTRY_LEN).map(BrickEntry::decode);
+        let levels: Vec<Level> = header
+            .level_grids()
+            .into_iter()
+            .enumerate()
+            .map(|(number, grid)| Level {
+                number,
+                grid,
+                index: entries.by_ref().take(grid.len()).collect(),
+                placement: Placement::of_level(number, header.spacing),
+            })
             .collect();
-        let grid = header.grid();
-        let raw_len = grid.padded_voxels() * header.dtype.size();
+        let raw_len = header.grid().padded_voxels() * header.dtype.size();
         let bound = zstd::zstd_safe::compress_bound(raw_len) as u64;
-        let mut spans: Vec<(u64, u64, usize)> = Vec::with_capacity(index.len());
-        for (id, e) in index.iter().enumerate() {
-            let end = e.offset.checked_add(e.len as u64);
-            if e.offset < header.data_offset || end.is_none_or(|x| x > len) {
-                return Err(StoreError::new(
-                    path,
-                    format!("brick {id}: payload offset points outside the file"),
-                ));
+        let mut spans: Vec<(u64, u64, usize, usize)> = Vec::new();
+        for level in &levels {
+            let l = level.number;
+            for (id, e) in level.index.iter().enumerate() {
+                let end = e.offset.checked_add(e.len as u64);
+                if e.offset < header.data_offset || end.is_none_or(|x| x > len) {
+                    return Err(StoreError::new(
+                        path,
+                        format!("{}: payload offset points outside the file", name(l, id)),
+                    ));
+                }
+                if e.len as u64 > bound || e.len == 0 {
+                    return Err(StoreError::new(
+                        path,
+                        format!("{}: absurd payload length {}", name(l, id), e.len),
+                    ));
+                }
+                // Every brick's values (apron included) are voxels of the volume or means of
+                // them, so its range lies inside the header's; this also refuses NaN and
+                // infinite bounds.
+                if !(e.min <= e.max && e.min >= header.value_min && e.max <= header.value_max) {
+                    return Err(StoreError::new(
+                        path,
+                        format!(
+                            "{}: invalid value range {} .. {} (the volume's is {} .. {})",
+                            name(l, id),
+                            e.min,
+                            e.max,
+                            header.value_min,
+                            header.value_max
+                        ),
+                    ));
+                }
+                spans.push((e.offset, e.offset + e.len as u64, l, id));
             }
-            if e.len as u64 > bound || e.len == 0 {
-                return Err(StoreError::new(
-                    path,
-                    format!("brick {id}: absurd payload length {}", e.len),
-                ));
-            }
-            // Every brick's values (apron included) are voxels of the volume, so its range
-            // lies inside the header's; this also refuses NaN and infinite bounds.
-            if !(e.min <= e.max && e.min >= header.value_min && e.max <= header.value_max) {
-                return Err(StoreError::new(
-                    path,
-                    format!(
-                        "brick {id}: invalid value range {} .. {} (the volume's is {} .. {})",
-                        e.min, e.max, header.value_min, header.value_max
-                    ),
-                ));
-            }
-            spans.push((e.offset, e.offset + e.len as u64, id));
         }
         spans.sort_unstable();
         for w in spans.windows(2) {
             if w[1].0 < w[0].1 {
-                return Err(StoreError::new(
-                    path,
-                    format!("bricks {} and {} have overlapping payloads", w[0].2, w[1].2),
-                ));
+                let (a, b) = (name(w[0].2, w[0].3), name(w[1].2, w[1].3));
+                let msg = if w[0].2 == 0 && w[1].2 == 0 {
+                    format!("bricks {} and {} have overlapping payloads", w[0].3, w[1].3)
+                } else {
+                    format!("{a} and {b} have overlapping payloads")
+                };
+                return Err(StoreError::new(path, msg));
             }
         }
         Ok(Store {
             path: path.to_path_buf(),
             map,
             header,
-            grid,
-            index,
+            levels,
             bytes_read: AtomicU64::new(0),
         })
     }
@@ -121,19 +193,29 @@ impl Store {
         &self.header
     }
 
-    /// The brick grid.
+    /// The brick grid of level 0.
     pub fn grid(&self) -> &BrickGrid {
-        &self.grid
+        &self.levels[0].grid
     }
 
-    /// Index entry of brick `id`.
+    /// Index entry of brick `id` of level 0.
     pub fn entry(&self, id: u32) -> &BrickEntry {
-        &self.index[id as usize]
+        &self.levels[0].index[id as usize]
     }
 
-    /// All index entries, by linear brick id.
+    /// All index entries of level 0, by linear brick id.
     pub fn entries(&self) -> &[BrickEntry] {
-        &self.index
+        &self.levels[0].index
+    }
+
+    /// Number of resolution levels, level 0 included (1 for a store without a pyramid).
+    pub fn levels(&self) -> usize {
+        self.levels.len()
+    }
+
+    /// Level `l` (0 = full resolution). Panics if `l >= self.levels()`.
+    pub fn level(&self, l: usize) -> &Level {
+        &self.levels[l]
     }
 
     /// Payload bytes read (checksummed and decoded) since the store was opened.
@@ -141,26 +223,60 @@ impl Store {
         self.bytes_read.load(Ordering::Relaxed)
     }
 
-    /// Bytes of one decoded brick in the stored type.
+    /// Bytes of one decoded brick in the stored type (the same at every level).
     pub fn brick_bytes(&self) -> usize {
-        self.grid.padded_voxels() * self.header.dtype.size()
+        self.header.grid().padded_voxels() * self.header.dtype.size()
     }
 
-    /// Decodes brick `id` into `out` as little-endian voxels of the stored type, apron
-    /// included (X fastest), after checking its checksum and decoded size.
+    /// Decodes brick `id` of level 0 into `out` as little-endian voxels of the stored type,
+    /// apron included (X fastest), after checking its checksum and decoded size.
     pub fn read_brick_bytes(&self, id: u32, out: &mut Vec<u8>) -> Result<()> {
+        self.read_level_brick_bytes(0, id, out)
+    }
+
+    /// Decodes brick `id` of level 0 as f32 values (exact for every stored type).
+    pub fn read_brick_f32(&self, id: u32, scratch: &mut Vec<u8>, out: &mut Vec<f32>) -> Result<()> {
+        self.read_level_brick_f32(0, id, scratch, out)
+    }
+
+    /// The checksum-verified compressed payload of brick `id` of `level`, without decoding.
+    pub fn read_payload(&self, level: usize, id: u32, out: &mut Vec<u8>) -> Result<()> {
+        let payload = self.payload(level, id)?;
+        out.clear();
+        out.extend_from_slice(payload);
+        Ok(())
+    }
+
+    /// Brick `id` of `level`'s payload bytes, counted as read and checksum-verified.
+    fn payload(&self, level: usize, id: u32) -> Result<&[u8]> {
         let e = *self
-            .index
-            .get(id as usize)
-            .ok_or_else(|| StoreError::new(&self.path, format!("brick {id} does not exist")))?;
+            .levels
+            .get(level)
+            .and_then(|l| l.index.get(id as usize))
+            .ok_or_else(|| {
+                StoreError::new(
+                    &self.path,
+                    format!("{} does not exist", name(level, id as usize)),
+                )
+            })?;
         let payload = &self.map[e.offset as usize..e.offset as usize + e.len as usize];
         self.bytes_read.fetch_add(e.len as u64, Ordering::Relaxed);
         if crc32fast::hash(payload) != e.crc {
             return Err(StoreError::new(
                 &self.path,
-                format!("brick {id}: checksum mismatch (corrupt payload)"),
+                format!(
+                    "{}: checksum mismatch (corrupt payload)",
+                    name(level, id as usize)
+                ),
             ));
         }
+        Ok(payload)
+    }
+
+    /// Decodes brick `id` of `level` into `out` as little-endian voxels of the stored type,
+    /// apron included (X fastest), after checking its checksum and decoded size.
+    pub fn read_level_brick_bytes(&self, level: usize, id: u32, out: &mut Vec<u8>) -> Result<()> {
+        let payload = self.payload(level, id)?;
         let want = self.brick_bytes();
         out.clear();
         out.reserve(want);
@@ -174,38 +290,62 @@ impl Store {
                 None => Err(std::io::Error::other("cannot create a zstd context")),
             }
         });
+        let brick = name(level, id as usize);
         match n {
             Ok(n) if n == want => Ok(()),
             Ok(n) => Err(StoreError::new(
                 &self.path,
-                format!("brick {id}: payload decodes to {n} bytes, expected {want}"),
+                format!("{brick}: payload decodes to {n} bytes, expected {want}"),
             )),
             Err(err) => Err(StoreError::new(
                 &self.path,
-                format!("brick {id}: corrupt payload ({err})"),
+                format!("{brick}: corrupt payload ({err})"),
             )),
         }
     }
 
-    /// Decodes brick `id` as f32 values (exact for every stored type).
-    pub fn read_brick_f32(&self, id: u32, scratch: &mut Vec<u8>, out: &mut Vec<f32>) -> Result<()> {
-        self.read_brick_bytes(id, scratch)?;
+    /// Decodes brick `id` of `level` as f32 values (exact for every stored type).
+    pub fn read_level_brick_f32(
+        &self,
+        level: usize,
+        id: u32,
+        scratch: &mut Vec<u8>,
+        out: &mut Vec<f32>,
+    ) -> Result<()> {
+        self.read_level_brick_bytes(level, id, scratch)?;
         self.header.dtype.to_f32(scratch, out);
         Ok(())
     }
 
-    /// Checks every brick's checksum and decoded size; returns the faults found.
+    /// Checks every brick's checksum and decoded size, at every level; returns the faults
+    /// found.
     pub fn verify(&self) -> Vec<StoreError> {
         use rayon::prelude::*;
-        (0..self.index.len() as u32)
-            .into_par_iter()
-            .map_init(Vec::new, |buf, id| self.read_brick_bytes(id, buf).err())
+        let all: Vec<(usize, u32)> = self
+            .levels
+            .iter()
+            .flat_map(|l| (0..l.index.len() as u32).map(move |id| (l.number, id)))
+            .collect();
+        all.into_par_iter()
+            .map_init(Vec::new, |buf, (l, id)| {
+                self.read_level_brick_bytes(l, id, buf).err()
+            })
             .flatten()
             .collect()
     }
 
-    /// Compressed bytes of all payloads.
+    /// Compressed bytes of all payloads, every level.
     pub fn payload_bytes(&self) -> u64 {
-        self.index.iter().map(|e| e.len as u64).sum()
+        self.levels.iter().map(Level::payload_bytes).sum()
+    }
+}
+
+/// How errors name a brick: "brick 7" at level 0 (as before levels existed), "level 2
+/// brick 7" above.
+fn name(level: usize, id: usize) -> String {
+    if level == 0 {
+        format!("brick {id}")
+    } else {
+        format!("level {level} brick {id}")
     }
 }

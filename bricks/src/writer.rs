@@ -1,22 +1,34 @@
-//! The streaming converter: Z-slices in, a complete store out.
+//! The streaming converter: Z-slices in, a complete store (with its pyramid) out, in one pass.
 //!
-//! It holds one brick layer of slices (B + 2·apron XY planes) at a time, compresses the
-//! layer's bricks in parallel, appends the payloads to a temporary data file, and at the end
-//! writes header, index and payloads — re-ordered along the Hilbert curve — under a second
-//! temporary name that is renamed into place. A convert killed at any moment leaves nothing
+//! A reader thread reads slices a few at a time, ahead of the bricking, into a bounded
+//! channel. Each slice goes into level 0's window and, halved with its partner, into level
+//! 1's, and so on down the pyramid. Whenever a brick layer of any level has every slice it
+//! needs, its bricks are cut, their min/max taken and compressed in parallel (one reused
+//! zstd context per thread), and the payloads appended to the output in a fixed order: the
+//! layers in the order they became ready (level 0 before coarser levels in one step), the
+//! bricks of a layer along the 2D curve. That order depends only on the dims, never on
+//! timing or the thread count, so the store's bytes are deterministic. The indices and the
+//! header are written last, into the space reserved before the payloads; the file has a
+//! temporary name until then (`AtomicFile`), so a convert killed at any moment leaves nothing
 //! under the target name.
 
-use crate::atomic::{temp_name, AtomicFile};
+use crate::atomic::AtomicFile;
 use crate::curve::Curve;
 use crate::dtype::Dtype;
 use crate::error::{Result, StoreError};
 use crate::format::{BrickEntry, Header, ENTRY_LEN, HEADER_LEN, MAX_APRON, MAX_BRICK};
 use crate::grid::BrickGrid;
+use crate::layer::{value_range, LayerView, SliceWindow};
+use crate::pyramid::{auto_levels, halve_pair, level_dims};
+use crate::reader::Store;
 use crate::source::VolumeSource;
 use rayon::prelude::*;
-use std::fs::File;
-use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::cell::RefCell;
+use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::os::unix::fs::FileExt;
+use std::path::Path;
+use std::sync::mpsc;
+use std::time::Instant;
 
 /// What to do with NaN and infinite voxels of a float volume.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -28,6 +40,45 @@ pub enum NonFinite {
     Zero,
 }
 
+/// How many resolution levels to write beside level 0 (`--levels`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Levels {
+    /// Halve every axis until a level fits in one brick (default).
+    #[default]
+    Auto,
+    /// Exactly this many levels beside level 0 (0: none); at most what `Auto` writes.
+    Extra(u32),
+}
+
+impl std::str::FromStr for Levels {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Levels, String> {
+        match s {
+            "auto" => Ok(Levels::Auto),
+            n => n
+                .parse()
+                .map(Levels::Extra)
+                .map_err(|_| format!("'{s}' is not auto or a number of levels")),
+        }
+    }
+}
+
+impl Levels {
+    /// The levels a volume of `dims` in bricks of `brick` gets, level 0 included, or an error
+    /// message when more were asked for than halving to one brick gives.
+    pub fn resolve(self, dims: [u64; 3], brick: u32) -> std::result::Result<usize, String> {
+        let most = auto_levels(dims, brick);
+        match self {
+            Levels::Auto => Ok(most),
+            Levels::Extra(n) if (n as usize) < most => Ok(n as usize + 1),
+            Levels::Extra(n) => Err(format!(
+                "--levels {n}: this volume halves to one brick after {} levels",
+                most - 1
+            )),
+        }
+    }
+}
+
 /// Settings of a conversion. Build with `ConvertOptions::default()` and adjust fields.
 #[derive(Clone, Debug)]
 pub struct ConvertOptions {
@@ -37,10 +88,12 @@ pub struct ConvertOptions {
     pub apron: u32,
     /// zstd level; default 3.
     pub level: i32,
-    /// Curve for the payload layout; default Hilbert.
+    /// Curve for the payload layout within a brick layer; default Hilbert.
     pub curve: Curve,
     /// Treatment of NaN/∞ in f32 volumes; default `Reject`.
     pub non_finite: NonFinite,
+    /// Resolution levels beside level 0; default `Auto`.
+    pub levels: Levels,
 }
 
 impl Default for ConvertOptions {
@@ -51,6 +104,7 @@ impl Default for ConvertOptions {
             level: 3,
             curve: Curve::Hilbert,
             non_finite: NonFinite::Reject,
+            levels: Levels::Auto,
         }
     }
 }
@@ -64,15 +118,73 @@ pub struct ConvertReport {
     pub bytes_in: u64,
     /// Bytes of the store.
     pub bytes_out: u64,
+    /// Compressed payload bytes of each level, level 0 first.
+    pub level_payload_bytes: Vec<u64>,
+    /// Where the wall-clock time went.
+    pub timings: ConvertTimings,
 }
 
-/// Converts `src` into a store at `target`. `progress(done, total)` is called after each
-/// brick layer, in slices.
+/// Wall-clock seconds of the converter's phases, as the bricking thread saw them (the
+/// reader thread reads in parallel with all of them).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ConvertTimings {
+    /// Waiting for the reader's next slices (reading is the bottleneck while this grows).
+    pub wait_read: f64,
+    /// Halving slices into the next levels.
+    pub halve: f64,
+    /// Cutting bricks with aprons, min/max, compressing, checksums (in parallel).
+    pub pack: f64,
+    /// Appending payloads to the output (into the page cache), on the writer thread, in
+    /// parallel with the bricking.
+    pub write: f64,
+    /// Indices, header, fsync and rename.
+    pub finish: f64,
+}
+
+/// Converts `src` into a store at `target`. `progress(done, total)` is called as slices
+/// are bricked, in slices of level 0.
 pub fn convert(
     src: &mut dyn VolumeSource,
     src_path: &Path,
     target: &Path,
     opts: &ConvertOptions,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<ConvertReport> {
+    write_store(src, src_path, target, opts, None, progress)
+}
+
+/// Rewrites the store at `path` with `levels` resolution levels (recomputed from its level
+/// 0), atomically: the store is unchanged if this fails. Level 0's payloads are copied as
+/// they are; the new levels are compressed at zstd `level` (the CLI's default is 3). Brick
+/// size, apron, curve, spacing and value range are the store's.
+pub fn add_levels(
+    path: &Path,
+    levels: Levels,
+    level: i32,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<ConvertReport> {
+    let store = Store::open(path)?;
+    let h = store.header();
+    let opts = ConvertOptions {
+        brick: h.brick,
+        apron: h.apron,
+        level,
+        curve: h.curve,
+        non_finite: NonFinite::Reject,
+        levels,
+    };
+    let mut src = crate::source::StoreSource::new(&store);
+    write_store(&mut src, path, path, &opts, Some(&store), progress)
+}
+
+/// Writes `target` from `src`; with `level0`, a store holding the same volume as `src`,
+/// level 0's payloads are copied from it instead of cut and compressed again (`pyramid`).
+pub(crate) fn write_store(
+    src: &mut dyn VolumeSource,
+    src_path: &Path,
+    target: &Path,
+    opts: &ConvertOptions,
+    level0: Option<&Store>,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<ConvertReport> {
     if opts.brick < 2 || opts.brick > MAX_BRICK {
@@ -91,6 +203,7 @@ pub fn convert(
         return Err(StoreError::new(target, "--level must be in 1..=22"));
     }
     let info = src.info().clone();
+    let source_format = src.format();
     let grid = BrickGrid::new(info.dims, opts.brick, opts.apron);
     if grid.len() > u32::MAX as usize {
         return Err(StoreError::new(src_path, "too many bricks for one store"));
@@ -99,117 +212,187 @@ pub fn convert(
         .slice_bytes()
         .ok_or_else(|| StoreError::new(src_path, "an XY slice overflows 64 bits"))?
         as usize;
-    let b = opts.brick as u64;
-    let a = opts.apron as u64;
-    let dz = info.dims[2];
-
-    // Payloads go first to a temporary data file in slab order.
-    let data_path = PathBuf::from(format!("{}-data", temp_name(target).display()));
-    let data_guard = RemoveOnDrop(data_path.clone());
-    let data_file =
-        File::create(&data_path).map_err(|e| StoreError::io(target, "cannot create", e))?;
-    let mut data = BufWriter::with_capacity(1 << 20, data_file);
-    let mut data_len = 0u64;
-    // Filled layer by layer in id order (a layer's ids are consecutive), so that its size
-    // follows the data actually read, never the dims a header claims.
-    let mut entries: Vec<BrickEntry> = Vec::new();
-
-    // window holds slices [win_z0, win_z0 + win_n).
-    let max_win = (b + 2 * a).min(dz) as usize;
-    let window_bytes = max_win.checked_mul(slice_bytes);
-    let mut window = window_bytes.and_then(zeroed_bytes).ok_or_else(|| {
-        StoreError::new(
-            src_path,
-            format!(
-                "a brick layer of {max_win} XY slices of {}x{} {} ({:.1} GB) does not fit in memory",
-                info.dims[0],
-                info.dims[1],
+    let n_levels = opts
+        .levels
+        .resolve(info.dims, opts.brick)
+        .map_err(|m| StoreError::new(target, m))?;
+    let mut levels: Vec<LevelState> = level_dims(info.dims, n_levels)
+        .into_iter()
+        .map(|d| {
+            LevelState::new(
+                BrickGrid::new(d, opts.brick, opts.apron),
                 info.dtype,
-                max_win as f64 * slice_bytes as f64 / 1e9
-            ),
-        )
-    })?;
-    let mut win_z0 = 0u64;
-    let mut win_n = 0u64;
-    let mut next_z = 0u64; // next slice to read from the source
-    let (mut vmin, mut vmax) = (f32::INFINITY, f32::NEG_INFINITY);
+                opts.curve,
+            )
+        })
+        .collect();
+    let entries_total: usize = levels.iter().map(|l| l.grid.len()).sum();
+    let data_offset = (HEADER_LEN + ENTRY_LEN * entries_total) as u64;
 
-    for bz in 0..grid.counts[2] {
-        let lo = (bz as u64 * b).saturating_sub(a);
-        let hi = ((bz as u64 + 1) * b + a).min(dz); // exclusive
-                                                    // Drop slices below lo, keep the overlap, read up to hi.
-        let keep_from = lo.max(win_z0);
-        let keep = (win_z0 + win_n).saturating_sub(keep_from);
-        if keep > 0 && keep_from > win_z0 {
-            let s = ((keep_from - win_z0) as usize) * slice_bytes;
-            window.copy_within(s..s + keep as usize * slice_bytes, 0);
-        }
-        win_z0 = lo;
-        win_n = keep;
-        let need = hi - next_z;
-        if need > 0 {
-            let start = (next_z - win_z0) as usize * slice_bytes;
-            let buf = &mut window[start..start + need as usize * slice_bytes];
-            src.read_slices(buf)?;
-            if info.dtype == Dtype::F32 {
-                check_finite(buf, src_path, next_z, info.dims, opts.non_finite)?;
-            }
-            next_z = hi;
-            win_n = hi - win_z0;
-        }
-        let layer = Layer {
-            window: &window[..win_n as usize * slice_bytes],
-            z0: win_z0,
-            grid: &grid,
-            dtype: info.dtype,
-        };
-        let ids: Vec<u32> = (0..grid.counts[1])
-            .flat_map(|by| (0..grid.counts[0]).map(move |bx| grid.id([bx, by, bz])))
-            .collect();
-        let level = opts.level;
-        let packed: Vec<(Vec<u8>, f32, f32)> = ids
-            .par_iter()
-            .map_init(Vec::new, |raw, &id| {
-                layer.extract(grid.coords(id), raw);
-                let (mn, mx) = value_range(info.dtype, raw);
-                let z = zstd::bulk::compress(raw, level)
-                    .expect("zstd compression of memory cannot fail");
-                (z, mn, mx)
-            })
-            .collect();
-        for (&id, (z, mn, mx)) in ids.iter().zip(packed) {
-            vmin = vmin.min(mn);
-            vmax = vmax.max(mx);
-            debug_assert_eq!(id as usize, entries.len());
-            entries.push(BrickEntry {
-                offset: data_len,
-                len: z.len() as u32,
-                crc: crc32fast::hash(&z),
-                min: mn,
-                max: mx,
-            });
-            data.write_all(&z)
-                .map_err(|e| StoreError::io(target, "cannot write", e))?;
-            data_len += z.len() as u64;
-        }
-        progress(next_z, dz);
-    }
-    data.flush()
-        .map_err(|e| StoreError::io(target, "cannot write", e))?;
-    drop(data);
-
-    // Lay payloads out along the curve: offsets first, then copy.
-    let order = opts.curve.order(grid.counts);
-    let data_offset = (HEADER_LEN + ENTRY_LEN * grid.len()) as u64;
-    let mut final_entries = entries.clone();
+    let dz = info.dims[2];
+    // Chunks of about 4 MiB, at most a brick layer: the reader runs up to a layer ahead.
+    let chunk = ((4usize << 20) / slice_bytes.max(1)).clamp(1, opts.brick as usize) as u64;
+    let ahead = (opts.brick as u64).div_ceil(chunk) as usize;
+    let mut out = AtomicFile::create(target)?;
+    let werr = |e| StoreError::io(target, "cannot write", e);
+    let file = out.file();
+    file.seek(SeekFrom::Start(data_offset)).map_err(werr)?;
+    let w = BufWriter::with_capacity(4 << 20, &*file);
     let mut at = data_offset;
-    for &id in &order {
-        final_entries[id as usize].offset = at;
-        at += entries[id as usize].len as u64;
-    }
-    let mut index = Vec::with_capacity(ENTRY_LEN * grid.len());
-    for e in &final_entries {
+    let zlevel = opts.level;
+    let mut timings = ConvertTimings::default();
+    // Grown as payloads are written, so memory follows the data read, not what a header
+    // claims (a .gz source cannot be length-checked up front).
+    let mut entries: Vec<Vec<BrickEntry>> = vec![Vec::new(); levels.len()];
+
+    std::thread::scope(|scope| -> Result<()> {
+        let (tx, rx) = mpsc::sync_channel::<Result<Vec<u8>>>(ahead);
+        let (give_back, reuse) = mpsc::channel::<Vec<u8>>();
+        let non_finite = opts.non_finite;
+        let dtype = info.dtype;
+        let dims = info.dims;
+        scope.spawn(move || {
+            let mut z = 0u64;
+            while z < dz {
+                let n = chunk.min(dz - z);
+                let len = n as usize * slice_bytes;
+                let mut buf = reuse.try_recv().unwrap_or_default();
+                buf.clear();
+                let read = match buf.try_reserve_exact(len) {
+                    Err(_) => Err(StoreError::new(
+                        src_path,
+                        format!(
+                            "{n} XY slices of {}x{} {} ({:.1} GB) do not fit in memory",
+                            dims[0],
+                            dims[1],
+                            dtype,
+                            len as f64 / 1e9
+                        ),
+                    )),
+                    Ok(()) => {
+                        buf.resize(len, 0);
+                        src.read_slices(&mut buf).and_then(|()| {
+                            if dtype == Dtype::F32 {
+                                check_finite(&mut buf, src_path, z, dims, non_finite)
+                            } else {
+                                Ok(())
+                            }
+                        })
+                    }
+                };
+                let failed = read.is_err();
+                if tx.send(read.map(|()| buf)).is_err() || failed {
+                    return;
+                }
+                z += n;
+            }
+        });
+
+        // The writer thread appends each step's payloads while the next step is bricked.
+        let (to_writer, batches) = mpsc::sync_channel::<Vec<((usize, u32), Packed)>>(1);
+        let (entries, at) = (&mut entries, &mut at);
+        let writer = scope.spawn(move || -> Result<f64> {
+            let mut w = w;
+            let mut busy = 0.0;
+            for batch in batches {
+                let t = Instant::now();
+                for ((l, id), p) in batch {
+                    w.write_all(&p.payload).map_err(werr)?;
+                    if entries[l].len() <= id as usize {
+                        entries[l].resize(id as usize + 1, BrickEntry::default());
+                    }
+                    entries[l][id as usize] = BrickEntry {
+                        offset: *at,
+                        len: p.payload.len() as u32,
+                        crc: p.crc,
+                        min: p.min,
+                        max: p.max,
+                    };
+                    *at += p.payload.len() as u64;
+                }
+                busy += t.elapsed().as_secs_f64();
+            }
+            w.flush().map_err(werr)?;
+            Ok(busy)
+        });
+
+        let mut done = 0u64;
+        while done < dz {
+            let t = Instant::now();
+            let chunk_data = rx
+                .recv()
+                .map_err(|_| StoreError::new(src_path, "the reader stopped"))??;
+            timings.wait_read += t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            done += (chunk_data.len() / slice_bytes.max(1)) as u64;
+            // Down the pyramid: each level takes the slices, and hands the next level the
+            // halved pairs complete so far.
+            let mut incoming = Some(chunk_data);
+            for l in 0..levels.len() {
+                let Some(data) = incoming.take() else { break };
+                let last = l + 1 == levels.len();
+                incoming = levels[l].accept(data, !last);
+            }
+            timings.halve += t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            // Every layer that is complete now, in level order, its bricks along the curve.
+            let mut jobs: Vec<(usize, u32)> = Vec::new();
+            for level in levels.iter_mut() {
+                level.prepare_order();
+            }
+            for (l, level) in levels.iter().enumerate() {
+                for bz in level.ready_layers() {
+                    jobs.extend(level.layer_ids(bz).map(|id| (l, id)));
+                }
+            }
+            let packed: Vec<Result<Packed>> = {
+                let levels = &levels;
+                jobs.par_iter()
+                    .map_init(Vec::new, |raw, &(l, id)| {
+                        let level = &levels[l];
+                        match (l, level0) {
+                            (0, Some(store)) => copy_payload(store, id),
+                            _ => Ok(level.pack(id, raw, zlevel)),
+                        }
+                    })
+                    .collect()
+            };
+            timings.pack += t.elapsed().as_secs_f64();
+            let batch = jobs
+                .into_iter()
+                .zip(packed)
+                .map(|(job, p)| p.map(|p| (job, p)))
+                .collect::<Result<Vec<_>>>()?;
+            if to_writer.send(batch).is_err() {
+                break; // the writer failed: its error is returned below
+            }
+            for (l, level) in levels.iter_mut().enumerate() {
+                level.finish_ready(&mut |buf| {
+                    if l == 0 {
+                        let _ = give_back.send(buf);
+                    }
+                });
+            }
+            progress(done, dz);
+        }
+        drop(to_writer);
+        timings.write = writer.join().expect("the writer thread does not panic")?;
+        Ok(())
+    })?;
+    let t = Instant::now();
+
+    debug_assert!(entries
+        .iter()
+        .zip(&levels)
+        .all(|(e, l)| e.len() == l.grid.len()));
+    let mut index = Vec::with_capacity(ENTRY_LEN * entries_total);
+    for e in entries.iter().flatten() {
         e.encode(&mut index);
+    }
+    let (mut vmin, mut vmax) = (f32::INFINITY, f32::NEG_INFINITY);
+    for e in &entries[0] {
+        vmin = vmin.min(e.min);
+        vmax = vmax.max(e.max);
     }
     let header = Header {
         dims: info.dims,
@@ -225,128 +408,196 @@ pub fn convert(
         value_min: vmin,
         value_max: vmax,
         index_crc: crc32fast::hash(&index),
+        levels: n_levels as u32,
+        source_format,
     };
-    let mut out = AtomicFile::create(target)?;
-    {
-        let temp_data = File::open(&data_path)
-            .map_err(|e| StoreError::io(target, "cannot reopen temporary data", e))?;
-        // SAFETY: the temporary data file is ours alone and not modified while mapped.
-        let map = unsafe { memmap2::Mmap::map(&temp_data) }
-            .map_err(|e| StoreError::io(target, "cannot map temporary data", e))?;
-        let mut w = BufWriter::with_capacity(1 << 20, out.file());
-        let werr = |e| StoreError::io(target, "cannot write", e);
-        w.write_all(&header.encode()).map_err(werr)?;
-        w.write_all(&index).map_err(werr)?;
-        for &id in &order {
-            let e = entries[id as usize];
-            w.write_all(&map[e.offset as usize..e.offset as usize + e.len as usize])
-                .map_err(werr)?;
-        }
-        w.flush().map_err(werr)?;
-    }
+    let file = out.file();
+    file.write_all_at(&index, HEADER_LEN as u64).map_err(werr)?;
+    file.write_all_at(&header.encode(), 0).map_err(werr)?;
     out.commit()?;
-    drop(data_guard);
+    timings.finish = t.elapsed().as_secs_f64();
     Ok(ConvertReport {
         header,
         bytes_in: info.volume_bytes().unwrap_or(0),
         bytes_out: at,
+        level_payload_bytes: entries
+            .iter()
+            .map(|l| l.iter().map(|e| e.len as u64).sum())
+            .collect(),
+        timings,
     })
 }
 
-/// `n` zero bytes, or `None` if they cannot be allocated: an absurd size from a source's
-/// header is an error, not an abort. The allocation is zeroed lazily by the system (as
-/// `vec![0u8; n]` is), so pages are only touched as slices are read into them.
-fn zeroed_bytes(n: usize) -> Option<Vec<u8>> {
-    if n == 0 {
-        return Some(Vec::new());
-    }
-    let layout = std::alloc::Layout::array::<u8>(n).ok()?;
-    // SAFETY: `layout` has a non-zero size; a null result is handled; otherwise the block
-    // is `n` initialised (zero) bytes of alignment 1 from the global allocator, which is
-    // exactly what `Vec<u8>` with length and capacity `n` owns and frees.
-    unsafe {
-        let ptr = std::alloc::alloc_zeroed(layout);
-        if ptr.is_null() {
-            return None;
+/// One compressed brick and what its index entry says about it.
+struct Packed {
+    payload: Vec<u8>,
+    crc: u32,
+    min: f32,
+    max: f32,
+}
+
+/// Level 0's payload of brick `id` as `store` holds it (checksum verified).
+fn copy_payload(store: &Store, id: u32) -> Result<Packed> {
+    let e = *store.entry(id);
+    let mut payload = Vec::new();
+    store.read_payload(0, id, &mut payload)?;
+    Ok(Packed {
+        payload,
+        crc: e.crc,
+        min: e.min,
+        max: e.max,
+    })
+}
+
+thread_local! {
+    /// One zstd context per thread and level, reused for every brick (creating a context
+    /// per brick cost 11% of a convert).
+    static COMPRESSOR: RefCell<Option<(i32, zstd::bulk::Compressor<'static>)>> =
+        const { RefCell::new(None) };
+}
+
+/// Compresses `raw` at zstd `level` with this thread's context.
+fn compress(raw: &[u8], level: i32) -> Vec<u8> {
+    COMPRESSOR.with(|c| {
+        let mut c = c.borrow_mut();
+        if c.as_ref().is_none_or(|(l, _)| *l != level) {
+            let z = zstd::bulk::Compressor::new(level).expect("a zstd context");
+            *c = Some((level, z));
         }
-        Some(Vec::from_raw_parts(ptr, n, n))
-    }
+        let (_, z) = c.as_mut().expect("set above");
+        z.compress(raw)
+            .expect("zstd compression of memory cannot fail")
+    })
 }
 
-/// Deletes a temporary file when dropped.
-struct RemoveOnDrop(PathBuf);
-
-impl Drop for RemoveOnDrop {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-    }
-}
-
-/// One brick layer of slices in memory.
-struct Layer<'a> {
-    window: &'a [u8],
-    z0: u64,
-    grid: &'a BrickGrid,
+/// One level being written: its window of slices, the next layer to cut, its index.
+struct LevelState {
+    grid: BrickGrid,
     dtype: Dtype,
+    window: SliceWindow,
+    /// The next brick layer to cut.
+    next_layer: u32,
+    /// An even slice waiting for its partner, to halve into the next level.
+    carry: Option<Vec<u8>>,
+    /// Bricks of one layer along the curve, as x + nx·y (made when the first layer is cut).
+    layer_order: Vec<u32>,
+    curve: Curve,
 }
 
-impl Layer<'_> {
-    /// Copies brick `c` with its apron into `out` (X fastest); voxels beyond the volume
-    /// repeat the nearest face voxel.
-    fn extract(&self, c: [u32; 3], out: &mut Vec<u8>) {
-        let g = self.grid;
-        let p = g.padded();
-        let s = self.dtype.size();
-        let o = g.origin(c);
-        let a = g.apron as i64;
-        let clamp = |v: i64, n: u64| v.clamp(0, n as i64 - 1) as u64;
-        let xs: Vec<u64> = (0..p)
-            .map(|l| clamp(o[0] as i64 - a + l as i64, g.dims[0]))
-            .collect();
-        out.clear();
-        out.reserve(p * p * p * s);
-        let row = g.dims[0] as usize * s;
-        let slice = row * g.dims[1] as usize;
-        for lz in 0..p {
-            let z = clamp(o[2] as i64 - a + lz as i64, g.dims[2]);
-            let zoff = (z - self.z0) as usize * slice;
-            for ly in 0..p {
-                let y = clamp(o[1] as i64 - a + ly as i64, g.dims[1]);
-                let r = &self.window[zoff + y as usize * row..zoff + (y as usize + 1) * row];
-                // Interior run in one copy, then the clamped ends.
-                let first = xs[0] as usize;
-                let contiguous = xs.windows(2).all(|w| w[1] == w[0] + 1);
-                if contiguous {
-                    out.extend_from_slice(&r[first * s..(first + p) * s]);
+impl LevelState {
+    fn new(grid: BrickGrid, dtype: Dtype, curve: Curve) -> LevelState {
+        let slice_bytes = (grid.dims[0] * grid.dims[1]) as usize * dtype.size();
+        LevelState {
+            grid,
+            dtype,
+            window: SliceWindow::new(slice_bytes),
+            next_layer: 0,
+            carry: None,
+            layer_order: Vec::new(),
+            curve,
+        }
+    }
+
+    fn slice_bytes(&self) -> usize {
+        (self.grid.dims[0] * self.grid.dims[1]) as usize * self.dtype.size()
+    }
+
+    /// Takes the next slices; with `halve`, returns the next level's slices their pairs
+    /// complete (the last slice of an odd depth pairs with itself).
+    fn accept(&mut self, data: Vec<u8>, halve: bool) -> Option<Vec<u8>> {
+        let sb = self.slice_bytes();
+        let mut next = None;
+        if halve {
+            let z0 = self.window.end();
+            let dz = self.grid.dims[2];
+            let mut pairs: Vec<(&[u8], &[u8])> = Vec::new();
+            let mut carry = self.carry.take();
+            let slices: Vec<&[u8]> = data.chunks_exact(sb).collect();
+            let mut held: Option<usize> = None; // index in `slices` of an even slice
+            for (i, s) in slices.iter().enumerate() {
+                let z = z0 + i as u64;
+                if z % 2 == 1 {
+                    let first: &[u8] = match held.take() {
+                        Some(j) => slices[j],
+                        None => carry.as_deref().expect("an even slice precedes an odd one"),
+                    };
+                    pairs.push((first, s));
+                } else if z + 1 == dz {
+                    pairs.push((s, s));
                 } else {
-                    for &x in &xs {
-                        out.extend_from_slice(&r[x as usize * s..(x as usize + 1) * s]);
-                    }
+                    held = Some(i);
                 }
             }
-        }
-    }
-}
-
-fn value_range(dtype: Dtype, raw: &[u8]) -> (f32, f32) {
-    let mut mn = f32::INFINITY;
-    let mut mx = f32::NEG_INFINITY;
-    match dtype {
-        Dtype::U8 => {
-            let (a, b) = raw
-                .iter()
-                .fold((u8::MAX, 0u8), |(a, b), &v| (a.min(v), b.max(v)));
-            return (a as f32, b as f32);
-        }
-        _ => {
-            for i in 0..raw.len() / dtype.size() {
-                let v = dtype.read_f32(raw, i);
-                mn = mn.min(v);
-                mx = mx.max(v);
+            let (nx, ny) = (self.grid.dims[0] as usize, self.grid.dims[1] as usize);
+            let half = nx.div_ceil(2) * ny.div_ceil(2) * self.dtype.size();
+            let mut out = vec![0u8; pairs.len() * half];
+            let dtype = self.dtype;
+            out.par_chunks_mut(half.max(1))
+                .zip(pairs.par_iter())
+                .for_each(|(o, (a, b))| halve_pair(dtype, nx, ny, a, b, o));
+            let new_carry = held.map(|j| slices[j].to_vec());
+            drop(pairs);
+            carry = new_carry;
+            self.carry = carry;
+            if !out.is_empty() {
+                next = Some(out);
             }
         }
+        self.window.push(data);
+        next
     }
-    (mn, mx)
+
+    /// The layers whose slices (aprons included) have all arrived and are not cut yet.
+    fn ready_layers(&self) -> std::ops::Range<u32> {
+        let (b, a) = (self.grid.brick as u64, self.grid.apron as u64);
+        let dz = self.grid.dims[2];
+        let mut end = self.next_layer;
+        while end < self.grid.counts[2] && self.window.end() >= ((end as u64 + 1) * b + a).min(dz) {
+            end += 1;
+        }
+        self.next_layer..end
+    }
+
+    /// Makes the layer order once a layer is ready to be cut.
+    fn prepare_order(&mut self) {
+        if self.layer_order.is_empty() && !self.ready_layers().is_empty() {
+            self.layer_order = self
+                .curve
+                .order_layer(self.grid.counts[0], self.grid.counts[1]);
+        }
+    }
+
+    /// Brick ids of layer `bz` in layout order (after `prepare_order`).
+    fn layer_ids(&self, bz: u32) -> impl Iterator<Item = u32> + '_ {
+        let base = self.grid.counts[0] * self.grid.counts[1] * bz;
+        self.layer_order.iter().map(move |&i| base + i)
+    }
+
+    /// Cuts, measures and compresses brick `id` (its layer's slices are held).
+    fn pack(&self, id: u32, raw: &mut Vec<u8>, level: i32) -> Packed {
+        let view = LayerView {
+            window: &self.window,
+            grid: &self.grid,
+            dtype: self.dtype,
+        };
+        view.extract(self.grid.coords(id), raw);
+        let (min, max) = value_range(self.dtype, raw);
+        let payload = compress(raw, level);
+        Packed {
+            crc: crc32fast::hash(&payload),
+            payload,
+            min,
+            max,
+        }
+    }
+
+    /// Marks the ready layers cut and drops the slices no later layer needs.
+    fn finish_ready(&mut self, recycle: &mut impl FnMut(Vec<u8>)) {
+        self.next_layer = self.ready_layers().end;
+        let lo = (self.next_layer as u64 * self.grid.brick as u64)
+            .saturating_sub(self.grid.apron as u64);
+        self.window.drop_below(lo, recycle);
+    }
 }
 
 fn check_finite(

@@ -1,10 +1,10 @@
 //! `convert`, `info`, `export`, `verify`: the store's own commands.
 
 use super::util::{check_output, progress_bar};
-use crate::cli::{ConvertArgs, ExportArgs, InfoArgs, VerifyArgs};
+use crate::cli::{ConvertArgs, ExportArgs, InfoArgs, PyramidArgs, VerifyArgs};
 use crate::error::{Error, Result};
 use pofvol_bricks::atomic::AtomicFile;
-use pofvol_bricks::{open_source, ConvertOptions, NonFinite, SourceOverrides, Store};
+use pofvol_bricks::{open_source, ConvertOptions, Levels, NonFinite, SourceOverrides, Store};
 use rayon::prelude::*;
 use serde_json::json;
 use std::io::{BufWriter, Write};
@@ -34,6 +34,7 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
                 ))
             }
         },
+        levels: parse_levels(&a.levels)?,
         ..ConvertOptions::default()
     };
     let mut src = open_source(&a.input, &over)?;
@@ -52,6 +53,49 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
         report.bytes_out as f64 / 1e6,
         report.bytes_in as f64 / report.bytes_out.max(1) as f64,
         report.bytes_in as f64 / 1e6 / secs.max(1e-9)
+    );
+    print_levels_and_times(&report);
+    Ok(())
+}
+
+/// The second line of `convert` and `synth`: the levels' overhead and the phases' times.
+pub fn print_levels_and_times(r: &pofvol_bricks::ConvertReport) {
+    let l0 = r.level_payload_bytes[0].max(1) as f64;
+    let above: u64 = r.level_payload_bytes[1..].iter().sum();
+    let t = r.timings;
+    println!(
+        "  {} levels (+{:.1}% of level 0); s: waiting for input {:.1}, halving {:.1}, bricking+compressing {:.1}, writing {:.1}, sync {:.1}",
+        r.header.levels,
+        100.0 * above as f64 / l0,
+        t.wait_read,
+        t.halve,
+        t.pack,
+        t.write,
+        t.finish
+    );
+}
+
+/// `--levels auto|N`.
+pub fn parse_levels(s: &str) -> Result<Levels> {
+    s.parse().map_err(|e| Error::new("--levels", e))
+}
+
+/// `pofvol pyramid`: the store rewritten with its levels, level 0's payloads kept.
+pub fn pyramid(a: PyramidArgs) -> Result<()> {
+    let levels = parse_levels(&a.levels)?;
+    let dims = Store::open(&a.store)?.header().dims;
+    let bar = progress_bar(dims[2], "pyramid");
+    let report =
+        pofvol_bricks::add_levels(&a.store, levels, a.level, &|done, _| bar.set_position(done))?;
+    bar.finish_and_clear();
+    let l0 = report.level_payload_bytes[0].max(1) as f64;
+    let above: u64 = report.level_payload_bytes[1..].iter().sum();
+    println!(
+        "{}: {} levels, {:.1} MB of levels above 0 ({:.1}% of level 0)",
+        a.store.display(),
+        report.header.levels,
+        above as f64 / 1e6,
+        100.0 * above as f64 / l0
     );
     Ok(())
 }
@@ -73,6 +117,10 @@ pub fn info(a: InfoArgs) -> Result<()> {
         "bytes_on_disk": h.file_len, "bytes_raw": raw,
         "compression_ratio": raw as f64 / h.file_len as f64,
         "curve": format!("{:?}", h.curve).to_lowercase(), "version": pofvol_bricks::format::VERSION,
+        "levels": store.levels(),
+        "level_dims": (0..store.levels()).map(|l| store.level(l).dims()).collect::<Vec<_>>(),
+        "level_payload_bytes": (0..store.levels()).map(|l| store.level(l).payload_bytes()).collect::<Vec<_>>(),
+        "source_format": h.source_format.name(),
     });
     if a.json {
         println!("{}", serde_json::to_string_pretty(&v).expect("JSON"));
@@ -100,6 +148,11 @@ pub fn info(a: InfoArgs) -> Result<()> {
             g.len() - constant
         );
         println!("values      {} .. {}", h.value_min, h.value_max);
+        println!(
+            "levels      {} (source {})",
+            store.levels(),
+            h.source_format.name()
+        );
         println!(
             "on disk     {} bytes ({:.2}x compression of {} raw bytes)",
             h.file_len,

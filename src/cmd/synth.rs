@@ -5,7 +5,7 @@ use crate::cli::SynthArgs;
 use crate::error::{Error, Result};
 use crate::synth::Phantom;
 use pofvol_bricks::atomic::AtomicFile;
-use pofvol_bricks::{ConvertOptions, Dtype, SourceInfo, VolumeSource};
+use pofvol_bricks::{ConvertOptions, Dtype, SourceFormat, SourceInfo, VolumeSource};
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
@@ -42,6 +42,10 @@ impl PhantomSource {
 impl VolumeSource for PhantomSource {
     fn info(&self) -> &SourceInfo {
         &self.info
+    }
+
+    fn format(&self) -> SourceFormat {
+        SourceFormat::Synth
     }
 
     fn read_slices(&mut self, buf: &mut [u8]) -> pofvol_bricks::Result<()> {
@@ -92,11 +96,15 @@ pub fn synth(a: SynthArgs) -> Result<()> {
     } else {
         let opts = ConvertOptions {
             brick: a.brick,
+            levels: super::store::parse_levels(&a.levels)?,
             ..ConvertOptions::default()
         };
-        pofvol_bricks::convert(&mut src, Path::new("synth"), &a.output, &opts, &|z, _| {
-            bar.set_position(z)
-        })?;
+        let report =
+            pofvol_bricks::convert(&mut src, Path::new("synth"), &a.output, &opts, &|z, _| {
+                bar.set_position(z)
+            })?;
+        bar.finish_and_clear();
+        super::store::print_levels_and_times(&report);
     }
     bar.finish_and_clear();
     println!(

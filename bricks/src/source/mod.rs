@@ -1,4 +1,4 @@
-//! Source volumes the converter reads: raw, raw.gz, NRRD, NIfTI.
+//! Source volumes the converter reads: raw, raw.gz, NRRD, NIfTI, and a store's own level 0.
 //!
 //! Every source streams Z-slices in order, so that conversion memory is bounded by a few
 //! brick layers of one XY plane, never by the volume.
@@ -7,9 +7,11 @@ mod name;
 mod nifti;
 mod nrrd;
 mod raw;
+mod store;
 
 pub use name::parse_name;
 pub use raw::RawSource;
+pub use store::StoreSource;
 
 use crate::dtype::Dtype;
 use crate::error::{Result, StoreError};
@@ -40,10 +42,75 @@ impl SourceInfo {
     }
 }
 
+/// The kind of input a store was made from, recorded in its header (`info`'s
+/// `source_format`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum SourceFormat {
+    /// Not recorded (version-1 stores, and sources that do not say; the default).
+    #[default]
+    Unknown,
+    /// Raw or raw.gz.
+    Raw,
+    /// NRRD.
+    Nrrd,
+    /// NIfTI.
+    Nifti,
+    /// OME-Zarr or Zarr.
+    Zarr,
+    /// TIFF slices or a multi-page TIFF.
+    Tiff,
+    /// A DICOM series.
+    Dicom,
+    /// `pofvol synth`'s phantom.
+    Synth,
+}
+
+impl SourceFormat {
+    const ALL: [SourceFormat; 8] = [
+        SourceFormat::Unknown,
+        SourceFormat::Raw,
+        SourceFormat::Nrrd,
+        SourceFormat::Nifti,
+        SourceFormat::Zarr,
+        SourceFormat::Tiff,
+        SourceFormat::Dicom,
+        SourceFormat::Synth,
+    ];
+
+    /// The contract's spelling: raw, nrrd, nifti, zarr, tiff, dicom, synth (or unknown).
+    pub fn name(self) -> &'static str {
+        match self {
+            SourceFormat::Unknown => "unknown",
+            SourceFormat::Raw => "raw",
+            SourceFormat::Nrrd => "nrrd",
+            SourceFormat::Nifti => "nifti",
+            SourceFormat::Zarr => "zarr",
+            SourceFormat::Tiff => "tiff",
+            SourceFormat::Dicom => "dicom",
+            SourceFormat::Synth => "synth",
+        }
+    }
+
+    /// The header byte.
+    pub(crate) fn code(self) -> u8 {
+        Self::ALL.iter().position(|&f| f == self).unwrap_or(0) as u8
+    }
+
+    /// The format of a header byte; unknown codes (a newer writer's) read as `Unknown`.
+    pub(crate) fn from_code(c: u8) -> SourceFormat {
+        Self::ALL.get(c as usize).copied().unwrap_or_default()
+    }
+}
+
 /// A volume read slice by slice, front (z = 0) to back.
 pub trait VolumeSource: Send {
     /// Dims, type and spacing.
     fn info(&self) -> &SourceInfo;
+
+    /// What kind of input this is, recorded in the store; default `Unknown`.
+    fn format(&self) -> SourceFormat {
+        SourceFormat::Unknown
+    }
 
     /// Reads the next `buf.len() / slice_bytes` Z-slices into `buf` as little-endian voxels
     /// of `info().dtype`. A source that ends early is an error naming the file.
@@ -114,6 +181,9 @@ struct WithSpacing {
 impl VolumeSource for WithSpacing {
     fn info(&self) -> &SourceInfo {
         &self.info
+    }
+    fn format(&self) -> SourceFormat {
+        self.inner.format()
     }
     fn read_slices(&mut self, buf: &mut [u8]) -> Result<()> {
         self.inner.read_slices(buf)

@@ -80,6 +80,10 @@ impl VolumeSource for RawSource {
         &self.info
     }
 
+    fn format(&self) -> super::SourceFormat {
+        super::SourceFormat::Raw
+    }
+
     fn read_slices(&mut self, buf: &mut [u8]) -> Result<()> {
         read_exact_or_short(&mut self.reader, buf, &self.path)
     }
