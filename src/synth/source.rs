@@ -3,7 +3,7 @@
 
 use super::Phantom;
 use crate::error::{Error, Result};
-use pofvol_bricks::{Dtype, SourceInfo, VolumeSource};
+use pofvol_bricks::{Dtype, SourceFormat, SourceInfo, VolumeSource};
 
 /// The phantom as a volume source: slices generated on demand, in parallel rows.
 pub struct PhantomSource {
@@ -38,6 +38,10 @@ impl PhantomSource {
 impl VolumeSource for PhantomSource {
     fn info(&self) -> &SourceInfo {
         &self.info
+    }
+
+    fn format(&self) -> SourceFormat {
+        SourceFormat::Synth
     }
 
     fn read_slices(&mut self, buf: &mut [u8]) -> pofvol_bricks::Result<()> {

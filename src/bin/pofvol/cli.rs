@@ -34,6 +34,8 @@ pub enum Command {
     Verify(store::VerifyArgs),
     /// Write a deterministic CT-like head phantom of any size, raw or straight into a store.
     Synth(synth::SynthArgs),
+    /// Add resolution levels (a pyramid) to a store, atomically.
+    Pyramid(store::PyramidArgs),
     /// Precompute the plenoptic opacity functions of every non-empty brick.
     Pof(pof::PofArgs),
     /// Render one image (or N warm frames) of a store.
@@ -54,6 +56,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Export(a) => store::export(a),
         Command::Verify(a) => store::verify(a),
         Command::Synth(a) => synth::synth(a),
+        Command::Pyramid(a) => store::pyramid(a),
         Command::Pof(a) => pof::pof(a),
         Command::Render(a) => render::render(a),
         Command::Compare(a) => compare::compare(a),

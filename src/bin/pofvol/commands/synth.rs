@@ -29,6 +29,9 @@ pub struct SynthArgs {
     /// Brick edge when writing a store.
     #[arg(long, default_value_t = 16)]
     pub brick: u32,
+    /// Resolution levels beside level 0 when writing a store: auto or N (0: none).
+    #[arg(long, default_value = "auto")]
+    pub levels: String,
 }
 
 /// `pofvol synth`.
@@ -47,11 +50,15 @@ pub fn synth(a: SynthArgs) -> Result<()> {
     } else {
         let opts = ConvertOptions {
             brick: a.brick,
+            levels: super::store::parse_levels(&a.levels)?,
             ..ConvertOptions::default()
         };
-        pofvol_bricks::convert(&mut src, Path::new("synth"), &a.output, &opts, &|z, _| {
-            bar.set_position(z)
-        })?;
+        let report =
+            pofvol_bricks::convert(&mut src, Path::new("synth"), &a.output, &opts, &|z, _| {
+                bar.set_position(z)
+            })?;
+        bar.finish_and_clear();
+        super::store::print_levels_and_times(&report);
     }
     bar.finish_and_clear();
     println!(
