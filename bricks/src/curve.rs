@@ -69,6 +69,17 @@ impl Curve {
         keyed.into_iter().map(|(_, id)| id).collect()
     }
 
+    /// `rank[x + nx·y]` = position of that cell of a layer along the 2D curve (the inverse
+    /// of `order_layer`).
+    pub fn ranks_layer(self, nx: u32, ny: u32) -> Vec<u32> {
+        let order = self.order_layer(nx, ny);
+        let mut rank = vec![0u32; order.len()];
+        for (r, &id) in order.iter().enumerate() {
+            rank[id as usize] = r as u32;
+        }
+        rank
+    }
+
     /// `rank[id]` = position of cell `id` along the curve (the inverse of `order`).
     pub fn ranks(self, counts: [u32; 3]) -> Vec<u32> {
         let order = self.order(counts);

@@ -72,6 +72,59 @@ impl Placement {
     }
 }
 
+/// Halves one level's slices into the next level's as they stream in, Z order.
+pub struct Halver {
+    dims: [u64; 3],
+    dtype: Dtype,
+    /// The next slice of this level to arrive.
+    next_z: u64,
+    /// An even slice waiting for its partner.
+    carry: Option<Vec<u8>>,
+}
+
+impl Halver {
+    /// A halver of a level of `dims` voxels of `dtype`.
+    pub fn new(dims: [u64; 3], dtype: Dtype) -> Halver {
+        Halver {
+            dims,
+            dtype,
+            next_z: 0,
+            carry: None,
+        }
+    }
+
+    /// Takes the level's next whole slices; returns the next level's slices whose pairs are
+    /// now complete (the last slice of an odd depth pairs with itself), if any.
+    pub fn push(&mut self, data: &[u8]) -> Option<Vec<u8>> {
+        use rayon::prelude::*;
+        let (nx, ny) = (self.dims[0] as usize, self.dims[1] as usize);
+        let sb = nx * ny * self.dtype.size();
+        let slices: Vec<&[u8]> = data.chunks_exact(sb.max(1)).collect();
+        let carry = self.carry.take();
+        let mut pairs: Vec<(&[u8], &[u8])> = Vec::new();
+        let mut held: Option<&[u8]> = carry.as_deref();
+        for (i, &s) in slices.iter().enumerate() {
+            let z = self.next_z + i as u64;
+            if z % 2 == 1 {
+                pairs.push((held.take().expect("an even slice precedes an odd one"), s));
+            } else if z + 1 == self.dims[2] {
+                pairs.push((s, s));
+            } else {
+                held = Some(s);
+            }
+        }
+        self.next_z += slices.len() as u64;
+        let half = nx.div_ceil(2) * ny.div_ceil(2) * self.dtype.size();
+        let mut out = vec![0u8; pairs.len() * half];
+        let dtype = self.dtype;
+        out.par_chunks_mut(half.max(1))
+            .zip(pairs.par_iter())
+            .for_each(|(o, (a, b))| halve_pair(dtype, nx, ny, a, b, o));
+        self.carry = held.map(<[u8]>::to_vec);
+        (!out.is_empty()).then_some(out)
+    }
+}
+
 /// Halves two consecutive XY slices `a` (z = 2k) and `b` (z = 2k + 1, or `a` again on an odd
 /// edge) of a level whose slices are `nx`×`ny` voxels of `dtype` into one slice of the next
 /// level (⌈nx/2⌉×⌈ny/2⌉), written to `out`.

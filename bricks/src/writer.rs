@@ -19,7 +19,7 @@ use crate::error::{Result, StoreError};
 use crate::format::{BrickEntry, Header, ENTRY_LEN, HEADER_LEN, MAX_APRON, MAX_BRICK};
 use crate::grid::BrickGrid;
 use crate::layer::{value_range, LayerView, SliceWindow};
-use crate::pyramid::{auto_levels, halve_pair, level_dims};
+use crate::pyramid::{auto_levels, level_dims, Halver};
 use crate::reader::Store;
 use crate::source::VolumeSource;
 use rayon::prelude::*;
@@ -128,10 +128,9 @@ pub struct ConvertReport {
 /// reader thread reads in parallel with all of them).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ConvertTimings {
-    /// Waiting for the reader's next slices (reading is the bottleneck while this grows).
+    /// Waiting for the reader's next slices, which it also halves down the pyramid
+    /// (reading and halving are the bottleneck while this grows).
     pub wait_read: f64,
-    /// Halving slices into the next levels.
-    pub halve: f64,
     /// Cutting bricks with aprons, min/max, compressing, checksums (in parallel).
     pub pack: f64,
     /// Appending payloads to the output (into the page cache), on the writer thread, in
@@ -246,7 +245,13 @@ pub(crate) fn write_store(
     let mut entries: Vec<Vec<BrickEntry>> = vec![Vec::new(); levels.len()];
 
     std::thread::scope(|scope| -> Result<()> {
-        let (tx, rx) = mpsc::sync_channel::<Result<Vec<u8>>>(ahead);
+        // Each message: the next slices of every level (None: none this time), level 0 first.
+        let (tx, rx) = mpsc::sync_channel::<Result<Vec<Option<Vec<u8>>>>>(ahead);
+        let mut halvers: Vec<Halver> = level_dims(info.dims, n_levels)
+            .into_iter()
+            .take(n_levels - 1)
+            .map(|d| Halver::new(d, info.dtype))
+            .collect();
         let (give_back, reuse) = mpsc::channel::<Vec<u8>>();
         let non_finite = opts.non_finite;
         let dtype = info.dtype;
@@ -281,7 +286,20 @@ pub(crate) fn write_store(
                     }
                 };
                 let failed = read.is_err();
-                if tx.send(read.map(|()| buf)).is_err() || failed {
+                // Down the pyramid: each level's halver turns the pairs complete so far into
+                // the next level's slices.
+                let step = read.map(|()| {
+                    let mut step = vec![Some(buf)];
+                    for h in &mut halvers {
+                        let next = step
+                            .last()
+                            .and_then(|c| c.as_deref())
+                            .and_then(|c| h.push(c));
+                        step.push(next);
+                    }
+                    step
+                });
+                if tx.send(step).is_err() || failed {
                     return;
                 }
                 z += n;
@@ -319,27 +337,21 @@ pub(crate) fn write_store(
         let mut done = 0u64;
         while done < dz {
             let t = Instant::now();
-            let chunk_data = rx
+            let step = rx
                 .recv()
                 .map_err(|_| StoreError::new(src_path, "the reader stopped"))??;
             timings.wait_read += t.elapsed().as_secs_f64();
             let t = Instant::now();
-            done += (chunk_data.len() / slice_bytes.max(1)) as u64;
-            // Down the pyramid: each level takes the slices, and hands the next level the
-            // halved pairs complete so far.
-            let mut incoming = Some(chunk_data);
-            for l in 0..levels.len() {
-                let Some(data) = incoming.take() else { break };
-                let last = l + 1 == levels.len();
-                incoming = levels[l].accept(data, !last);
+            for (l, (level, data)) in levels.iter_mut().zip(step).enumerate() {
+                if let Some(data) = data {
+                    if l == 0 {
+                        done += (data.len() / slice_bytes.max(1)) as u64;
+                    }
+                    level.accept(data);
+                }
             }
-            timings.halve += t.elapsed().as_secs_f64();
-            let t = Instant::now();
             // Every layer that is complete now, in level order, its bricks along the curve.
             let mut jobs: Vec<(usize, u32)> = Vec::new();
-            for level in levels.iter_mut() {
-                level.prepare_order();
-            }
             for (l, level) in levels.iter().enumerate() {
                 for bz in level.ready_layers() {
                     jobs.extend(level.layer_ids(bz).map(|id| (l, id)));
@@ -358,12 +370,20 @@ pub(crate) fn write_store(
                     .collect()
             };
             timings.pack += t.elapsed().as_secs_f64();
-            let batch = jobs
-                .into_iter()
-                .zip(packed)
-                .map(|(job, p)| p.map(|p| (job, p)))
-                .collect::<Result<Vec<_>>>()?;
-            if to_writer.send(batch).is_err() {
+            for ((l, id), p) in jobs.into_iter().zip(packed) {
+                levels[l].pending.push((id, p?));
+            }
+            // Each group of layers complete now goes out, its bricks along the 3D curve.
+            let mut batch = Vec::new();
+            for (l, level) in levels.iter_mut().enumerate() {
+                for bz in level.ready_layers() {
+                    if (bz + 1) % level.group == 0 || bz + 1 == level.grid.counts[2] {
+                        let group = level.take_group(bz + 1);
+                        batch.extend(group.into_iter().map(|(id, p)| ((l, id), p)));
+                    }
+                }
+            }
+            if !batch.is_empty() && to_writer.send(batch).is_err() {
                 break; // the writer failed: its error is returned below
             }
             for (l, level) in levels.iter_mut().enumerate() {
@@ -428,6 +448,21 @@ pub(crate) fn write_store(
     })
 }
 
+/// Bound of the decoded bytes of one layout group's bricks (64 MiB).
+const GROUP_BYTES: u64 = 64 << 20;
+
+/// Layers per layout group of a level: the largest power of two ≤ 16 whose bricks, decoded,
+/// take at most `GROUP_BYTES` (at least 1).
+fn layout_group(grid: &BrickGrid, dtype: Dtype) -> u32 {
+    let layer = (grid.counts[0] as u64 * grid.counts[1] as u64)
+        * (grid.padded_voxels() * dtype.size()) as u64;
+    let mut k = 16u32;
+    while k > 1 && k as u64 * layer > GROUP_BYTES {
+        k /= 2;
+    }
+    k
+}
+
 /// One compressed brick and what its index entry says about it.
 struct Packed {
     payload: Vec<u8>,
@@ -477,11 +512,14 @@ struct LevelState {
     window: SliceWindow,
     /// The next brick layer to cut.
     next_layer: u32,
-    /// An even slice waiting for its partner, to halve into the next level.
-    carry: Option<Vec<u8>>,
-    /// Bricks of one layer along the curve, as x + nx·y (made when the first layer is cut).
-    layer_order: Vec<u32>,
     curve: Curve,
+    /// Layers per layout group: a power of two ≤ 16 whose decoded bricks fit in
+    /// `GROUP_BYTES` (so the bricks held for ordering are bounded whatever they compress to).
+    group: u32,
+    /// First layer of the group being collected.
+    group_start: u32,
+    /// Compressed bricks of the group being collected, in layer order.
+    pending: Vec<(u32, Packed)>,
 }
 
 impl LevelState {
@@ -492,59 +530,16 @@ impl LevelState {
             dtype,
             window: SliceWindow::new(slice_bytes),
             next_layer: 0,
-            carry: None,
-            layer_order: Vec::new(),
             curve,
+            group: layout_group(&grid, dtype),
+            group_start: 0,
+            pending: Vec::new(),
         }
     }
 
-    fn slice_bytes(&self) -> usize {
-        (self.grid.dims[0] * self.grid.dims[1]) as usize * self.dtype.size()
-    }
-
-    /// Takes the next slices; with `halve`, returns the next level's slices their pairs
-    /// complete (the last slice of an odd depth pairs with itself).
-    fn accept(&mut self, data: Vec<u8>, halve: bool) -> Option<Vec<u8>> {
-        let sb = self.slice_bytes();
-        let mut next = None;
-        if halve {
-            let z0 = self.window.end();
-            let dz = self.grid.dims[2];
-            let mut pairs: Vec<(&[u8], &[u8])> = Vec::new();
-            let mut carry = self.carry.take();
-            let slices: Vec<&[u8]> = data.chunks_exact(sb).collect();
-            let mut held: Option<usize> = None; // index in `slices` of an even slice
-            for (i, s) in slices.iter().enumerate() {
-                let z = z0 + i as u64;
-                if z % 2 == 1 {
-                    let first: &[u8] = match held.take() {
-                        Some(j) => slices[j],
-                        None => carry.as_deref().expect("an even slice precedes an odd one"),
-                    };
-                    pairs.push((first, s));
-                } else if z + 1 == dz {
-                    pairs.push((s, s));
-                } else {
-                    held = Some(i);
-                }
-            }
-            let (nx, ny) = (self.grid.dims[0] as usize, self.grid.dims[1] as usize);
-            let half = nx.div_ceil(2) * ny.div_ceil(2) * self.dtype.size();
-            let mut out = vec![0u8; pairs.len() * half];
-            let dtype = self.dtype;
-            out.par_chunks_mut(half.max(1))
-                .zip(pairs.par_iter())
-                .for_each(|(o, (a, b))| halve_pair(dtype, nx, ny, a, b, o));
-            let new_carry = held.map(|j| slices[j].to_vec());
-            drop(pairs);
-            carry = new_carry;
-            self.carry = carry;
-            if !out.is_empty() {
-                next = Some(out);
-            }
-        }
+    /// Takes the next slices of the level.
+    fn accept(&mut self, data: Vec<u8>) {
         self.window.push(data);
-        next
     }
 
     /// The layers whose slices (aprons included) have all arrived and are not cut yet.
@@ -558,19 +553,35 @@ impl LevelState {
         self.next_layer..end
     }
 
-    /// Makes the layer order once a layer is ready to be cut.
-    fn prepare_order(&mut self) {
-        if self.layer_order.is_empty() && !self.ready_layers().is_empty() {
-            self.layer_order = self
-                .curve
-                .order_layer(self.grid.counts[0], self.grid.counts[1]);
-        }
+    /// Brick ids of layer `bz`.
+    fn layer_ids(&self, bz: u32) -> std::ops::Range<u32> {
+        let n = self.grid.counts[0] * self.grid.counts[1];
+        n * bz..n * (bz + 1)
     }
 
-    /// Brick ids of layer `bz` in layout order (after `prepare_order`).
-    fn layer_ids(&self, bz: u32) -> impl Iterator<Item = u32> + '_ {
-        let base = self.grid.counts[0] * self.grid.counts[1] * bz;
-        self.layer_order.iter().map(move |&i| base + i)
+    /// The collected bricks of layers [group_start, end), ordered along the curve over the
+    /// group's nx × ny × (end − group_start) bricks (the 2D curve for a single layer).
+    fn take_group(&mut self, end: u32) -> Vec<(u32, Packed)> {
+        let [nx, ny, _] = self.grid.counts;
+        let count = ((end - self.group_start) * nx * ny) as usize;
+        let mut group: Vec<(u32, Packed)> = self.pending.drain(..count).collect();
+        let depth = end - self.group_start;
+        let z0 = self.group_start;
+        let g = self.grid;
+        let curve = self.curve;
+        let side = nx.max(ny).max(depth).max(1);
+        let bits = 32 - (side - 1).leading_zeros();
+        if depth == 1 {
+            let rank = curve.ranks_layer(nx, ny);
+            group.sort_by_key(|(id, _)| rank[(id % (nx * ny)) as usize]);
+        } else {
+            group.sort_by_cached_key(|(id, _)| {
+                let c = g.coords(*id);
+                curve.index([c[0], c[1], c[2] - z0], bits)
+            });
+        }
+        self.group_start = end;
+        group
     }
 
     /// Cuts, measures and compresses brick `id` (its layer's slices are held).

@@ -64,11 +64,10 @@ pub fn print_levels_and_times(r: &pofvol_bricks::ConvertReport) {
     let above: u64 = r.level_payload_bytes[1..].iter().sum();
     let t = r.timings;
     println!(
-        "  {} levels (+{:.1}% of level 0); s: waiting for input {:.1}, halving {:.1}, bricking+compressing {:.1}, writing {:.1}, sync {:.1}",
+        "  {} levels (+{:.1}% of level 0); s: waiting for input {:.1}, bricking+compressing {:.1}, writing {:.1}, sync {:.1}",
         r.header.levels,
         100.0 * above as f64 / l0,
         t.wait_read,
-        t.halve,
         t.pack,
         t.write,
         t.finish
