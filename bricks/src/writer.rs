@@ -593,7 +593,9 @@ impl LevelState {
         };
         view.extract(self.grid.coords(id), raw);
         let (min, max) = value_range(self.dtype, raw);
-        let payload = compress(raw, level);
+        let mut payload = compress(raw, level);
+        // Held until its layout group is complete: keep its bytes, not zstd's bound.
+        payload.shrink_to_fit();
         Packed {
             crc: crc32fast::hash(&payload),
             payload,

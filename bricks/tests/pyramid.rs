@@ -199,3 +199,35 @@ fn a_version_1_store_opens_with_one_level_and_holds_its_volume() {
         assert_eq!(a, b);
     }
 }
+
+#[test]
+fn the_cache_keeps_bricks_of_different_levels_apart() {
+    let dir = tempfile::tempdir().unwrap();
+    let dims = [33, 30, 31];
+    let raw = write_raw(dir.path(), dims, &voxels(dims, 4));
+    let target = dir.path().join("c.store");
+    convert_file(&raw, &target, &opts(8, Levels::Auto));
+    let store = Store::open(&target).unwrap();
+    let mut cache = pofvol_bricks::BrickCache::new(1 << 20);
+    let b0 = cache.get(&store, 0).unwrap();
+    let b1 = cache.get_level(&store, 1, 0).unwrap();
+    assert!(cache.contains(0) && cache.contains_level(1, 0) && !cache.contains_level(2, 0));
+    let (mut bytes, mut vals) = (Vec::new(), Vec::new());
+    store
+        .read_level_brick_f32(1, 0, &mut bytes, &mut vals)
+        .unwrap();
+    let narrow = |b: &pofvol_bricks::Brick| match &b.voxels {
+        pofvol_bricks::Voxels::Narrow { values, .. } => values.clone(),
+        pofvol_bricks::Voxels::Wide(_) => unreachable!("u16 store"),
+    };
+    assert_eq!(
+        narrow(&b1),
+        vals.iter().map(|&v| v as u16).collect::<Vec<_>>()
+    );
+    assert_ne!(narrow(&b0), narrow(&b1));
+    // A second lookup of each is a hit, not a decode of the other level's brick.
+    cache.get_level(&store, 1, 0).unwrap();
+    cache.get(&store, 0).unwrap();
+    assert_eq!(cache.counters().hits, 2);
+    assert_eq!(cache.counters().misses, 2);
+}
