@@ -26,7 +26,8 @@ pub struct Cli {
 #[allow(clippy::large_enum_variant)]
 #[derive(Subcommand, Debug)]
 pub enum Command {
-    /// Convert a raw / raw.gz / NRRD / NIfTI volume into a brick store, streaming.
+    /// Convert a raw / raw.gz / NRRD / NIfTI / OME-Zarr / TIFF / DICOM volume into a brick
+    /// store, streaming.
     Convert(ConvertArgs),
     /// Print a store's dims, type, bricks, value range and compression.
     Info(InfoArgs),
@@ -51,7 +52,12 @@ pub enum Command {
 /// `pofvol convert`.
 #[derive(Args, Debug)]
 pub struct ConvertArgs {
-    /// Input volume: .raw, .raw.gz, .nrrd/.nhdr, .nii, .nii.gz.
+    /// Input volume: .raw, .raw.gz, .nrrd/.nhdr, .nii, .nii.gz; an OME-Zarr folder (NGFF 0.4
+    /// on Zarr v2, 0.5 on Zarr v3: blosc, zstd, gzip, sharding; the finest level, spacing and
+    /// origin from its transforms); a .tif/.tiff multi-page or BigTIFF file, or a folder of
+    /// 2-D TIFF slices in natural name order (u8/u16/i16/f32, strips or tiles); a folder of
+    /// one DICOM series (order by ImagePositionPatient, spacing from PixelSpacing and the
+    /// positions, RescaleSlope/Intercept applied: CT gives HU). [pofvol: Zarr, TIFF, DICOM]
     pub input: PathBuf,
     /// Output store.
     #[arg(short, long)]
@@ -77,6 +83,16 @@ pub struct ConvertArgs {
     /// Payload layout curve: hilbert or z. [pofvol]
     #[arg(long, default_value = "hilbert")]
     pub curve: String,
+    /// OME-Zarr with a time axis: the time point to convert [default: 0]. [pofvol]
+    #[arg(long, value_name = "N")]
+    pub t: Option<u64>,
+    /// OME-Zarr with a channel axis: the channel to convert [default: 0]. [pofvol]
+    #[arg(long, value_name = "N")]
+    pub c: Option<u64>,
+    /// DICOM folder holding several series: the SeriesInstanceUID to convert (the error
+    /// without it lists them) [default: the only series]. [pofvol]
+    #[arg(long, value_name = "UID")]
+    pub series: Option<String>,
 }
 
 /// `pofvol info`.

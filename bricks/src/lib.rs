@@ -23,5 +23,5 @@ pub use error::{Result, StoreError};
 pub use format::{BrickEntry, Header};
 pub use grid::BrickGrid;
 pub use reader::Store;
-pub use source::{open_source, SourceInfo, SourceOverrides, VolumeSource};
+pub use source::{open_source, SourceInfo, SourceLevel, SourceOverrides, VolumeSource};
 pub use writer::{convert, ConvertOptions, ConvertReport, NonFinite};

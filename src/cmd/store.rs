@@ -19,6 +19,9 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
             .map(|t| t.parse().map_err(|e| Error::new("--dtype", e)))
             .transpose()?,
         spacing: a.spacing.map(|s| [s[0], s[1], s[2]]),
+        t: a.t,
+        c: a.c,
+        series: a.series,
     };
     let opts = ConvertOptions {
         brick: a.brick,

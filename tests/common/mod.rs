@@ -14,6 +14,24 @@ pub fn data_dir() -> Option<PathBuf> {
     d.is_dir().then_some(d)
 }
 
+/// `rel` under `../shared/data`, if present. Missing, it is a skip outside CI and a failure
+/// under `CI=true`, so that a CI run without the data cannot pass by testing nothing.
+pub fn shared_data(rel: &str) -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data")
+        .join(rel);
+    if p.exists() {
+        return Some(p);
+    }
+    assert!(
+        std::env::var("CI").map_or(true, |v| v != "true"),
+        "{} is missing, and CI=true: the test cannot run",
+        p.display()
+    );
+    eprintln!("skipped: {} is missing", p.display());
+    None
+}
+
 /// A small deterministic RNG (xorshift64*).
 pub struct Rng(pub u64);
 

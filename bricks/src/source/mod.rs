@@ -1,12 +1,16 @@
-//! Source volumes the converter reads: raw, raw.gz, NRRD, NIfTI.
+//! Source volumes the converter reads: raw, raw.gz, NRRD, NIfTI, OME-Zarr, TIFF (a folder
+//! of slices or a multi-page file) and DICOM series (a folder).
 //!
 //! Every source streams Z-slices in order, so that conversion memory is bounded by a few
-//! brick layers of one XY plane, never by the volume.
+//! brick layers of one XY plane (plus, for Zarr, one row of chunks), never by the volume.
 
+mod dicom;
 mod name;
 mod nifti;
 mod nrrd;
 mod raw;
+mod tiff;
+mod zarr;
 
 pub use name::parse_name;
 pub use raw::RawSource;
@@ -40,10 +44,51 @@ impl SourceInfo {
     }
 }
 
+/// One stored resolution level of a multiscale source (OME-Zarr), finest first.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SourceLevel {
+    /// The level's name in the source (the dataset path, e.g. `s1`).
+    pub name: String,
+    /// Voxels along X, Y, Z.
+    pub dims: [u64; 3],
+    /// World distance between voxel centres along X, Y, Z.
+    pub spacing: [f64; 3],
+    /// World position of voxel (0, 0, 0) along X, Y, Z.
+    pub origin: [f64; 3],
+    /// Whether every axis has half the voxels of the level before (rounded down or up; an
+    /// axis of one voxel stays one), i.e. whether the level can stand as a 2× pyramid level.
+    /// Always true for the finest level.
+    pub halves: bool,
+}
+
 /// A volume read slice by slice, front (z = 0) to back.
 pub trait VolumeSource: Send {
     /// Dims, type and spacing.
     fn info(&self) -> &SourceInfo;
+
+    /// The input format, as `info` prints it: `raw`, `raw.gz`, `nrrd`, `nifti`, `zarr`,
+    /// `tiff` or `dicom`; default `generated` (a volume computed in code, not read).
+    fn format_name(&self) -> &'static str {
+        "generated"
+    }
+
+    /// World position of voxel (0, 0, 0) along X, Y, Z; default 0, 0, 0 (formats that do not
+    /// say, or whose origin the store does not keep).
+    fn origin(&self) -> [f64; 3] {
+        [0.0; 3]
+    }
+
+    /// The source's own resolution levels, finest (the one read) first; default none (the
+    /// source has one level).
+    fn levels(&self) -> &[SourceLevel] {
+        &[]
+    }
+
+    /// The source's axes and the volume picked from them (e.g. `t c z y x, t=0 c=1`);
+    /// default none (a plain 3-D volume).
+    fn axes(&self) -> Option<&str> {
+        None
+    }
 
     /// Reads the next `buf.len() / slice_bytes` Z-slices into `buf` as little-endian voxels
     /// of `info().dtype`. A source that ends early is an error naming the file.
@@ -59,21 +104,33 @@ pub struct SourceOverrides {
     pub dtype: Option<Dtype>,
     /// `--spacing`.
     pub spacing: Option<[f64; 3]>,
+    /// `--t`: the time point of an OME-Zarr image with a time axis; default 0.
+    pub t: Option<u64>,
+    /// `--c`: the channel of an OME-Zarr image with a channel axis; default 0.
+    pub c: Option<u64>,
+    /// `--series`: the SeriesInstanceUID to read from a DICOM folder holding several;
+    /// default: the only series.
+    pub series: Option<String>,
 }
 
-/// Opens `path` by its extension: `.nrrd`/`.nhdr`, `.nii`/`.nii.gz`, else raw (`.gz` is
-/// decompressed on the fly).
+/// Opens `path`. A folder is OME-Zarr when it holds Zarr metadata (`zarr.json`, `.zgroup`,
+/// `.zattrs`, `.zarray`) or is named `*.zarr`, a TIFF stack when it holds `.tif`/`.tiff`
+/// files, else a DICOM series. A file is taken by its extension: `.tif`/`.tiff` (multi-page
+/// TIFF), `.nrrd`/`.nhdr`, `.nii`/`.nii.gz`, else raw (`.gz` is decompressed on the fly).
 pub fn open_source(path: &Path, over: &SourceOverrides) -> Result<Box<dyn VolumeSource>> {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
-    let mut src: Box<dyn VolumeSource> = if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
-        Box::new(nrrd::NrrdSource::open(path)?)
-    } else if name.ends_with(".nii") || name.ends_with(".nii.gz") {
-        Box::new(nifti::NiftiSource::open(path)?)
-    } else {
-        return Ok(Box::new(RawSource::open(path, over)?));
+    let kind = InputKind::of(path, &name);
+    check_flags_apply(path, kind, over)?;
+    let mut src: Box<dyn VolumeSource> = match kind {
+        InputKind::Zarr => Box::new(zarr::ZarrSource::open(path, over.t, over.c)?),
+        InputKind::TiffFolder | InputKind::TiffFile => Box::new(tiff::TiffSource::open(path)?),
+        InputKind::Dicom => Box::new(dicom::DicomSource::open(path, over.series.as_deref())?),
+        InputKind::Nrrd => Box::new(nrrd::NrrdSource::open(path)?),
+        InputKind::Nifti => Box::new(nifti::NiftiSource::open(path)?),
+        InputKind::Raw => return Ok(Box::new(RawSource::open(path, over)?)),
     };
     // Headers carry dims and type; a flag that disagrees is an impossible combination.
     let info = src.info().clone();
@@ -105,6 +162,72 @@ pub fn open_source(path: &Path, over: &SourceOverrides) -> Result<Box<dyn Volume
     Ok(src)
 }
 
+/// What kind of input a path is, by what it holds or how it is named.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum InputKind {
+    Zarr,
+    TiffFolder,
+    TiffFile,
+    Dicom,
+    Nrrd,
+    Nifti,
+    Raw,
+}
+
+impl InputKind {
+    fn of(path: &Path, lower_name: &str) -> InputKind {
+        if path.is_dir() {
+            let has = |f: &str| path.join(f).exists();
+            if lower_name.ends_with(".zarr")
+                || ["zarr.json", ".zgroup", ".zattrs", ".zarray"]
+                    .iter()
+                    .any(|f| has(f))
+            {
+                return InputKind::Zarr;
+            }
+            let holds_tiff = std::fs::read_dir(path).is_ok_and(|mut d| {
+                d.any(|e| e.is_ok_and(|e| tiff::is_tiff_name(&e.file_name().to_string_lossy())))
+            });
+            return if holds_tiff {
+                InputKind::TiffFolder
+            } else {
+                InputKind::Dicom
+            };
+        }
+        if tiff::is_tiff_name(lower_name) {
+            InputKind::TiffFile
+        } else if lower_name.ends_with(".nrrd") || lower_name.ends_with(".nhdr") {
+            InputKind::Nrrd
+        } else if lower_name.ends_with(".nii") || lower_name.ends_with(".nii.gz") {
+            InputKind::Nifti
+        } else {
+            InputKind::Raw
+        }
+    }
+}
+
+/// `--t`/`--c` pick a volume of an OME-Zarr image and `--series` one of a DICOM folder;
+/// given for another input they would silently do nothing, so they are refused.
+fn check_flags_apply(path: &Path, kind: InputKind, over: &SourceOverrides) -> Result<()> {
+    if kind != InputKind::Zarr {
+        for (flag, given) in [("--t", over.t.is_some()), ("--c", over.c.is_some())] {
+            if given {
+                return Err(StoreError::new(
+                    path,
+                    format!("{flag} applies to OME-Zarr input only"),
+                ));
+            }
+        }
+    }
+    if kind != InputKind::Dicom && over.series.is_some() {
+        return Err(StoreError::new(
+            path,
+            "--series applies to a folder of DICOM files only",
+        ));
+    }
+    Ok(())
+}
+
 /// A source whose spacing the user replaced.
 struct WithSpacing {
     inner: Box<dyn VolumeSource>,
@@ -114,6 +237,18 @@ struct WithSpacing {
 impl VolumeSource for WithSpacing {
     fn info(&self) -> &SourceInfo {
         &self.info
+    }
+    fn format_name(&self) -> &'static str {
+        self.inner.format_name()
+    }
+    fn origin(&self) -> [f64; 3] {
+        self.inner.origin()
+    }
+    fn levels(&self) -> &[SourceLevel] {
+        self.inner.levels()
+    }
+    fn axes(&self) -> Option<&str> {
+        self.inner.axes()
     }
     fn read_slices(&mut self, buf: &mut [u8]) -> Result<()> {
         self.inner.read_slices(buf)
@@ -135,4 +270,9 @@ pub(crate) fn validate_info(path: &Path, info: &SourceInfo) -> Result<()> {
         return Err(StoreError::new(path, "spacing must be finite and positive"));
     }
     Ok(())
+}
+
+/// Messages from the format crates may span lines; the CLI prints one.
+pub(crate) fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
 }

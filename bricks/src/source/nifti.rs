@@ -146,6 +146,10 @@ impl VolumeSource for NiftiSource {
         &self.info
     }
 
+    fn format_name(&self) -> &'static str {
+        "nifti"
+    }
+
     fn read_slices(&mut self, buf: &mut [u8]) -> Result<()> {
         read_exact_or_short(&mut self.reader, buf, &self.path)?;
         let size = self.info.dtype.size();

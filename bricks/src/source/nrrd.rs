@@ -181,6 +181,10 @@ impl VolumeSource for NrrdSource {
         &self.info
     }
 
+    fn format_name(&self) -> &'static str {
+        "nrrd"
+    }
+
     fn read_slices(&mut self, buf: &mut [u8]) -> Result<()> {
         read_exact_or_short(&mut self.reader, buf, &self.data_path)?;
         let size = self.info.dtype.size();

@@ -11,6 +11,8 @@ pub struct RawSource {
     path: PathBuf,
     info: SourceInfo,
     reader: Box<dyn Read + Send>,
+    /// Whether the file is gzip-compressed.
+    gz: bool,
 }
 
 impl RawSource {
@@ -71,6 +73,7 @@ impl RawSource {
             path: path.to_path_buf(),
             info,
             reader,
+            gz,
         })
     }
 }
@@ -78,6 +81,14 @@ impl RawSource {
 impl VolumeSource for RawSource {
     fn info(&self) -> &SourceInfo {
         &self.info
+    }
+
+    fn format_name(&self) -> &'static str {
+        if self.gz {
+            "raw.gz"
+        } else {
+            "raw"
+        }
     }
 
     fn read_slices(&mut self, buf: &mut [u8]) -> Result<()> {
