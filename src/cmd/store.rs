@@ -40,6 +40,7 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
         ..ConvertOptions::default()
     };
     let mut src = open_source(&a.input, &over)?;
+    describe_source(&a.input, src.as_ref());
     let started = std::time::Instant::now();
     let bar = progress_bar(src.info().dims[2], "convert");
     let report = pofvol_bricks::convert(src.as_mut(), &a.input, &a.output, &opts, &|done, _| {
@@ -57,6 +58,28 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
         report.bytes_in as f64 / 1e6 / secs.max(1e-9)
     );
     Ok(())
+}
+
+/// Says which volume of a multi-axis or multiscale source (OME-Zarr) is converted, and
+/// which of its stored levels halve every axis (those can become pyramid levels).
+fn describe_source(input: &std::path::Path, src: &dyn pofvol_bricks::VolumeSource) {
+    let Some(axes) = src.axes() else { return };
+    let levels: Vec<String> = src
+        .levels()
+        .iter()
+        .map(|l| {
+            let halves = if l.halves { "" } else { " (does not halve)" };
+            let [x, y, z] = l.dims;
+            format!("{} {x}x{y}x{z}{halves}", l.name)
+        })
+        .collect();
+    println!(
+        "{}: {}, axes {axes}; converting level {} of: {}",
+        input.display(),
+        src.format_name(),
+        src.levels().first().map_or("0", |l| l.name.as_str()),
+        levels.join(", ")
+    );
 }
 
 /// `pofvol info`.

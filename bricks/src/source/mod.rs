@@ -66,10 +66,11 @@ pub trait VolumeSource: Send {
     /// Dims, type and spacing.
     fn info(&self) -> &SourceInfo;
 
-    /// The input format, as `info` prints it: `raw`, `raw.gz`, `nrrd`, `nifti`, `zarr`,
-    /// `tiff` or `dicom`; default `generated` (a volume computed in code, not read).
+    /// The input format, as `info --json` names it in `source_format`: `raw` (also
+    /// gzipped), `nrrd`, `nifti`, `zarr`, `tiff` or `dicom`; default `synth` (a volume
+    /// computed in code, as `pofvol synth` does, not read from a file).
     fn format_name(&self) -> &'static str {
-        "generated"
+        "synth"
     }
 
     /// World position of voxel (0, 0, 0) along X, Y, Z; default 0, 0, 0 (formats that do not

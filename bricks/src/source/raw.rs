@@ -11,8 +11,6 @@ pub struct RawSource {
     path: PathBuf,
     info: SourceInfo,
     reader: Box<dyn Read + Send>,
-    /// Whether the file is gzip-compressed.
-    gz: bool,
 }
 
 impl RawSource {
@@ -73,7 +71,6 @@ impl RawSource {
             path: path.to_path_buf(),
             info,
             reader,
-            gz,
         })
     }
 }
@@ -84,11 +81,7 @@ impl VolumeSource for RawSource {
     }
 
     fn format_name(&self) -> &'static str {
-        if self.gz {
-            "raw.gz"
-        } else {
-            "raw"
-        }
+        "raw"
     }
 
     fn read_slices(&mut self, buf: &mut [u8]) -> Result<()> {
