@@ -261,6 +261,14 @@ fn zarr_v3_sharded_f32_channel() {
         &["--t", "1"],
         &["--t 1", "no such axis"],
     );
+
+    // An axis that is neither spatial nor t nor c cannot be picked from.
+    let renamed = dir.path().join("q.ome.zarr");
+    copy_tree(&input, &renamed);
+    edit_json(&renamed.join("zarr.json"), |v| {
+        v["attributes"]["ome"]["multiscales"][0]["axes"][0] = serde_json::json!({"name": "q"})
+    });
+    convert_fails(dir.path(), &renamed, &[], &["axis 'q' has 2 entries"]);
 }
 
 #[test]
