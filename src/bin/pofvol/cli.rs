@@ -24,7 +24,8 @@ pub struct Cli {
 #[allow(clippy::large_enum_variant)]
 #[derive(Subcommand, Debug)]
 pub enum Command {
-    /// Convert a raw / raw.gz / NRRD / NIfTI volume into a brick store, streaming.
+    /// Convert a raw / raw.gz / NRRD / NIfTI / OME-Zarr / TIFF / DICOM volume into a brick
+    /// store, streaming.
     Convert(store::ConvertArgs),
     /// Print a store's dims, type, bricks, value range and compression.
     Info(store::InfoArgs),

@@ -14,7 +14,12 @@ use std::path::PathBuf;
 /// `pofvol convert`.
 #[derive(Args, Debug)]
 pub struct ConvertArgs {
-    /// Input volume: .raw, .raw.gz, .nrrd/.nhdr, .nii, .nii.gz.
+    /// Input volume: .raw, .raw.gz, .nrrd/.nhdr, .nii, .nii.gz; an OME-Zarr folder (NGFF 0.4
+    /// on Zarr v2, 0.5 on Zarr v3: blosc, zstd, gzip, sharding; the finest level, spacing and
+    /// origin from its transforms); a .tif/.tiff multi-page or BigTIFF file, or a folder of
+    /// 2-D TIFF slices in natural name order (u8/u16/i16/f32, strips or tiles); a folder of
+    /// one DICOM series (order by ImagePositionPatient, spacing from PixelSpacing and the
+    /// positions, RescaleSlope/Intercept applied: CT gives HU). See docs/input-formats.md.
     pub input: PathBuf,
     /// Output store.
     #[arg(short, long)]
@@ -44,6 +49,16 @@ pub struct ConvertArgs {
     /// (0: none).
     #[arg(long, default_value = "auto")]
     pub levels: String,
+    /// OME-Zarr with a time axis: the time point to convert [default: 0].
+    #[arg(long, value_name = "N")]
+    pub t: Option<u64>,
+    /// OME-Zarr with a channel axis: the channel to convert [default: 0].
+    #[arg(long, value_name = "N")]
+    pub c: Option<u64>,
+    /// DICOM folder holding several series: the SeriesInstanceUID to convert (the error
+    /// without it lists them) [default: the only series].
+    #[arg(long, value_name = "UID")]
+    pub series: Option<String>,
 }
 
 /// `pofvol pyramid`.
@@ -96,6 +111,9 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
         dims: a.dims.map(|d| [d[0], d[1], d[2]]),
         dtype: a.dtype.map(Into::into),
         spacing: a.spacing.map(|s| [s[0], s[1], s[2]]),
+        t: a.t,
+        c: a.c,
+        series: a.series,
     };
     let opts = ConvertOptions {
         brick: a.brick,
@@ -106,6 +124,7 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
         ..ConvertOptions::default()
     };
     let mut src = open_source(&a.input, &over)?;
+    describe_source(&a.input, src.as_ref());
     let started = std::time::Instant::now();
     let bar = progress_bar(src.info().dims[2], "convert");
     let report = pofvol_bricks::convert(src.as_mut(), &a.input, &a.output, &opts, &|done, _| {
@@ -165,6 +184,28 @@ pub fn pyramid(a: PyramidArgs) -> Result<()> {
         100.0 * above as f64 / l0
     );
     Ok(())
+}
+
+/// Says which volume of a multi-axis or multiscale source (OME-Zarr) is converted, and
+/// which of its stored levels halve every axis (those can become pyramid levels).
+fn describe_source(input: &std::path::Path, src: &dyn pofvol_bricks::VolumeSource) {
+    let Some(axes) = src.axes() else { return };
+    let levels: Vec<String> = src
+        .levels()
+        .iter()
+        .map(|l| {
+            let halves = if l.halves { "" } else { " (does not halve)" };
+            let [x, y, z] = l.dims;
+            format!("{} {x}x{y}x{z}{halves}", l.name)
+        })
+        .collect();
+    println!(
+        "{}: {}, axes {axes}; converting level {} of: {}",
+        input.display(),
+        src.format().name(),
+        src.levels().first().map_or("0", |l| l.name.as_str()),
+        levels.join(", ")
+    );
 }
 
 /// `pofvol info`.
