@@ -189,9 +189,13 @@ pub struct RenderArgs {
     /// Sample distance in units of the smallest voxel spacing.
     #[arg(long, allow_negative_numbers = true)]
     pub step: Option<f64>,
-    /// none, pof (default when POFs exist) or exact (the sequential oracle).
+    /// feedback (default: the real image so far plus POF bounds where POFs exist), pof (POFs
+    /// alone), exact (the sequential oracle) or none.
     #[arg(long)]
     pub cull: Option<String>,
+    /// Lookahead in bricks: the next batch read (and decided) while one is cast.
+    #[arg(long, default_value_t = pofvol_prefetch())]
+    pub prefetch: usize,
     /// Opacity beyond which a pixel counts as opaque for culling.
     #[arg(long, default_value_t = 0.95, allow_negative_numbers = true)]
     pub threshold: f64,
@@ -297,4 +301,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Sweep(a) => cmd::sweep::sweep(a),
         Command::Demo(a) => cmd::demo::demo(a),
     }
+}
+
+const fn pofvol_prefetch() -> usize {
+    crate::render::DEFAULT_PREFETCH
 }

@@ -17,8 +17,13 @@ use pofvol_bricks::Brick;
 pub enum CullMode {
     /// Render every non-empty brick.
     None,
-    /// Cull with the precomputed POFs (default when they exist).
+    /// Cull with the precomputed POFs alone (the paper's culling).
     Pof,
+    /// Occlusion feedback (`cull::feedback`): POF culling first where POFs exist, then each
+    /// batch of the survivors against the real image composited so far plus the POF bounds
+    /// of the bricks decided but not yet cast (the real image alone without POFs). The
+    /// command line's default.
+    Feedback,
     /// The sequential oracle: cull on the real composited image.
     Exact,
 }
@@ -70,7 +75,7 @@ impl CasterKind {
 pub struct FrameSettings {
     /// Sample distance in units of the smallest spacing; default 0.5.
     pub step: f64,
-    /// Culling; default `None` (the command line picks `Pof` when POFs exist).
+    /// Culling; default `None` (the command line's default is `Feedback`).
     pub cull: CullMode,
     /// Opacity at which a pixel counts as opaque for culling; default 0.95.
     pub threshold: f64,
@@ -80,7 +85,15 @@ pub struct FrameSettings {
     pub caster: CasterKind,
     /// Gradient shading; default off.
     pub shade: bool,
+    /// Lookahead of the streaming frame, in bricks: the reader pages in the next batch of
+    /// this many bricks (at most) while the casters work on the current one, and feedback
+    /// culling decides a batch this many bricks ahead of the image. Default
+    /// [`DEFAULT_PREFETCH`]; clamped to half of what the caches hold.
+    pub prefetch: usize,
 }
+
+/// The default `FrameSettings::prefetch` (measured: docs/PERFORMANCE.md).
+pub const DEFAULT_PREFETCH: usize = 64;
 
 impl Default for FrameSettings {
     fn default() -> FrameSettings {
@@ -91,6 +104,7 @@ impl Default for FrameSettings {
             combine: Combine::Bound,
             caster: CasterKind::Simd,
             shade: false,
+            prefetch: DEFAULT_PREFETCH,
         }
     }
 }

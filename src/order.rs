@@ -1,10 +1,15 @@
 //! Front-to-back visibility order of the brick grid, for both projections.
 //!
-//! Key of brick c: orthographic, Σₐ (cₐ counted from the side the rays enter); perspective,
-//! Σₐ |cₐ − eₐ| with e the eye's brick (unclamped). Along any ray each axis' brick index
-//! moves monotonically away from the eye, so the key strictly increases from one brick to
-//! the next: sorting by key is a valid front-to-back order, and two bricks of equal key are
-//! never on one ray.
+//! Key of brick c: Σₐ wₐ·nₐ, with nₐ = cₐ counted from the side the rays enter
+//! (orthographic) or |cₐ − eₐ|, e the eye's brick (perspective, unclamped). Along any ray each
+//! axis' brick index moves monotonically away from the eye, so for any positive weights the
+//! key strictly increases from one brick to the next: sorting by key is a valid front-to-back
+//! order, and two bricks of equal key are never on one ray. The weights are the view
+//! direction's components in world units (|dₐ|·spacingₐ, in integers, at least 1), so the
+//! order runs in layers across the view, the way the image fills: feedback culling then
+//! decides a brick after the bricks that lie in front of it on screen, not after a far
+//! corner of the layer before (with Σₐ nₐ, a view along z reached the third layer before
+//! the end of the first).
 
 use crate::camera::Camera;
 use pofvol_bricks::BrickGrid;
@@ -23,11 +28,14 @@ fn key_fn(grid: &BrickGrid, camera: &Camera, spacing: glam::DVec3) -> impl Fn([u
         [v.x.floor() as i64, v.y.floor() as i64, v.z.floor() as i64]
     });
     let r = -camera.d;
+    let along = (r.abs() * spacing).to_array();
+    let max = along.iter().copied().fold(0.0, f64::max).max(1e-300);
+    let w = along.map(|v| 1 + (v / max * 1e6).round() as i64);
     move |c: [u32; 3]| -> i64 {
         (0..3)
             .map(|a| {
                 let c = c[a] as i64;
-                match eye {
+                w[a] * match eye {
                     Some(e) => (c - e[a]).abs(),
                     None if r[a] >= 0.0 => c,
                     None => counts[a] as i64 - 1 - c,

@@ -9,15 +9,24 @@ pub struct FrameStats {
     pub bricks_total: usize,
     /// Bricks with zero extinction under the frame's weights (never read).
     pub bricks_empty: usize,
-    /// Non-empty bricks cast this frame.
+    /// Non-empty bricks on screen that the frame read and cast (= `bricks_cast`); with
+    /// `bricks_empty`, `bricks_offscreen` and `bricks_culled` it adds up to `bricks_total`.
     pub bricks_visible: usize,
-    /// Non-empty bricks culled (never read).
+    /// Bricks whose voxels the frame sampled, from cache or store.
+    pub bricks_cast: usize,
+    /// Non-empty bricks on screen never read, whatever the cause: `bricks_culled_pof` +
+    /// `bricks_culled_feedback` + `bricks_terminated`.
     pub bricks_culled: usize,
+    /// Culled by the POFs alone (`pof`, and `feedback`'s first pass where POFs exist).
+    pub bricks_culled_pof: usize,
+    /// Culled against the real image so far (plus pending POF bounds) by `feedback`; for
+    /// `exact`, every brick the oracle culls.
+    pub bricks_culled_feedback: usize,
+    /// Skipped because every pixel of their footprint had already stopped (early
+    /// termination across bricks at transmittance 1/256: exact, never read).
+    pub bricks_terminated: usize,
     /// Non-empty bricks outside the image.
     pub bricks_offscreen: usize,
-    /// Visible bricks skipped because every ray through them had already stopped (early
-    /// termination across bricks; exact, never read).
-    pub bricks_terminated: usize,
     /// Payload bytes read from the store file during this frame.
     pub bytes_read: u64,
     /// Decoded bricks served from the caches.
@@ -32,8 +41,11 @@ pub struct FrameStats {
     pub ms_total: f64,
     /// Culling (POFs only for `pof`; for `exact`, the oracle's bookkeeping).
     pub ms_cull: f64,
-    /// Reading and decoding bricks.
+    /// Reading and decoding bricks: the busiest reader's time (readers run beside the
+    /// casters, so a cold frame's `ms_total` can be less than `ms_io + ms_raycast`).
     pub ms_io: f64,
+    /// Time the casters waited for the readers (the part of `ms_io` not hidden).
+    pub ms_io_wait: f64,
     /// Casting.
     pub ms_raycast: f64,
     /// Assembling the final image from the tiles.

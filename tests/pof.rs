@@ -168,7 +168,20 @@ fn pofs_never_claim_more_than_the_renderer_accumulates() {
     }
 }
 
-/// Culled against unculled: no pixel may move by more than 1 − T (+2/255 rounding).
+/// What `culling_error` found: the largest pixel change beyond what its threshold allows,
+/// and the bricks each mode culled, summed over the views.
+struct CullingError {
+    /// max over frames of (|culled − unculled| − (1 − T)); ≤ 2/255 is within the bound.
+    excess: f32,
+    /// Largest change of any pixel.
+    worst: f32,
+    pof: usize,
+    feedback: usize,
+    exact: usize,
+}
+
+/// Culled against unculled, POF and feedback culling, at random thresholds and lookaheads:
+/// no pixel may move by more than 1 − T (+2/255 rounding).
 fn culling_error(
     store: &Path,
     tf: &TfFamily,
@@ -176,10 +189,16 @@ fn culling_error(
     views: usize,
     weights: &[Vec<f64>],
     seed: u64,
-) -> (f32, usize, usize) {
+) -> CullingError {
     let r = renderer(store, tf, Some(pof), 2);
     let mut rng = Rng(seed);
-    let (mut worst, mut culled_pof, mut culled_exact) = (0f32, 0, 0);
+    let mut e = CullingError {
+        excess: f32::MIN,
+        worst: 0.0,
+        pof: 0,
+        feedback: 0,
+        exact: 0,
+    };
     for v in 0..views {
         let (t, p) = rng.view();
         let proj = if v % 2 == 0 {
@@ -189,27 +208,35 @@ fn culling_error(
         };
         let cam = camera(&r, t, p, proj, 128, 128);
         for k in weights {
+            // T in [0.5, 0.99]; batches of 1 to 40 bricks.
+            let threshold = 0.5 + 0.49 * rng.f64();
+            let prefetch = 1 + (rng.f64() * 40.0) as usize;
             let s = |cull| FrameSettings {
                 cull,
+                threshold,
+                prefetch,
                 caster: CasterKind::Simd,
                 ..FrameSettings::default()
             };
             let (none, _) = r.render(&cam, k, &s(CullMode::None)).unwrap();
             let (pofimg, st) = r.render(&cam, k, &s(CullMode::Pof)).unwrap();
+            let (fbimg, fb) = r.render(&cam, k, &s(CullMode::Feedback)).unwrap();
             let (_, ex) = r.render(&cam, k, &s(CullMode::Exact)).unwrap();
-            worst = worst.max(max_abs(&none, &pofimg));
-            culled_pof += st.bricks_culled;
-            culled_exact += ex.bricks_culled;
-            assert!(
-                pofimg
-                    .pixels
-                    .iter()
-                    .all(|p| p.iter().all(|c| c.is_finite())),
-                "k {k:?}: non-finite pixels"
-            );
+            for img in [&pofimg, &fbimg] {
+                let d = max_abs(&none, img);
+                e.worst = e.worst.max(d);
+                e.excess = e.excess.max(d - (1.0 - threshold as f32));
+                assert!(
+                    img.pixels.iter().all(|p| p.iter().all(|c| c.is_finite())),
+                    "k {k:?}: non-finite pixels"
+                );
+            }
+            e.pof += st.bricks_culled_pof;
+            e.feedback += fb.bricks_culled_pof + fb.bricks_culled_feedback;
+            e.exact += ex.bricks_culled;
         }
     }
-    (worst, culled_pof, culled_exact)
+    e
 }
 
 #[test]
@@ -229,13 +256,18 @@ fn pof_culling_changes_no_pixel_beyond_the_threshold_on_real_ct() {
     weights.push(vec![1e4, 1e4]);
     weights.push(vec![1e-4, 1e4]);
     weights.push(vec![1e-4, 1e-4]);
-    let (worst, pof_culled, exact_culled) = culling_error(&store, &tf, &pof_path, 4, &weights, 3);
-    eprintln!("max pixel change {worst:.4}; POF culled {pof_culled}, exact culled {exact_culled}");
-    assert!(
-        worst <= 0.05 + 2.0 / 255.0,
-        "culling changed a pixel by {worst}"
+    let e = culling_error(&store, &tf, &pof_path, 4, &weights, 3);
+    eprintln!(
+        "max pixel change {:.4} (beyond 1 − T: {:.4}); culled: POF {}, feedback {}, exact {}",
+        e.worst, e.excess, e.pof, e.feedback, e.exact
     );
-    assert!(pof_culled > 0, "POF culling culled nothing");
+    assert!(
+        e.excess <= 2.0 / 255.0,
+        "culling changed a pixel by {} more than 1 − T",
+        e.excess
+    );
+    assert!(e.pof > 0, "POF culling culled nothing");
+    assert!(e.feedback > e.pof, "feedback culled no more than POFs");
 }
 
 #[test]
@@ -249,15 +281,17 @@ fn pof_culling_matches_the_oracle_on_an_opaque_block() {
     let tf = TfFamily::parse(r#"{"bases": [{"opacity": [[100, 0.3], [255, 0.3]]}]}"#).unwrap();
     let pof_path = dir.path().join("b.pof");
     precompute(&store, &tf, Encoding::Table, &pof_path);
-    let (worst, pof_culled, exact_culled) =
-        culling_error(&store, &tf, &pof_path, 4, &[vec![1.0]], 8);
+    let e = culling_error(&store, &tf, &pof_path, 4, &[vec![1.0]], 8);
     eprintln!(
-        "opaque block: max change {worst:.4}; POF culled {pof_culled}, exact culled {exact_culled}"
+        "opaque block: max change {:.4} (beyond 1 − T: {:.4}); culled: POF {}, feedback {}, exact {}",
+        e.worst, e.excess, e.pof, e.feedback, e.exact
     );
-    assert!(worst <= 0.05 + 2.0 / 255.0);
+    assert!(e.excess <= 2.0 / 255.0);
     assert!(
-        pof_culled as f64 >= 0.9 * exact_culled as f64,
-        "POF {pof_culled} vs exact {exact_culled}"
+        e.pof as f64 >= 0.9 * e.exact as f64,
+        "POF {} vs exact {}",
+        e.pof,
+        e.exact
     );
 }
 

@@ -86,6 +86,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         pof_combine: "bound".into(),
         pof: None,
         cache_mb: 256,
+        prefetch: crate::render::DEFAULT_PREFETCH,
         threads: None,
         reference: false,
         shade: true,

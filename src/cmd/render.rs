@@ -52,15 +52,14 @@ pub(crate) fn open_scene(a: &RenderArgs) -> Result<Scene> {
         None
     };
     let cull = match a.cull.as_deref() {
-        None if pofs.is_some() => CullMode::Pof,
-        None => CullMode::None,
+        None | Some("feedback") => CullMode::Feedback,
         Some("none") => CullMode::None,
         Some("pof") => CullMode::Pof,
         Some("exact") => CullMode::Exact,
         Some(o) => {
             return Err(Error::new(
                 "--cull",
-                format!("'{o}' is not none, pof or exact"),
+                format!("'{o}' is not feedback, pof, exact or none"),
             ))
         }
     };
@@ -117,6 +116,9 @@ pub(crate) fn open_scene(a: &RenderArgs) -> Result<Scene> {
             format!("{} is not in (0, 1)", a.threshold),
         ));
     }
+    if a.prefetch == 0 {
+        return Err(Error::new("--prefetch", "must be at least 1"));
+    }
     let cache = (a.cache_mb as usize).saturating_mul(1 << 20);
     let renderer = Renderer::new(store, &tf, pofs, cache, n, curve);
     let camera = Camera::new(a.theta, a.phi, projection, renderer.extent(), w, h)?;
@@ -131,6 +133,7 @@ pub(crate) fn open_scene(a: &RenderArgs) -> Result<Scene> {
             combine,
             caster,
             shade: a.shade,
+            prefetch: a.prefetch,
         },
         camera,
     })

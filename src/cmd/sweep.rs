@@ -304,6 +304,7 @@ fn render_args(a: &SweepArgs, run: Option<(f64, f64, f64, &Setting)>) -> RenderA
         pof_combine: "bound".into(),
         pof: None,
         cache_mb: 1024,
+        prefetch: crate::render::DEFAULT_PREFETCH,
         threads: a.threads,
         reference: false,
         shade: false,

@@ -5,6 +5,7 @@
 //! indices into its bricks, in visibility order.
 
 pub mod exact;
+pub mod feedback;
 pub mod pof;
 
 pub use crate::pof::Combine;

@@ -4,7 +4,7 @@
 //! for. It reads POFs only: no voxel, no payload is touched. Screen tiles run in parallel;
 //! each pixel's decisions depend only on that pixel, so the result equals the sequential pass.
 
-use crate::frame::FrameContext;
+use crate::frame::{FrameContext, PlacedBrick};
 use crate::pof::{BrickBound, Combine, PofStore};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
@@ -27,11 +27,7 @@ pub(crate) fn pof_cull(
         .bricks
         .par_iter()
         .map_init(Vec::new, |near, b| {
-            let lo = DVec3::from_array(b.lo.map(|v| v as f64)) * *spacing;
-            let hi = DVec3::from_array(b.hi.map(|v| v as f64)) * *spacing;
-            let dir = ctx.camera.view_dir_at((lo + hi) * 0.5);
-            pofs.bound(b.id, k, dir, combine, lo, hi, near)
-                .with_floor(ctx.table.min_sample_depth(b.range.0, b.range.1), ctx.delta)
+            brick_bound(ctx, pofs, k, combine, spacing, b, near)
         })
         .collect();
     let sp = spacing.as_vec3();
@@ -94,4 +90,22 @@ pub(crate) fn pof_cull(
     (0..ctx.bricks.len())
         .filter(|&bi| flags.iter().any(|f| f[bi]))
         .collect()
+}
+
+/// Brick `b`'s POF for this frame (its view direction, weights `k`), with the floor of its
+/// value range (`BrickBound::with_floor`): what it credits the pixels it covers.
+pub(crate) fn brick_bound(
+    ctx: &FrameContext,
+    pofs: &PofStore,
+    k: &[f64],
+    combine: Combine,
+    spacing: &DVec3,
+    b: &PlacedBrick,
+    near: &mut Vec<(usize, usize)>,
+) -> BrickBound {
+    let lo = DVec3::from_array(b.lo.map(|v| v as f64)) * *spacing;
+    let hi = DVec3::from_array(b.hi.map(|v| v as f64)) * *spacing;
+    let dir = ctx.camera.view_dir_at((lo + hi) * 0.5);
+    pofs.bound(b.id, k, dir, combine, lo, hi, near)
+        .with_floor(ctx.table.min_sample_depth(b.range.0, b.range.1), ctx.delta)
 }

@@ -15,12 +15,14 @@
 //! cast) slots in between two of these.
 
 pub mod paging;
+pub mod stream;
 pub mod tiles;
 
 use crate::camera::Camera;
 use crate::cull::exact::{exact_cull, OracleImage};
+use crate::cull::feedback::{FeedbackCull, PendingBounds};
 use crate::error::{Error, Result};
-pub use crate::frame::{CasterKind, CullMode, FrameSettings};
+pub use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
 use crate::frame::{FrameContext, PlacedBrick};
 use crate::image::Image;
 use crate::pof::PofStore;
@@ -33,6 +35,7 @@ use paging::Pager;
 use pofvol_bricks::{Curve, Store};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
+use stream::BrickStream;
 use tiles::Tiles;
 
 /// A store opened for rendering with one TF family: tables, POFs, worker caches.
@@ -178,20 +181,21 @@ impl Renderer {
             shading: s.shade.then(|| Shading::new(self.spacing)),
         };
 
-        // Stage 2, cull.
+        // Stage 2, cull: POFs alone (pof, and feedback's first pass), or the oracle.
         let t_cull = Instant::now();
-        let visible: Vec<usize> = match s.cull {
-            CullMode::None => (0..ctx.bricks.len()).collect(),
-            CullMode::Pof => {
-                let pofs = self.pofs.as_ref().ok_or_else(|| {
-                    Error::new(
-                        "--cull pof",
-                        "no POFs for this store and TF: run `pofvol pof` first",
-                    )
-                })?;
-                crate::cull::pof::pof_cull(&ctx, pofs, k, s.threshold, s.combine, &self.spacing)
+        let pof_pass = |pofs: &PofStore| {
+            crate::cull::pof::pof_cull(&ctx, pofs, k, s.threshold, s.combine, &self.spacing)
+        };
+        let candidates: Vec<usize> = match (s.cull, self.pofs.as_ref()) {
+            (CullMode::None, _) | (CullMode::Feedback, None) => (0..ctx.bricks.len()).collect(),
+            (CullMode::Pof | CullMode::Feedback, Some(pofs)) => pof_pass(pofs),
+            (CullMode::Pof, None) => {
+                return Err(Error::new(
+                    "--cull pof",
+                    "no POFs for this store and TF: run `pofvol pof` first",
+                ))
             }
-            CullMode::Exact => {
+            (CullMode::Exact, _) => {
                 // The oracle renders while it culls (stages 3 and 4 per brick, in order).
                 let mut oracle = Oracle {
                     renderer: self,
@@ -202,60 +206,28 @@ impl Renderer {
                     taken: vec![0; self.pager.workers()],
                 };
                 let vis = exact_cull(&ctx, s.threshold, &mut oracle)?;
-                stats.ms_cull = ms(t_cull);
+                stats.visible_ids = vis.iter().map(|&b| ctx.bricks[b].id).collect();
+                stats.bricks_cast = vis.len();
+                stats.bricks_culled_feedback = ctx.bricks.len() - vis.len();
                 vis
             }
         };
-        if s.cull != CullMode::Exact {
-            stats.ms_cull = ms(t_cull);
-        }
-        stats.bricks_visible = visible.len();
-        if s.cull == CullMode::Exact {
-            stats.visible_ids = visible.iter().map(|&b| ctx.bricks[b].id).collect();
-        }
-        stats.bricks_culled = ctx.bricks.len() - visible.len();
+        stats.ms_cull = ms(t_cull);
         stats.bricks_offscreen = ids.len() - ctx.bricks.len();
-
         if s.cull != CullMode::Exact {
-            // Stages 3 and 4: page in and cast in chunks that fit the cache budget, in
-            // visibility order, so an over-budget visible set streams instead of
-            // overflowing memory.
-            let per_brick = Pager::brick_cost(&self.store);
-            let budget = self.pager.budget();
-            // Chunks also let early ray termination reach across bricks: before a chunk is
-            // paged in, a brick whose every footprint pixel has already stopped is skipped —
-            // exactly, since a stopped pixel takes no more samples.
-            let workers = self.pager.workers();
-            let fits = (budget / per_brick.max(1)).max(workers).max(1);
-            let chunk = fits.min((visible.len() / 16).max(64));
-            let mut taken = vec![0usize; workers];
-            for span in self.pager.spans(&ctx, &visible, chunk, fits) {
-                let part: Vec<usize> = span
-                    .iter()
-                    .copied()
-                    .filter(|&b| !tiles.all_done(ctx.bricks[b].rect))
-                    .collect();
-                stats.bricks_terminated += span.len() - part.len();
-                stats
-                    .visible_ids
-                    .extend(part.iter().map(|&b| ctx.bricks[b].id));
-                let part = &part[..];
-                let t_io = Instant::now();
-                let data = self.pager.page_in(&self.store, &ctx, part, &mut taken)?;
-                stats.ms_io += ms(t_io);
-                let t_cast = Instant::now();
-                tiles.cast(
-                    &ctx,
-                    part,
-                    &data,
-                    grid.padded(),
-                    s.caster,
-                    self.pager.owner(),
-                    &mut stats,
-                );
-                stats.ms_raycast += ms(t_cast);
-            }
+            stats.bricks_culled_pof = ctx.bricks.len() - candidates.len();
+            // Stages 3 and 4, streamed: feedback decisions, reads and casts overlapped.
+            let pending = self.pofs.as_ref().map(|pofs| PendingBounds {
+                pofs,
+                k,
+                combine: s.combine,
+                spacing: self.spacing,
+            });
+            self.stream_frame(&ctx, &candidates, s, pending, &mut tiles, &mut stats)?;
         }
+        stats.bricks_visible = stats.bricks_cast;
+        stats.bricks_culled =
+            stats.bricks_culled_pof + stats.bricks_culled_feedback + stats.bricks_terminated;
 
         // Stage 5, composite.
         let t_comp = Instant::now();
@@ -266,6 +238,106 @@ impl Renderer {
         stats.cache_used_bytes += self.pager.used_bytes();
         stats.ms_total = ms(t_start);
         Ok((image, stats))
+    }
+
+    /// Stages 3 and 4 of a frame whose `candidates` (indices into ctx.bricks, visibility
+    /// order) survived POF culling: batches decided (feedback culling, or only early
+    /// termination), read by the reader stage one batch ahead, and cast in order.
+    ///
+    /// Batches: with `feedback`, `prefetch` candidates each, whatever the caches hold (so
+    /// that the culling, which changes the image, is the same on every frame and for every
+    /// thread count); otherwise the spans of `Pager::spans` (a warm frame is one span cast
+    /// over all tiles at once, and skipping terminated bricks is exact). Batch n is decided
+    /// once batch n − 2 is cast, then read while batch n − 1 is cast.
+    fn stream_frame(
+        &self,
+        ctx: &FrameContext,
+        candidates: &[usize],
+        s: &FrameSettings,
+        pending: Option<PendingBounds>,
+        tiles: &mut Tiles,
+        stats: &mut FrameStats,
+    ) -> Result<()> {
+        let workers = self.pager.workers();
+        let per_brick = Pager::brick_cost(&self.store).max(1);
+        let fits = (self.pager.budget() / per_brick).max(workers).max(1);
+        // Two batches are in flight at once: together they fit the caches.
+        let prefetch = s.prefetch.clamp(1, (fits / 2).max(1));
+        let batches: Vec<&[usize]> = if s.cull == CullMode::Feedback {
+            candidates.chunks(prefetch).collect()
+        } else {
+            self.pager.spans(ctx, candidates, prefetch, fits)
+        };
+        let mut feedback = (s.cull == CullMode::Feedback)
+            .then(|| FeedbackCull::new(ctx.camera.width, ctx.camera.height, s.threshold));
+        // Which of batch n to read; the rest counted by cause.
+        let decide = |n: usize,
+                      tiles: &Tiles,
+                      feedback: &mut Option<FeedbackCull>,
+                      stats: &mut FrameStats|
+         -> Vec<usize> {
+            let t = Instant::now();
+            let batch = batches[n];
+            let keep: Vec<bool> = match feedback {
+                Some(f) => f.decide(ctx, n, batch, pending.as_ref(), tiles),
+                None => batch
+                    .iter()
+                    .map(|&b| !tiles.all_done(ctx.bricks[b].rect))
+                    .collect(),
+            };
+            let mut kept = Vec::with_capacity(batch.len());
+            for (&b, keep) in batch.iter().zip(keep) {
+                if keep {
+                    kept.push(b);
+                } else if tiles.all_done(ctx.bricks[b].rect) {
+                    stats.bricks_terminated += 1;
+                } else {
+                    stats.bricks_culled_feedback += 1;
+                }
+            }
+            stats
+                .visible_ids
+                .extend(kept.iter().map(|&b| ctx.bricks[b].id));
+            stats.ms_cull += ms(t);
+            kept
+        };
+        let p = self.store.grid().padded();
+        let mut taken = vec![0usize; workers];
+        std::thread::scope(|scope| -> Result<()> {
+            let mut stream = BrickStream::start(scope, &self.pager, &self.store);
+            let mut ahead = std::collections::VecDeque::new();
+            let mut ask =
+                |n: usize, stream: &mut BrickStream, tiles: &Tiles, stats: &mut FrameStats| {
+                    let kept = decide(n, tiles, &mut feedback, stats);
+                    let plan = self.pager.plan(&self.store, ctx, &kept, &mut taken);
+                    stream.request(n, kept.len(), plan);
+                    kept
+                };
+            let mut requested = Vec::new();
+            for n in 0..batches.len().min(2) {
+                requested.push(ask(n, &mut stream, tiles, stats));
+            }
+            ahead.extend(requested);
+            for n in 0..batches.len() {
+                let part = ahead
+                    .pop_front()
+                    .expect("each batch asked for before it is cast");
+                let data = stream.collect(n)?;
+                if !part.is_empty() {
+                    let t_cast = Instant::now();
+                    tiles.cast(ctx, &part, &data, p, s.caster, self.pager.owner(), stats);
+                    stats.ms_raycast += ms(t_cast);
+                    stats.bricks_cast += part.len();
+                }
+                drop(data);
+                if n + 2 < batches.len() {
+                    ahead.push_back(ask(n + 2, &mut stream, tiles, stats));
+                }
+            }
+            stats.ms_io += stream.ms_read();
+            stats.ms_io_wait += stream.ms_waited();
+            Ok(())
+        })
     }
 
     /// Where brick `id` lies on screen and which samples it owns; `None` if off-screen.

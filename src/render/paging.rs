@@ -103,10 +103,49 @@ impl Pager {
         spans
     }
 
-    /// Decodes the bricks `part` (indices into ctx.bricks) of `store`: each worker pages in
-    /// its own bricks through its own cache, in parallel; no lock is shared between workers.
-    /// `taken[w]` counts the bricks worker w has handed out this frame; beyond what its
-    /// cache can hold, bricks are decoded without being kept (see `BrickCache::get_with`).
+    /// Which worker reads which of the bricks `part` (indices into ctx.bricks): per worker,
+    /// its (slot in `part`, brick id, keep) in order. `taken[w]` counts the bricks worker w
+    /// has handed out this frame; beyond what its cache can hold, bricks are decoded without
+    /// being kept (see `BrickCache::get_with`), so a frame never overflows the budget.
+    pub(crate) fn plan(
+        &self,
+        store: &Store,
+        ctx: &FrameContext,
+        part: &[usize],
+        taken: &mut [usize],
+    ) -> Vec<Vec<Read>> {
+        let per_brick = Pager::brick_cost(store).max(1);
+        let mut mine: Vec<Vec<Read>> = vec![Vec::new(); self.caches.len()];
+        for (slot, &b) in part.iter().enumerate() {
+            let id = ctx.bricks[b].id;
+            let w = self.owner[id as usize] as usize;
+            let fits = self.caches[w].lock().unwrap().budget() / per_brick;
+            mine[w].push(Read {
+                slot,
+                id,
+                keep: taken[w] < fits,
+            });
+            taken[w] += 1;
+        }
+        mine
+    }
+
+    /// Worker `w` pages in its own `reads` through its own cache (no other worker's lock).
+    pub(crate) fn read_own(
+        &self,
+        w: usize,
+        store: &Store,
+        reads: &[Read],
+    ) -> Result<Vec<(usize, DecodedBrick)>> {
+        let mut cache = self.caches[w].lock().unwrap();
+        reads
+            .iter()
+            .map(|r| Ok((r.slot, cache.get_with(store, r.id, r.keep)?)))
+            .collect()
+    }
+
+    /// Decodes the bricks `part` (indices into ctx.bricks) of `store` at once: each worker
+    /// pages in its own bricks (`plan`, `read_own`), in parallel on the frame's threads.
     pub(crate) fn page_in(
         &self,
         store: &Store,
@@ -114,41 +153,48 @@ impl Pager {
         part: &[usize],
         taken: &mut [usize],
     ) -> Result<Vec<DecodedBrick>> {
-        let n = self.caches.len();
-        let per_brick = Pager::brick_cost(store);
-        let mut mine: Vec<Vec<usize>> = vec![Vec::new(); n];
-        for (slot, &b) in part.iter().enumerate() {
-            mine[self.owner[ctx.bricks[b].id as usize] as usize].push(slot);
-        }
+        let mine = self.plan(store, ctx, part, taken);
         let loaded: Vec<Result<Vec<(usize, DecodedBrick)>>> = mine
             .par_iter()
-            .zip(taken.par_iter_mut())
             .enumerate()
-            .map(|(w, (slots, taken))| {
-                let mut cache = self.caches[w].lock().unwrap();
-                let fits = cache.budget() / per_brick.max(1);
-                slots
-                    .iter()
-                    .map(|&slot| {
-                        let keep = *taken < fits;
-                        *taken += 1;
-                        Ok((
-                            slot,
-                            cache.get_with(store, ctx.bricks[part[slot]].id, keep)?,
-                        ))
-                    })
-                    .collect()
-            })
+            .map(|(w, reads)| self.read_own(w, store, reads))
             .collect();
-        let mut out: Vec<Option<DecodedBrick>> = vec![None; part.len()];
+        let mut out = Slots::new(part.len());
         for l in loaded {
-            for (slot, b) in l? {
-                out[slot] = Some(b);
-            }
+            out.fill(l?);
         }
-        Ok(out
+        Ok(out.finish())
+    }
+}
+
+/// One brick a worker is to page in.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Read {
+    /// Its place in the part being paged in.
+    pub slot: usize,
+    pub id: u32,
+    /// Whether the cache keeps it (false once the worker's share of the budget is handed out).
+    pub keep: bool,
+}
+
+/// The decoded bricks of a part, gathered from the workers into the part's order.
+pub(crate) struct Slots(Vec<Option<DecodedBrick>>);
+
+impl Slots {
+    pub(crate) fn new(n: usize) -> Slots {
+        Slots(vec![None; n])
+    }
+
+    pub(crate) fn fill(&mut self, loaded: Vec<(usize, DecodedBrick)>) {
+        for (slot, b) in loaded {
+            self.0[slot] = Some(b);
+        }
+    }
+
+    pub(crate) fn finish(self) -> Vec<DecodedBrick> {
+        self.0
             .into_iter()
             .map(|b| b.expect("every slot loaded"))
-            .collect())
+            .collect()
     }
 }

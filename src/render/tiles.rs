@@ -4,6 +4,7 @@
 
 use crate::camera::PixelRect;
 use crate::composite::PixelAcc;
+use crate::cull::feedback::CompositedImage;
 use crate::frame::{CasterKind, FrameContext};
 use crate::image::Image;
 use crate::raycast::packet::{cast_rect, CastMask};
@@ -247,5 +248,11 @@ impl Tiles {
             height: self.height,
             pixels,
         }
+    }
+}
+
+impl CompositedImage for Tiles {
+    fn transmittance(&self, i: usize, j: usize) -> f32 {
+        self.acc(i, j).t
     }
 }

@@ -1,0 +1,180 @@
+//! Occlusion feedback culling (Li, Mueller and Kaufman's occlusion clipping; the ray-guided
+//! renderers): before a brick is read, its footprint is tested against the *real* image
+//! composited so far, plus the POF lower bounds of the bricks already decided but not yet
+//! cast; it is culled when every pixel its box covers is past the threshold there. Without
+//! POFs the real image alone decides.
+//!
+//! The frame decides in batches of visibility order (the lookahead): batch n is decided
+//! against the image after batches ..n−2 were cast plus the bounds of batch n−1 and of the
+//! bricks of batch n kept so far, and is read while batch n−1 is cast. So what is culled
+//! depends on the batch size, never on timing or the thread count. The pass runs by screen
+//! tile in parallel; every pixel's estimate depends only on that pixel's history, so the
+//! verdicts equal those of the sequential pass (as in `pof`).
+//!
+//! Conservative: a culled brick's covered pixels are past T in an estimate that is at most
+//! the opacity the frame really reaches in front of it (real image ∪ lower bounds of bricks
+//! that will be cast), so culling changes no pixel by more than 1 − T.
+
+use super::pof::brick_bound;
+use crate::frame::FrameContext;
+use crate::pof::{BrickBound, Combine, PofStore};
+use glam::{DVec3, Vec3};
+use rayon::prelude::*;
+
+/// Tile edge of the decision pass.
+const DECISION_TILE: usize = 64;
+
+/// What feedback culling reads of the image composited so far.
+pub(crate) trait CompositedImage: Sync {
+    /// Transmittance of pixel (i, j) so far.
+    fn transmittance(&self, i: usize, j: usize) -> f32;
+}
+
+/// The POFs that credit bricks decided but not yet cast.
+pub(crate) struct PendingBounds<'a> {
+    pub pofs: &'a PofStore,
+    pub k: &'a [f64],
+    pub combine: Combine,
+    pub spacing: DVec3,
+}
+
+/// The feedback culler of one frame: per decision tile, the POF credits of the two batches
+/// that may be pending (decided, not yet in the image), a ring indexed by batch parity.
+pub(crate) struct FeedbackCull {
+    /// Transmittance at or below which a pixel counts as opaque: 1 − T.
+    t_opaque: f32,
+    tiles: Vec<DecisionTile>,
+}
+
+struct DecisionTile {
+    x0: usize,
+    y0: usize,
+    x1: usize,
+    y1: usize,
+    /// Optical depth credited to each pixel by the kept bricks of batches of either parity.
+    pending: [Vec<f32>; 2],
+    /// Whether `pending[p]` holds anything (to skip clearing untouched tiles).
+    used: [bool; 2],
+}
+
+impl FeedbackCull {
+    /// A culler for a `width` × `height` frame at opacity `threshold`.
+    pub(crate) fn new(width: usize, height: usize, threshold: f64) -> FeedbackCull {
+        let mut tiles = Vec::new();
+        for y0 in (0..height).step_by(DECISION_TILE) {
+            for x0 in (0..width).step_by(DECISION_TILE) {
+                let (x1, y1) = (
+                    (x0 + DECISION_TILE).min(width),
+                    (y0 + DECISION_TILE).min(height),
+                );
+                let n = (x1 - x0) * (y1 - y0);
+                tiles.push(DecisionTile {
+                    x0,
+                    y0,
+                    x1,
+                    y1,
+                    pending: [vec![0.0; n], vec![0.0; n]],
+                    used: [false; 2],
+                });
+            }
+        }
+        FeedbackCull {
+            t_opaque: (1.0 - threshold) as f32,
+            tiles,
+        }
+    }
+
+    /// Decides batch number `n`, the bricks `batch` (indices into ctx.bricks, in visibility
+    /// order): which to keep. `image` must hold every batch before n − 1 cast, and no later
+    /// one; `bounds` (if any) credits the kept bricks until they are.
+    pub(crate) fn decide(
+        &mut self,
+        ctx: &FrameContext,
+        n: usize,
+        batch: &[usize],
+        bounds: Option<&PendingBounds>,
+        image: &impl CompositedImage,
+    ) -> Vec<bool> {
+        let credits: Vec<Option<BrickBound>> = match bounds {
+            Some(p) => batch
+                .par_iter()
+                .map_init(Vec::new, |near, &bi| {
+                    let b = &ctx.bricks[bi];
+                    let d = brick_bound(ctx, p.pofs, p.k, p.combine, &p.spacing, b, near);
+                    (!d.is_zero()).then_some(d)
+                })
+                .collect(),
+            None => vec![None; batch.len()],
+        };
+        let sp = bounds.map_or(Vec3::ONE, |p| p.spacing.as_vec3());
+        let (t_opaque, w) = (self.t_opaque, ctx.camera.width);
+        let cur = n % 2;
+        let flags: Vec<Vec<bool>> = self
+            .tiles
+            .par_iter_mut()
+            // One task per tile: their costs differ widely (see `render::tiles`).
+            .with_max_len(1)
+            .map(|t| {
+                // This slot held batch n − 2, which is in the image now.
+                if t.used[cur] {
+                    t.pending[cur].fill(0.0);
+                    t.used[cur] = false;
+                }
+                let tw = t.x1 - t.x0;
+                let mut keep = vec![false; batch.len()];
+                for (slot, &bi) in batch.iter().enumerate() {
+                    let b = &ctx.bricks[bi];
+                    let (bx0, by0) = (b.rect.x0.max(t.x0), b.rect.y0.max(t.y0));
+                    let (bx1, by1) = (b.rect.x1.min(t.x1), b.rect.y1.min(t.y1));
+                    if bx0 >= bx1 || by0 >= by1 {
+                        continue;
+                    }
+                    // Kept as soon as one covered pixel is not yet opaque.
+                    let mut seen = false;
+                    'scan: for j in by0..by1 {
+                        for i in bx0..bx1 {
+                            let tr = image.transmittance(i, j);
+                            if tr <= t_opaque {
+                                continue;
+                            }
+                            let q = (j - t.y0) * tw + (i - t.x0);
+                            let p = t.pending[0][q] + t.pending[1][q];
+                            if p > 0.0 && tr * (-p).exp() <= t_opaque {
+                                continue;
+                            }
+                            if ctx.rays.get(j * w + i).chord(b.lo, b.hi, ctx.delta) > 0.0 {
+                                seen = true;
+                                break 'scan;
+                            }
+                        }
+                    }
+                    if !seen {
+                        continue;
+                    }
+                    keep[slot] = true;
+                    let Some(d) = &credits[slot] else {
+                        continue;
+                    };
+                    t.used[cur] = true;
+                    for j in by0..by1 {
+                        for i in bx0..bx1 {
+                            let ray = ctx.rays.get(j * w + i);
+                            let c = ray.chord(b.lo, b.hi, ctx.delta);
+                            if c <= 0.0 {
+                                continue;
+                            }
+                            let o = Vec3::from_array(ray.o) * sp;
+                            let q = (j - t.y0) * tw + (i - t.x0);
+                            t.pending[cur][q] +=
+                                d.credit(o, Vec3::from_array(ray.s) * sp, c, ctx.delta);
+                        }
+                    }
+                }
+                keep
+            })
+            .collect();
+        (0..batch.len())
+            .map(|slot| flags.iter().any(|f| f[slot]))
+            .collect()
+    }
+}

@@ -1,0 +1,143 @@
+//! The reader stage of a streaming frame: one reader thread per worker pages in that worker's
+//! own bricks (static curve ownership, its own cache: `paging`) while the frame's threads cast
+//! the batch before. The frame hands it batches in visibility order (`request`) and takes
+//! them back, decoded, in the same order (`collect`); it never asks for more than two batches
+//! at once, so the lookahead is bounded by the batch size.
+//!
+//! Why threads of its own and crossbeam channels rather than rayon tasks: reading from the
+//! store's map blocks on page faults, and a blocked rayon thread is a caster lost; the
+//! readers sit outside the pool, so the casters keep both cores while the disk works, and the
+//! decoding competes for CPU only when there is CPU to take. What is read, and into which
+//! cache, is decided before a batch is requested, so nothing about the image depends on when
+//! a reader finishes.
+
+use super::paging::{Pager, Read, Slots};
+use crate::error::Result;
+use crossbeam::channel::{bounded, unbounded, Receiver, Sender};
+use pofvol_bricks::{DecodedBrick, Store};
+use std::collections::HashMap;
+use std::thread::Scope;
+use std::time::Instant;
+
+/// Batches a reader may hold queued: the one being read and the next.
+const QUEUED: usize = 2;
+
+struct Request {
+    batch: usize,
+    reads: Vec<Read>,
+}
+
+struct Reply {
+    batch: usize,
+    worker: usize,
+    loaded: Result<Vec<(usize, DecodedBrick)>>,
+    /// Time the reader spent on the request, ms.
+    ms: f64,
+}
+
+/// The reader threads of one frame and the batches in flight.
+pub(crate) struct BrickStream {
+    requests: Vec<Sender<Request>>,
+    replies: Receiver<Reply>,
+    /// Per batch in flight: its size and the worker replies still missing.
+    open: HashMap<usize, (Slots, usize)>,
+    /// Per worker, time spent reading this frame, ms.
+    busy: Vec<f64>,
+    /// Time the frame waited in `collect`, ms.
+    waited: f64,
+}
+
+impl BrickStream {
+    /// Starts one reader per worker of `pager` inside `scope`; they end when the stream is
+    /// dropped.
+    pub(crate) fn start<'s, 'e: 's>(
+        scope: &'s Scope<'s, 'e>,
+        pager: &'e Pager,
+        store: &'e Store,
+    ) -> BrickStream {
+        let (reply_tx, replies) = unbounded();
+        let requests = (0..pager.workers())
+            .map(|w| {
+                let (tx, rx) = bounded::<Request>(QUEUED);
+                let reply_tx = reply_tx.clone();
+                scope.spawn(move || {
+                    for req in rx {
+                        let t = Instant::now();
+                        let loaded = pager.read_own(w, store, &req.reads);
+                        let ms = t.elapsed().as_secs_f64() * 1e3;
+                        let reply = Reply {
+                            batch: req.batch,
+                            worker: w,
+                            loaded,
+                            ms,
+                        };
+                        if reply_tx.send(reply).is_err() {
+                            return;
+                        }
+                    }
+                });
+                tx
+            })
+            .collect();
+        BrickStream {
+            requests,
+            replies,
+            busy: vec![0.0; pager.workers()],
+            open: HashMap::new(),
+            waited: 0.0,
+        }
+    }
+
+    /// Asks the readers for batch `batch` of `len` bricks, `plan` saying which worker reads
+    /// which (`Pager::plan`). At most two batches may be open at once.
+    pub(crate) fn request(&mut self, batch: usize, len: usize, plan: Vec<Vec<Read>>) {
+        debug_assert!(self.open.len() < QUEUED, "the lookahead is two batches");
+        let mut asked = 0;
+        for (w, reads) in plan.into_iter().enumerate() {
+            if reads.is_empty() {
+                continue;
+            }
+            asked += 1;
+            // A reader only stops when the stream is dropped, so the send succeeds.
+            self.requests[w]
+                .send(Request { batch, reads })
+                .expect("reader alive");
+        }
+        self.open.insert(batch, (Slots::new(len), asked));
+    }
+
+    /// Waits for batch `batch` and returns its bricks in the order they were requested.
+    pub(crate) fn collect(&mut self, batch: usize) -> Result<Vec<DecodedBrick>> {
+        let t = Instant::now();
+        let mut fault = None;
+        while self.open[&batch].1 > 0 {
+            let reply = self
+                .replies
+                .recv()
+                .expect("readers alive while the stream is");
+            let entry = self.open.get_mut(&reply.batch).expect("an open batch");
+            entry.1 -= 1;
+            match reply.loaded {
+                Ok(l) => entry.0.fill(l),
+                Err(e) => fault = fault.or(Some(e)),
+            }
+            self.busy[reply.worker] += reply.ms;
+        }
+        self.waited += t.elapsed().as_secs_f64() * 1e3;
+        let (slots, _) = self.open.remove(&batch).expect("an open batch");
+        match fault {
+            Some(e) => Err(e),
+            None => Ok(slots.finish()),
+        }
+    }
+
+    /// Wall time of the reader stage so far, ms: the busiest reader's time.
+    pub(crate) fn ms_read(&self) -> f64 {
+        self.busy.iter().copied().fold(0.0, f64::max)
+    }
+
+    /// Time the frame waited for the readers, ms.
+    pub(crate) fn ms_waited(&self) -> f64 {
+        self.waited
+    }
+}
