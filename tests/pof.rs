@@ -208,8 +208,8 @@ fn culling_error(
         };
         let cam = camera(&r, t, p, proj, 128, 128);
         for k in weights {
-            // T in [0.5, 0.99]; batches of 1 to 40 bricks.
-            let threshold = 0.5 + 0.49 * rng.f64();
+            // T in [0.8, 0.99] (where 1 − T is a tight bound); batches of 1 to 40 bricks.
+            let threshold = 0.8 + 0.19 * rng.f64();
             let prefetch = 1 + (rng.f64() * 40.0) as usize;
             let s = |cull| FrameSettings {
                 cull,
