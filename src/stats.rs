@@ -39,10 +39,14 @@ pub struct FrameStats {
     pub samples: u64,
     /// Wall time of the frame.
     pub ms_total: f64,
+    /// The frame's set-up: empty-brick skip, visibility order, placement, pixel rays, the
+    /// frame's table (the first frame of a process also pages in the store's index).
+    pub ms_order: f64,
     /// Culling (POFs only for `pof`; for `exact`, the oracle's bookkeeping).
     pub ms_cull: f64,
-    /// Reading and decoding bricks: the busiest reader's time (readers run beside the
-    /// casters, so a cold frame's `ms_total` can be less than `ms_io + ms_raycast`).
+    /// Reading and decoding bricks: the time at least one reader was busy (readers run
+    /// beside the casters, so a cold frame's `ms_total` can be less than
+    /// `ms_io + ms_raycast`).
     pub ms_io: f64,
     /// Time the casters waited for the readers (the part of `ms_io` not hidden).
     pub ms_io_wait: f64,

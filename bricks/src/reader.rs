@@ -146,6 +146,18 @@ impl Store {
         self.grid.padded_voxels() * self.header.dtype.size()
     }
 
+    /// Asks the kernel to start reading brick `id`'s payload (`madvise(WILLNEED)`) and
+    /// returns at once: a reader that hints a batch before decoding it keeps many reads in
+    /// flight instead of one page fault at a time (the map is `Random`: no readahead). A
+    /// hint only; an unknown id or a refusal is ignored.
+    pub fn will_need(&self, id: u32) {
+        if let Some(e) = self.index.get(id as usize) {
+            let _ =
+                self.map
+                    .advise_range(memmap2::Advice::WillNeed, e.offset as usize, e.len as usize);
+        }
+    }
+
     /// Decodes brick `id` into `out` as little-endian voxels of the stored type, apron
     /// included (X fastest), after checking its checksum and decoded size.
     pub fn read_brick_bytes(&self, id: u32, out: &mut Vec<u8>) -> Result<()> {

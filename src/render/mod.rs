@@ -181,6 +181,8 @@ impl Renderer {
             shading: s.shade.then(|| Shading::new(self.spacing)),
         };
 
+        stats.ms_order = ms(t_start);
+
         // Stage 2, cull: POFs alone (pof, and feedback's first pass), or the oracle.
         let t_cull = Instant::now();
         let pof_pass = |pofs: &PofStore| {

@@ -13,6 +13,9 @@ pub(crate) struct Pager {
     caches: Vec<Mutex<BrickCache>>,
     /// Worker owning each brick: rank along the curve mod workers.
     owner: Vec<u16>,
+    /// Each worker's cache budget, bytes (kept here so that planning a batch never waits
+    /// for a cache lock that a reader holds).
+    budget_each: usize,
 }
 
 impl Pager {
@@ -27,7 +30,11 @@ impl Pager {
         let caches = (0..threads)
             .map(|_| Mutex::new(BrickCache::new(cache_bytes / threads)))
             .collect();
-        Pager { caches, owner }
+        Pager {
+            caches,
+            owner,
+            budget_each: cache_bytes / threads,
+        }
     }
 
     /// Number of workers.
@@ -119,7 +126,7 @@ impl Pager {
         for (slot, &b) in part.iter().enumerate() {
             let id = ctx.bricks[b].id;
             let w = self.owner[id as usize] as usize;
-            let fits = self.caches[w].lock().unwrap().budget() / per_brick;
+            let fits = self.budget_each / per_brick;
             mine[w].push(Read {
                 slot,
                 id,
@@ -138,6 +145,11 @@ impl Pager {
         reads: &[Read],
     ) -> Result<Vec<(usize, DecodedBrick)>> {
         let mut cache = self.caches[w].lock().unwrap();
+        // The misses asked of the disk at once, then decoded in order: many reads in
+        // flight instead of one page fault at a time.
+        for r in reads.iter().filter(|r| !cache.contains(r.id)) {
+            store.will_need(r.id);
+        }
         reads
             .iter()
             .map(|r| Ok((r.slot, cache.get_with(store, r.id, r.keep)?)))

@@ -29,10 +29,9 @@ struct Request {
 
 struct Reply {
     batch: usize,
-    worker: usize,
     loaded: Result<Vec<(usize, DecodedBrick)>>,
-    /// Time the reader spent on the request, ms.
-    ms: f64,
+    /// When the reader started and ended the request.
+    span: (Instant, Instant),
 }
 
 /// The reader threads of one frame and the batches in flight.
@@ -41,8 +40,8 @@ pub(crate) struct BrickStream {
     replies: Receiver<Reply>,
     /// Per batch in flight: its size and the worker replies still missing.
     open: HashMap<usize, (Slots, usize)>,
-    /// Per worker, time spent reading this frame, ms.
-    busy: Vec<f64>,
+    /// When some reader was busy this frame.
+    busy: Vec<(Instant, Instant)>,
     /// Time the frame waited in `collect`, ms.
     waited: f64,
 }
@@ -64,12 +63,11 @@ impl BrickStream {
                     for req in rx {
                         let t = Instant::now();
                         let loaded = pager.read_own(w, store, &req.reads);
-                        let ms = t.elapsed().as_secs_f64() * 1e3;
+                        let span = (t, Instant::now());
                         let reply = Reply {
                             batch: req.batch,
-                            worker: w,
                             loaded,
-                            ms,
+                            span,
                         };
                         if reply_tx.send(reply).is_err() {
                             return;
@@ -82,7 +80,7 @@ impl BrickStream {
         BrickStream {
             requests,
             replies,
-            busy: vec![0.0; pager.workers()],
+            busy: Vec::new(),
             open: HashMap::new(),
             waited: 0.0,
         }
@@ -121,7 +119,7 @@ impl BrickStream {
                 Ok(l) => entry.0.fill(l),
                 Err(e) => fault = fault.or(Some(e)),
             }
-            self.busy[reply.worker] += reply.ms;
+            self.busy.push(reply.span);
         }
         self.waited += t.elapsed().as_secs_f64() * 1e3;
         let (slots, _) = self.open.remove(&batch).expect("an open batch");
@@ -131,9 +129,26 @@ impl BrickStream {
         }
     }
 
-    /// Wall time of the reader stage so far, ms: the busiest reader's time.
+    /// Wall time of the reader stage so far, ms: how long at least one reader was busy.
     pub(crate) fn ms_read(&self) -> f64 {
-        self.busy.iter().copied().fold(0.0, f64::max)
+        let mut spans = self.busy.clone();
+        spans.sort_by_key(|s| s.0);
+        let mut total = std::time::Duration::ZERO;
+        let mut open: Option<(Instant, Instant)> = None;
+        for (a, b) in spans {
+            open = match open {
+                Some((s, e)) if a <= e => Some((s, e.max(b))),
+                Some((s, e)) => {
+                    total += e - s;
+                    Some((a, b))
+                }
+                None => Some((a, b)),
+            };
+        }
+        if let Some((s, e)) = open {
+            total += e - s;
+        }
+        total.as_secs_f64() * 1e3
     }
 
     /// Time the frame waited for the readers, ms.
