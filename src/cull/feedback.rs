@@ -16,8 +16,9 @@
 //! that will be cast), so culling changes no pixel by more than 1 − T.
 
 use super::pof::brick_bound;
+use crate::error::Result;
 use crate::frame::FrameContext;
-use crate::pof::{BrickBound, Combine, PofStore};
+use crate::pof::{BrickBound, Combine, PofCursor, PofStore};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
@@ -94,16 +95,16 @@ impl FeedbackCull {
         batch: &[usize],
         bounds: Option<&PendingBounds>,
         image: &impl CompositedImage,
-    ) -> Vec<bool> {
+    ) -> Result<Vec<bool>> {
         let credits: Vec<Option<BrickBound>> = match bounds {
             Some(p) => batch
                 .par_iter()
-                .map_init(Vec::new, |near, &bi| {
+                .map_init(PofCursor::default, |cur, &bi| {
                     let b = &ctx.bricks[bi];
-                    let d = brick_bound(ctx, p.pofs, p.k, p.combine, &p.spacing, b, near);
-                    (!d.is_zero()).then_some(d)
+                    let d = brick_bound(ctx, p.pofs, p.k, p.combine, &p.spacing, b, cur)?;
+                    Ok((!d.is_zero()).then_some(d))
                 })
-                .collect(),
+                .collect::<Result<_>>()?,
             None => vec![None; batch.len()],
         };
         let sp = bounds.map_or(Vec3::ONE, |p| p.spacing.as_vec3());
@@ -173,8 +174,8 @@ impl FeedbackCull {
                 keep
             })
             .collect();
-        (0..batch.len())
+        Ok((0..batch.len())
             .map(|slot| flags.iter().any(|f| f[slot]))
-            .collect()
+            .collect())
     }
 }

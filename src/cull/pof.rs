@@ -4,15 +4,17 @@
 //! for. It reads POFs only: no voxel, no payload is touched. Screen tiles run in parallel;
 //! each pixel's decisions depend only on that pixel, so the result equals the sequential pass.
 
+use crate::error::Result;
 use crate::frame::{FrameContext, PlacedBrick};
-use crate::pof::{BrickBound, Combine, PofStore};
+use crate::pof::{BrickBound, Combine, PofCursor, PofStore};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
 /// Tile edge of the culling pass.
 const CULL_TILE: usize = 64;
 
-/// Indices (into `ctx.bricks`) of the bricks POF culling keeps, in visibility order.
+/// Indices (into `ctx.bricks`) of the bricks POF culling keeps, in visibility order; a POF
+/// record that cannot be read is an error.
 pub(crate) fn pof_cull(
     ctx: &FrameContext,
     pofs: &PofStore,
@@ -20,16 +22,16 @@ pub(crate) fn pof_cull(
     threshold: f64,
     combine: Combine,
     spacing: &DVec3,
-) -> Vec<usize> {
+) -> Result<Vec<usize>> {
     let opaque = (-(1.0 - threshold).ln()) as f32;
     // POF values once per brick (the same for every tile).
     let per_brick: Vec<BrickBound> = ctx
         .bricks
         .par_iter()
-        .map_init(Vec::new, |near, b| {
-            brick_bound(ctx, pofs, k, combine, spacing, b, near)
+        .map_init(PofCursor::default, |cur, b| {
+            brick_bound(ctx, pofs, k, combine, spacing, b, cur)
         })
-        .collect();
+        .collect::<Result<_>>()?;
     let sp = spacing.as_vec3();
     let (w, h) = (ctx.camera.width, ctx.camera.height);
     let tiles: Vec<(usize, usize)> = (0..h.div_ceil(CULL_TILE))
@@ -87,9 +89,9 @@ pub(crate) fn pof_cull(
             visible
         })
         .collect();
-    (0..ctx.bricks.len())
+    Ok((0..ctx.bricks.len())
         .filter(|&bi| flags.iter().any(|f| f[bi]))
-        .collect()
+        .collect())
 }
 
 /// Brick `b`'s POF for this frame (its view direction, weights `k`), with the floor of its
@@ -101,11 +103,12 @@ pub(crate) fn brick_bound(
     combine: Combine,
     spacing: &DVec3,
     b: &PlacedBrick,
-    near: &mut Vec<(usize, usize)>,
-) -> BrickBound {
+    cur: &mut PofCursor,
+) -> Result<BrickBound> {
     let lo = DVec3::from_array(b.lo.map(|v| v as f64)) * *spacing;
     let hi = DVec3::from_array(b.hi.map(|v| v as f64)) * *spacing;
     let dir = ctx.camera.view_dir_at((lo + hi) * 0.5);
-    pofs.bound(b.id, k, dir, combine, lo, hi, near)
-        .with_floor(ctx.table.min_sample_depth(b.range.0, b.range.1), ctx.delta)
+    Ok(pofs
+        .bound(b.id, k, dir, combine, lo, hi, cur)?
+        .with_floor(ctx.table.min_sample_depth(b.range.0, b.range.1), ctx.delta))
 }

@@ -139,7 +139,7 @@ impl Renderer {
         if !s.caster.is_built() {
             return Err(Error::new(
                 "--caster",
-                format!("{:?} is not in this build", s.caster).to_lowercase(),
+                format!("{} is not in this build", s.caster.name()),
             ));
         }
         let grid = *self.store.grid();
@@ -190,7 +190,7 @@ impl Renderer {
         };
         let candidates: Vec<usize> = match (s.cull, self.pofs.as_ref()) {
             (CullMode::None, _) | (CullMode::Feedback, None) => (0..ctx.bricks.len()).collect(),
-            (CullMode::Pof | CullMode::Feedback, Some(pofs)) => pof_pass(pofs),
+            (CullMode::Pof | CullMode::Feedback, Some(pofs)) => pof_pass(pofs)?,
             (CullMode::Pof, None) => {
                 return Err(Error::new(
                     "--cull pof",
@@ -277,11 +277,11 @@ impl Renderer {
                       tiles: &Tiles,
                       feedback: &mut Option<FeedbackCull>,
                       stats: &mut FrameStats|
-         -> Vec<usize> {
+         -> Result<Vec<usize>> {
             let t = Instant::now();
             let batch = batches[n];
             let keep: Vec<bool> = match feedback {
-                Some(f) => f.decide(ctx, n, batch, pending.as_ref(), tiles),
+                Some(f) => f.decide(ctx, n, batch, pending.as_ref(), tiles)?,
                 None => batch
                     .iter()
                     .map(|&b| !tiles.all_done(ctx.bricks[b].rect))
@@ -301,7 +301,7 @@ impl Renderer {
                 .visible_ids
                 .extend(kept.iter().map(|&b| ctx.bricks[b].id));
             stats.ms_cull += ms(t);
-            kept
+            Ok(kept)
         };
         let p = self.store.grid().padded();
         let mut taken = vec![0usize; workers];
@@ -310,14 +310,14 @@ impl Renderer {
             let mut ahead = std::collections::VecDeque::new();
             let mut ask =
                 |n: usize, stream: &mut BrickStream, tiles: &Tiles, stats: &mut FrameStats| {
-                    let kept = decide(n, tiles, &mut feedback, stats);
+                    let kept = decide(n, tiles, &mut feedback, stats)?;
                     let plan = self.pager.plan(&self.store, ctx, &kept, &mut taken);
                     stream.request(n, kept.len(), plan);
-                    kept
+                    Ok::<_, Error>(kept)
                 };
             let mut requested = Vec::new();
             for n in 0..batches.len().min(2) {
-                requested.push(ask(n, &mut stream, tiles, stats));
+                requested.push(ask(n, &mut stream, tiles, stats)?);
             }
             ahead.extend(requested);
             for n in 0..batches.len() {
@@ -333,7 +333,7 @@ impl Renderer {
                 }
                 drop(data);
                 if n + 2 < batches.len() {
-                    ahead.push_back(ask(n + 2, &mut stream, tiles, stats));
+                    ahead.push_back(ask(n + 2, &mut stream, tiles, stats)?);
                 }
             }
             stats.ms_io += stream.ms_read();

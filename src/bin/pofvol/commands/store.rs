@@ -1,39 +1,108 @@
-//! `convert`, `info`, `export`, `verify`: the store's own commands.
+//! `convert`, `pyramid`, `info`, `export`, `verify`: the store's own commands.
 
 use super::util::{check_output, progress_bar};
-use crate::cli::{ConvertArgs, ExportArgs, InfoArgs, VerifyArgs};
-use crate::error::{Error, Result};
+use crate::values::{CurveArg, DtypeArg, NonFiniteArg};
+use clap::Args;
+use pofvol::error::{Error, Result};
 use pofvol_bricks::atomic::AtomicFile;
-use pofvol_bricks::{open_source, ConvertOptions, NonFinite, SourceOverrides, Store};
+use pofvol_bricks::{open_source, ConvertOptions, Levels, SourceOverrides, Store};
 use rayon::prelude::*;
 use serde_json::json;
 use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+
+/// `pofvol convert`.
+#[derive(Args, Debug)]
+pub struct ConvertArgs {
+    /// Input volume: .raw, .raw.gz, .nrrd/.nhdr, .nii, .nii.gz.
+    pub input: PathBuf,
+    /// Output store.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Voxels along X Y Z (raw input; else from the name like name_256x256x128_uint8.raw).
+    #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"])]
+    pub dims: Option<Vec<u64>>,
+    /// Voxel type: u8, u16, i16, f32 (raw input; else from the name).
+    #[arg(long, value_enum, ignore_case = true)]
+    pub dtype: Option<DtypeArg>,
+    /// World distance between voxels along X Y Z [default: 1 1 1, or the header's].
+    #[arg(long, num_args = 3, value_names = ["SX", "SY", "SZ"], allow_negative_numbers = true)]
+    pub spacing: Option<Vec<f64>>,
+    /// Brick edge in voxels.
+    #[arg(long, default_value_t = 16)]
+    pub brick: u32,
+    /// zstd compression level (1–22).
+    #[arg(long, default_value_t = 3)]
+    pub level: i32,
+    /// NaN/inf in float volumes: reject (default) or zero (NaN → 0, ±inf → ±max). [pofvol]
+    #[arg(long, value_enum, default_value_t = NonFiniteArg::Reject)]
+    pub non_finite: NonFiniteArg,
+    /// Payload layout curve: hilbert or z. [pofvol]
+    #[arg(long, value_enum, default_value_t = CurveArg::Hilbert)]
+    pub curve: CurveArg,
+    /// Resolution levels beside level 0: auto (halve until one brick holds a level) or N
+    /// (0: none).
+    #[arg(long, default_value = "auto")]
+    pub levels: String,
+}
+
+/// `pofvol pyramid`.
+#[derive(Args, Debug)]
+pub struct PyramidArgs {
+    /// The store (rewritten in place, atomically).
+    pub store: PathBuf,
+    /// Resolution levels beside level 0: auto (halve until one brick holds a level) or N.
+    #[arg(long, default_value = "auto")]
+    pub levels: String,
+    /// zstd compression level (1–22) of the new levels.
+    #[arg(long, default_value_t = 3)]
+    pub level: i32,
+}
+
+/// `pofvol info`.
+#[derive(Args, Debug)]
+pub struct InfoArgs {
+    /// The store.
+    pub store: PathBuf,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `pofvol export`.
+#[derive(Args, Debug)]
+pub struct ExportArgs {
+    /// The store.
+    pub store: PathBuf,
+    /// Output raw file.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Half-open voxel region X0,Y0,Z0,X1,Y1,Z1 [default: the whole volume].
+    #[arg(long)]
+    pub region: Option<String>,
+}
+
+/// `pofvol verify`.
+#[derive(Args, Debug)]
+pub struct VerifyArgs {
+    /// The store.
+    pub store: PathBuf,
+}
 
 /// `pofvol convert`.
 pub fn convert(a: ConvertArgs) -> Result<()> {
     check_output("-o", &a.output)?;
     let over = SourceOverrides {
         dims: a.dims.map(|d| [d[0], d[1], d[2]]),
-        dtype: a
-            .dtype
-            .map(|t| t.parse().map_err(|e| Error::new("--dtype", e)))
-            .transpose()?,
+        dtype: a.dtype.map(Into::into),
         spacing: a.spacing.map(|s| [s[0], s[1], s[2]]),
     };
     let opts = ConvertOptions {
         brick: a.brick,
         level: a.level,
-        curve: a.curve.parse().map_err(|e| Error::new("--curve", e))?,
-        non_finite: match a.non_finite.as_str() {
-            "reject" => NonFinite::Reject,
-            "zero" => NonFinite::Zero,
-            o => {
-                return Err(Error::new(
-                    "--non-finite",
-                    format!("'{o}' is not reject or zero"),
-                ))
-            }
-        },
+        curve: a.curve.into(),
+        non_finite: a.non_finite.into(),
+        levels: parse_levels(&a.levels)?,
         ..ConvertOptions::default()
     };
     let mut src = open_source(&a.input, &over)?;
@@ -52,6 +121,48 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
         report.bytes_out as f64 / 1e6,
         report.bytes_in as f64 / report.bytes_out.max(1) as f64,
         report.bytes_in as f64 / 1e6 / secs.max(1e-9)
+    );
+    print_levels_and_times(&report);
+    Ok(())
+}
+
+/// The second line of `convert` and `synth`: the levels' overhead and the phases' times.
+pub fn print_levels_and_times(r: &pofvol_bricks::ConvertReport) {
+    let l0 = r.level_payload_bytes[0].max(1) as f64;
+    let above: u64 = r.level_payload_bytes[1..].iter().sum();
+    let t = r.timings;
+    println!(
+        "  {} levels (+{:.1}% of level 0); s: waiting for input {:.1}, bricking+compressing {:.1}, writing {:.1}, sync {:.1}",
+        r.header.levels,
+        100.0 * above as f64 / l0,
+        t.wait_read,
+        t.pack,
+        t.write,
+        t.finish
+    );
+}
+
+/// `--levels auto|N`.
+pub fn parse_levels(s: &str) -> Result<Levels> {
+    s.parse().map_err(|e| Error::new("--levels", e))
+}
+
+/// `pofvol pyramid`: the store rewritten with its levels, level 0's payloads kept.
+pub fn pyramid(a: PyramidArgs) -> Result<()> {
+    let levels = parse_levels(&a.levels)?;
+    let dims = Store::open(&a.store)?.header().dims;
+    let bar = progress_bar(dims[2], "pyramid");
+    let report =
+        pofvol_bricks::add_levels(&a.store, levels, a.level, &|done, _| bar.set_position(done))?;
+    bar.finish_and_clear();
+    let l0 = report.level_payload_bytes[0].max(1) as f64;
+    let above: u64 = report.level_payload_bytes[1..].iter().sum();
+    println!(
+        "{}: {} levels, {:.1} MB of levels above 0 ({:.1}% of level 0)",
+        a.store.display(),
+        report.header.levels,
+        above as f64 / 1e6,
+        100.0 * above as f64 / l0
     );
     Ok(())
 }
@@ -73,6 +184,10 @@ pub fn info(a: InfoArgs) -> Result<()> {
         "bytes_on_disk": h.file_len, "bytes_raw": raw,
         "compression_ratio": raw as f64 / h.file_len as f64,
         "curve": format!("{:?}", h.curve).to_lowercase(), "version": pofvol_bricks::format::VERSION,
+        "levels": store.levels(),
+        "level_dims": (0..store.levels()).map(|l| store.level(l).dims()).collect::<Vec<_>>(),
+        "level_payload_bytes": (0..store.levels()).map(|l| store.level(l).payload_bytes()).collect::<Vec<_>>(),
+        "source_format": h.source_format.name(),
     });
     if a.json {
         println!("{}", serde_json::to_string_pretty(&v).expect("JSON"));
@@ -100,6 +215,11 @@ pub fn info(a: InfoArgs) -> Result<()> {
             g.len() - constant
         );
         println!("values      {} .. {}", h.value_min, h.value_max);
+        println!(
+            "levels      {} (source {})",
+            store.levels(),
+            h.source_format.name()
+        );
         println!(
             "on disk     {} bytes ({:.2}x compression of {} raw bytes)",
             h.file_len,
