@@ -4,7 +4,7 @@
 
 use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
-use crate::frame::{CasterKind, CullMode, FrameSettings};
+use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
 use crate::pof::{self, Combine, PofStore};
 use crate::raycast::reference::REFERENCE_STEP;
 use crate::render::Renderer;
@@ -33,7 +33,7 @@ pub struct RenderSettings {
     /// Sample distance in units of the smallest spacing; default `None`: 0.5, or
     /// [`REFERENCE_STEP`] for the reference.
     pub step: Option<f64>,
-    /// Culling; default `None`: `Pof` when POFs exist, else no culling.
+    /// Culling; default `None`: `Feedback` (with POF bounds when POFs exist).
     pub cull: Option<CullMode>,
     /// Opacity beyond which a pixel counts as opaque for culling; default 0.95.
     pub threshold: f64,
@@ -43,6 +43,8 @@ pub struct RenderSettings {
     pub pof: Option<PathBuf>,
     /// Memory budget of decoded bricks, MiB; default 1024.
     pub cache_mb: u64,
+    /// Lookahead of the streaming frame, bricks; default [`DEFAULT_PREFETCH`].
+    pub prefetch: usize,
     /// Worker threads; default all cores.
     pub threads: usize,
     /// Render the f64 reference instead (image order, exact clipping); default off.
@@ -86,6 +88,7 @@ impl RenderSettings {
             combine: Combine::Bound,
             pof: None,
             cache_mb: 1024,
+            prefetch: DEFAULT_PREFETCH,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
             reference: false,
             shade: false,
@@ -125,11 +128,10 @@ impl RenderSettings {
         } else {
             None
         };
-        let cull = match self.cull {
-            None if pofs.is_some() => CullMode::Pof,
-            None => CullMode::None,
-            Some(c) => c,
-        };
+        let cull = self.cull.unwrap_or(CullMode::Feedback);
+        if self.prefetch == 0 {
+            return Err(Error::new("--prefetch", "must be at least 1"));
+        }
         if cull == CullMode::Pof && pofs.is_none() {
             return Err(Error::new(
                 "--cull pof",
@@ -189,6 +191,7 @@ impl RenderSettings {
                 combine: self.combine,
                 caster: self.caster,
                 shade: self.shade,
+                prefetch: self.prefetch,
             },
             camera,
         })

@@ -39,6 +39,20 @@ impl PayloadReader {
         PayloadReader { file }
     }
 
+    /// Asks the kernel to start reading `len` bytes at `offset`; returns at once (a hint).
+    pub fn will_need(&self, offset: u64, len: usize) {
+        // SAFETY: a hint on a descriptor this reader owns; failure changes nothing.
+        unsafe {
+            use std::os::fd::AsRawFd;
+            libc::posix_fadvise(
+                self.file.as_raw_fd(),
+                offset as libc::off_t,
+                len as libc::off_t,
+                libc::POSIX_FADV_WILLNEED,
+            );
+        }
+    }
+
     /// Reads `buf.len()` bytes at `offset`; a short file is `UnexpectedEof`.
     pub fn read_at(&self, buf: &mut [u8], offset: u64) -> std::io::Result<()> {
         self.file.read_exact_at(buf, offset)
@@ -283,6 +297,16 @@ impl Store {
     /// Bytes of one decoded brick in the stored type (the same at every level).
     pub fn brick_bytes(&self) -> usize {
         self.header.grid().padded_voxels() * self.header.dtype.size()
+    }
+
+    /// Asks the kernel to start reading brick `id`'s payload (level 0) and returns at once
+    /// (`posix_fadvise(WILLNEED)`): a reader that hints a batch before reading it keeps many
+    /// reads in flight instead of one `pread` at a time (the file is advised `RANDOM`: no
+    /// readahead). A hint only; an unknown id or a refusal is ignored.
+    pub fn will_need(&self, id: u32) {
+        if let Some(e) = self.levels.first().and_then(|l| l.index.get(id as usize)) {
+            self.reader.will_need(e.offset, e.len as usize);
+        }
     }
 
     /// Decodes brick `id` of level 0 into `out` as little-endian voxels of the stored type,

@@ -5,7 +5,7 @@
 //! each pixel's decisions depend only on that pixel, so the result equals the sequential pass.
 
 use crate::error::Result;
-use crate::frame::FrameContext;
+use crate::frame::{FrameContext, PlacedBrick};
 use crate::pof::{BrickBound, Combine, PofCursor, PofStore};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
@@ -29,12 +29,7 @@ pub(crate) fn pof_cull(
         .bricks
         .par_iter()
         .map_init(PofCursor::default, |cur, b| {
-            let lo = DVec3::from_array(b.lo.map(|v| v as f64)) * *spacing;
-            let hi = DVec3::from_array(b.hi.map(|v| v as f64)) * *spacing;
-            let dir = ctx.camera.view_dir_at((lo + hi) * 0.5);
-            Ok(pofs
-                .bound(b.id, k, dir, combine, lo, hi, cur)?
-                .with_floor(ctx.table.min_sample_depth(b.range.0, b.range.1), ctx.delta))
+            brick_bound(ctx, pofs, k, combine, spacing, b, cur)
         })
         .collect::<Result<_>>()?;
     let sp = spacing.as_vec3();
@@ -97,4 +92,23 @@ pub(crate) fn pof_cull(
     Ok((0..ctx.bricks.len())
         .filter(|&bi| flags.iter().any(|f| f[bi]))
         .collect())
+}
+
+/// Brick `b`'s POF for this frame (its view direction, weights `k`), with the floor of its
+/// value range (`BrickBound::with_floor`): what it credits the pixels it covers.
+pub(crate) fn brick_bound(
+    ctx: &FrameContext,
+    pofs: &PofStore,
+    k: &[f64],
+    combine: Combine,
+    spacing: &DVec3,
+    b: &PlacedBrick,
+    cur: &mut PofCursor,
+) -> Result<BrickBound> {
+    let lo = DVec3::from_array(b.lo.map(|v| v as f64)) * *spacing;
+    let hi = DVec3::from_array(b.hi.map(|v| v as f64)) * *spacing;
+    let dir = ctx.camera.view_dir_at((lo + hi) * 0.5);
+    Ok(pofs
+        .bound(b.id, k, dir, combine, lo, hi, cur)?
+        .with_floor(ctx.table.min_sample_depth(b.range.0, b.range.1), ctx.delta))
 }

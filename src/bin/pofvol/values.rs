@@ -12,8 +12,10 @@ use pofvol_bricks::{Curve, Dtype, NonFinite};
 pub enum CullArg {
     /// Render every non-empty brick.
     None,
-    /// Cull with the precomputed POFs.
+    /// Cull with the precomputed POFs alone (the paper's culling).
     Pof,
+    /// The real image so far plus POF bounds where POFs exist (default).
+    Feedback,
     /// The sequential oracle: cull on the real composited image.
     Exact,
 }
@@ -23,6 +25,7 @@ impl From<CullArg> for CullMode {
         match c {
             CullArg::None => CullMode::None,
             CullArg::Pof => CullMode::Pof,
+            CullArg::Feedback => CullMode::Feedback,
             CullArg::Exact => CullMode::Exact,
         }
     }

@@ -39,9 +39,13 @@ pub struct RenderArgs {
     /// Sample distance in units of the smallest voxel spacing.
     #[arg(long, allow_negative_numbers = true)]
     pub step: Option<f64>,
-    /// none, pof (default when POFs exist) or exact (the sequential oracle).
+    /// feedback (default: the real image so far, plus POF bounds where POFs exist), pof
+    /// (POFs alone), exact (the sequential oracle) or none.
     #[arg(long, value_enum)]
     pub cull: Option<CullArg>,
+    /// Lookahead in bricks: the next batch read (and decided) while one is cast.
+    #[arg(long, default_value_t = pofvol::render::DEFAULT_PREFETCH)]
+    pub prefetch: usize,
     /// Opacity beyond which a pixel counts as opaque for culling.
     #[arg(long, default_value_t = 0.95, allow_negative_numbers = true)]
     pub threshold: f64,
@@ -102,6 +106,7 @@ impl RenderArgs {
             combine: self.pof_combine.into(),
             pof: self.pof.clone(),
             cache_mb: self.cache_mb,
+            prefetch: self.prefetch,
             threads: threads(self.threads)?,
             reference: self.reference,
             shade: self.shade,
