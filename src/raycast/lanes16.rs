@@ -1,20 +1,24 @@
-//! The SIMD caster's packet loop in 16 AVX-512 lanes, compiled where `avx512f` is enabled:
-//! a packet of 16 rays through one brick, one ray per lane, one sample of every ray per step
-//! (`lanes8.rs` has the same loop in 8 `wide` lanes, on every build). Each lane does the
-//! scalar caster's operations in the scalar caster's order, so images are the scalar
-//! caster's, bit for bit.
+//! The SIMD caster's lane primitives in 16 AVX-512 lanes, compiled where `avx512f` is
+//! enabled (`lanes8.rs` has them in 8 `wide` lanes): the per-block constants, `__mmask16`
+//! masks, masked arithmetic, and the masked gathers of corners, table entries and
+//! accumulators that the packet loop (`kernel.rs`, written once for both widths) is made of.
 #![cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
 
-use super::packet::{LaneRanges, PacketLoop};
-use crate::composite::{PixelAcc, TERMINATE_BELOW};
-use crate::sampler::{trilinear, Sampler, VoxelData, MACRO_SHIFT};
+use super::kernel::PacketLoop;
+use crate::composite::PixelAcc;
+use crate::sampler::{Sampler, VoxelData, MACRO_SHIFT};
 use crate::shading::Shading;
 use crate::simd::avx512::{bits, int, F};
 use crate::tf::FrameTable;
 use std::arch::x86_64::*;
 
+// SAFETY (every `unsafe` block below): this module is compiled only with AVX-512F enabled;
+// every gather and scatter index is clamped inside the block, the table or `acc` (or
+// masked off).
 impl PacketLoop for F {
     type Block<'a> = BlockLanes16<'a>;
+    type Mask = __mmask16;
+    type Cell = [__m512i; 3];
 
     #[inline(always)]
     fn block<'a>(
@@ -25,18 +29,114 @@ impl PacketLoop for F {
     ) -> BlockLanes16<'a> {
         BlockLanes16::new(block, bits, table, shading)
     }
-
     #[inline(always)]
-    fn cast_packet(
-        block: &BlockLanes16<'_>,
-        o: [F; 3],
-        s: [F; 3],
-        ranges: LaneRanges<F>,
-        accs: &[usize],
-        acc: &mut [PixelAcc],
-    ) -> (u64, usize) {
-        block.cast_packet(o, s, ranges, accs, acc)
+    fn shading<'b>(block: &'b BlockLanes16<'_>) -> Option<&'b Shading> {
+        block.shading
     }
+    #[inline(always)]
+    fn lanes(n: usize) -> __mmask16 {
+        debug_assert!(n <= 16);
+        ((1u32 << n) - 1) as __mmask16
+    }
+    #[inline(always)]
+    fn lt(a: F, b: F) -> __mmask16 {
+        unsafe { _mm512_cmp_ps_mask::<_CMP_LT_OQ>(a.0, b.0) }
+    }
+    #[inline(always)]
+    fn any(m: __mmask16) -> bool {
+        m != 0
+    }
+    #[inline(always)]
+    fn count(m: __mmask16) -> usize {
+        m.count_ones() as usize
+    }
+    #[inline(always)]
+    fn select(m: __mmask16, t: F, f: F) -> F {
+        F(unsafe { _mm512_mask_blend_ps(m, f.0, t.0) })
+    }
+    #[inline(always)]
+    fn add_where(a: F, m: __mmask16, b: F) -> F {
+        F(unsafe { _mm512_mask_add_ps(a.0, m, a.0, b.0) })
+    }
+    #[inline(always)]
+    fn mul_where(a: F, m: __mmask16, b: F) -> F {
+        F(unsafe { _mm512_mask_mul_ps(a.0, m, a.0, b.0) })
+    }
+    #[inline(always)]
+    fn neg(v: F) -> F {
+        F(unsafe { bits(_mm512_xor_si512(int(v), _mm512_set1_epi32(i32::MIN))) })
+    }
+    #[inline(always)]
+    fn sqrt(v: F) -> F {
+        F(unsafe { _mm512_sqrt_ps(v.0) })
+    }
+    #[inline(always)]
+    fn abs(v: F) -> F {
+        F(unsafe { _mm512_abs_ps(v.0) })
+    }
+    #[inline(always)]
+    fn reduce_add(v: F) -> f32 {
+        unsafe { _mm512_reduce_add_ps(v.0) }
+    }
+    #[inline(always)]
+    fn load_acc(accs: &[usize], acc: &[PixelAcc]) -> [F; 4] {
+        debug_assert!(accs.iter().all(|&a| a < acc.len()));
+        let base = acc.as_ptr() as *const f32;
+        unsafe {
+            let (at, lanes) = acc_index(accs);
+            [0, 1, 2, 3].map(|ch| {
+                F(_mm512_mask_i32gather_ps::<4>(
+                    _mm512_set1_ps(1.0),
+                    lanes,
+                    _mm512_add_epi32(at, _mm512_set1_epi32(ch)),
+                    base,
+                ))
+            })
+        }
+    }
+    #[inline(always)]
+    fn store_acc(v: [F; 4], accs: &[usize], acc: &mut [PixelAcc]) {
+        debug_assert!(accs.iter().all(|&a| a < acc.len()));
+        let base = acc.as_mut_ptr() as *mut f32;
+        unsafe {
+            let (at, lanes) = acc_index(accs);
+            for (ch, v) in v.into_iter().enumerate() {
+                let idx = _mm512_add_epi32(at, _mm512_set1_epi32(ch as i32));
+                _mm512_mask_i32scatter_ps::<4>(base, lanes, idx, v.0);
+            }
+        }
+    }
+    #[inline(always)]
+    fn locate(block: &BlockLanes16<'_>, p: &[F; 3]) -> ([F; 3], [__m512i; 3]) {
+        let (fr, ia) = unsafe { block.locate(&p.map(|v| v.0)) };
+        (fr.map(F), ia)
+    }
+    #[inline(always)]
+    fn occupied(block: &BlockLanes16<'_>, cell: &[__m512i; 3]) -> __mmask16 {
+        unsafe { block.occupied(cell) }
+    }
+    #[inline(always)]
+    fn corners(block: &BlockLanes16<'_>, cell: &[__m512i; 3], occupied: __mmask16) -> [F; 8] {
+        unsafe { block.corners(cell, occupied) }
+    }
+    #[inline(always)]
+    fn entries(block: &BlockLanes16<'_>, value: F, occupied: __mmask16) -> [F; 4] {
+        unsafe { block.entries(value, occupied) }.map(F)
+    }
+}
+
+/// Each lane's float offset of its accumulator in `acc` (as f32s), and the mask of the first
+/// `accs.len()` lanes.
+#[inline(always)]
+unsafe fn acc_index(accs: &[usize]) -> (__m512i, __mmask16) {
+    let mut at = [0i32; 16];
+    for (l, &a) in accs.iter().enumerate() {
+        at[l] = (a * 4) as i32;
+    }
+    (
+        _mm512_loadu_si512(at.as_ptr() as *const _),
+        ((1u32 << accs.len()) - 1) as __mmask16,
+    )
 }
 
 /// What every ray through one block needs, splat once per block.
@@ -57,7 +157,7 @@ pub(crate) struct BlockLanes16<'a> {
 
 impl<'a> BlockLanes16<'a> {
     /// The constants for `block`; `bits` is its macro-cell mask, where it fits in 64 bits.
-    pub(crate) fn new(
+    fn new(
         block: &'a Sampler<'a>,
         bits: Option<u64>,
         table: &'a FrameTable,
@@ -197,18 +297,12 @@ impl<'a> BlockLanes16<'a> {
         }
     }
 
-    /// The table entries (transmittance, r, g, b) of the samples with corners `c` and
-    /// fractions `fr` in lanes `occupied` (1 in the others), and the gradient.
+    /// The table entries (transmittance, r, g, b) nearest `value` in lanes `occupied` (1 in
+    /// the others).
     #[inline(always)]
-    unsafe fn entries(
-        &self,
-        c: &[F; 8],
-        fr: &[__m512; 3],
-        occupied: __mmask16,
-    ) -> ([__m512; 4], [F; 3]) {
+    unsafe fn entries(&self, value: F, occupied: __mmask16) -> [__m512; 4] {
         let zero = _mm512_setzero_ps();
         let one = _mm512_set1_ps(1.0);
-        let (value, grad) = trilinear(c, fr.map(F));
         // Nearest table entry, as FrameTable::index; clamped to [0, len − 1] first.
         let [tlo, tscale, tmax] = self.table_axis;
         let u = _mm512_min_ps(
@@ -236,173 +330,11 @@ impl<'a> BlockLanes16<'a> {
         let even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
         let odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
         let (tr, gb) = ([pair(0, 0), pair(1, 0)], [pair(0, 1), pair(1, 1)]);
-        let e = [
+        [
             _mm512_permutex2var_ps(tr[0], even, tr[1]),
             _mm512_permutex2var_ps(tr[0], odd, tr[1]),
             _mm512_permutex2var_ps(gb[0], even, gb[1]),
             _mm512_permutex2var_ps(gb[0], odd, gb[1]),
-        ];
-        (e, grad)
+        ]
     }
-
-    /// Composites a packet of rays through this block, one ray per lane, one sample per
-    /// step: lane l takes its `ranges` of the ray `o + n·s` into `acc[accs[l]]`, for the
-    /// first `accs.len()` lanes. Each lane does the scalar caster's operations in its
-    /// order, so the result is the scalar caster's, bit for bit. Returns the samples taken
-    /// (as the scalar caster counts them) and the pixels that stopped.
-    #[inline(always)]
-    pub(crate) fn cast_packet(
-        &self,
-        o: [F; 3],
-        s: [F; 3],
-        ranges: LaneRanges<F>,
-        accs: &[usize],
-        acc: &mut [PixelAcc],
-    ) -> (u64, usize) {
-        // SAFETY: this module is compiled only with AVX-512F enabled; every gather index is
-        // clamped inside the block or the table (or masked off), and every accumulator
-        // index is in `acc`.
-        unsafe { self.cast_packet_unchecked(o, s, ranges, accs, acc) }
-    }
-
-    #[inline(always)]
-    unsafe fn cast_packet_unchecked(
-        &self,
-        o: [F; 3],
-        s: [F; 3],
-        ranges: LaneRanges<F>,
-        accs: &[usize],
-        acc: &mut [PixelAcc],
-    ) -> (u64, usize) {
-        let LaneRanges {
-            owned,
-            cast: (from, to),
-        } = ranges;
-        let one = _mm512_set1_ps(1.0);
-        let stop = _mm512_set1_ps(TERMINATE_BELOW);
-        let lanes = ((1u32 << accs.len()) - 1) as __mmask16;
-        let mut at = [0i32; 16];
-        for (l, &a) in accs.iter().enumerate() {
-            at[l] = (a * 4) as i32;
-        }
-        debug_assert!(accs.iter().all(|&a| a < acc.len()));
-        let at = _mm512_loadu_si512(at.as_ptr() as *const _);
-        let base = acc.as_mut_ptr() as *mut f32;
-        let channel = |ch: i32| _mm512_add_epi32(at, _mm512_set1_epi32(ch));
-        let load = |ch: i32| _mm512_mask_i32gather_ps::<4>(one, lanes, channel(ch), base);
-        let mut rgb = [load(0), load(1), load(2)];
-        let mut t = load(3);
-        let light = self.shading.map(|sh| {
-            // VoxelRay::light in lanes.
-            let w = [0, 1, 2].map(|a| {
-                // −s by its sign bit, as scalar negation (0 − s would turn −0 into +0).
-                let neg = _mm512_xor_si512(int(s[a]), _mm512_set1_epi32(i32::MIN));
-                _mm512_mul_ps(bits(neg), _mm512_set1_ps(sh.spacing[a]))
-            });
-            let len = _mm512_max_ps(
-                _mm512_sqrt_ps(_mm512_add_ps(
-                    _mm512_add_ps(_mm512_mul_ps(w[0], w[0]), _mm512_mul_ps(w[1], w[1])),
-                    _mm512_mul_ps(w[2], w[2]),
-                )),
-                _mm512_set1_ps(f32::MIN_POSITIVE),
-            );
-            w.map(|v| _mm512_div_ps(v, len))
-        });
-        let (from, to) = (from.0, to.0);
-        // The next step's reads depend only on the sample numbers, not on the compositing
-        // (which waits on the gathers): so steps overlap. A lane that has stopped still
-        // reads until its range ends, but composites nothing and counts nothing.
-        let mut nf = from;
-        let mut taken = _mm512_setzero_ps();
-        let mut inrange = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(nf, to) & lanes;
-        let mut going = inrange & !_mm512_cmp_ps_mask::<_CMP_LT_OQ>(t, stop);
-        // Software-pipelined: each step reads the next step's corners before it
-        // composites its own, so the reads are in flight while the compositing waits.
-        let front = |nf: __m512, inrange: __mmask16| {
-            // o + n·s, separately rounded, as VoxelRay::at.
-            let p = [0, 1, 2].map(|a| _mm512_add_ps(o[a].0, _mm512_mul_ps(nf, s[a].0)));
-            let (fr, ia) = self.locate(&p);
-            let occupied = self.occupied(&ia) & inrange;
-            let c = if occupied != 0 {
-                self.corners(&ia, occupied)
-            } else {
-                [F(_mm512_setzero_ps()); 8]
-            };
-            (fr, occupied, c)
-        };
-        let (mut fr, mut occupied, mut c) = front(nf, inrange);
-        while going != 0 {
-            let next_nf = _mm512_add_ps(nf, one);
-            let next_inrange = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(next_nf, to) & lanes;
-            let next = front(next_nf, next_inrange);
-            if occupied != 0 {
-                let (e, grad) = self.entries(&c, &fr, occupied);
-                let colour = match (self.shading, light) {
-                    (Some(sh), Some(light)) => {
-                        let (f, sp) = shade(sh, grad.map(|g| g.0), light);
-                        let hl = _mm512_mul_ps(_mm512_sub_ps(one, e[0]), sp);
-                        [1, 2, 3].map(|ch| _mm512_add_ps(_mm512_mul_ps(e[ch], f), hl))
-                    }
-                    _ => [e[1], e[2], e[3]],
-                };
-                let take = occupied & going;
-                for ch in 0..3 {
-                    let add = _mm512_mul_ps(t, colour[ch]);
-                    rgb[ch] = _mm512_mask_add_ps(rgb[ch], take, rgb[ch], add);
-                }
-                t = _mm512_mask_mul_ps(t, take, t, e[0]);
-            }
-            taken = _mm512_mask_add_ps(taken, going, taken, one);
-            nf = next_nf;
-            inrange = next_inrange;
-            (fr, occupied, c) = next;
-            going = inrange & !_mm512_cmp_ps_mask::<_CMP_LT_OQ>(t, stop);
-        }
-        for (ch, v) in rgb.into_iter().chain([t]).enumerate() {
-            _mm512_mask_i32scatter_ps::<4>(base, lanes, channel(ch as i32), v);
-        }
-        // Owned samples outside [from, to) count as taken: those before always, those after
-        // if the ray is still going (as the scalar caster, which steps through them).
-        let (n_lo, n_hi) = (owned.0 .0, owned.1 .0);
-        let owns = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(n_lo, n_hi) & lanes;
-        let stopped = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(t, stop) & lanes;
-        let before = _mm512_maskz_sub_ps(owns, from, n_lo);
-        let after = _mm512_maskz_sub_ps(owns & !stopped, n_hi, to);
-        // Sample numbers are exact integers in f32 (below 2^24), and so are their sums.
-        let count = _mm512_add_ps(taken, _mm512_add_ps(before, after));
-        (
-            _mm512_mask_reduce_add_ps(lanes, count) as u64,
-            stopped.count_ones() as usize,
-        )
-    }
-}
-
-/// `Shading::light` in 16 lanes: (colour factor, specular term).
-#[inline(always)]
-unsafe fn shade(sh: &Shading, g: [__m512; 3], l: [__m512; 3]) -> (__m512, __m512) {
-    let n = [0, 1, 2].map(|a| _mm512_mul_ps(g[a], _mm512_set1_ps(sh.inv_spacing[a])));
-    let dot = |a: [__m512; 3], b: [__m512; 3]| {
-        _mm512_add_ps(
-            _mm512_add_ps(_mm512_mul_ps(a[0], b[0]), _mm512_mul_ps(a[1], b[1])),
-            _mm512_mul_ps(a[2], b[2]),
-        )
-    };
-    let len = _mm512_sqrt_ps(dot(n, n));
-    let tiny = _mm512_set1_ps(1e-12);
-    let flat = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(len, tiny);
-    let ndl = _mm512_min_ps(
-        _mm512_abs_ps(_mm512_div_ps(dot(n, l), _mm512_max_ps(len, tiny))),
-        _mm512_set1_ps(1.0),
-    );
-    let mut p = _mm512_set1_ps(1.0);
-    for _ in 0..sh.power {
-        p = _mm512_mul_ps(p, ndl);
-    }
-    let lit = _mm512_add_ps(
-        _mm512_set1_ps(sh.ambient),
-        _mm512_mul_ps(_mm512_set1_ps(sh.diffuse), ndl),
-    );
-    let factor = _mm512_mask_blend_ps(flat, lit, _mm512_set1_ps(sh.ambient + sh.diffuse));
-    let spec = _mm512_maskz_mov_ps(!flat, _mm512_mul_ps(_mm512_set1_ps(sh.specular), p));
-    (factor, spec)
 }

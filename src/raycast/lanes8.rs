@@ -1,12 +1,11 @@
-//! The SIMD caster's packet loop in 8 `wide::f32x8` lanes, compiled on every build
-//! (`lanes16.rs` has the same loop in 16 AVX-512 lanes): a packet of 8 rays through one
-//! brick, one ray per lane, one sample of every ray per step. Each lane does the scalar
-//! caster's operations in the scalar caster's order, so images are the scalar caster's, bit
-//! for bit.
+//! The SIMD caster's lane primitives in 8 `wide::f32x8` lanes, compiled on every build
+//! (`lanes16.rs` has them in 16 AVX-512 lanes): the per-block constants, masks as vectors,
+//! and the gathers of corners, table entries and accumulators that the packet loop
+//! (`kernel.rs`, written once for both widths) is made of.
 
-use super::packet::{LaneRanges, PacketLoop};
-use crate::composite::{PixelAcc, TERMINATE_BELOW};
-use crate::sampler::{trilinear, Sampler, VoxelData, MACRO_SHIFT};
+use super::kernel::PacketLoop;
+use crate::composite::PixelAcc;
+use crate::sampler::{Sampler, VoxelData, MACRO_SHIFT};
 use crate::shading::Shading;
 use crate::simd::wide8::{gather, gather_entries, gather_i32, gather_pair_u16, LANES};
 use crate::simd::Lanes;
@@ -15,6 +14,8 @@ use wide::{f32x8, i32x8, CmpEq, CmpLt};
 
 impl PacketLoop for f32x8 {
     type Block<'a> = BlockLanes8<'a>;
+    type Mask = f32x8;
+    type Cell = [i32x8; 3];
 
     #[inline(always)]
     fn block<'a>(
@@ -25,17 +26,92 @@ impl PacketLoop for f32x8 {
     ) -> BlockLanes8<'a> {
         BlockLanes8::new(block, bits, table, shading)
     }
-
     #[inline(always)]
-    fn cast_packet(
-        block: &BlockLanes8<'_>,
-        o: [f32x8; 3],
-        s: [f32x8; 3],
-        ranges: LaneRanges<f32x8>,
-        accs: &[usize],
-        acc: &mut [PixelAcc],
-    ) -> (u64, usize) {
-        block.cast_packet(o, s, ranges, accs, acc)
+    fn shading<'b>(block: &'b BlockLanes8<'_>) -> Option<&'b Shading> {
+        block.shading
+    }
+    #[inline(always)]
+    fn lanes(n: usize) -> f32x8 {
+        <f32x8 as Lanes>::first(n)
+    }
+    #[inline(always)]
+    fn lt(a: f32x8, b: f32x8) -> f32x8 {
+        a.cmp_lt(b)
+    }
+    #[inline(always)]
+    fn any(m: f32x8) -> bool {
+        m.any()
+    }
+    #[inline(always)]
+    fn count(m: f32x8) -> usize {
+        m.move_mask().count_ones() as usize
+    }
+    #[inline(always)]
+    fn select(m: f32x8, t: f32x8, f: f32x8) -> f32x8 {
+        m.blend(t, f)
+    }
+    #[inline(always)]
+    fn add_where(a: f32x8, m: f32x8, b: f32x8) -> f32x8 {
+        m.blend(a + b, a)
+    }
+    #[inline(always)]
+    fn mul_where(a: f32x8, m: f32x8, b: f32x8) -> f32x8 {
+        m.blend(a * b, a)
+    }
+    #[inline(always)]
+    fn neg(v: f32x8) -> f32x8 {
+        v ^ f32x8::splat(-0.0)
+    }
+    #[inline(always)]
+    fn sqrt(v: f32x8) -> f32x8 {
+        v.sqrt()
+    }
+    #[inline(always)]
+    fn abs(v: f32x8) -> f32x8 {
+        v.abs()
+    }
+    #[inline(always)]
+    fn reduce_add(v: f32x8) -> f32 {
+        v.reduce_add()
+    }
+    #[inline(always)]
+    fn load_acc(accs: &[usize], acc: &[PixelAcc]) -> [f32x8; 4] {
+        let mut state = [[1f32; LANES]; 4];
+        for (l, &a) in accs.iter().enumerate() {
+            let p = acc[a];
+            for ch in 0..3 {
+                state[ch][l] = p.rgb[ch];
+            }
+            state[3][l] = p.t;
+        }
+        state.map(f32x8::from)
+    }
+    #[inline(always)]
+    fn store_acc(v: [f32x8; 4], accs: &[usize], acc: &mut [PixelAcc]) {
+        let v = v.map(|v| v.to_array());
+        for (l, &a) in accs.iter().enumerate() {
+            acc[a] = PixelAcc {
+                rgb: [v[0][l], v[1][l], v[2][l]],
+                t: v[3][l],
+            };
+        }
+    }
+    #[inline(always)]
+    fn locate(block: &BlockLanes8<'_>, p: &[f32x8; 3]) -> ([f32x8; 3], [i32x8; 3]) {
+        block.locate(p)
+    }
+    #[inline(always)]
+    fn occupied(block: &BlockLanes8<'_>, cell: &[i32x8; 3]) -> f32x8 {
+        block.occupied(cell)
+    }
+    #[inline(always)]
+    fn corners(block: &BlockLanes8<'_>, cell: &[i32x8; 3], _occupied: f32x8) -> [f32x8; 8] {
+        // Unmasked: `wide` gathers every lane (each index is in the block).
+        block.corners(cell)
+    }
+    #[inline(always)]
+    fn entries(block: &BlockLanes8<'_>, value: f32x8, _occupied: f32x8) -> [f32x8; 4] {
+        block.entries(value)
     }
 }
 
@@ -57,7 +133,7 @@ pub(crate) struct BlockLanes8<'a> {
 
 impl<'a> BlockLanes8<'a> {
     /// The constants for `block`; `bits` is its macro-cell mask, where it fits in 64 bits.
-    pub(crate) fn new(
+    fn new(
         block: &'a Sampler<'a>,
         bits: Option<u64>,
         table: &'a FrameTable,
@@ -157,140 +233,12 @@ impl<'a> BlockLanes8<'a> {
         }
     }
 
-    /// The table entries (transmittance, r, g, b) of the samples with corners `c` and
-    /// fractions `fr`, and the gradient.
+    /// The table entries (transmittance, r, g, b) nearest `value`.
     #[inline(always)]
-    fn entries(&self, c: &[f32x8; 8], fr: &[f32x8; 3]) -> ([f32x8; 4], [f32x8; 3]) {
-        // The same trilinear as the scalar caster, in lanes (the gradient is dropped by
-        // the compiler when not shading).
-        let (value, grad) = trilinear(c, *fr);
+    fn entries(&self, value: f32x8) -> [f32x8; 4] {
         // Nearest table entry, as FrameTable::index; clamped to [0, len − 1] first.
         let [tlo, tscale, tmax] = self.table_axis;
         let u = ((value - tlo) * tscale).max(f32x8::ZERO).min(tmax) + f32x8::splat(0.5);
-        let ei = u.trunc_int();
-        (gather_entries(&self.table.entries, ei), grad)
+        gather_entries(&self.table.entries, u.trunc_int())
     }
-
-    /// Composites a packet of rays through this block, one ray per lane, one sample per
-    /// step: lane l takes its `ranges` of the ray `o + n·s` into `acc[accs[l]]`, for the
-    /// first `accs.len()` lanes. Returns the samples taken (as the scalar caster counts
-    /// them) and the pixels that stopped.
-    #[inline(always)]
-    pub(crate) fn cast_packet(
-        &self,
-        o: [f32x8; 3],
-        s: [f32x8; 3],
-        ranges: LaneRanges<f32x8>,
-        accs: &[usize],
-        acc: &mut [PixelAcc],
-    ) -> (u64, usize) {
-        let LaneRanges {
-            owned,
-            cast: (from, to),
-        } = ranges;
-        let one = f32x8::ONE;
-        let stop = f32x8::splat(TERMINATE_BELOW);
-        let lanes = <f32x8 as Lanes>::first(accs.len());
-        let mut state = [[0f32; LANES]; 4];
-        for (l, &a) in accs.iter().enumerate() {
-            let p = acc[a];
-            for ch in 0..3 {
-                state[ch][l] = p.rgb[ch];
-            }
-            state[3][l] = p.t;
-        }
-        let mut rgb = [0, 1, 2].map(|ch| f32x8::from(state[ch]));
-        let mut t = f32x8::from(state[3]);
-        // VoxelRay::light in lanes.
-        let light = self.shading.map(|sh| {
-            let w = [0, 1, 2].map(|a| -s[a] * f32x8::splat(sh.spacing[a]));
-            let len = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-                .sqrt()
-                .max(f32x8::splat(f32::MIN_POSITIVE));
-            w.map(|v| v / len)
-        });
-        let mut nf = from;
-        let mut taken = f32x8::ZERO;
-        let mut inrange = nf.cmp_lt(to) & lanes;
-        let mut going = inrange & !t.cmp_lt(stop);
-        // Software-pipelined: each step reads the next step's corners before it
-        // composites its own, so the reads are in flight while the compositing waits.
-        let front = |nf: f32x8, inrange: f32x8| {
-            // o + n·s, separately rounded, as VoxelRay::at.
-            let p = [0, 1, 2].map(|a| o[a] + nf * s[a]);
-            let (fr, ia) = self.locate(&p);
-            let occupied = self.occupied(&ia) & inrange;
-            let c = if occupied.any() {
-                self.corners(&ia)
-            } else {
-                [f32x8::ZERO; 8]
-            };
-            (fr, occupied, c)
-        };
-        let (mut fr, mut occupied, mut c) = front(nf, inrange);
-        while going.any() {
-            let next_nf = nf + one;
-            let next_inrange = next_nf.cmp_lt(to) & lanes;
-            let next = front(next_nf, next_inrange);
-            if occupied.any() {
-                let (e, grad) = self.entries(&c, &fr);
-                let colour = match (self.shading, light) {
-                    (Some(sh), Some(light)) => {
-                        let (f, sp) = shade_lanes(sh, grad, light);
-                        let hl = (one - e[0]) * sp;
-                        [e[1] * f + hl, e[2] * f + hl, e[3] * f + hl]
-                    }
-                    _ => [e[1], e[2], e[3]],
-                };
-                let take = occupied & going;
-                for ch in 0..3 {
-                    rgb[ch] = take.blend(rgb[ch] + t * colour[ch], rgb[ch]);
-                }
-                t = take.blend(t * e[0], t);
-            }
-            taken = going.blend(taken + one, taken);
-            nf = next_nf;
-            inrange = next_inrange;
-            (fr, occupied, c) = next;
-            going = inrange & !t.cmp_lt(stop);
-        }
-        // Owned samples outside [from, to) count as taken: those before always, those after
-        // if the ray is still going (as the scalar caster, which steps through them).
-        let (n_lo, n_hi) = owned;
-        let owns = n_lo.cmp_lt(n_hi) & lanes;
-        let stopped = t.cmp_lt(stop) & lanes;
-        let before = owns.blend(from - n_lo, f32x8::ZERO);
-        let after = (owns & !stopped).blend(n_hi - to, f32x8::ZERO);
-        let stopped = stopped.move_mask().count_ones() as usize;
-        let (rgb, t) = (rgb.map(|v| v.to_array()), t.to_array());
-        for (l, &a) in accs.iter().enumerate() {
-            acc[a] = PixelAcc {
-                rgb: [rgb[0][l], rgb[1][l], rgb[2][l]],
-                t: t[l],
-            };
-        }
-        // Sample numbers are exact integers in f32 (below 2^24), and so are their sums.
-        ((taken + before + after).reduce_add() as u64, stopped)
-    }
-}
-
-/// `Shading::light` in lanes: (colour factor, specular term).
-#[inline(always)]
-fn shade_lanes(sh: &Shading, g: [f32x8; 3], l: [f32x8; 3]) -> (f32x8, f32x8) {
-    let n = [0, 1, 2].map(|a| g[a] * f32x8::splat(sh.inv_spacing[a]));
-    let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-    let flat = len.cmp_lt(f32x8::splat(1e-12));
-    let ndl = ((n[0] * l[0] + n[1] * l[1] + n[2] * l[2]) / len.max(f32x8::splat(1e-12)))
-        .abs()
-        .min(f32x8::ONE);
-    let mut p = f32x8::ONE;
-    for _ in 0..sh.power {
-        p *= ndl;
-    }
-    let factor = flat.blend(
-        f32x8::splat(sh.ambient + sh.diffuse),
-        f32x8::splat(sh.ambient) + f32x8::splat(sh.diffuse) * ndl,
-    );
-    let spec = flat.blend(f32x8::ZERO, f32x8::splat(sh.specular) * p);
-    (factor, spec)
 }

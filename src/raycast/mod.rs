@@ -1,8 +1,10 @@
 //! The casters: scalar ([`scalar`], one ray at a time, the conformance reference), explicit
-//! SIMD ([`packet`]: packets of rays through one brick, one ray per lane, in 8 lanes
-//! (`lanes8.rs`) or 16 (`lanes16.rs`, AVX-512 builds)), and the f64 reference
+//! SIMD ([`packet`]: packets of rays through one brick, one ray per lane; one packet loop,
+//! `kernel.rs`, over the lane primitives of 8 lanes (`lanes8.rs`) or 16 (`lanes16.rs`,
+//! AVX-512 builds)), and the f64 reference
 //! ([`reference`](mod@reference)). The SIMD casters' images are the scalar caster's, bit for bit.
 
+mod kernel;
 mod lanes16;
 mod lanes8;
 pub mod packet;

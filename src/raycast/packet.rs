@@ -1,7 +1,8 @@
 //! The explicit-SIMD caster: packets of rays through one brick at a time, one ray per lane,
 //! one sample of every ray per step, at either width: 8 `wide::f32x8` lanes (`lanes8.rs`,
 //! every build) or 16 AVX-512 lanes (`lanes16.rs`, builds with `avx512f`). The set-up here
-//! is written once over [`Lanes`]; each width's packet loop implements `PacketLoop`.
+//! is written once over [`Lanes`], and so is the packet loop (`kernel.rs`, over each
+//! width's `PacketLoop` primitives).
 //!
 //! - A packet is the next pixels still going in a strip 4 columns wide (4 × 4 pixels with
 //!   16 lanes, 4 × 2 with 8 where none have stopped): neighbouring rays enter and leave a
@@ -24,39 +25,12 @@
 //! same compositing and the same stop. Images are the scalar caster's, bit for bit; the
 //! conformance test in `tests/render.rs` checks that on real data.
 
+use super::kernel::{self, LaneRanges, PacketLoop};
 use crate::camera::PixelRect;
 use crate::composite::PixelAcc;
 use crate::frame::FrameContext;
 use crate::sampler::Sampler;
-use crate::shading::Shading;
 use crate::simd::{Lanes, MAX_LANES};
-use crate::tf::FrameTable;
-
-/// One width's packet loop: the per-block constants, splat once per block, and the loop
-/// that composites a packet through the block (`lanes8.rs`, `lanes16.rs`).
-pub(crate) trait PacketLoop: Lanes {
-    /// What every ray through one block needs, in this width's registers.
-    type Block<'a>;
-    /// The constants for `block`; `bits` is its macro-cell mask, where it fits in 64 bits.
-    fn block<'a>(
-        block: &'a Sampler<'a>,
-        bits: Option<u64>,
-        table: &'a FrameTable,
-        shading: Option<&'a Shading>,
-    ) -> Self::Block<'a>;
-    /// Composites a packet of rays through the block, one ray per lane, one sample per
-    /// step: lane l takes its `ranges` of the ray `o + n·s` into `acc[accs[l]]`, for the
-    /// first `accs.len()` lanes. Returns the samples taken (as the scalar caster counts
-    /// them) and the pixels that stopped.
-    fn cast_packet(
-        block: &Self::Block<'_>,
-        o: [Self; 3],
-        s: [Self; 3],
-        ranges: LaneRanges<Self>,
-        accs: &[usize],
-        acc: &mut [PixelAcc],
-    ) -> (u64, usize);
-}
 
 /// What the caster derives from a block's macro-cell mask, once per block and frame (not
 /// per tile rectangle it covers).
@@ -186,16 +160,7 @@ fn cast_packet<L: PacketLoop>(
         owned: (n_lo, n_hi),
         cast: (from, to),
     };
-    L::cast_packet(lanes, o, st, ranges, packet.accs, acc)
-}
-
-/// Each lane's samples through one block: those it owns, [owned.0, owned.1), and of
-/// those the ones it steps through, [cast.0, cast.1) (the rest lie outside the block's
-/// occupied cells, and are counted as taken without being stepped).
-#[derive(Clone, Copy)]
-pub(crate) struct LaneRanges<L> {
-    pub(crate) owned: (L, L),
-    pub(crate) cast: (L, L),
+    kernel::cast_packet::<L>(lanes, o, st, ranges, packet.accs, acc)
 }
 
 /// Each lane's owned samples [n_lo, n_hi) of `block`, exactly (empty where `want` is

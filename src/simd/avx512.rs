@@ -3,7 +3,7 @@
 
 use super::Lanes;
 use std::arch::x86_64::*;
-use std::ops::{Add, BitAnd, BitOr, Mul, Not, Sub};
+use std::ops::{Add, BitAnd, BitOr, Div, Mul, Not, Sub};
 
 /// 16 floats, with the arithmetic `trilinear` needs (each operation separately rounded)
 /// and the lane operations of the packet set-up ([`Lanes`]).
@@ -34,6 +34,15 @@ impl Mul for F {
     fn mul(self, o: F) -> F {
         // SAFETY: as above.
         F(unsafe { _mm512_mul_ps(self.0, o.0) })
+    }
+}
+
+impl Div for F {
+    type Output = F;
+    #[inline(always)]
+    fn div(self, o: F) -> F {
+        // SAFETY: as above.
+        F(unsafe { _mm512_div_ps(self.0, o.0) })
     }
 }
 

@@ -1,0 +1,202 @@
+//! The SIMD caster's packet loop, written once for every width (Open VKL style: one kernel
+//! source, each width supplying its lane primitives): a packet of rays through one brick,
+//! one ray per lane, one sample of every ray per step. A width ([`PacketLoop`]) supplies its
+//! registers' masks, its masked arithmetic and its gathers (`lanes8.rs`: 8 `wide` lanes on
+//! every build; `lanes16.rs`: 16 AVX-512 lanes with masked gathers). Each lane does the
+//! scalar caster's operations in the scalar caster's order, so images are the scalar
+//! caster's, bit for bit.
+
+use crate::composite::{PixelAcc, TERMINATE_BELOW};
+use crate::sampler::{trilinear, Sampler};
+use crate::shading::Shading;
+use crate::simd::Lanes;
+use crate::tf::FrameTable;
+use std::ops::{BitAnd, Div, Not};
+
+/// Each lane's samples through one block: those it owns, [owned.0, owned.1), and of
+/// those the ones it steps through, [cast.0, cast.1) (the rest lie outside the block's
+/// occupied cells, and are counted as taken without being stepped).
+#[derive(Clone, Copy)]
+pub(crate) struct LaneRanges<L> {
+    pub(crate) owned: (L, L),
+    pub(crate) cast: (L, L),
+}
+
+/// One width's lane primitives for [`cast_packet`]: the per-block constants (splat once per
+/// block), masks in the width's own form (a vector for `wide`, a `__mmask16` for AVX-512),
+/// masked arithmetic, and the gathers of corners, table entries and accumulators. Every
+/// arithmetic primitive is one separately rounded IEEE operation per lane (no FMA), as the
+/// scalar caster's.
+pub(crate) trait PacketLoop: Lanes + Div<Output = Self> {
+    /// What every ray through one block needs, in this width's registers.
+    type Block<'a>;
+    /// A lane mask.
+    type Mask: Copy + BitAnd<Output = Self::Mask> + Not<Output = Self::Mask>;
+    /// Each lane's voxel cell (integer lanes).
+    type Cell: Copy;
+
+    /// The constants for `block`; `bits` is its macro-cell mask, where it fits in 64 bits.
+    fn block<'a>(
+        block: &'a Sampler<'a>,
+        bits: Option<u64>,
+        table: &'a FrameTable,
+        shading: Option<&'a Shading>,
+    ) -> Self::Block<'a>;
+    /// The block's shading, if the frame shades.
+    fn shading<'b>(block: &'b Self::Block<'_>) -> Option<&'b Shading>;
+
+    /// The mask of the first `n` lanes.
+    fn lanes(n: usize) -> Self::Mask;
+    /// The mask of lanes where `a < b` (ordered).
+    fn lt(a: Self, b: Self) -> Self::Mask;
+    /// Whether any lane of `m` is set.
+    fn any(m: Self::Mask) -> bool;
+    /// How many lanes of `m` are set.
+    fn count(m: Self::Mask) -> usize;
+    /// `t` in the lanes of `m`, `f` in the others.
+    fn select(m: Self::Mask, t: Self, f: Self) -> Self;
+    /// `a + b` in the lanes of `m`, `a` in the others.
+    fn add_where(a: Self, m: Self::Mask, b: Self) -> Self;
+    /// `a · b` in the lanes of `m`, `a` in the others.
+    fn mul_where(a: Self, m: Self::Mask, b: Self) -> Self;
+    /// `−v` by its sign bit, as scalar negation (0 − v would turn −0 into +0).
+    fn neg(v: Self) -> Self;
+    /// Lane-wise square root (correctly rounded).
+    fn sqrt(v: Self) -> Self;
+    /// Lane-wise absolute value.
+    fn abs(v: Self) -> Self;
+    /// The sum of the lanes (exact here: callers sum integers below 2^24).
+    fn reduce_add(v: Self) -> f32;
+
+    /// `acc[accs[l]]` as (r, g, b, t) in lane l, for the first `accs.len()` lanes (1 in
+    /// the others).
+    fn load_acc(accs: &[usize], acc: &[PixelAcc]) -> [Self; 4];
+    /// Writes lane l of (r, g, b, t) to `acc[accs[l]]`, for the first `accs.len()` lanes.
+    fn store_acc(v: [Self; 4], accs: &[usize], acc: &mut [PixelAcc]);
+
+    /// Each lane's voxel cell of the point `p` (clamped so every corner is in the block)
+    /// and its fractions.
+    fn locate(block: &Self::Block<'_>, p: &[Self; 3]) -> ([Self; 3], Self::Cell);
+    /// The lanes whose macro cell this frame's table can see.
+    fn occupied(block: &Self::Block<'_>, cell: &Self::Cell) -> Self::Mask;
+    /// The 8 corners of every lane's cell, read at least in the lanes of `occupied`.
+    fn corners(block: &Self::Block<'_>, cell: &Self::Cell, occupied: Self::Mask) -> [Self; 8];
+    /// The table entries (transmittance, r, g, b) nearest `value` (as
+    /// `FrameTable::index`), read at least in the lanes of `occupied`.
+    fn entries(block: &Self::Block<'_>, value: Self, occupied: Self::Mask) -> [Self; 4];
+}
+
+/// Composites a packet of rays through one block, one ray per lane, one sample per step:
+/// lane l takes its `ranges` of the ray `o + n·s` into `acc[accs[l]]`, for the first
+/// `accs.len()` lanes. Each lane does the scalar caster's operations in its order, so the
+/// result is the scalar caster's, bit for bit. Returns the samples taken (as the scalar
+/// caster counts them) and the pixels that stopped.
+#[inline(always)]
+pub(crate) fn cast_packet<L: PacketLoop>(
+    block: &L::Block<'_>,
+    o: [L; 3],
+    s: [L; 3],
+    ranges: LaneRanges<L>,
+    accs: &[usize],
+    acc: &mut [PixelAcc],
+) -> (u64, usize) {
+    let LaneRanges {
+        owned,
+        cast: (from, to),
+    } = ranges;
+    let (zero, one) = (L::splat(0.0), L::splat(1.0));
+    let stop = L::splat(TERMINATE_BELOW);
+    let lanes = L::lanes(accs.len());
+    let [r, g, b, mut t] = L::load_acc(accs, acc);
+    let mut rgb = [r, g, b];
+    let shading = L::shading(block);
+    // VoxelRay::light in lanes.
+    let light = shading.map(|sh| {
+        let w = [0, 1, 2].map(|a| L::neg(s[a]) * L::splat(sh.spacing[a]));
+        let len = L::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).max(L::splat(f32::MIN_POSITIVE));
+        w.map(|v| v / len)
+    });
+    // The next step's reads depend only on the sample numbers, not on the compositing
+    // (which waits on the gathers): so steps overlap. A lane that has stopped still reads
+    // until its range ends, but composites nothing and counts nothing.
+    let mut nf = from;
+    let mut taken = zero;
+    let mut inrange = L::lt(nf, to) & lanes;
+    let mut going = inrange & !L::lt(t, stop);
+    // Software-pipelined: each step reads the next step's corners before it composites its
+    // own, so the reads are in flight while the compositing waits.
+    let front = |nf: L, inrange: L::Mask| {
+        // o + n·s, separately rounded, as VoxelRay::at.
+        let p = [0, 1, 2].map(|a| o[a] + nf * s[a]);
+        let (fr, cell) = L::locate(block, &p);
+        let occupied = L::occupied(block, &cell) & inrange;
+        let c = if L::any(occupied) {
+            L::corners(block, &cell, occupied)
+        } else {
+            [zero; 8]
+        };
+        (fr, occupied, c)
+    };
+    let (mut fr, mut occupied, mut c) = front(nf, inrange);
+    while L::any(going) {
+        let next_nf = nf + one;
+        let next_inrange = L::lt(next_nf, to) & lanes;
+        let next = front(next_nf, next_inrange);
+        if L::any(occupied) {
+            // The same trilinear as the scalar caster, in lanes (the gradient is dropped
+            // by the compiler when not shading).
+            let (value, grad) = trilinear(&c, fr);
+            let e = L::entries(block, value, occupied);
+            let colour = match (shading, light) {
+                (Some(sh), Some(light)) => {
+                    let (f, sp) = shade::<L>(sh, grad, light);
+                    let hl = (one - e[0]) * sp;
+                    [e[1] * f + hl, e[2] * f + hl, e[3] * f + hl]
+                }
+                _ => [e[1], e[2], e[3]],
+            };
+            let take = occupied & going;
+            for ch in 0..3 {
+                rgb[ch] = L::add_where(rgb[ch], take, t * colour[ch]);
+            }
+            t = L::mul_where(t, take, e[0]);
+        }
+        taken = L::add_where(taken, going, one);
+        nf = next_nf;
+        inrange = next_inrange;
+        (fr, occupied, c) = next;
+        going = inrange & !L::lt(t, stop);
+    }
+    L::store_acc([rgb[0], rgb[1], rgb[2], t], accs, acc);
+    // Owned samples outside [from, to) count as taken: those before always, those after if
+    // the ray is still going (as the scalar caster, which steps through them).
+    let (n_lo, n_hi) = owned;
+    let owns = L::lt(n_lo, n_hi) & lanes;
+    let stopped = L::lt(t, stop) & lanes;
+    let before = L::select(owns, from - n_lo, zero);
+    let after = L::select(owns & !stopped, n_hi - to, zero);
+    // Sample numbers are exact integers in f32 (below 2^24), and so are their sums.
+    (
+        L::reduce_add(taken + before + after) as u64,
+        L::count(stopped),
+    )
+}
+
+/// `Shading::light` in lanes: (colour factor, specular term).
+#[inline(always)]
+fn shade<L: PacketLoop>(sh: &Shading, g: [L; 3], l: [L; 3]) -> (L, L) {
+    let n = [0, 1, 2].map(|a| g[a] * L::splat(sh.inv_spacing[a]));
+    let dot = |a: [L; 3], b: [L; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let len = L::sqrt(dot(n, n));
+    let tiny = L::splat(1e-12);
+    let flat = L::lt(len, tiny);
+    let ndl = L::abs(dot(n, l) / len.max(tiny)).min(L::splat(1.0));
+    let mut p = L::splat(1.0);
+    for _ in 0..sh.power {
+        p = p * ndl;
+    }
+    let lit = L::splat(sh.ambient) + L::splat(sh.diffuse) * ndl;
+    let factor = L::select(flat, L::splat(sh.ambient + sh.diffuse), lit);
+    let spec = L::select(flat, L::splat(0.0), L::splat(sh.specular) * p);
+    (factor, spec)
+}
