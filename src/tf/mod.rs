@@ -1,6 +1,6 @@
 //! The transfer-function family: bases of piecewise-linear opacity and colour, weights kᵢ
 //! (this file); the per-basis tables at the data type's resolution (`tables.rs`); the table
-//! one frame samples (`frame_table.rs`).
+//! one frame samples (`frame_table.rs`); pre-integration's cumulative tables (`preint.rs`).
 //!
 //! A basis' extinction is σᵢ(v) = −ln(1 − aᵢ(v)) per unit world length; the member with
 //! weights kᵢ has σ(v) = Σ kᵢσᵢ(v) and colour Σ kᵢσᵢcᵢ / Σ kᵢσᵢ (the contract).
@@ -10,9 +10,11 @@ use serde::Deserialize;
 use std::path::Path;
 
 mod frame_table;
+mod preint;
 mod tables;
 
 pub use frame_table::FrameTable;
+pub use preint::{PreintBases, PreintTable};
 pub use tables::{BasisTables, RangeMin, TableAxis, F32_TABLE_BINS, MIN_INTEGER_ENTRIES};
 
 /// Most bases a family may have.

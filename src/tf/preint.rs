@@ -26,49 +26,42 @@ use super::tables::BasisTables;
 /// once per store and family, O(bases × entries).
 #[derive(Clone, Debug)]
 pub struct PreintBases {
-    /// σᵢ per entry, per basis (f64 copies of the tables').
-    sigma: Vec<Vec<f64>>,
-    /// σᵢcᵢ per entry, per basis.
-    sigma_color: Vec<Vec<[f64; 3]>>,
-    /// Fᵢ at each entry: ∫₀ᵉ σᵢ of the interpolant (trapezoids, exact for it).
-    cum: Vec<Vec<f64>>,
-    /// Gᵢ at each entry.
-    cum_color: Vec<Vec<[f64; 3]>>,
+    /// Per basis, (σᵢ, σᵢr, σᵢg, σᵢb) per entry (f64 from the tables').
+    sigma: Vec<Vec<[f64; 4]>>,
+    /// Per basis, (Fᵢ, Gᵢr, Gᵢg, Gᵢb) at each entry: ∫₀ᵉ of the interpolant (trapezoids,
+    /// exact for it).
+    cum: Vec<Vec<[f64; 4]>>,
 }
 
 impl PreintBases {
     /// The cumulative tables of `tables`' bases.
     pub fn new(tables: &BasisTables) -> PreintBases {
         let n = tables.axis.len;
-        let mut out = PreintBases {
-            sigma: Vec::new(),
-            sigma_color: Vec::new(),
-            cum: Vec::new(),
-            cum_color: Vec::new(),
-        };
+        let (mut sigma, mut cum) = (Vec::new(), Vec::new());
         for i in 0..tables.bases() {
-            let s: Vec<f64> = tables.sigma[i].iter().map(|&x| x as f64).collect();
-            let sc: Vec<[f64; 3]> = (0..n)
-                .map(|e| tables.color[i][e].map(|c| s[e] * c as f64))
+            let s: Vec<[f64; 4]> = (0..n)
+                .map(|e| {
+                    let x = tables.sigma[i][e] as f64;
+                    let c = tables.color[i][e].map(|c| x * c as f64);
+                    [x, c[0], c[1], c[2]]
+                })
                 .collect();
-            let mut f = vec![0f64; n];
-            let mut g = vec![[0f64; 3]; n];
+            let mut f = vec![[0f64; 4]; n];
             for e in 1..n {
-                f[e] = f[e - 1] + 0.5 * (s[e - 1] + s[e]);
-                for c in 0..3 {
-                    g[e][c] = g[e - 1][c] + 0.5 * (sc[e - 1][c] + sc[e][c]);
+                for c in 0..4 {
+                    f[e][c] = f[e - 1][c] + 0.5 * (s[e - 1][c] + s[e][c]);
                 }
             }
-            out.sigma.push(s);
-            out.sigma_color.push(sc);
-            out.cum.push(f);
-            out.cum_color.push(g);
+            sigma.push(s);
+            cum.push(f);
         }
-        out
+        PreintBases { sigma, cum }
     }
 
-    /// The frame's table for weights `k` (one per basis, each ≥ 0): O(bases × entries)
-    /// multiply-adds, rebuilt every frame (≈ 0.3 ms for 65 536 entries and 2 bases).
+    /// The frame's table for weights `k` (one per basis, each ≥ 0): 8 multiply-adds per
+    /// basis and entry, rebuilt every frame: O(bases × entries), measured 5.2–5.7 ms for
+    /// 65 536 entries (a full-range u16 store) and 2 bases on a host at load ~16, so
+    /// ~0.3 ms for 4096 entries (f32 stores, and CThead's value range).
     pub fn combine(&self, k: &[f64]) -> PreintTable {
         let n = self.sigma.first().map_or(0, Vec::len);
         let mut t = PreintTable {
@@ -79,12 +72,14 @@ impl PreintBases {
             if w == 0.0 {
                 continue;
             }
-            for e in 0..n {
-                t.sigma[e][0] += w * self.sigma[i][e];
-                t.cum[e][0] += w * self.cum[i][e];
-                for c in 0..3 {
-                    t.sigma[e][1 + c] += w * self.sigma_color[i][e][c];
-                    t.cum[e][1 + c] += w * self.cum_color[i][e][c];
+            for (out, b) in t.sigma.iter_mut().zip(&self.sigma[i]) {
+                for c in 0..4 {
+                    out[c] += w * b[c];
+                }
+            }
+            for (out, b) in t.cum.iter_mut().zip(&self.cum[i]) {
+                for c in 0..4 {
+                    out[c] += w * b[c];
                 }
             }
         }
@@ -140,9 +135,8 @@ impl PreintTable {
         let tail = self.at(eb, 0.5 * (b0 + hi));
         let (wh, wt) = (a1 - lo, hi - b0);
         let d = hi - lo;
-        [0, 1, 2, 3].map(|c| {
-            (head[c] * wh + (self.cum[eb][c] - self.cum[ea + 1][c]) + tail[c] * wt) / d
-        })
+        [0, 1, 2, 3]
+            .map(|c| (head[c] * wh + (self.cum[eb][c] - self.cum[ea + 1][c]) + tail[c] * wt) / d)
     }
 
     /// What the segment from a sample at coordinate `uf` to the next at `ub`, `delta` world
@@ -151,7 +145,8 @@ impl PreintTable {
     pub fn segment(&self, uf: f64, ub: f64, delta: f64) -> [f64; 4] {
         let m = self.mean(uf, ub);
         let tau = m[0] * delta;
-        if !(tau > 0.0) {
+        // Zero, negative zero or NaN (no extinction): a transparent segment.
+        if tau.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return [1.0, 0.0, 0.0, 0.0];
         }
         let alpha = -(-tau).exp_m1();
@@ -216,11 +211,20 @@ mod tests {
         let (bases, _) = family(RAMPS, 101);
         for k in [[1.0, 1.0], [1e-4, 1e4], [1e4, 1e-4], [0.3, 0.0]] {
             let t = bases.combine(&k);
-            for (lo, hi) in [(5.0, 95.0), (39.2, 41.7), (12.25, 12.75), (50.0, 51.0), (0.0, 100.0)] {
+            for (lo, hi) in [
+                (5.0, 95.0),
+                (39.2, 41.7),
+                (12.25, 12.75),
+                (50.0, 51.0),
+                (0.0, 100.0),
+            ] {
                 let (m, b) = (t.mean(lo, hi), brute(&t, lo, hi));
                 for c in 0..4 {
                     let tol = 1e-6 * b[c].abs().max(1e-3);
-                    assert!((m[c] - b[c]).abs() <= tol, "k {k:?} [{lo}, {hi}] ch {c}: {m:?} vs {b:?}");
+                    assert!(
+                        (m[c] - b[c]).abs() <= tol,
+                        "k {k:?} [{lo}, {hi}] ch {c}: {m:?} vs {b:?}"
+                    );
                 }
                 // Either order, the same segment.
                 assert_eq!(t.mean(hi, lo), m);
@@ -239,7 +243,10 @@ mod tests {
             // A cell boundary crossed by a hair: the two sides' values, weighted, finite.
             let n = t.mean(u - 1e-12, u + 1e-12);
             assert!(n.iter().all(|x| x.is_finite()));
-            assert!((n[0] - m[0]).abs() <= 1e-6 * (1.0 + m[0]) + (t.sigma[e.min(99) + 1][0] - t.sigma[e][0]).abs());
+            assert!(
+                (n[0] - m[0]).abs()
+                    <= 1e-6 * (1.0 + m[0]) + (t.sigma[e.min(99) + 1][0] - t.sigma[e][0]).abs()
+            );
         }
         // At an entry, σ is the weighted table σ.
         let want = 2.0 * tables.sigma[0][40] as f64 + 0.5 * tables.sigma[1][40] as f64;
@@ -253,10 +260,21 @@ mod tests {
         let (bases, _) = family(step, 101);
         for k in [1e-4, 1.0, 1e4] {
             let t = bases.combine(&[k]);
-            for (a, b) in [(50.0, 50.0), (49.0, 51.0), (0.0, 0.0), (49.5, 49.5), (100.0, 100.0), (-5.0, 400.0), (f64::NAN, 3.0)] {
+            for (a, b) in [
+                (50.0, 50.0),
+                (49.0, 51.0),
+                (0.0, 0.0),
+                (49.5, 49.5),
+                (100.0, 100.0),
+                (-5.0, 400.0),
+                (f64::NAN, 3.0),
+            ] {
                 for delta in [1e-3, 0.5, 4.0] {
                     let s = t.segment(a, b, delta);
-                    assert!(s.iter().all(|x| x.is_finite() && *x >= 0.0 && *x <= 1.0), "{s:?} k {k} [{a}, {b}]");
+                    assert!(
+                        s.iter().all(|x| x.is_finite() && *x >= 0.0 && *x <= 1.0),
+                        "{s:?} k {k} [{a}, {b}]"
+                    );
                 }
             }
             // Opaque side: a segment inside the step attenuates; one below it does not.
@@ -276,7 +294,10 @@ mod tests {
             let s = t.segment(e as f64, e as f64, 0.5);
             let p = post.entries[e];
             for c in 0..4 {
-                assert!((s[c] - p[c] as f64).abs() < 1e-6, "entry {e} ch {c}: {s:?} vs {p:?}");
+                assert!(
+                    (s[c] - p[c] as f64).abs() < 1e-6,
+                    "entry {e} ch {c}: {s:?} vs {p:?}"
+                );
             }
         }
     }
@@ -285,7 +306,13 @@ mod tests {
     fn min_sigma_bounds_every_segment_in_the_range() {
         let (bases, _) = family(RAMPS, 101);
         let t = bases.combine(&[1.0, 3.0]);
-        for (ua, ub) in [(30.0, 60.0), (45.5, 52.25), (0.0, 100.0), (50.0, 50.5)] {
+        for (ua, ub) in [
+            (30.0, 60.0),
+            (45.5, 52.25),
+            (0.0, 100.0),
+            (50.0, 50.5),
+            (38.5, 40.5),
+        ] {
             let floor = t.min_sigma(ua, ub);
             for j in 0..=20 {
                 for i in 0..=20 {
