@@ -8,7 +8,7 @@ use crate::frame::{CasterKind, CullMode, FrameSettings};
 use crate::pof::{self, Combine, PofStore};
 use crate::raycast::reference::REFERENCE_STEP;
 use crate::render::Renderer;
-use crate::tf::TfFamily;
+use crate::tf::{Classify, TfFamily};
 use pofvol_bricks::{Curve, Store};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -53,6 +53,8 @@ pub struct RenderSettings {
     pub caster: CasterKind,
     /// Curve dealing bricks to workers; default Hilbert.
     pub curve: Curve,
+    /// Classification; default `Post` (`Pre` so far only with `reference`).
+    pub classify: Classify,
 }
 
 /// Everything a render needs, validated.
@@ -91,6 +93,7 @@ impl RenderSettings {
             shade: false,
             caster: CasterKind::Simd,
             curve: Curve::Hilbert,
+            classify: Classify::Post,
         }
     }
 

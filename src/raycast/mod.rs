@@ -9,6 +9,7 @@ mod lanes16;
 mod lanes8;
 pub mod packet;
 pub mod reference;
+pub mod reference_preint;
 pub mod scalar;
 
 pub use crate::composite::{composite, composite_shaded, PixelAcc, TERMINATE_BELOW};

@@ -69,7 +69,7 @@ impl DenseVolume {
     }
 
     /// Trilinear value and its gradient (voxel units) at voxel position q (inside the box).
-    fn sample_gradient(&self, q: DVec3) -> (f64, [f64; 3]) {
+    pub(crate) fn sample_gradient(&self, q: DVec3) -> (f64, [f64; 3]) {
         let d = self.dims;
         let mut i = [0usize; 3];
         let mut f = [0f64; 3];
@@ -87,6 +87,11 @@ impl DenseVolume {
             at(i[0] + (k & 1), i[1] + ((k >> 1) & 1), i[2] + ((k >> 2) & 1))
         });
         super::trilinear(&c, f)
+    }
+
+    /// The volume's dimensions, in voxels.
+    pub(crate) fn dims(&self) -> [usize; 3] {
+        self.dims
     }
 
     fn empty_at(&self, q: DVec3) -> bool {

@@ -14,7 +14,7 @@ mod preint;
 mod tables;
 
 pub use frame_table::FrameTable;
-pub use preint::{PreintBases, PreintTable};
+pub use preint::{Classify, PreintBases, PreintTable};
 pub use tables::{BasisTables, RangeMin, TableAxis, F32_TABLE_BINS, MIN_INTEGER_ENTRIES};
 
 /// Most bases a family may have.

@@ -22,6 +22,21 @@
 
 use super::tables::BasisTables;
 
+/// How samples are classified: each sample on its own (post) or each pair of consecutive
+/// samples integrated (pre). Default [`Classify::Post`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Classify {
+    /// Each sample's value looked up in the frame's table (the casters today).
+    #[default]
+    Post,
+    /// The segment between consecutive samples pre-integrated ([`PreintTable::segment`]);
+    /// so far only in the f64 reference (`raycast::reference_preint`).
+    Pre,
+    /// `Pre` with self-attenuation within each segment ([`PreintTable::segment_attenuated`]),
+    /// for measurement in the f64 reference.
+    PreAttenuated,
+}
+
 /// Per-basis cumulative integrals of σᵢ and σᵢcᵢ over the table coordinate, in f64: built
 /// once per store and family, O(bases × entries).
 #[derive(Clone, Debug)]
@@ -153,6 +168,25 @@ impl PreintTable {
         let trans = (-tau).exp();
         let colour = [1, 2, 3].map(|c| (m[c] / m[0]).clamp(0.0, 1.0) * alpha);
         [trans, colour[0], colour[1], colour[2]]
+    }
+
+    /// [`segment`](Self::segment) with self-attenuation: the segment's emission attenuated
+    /// by the segment itself, ∫₀^Δ σc·e^(−∫₀ˢσ) ds, integrated as `pieces` sub-segments of the
+    /// same linear data (each exact without self-attenuation; converging as `pieces` grows).
+    /// For measurement in the f64 reference: the casters would need a 2D table.
+    pub fn segment_attenuated(&self, uf: f64, ub: f64, delta: f64, pieces: usize) -> [f64; 4] {
+        let n = pieces.max(1);
+        let mut out = [1.0, 0.0, 0.0, 0.0];
+        for j in 0..n {
+            let a = uf + (ub - uf) * j as f64 / n as f64;
+            let b = uf + (ub - uf) * (j + 1) as f64 / n as f64;
+            let s = self.segment(a, b, delta / n as f64);
+            for c in 1..4 {
+                out[c] += out[0] * s[c];
+            }
+            out[0] *= s[0];
+        }
+        out
     }
 
     /// The least optical depth per unit length of any segment whose two samples' coordinates
@@ -300,6 +334,23 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn self_attenuation_changes_only_colour_and_converges() {
+        let (bases, _) = family(RAMPS, 101);
+        let t = bases.combine(&[3.0, 1.0]);
+        let plain = t.segment(35.0, 60.0, 2.0);
+        let fine = t.segment_attenuated(35.0, 60.0, 2.0, 4096);
+        let finer = t.segment_attenuated(35.0, 60.0, 2.0, 8192);
+        // The same optical depth; a different colour (the front attenuates the back).
+        assert!((fine[0] - plain[0]).abs() < 1e-9, "{fine:?} {plain:?}");
+        assert!(
+            (1..4).any(|c| (fine[c] - plain[c]).abs() > 1e-3),
+            "{fine:?} {plain:?}"
+        );
+        assert!((1..4).all(|c| (fine[c] - finer[c]).abs() < 1e-6));
+        assert_eq!(t.segment_attenuated(35.0, 60.0, 2.0, 1), plain);
     }
 
     #[test]

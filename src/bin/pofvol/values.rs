@@ -5,6 +5,7 @@
 use clap::ValueEnum;
 use pofvol::frame::{CasterKind, CullMode};
 use pofvol::pof::{Combine, Encoding};
+use pofvol::tf::Classify;
 use pofvol_bricks::{Curve, Dtype, NonFinite};
 
 /// `--cull`.
@@ -149,6 +150,27 @@ impl From<NonFiniteArg> for NonFinite {
         match n {
             NonFiniteArg::Reject => NonFinite::Reject,
             NonFiniteArg::Zero => NonFinite::Zero,
+        }
+    }
+}
+
+/// `--classify`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ClassifyArg {
+    /// Each sample looked up in the frame's table.
+    Post,
+    /// The segment between consecutive samples pre-integrated.
+    Pre,
+    /// Pre-integrated, colour with self-attenuation (f64 reference only). [pofvol]
+    PreAttenuated,
+}
+
+impl From<ClassifyArg> for Classify {
+    fn from(c: ClassifyArg) -> Classify {
+        match c {
+            ClassifyArg::Post => Classify::Post,
+            ClassifyArg::Pre => Classify::Pre,
+            ClassifyArg::PreAttenuated => Classify::PreAttenuated,
         }
     }
 }

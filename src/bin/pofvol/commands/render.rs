@@ -1,12 +1,14 @@
 //! `pofvol render`.
 
 use super::util::{check_output, in_pool, parse_size, threads, write_json};
-use crate::values::{CasterArg, CombineArg, CullArg, CurveArg};
+use crate::values::{CasterArg, ClassifyArg, CombineArg, CullArg, CurveArg};
 use clap::Args;
 use pofvol::camera::Projection;
 use pofvol::error::{Error, Result};
 use pofvol::raycast::reference::{render_reference, DenseVolume};
+use pofvol::raycast::reference_preint::render_reference_preint;
 use pofvol::scene::{RenderSettings, Scene};
+use pofvol::tf::{BasisTables, Classify, PreintBases, TableAxis};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
@@ -70,6 +72,10 @@ pub struct RenderArgs {
     /// Curve dealing bricks to workers: hilbert or z. [pofvol]
     #[arg(long, value_enum, default_value_t = CurveArg::Hilbert)]
     pub curve: CurveArg,
+    /// Classification: post (each sample looked up) or pre (consecutive samples'
+    /// segment pre-integrated; so far only with --reference, unshaded).
+    #[arg(long, value_enum, default_value_t = ClassifyArg::Post)]
+    pub classify: ClassifyArg,
     /// Render N more warm frames after the first and report their times.
     #[arg(long, default_value_t = 0)]
     pub frames: usize,
@@ -107,6 +113,7 @@ impl RenderArgs {
             shade: self.shade,
             caster: self.caster.into(),
             curve: self.curve.into(),
+            classify: self.classify.into(),
             ..RenderSettings::new(&self.store, &self.tf)
         })
     }
@@ -148,12 +155,34 @@ fn check_outputs(out: &Outputs) -> Result<()> {
 /// Renders `settings` (and `frames` more warm frames) to `out`.
 pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Result<()> {
     check_outputs(out)?;
+    if settings.classify != Classify::Post && (!settings.reference || settings.shade) {
+        return Err(Error::new(
+            "--classify",
+            "pre is implemented so far only with --reference and without --shade",
+        ));
+    }
     let scene: Scene = settings.open()?;
     let n = scene.renderer.caches_len();
     let (image, stats_json) = in_pool(n, || -> Result<_> {
         if settings.reference {
             let t = std::time::Instant::now();
             let vol = DenseVolume::load(scene.renderer.store(), &scene.tf, &scene.k)?;
+            if settings.classify != Classify::Post {
+                let axis = TableAxis::for_store(scene.renderer.store().header());
+                let table = PreintBases::new(&BasisTables::new(&scene.tf, axis)).combine(&scene.k);
+                let img = render_reference_preint(
+                    &vol,
+                    &table,
+                    axis,
+                    &scene.camera,
+                    scene.renderer.spacing(),
+                    scene.settings.step,
+                    settings.classify == Classify::PreAttenuated,
+                );
+                let ms = t.elapsed().as_secs_f64() * 1e3;
+                let v = json!({"reference": true, "classify": format!("{:?}", settings.classify), "step": scene.settings.step, "ms_total": ms, "ms_first": ms, "threads": n});
+                return Ok((img, v));
+            }
             let img = render_reference(
                 &vol,
                 &scene.tf,

@@ -1,0 +1,67 @@
+//! The f64 reference with pre-integrated classification: the same image-order rays and exact
+//! clipping as [`reference`](super::reference), point samples `h` apart from the ray's entry
+//! (and one at its exit), and each segment between consecutive samples classified by
+//! [`PreintTable::segment`]. No shading, no culling, no early termination, and no skipping of
+//! empty bricks (a segment ending in one may still cross values that attenuate). It measures
+//! what pre-integration buys at a given step, before the casters have it.
+
+use super::reference::DenseVolume;
+use crate::camera::Camera;
+use crate::image::Image;
+use crate::rays::slab;
+use crate::tf::{PreintTable, TableAxis};
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Sub-segments of each segment when integrating self-attenuation.
+const SUB_SEGMENTS: usize = 64;
+
+/// Renders the pre-integrated reference image at `step` (units of the smallest spacing);
+/// `table` is the frame's pre-integration table on `axis`; `attenuated`: colour with
+/// self-attenuation.
+pub fn render_reference_preint(
+    vol: &DenseVolume,
+    table: &PreintTable,
+    axis: TableAxis,
+    camera: &Camera,
+    spacing: DVec3,
+    step: f64,
+    attenuated: bool,
+) -> Image {
+    let h = step * spacing.min_element();
+    let d = vol.dims();
+    let hi = DVec3::new((d[0] - 1) as f64, (d[1] - 1) as f64, (d[2] - 1) as f64) * spacing;
+    let coord = |v: f64| (v - axis.lo as f64) * axis.scale as f64;
+    let mut img = Image::new(camera.width, camera.height);
+    img.pixels
+        .par_chunks_mut(camera.width)
+        .enumerate()
+        .for_each(|(j, row)| {
+            for (i, px) in row.iter_mut().enumerate() {
+                let ray = camera.ray(i, j);
+                let Some((t0, t1)) = slab(ray.origin, ray.dir, DVec3::ZERO, hi) else {
+                    continue;
+                };
+                let at =
+                    |a: f64| coord(vol.sample_gradient((ray.origin + ray.dir * a) / spacing).0);
+                let (mut c, mut t) = ([0f64; 3], 1f64);
+                let (mut a, mut u) = (t0, at(t0));
+                while a < t1 {
+                    let b = (a + h).min(t1);
+                    let ub = at(b);
+                    let s = if attenuated {
+                        table.segment_attenuated(u, ub, b - a, SUB_SEGMENTS)
+                    } else {
+                        table.segment(u, ub, b - a)
+                    };
+                    for ch in 0..3 {
+                        c[ch] += t * s[1 + ch];
+                    }
+                    t *= s[0];
+                    (a, u) = (b, ub);
+                }
+                *px = [c[0] as f32, c[1] as f32, c[2] as f32, (1.0 - t) as f32];
+            }
+        });
+    img
+}
