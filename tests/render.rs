@@ -375,3 +375,45 @@ fn the_cache_budget_holds_over_many_frames() {
     }
     assert!(misses > 12 * 20, "a budget this small must keep missing");
 }
+
+/// The pre-integrated f64 reference integrates the same TF: at a fine step it agrees with the
+/// post-classified judge, and more closely as the step shrinks (so its segments, partial
+/// cells and cumulative tables add no bias of their own).
+#[test]
+fn preintegrated_reference_converges_to_the_post_reference() {
+    use pofvol::raycast::reference_preint::render_reference_preint;
+    use pofvol::tf::PreintBases;
+    let dir = tempfile::tempdir().unwrap();
+    let store_path = analytic_store(dir.path(), [40, 40, 48], 16, blobs);
+    let tf = TfFamily::parse(BLOB_TF).unwrap();
+    let store = Store::open(&store_path).unwrap();
+    let vol = DenseVolume::load(&store, &tf, &tf.weights).unwrap();
+    let r = renderer(&store_path, &tf, None, 2);
+    let cam = camera(&r, 60.0, 30.0, Projection::Ortho, 48, 48);
+    let truth = render_reference(
+        &vol,
+        &tf,
+        &tf.weights,
+        &cam,
+        r.spacing(),
+        REFERENCE_STEP,
+        false,
+    );
+    let axis = TableAxis::for_store(store.header());
+    let table = PreintBases::new(&BasisTables::new(&tf, axis)).combine(&tf.weights);
+    let psnr = |step: f64, attenuated: bool| {
+        let img = render_reference_preint(&vol, &table, axis, &cam, r.spacing(), step, attenuated);
+        compare(&img, &truth).unwrap().psnr
+    };
+    let (coarse, fine) = (psnr(0.5, false), psnr(1.0 / 16.0, false));
+    assert!(fine >= 70.0, "pre at step 1/16: {fine:.1} dB");
+    assert!(
+        fine > coarse + 10.0,
+        "pre: {coarse:.1} dB at 1/2, {fine:.1} at 1/16"
+    );
+    let attenuated = psnr(1.0 / 16.0, true);
+    assert!(
+        attenuated >= 70.0,
+        "pre with self-attenuation at 1/16: {attenuated:.1} dB"
+    );
+}
