@@ -26,7 +26,9 @@ pub use format::{BrickEntry, Header};
 pub use grid::BrickGrid;
 pub use pyramid::Placement;
 pub use reader::{Level, PayloadReader, Store};
-pub use source::{open_source, SourceFormat, SourceInfo, SourceLevel, SourceOverrides, VolumeSource};
+pub use source::{
+    open_source, SourceFormat, SourceInfo, SourceLevel, SourceOverrides, VolumeSource,
+};
 pub use writer::{
     add_levels, convert, ConvertOptions, ConvertReport, ConvertTimings, Levels, NonFinite,
 };
