@@ -114,6 +114,18 @@ impl Camera {
         }
     }
 
+    /// World length one pixel spans at `distance` from the eye (perspective; the image
+    /// plane's pixel pitch for orthographic cameras, at any distance): what the level of
+    /// detail compares voxels with.
+    pub fn pixel_size(&self, distance: f64) -> f64 {
+        let hh = self.half_height();
+        let per_unit = 2.0 * hh / self.height as f64;
+        match self.projection {
+            Projection::Ortho => per_unit,
+            Projection::Perspective { .. } => per_unit * distance,
+        }
+    }
+
     /// The eye position (perspective only).
     pub fn eye(&self) -> Option<DVec3> {
         match self.projection {

@@ -5,6 +5,7 @@
 //! (`render::tiles`). Each stage takes a `FrameContext` and imports nothing above it.
 
 use crate::camera::{Camera, PixelRect};
+use crate::lod::Lod;
 use crate::pof::Combine;
 use crate::rays::PixelRays;
 use crate::sampler::{Sampler, VoxelData};
@@ -101,6 +102,9 @@ pub struct FrameSettings {
     pub caster: CasterKind,
     /// Gradient shading; default off.
     pub shade: bool,
+    /// Level of detail; default `Lod::Level(0)`, full resolution (the command line's
+    /// default is `Lod::AUTO`).
+    pub lod: Lod,
 }
 
 impl Default for FrameSettings {
@@ -112,6 +116,7 @@ impl Default for FrameSettings {
             combine: Combine::Bound,
             caster: CasterKind::Simd,
             shade: false,
+            lod: Lod::Level(0),
         }
     }
 }
@@ -119,14 +124,23 @@ impl Default for FrameSettings {
 /// A brick placed for one frame.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct PlacedBrick {
+    /// Pyramid level (0: full resolution).
+    pub level: u8,
+    /// Brick id in its level's grid.
     pub id: u32,
+    /// The worker whose cache holds it (`render::paging`).
+    pub worker: u16,
     /// The brick's value range, apron included (from the store's index).
     pub range: (f32, f32),
     /// Its footprint on screen.
     pub rect: PixelRect,
-    /// Voxel-unit position of its stored voxel (0, 0, 0).
+    /// Where its sampler reads a level-0 position (`Sampler::base`, `lod::sampler_transform`).
     pub base: [f32; 3],
-    /// Its owned box, voxel units (`BrickGrid::owned_box`).
+    /// See `base`: 2⁻ˡ.
+    pub scale: f32,
+    /// Stored voxels before its own (the store's apron).
+    pub apron: i32,
+    /// Its owned box, level-0 voxel units (`lod::drawn_box`).
     pub lo: [f32; 3],
     pub hi: [f32; 3],
     pub hi_inclusive: [bool; 3],
@@ -145,6 +159,8 @@ impl PlacedBrick {
             data: VoxelData::of(&brick.voxels),
             size: [p; 3],
             base: self.base,
+            scale: self.scale,
+            apron: self.apron,
             lo: self.lo,
             hi: self.hi,
             hi_inclusive: self.hi_inclusive,

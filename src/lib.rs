@@ -15,6 +15,7 @@ pub mod cull;
 pub mod error;
 pub mod frame;
 pub mod image;
+pub mod lod;
 pub mod order;
 pub mod pof;
 pub mod raycast;

@@ -11,13 +11,29 @@ use pofvol_bricks::BrickGrid;
 
 /// Sorts brick ids front to back for `camera` (ties by id, so the order is deterministic).
 pub fn front_to_back(ids: &mut [u32], grid: &BrickGrid, camera: &Camera, spacing: glam::DVec3) {
-    let key = key_fn(grid, camera, spacing);
+    front_to_back_edge(ids, grid, camera, spacing, grid.brick as f64);
+}
+
+/// `front_to_back` for a grid whose bricks are `edge` level-0 voxels a side in the world
+/// (a pyramid level l: brick · 2ˡ); `spacing` is level 0's.
+pub fn front_to_back_edge(
+    ids: &mut [u32],
+    grid: &BrickGrid,
+    camera: &Camera,
+    spacing: glam::DVec3,
+    edge: f64,
+) {
+    let key = key_fn(grid, camera, spacing, edge);
     ids.sort_unstable_by_key(|&id| (key(grid.coords(id)), id));
 }
 
-fn key_fn(grid: &BrickGrid, camera: &Camera, spacing: glam::DVec3) -> impl Fn([u32; 3]) -> i64 {
+fn key_fn(
+    grid: &BrickGrid,
+    camera: &Camera,
+    spacing: glam::DVec3,
+    b: f64,
+) -> impl Fn([u32; 3]) -> i64 {
     let counts = grid.counts;
-    let b = grid.brick as f64;
     let eye = camera.eye().map(|e| {
         let v = e / spacing / b;
         [v.x.floor() as i64, v.y.floor() as i64, v.z.floor() as i64]

@@ -56,9 +56,19 @@ pub struct Sampler<'a> {
     pub data: VoxelData<'a>,
     /// Stored size along X, Y, Z (apron included).
     pub size: [usize; 3],
-    /// Voxel-unit position of stored voxel (0, 0, 0).
+    /// Where a position p (level-0 voxel units, as the rays give it) falls among the
+    /// stored voxels: at p·`scale` − `base`. Level 0: `scale` 1 and `base` the position of
+    /// stored voxel (0, 0, 0); a brick of level l: `scale` 2⁻ˡ (exact) and `base` its
+    /// stored voxel 0's level-l index less the level's origin (`lod::level_sampler`).
     pub base: [f32; 3],
-    /// Owned positions per axis: lo ≤ p < hi, or ≤ hi where `hi_inclusive`.
+    /// See `base`: 1 at level 0, 2⁻ˡ at level l.
+    pub scale: f32,
+    /// Stored voxels before the brick's first own voxel on each axis (the store's apron):
+    /// macro cell 0 starts there.
+    pub apron: i32,
+    /// Owned positions per axis, level-0 voxel units: lo ≤ p < hi, or ≤ hi where
+    /// `hi_inclusive`. Every level's bricks are owned by their world boxes in these units,
+    /// so bricks of different levels split a ray's samples without doubles or gaps.
     pub lo: [f32; 3],
     /// See `lo`.
     pub hi: [f32; 3],
@@ -77,7 +87,7 @@ impl Sampler<'_> {
     /// Stored voxels before `lo` on each axis (the apron): macro cell 0 starts there.
     #[inline(always)]
     pub fn apron(&self) -> i32 {
-        (self.lo[0] - self.base[0]) as i32
+        self.apron
     }
 
     /// Whether a sample interpolating from stored cell `i` (the index of its lowest corner)
@@ -126,7 +136,8 @@ impl Sampler<'_> {
         let mut i = [0usize; 3];
         let mut f = [0f32; 3];
         for a in 0..3 {
-            let l = p[a] - self.base[a];
+            // × 1.0 at level 0 is exact: level 0 samples where it always did, bit for bit.
+            let l = p[a] * self.scale - self.base[a];
             let fl = l.floor().clamp(0.0, (self.size[a] - 2) as f32);
             i[a] = fl as usize;
             f[a] = l - fl;
@@ -194,6 +205,8 @@ mod tests {
             data: VoxelData::Wide(&data),
             size: [3, 3, 3],
             base: [5.0, 5.0, 5.0],
+            scale: 1.0,
+            apron: 0,
             lo: [5.0; 3],
             hi: [7.0; 3],
             hi_inclusive: [true; 3],

@@ -5,6 +5,7 @@
 use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
 use crate::frame::{CasterKind, CullMode, FrameSettings};
+use crate::lod::Lod;
 use crate::pof::{self, Combine, PofStore};
 use crate::raycast::reference::REFERENCE_STEP;
 use crate::render::Renderer;
@@ -53,6 +54,9 @@ pub struct RenderSettings {
     pub caster: CasterKind,
     /// Curve dealing bricks to workers; default Hilbert.
     pub curve: Curve,
+    /// Level of detail; default `Lod::AUTO` (level 0 on a store without levels; the
+    /// reference is always full resolution).
+    pub lod: Lod,
 }
 
 /// Everything a render needs, validated.
@@ -91,6 +95,7 @@ impl RenderSettings {
             shade: false,
             caster: CasterKind::Simd,
             curve: Curve::Hilbert,
+            lod: Lod::AUTO,
         }
     }
 
@@ -189,6 +194,7 @@ impl RenderSettings {
                 combine: self.combine,
                 caster: self.caster,
                 shade: self.shade,
+                lod: self.lod,
             },
             camera,
         })

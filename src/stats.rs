@@ -1,5 +1,6 @@
 //! A frame's statistics, as `--stats` writes them (the contract's fields and a few more).
 
+use crate::lod::Lod;
 use serde::Serialize;
 
 /// Counters and timings of one frame.
@@ -44,6 +45,12 @@ pub struct FrameStats {
     pub worker_samples: Vec<u64>,
     /// max / mean of `worker_samples` (1 = perfect balance).
     pub imbalance: f64,
+    /// Bricks of the frame's level-of-detail cut placed on screen (non-empty), per level:
+    /// index l counts level l's (one entry per level of the store).
+    pub level_bricks: Vec<usize>,
+    /// The level drawn: the forced or orthographic level; with a perspective cut, the
+    /// finest level drawn.
+    pub level: usize,
     /// Ids of the bricks read and cast, in visibility order (not written to the stats file).
     #[serde(skip)]
     pub visible_ids: Vec<u32>,
@@ -58,6 +65,19 @@ impl FrameStats {
             worker_samples: vec![0; threads],
             ..FrameStats::default()
         }
+    }
+
+    /// Fills `level_bricks` and `level` from the levels of the bricks placed, for a store of
+    /// `levels` levels and the frame's `lod`.
+    pub fn count_levels(&mut self, levels: usize, placed: impl Iterator<Item = u8>, lod: Lod) {
+        self.level_bricks = vec![0; levels.max(1)];
+        for l in placed {
+            self.level_bricks[l as usize] += 1;
+        }
+        self.level = match lod {
+            Lod::Level(n) => n,
+            Lod::Auto { .. } => self.level_bricks.iter().position(|&n| n > 0).unwrap_or(0),
+        };
     }
 
     /// Fills `imbalance` from `worker_samples`.

@@ -57,6 +57,8 @@ fn whole_volume_image(
         data: VoxelData::Wide(&padded),
         size,
         base: [-1.0; 3],
+        scale: 1.0,
+        apron: 1,
         lo: [0.0; 3],
         hi: [0, 1, 2].map(|a| (d[a] - 1) as f32),
         hi_inclusive: [true; 3],

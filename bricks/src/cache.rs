@@ -66,13 +66,31 @@ impl Brick {
     /// Wraps decoded values of a brick of edge `brick` with `apron`; with `narrow` (an
     /// integer store's `Dtype::narrow_offset`) they are held as 16-bit integers.
     pub fn new(values: Vec<f32>, brick: usize, apron: usize, narrow: Option<f32>) -> Brick {
+        Brick::of_level(values, brick, apron, narrow, 0)
+    }
+
+    /// `Brick::new` for a brick of pyramid level `level`. Above level 0 a brick is drawn
+    /// over a box that starts up to half a coarse voxel before its first own voxel (see
+    /// `Placement`), so the first macro cell on each axis also covers the apron voxel
+    /// before it.
+    pub fn of_level(
+        values: Vec<f32>,
+        brick: usize,
+        apron: usize,
+        narrow: Option<f32>,
+        level: usize,
+    ) -> Brick {
         let p = brick + 2 * apron;
+        let back = usize::from(level > 0 && apron > 0);
         let cells = brick.div_ceil(MACRO);
         let mut ranges = Vec::with_capacity(cells * cells * cells);
         for cz in 0..cells {
             for cy in 0..cells {
                 for cx in 0..cells {
-                    let span = |c: usize| (apron + c * MACRO, (apron + (c + 1) * MACRO + 1).min(p));
+                    let span = |c: usize| {
+                        let first = apron + c * MACRO - if c == 0 { back } else { 0 };
+                        (first, (apron + (c + 1) * MACRO + 1).min(p))
+                    };
                     let ((x0, x1), (y0, y1), (z0, z1)) = (span(cx), span(cy), span(cz));
                     let (mut mn, mut mx) = (f32::INFINITY, f32::NEG_INFINITY);
                     for z in z0..z1 {
@@ -199,11 +217,12 @@ impl BrickCache {
         store.read_level_brick_f32(level, id, &mut self.scratch, &mut values)?;
         let g = store.grid();
         let narrow = store.header().dtype.narrow_offset();
-        let brick = Arc::new(Brick::new(
+        let brick = Arc::new(Brick::of_level(
             values,
             g.brick as usize,
             g.apron as usize,
             narrow,
+            level,
         ));
         let cost = brick.cost();
         if keep && cost <= self.budget {

@@ -12,10 +12,12 @@ use rayon::prelude::*;
 /// Tile edge of the culling pass.
 const CULL_TILE: usize = 64;
 
-/// Indices (into `ctx.bricks`) of the bricks POF culling keeps, in visibility order.
+/// Indices (into `ctx.bricks`) of the bricks POF culling keeps, in visibility order;
+/// `pofs[l]` holds level l's POFs (a brick of a level without them is credited only its
+/// value-range floor).
 pub(crate) fn pof_cull(
     ctx: &FrameContext,
-    pofs: &PofStore,
+    pofs: &[Option<PofStore>],
     k: &[f64],
     threshold: f64,
     combine: Combine,
@@ -30,8 +32,13 @@ pub(crate) fn pof_cull(
             let lo = DVec3::from_array(b.lo.map(|v| v as f64)) * *spacing;
             let hi = DVec3::from_array(b.hi.map(|v| v as f64)) * *spacing;
             let dir = ctx.camera.view_dir_at((lo + hi) * 0.5);
-            pofs.bound(b.id, k, dir, combine, lo, hi, near)
-                .with_floor(ctx.table.min_sample_depth(b.range.0, b.range.1), ctx.delta)
+            let floor = ctx.table.min_sample_depth(b.range.0, b.range.1);
+            match pofs.get(b.level as usize) {
+                Some(Some(p)) => p.bound(b.id, k, dir, combine, lo, hi, near),
+                // A level without POFs: only the value-range floor, which holds at any level.
+                _ => BrickBound::floor_only(lo, hi),
+            }
+            .with_floor(floor, ctx.delta)
         })
         .collect();
     let sp = spacing.as_vec3();

@@ -539,6 +539,22 @@ pub struct BrickBound {
 }
 
 impl BrickBound {
+    /// A bound with no POF for the world box [lo, hi]: it claims nothing until given a
+    /// floor (`with_floor`).
+    pub fn floor_only(lo: DVec3, hi: DVec3) -> BrickBound {
+        BrickBound {
+            rho: vec![0.0],
+            subdiv: 1,
+            center: ((lo + hi) * 0.5).as_vec3(),
+            right: glam::Vec3::X,
+            up: glam::Vec3::Y,
+            uv0: [0.0; 2],
+            inv: [1.0; 2],
+            need: f32::INFINITY,
+            floor: 0.0,
+        }
+    }
+
     /// Whether the brick claims no opacity anywhere.
     pub fn is_zero(&self) -> bool {
         self.floor <= 0.0 && self.rho.iter().all(|&r| r <= 0.0)

@@ -45,6 +45,7 @@ pub(crate) struct BlockLanes16<'a> {
     table: &'a FrameTable,
     shading: Option<&'a Shading>,
     base: [__m512; 3],
+    scale: __m512,
     maxf: [__m512; 3],
     strides: [i32; 2],
     table_axis: [__m512; 3],
@@ -71,6 +72,7 @@ impl<'a> BlockLanes16<'a> {
                 table,
                 shading,
                 base: block.base.map(|v| _mm512_set1_ps(v)),
+                scale: _mm512_set1_ps(block.scale),
                 maxf: block.size.map(|s| _mm512_set1_ps((s - 2) as f32)),
                 strides: [block.size[0] as i32, (block.size[0] * block.size[1]) as i32],
                 table_axis: [
@@ -100,7 +102,7 @@ impl<'a> BlockLanes16<'a> {
         let mut fr = [zero; 3];
         let mut ia = [zeroi; 3];
         for ax in 0..3 {
-            let l = _mm512_sub_ps(p[ax], self.base[ax]);
+            let l = _mm512_sub_ps(_mm512_mul_ps(p[ax], self.scale), self.base[ax]);
             let fl = _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(l);
             let fl = _mm512_min_ps(_mm512_max_ps(fl, zero), self.maxf[ax]);
             fr[ax] = _mm512_sub_ps(l, fl);

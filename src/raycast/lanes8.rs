@@ -45,6 +45,7 @@ pub(crate) struct BlockLanes8<'a> {
     table: &'a FrameTable,
     shading: Option<&'a Shading>,
     base: [f32x8; 3],
+    scale: f32x8,
     maxf: [f32x8; 3],
     strides: [i32; 2],
     table_axis: [f32x8; 3],
@@ -69,6 +70,7 @@ impl<'a> BlockLanes8<'a> {
             table,
             shading,
             base: block.base.map(f32x8::splat),
+            scale: f32x8::splat(block.scale),
             maxf: block.size.map(|s| f32x8::splat((s - 2) as f32)),
             strides: [block.size[0] as i32, (block.size[0] * block.size[1]) as i32],
             table_axis: [
@@ -95,7 +97,7 @@ impl<'a> BlockLanes8<'a> {
         let mut fr = [zero; 3];
         let mut ia = [i32x8::ZERO; 3];
         for ax in 0..3 {
-            let l = p[ax] - self.base[ax];
+            let l = p[ax] * self.scale - self.base[ax];
             let fl = l.floor().max(zero).min(self.maxf[ax]);
             fr[ax] = l - fl;
             ia[ax] = fl.trunc_int();

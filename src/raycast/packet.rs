@@ -72,13 +72,17 @@ pub(crate) struct CastMask {
 impl CastMask {
     pub(crate) fn new(block: &Sampler) -> CastMask {
         CastMask {
-            bits: (!block.occupied.is_empty() && block.cells <= 4).then(|| {
-                let c = block.cells;
-                block.occupied.iter().enumerate().fold(0u64, |b, (k, &o)| {
-                    let (x, y, z) = (k % c, k / c % c, k / (c * c));
-                    b | (u64::from(o != 0) << (x + 4 * y + 16 * z))
-                })
-            }),
+            // Coarse levels' samples can read the apron voxel before cell 0 (their boxes start
+            // up to half a coarse voxel before their first own voxel): the clamped path.
+            bits: (!block.occupied.is_empty() && block.cells <= 4 && block.scale == 1.0).then(
+                || {
+                    let c = block.cells;
+                    block.occupied.iter().enumerate().fold(0u64, |b, (k, &o)| {
+                        let (x, y, z) = (k % c, k / c % c, k / (c * c));
+                        b | (u64::from(o != 0) << (x + 4 * y + 16 * z))
+                    })
+                },
+            ),
             occupied: occupied_box(block),
         }
     }
@@ -298,9 +302,19 @@ fn occupied_box(block: &Sampler) -> Option<([f32; 3], [f32; 3])> {
     }
     // Cell k holds the samples whose lowest interpolation corner is voxel lo + 4k … lo + 4k + 3.
     let m = pofvol_bricks::MACRO as f32;
+    if block.scale == 1.0 {
+        return Some((
+            [0, 1, 2].map(|a| block.lo[a] + m * c0[a] as f32 - 0.5),
+            [0, 1, 2].map(|a| block.lo[a] + m * (c1[a] + 1) as f32 + 0.5),
+        ));
+    }
+    // A coarse level: stored index q = p·scale − base, so p = (q + base) / scale; cell 0
+    // also holds the samples reading the apron voxel before it (clamped cell index).
+    let ap = block.apron as f32;
+    let first = |a: usize| if c0[a] == 0 { 1.0 } else { 0.0 };
     Some((
-        [0, 1, 2].map(|a| block.lo[a] + m * c0[a] as f32 - 0.5),
-        [0, 1, 2].map(|a| block.lo[a] + m * (c1[a] + 1) as f32 + 0.5),
+        [0, 1, 2].map(|a| (block.base[a] + ap + m * c0[a] as f32 - 0.5 - first(a)) / block.scale),
+        [0, 1, 2].map(|a| (block.base[a] + ap + m * (c1[a] + 1) as f32 + 0.5) / block.scale),
     ))
 }
 
@@ -338,6 +352,8 @@ mod tests {
                 data: crate::sampler::VoxelData::Wide(&data),
                 size: [18; 3],
                 base: [15.0; 3],
+                scale: 1.0,
+                apron: 1,
                 lo: [16.0; 3],
                 hi: [32.0; 3],
                 hi_inclusive,

@@ -23,6 +23,7 @@ use crate::error::{Error, Result};
 pub use crate::frame::{CasterKind, CullMode, FrameSettings};
 use crate::frame::{FrameContext, PlacedBrick};
 use crate::image::Image;
+use crate::lod::LevelBrick;
 use crate::pof::PofStore;
 use crate::rays::PixelRays;
 use crate::shading::Shading;
@@ -39,7 +40,8 @@ use tiles::Tiles;
 pub struct Renderer {
     store: Arc<Store>,
     tables: BasisTables,
-    pofs: Option<PofStore>,
+    /// POFs per level (index 0: level 0), where they exist.
+    pofs: Vec<Option<PofStore>>,
     pager: Pager,
     spacing: DVec3,
     /// The last frame's tiles and rays, reset and reused by the next frame of the same
@@ -65,7 +67,7 @@ impl Renderer {
         Renderer {
             store,
             tables,
-            pofs,
+            pofs: vec![pofs],
             pager,
             spacing,
             spare: Mutex::new(None),
@@ -82,14 +84,22 @@ impl Renderer {
         &self.tables
     }
 
-    /// Whether POFs are loaded.
-    pub fn has_pofs(&self) -> bool {
-        self.pofs.is_some()
+    /// Adds the POFs of coarser levels: `coarse[i]` is level i + 1's, where it exists
+    /// (culling credits a brick of a level without POFs only its value-range floor).
+    pub fn with_level_pofs(mut self, coarse: Vec<Option<PofStore>>) -> Renderer {
+        self.pofs.truncate(1);
+        self.pofs.extend(coarse);
+        self
     }
 
-    /// The POFs, if loaded.
+    /// Whether POFs are loaded (of any level).
+    pub fn has_pofs(&self) -> bool {
+        self.pofs.iter().any(Option::is_some)
+    }
+
+    /// The POFs of level 0, if loaded.
     pub fn pofs(&self) -> Option<&PofStore> {
-        self.pofs.as_ref()
+        self.pofs[0].as_ref()
     }
 
     /// World spacing.
@@ -140,24 +150,23 @@ impl Renderer {
             ));
         }
         let grid = *self.store.grid();
-        let mut stats = FrameStats::new(grid.len(), self.pager.workers());
         let bytes_before = self.store.bytes_read();
         let delta = s.step * self.spacing.min_element();
 
-        // Stage 1, order. Empty bricks: zero extinction over their value range for every
-        // weighted basis.
-        let mut ids: Vec<u32> = (0..grid.len() as u32)
-            .filter(|&id| {
-                let e = self.store.entry(id);
+        // Stage 1, order: the level of detail's cut, front to back (`lod`). Empty bricks:
+        // zero extinction over their value range for every weighted basis.
+        let cut = crate::lod::cut(&self.store, camera, self.spacing, s.lod)?;
+        let mut stats = FrameStats::new(cut.len(), self.pager.workers());
+        let ids: Vec<LevelBrick> = cut
+            .into_iter()
+            .filter(|b| {
+                let e = self.store.level(b.level as usize).entry(b.id);
                 !self.tables.empty(k, e.min, e.max)
             })
             .collect();
-        stats.bricks_empty = grid.len() - ids.len();
-        crate::order::front_to_back(&mut ids, &grid, camera, self.spacing);
-        let bricks: Vec<PlacedBrick> = ids
-            .iter()
-            .filter_map(|&id| self.place(camera, id))
-            .collect();
+        stats.bricks_empty = stats.bricks_total - ids.len();
+        let bricks: Vec<PlacedBrick> = ids.iter().filter_map(|&b| self.place(camera, b)).collect();
+        stats.count_levels(self.store.levels(), bricks.iter().map(|b| b.level), s.lod);
         let (mut tiles, mut rays) = match self.spare.lock().unwrap().take() {
             Some((mut t, rays)) if t.size() == (camera.width, camera.height) => {
                 t.reset();
@@ -183,13 +192,20 @@ impl Renderer {
         let visible: Vec<usize> = match s.cull {
             CullMode::None => (0..ctx.bricks.len()).collect(),
             CullMode::Pof => {
-                let pofs = self.pofs.as_ref().ok_or_else(|| {
-                    Error::new(
+                if !self.has_pofs() {
+                    return Err(Error::new(
                         "--cull pof",
                         "no POFs for this store and TF: run `pofvol pof` first",
-                    )
-                })?;
-                crate::cull::pof::pof_cull(&ctx, pofs, k, s.threshold, s.combine, &self.spacing)
+                    ));
+                }
+                crate::cull::pof::pof_cull(
+                    &ctx,
+                    &self.pofs,
+                    k,
+                    s.threshold,
+                    s.combine,
+                    &self.spacing,
+                )
             }
             CullMode::Exact => {
                 // The oracle renders while it culls (stages 3 and 4 per brick, in order).
@@ -244,15 +260,7 @@ impl Renderer {
                 let data = self.pager.page_in(&self.store, &ctx, part, &mut taken)?;
                 stats.ms_io += ms(t_io);
                 let t_cast = Instant::now();
-                tiles.cast(
-                    &ctx,
-                    part,
-                    &data,
-                    grid.padded(),
-                    s.caster,
-                    self.pager.owner(),
-                    &mut stats,
-                );
+                tiles.cast(&ctx, part, &data, grid.padded(), s.caster, &mut stats);
                 stats.ms_raycast += ms(t_cast);
             }
         }
@@ -268,22 +276,27 @@ impl Renderer {
         Ok((image, stats))
     }
 
-    /// Where brick `id` lies on screen and which samples it owns; `None` if off-screen.
-    fn place(&self, camera: &Camera, id: u32) -> Option<PlacedBrick> {
-        let grid = self.store.grid();
-        let c = grid.coords(id);
-        let ob = grid.owned_box(c);
+    /// Where brick `b` lies on screen, which samples it owns (its drawn box, `lod`) and how
+    /// its sampler reads them; `None` if off-screen.
+    fn place(&self, camera: &Camera, b: LevelBrick) -> Option<PlacedBrick> {
+        let level = b.level as usize;
+        let grid = self.store.level(level).grid();
+        let c = grid.coords(b.id);
+        let ob = crate::lod::drawn_box(&self.store, level, c);
         let lo = DVec3::new(ob[0].0, ob[1].0, ob[2].0);
         let hi = DVec3::new(ob[0].1, ob[1].1, ob[2].1);
         let rect = camera.footprint(lo * self.spacing, hi * self.spacing)?;
-        let o = grid.origin(c);
-        let a = grid.apron as f32;
-        let e = self.store.entry(id);
+        let (base, scale) = crate::lod::sampler_transform(grid, level, c);
+        let e = self.store.level(level).entry(b.id);
         Some(PlacedBrick {
-            id,
+            level: b.level,
+            id: b.id,
+            worker: self.pager.owner(b.level, b.id),
             range: (e.min, e.max),
             rect,
-            base: [0, 1, 2].map(|i| o[i] as f32 - a),
+            base,
+            scale,
+            apron: grid.apron as i32,
             lo: [0, 1, 2].map(|i| ob[i].0 as f32),
             hi: [0, 1, 2].map(|i| ob[i].1 as f32),
             hi_inclusive: [0, 1, 2].map(|i| ob[i].2),
@@ -314,15 +327,8 @@ impl OracleImage for Oracle<'_, '_> {
         self.stats.ms_io += ms(t_io);
         let t_cast = Instant::now();
         let p = r.store.grid().padded();
-        self.tiles.cast(
-            self.ctx,
-            &[b],
-            &data,
-            p,
-            self.caster,
-            r.pager.owner(),
-            self.stats,
-        );
+        self.tiles
+            .cast(self.ctx, &[b], &data, p, self.caster, self.stats);
         self.stats.ms_raycast += ms(t_cast);
         Ok(())
     }

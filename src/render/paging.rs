@@ -11,18 +11,23 @@ use std::sync::Mutex;
 /// The workers' brick caches and which worker owns each brick.
 pub(crate) struct Pager {
     caches: Vec<Mutex<BrickCache>>,
-    /// Worker owning each brick: rank along the curve mod workers.
-    owner: Vec<u16>,
+    /// Worker owning each brick of each level: its rank along the level's curve mod
+    /// workers. Caches are keyed by (level, id), so one cache holds bricks of any level.
+    owner: Vec<Vec<u16>>,
 }
 
 impl Pager {
     /// `cache_bytes` of decoded bricks shared out over `threads` workers, the bricks of
     /// `store` dealt along `curve`.
     pub(crate) fn new(store: &Store, cache_bytes: usize, threads: usize, curve: Curve) -> Pager {
-        let ranks = curve.ranks(store.grid().counts);
-        let owner = ranks
-            .iter()
-            .map(|&r| (r as usize % threads) as u16)
+        let owner = (0..store.levels())
+            .map(|l| {
+                curve
+                    .ranks(store.level(l).grid().counts)
+                    .iter()
+                    .map(|&r| (r as usize % threads) as u16)
+                    .collect()
+            })
             .collect();
         let caches = (0..threads)
             .map(|_| Mutex::new(BrickCache::new(cache_bytes / threads)))
@@ -35,9 +40,9 @@ impl Pager {
         self.caches.len()
     }
 
-    /// The worker owning each brick.
-    pub(crate) fn owner(&self) -> &[u16] {
-        &self.owner
+    /// The worker owning brick `id` of `level`.
+    pub(crate) fn owner(&self, level: u8, id: u32) -> u16 {
+        self.owner[level as usize][id as usize]
     }
 
     /// What a cache charges for one decoded brick of `store` (`Brick::cost_for`).
@@ -89,8 +94,8 @@ impl Pager {
         let mut spans = Vec::new();
         let (mut start, mut reads) = (0, 0);
         for (k, &b) in visible.iter().enumerate() {
-            let id = ctx.bricks[b].id;
-            let cached = caches[self.owner[id as usize] as usize].contains(id);
+            let b = &ctx.bricks[b];
+            let cached = caches[b.worker as usize].contains_level(b.level as usize, b.id);
             if k - start == fits || (!cached && reads == chunk) {
                 spans.push(&visible[start..k]);
                 (start, reads) = (k, 0);
@@ -118,7 +123,7 @@ impl Pager {
         let per_brick = Pager::brick_cost(store);
         let mut mine: Vec<Vec<usize>> = vec![Vec::new(); n];
         for (slot, &b) in part.iter().enumerate() {
-            mine[self.owner[ctx.bricks[b].id as usize] as usize].push(slot);
+            mine[ctx.bricks[b].worker as usize].push(slot);
         }
         let loaded: Vec<Result<Vec<(usize, DecodedBrick)>>> = mine
             .par_iter()
@@ -132,9 +137,10 @@ impl Pager {
                     .map(|&slot| {
                         let keep = *taken < fits;
                         *taken += 1;
+                        let b = &ctx.bricks[part[slot]];
                         Ok((
                             slot,
-                            cache.get_with(store, ctx.bricks[part[slot]].id, keep)?,
+                            cache.get_level_with(store, b.level as usize, b.id, keep)?,
                         ))
                     })
                     .collect()

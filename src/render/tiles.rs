@@ -122,7 +122,6 @@ impl Tiles {
     /// Casts bricks `part` (indices into ctx.bricks, in visibility order; `data` holds their
     /// voxels) into every tile they cover. Tiles run in parallel; within a tile bricks go in
     /// order, so each pixel composites its samples in ray order whatever the thread count.
-    #[allow(clippy::too_many_arguments)]
     pub(crate) fn cast(
         &mut self,
         ctx: &FrameContext,
@@ -130,7 +129,6 @@ impl Tiles {
         data: &[DecodedBrick],
         padded: usize,
         caster: CasterKind,
-        owner: &[u16],
         stats: &mut FrameStats,
     ) {
         let workers = stats.worker_samples.len();
@@ -205,7 +203,7 @@ impl Tiles {
                         CasterKind::Simd16 => unreachable!("the frame refuses an unbuilt caster"),
                     };
                     total += n;
-                    by_owner[owner[b.id as usize] as usize] += n;
+                    by_owner[b.worker as usize] += n;
                     tile.live -= stopped;
                 }
                 tile.bricks = bricks;

@@ -5,6 +5,7 @@ use crate::values::{CasterArg, CombineArg, CullArg, CurveArg};
 use clap::Args;
 use pofvol::camera::Projection;
 use pofvol::error::{Error, Result};
+use pofvol::lod::Lod;
 use pofvol::raycast::reference::{render_reference, DenseVolume};
 use pofvol::scene::{RenderSettings, Scene};
 use serde_json::json;
@@ -70,6 +71,13 @@ pub struct RenderArgs {
     /// Curve dealing bricks to workers: hilbert or z. [pofvol]
     #[arg(long, value_enum, default_value_t = CurveArg::Hilbert)]
     pub curve: CurveArg,
+    /// Level of detail: auto (the coarsest level whose voxel spans at most --lod-pixels
+    /// pixels) or N (level N everywhere; 0 is full resolution). Stores without levels: 0.
+    #[arg(long, default_value = "auto")]
+    pub lod: String,
+    /// With --lod auto: the largest on-screen size of a drawn voxel, pixels.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub lod_pixels: f64,
     /// Render N more warm frames after the first and report their times.
     #[arg(long, default_value_t = 0)]
     pub frames: usize,
@@ -107,9 +115,20 @@ impl RenderArgs {
             shade: self.shade,
             caster: self.caster.into(),
             curve: self.curve.into(),
+            lod: parse_lod(&self.lod, self.lod_pixels)?,
             ..RenderSettings::new(&self.store, &self.tf)
         })
     }
+}
+
+/// `--lod auto|N` with `--lod-pixels P`.
+pub fn parse_lod(lod: &str, pixels: f64) -> Result<Lod> {
+    if lod == "auto" {
+        return Ok(Lod::Auto { pixels });
+    }
+    lod.parse::<usize>()
+        .map(Lod::Level)
+        .map_err(|_| Error::new("--lod", format!("{lod:?} is not auto or a level number")))
 }
 
 /// Where a render writes: the PNG, and optionally the PFM and the stats.

@@ -1,0 +1,236 @@
+//! Level of detail: which bricks of which pyramid level a frame draws, where each is drawn,
+//! and how its sampler reads it.
+//!
+//! **The drawn box.** Brick c of level l is drawn over the union of the level-0 owned boxes
+//! (`BrickGrid::owned_box`) of the level-0 bricks under it, c·2ˡ … (c+1)·2ˡ − 1 per axis:
+//! [c·B·2ˡ, (c+1)·B·2ˡ) in level-0 voxel units, its far end inclusive (at dims − 1) when it
+//! is the last brick of its axis. Level-l grids have ⌈counts₀ / 2ˡ⌉ bricks per axis, so a
+//! coarse brick's children are exactly the 2×2×2 (fewer at the far faces) bricks of the next
+//! finer level. A frame draws a *cut*: bricks of any levels whose drawn boxes partition the
+//! volume's box (a coarse brick, or the finer bricks under it, never both).
+//!
+//! **No cracks, no doubles, no seams.** Every ray keeps its one sample sequence
+//! P₀ + nΔ·dir (level-0 voxel units, Δ from level 0's spacing), and every brick, whatever its
+//! level, decides which samples it owns by its drawn box in those same units, with the same
+//! comparisons. The boxes' faces are integers (exact in f32), so a sample on a face between
+//! a coarse and a fine brick is owned by exactly one of them: each sample is composited once,
+//! in ray order, and the optical depth of a ray is a sum over the same samples at any level.
+//! Only the value a sample reads changes with the level (trilinear in that level's voxels,
+//! which the apron covers: a coarse box starts at most half a coarse voxel before its first
+//! own voxel, see `Placement`).
+
+use crate::camera::{Camera, Projection};
+use crate::error::{Error, Result};
+use crate::order::front_to_back_edge;
+use glam::DVec3;
+use pofvol_bricks::{BrickGrid, Store};
+
+/// Which level a frame draws each brick at.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Lod {
+    /// The coarsest level whose voxel projects to at most `pixels` pixels (`--lod-pixels`,
+    /// default 1): one level for the frame with an orthographic camera, per brick by its
+    /// distance from the eye (an octree cut) with a perspective one. On a store without
+    /// levels, level 0.
+    Auto {
+        /// Largest on-screen size of a drawn voxel, pixels.
+        pixels: f64,
+    },
+    /// Level N everywhere (0: full resolution, the image without levels, bit for bit).
+    Level(usize),
+}
+
+impl Lod {
+    /// `--lod auto` with the default `--lod-pixels` 1.
+    pub const AUTO: Lod = Lod::Auto { pixels: 1.0 };
+}
+
+/// A brick of some level.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LevelBrick {
+    /// Pyramid level (0 = full resolution).
+    pub level: u8,
+    /// Brick id in that level's grid.
+    pub id: u32,
+}
+
+/// The box brick `c` of `level` is drawn over, per axis in level-0 voxel units: (lo, hi,
+/// hi inclusive). At level 0 it is `BrickGrid::owned_box`.
+pub fn drawn_box(store: &Store, level: usize, c: [u32; 3]) -> [(f64, f64, bool); 3] {
+    let g0 = store.grid();
+    let counts = store.level(level).grid().counts;
+    let edge = g0.brick as f64 * (1u64 << level) as f64;
+    [0, 1, 2].map(|a| {
+        let lo = c[a] as f64 * edge;
+        let last = c[a] + 1 == counts[a];
+        let hi = if last {
+            (g0.dims[a] - 1) as f64
+        } else {
+            lo + edge
+        };
+        (lo, hi, last)
+    })
+}
+
+/// How a sampler reads brick `c` of `level`: the stored index of level-0 voxel-unit position
+/// p is p·scale − base (`Sampler::base`); returns (base, scale). Level l's voxel i lies at
+/// level-0 position 2ˡ·i + (2ˡ − 1)/2 (`Placement`), and the brick's stored voxel 0 is the
+/// level's voxel c·B − apron. Level 0: scale 1, base c·B − apron, as without levels.
+pub fn sampler_transform(grid: &BrickGrid, level: usize, c: [u32; 3]) -> ([f32; 3], f32) {
+    let f = (1u64 << level) as f64;
+    let o = grid.origin(c);
+    let shift = (f - 1.0) / (2.0 * f);
+    let base = [0, 1, 2].map(|a| (shift + o[a] as f64 - grid.apron as f64) as f32);
+    (base, (1.0 / f) as f32)
+}
+
+/// The level whose voxels, `spacing` (level 0's, world) times 2ˡ on their longest axis,
+/// span at most `pixels` pixels of `pixel_size` world units: the coarsest such, clamped to
+/// the store's `levels`.
+pub fn level_for(pixel_size: f64, spacing: DVec3, pixels: f64, levels: usize) -> usize {
+    let ratio = pixels * pixel_size / spacing.max_element();
+    if !(ratio >= 2.0) {
+        return 0;
+    }
+    (ratio.log2().floor() as usize).min(levels.saturating_sub(1))
+}
+
+/// The bricks a frame draws, front to back: every brick of one level (orthographic auto,
+/// or a forced level), or an octree cut by distance (perspective auto). Empty bricks are
+/// included (the frame skips them under its TF); off-screen ones too (the frame places them).
+pub fn cut(store: &Store, camera: &Camera, spacing: DVec3, lod: Lod) -> Result<Vec<LevelBrick>> {
+    let levels = store.levels();
+    let single = |level: usize| {
+        let grid = store.level(level).grid();
+        let mut ids: Vec<u32> = (0..grid.len() as u32).collect();
+        let edge = store.grid().brick as f64 * (1u64 << level) as f64;
+        front_to_back_edge(&mut ids, grid, camera, spacing, edge);
+        ids.into_iter()
+            .map(|id| LevelBrick {
+                level: level as u8,
+                id,
+            })
+            .collect()
+    };
+    match lod {
+        Lod::Level(n) if n >= levels => Err(Error::new(
+            "--lod",
+            format!(
+                "level {n} does not exist: the store has levels 0..{} (run `pofvol pyramid` for more)",
+                levels - 1
+            ),
+        )),
+        Lod::Level(n) => Ok(single(n)),
+        Lod::Auto { pixels } if !(pixels > 0.0 && pixels.is_finite()) => Err(Error::new(
+            "--lod-pixels",
+            format!("{pixels} is not a positive number"),
+        )),
+        Lod::Auto { pixels } => match (camera.projection, camera.eye()) {
+            (Projection::Ortho, _) | (_, None) => Ok(single(level_for(
+                camera.pixel_size(1.0),
+                spacing,
+                pixels,
+                levels,
+            ))),
+            (Projection::Perspective { .. }, Some(eye)) => {
+                let top = levels - 1;
+                let mut out = Vec::new();
+                for root in single(top) {
+                    let c = store.level(top).grid().coords(root.id);
+                    refine(store, camera, spacing, eye, pixels, top, c, &mut out);
+                }
+                Ok(out)
+            }
+        },
+    }
+}
+
+/// Appends the cut under brick `c` of `level`, front to back: the brick itself where its
+/// nearest point to the eye wants this level or a coarser one (or it is off-screen, or at
+/// level 0), else its children in octree order (nearer side of each split plane first,
+/// which is a valid visibility order inside the brick's box).
+#[allow(clippy::too_many_arguments)]
+fn refine(
+    store: &Store,
+    camera: &Camera,
+    spacing: DVec3,
+    eye: DVec3,
+    pixels: f64,
+    level: usize,
+    c: [u32; 3],
+    out: &mut Vec<LevelBrick>,
+) {
+    let grid = store.level(level).grid();
+    let b = drawn_box(store, level, c);
+    let lo = DVec3::new(b[0].0, b[1].0, b[2].0) * spacing;
+    let hi = DVec3::new(b[0].1, b[1].1, b[2].1) * spacing;
+    let distance = (eye - eye.clamp(lo, hi)).length();
+    let wanted = level_for(camera.pixel_size(distance), spacing, pixels, level + 1);
+    if level == 0 || wanted >= level || camera.footprint(lo, hi).is_none() {
+        out.push(LevelBrick {
+            level: level as u8,
+            id: grid.id(c),
+        });
+        return;
+    }
+    let finer = store.level(level - 1).grid().counts;
+    let edge = store.grid().brick as f64 * (1u64 << (level - 1)) as f64;
+    let eye_v = eye / spacing;
+    let mut children: Vec<(u32, [u32; 3])> = Vec::with_capacity(8);
+    for k in 0..8u32 {
+        let d = [k & 1, (k >> 1) & 1, (k >> 2) & 1];
+        let cc = [0, 1, 2].map(|a| 2 * c[a] + d[a]);
+        if (0..3).any(|a| cc[a] >= finer[a]) {
+            continue;
+        }
+        // How many split planes lie between the eye and this child.
+        let far: u32 = (0..3)
+            .map(|a| {
+                let plane = (2 * c[a] + 1) as f64 * edge;
+                if eye_v[a] < plane {
+                    d[a]
+                } else {
+                    1 - d[a]
+                }
+            })
+            .sum();
+        children.push((far, cc));
+    }
+    children.sort_unstable_by_key(|&(far, cc)| (far, cc));
+    for (_, cc) in children {
+        refine(store, camera, spacing, eye, pixels, level - 1, cc, out);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn level_for_picks_the_coarsest_voxel_within_the_pixels() {
+        let s = DVec3::ONE;
+        assert_eq!(level_for(0.5, s, 1.0, 8), 0);
+        assert_eq!(level_for(1.99, s, 1.0, 8), 0);
+        assert_eq!(level_for(2.0, s, 1.0, 8), 1);
+        assert_eq!(level_for(7.9, s, 1.0, 8), 2);
+        assert_eq!(level_for(7.9, s, 2.0, 8), 3);
+        assert_eq!(level_for(1e9, s, 1.0, 4), 3);
+        assert_eq!(level_for(8.0, DVec3::new(1.0, 1.0, 2.0), 1.0, 8), 2);
+    }
+
+    #[test]
+    fn sampler_transform_reads_each_level_where_its_voxels_lie() {
+        let g = BrickGrid::new([64, 64, 64], 16, 1);
+        // Level 0: the identity shifted by the brick's origin less the apron.
+        assert_eq!(
+            sampler_transform(&g, 0, [1, 0, 2]),
+            ([15.0, -1.0, 31.0], 1.0)
+        );
+        // Level 2: voxel i at 4i + 1.5; brick 1 stores voxel 16 − 1 = 15 at index 0.
+        let (base, scale) = sampler_transform(&g, 2, [1, 0, 0]);
+        assert_eq!(scale, 0.25);
+        let p = 4.0 * 15.0 + 1.5; // level-2 voxel 15's level-0 position
+        assert_eq!(p * scale - base[0], 0.0);
+        assert_eq!((4.0 * 16.0 + 1.5) * scale - base[0], 1.0);
+    }
+}
