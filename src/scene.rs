@@ -130,12 +130,22 @@ impl RenderSettings {
         } else {
             None
         };
+        // Coarser levels' POFs beside it (`pof::level_path`), where present and current.
+        let level_pofs: Vec<Option<PofStore>> = (1..store.levels())
+            .map(|l| {
+                let p = pof::level_path(&pof_path, l);
+                p.exists()
+                    .then(|| PofStore::open_level(&p, &store, l, &tf).ok())
+                    .flatten()
+            })
+            .collect();
+        let any_pofs = pofs.is_some() || level_pofs.iter().any(Option::is_some);
         let cull = match self.cull {
-            None if pofs.is_some() => CullMode::Pof,
+            None if any_pofs => CullMode::Pof,
             None => CullMode::None,
             Some(c) => c,
         };
-        if cull == CullMode::Pof && pofs.is_none() {
+        if cull == CullMode::Pof && !any_pofs {
             return Err(Error::new(
                 "--cull pof",
                 format!(
@@ -174,7 +184,8 @@ impl RenderSettings {
             ));
         }
         let cache = (self.cache_mb as usize).saturating_mul(1 << 20);
-        let renderer = Renderer::new(store, &tf, pofs, cache, self.threads, self.curve);
+        let renderer = Renderer::new(store, &tf, pofs, cache, self.threads, self.curve)
+            .with_level_pofs(level_pofs);
         let camera = Camera::new(
             self.theta,
             self.phi,

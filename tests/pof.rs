@@ -8,13 +8,15 @@ mod common;
 use common::*;
 use glam::DVec3;
 use pofvol::camera::Projection;
+use pofvol::lod::Lod;
 use pofvol::pof::{self, Combine, Encoding, PofOptions, PofStore, ViewGrid};
 use pofvol::raycast::{Sampler, VoxelData};
 use pofvol::rays::slab;
-use pofvol::render::{CasterKind, CullMode, FrameSettings};
+use pofvol::render::{CasterKind, CullMode, FrameSettings, Renderer};
 use pofvol::tf::{BasisTables, TableAxis, TfFamily};
-use pofvol_bricks::Store;
+use pofvol_bricks::{Curve, Store};
 use std::path::Path;
+use std::sync::Arc;
 
 fn precompute(store: &Path, tf: &TfFamily, encoding: Encoding, out: &Path) -> PofStore {
     let s = Store::open(store).unwrap();
@@ -348,5 +350,75 @@ fn culled_bricks_are_never_read_and_new_weights_touch_no_stored_file() {
     assert!(
         before == after,
         "rendering with new weights changed a stored file"
+    );
+}
+
+/// Culling with each level's POFs (bricks drawn at levels 1 and 2, and perspective cuts that
+/// mix levels) changes no pixel by more than 1 − T, and culls: the conservativeness of
+/// `pof_culling_matches_the_oracle_on_an_opaque_block` at levels > 0.
+#[test]
+fn pof_culling_stays_within_the_threshold_at_every_level() {
+    let dir = tempfile::tempdir().unwrap();
+    let store_path = analytic_store(dir.path(), [64, 64, 64], 8, |x, y, z| {
+        150.0 + 40.0 * ((x * 0.2).sin() * (y * 0.3).cos() * (z * 0.1).sin())
+    });
+    let tf = TfFamily::parse(r#"{"bases": [{"opacity": [[100, 0.12], [255, 0.12]]}]}"#).unwrap();
+    let store = Arc::new(Store::open(&store_path).unwrap());
+    assert!(store.levels() >= 3);
+    let opts = PofOptions {
+        views: ViewGrid {
+            n_theta: 24,
+            n_phi: 24,
+        },
+        encoding: Encoding::Table,
+        sets: false,
+        subdiv: 2,
+    };
+    let base = dir.path().join("b.pof");
+    let coarse: Vec<Option<PofStore>> = (1..store.levels())
+        .map(|l| {
+            let p = pof::level_path(&base, l);
+            with_threads(2, || {
+                pof::precompute_level(&store, l, &tf, opts, &p, &|_, _| {})
+            })
+            .unwrap();
+            Some(PofStore::open_level(&p, &store, l, &tf).unwrap())
+        })
+        .collect();
+    let r = Renderer::new(store.clone(), &tf, None, 64 << 20, 2, Curve::Hilbert)
+        .with_level_pofs(coarse);
+    let mut rng = Rng(5);
+    let (mut worst, mut culled) = (0f32, [0usize; 3]);
+    for v in 0..4 {
+        let (t, p) = rng.view();
+        let proj = if v % 2 == 0 {
+            Projection::Ortho
+        } else {
+            Projection::Perspective { fov: 50.0 }
+        };
+        let cam = camera(&r, t, p, proj, 96, 96);
+        for (i, lod) in [Lod::Level(1), Lod::Level(2), Lod::Auto { pixels: 0.5 }]
+            .into_iter()
+            .enumerate()
+        {
+            let s = |cull| FrameSettings {
+                cull,
+                lod,
+                ..FrameSettings::default()
+            };
+            let (none, _) = r.render(&cam, &[1.0], &s(CullMode::None)).unwrap();
+            let (img, st) = r.render(&cam, &[1.0], &s(CullMode::Pof)).unwrap();
+            worst = worst.max(max_abs(&none, &img));
+            culled[i] += st.bricks_culled;
+        }
+    }
+    eprintln!("levels: max change {worst:.4}; culled {culled:?}");
+    assert!(
+        worst <= 0.05 + 2.0 / 255.0,
+        "culling changed a pixel by {worst}"
+    );
+    assert!(
+        culled[0] > 0 && culled[1] > 0,
+        "level POFs culled nothing: {culled:?}"
     );
 }

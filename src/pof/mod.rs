@@ -85,6 +85,17 @@ pub fn default_path(store: &Path) -> PathBuf {
     PathBuf::from(s)
 }
 
+/// The POF file of pyramid level `level` beside the level-0 file `base`: `base` itself for
+/// level 0, `base.lN` for level N.
+pub fn level_path(base: &Path, level: usize) -> PathBuf {
+    if level == 0 {
+        return base.to_path_buf();
+    }
+    let mut s = base.as_os_str().to_owned();
+    s.push(format!(".l{level}"));
+    PathBuf::from(s)
+}
+
 /// Computes the POFs of every brick non-empty under some basis and writes them atomically.
 pub fn precompute(
     store: &Store,
@@ -93,19 +104,36 @@ pub fn precompute(
     out: &Path,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<PofSummary> {
+    precompute_level(store, 0, tf, opts, out, progress)
+}
+
+/// `precompute` for the bricks of pyramid level `level`, each over the box it is drawn
+/// over (`lod::drawn_box`, in the level's own voxel units) with the level's spacing: the
+/// POFs culling uses for bricks drawn at that level.
+pub fn precompute_level(
+    store: &Store,
+    level: usize,
+    tf: &TfFamily,
+    opts: PofOptions,
+    out: &Path,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<PofSummary> {
     let started = std::time::Instant::now();
     let h = store.header();
-    let grid = *store.grid();
+    let grid = *store.level(level).grid();
+    let f = (1u64 << level) as f64;
+    // Level-0 voxel units to the level's own: voxel i of level l lies at 2ˡ·i + (2ˡ − 1)/2.
+    let to_level = |x: f64| (x - (f - 1.0) / 2.0) / f;
     let tables = BasisTables::new(tf, TableAxis::for_store(h));
     let mins: Vec<RangeMin> = tables.sigma.iter().map(|s| RangeMin::new(s)).collect();
     let ones = vec![1.0; tables.bases()];
     let ids: Vec<u32> = (0..grid.len() as u32)
         .filter(|&id| {
-            let e = store.entry(id);
+            let e = store.level(level).entry(id);
             !tables.empty(&ones, e.min, e.max)
         })
         .collect();
-    let spacing = DVec3::from_array(h.spacing);
+    let spacing = DVec3::from_array(h.spacing) * f;
     let p = tables.bases();
     let nv = opts.views.len();
     let fitter = (opts.encoding == Encoding::Poly).then(|| poly::PolyFitter::new(opts.views));
@@ -120,13 +148,13 @@ pub fn precompute(
             .map_init(
                 || (Vec::new(), Vec::new()),
                 |(raw, vals), &id| {
-                    store.read_brick_f32(id, raw, vals)?;
+                    store.read_level_brick_f32(level, id, raw, vals)?;
                     let c = grid.coords(id);
-                    let ob = grid.owned_box(c);
+                    let ob = crate::lod::drawn_box(store, level, c);
                     let o = grid.origin(c);
                     let geo = BrickGeometry {
-                        lo: [ob[0].0, ob[1].0, ob[2].0],
-                        hi: [ob[0].1, ob[1].1, ob[2].1],
+                        lo: ob.map(|a| to_level(a.0)),
+                        hi: ob.map(|a| to_level(a.1)),
                         base: [0, 1, 2].map(|a| o[a] as i64 - grid.apron as i64),
                         padded: grid.padded(),
                     };
@@ -177,6 +205,7 @@ pub fn precompute(
         head[52..56].copy_from_slice(&(ids.len() as u32).to_le_bytes());
         head[56..64].copy_from_slice(&tf.bases_hash().to_le_bytes());
         head[64..68].copy_from_slice(&(opts.subdiv as u32).to_le_bytes());
+        head[68..72].copy_from_slice(&(level as u32).to_le_bytes());
         let crc = crc32fast::hash(&head[..124]);
         head[124..128].copy_from_slice(&crc.to_le_bytes());
         w.write_all(&head).map_err(werr)?;
@@ -302,6 +331,12 @@ impl PofStore {
     /// Opens the POF file `path` made for `store` and `tf`; a file for another store or
     /// another family is an error saying so.
     pub fn open(path: &Path, store: &Store, tf: &TfFamily) -> Result<PofStore> {
+        PofStore::open_level(path, store, 0, tf)
+    }
+
+    /// Opens the POF file of pyramid level `level` (`precompute_level`); a file of another
+    /// level is an error saying so.
+    pub fn open_level(path: &Path, store: &Store, level: usize, tf: &TfFamily) -> Result<PofStore> {
         let bad = |m: &str| Error::new(path.display(), m);
         let file = std::fs::File::open(path)
             .map_err(|e| Error::new(path.display(), format!("cannot open POF file: {e}")))?;
@@ -324,7 +359,9 @@ impl PofStore {
         let h = store.header();
         if u64_at(40) != h.file_len
             || u32_at(48) != h.index_crc
-            || u64_at(32) != store.grid().len() as u64
+            || level >= store.levels()
+            || u64_at(32) != store.level(level).grid().len() as u64
+            || u32_at(68) as usize != level
         {
             return Err(bad(
                 "these POFs were computed for another store: run `pofvol pof` again",
@@ -354,7 +391,7 @@ impl PofStore {
         }
         let has_sets = u32_at(28) != 0;
         let records = u32_at(52) as usize;
-        let n = store.grid().len();
+        let n = store.level(level).grid().len();
         let per = match encoding {
             Encoding::Table => views.len() * 2,
             Encoding::Poly => poly::COEFFS * 4,

@@ -35,6 +35,10 @@ pub struct PofArgs {
     /// Output POF file [default: STORE.pof beside the store]. [pofvol]
     #[arg(short, long)]
     pub output: Option<PathBuf>,
+    /// First pyramid level to compute: levels N.. of the store, each into OUTPUT.lN (level
+    /// 0 into OUTPUT itself). Default 0: every level.
+    #[arg(long, default_value_t = 0)]
+    pub min_level: usize,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -57,38 +61,57 @@ pub fn pof(a: PofArgs) -> Result<()> {
         .unwrap_or_else(|| pof::default_path(&a.store));
     check_output("-o", &out)?;
     let n = threads(a.threads)?;
-    let bar = progress_bar(store.grid().len() as u64, "pof");
-    let summary = in_pool(n, || {
-        pof::precompute(
-            &store,
-            &tf,
-            PofOptions {
-                views,
-                encoding,
-                sets: a.sets,
-                subdiv: a.subdiv,
-            },
-            &out,
-            &|d, n| {
-                bar.set_length(n);
-                bar.set_position(d)
-            },
-        )
-    })??;
-    bar.finish_and_clear();
+    if a.min_level >= store.levels() {
+        return Err(Error::new(
+            "--min-level",
+            format!("the store has levels 0..{}", store.levels() - 1),
+        ));
+    }
+    let mut summaries = Vec::new();
+    for level in a.min_level..store.levels() {
+        let bar = progress_bar(store.level(level).grid().len() as u64, "pof");
+        let path = pof::level_path(&out, level);
+        let summary = in_pool(n, || {
+            pof::precompute_level(
+                &store,
+                level,
+                &tf,
+                PofOptions {
+                    views,
+                    encoding,
+                    sets: a.sets,
+                    subdiv: a.subdiv,
+                },
+                &path,
+                &|d, n| {
+                    bar.set_length(n);
+                    bar.set_position(d)
+                },
+            )
+        })??;
+        bar.finish_and_clear();
+        summaries.push(summary);
+    }
+    // The finest level computed speaks for the command (the contract's fields); every
+    // level's summary follows under "levels".
+    let first = &summaries[0];
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&summary).expect("JSON"));
+        let mut v = serde_json::to_value(first).expect("JSON");
+        v["levels"] = serde_json::to_value(&summaries).expect("JSON");
+        println!("{}", serde_json::to_string_pretty(&v).expect("JSON"));
     } else {
-        println!(
-            "{}: {} bricks x {} views x {} bases in {:.2} s ({:.0} brick-views/s), {} bytes",
-            summary.path,
-            summary.bricks,
-            summary.views,
-            summary.bases,
-            summary.seconds,
-            summary.brick_views_per_s,
-            summary.bytes
-        );
+        for (level, summary) in (a.min_level..).zip(&summaries) {
+            println!(
+                "{}: level {level}: {} bricks x {} views x {} bases in {:.2} s ({:.0} brick-views/s), {} bytes",
+                summary.path,
+                summary.bricks,
+                summary.views,
+                summary.bases,
+                summary.seconds,
+                summary.brick_views_per_s,
+                summary.bytes
+            );
+        }
     }
     Ok(())
 }
