@@ -6,7 +6,8 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 /// The contract's columns, in order.
-const HEADER: &str = "view,step,cull,threshold,caster,ms,psnr,max_abs,bricks_visible,bytes_read";
+const HEADER: &str =
+    "view,step,cull,threshold,caster,ms,psnr,max_abs,bricks_visible,bytes_read,lod";
 
 /// A two-basis family scaled for the phantom's u16 values (skin 1000–1150, bone 1600–2600),
 /// semi-transparent so that every step has something to get wrong.
@@ -55,7 +56,7 @@ fn read_csv(path: &Path) -> Vec<Row> {
     lines
         .map(|l| {
             let f: Vec<&str> = l.split(',').collect();
-            assert_eq!(f.len(), 10, "row '{l}' has {} fields", f.len());
+            assert_eq!(f.len(), 11, "row '{l}' has {} fields", f.len());
             let num = |i: usize| -> f64 {
                 f[i].parse()
                     .unwrap_or_else(|_| panic!("field {i} of '{l}' is not a number"))
@@ -99,8 +100,10 @@ fn sweep_writes_the_contract_csv_and_a_plot() {
     ]);
 
     let rows = read_csv(&out.join("sweep.csv"));
-    // With POFs: none × {simd, scalar} + {pof, exact} × 3 thresholds = 8 settings, 4 steps.
-    assert_eq!(rows.len(), 8 * 4, "one row per run");
+    // With POFs: none × {simd, scalar} + {pof, exact} × 3 thresholds = 8 settings, and the
+    // level axis (lod 1, 2, auto: the store has levels 0..2) × {none, pof T=0.95} = 6 more;
+    // 4 steps.
+    assert_eq!(rows.len(), 14 * 4, "one row per run");
     for r in &rows {
         assert!(
             ["none", "pof", "exact"].contains(&r.cull.as_str()),
@@ -168,8 +171,8 @@ fn sweep_without_pofs_skips_pof_culling() {
     let rows = read_csv(&out.join("sweep.csv"));
     assert_eq!(
         rows.len(),
-        5 * 4,
-        "none × 2 casters + exact × 3 thresholds, 4 steps"
+        7 * 4,
+        "none × 2 casters + exact × 3 thresholds + none at lod 1 and auto (no level 2), 4 steps"
     );
     assert!(rows.iter().all(|r| r.cull != "pof"));
 }

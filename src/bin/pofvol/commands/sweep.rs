@@ -1,7 +1,7 @@
 //! `pofvol sweep`: run time against error.
 //!
 //! For N seeded random views, renders a grid of settings (steps × culling × thresholds ×
-//! caster) and measures each against the f64 reference of the same view. Each row of
+//! caster, and the level axis: lod 1, 2, auto) and measures each against the f64 reference of the same view. Each row of
 //! `DIR/sweep.csv` is one (view, setting, step); `DIR/sweep.svg` plots the mean over views,
 //! time per frame against PSNR, one curve per setting through its steps, with the Pareto
 //! front (the fastest setting at each accuracy) dashed.
@@ -29,6 +29,7 @@ use pofvol::camera::{Camera, Projection};
 use pofvol::error::{Error, Result};
 use pofvol::frame::{CasterKind, CullMode};
 use pofvol::image::{compare, Image};
+use pofvol::lod::Lod;
 use pofvol::raycast::reference::{render_reference, DenseVolume, REFERENCE_STEP};
 use pofvol::scene::RenderSettings;
 use pofvol_bricks::atomic::write_atomic;
@@ -69,9 +70,9 @@ pub const THRESHOLDS: [f64; 3] = [0.9, 0.95, 0.99];
 /// Timed renders per run after the warm-up; `ms` is their median.
 pub const TIMED_FRAMES: usize = 3;
 
-/// The CSV header, exactly the contract's columns.
+/// The CSV header: the contract's columns, then `lod` (the level axis).
 pub const CSV_HEADER: &str =
-    "view,step,cull,threshold,caster,ms,psnr,max_abs,bricks_visible,bytes_read";
+    "view,step,cull,threshold,caster,ms,psnr,max_abs,bricks_visible,bytes_read,lod";
 
 /// One setting of the grid: a curve of the plot, run at every step of [`STEPS`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -82,17 +83,34 @@ pub struct Setting {
     pub threshold: Option<f64>,
     /// Caster.
     pub caster: CasterKind,
+    /// Level of detail (the reference stays at full resolution).
+    pub lod: Lod,
+}
+
+/// The CSV's `lod` column: `0`, `1`, …, or `auto`.
+pub fn lod_name(lod: Lod) -> String {
+    match lod {
+        Lod::Level(n) => n.to_string(),
+        Lod::Auto { .. } => "auto".to_string(),
+    }
 }
 
 impl Setting {
-    /// The legend label, e.g. `pof T=0.95 simd`.
+    /// The legend label, e.g. `pof T=0.95 simd`, with ` lod N` beside full resolution.
     pub fn label(&self) -> String {
-        match self.threshold {
+        let base = match self.threshold {
             Some(t) => format!("{} T={t} {}", self.cull.name(), self.caster.name()),
             None => format!("{} {}", self.cull.name(), self.caster.name()),
+        };
+        match self.lod {
+            Lod::Level(0) => base,
+            lod => format!("{base} lod {}", lod_name(lod)),
         }
     }
 }
+
+/// The level axis: levels 1, 2 and auto, beside the full-resolution grid.
+pub const LODS: [Lod; 3] = [Lod::Level(1), Lod::Level(2), Lod::AUTO];
 
 /// The grid of settings: `none` with both casters (the scalar caster only there, where
 /// it gives the SIMD speed-up without multiplying the slow runs by every threshold), then
@@ -103,11 +121,13 @@ pub fn settings(has_pofs: bool) -> Vec<Setting> {
             cull: CullMode::None,
             threshold: None,
             caster: CasterKind::Simd,
+            lod: Lod::Level(0),
         },
         Setting {
             cull: CullMode::None,
             threshold: None,
             caster: CasterKind::Scalar,
+            lod: Lod::Level(0),
         },
     ];
     let culls: &[CullMode] = if has_pofs {
@@ -121,6 +141,25 @@ pub fn settings(has_pofs: bool) -> Vec<Setting> {
                 cull,
                 threshold: Some(t),
                 caster: CasterKind::Simd,
+                lod: Lod::Level(0),
+            });
+        }
+    }
+    // The level axis (levels the store lacks are skipped by the caller): no culling, and
+    // POF culling at the default threshold where POFs exist.
+    for lod in LODS {
+        out.push(Setting {
+            cull: CullMode::None,
+            threshold: None,
+            caster: CasterKind::Simd,
+            lod,
+        });
+        if has_pofs {
+            out.push(Setting {
+                cull: CullMode::Pof,
+                threshold: Some(0.95),
+                caster: CasterKind::Simd,
+                lod,
             });
         }
     }
@@ -181,7 +220,7 @@ impl Row {
             .threshold
             .map_or(String::new(), |t| t.to_string());
         format!(
-            "{},{},{},{},{},{:.3},{:.3},{:.6},{},{}",
+            "{},{},{},{},{},{:.3},{:.3},{:.6},{},{},{}",
             self.view,
             self.step,
             self.setting.cull.name(),
@@ -191,7 +230,8 @@ impl Row {
             self.psnr,
             self.max_abs,
             self.bricks_visible,
-            self.bytes_read
+            self.bytes_read,
+            lod_name(self.setting.lod)
         )
     }
 }
@@ -220,7 +260,11 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
             a.tf.display()
         );
     }
-    let grid = settings(has_pofs);
+    let levels = probe.renderer.store().levels();
+    let grid: Vec<Setting> = settings(has_pofs)
+        .into_iter()
+        .filter(|s| !matches!(s.lod, Lod::Level(n) if n >= levels))
+        .collect();
     let views = views(a.seed, a.views);
     let extent = probe.renderer.extent();
     let spacing = probe.renderer.spacing();
@@ -334,6 +378,7 @@ fn run_settings(
         // `cull none` ignores the threshold; the default keeps the settings valid.
         threshold: s.threshold.unwrap_or(base.threshold),
         caster: s.caster,
+        lod: s.lod,
         ..base.clone()
     }
 }
