@@ -5,7 +5,7 @@
 //! cores). The whole-machine figure against `zstd -T2 -3` is in the README (2 GiB input).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use pofvol::cmd::synth::PhantomSource;
+use pofvol::synth::PhantomSource;
 use pofvol_bricks::{convert, open_source, ConvertOptions, Dtype, Levels, SourceOverrides};
 use std::io::Write;
 use std::path::Path;

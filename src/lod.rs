@@ -89,7 +89,8 @@ pub fn sampler_transform(grid: &BrickGrid, level: usize, c: [u32; 3]) -> ([f32; 
 /// the store's `levels`.
 pub fn level_for(pixel_size: f64, spacing: DVec3, pixels: f64, levels: usize) -> usize {
     let ratio = pixels * pixel_size / spacing.max_element();
-    if !(ratio >= 2.0) {
+    // NaN (a degenerate camera) or below 2: level 0.
+    if ratio.is_nan() || ratio < 2.0 {
         return 0;
     }
     (ratio.log2().floor() as usize).min(levels.saturating_sub(1))

@@ -59,7 +59,7 @@ pub struct Sampler<'a> {
     /// Where a position p (level-0 voxel units, as the rays give it) falls among the
     /// stored voxels: at p·`scale` − `base`. Level 0: `scale` 1 and `base` the position of
     /// stored voxel (0, 0, 0); a brick of level l: `scale` 2⁻ˡ (exact) and `base` its
-    /// stored voxel 0's level-l index less the level's origin (`lod::level_sampler`).
+    /// stored voxel 0's level-l index less the level's origin (`lod::sampler_transform`).
     pub base: [f32; 3],
     /// See `base`: 1 at level 0, 2⁻ˡ at level l.
     pub scale: f32,

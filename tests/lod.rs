@@ -143,13 +143,9 @@ fn level_zero_is_full_resolution_and_missing_levels_are_errors() {
         .unwrap();
     assert_eq!(s.level, 0);
     assert!(s.level_bricks[0] > 0 && s.level_bricks[1..].iter().all(|&n| n == 0));
-    let e = r
-        .render(
-            &cam,
-            &tf.weights,
-            &settings(CasterKind::Simd, Lod::Level(99)),
-        )
-        .err()
-        .expect("level 99 does not exist");
+    let forced = settings(CasterKind::Simd, Lod::Level(99));
+    let Err(e) = r.render(&cam, &tf.weights, &forced) else {
+        panic!("level 99 does not exist");
+    };
     assert!(e.to_string().contains("--lod"), "{e}");
 }
