@@ -5,6 +5,7 @@
 use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
 use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
+use crate::lod::Lod;
 use crate::pof::{self, Combine, PofStore};
 use crate::raycast::reference::REFERENCE_STEP;
 use crate::render::Renderer;
@@ -57,6 +58,9 @@ pub struct RenderSettings {
     pub curve: Curve,
     /// Classification; default `Post` (`Pre` so far only with `reference`).
     pub classify: Classify,
+    /// Level of detail; default `Lod::AUTO` (level 0 on a store without levels; the
+    /// reference is always full resolution).
+    pub lod: Lod,
 }
 
 /// Everything a render needs, validated.
@@ -97,6 +101,7 @@ impl RenderSettings {
             caster: CasterKind::Simd,
             curve: Curve::Hilbert,
             classify: Classify::Post,
+            lod: Lod::AUTO,
         }
     }
 
@@ -131,11 +136,21 @@ impl RenderSettings {
         } else {
             None
         };
+        // Coarser levels' POFs beside it (`pof::level_path`), where present and current.
+        let level_pofs: Vec<Option<PofStore>> = (1..store.levels())
+            .map(|l| {
+                let p = pof::level_path(&pof_path, l);
+                p.exists()
+                    .then(|| PofStore::open_level(&p, &store, l, &tf).ok())
+                    .flatten()
+            })
+            .collect();
+        let any_pofs = pofs.is_some() || level_pofs.iter().any(Option::is_some);
         let cull = self.cull.unwrap_or(CullMode::Feedback);
         if self.prefetch == 0 {
             return Err(Error::new("--prefetch", "must be at least 1"));
         }
-        if cull == CullMode::Pof && pofs.is_none() {
+        if cull == CullMode::Pof && !any_pofs {
             return Err(Error::new(
                 "--cull pof",
                 format!(
@@ -174,7 +189,8 @@ impl RenderSettings {
             ));
         }
         let cache = (self.cache_mb as usize).saturating_mul(1 << 20);
-        let renderer = Renderer::new(store, &tf, pofs, cache, self.threads, self.curve);
+        let renderer = Renderer::new(store, &tf, pofs, cache, self.threads, self.curve)
+            .with_level_pofs(level_pofs);
         let camera = Camera::new(
             self.theta,
             self.phi,
@@ -195,6 +211,7 @@ impl RenderSettings {
                 caster: self.caster,
                 shade: self.shade,
                 prefetch: self.prefetch,
+                lod: self.lod,
             },
             camera,
         })

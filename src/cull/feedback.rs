@@ -33,7 +33,7 @@ pub(crate) trait CompositedImage: Sync {
 
 /// The POFs that credit bricks decided but not yet cast.
 pub(crate) struct PendingBounds<'a> {
-    pub pofs: &'a PofStore,
+    pub pofs: &'a [Option<PofStore>],
     pub k: &'a [f64],
     pub combine: Combine,
     pub spacing: DVec3,

@@ -13,11 +13,13 @@ use rayon::prelude::*;
 /// Tile edge of the culling pass.
 const CULL_TILE: usize = 64;
 
-/// Indices (into `ctx.bricks`) of the bricks POF culling keeps, in visibility order; a POF
+/// Indices (into `ctx.bricks`) of the bricks POF culling keeps, in visibility order;
+/// `pofs[l]` holds level l's POFs (a brick of a level without them is credited only its
+/// value-range floor); a POF
 /// record that cannot be read is an error.
 pub(crate) fn pof_cull(
     ctx: &FrameContext,
-    pofs: &PofStore,
+    pofs: &[Option<PofStore>],
     k: &[f64],
     threshold: f64,
     combine: Combine,
@@ -98,7 +100,7 @@ pub(crate) fn pof_cull(
 /// value range (`BrickBound::with_floor`): what it credits the pixels it covers.
 pub(crate) fn brick_bound(
     ctx: &FrameContext,
-    pofs: &PofStore,
+    pofs: &[Option<PofStore>],
     k: &[f64],
     combine: Combine,
     spacing: &DVec3,
@@ -108,7 +110,10 @@ pub(crate) fn brick_bound(
     let lo = DVec3::from_array(b.lo.map(|v| v as f64)) * *spacing;
     let hi = DVec3::from_array(b.hi.map(|v| v as f64)) * *spacing;
     let dir = ctx.camera.view_dir_at((lo + hi) * 0.5);
-    Ok(pofs
-        .bound(b.id, k, dir, combine, lo, hi, cur)?
-        .with_floor(ctx.table.min_sample_depth(b.range.0, b.range.1), ctx.delta))
+    let bound = match pofs.get(b.level as usize) {
+        Some(Some(p)) => p.bound(b.id, k, dir, combine, lo, hi, cur)?,
+        // A level without POFs: only the value-range floor, which holds at any level.
+        _ => BrickBound::floor_only(lo, hi),
+    };
+    Ok(bound.with_floor(ctx.table.min_sample_depth(b.range.0, b.range.1), ctx.delta))
 }

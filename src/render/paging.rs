@@ -11,8 +11,9 @@ use std::sync::Mutex;
 /// The workers' brick caches and which worker owns each brick.
 pub(crate) struct Pager {
     caches: Vec<Mutex<BrickCache>>,
-    /// Worker owning each brick: rank along the curve mod workers.
-    owner: Vec<u16>,
+    /// Worker owning each brick of each level: its rank along the level's curve mod
+    /// workers. Caches are keyed by (level, id), so one cache holds bricks of any level.
+    owner: Vec<Vec<u16>>,
     /// Each worker's cache budget, bytes (kept here so that planning a batch never waits
     /// for a cache lock that a reader holds).
     budget_each: usize,
@@ -22,10 +23,14 @@ impl Pager {
     /// `cache_bytes` of decoded bricks shared out over `threads` workers, the bricks of
     /// `store` dealt along `curve`.
     pub(crate) fn new(store: &Store, cache_bytes: usize, threads: usize, curve: Curve) -> Pager {
-        let ranks = curve.ranks(store.grid().counts);
-        let owner = ranks
-            .iter()
-            .map(|&r| (r as usize % threads) as u16)
+        let owner = (0..store.levels())
+            .map(|l| {
+                curve
+                    .ranks(store.level(l).grid().counts)
+                    .iter()
+                    .map(|&r| (r as usize % threads) as u16)
+                    .collect()
+            })
             .collect();
         let caches = (0..threads)
             .map(|_| Mutex::new(BrickCache::new(cache_bytes / threads)))
@@ -42,9 +47,9 @@ impl Pager {
         self.caches.len()
     }
 
-    /// The worker owning each brick.
-    pub(crate) fn owner(&self) -> &[u16] {
-        &self.owner
+    /// The worker owning brick `id` of `level`.
+    pub(crate) fn owner(&self, level: u8, id: u32) -> u16 {
+        self.owner[level as usize][id as usize]
     }
 
     /// What a cache charges for one decoded brick of `store` (`Brick::cost_for`).
@@ -96,8 +101,8 @@ impl Pager {
         let mut spans = Vec::new();
         let (mut start, mut reads) = (0, 0);
         for (k, &b) in visible.iter().enumerate() {
-            let id = ctx.bricks[b].id;
-            let cached = caches[self.owner[id as usize] as usize].contains(id);
+            let b = &ctx.bricks[b];
+            let cached = caches[b.worker as usize].contains_level(b.level as usize, b.id);
             if k - start == fits || (!cached && reads == chunk) {
                 spans.push(&visible[start..k]);
                 (start, reads) = (k, 0);
@@ -124,11 +129,12 @@ impl Pager {
         let per_brick = Pager::brick_cost(store).max(1);
         let mut mine: Vec<Vec<Read>> = vec![Vec::new(); self.caches.len()];
         for (slot, &b) in part.iter().enumerate() {
-            let id = ctx.bricks[b].id;
-            let w = self.owner[id as usize] as usize;
+            let (id, level) = (ctx.bricks[b].id, ctx.bricks[b].level);
+            let w = ctx.bricks[b].worker as usize;
             let fits = self.budget_each / per_brick;
             mine[w].push(Read {
                 slot,
+                level,
                 id,
                 keep: taken[w] < fits,
             });
@@ -147,12 +153,18 @@ impl Pager {
         let mut cache = self.caches[w].lock().unwrap();
         // The misses asked of the disk at once, then decoded in order: many reads in
         // flight instead of one page fault at a time.
-        for r in reads.iter().filter(|r| !cache.contains(r.id)) {
-            store.will_need(r.id);
+        for r in reads
+            .iter()
+            .filter(|r| !cache.contains_level(r.level as usize, r.id))
+        {
+            store.will_need(r.level as usize, r.id);
         }
         reads
             .iter()
-            .map(|r| Ok((r.slot, cache.get_with(store, r.id, r.keep)?)))
+            .map(|r| {
+                let b = cache.get_level_with(store, r.level as usize, r.id, r.keep)?;
+                Ok((r.slot, b))
+            })
             .collect()
     }
 
@@ -184,6 +196,8 @@ impl Pager {
 pub(crate) struct Read {
     /// Its place in the part being paged in.
     pub slot: usize,
+    /// Its level and id in the store.
+    pub level: u8,
     pub id: u32,
     /// Whether the cache keeps it (false once the worker's share of the budget is handed out).
     pub keep: bool,

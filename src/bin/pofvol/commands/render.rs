@@ -5,6 +5,7 @@ use crate::values::{CasterArg, ClassifyArg, CombineArg, CullArg, CurveArg};
 use clap::Args;
 use pofvol::camera::Projection;
 use pofvol::error::{Error, Result};
+use pofvol::lod::Lod;
 use pofvol::raycast::reference::{render_reference, DenseVolume};
 use pofvol::raycast::reference_preint::render_reference_preint;
 use pofvol::scene::{RenderSettings, Scene};
@@ -80,6 +81,13 @@ pub struct RenderArgs {
     /// segment pre-integrated; so far only with --reference, unshaded).
     #[arg(long, value_enum, default_value_t = ClassifyArg::Post)]
     pub classify: ClassifyArg,
+    /// Level of detail: auto (the coarsest level whose voxel spans at most --lod-pixels
+    /// pixels) or N (level N everywhere; 0 is full resolution). Stores without levels: 0.
+    #[arg(long, default_value = "auto")]
+    pub lod: String,
+    /// With --lod auto: the largest on-screen size of a drawn voxel, pixels.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub lod_pixels: f64,
     /// Render N more warm frames after the first and report their times.
     #[arg(long, default_value_t = 0)]
     pub frames: usize,
@@ -119,9 +127,20 @@ impl RenderArgs {
             caster: self.caster.into(),
             curve: self.curve.into(),
             classify: self.classify.into(),
+            lod: parse_lod(&self.lod, self.lod_pixels)?,
             ..RenderSettings::new(&self.store, &self.tf)
         })
     }
+}
+
+/// `--lod auto|N` with `--lod-pixels P`.
+pub fn parse_lod(lod: &str, pixels: f64) -> Result<Lod> {
+    if lod == "auto" {
+        return Ok(Lod::Auto { pixels });
+    }
+    lod.parse::<usize>()
+        .map(Lod::Level)
+        .map_err(|_| Error::new("--lod", format!("{lod:?} is not auto or a level number")))
 }
 
 /// Where a render writes: the PNG, and optionally the PFM and the stats.
