@@ -257,7 +257,11 @@ fn the_binary_exits_2_with_one_line_when_the_store_is_truncated_mid_run() {
                 "--cache-mb",
                 "1",
             ])
+            // Full resolution: a coarse level of a tiny image fits the 1 MB cache, and a
+            // frame that reads nothing cannot meet the truncation.
             .args([
+                "--lod",
+                "0",
                 "--cull",
                 "none",
                 "--frames",

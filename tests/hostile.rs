@@ -1009,6 +1009,9 @@ fn assert_one_bad_brick(d: &Path, name: &str, bytes: &[u8], brick: usize, mentio
             OsStr::new("none"),
             OsStr::new("--size"),
             OsStr::new("24x24"),
+            // Full resolution, where the flipped byte is (a tiny image picks a coarse level).
+            OsStr::new("--lod"),
+            OsStr::new("0"),
             OsStr::new("--k"),
             OsStr::new("1,1"),
             OsStr::new("-o"),

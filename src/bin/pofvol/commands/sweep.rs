@@ -482,7 +482,10 @@ mod tests {
     #[test]
     fn grid_skips_pof_without_pofs() {
         assert!(settings(false).iter().all(|s| s.cull != CullMode::Pof));
-        assert_eq!(settings(true).len(), 8);
+        // 2 unculled casters, 2 culling modes at each threshold, and the level axis with
+        // and without POF culling.
+        assert_eq!(settings(true).len(), 2 + 2 * THRESHOLDS.len() + 2 * LODS.len());
+        assert_eq!(settings(false).len(), 2 + THRESHOLDS.len() + LODS.len());
         assert!(settings(true)
             .iter()
             .all(|s| (s.cull == CullMode::None) == s.threshold.is_none()));
