@@ -304,7 +304,11 @@ impl Store {
     /// reads in flight instead of one `pread` at a time (the file is advised `RANDOM`: no
     /// readahead). A hint only; an unknown id or a refusal is ignored.
     pub fn will_need(&self, level: usize, id: u32) {
-        if let Some(e) = self.levels.get(level).and_then(|l| l.index.get(id as usize)) {
+        if let Some(e) = self
+            .levels
+            .get(level)
+            .and_then(|l| l.index.get(id as usize))
+        {
             self.reader.will_need(e.offset, e.len as usize);
         }
     }

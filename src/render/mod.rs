@@ -193,8 +193,9 @@ impl Renderer {
 
         // Stage 2, cull: POFs alone (pof, and feedback's first pass), or the oracle.
         let t_cull = Instant::now();
-        let pof_pass =
-            || crate::cull::pof::pof_cull(&ctx, &self.pofs, k, s.threshold, s.combine, &self.spacing);
+        let pof_pass = || {
+            crate::cull::pof::pof_cull(&ctx, &self.pofs, k, s.threshold, s.combine, &self.spacing)
+        };
         let candidates: Vec<usize> = match (s.cull, self.has_pofs()) {
             (CullMode::None, _) | (CullMode::Feedback, false) => (0..ctx.bricks.len()).collect(),
             (CullMode::Pof | CullMode::Feedback, true) => pof_pass()?,

@@ -484,7 +484,10 @@ mod tests {
         assert!(settings(false).iter().all(|s| s.cull != CullMode::Pof));
         // 2 unculled casters, 2 culling modes at each threshold, and the level axis with
         // and without POF culling.
-        assert_eq!(settings(true).len(), 2 + 2 * THRESHOLDS.len() + 2 * LODS.len());
+        assert_eq!(
+            settings(true).len(),
+            2 + 2 * THRESHOLDS.len() + 2 * LODS.len()
+        );
         assert_eq!(settings(false).len(), 2 + THRESHOLDS.len() + LODS.len());
         assert!(settings(true)
             .iter()
