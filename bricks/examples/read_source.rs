@@ -36,7 +36,7 @@ fn main() {
     println!(
         "{}: {} {}x{}x{} {}, {mb:.1} MB in {secs:.2} s: {:.1} MB/s",
         input,
-        src.format_name(),
+        src.format().name(),
         info.dims[0],
         info.dims[1],
         info.dims[2],
