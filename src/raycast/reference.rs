@@ -89,9 +89,10 @@ impl DenseVolume {
         super::trilinear(&c, f)
     }
 
-    /// The volume's dimensions, in voxels.
-    pub(crate) fn dims(&self) -> [usize; 3] {
-        self.dims
+    /// The far corner of the volume's world box (the near one is the origin).
+    pub(crate) fn world_hi(&self, spacing: DVec3) -> DVec3 {
+        let d = self.dims;
+        DVec3::new((d[0] - 1) as f64, (d[1] - 1) as f64, (d[2] - 1) as f64) * spacing
     }
 
     fn empty_at(&self, q: DVec3) -> bool {
@@ -112,11 +113,7 @@ pub fn render_reference(
 ) -> Image {
     let sh = super::Shading::new(spacing);
     let h = step * spacing.min_element();
-    let hi = DVec3::new(
-        (vol.dims[0] - 1) as f64,
-        (vol.dims[1] - 1) as f64,
-        (vol.dims[2] - 1) as f64,
-    ) * spacing;
+    let hi = vol.world_hi(spacing);
     let mut img = Image::new(camera.width, camera.height);
     img.pixels
         .par_chunks_mut(camera.width)

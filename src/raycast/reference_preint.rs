@@ -29,8 +29,7 @@ pub fn render_reference_preint(
     attenuated: bool,
 ) -> Image {
     let h = step * spacing.min_element();
-    let d = vol.dims();
-    let hi = DVec3::new((d[0] - 1) as f64, (d[1] - 1) as f64, (d[2] - 1) as f64) * spacing;
+    let hi = vol.world_hi(spacing);
     let coord = |v: f64| (v - axis.lo as f64) * axis.scale as f64;
     let mut img = Image::new(camera.width, camera.height);
     img.pixels
