@@ -37,8 +37,11 @@ pub struct Camera {
     pub height: usize,
     /// Projection.
     pub projection: Projection,
-    /// θ, φ in degrees, as given.
+    /// θ, φ in degrees, as given (or of `d`, for a camera made from a direction).
     pub angles: (f64, f64),
+    /// Magnification `--zoom`; 1 (the bounding sphere just fits). Orthographic: the image
+    /// half-height is R / zoom; perspective: the eye sits at R / (sin(fov/2)·zoom).
+    pub zoom: f64,
 }
 
 /// One ray: where its sample grid starts (P₀, world) and its unit direction.
@@ -103,13 +106,84 @@ impl Camera {
             height,
             projection,
             angles: (theta, phi),
+            zoom: 1.0,
         })
+    }
+
+    /// The camera of `new` (same image, projection and box) looking from the unit direction
+    /// `d` (centre to eye, world) with view-up `up` projected onto the image plane
+    /// (`--view`): θ and φ become those of `d`. `flag` names the option for errors.
+    pub fn looking_from(self, d: DVec3, up: DVec3, flag: &str) -> Result<Camera> {
+        if !(d.is_finite() && d.length() > 1e-9) {
+            return Err(Error::new(flag, "the view direction is not a direction"));
+        }
+        let d = d.normalize();
+        let theta = d.z.clamp(-1.0, 1.0).acos().to_degrees();
+        let phi = d.y.atan2(d.x).to_degrees();
+        Camera {
+            d,
+            angles: (theta, phi),
+            ..self
+        }
+        .with_up(up, flag)
+    }
+
+    /// This camera with view-up `up` (world, `--up X Y Z`), projected onto the image plane:
+    /// the image's top points as near to `up` as the view allows. An error when `up` is not
+    /// a direction or is (nearly) along the view direction.
+    pub fn with_up(self, up: DVec3, flag: &str) -> Result<Camera> {
+        if !(up.is_finite() && up.length() > 1e-12) {
+            return Err(Error::new(
+                flag,
+                "the view-up is not a direction (zero or not finite)",
+            ));
+        }
+        let u = up.normalize();
+        let along = u.dot(self.d);
+        if along.abs() > 0.999 {
+            return Err(Error::new(
+                flag,
+                "the view-up is along the view direction; give one across it",
+            ));
+        }
+        let up = (u - along * self.d).normalize();
+        let right = up.cross(self.d).normalize();
+        Ok(Camera { up, right, ..self })
+    }
+
+    /// This camera magnified `zoom` times (`--zoom`, > 0; 1 is the default fit). Perspective
+    /// moves the eye in, so it must stay outside the volume's bounding sphere.
+    pub fn with_zoom(self, zoom: f64) -> Result<Camera> {
+        if !(zoom > 0.0 && zoom.is_finite() && zoom <= 1e6) {
+            return Err(Error::new(
+                "--zoom",
+                format!("{zoom} is not a positive factor"),
+            ));
+        }
+        if let Projection::Perspective { fov } = self.projection {
+            let most = 1.0 / (fov.to_radians() * 0.5).sin();
+            if zoom >= most {
+                return Err(Error::new(
+                    "--zoom",
+                    format!(
+                        "{zoom} puts the eye inside the volume's bounding sphere; with --fov {fov} \
+                         it must be below {most:.3} (use --ortho to zoom further)"
+                    ),
+                ));
+            }
+        }
+        Ok(Camera { zoom, ..self })
+    }
+
+    /// Distance from the centre to the eye (perspective): R / (sin(fov/2)·zoom).
+    fn eye_distance(&self, fov: f64) -> f64 {
+        self.radius / ((fov.to_radians() * 0.5).sin() * self.zoom)
     }
 
     /// Image-plane half-height: R for ortho, tan(fov/2) at unit distance for perspective.
     fn half_height(&self) -> f64 {
         match self.projection {
-            Projection::Ortho => self.radius,
+            Projection::Ortho => self.radius / self.zoom,
             Projection::Perspective { fov } => (fov.to_radians() * 0.5).tan(),
         }
     }
@@ -130,9 +204,7 @@ impl Camera {
     pub fn eye(&self) -> Option<DVec3> {
         match self.projection {
             Projection::Ortho => None,
-            Projection::Perspective { fov } => {
-                Some(self.center + self.d * (self.radius / (fov.to_radians() * 0.5).sin()))
-            }
+            Projection::Perspective { fov } => Some(self.center + self.d * self.eye_distance(fov)),
         }
     }
 

@@ -30,6 +30,9 @@ pub const MAX_PIXELS: u64 = 1 << 28;
 /// 1e-50, far below `f32` resolution).
 pub const PSNR_CAP: f64 = 999.0;
 
+/// The default PNG background: opaque black (the contract's "over black").
+pub const OPAQUE_BLACK: [f32; 4] = [0.0, 0.0, 0.0, 1.0];
+
 /// The PNG file signature.
 const PNG_MAGIC: &[u8; 8] = b"\x89PNG\r\n\x1a\n";
 
@@ -82,20 +85,46 @@ impl Image {
         self.pixels[y * self.width + x]
     }
 
-    /// Writes the image as an 8-bit RGB PNG, atomically.
-    ///
-    /// The colour is premultiplied, so the image over black is the colour itself and alpha is
-    /// simply dropped. Each channel is clamped to [0, 1] and rounded to the nearest of the 256
-    /// levels; NaN becomes 0. No gamma is applied (see the module notes).
+    /// Writes the image as an 8-bit RGB PNG, atomically: the image over black, which is
+    /// [`Image::write_png_over`] with [`OPAQUE_BLACK`].
     pub fn write_png(&self, path: &Path) -> Result<(), StoreError> {
+        self.write_png_over(path, OPAQUE_BLACK)
+    }
+
+    /// Writes the image composited over `background` (linear RGBA, straight, each in [0, 1])
+    /// as an 8-bit PNG, atomically.
+    ///
+    /// The colour is premultiplied, so over an opaque background B the result is
+    /// c + (1 − α)·B, written as RGB (over black: the colour itself). With a background alpha
+    /// A < 1 the result is the premultiplied c + (1 − α)·A·B with alpha α + (1 − α)·A,
+    /// written as RGBA with straight colour (divided by that alpha); A = 0 gives the image's
+    /// own alpha, transparent where no ray met anything. Each channel is clamped to [0, 1] and
+    /// rounded to the nearest of the 256 levels; NaN becomes 0. No gamma is applied (see the
+    /// module notes).
+    pub fn write_png_over(&self, path: &Path, background: [f32; 4]) -> Result<(), StoreError> {
         let (w, h) = self.checked_dims(path)?;
-        let mut data = Vec::with_capacity(self.pixels.len() * 3);
+        let [br, bg, bb, ba] = background;
+        let opaque = ba >= 1.0;
+        let mut data = Vec::with_capacity(self.pixels.len() * if opaque { 3 } else { 4 });
         for p in &self.pixels {
-            data.extend(p[..3].iter().map(|&v| to_u8(v)));
+            let t = 1.0 - p[3].clamp(0.0, 1.0);
+            let rgb = [p[0] + t * ba * br, p[1] + t * ba * bg, p[2] + t * ba * bb];
+            if opaque {
+                data.extend(rgb.iter().map(|&v| to_u8(v)));
+            } else {
+                let alpha = p[3].clamp(0.0, 1.0) + t * ba;
+                let inv = if alpha > 0.0 { 1.0 / alpha } else { 0.0 };
+                data.extend(rgb.iter().map(|&v| to_u8(v * inv)));
+                data.push(to_u8(alpha));
+            }
         }
         write_atomic(path, |out| {
             let mut encoder = png::Encoder::new(out, w, h);
-            encoder.set_color(png::ColorType::Rgb);
+            encoder.set_color(if opaque {
+                png::ColorType::Rgb
+            } else {
+                png::ColorType::Rgba
+            });
             encoder.set_depth(png::BitDepth::Eight);
             let mut writer = encoder.write_header().map_err(png_to_io)?;
             writer.write_image_data(&data).map_err(png_to_io)?;

@@ -2,8 +2,9 @@
 //! functions (Gao, Huang, Shen, Kohl). See ARCHITECTURE.md for the frame pipeline.
 //!
 //! Modules from the bottom layer up (each imports only those before it): `error`, `stats`,
-//! `image`, `camera`, `synth`, `tf`, `simd`, `rays`, `sampler`, `composite`, `shading`,
-//! `order`, `pof`, `frame`, `cull`, `raycast`, `render`, `scene`. The command line lives in
+//! `image`, `camera`, `orientation`, `histogram`, `synth`, `tf`, `simd`, `rays`, `sampler`,
+//! `gradient`, `composite`, `shading`, `order`, `pof`, `frame`, `cull`, `raycast`, `render`,
+//! `scene`. The command line lives in
 //! the binary (`src/bin/pofvol/`), not here.
 
 // Numeric kernels index several arrays by the same axis or channel; iterators obscure that.
@@ -14,9 +15,12 @@ pub mod composite;
 pub mod cull;
 pub mod error;
 pub mod frame;
+pub mod gradient;
+pub mod histogram;
 pub mod image;
 pub mod lod;
 pub mod order;
+pub mod orientation;
 pub mod pof;
 pub mod raycast;
 pub mod rays;

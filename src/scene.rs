@@ -9,9 +9,10 @@ use crate::lod::Lod;
 use crate::pof::{self, Combine, PofStore};
 use crate::raycast::reference::REFERENCE_STEP;
 use crate::render::Renderer;
-use crate::tf::{Classify, TfFamily};
+use crate::tf::{BasisTables, Classify, TableAxis, TfFamily};
+use crate::orientation::{self, NamedView};
 use pofvol_bricks::{Curve, Store};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// How to open and render a scene. [`RenderSettings::new`] gives the defaults.
@@ -61,6 +62,13 @@ pub struct RenderSettings {
     /// Level of detail; default `Lod::AUTO` (level 0 on a store without levels; the
     /// reference is always full resolution).
     pub lod: Lod,
+    /// View-up (world); default `None`: world +z, or +y looking along z (the contract's rule).
+    pub up: Option<[f64; 3]>,
+    /// A named view (replaces θ, φ and the view-up); default `None`. Needs the store's
+    /// patient orientation: an error for stores without one.
+    pub view: Option<NamedView>,
+    /// Magnification; default 1 (the volume's bounding sphere just fits).
+    pub zoom: f64,
 }
 
 /// Everything a render needs, validated.
@@ -75,6 +83,11 @@ pub struct Scene {
     pub settings: FrameSettings,
     /// The camera.
     pub camera: Camera,
+    /// The POF file the frame culls with, if any.
+    pub pof_path: Option<PathBuf>,
+    /// Things the user should know that do not stop the render (one line each, without a
+    /// prefix): a stale POF file not used, a TF that misses the data's values.
+    pub warnings: Vec<String>,
 }
 
 impl RenderSettings {
@@ -102,6 +115,9 @@ impl RenderSettings {
             curve: Curve::Hilbert,
             classify: Classify::Post,
             lod: Lod::AUTO,
+            up: None,
+            view: None,
+            zoom: 1.0,
         }
     }
 
@@ -124,12 +140,19 @@ impl RenderSettings {
             .pof
             .clone()
             .unwrap_or_else(|| pof::default_path(&self.store));
+        let mut warnings = Vec::new();
+        // POF files that are there but do not fit (another TF, damaged): said, not used.
+        let mut stale = Vec::new();
         let pofs = if pof_path.exists() {
             match PofStore::open(&pof_path, &store, &tf) {
                 Ok(p) => Some(p),
-                // Explicitly asked-for POFs must be right; the default file may just be stale.
+                // Explicitly asked-for POFs must be right; the default file may just be stale:
+                // say so, and render without culling (the image is right, only slower).
                 Err(e) if self.pof.is_some() || self.cull == Some(CullMode::Pof) => return Err(e),
-                Err(_) => None,
+                Err(e) => {
+                    stale.push(e);
+                    None
+                }
             }
         } else if self.pof.is_some() {
             return Err(Error::new(pof_path.display(), "POF file does not exist"));
@@ -140,11 +163,25 @@ impl RenderSettings {
         let level_pofs: Vec<Option<PofStore>> = (1..store.levels())
             .map(|l| {
                 let p = pof::level_path(&pof_path, l);
-                p.exists()
-                    .then(|| PofStore::open_level(&p, &store, l, &tf).ok())
-                    .flatten()
+                if !p.exists() {
+                    return None;
+                }
+                PofStore::open_level(&p, &store, l, &tf)
+                    .map_err(|e| stale.push(e))
+                    .ok()
             })
             .collect();
+        if let Some(e) = stale.first() {
+            if matches!(self.cull, None | Some(CullMode::Feedback)) {
+                let more = match stale.len() {
+                    1 => String::new(),
+                    n => format!(" (and {} more POF files)", n - 1),
+                };
+                warnings.push(format!(
+                    "{e}{more}: not using them (culling by the image alone, slower)"
+                ));
+            }
+        }
         let any_pofs = pofs.is_some() || level_pofs.iter().any(Option::is_some);
         let cull = self.cull.unwrap_or(CullMode::Feedback);
         if self.prefetch == 0 {
@@ -188,7 +225,13 @@ impl RenderSettings {
                 format!("{} is not in (0, 1)", self.threshold),
             ));
         }
+        if let Some(w) = tf_range_warning(&store, &tf, &k, &self.tf, &self.store) {
+            warnings.push(w);
+        }
         let cache = (self.cache_mb as usize).saturating_mul(1 << 20);
+        // The POF file the frame's culling reads, recorded in the stats.
+        let pof_path = (pofs.is_some() && !self.reference && matches!(cull, CullMode::Pof | CullMode::Feedback))
+            .then_some(pof_path);
         let renderer = Renderer::new(store, &tf, pofs, cache, self.threads, self.curve)
             .with_level_pofs(level_pofs);
         let camera = Camera::new(
@@ -198,6 +241,14 @@ impl RenderSettings {
             renderer.extent(),
             w,
             h,
+        )?;
+        let camera = orientation::place_camera(
+            camera,
+            &self.store,
+            renderer.store().header().spacing,
+            self.view,
+            self.up,
+            self.zoom,
         )?;
         Ok(Scene {
             renderer,
@@ -214,6 +265,31 @@ impl RenderSettings {
                 lod: self.lod,
             },
             camera,
+            pof_path,
+            warnings,
         })
     }
+}
+
+/// A warning when no weighted basis of `tf` has any opacity over the store's value range:
+/// every brick is empty and the image will be black.
+fn tf_range_warning(
+    store: &Store,
+    tf: &TfFamily,
+    k: &[f64],
+    tf_path: &Path,
+    store_path: &Path,
+) -> Option<String> {
+    let h = store.header();
+    let tables = BasisTables::new(tf, TableAxis::for_store(h));
+    tables.empty(k, h.value_min, h.value_max).then(|| {
+        format!(
+            "{}: no weighted basis has opacity within the data's values {} .. {}: the image \
+             will be empty (see `pofvol info {} --histogram` to place the TF)",
+            tf_path.display(),
+            h.value_min,
+            h.value_max,
+            store_path.display()
+        )
+    })
 }

@@ -1,10 +1,12 @@
 //! Gradient shading with a headlight.
 
+use crate::gradient::GradientFilter;
 use glam::DVec3;
 
 /// Gradient shading with a headlight (`--shade`): colour × (ambient + diffuse·|n·l|) +
-/// specular·|n·l|^power, n the normalised gradient of the trilinear interpolant (world
-/// units), l the direction to the eye. Off by default: then images depend only on the TF.
+/// specular·|n·l|^power, n the normalised gradient (world units: the trilinear
+/// interpolant's, or the central-difference one of [`crate::gradient`]), l the direction to
+/// the eye. Off by default: then images depend only on the TF.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Shading {
     /// Ambient weight; 0.3.
@@ -19,6 +21,8 @@ pub struct Shading {
     pub inv_spacing: [f32; 3],
     /// Spacing, to turn voxel-unit ray steps into world directions.
     pub spacing: [f32; 3],
+    /// The gradient filter; `Cell` (see [`GradientFilter::for_apron`]).
+    pub filter: GradientFilter,
 }
 
 impl Shading {
@@ -35,7 +39,13 @@ impl Shading {
                 (1.0 / spacing.z) as f32,
             ],
             spacing: [spacing.x as f32, spacing.y as f32, spacing.z as f32],
+            filter: GradientFilter::Cell,
         }
+    }
+
+    /// This lighting with gradient `filter`.
+    pub fn with_filter(self, filter: GradientFilter) -> Shading {
+        Shading { filter, ..self }
     }
 
     /// (colour factor, specular term) for voxel-unit gradient `g` and unit light `l`.

@@ -1408,7 +1408,7 @@ fn clap_errors_are_at_most_three_lines() {
         &["--dims"],
     );
     fails(&[OsStr::new("no-such-command")], None, &["no-such-command"]);
-    fails(&[] as &[&str], None, &[]);
+    // `pofvol` alone lists the commands (more than three lines): tests/first_contact.rs.
 }
 
 #[test]

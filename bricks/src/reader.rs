@@ -147,10 +147,13 @@ impl Store {
     /// another.
     pub fn open(path: &Path) -> Result<Store> {
         let file = File::open(path).map_err(|e| StoreError::io(path, "cannot open store", e))?;
-        let len = file
+        let meta = file
             .metadata()
-            .map_err(|e| StoreError::io(path, "cannot stat store", e))?
-            .len();
+            .map_err(|e| StoreError::io(path, "cannot stat store", e))?;
+        if meta.is_dir() {
+            return Err(StoreError::new(path, "is a folder, not a store file"));
+        }
+        let len = meta.len();
         if len < HEADER_LEN as u64 {
             let mut head = vec![0u8; len as usize];
             use std::io::Read;

@@ -99,6 +99,19 @@ pub fn level_path(base: &Path, level: usize) -> PathBuf {
     PathBuf::from(s)
 }
 
+/// The bricks of one level that get POFs: those *non-empty* under some basis of the family (a brick is
+/// empty under a basis when the basis' opacity is zero over the brick's whole value range).
+/// `pofvol info STORE --tf TF` counts the same bricks.
+pub fn nonempty_bricks(level: &pofvol_bricks::Level, tables: &BasisTables) -> Vec<u32> {
+    let ones = vec![1.0; tables.bases()];
+    (0..level.grid().len() as u32)
+        .filter(|&id| {
+            let e = level.entry(id);
+            !tables.empty(&ones, e.min, e.max)
+        })
+        .collect()
+}
+
 /// Computes the POFs of every brick non-empty under some basis and writes them atomically.
 pub fn precompute(
     store: &Store,
@@ -129,13 +142,7 @@ pub fn precompute_level(
     let to_level = |x: f64| (x - (f - 1.0) / 2.0) / f;
     let tables = BasisTables::new(tf, TableAxis::for_store(h));
     let mins: Vec<RangeMin> = tables.sigma.iter().map(|s| RangeMin::new(s)).collect();
-    let ones = vec![1.0; tables.bases()];
-    let ids: Vec<u32> = (0..grid.len() as u32)
-        .filter(|&id| {
-            let e = store.level(level).entry(id);
-            !tables.empty(&ones, e.min, e.max)
-        })
-        .collect();
+    let ids = nonempty_bricks(store.level(level), &tables);
     let spacing = DVec3::from_array(h.spacing) * f;
     let p = tables.bases();
     let nv = opts.views.len();

@@ -7,6 +7,7 @@
 //! caster's, bit for bit.
 
 use crate::composite::{PixelAcc, TERMINATE_BELOW};
+use crate::gradient::{central, face_corners, GradientFilter, Stencil};
 use crate::sampler::{trilinear, Sampler};
 use crate::shading::Shading;
 use crate::simd::Lanes;
@@ -84,6 +85,36 @@ pub(crate) trait PacketLoop: Lanes + Div<Output = Self> {
     /// The table entries (transmittance, r, g, b) nearest `value` (as
     /// `FrameTable::index`), read at least in the lanes of `occupied`.
     fn entries(block: &Self::Block<'_>, value: Self, occupied: Self::Mask) -> [Self; 4];
+    /// The voxels at stored (x, y, z) and (x + 1, y, z) of every lane, where x is the
+    /// lane's cell x + `d[0]` clamped to [0, size − 2], y and z its cell's + `d[1]`, `d[2]`
+    /// clamped to [0, size − 1]: the reads of the central-difference stencil
+    /// ([`stencil`]). Read at least in the lanes of `occupied`.
+    fn pair(block: &Self::Block<'_>, cell: &Self::Cell, d: [i32; 3], occupied: Self::Mask)
+        -> [Self; 2];
+}
+
+/// The central-difference stencil of every lane's cell (`gradient::Stencil`, each
+/// coordinate clamped to the block as `gradient::stencil_in`), from [`PacketLoop::pair`]:
+/// along y and z a pair holds both face corners' voxels; along x one of each pair is used.
+#[inline(always)]
+fn stencil<L: PacketLoop>(block: &L::Block<'_>, cell: &L::Cell, occupied: L::Mask) -> Stencil<L> {
+    let mut lo = [[L::splat(0.0); 4]; 3];
+    let mut hi = lo;
+    for (j, k) in face_corners(0).into_iter().enumerate() {
+        let (dy, dz) = (((k >> 1) & 1) as i32, ((k >> 2) & 1) as i32);
+        // x − 1 (clamped at 0) is the first of the pair there; x + 2 (clamped at size − 1)
+        // the second of the pair at x + 1 (clamped at size − 2).
+        lo[0][j] = L::pair(block, cell, [-1, dy, dz], occupied)[0];
+        hi[0][j] = L::pair(block, cell, [1, dy, dz], occupied)[1];
+    }
+    for e in 0..2 {
+        // Face corners of y: k = 0, 1, 4, 5 (x = 0, 1 at z = e); of z: k = 0, 1, 2, 3.
+        [lo[1][2 * e], lo[1][2 * e + 1]] = L::pair(block, cell, [0, -1, e as i32], occupied);
+        [hi[1][2 * e], hi[1][2 * e + 1]] = L::pair(block, cell, [0, 2, e as i32], occupied);
+        [lo[2][2 * e], lo[2][2 * e + 1]] = L::pair(block, cell, [0, e as i32, -1], occupied);
+        [hi[2][2 * e], hi[2][2 * e + 1]] = L::pair(block, cell, [0, e as i32, 2], occupied);
+    }
+    Stencil { lo, hi }
 }
 
 /// Composites a packet of rays through one block, one ray per lane, one sample per step:
@@ -135,9 +166,10 @@ pub(crate) fn cast_packet<L: PacketLoop>(
         } else {
             [zero; 8]
         };
-        (fr, occupied, c)
+        (fr, occupied, c, cell)
     };
-    let (mut fr, mut occupied, mut c) = front(nf, inrange);
+    let (mut fr, mut occupied, mut c, mut cell) = front(nf, inrange);
+    let wide_filter = shading.is_some_and(|sh| sh.filter == GradientFilter::Central);
     while L::any(going) {
         let next_nf = nf + one;
         let next_inrange = L::lt(next_nf, to) & lanes;
@@ -149,6 +181,13 @@ pub(crate) fn cast_packet<L: PacketLoop>(
             let e = L::entries(block, value, occupied);
             let colour = match (shading, light) {
                 (Some(sh), Some(light)) => {
+                    // The wider filter's reads only where a sample shows (a transparent
+                    // one adds exactly nothing, whatever its gradient).
+                    let grad = if wide_filter && L::any(occupied & going & L::lt(e[0], one)) {
+                        central(&c, &stencil::<L>(block, &cell, occupied), fr)
+                    } else {
+                        grad
+                    };
                     let (f, sp) = shade::<L>(sh, grad, light);
                     let hl = (one - e[0]) * sp;
                     [e[1] * f + hl, e[2] * f + hl, e[3] * f + hl]
@@ -164,7 +203,7 @@ pub(crate) fn cast_packet<L: PacketLoop>(
         taken = L::add_where(taken, going, one);
         nf = next_nf;
         inrange = next_inrange;
-        (fr, occupied, c) = next;
+        (fr, occupied, c, cell) = next;
         going = inrange & !L::lt(t, stop);
     }
     L::store_acc([rgb[0], rgb[1], rgb[2], t], accs, acc);

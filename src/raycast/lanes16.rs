@@ -123,6 +123,10 @@ impl PacketLoop for F {
     fn entries(block: &BlockLanes16<'_>, value: F, occupied: __mmask16) -> [F; 4] {
         unsafe { block.entries(value, occupied) }.map(F)
     }
+    #[inline(always)]
+    fn pair(block: &BlockLanes16<'_>, cell: &[__m512i; 3], d: [i32; 3], occupied: __mmask16) -> [F; 2] {
+        unsafe { block.pair(cell, d, occupied) }
+    }
 }
 
 /// Each lane's float offset of its accumulator in `acc` (as f32s), and the mask of the first
@@ -250,6 +254,43 @@ impl<'a> BlockLanes16<'a> {
                     let g = _mm512_i32gather_epi32::<4>(cell, self.block.occupied.as_ptr());
                     _mm512_test_epi32_mask(g, g)
                 }
+            }
+        }
+    }
+
+    /// The voxels at (x, y, z) and (x + 1, y, z) near every lane's cell
+    /// (`PacketLoop::pair`), read in lanes `occupied` (0 in the others).
+    #[inline(always)]
+    unsafe fn pair(&self, ia: &[__m512i; 3], d: [i32; 3], occupied: __mmask16) -> [F; 2] {
+        let zero = _mm512_setzero_ps();
+        let zeroi = _mm512_setzero_si512();
+        let s = self.block.size.map(|s| s as i32);
+        let [sy, sz] = self.strides;
+        let at = |a: usize, top: i32| {
+            let v = _mm512_add_epi32(ia[a], _mm512_set1_epi32(d[a]));
+            _mm512_min_epi32(_mm512_max_epi32(v, zeroi), _mm512_set1_epi32(top))
+        };
+        let idx = _mm512_add_epi32(
+            at(0, s[0] - 2),
+            _mm512_add_epi32(
+                _mm512_mullo_epi32(at(1, s[1] - 1), _mm512_set1_epi32(sy)),
+                _mm512_mullo_epi32(at(2, s[2] - 1), _mm512_set1_epi32(sz)),
+            ),
+        );
+        match self.block.data {
+            VoxelData::Wide(v) => [0, 1].map(|o| {
+                let i = _mm512_add_epi32(idx, _mm512_set1_epi32(o));
+                F(_mm512_mask_i32gather_ps::<4>(zero, occupied, i, v.as_ptr()))
+            }),
+            VoxelData::Narrow { values, offset } => {
+                // One 32-bit load per lane: the voxel and its X neighbour (x ≤ size − 2).
+                let ptr = values.as_ptr() as *const i32;
+                let w = _mm512_mask_i32gather_epi32::<2>(zeroi, occupied, idx, ptr);
+                let low = _mm512_set1_epi32(0xFFFF);
+                let off = _mm512_set1_ps(offset);
+                let x0 = _mm512_cvtepi32_ps(_mm512_and_si512(w, low));
+                let x1 = _mm512_cvtepi32_ps(_mm512_srli_epi32::<16>(w));
+                [F(_mm512_add_ps(x0, off)), F(_mm512_add_ps(x1, off))]
             }
         }
     }

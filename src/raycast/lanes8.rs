@@ -113,6 +113,11 @@ impl PacketLoop for f32x8 {
     fn entries(block: &BlockLanes8<'_>, value: f32x8, _occupied: f32x8) -> [f32x8; 4] {
         block.entries(value)
     }
+    #[inline(always)]
+    fn pair(block: &BlockLanes8<'_>, cell: &[i32x8; 3], d: [i32; 3], _occupied: f32x8) -> [f32x8; 2] {
+        // Unmasked: every index is clamped into the block.
+        block.pair(cell, d)
+    }
 }
 
 /// What every ray through one block needs, splat once per block, for 8 lanes.
@@ -231,6 +236,26 @@ impl<'a> BlockLanes8<'a> {
                     c[2 * k + 1] = x1 + f32x8::splat(offset);
                 }
                 c
+            }
+        }
+    }
+
+    /// The voxels at (x, y, z) and (x + 1, y, z) near every lane's cell (`PacketLoop::pair`).
+    #[inline(always)]
+    fn pair(&self, ia: &[i32x8; 3], d: [i32; 3]) -> [f32x8; 2] {
+        let s = self.block.size.map(|s| s as i32);
+        let [sy, sz] = self.strides;
+        let at = |a: usize, top: i32| {
+            (ia[a] + i32x8::splat(d[a]))
+                .max(i32x8::ZERO)
+                .min(i32x8::splat(top))
+        };
+        let idx = at(0, s[0] - 2) + at(1, s[1] - 1) * i32x8::splat(sy) + at(2, s[2] - 1) * i32x8::splat(sz);
+        match self.block.data {
+            VoxelData::Wide(v) => [gather(v, idx), gather(v, idx + i32x8::splat(1))],
+            VoxelData::Narrow { values, offset } => {
+                let (x0, x1) = gather_pair_u16(values, idx);
+                [x0 + f32x8::splat(offset), x1 + f32x8::splat(offset)]
             }
         }
     }

@@ -5,6 +5,7 @@
 
 use crate::camera::Camera;
 use crate::error::Result;
+use crate::gradient::{central, stencil_of, GradientFilter};
 use crate::image::Image;
 use crate::rays::slab;
 use crate::tf::{BasisTables, TableAxis, TfFamily};
@@ -22,6 +23,8 @@ pub struct DenseVolume {
     brick: usize,
     counts: [usize; 3],
     empty: Vec<bool>,
+    /// The store's gradient filter (from its apron), so the reference shades as a render.
+    filter: GradientFilter,
 }
 
 impl DenseVolume {
@@ -65,6 +68,7 @@ impl DenseVolume {
             brick: g.brick as usize,
             counts: g.counts.map(|c| c as usize),
             empty,
+            filter: GradientFilter::for_apron(g.apron),
         })
     }
 
@@ -86,7 +90,18 @@ impl DenseVolume {
         let c: [f64; 8] = std::array::from_fn(|k| {
             at(i[0] + (k & 1), i[1] + ((k >> 1) & 1), i[2] + ((k >> 2) & 1))
         });
-        super::trilinear(&c, f)
+        let (v, g) = super::trilinear(&c, f);
+        match self.filter {
+            GradientFilter::Cell => (v, g),
+            GradientFilter::Central => {
+                // Beyond the volume the nearest face voxel repeats, as in the store's apron.
+                let at = |p: [i64; 3]| {
+                    let [x, y, z] = [0, 1, 2].map(|a| p[a].clamp(0, d[a] as i64 - 1) as usize);
+                    at(x, y, z)
+                };
+                (v, central(&c, &stencil_of(i.map(|x| x as i64), at), f))
+            }
+        }
     }
 
     /// The far corner of the volume's world box (the near one is the origin).

@@ -3,6 +3,7 @@
 use crate::camera::PixelRect;
 use crate::composite::{composite, composite_shaded, PixelAcc};
 use crate::frame::FrameContext;
+use crate::gradient::{central, stencil_in, GradientFilter};
 use crate::rays::VoxelRay;
 use crate::sampler::{trilinear, Sampler};
 use crate::shading::Shading;
@@ -38,6 +39,10 @@ pub fn cast_scalar(
             None => composite(acc, table.lookup(trilinear(&c, f).0)),
             Some(sh) => {
                 let (v, g) = trilinear(&c, f);
+                let g = match sh.filter {
+                    GradientFilter::Cell => g,
+                    GradientFilter::Central => central(&c, &stencil_in(block, i), f),
+                };
                 let (factor, spec) = sh.light(g, ray.light(sh.spacing));
                 composite_shaded(acc, table.lookup(v), factor, spec);
             }

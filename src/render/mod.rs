@@ -28,6 +28,7 @@ use crate::image::Image;
 use crate::lod::LevelBrick;
 use crate::pof::PofStore;
 use crate::rays::PixelRays;
+use crate::gradient::GradientFilter;
 use crate::shading::Shading;
 use crate::stats::FrameStats;
 use crate::tf::{BasisTables, TableAxis, TfFamily};
@@ -186,7 +187,10 @@ impl Renderer {
             table: self.tables.combine(k, delta),
             delta: delta as f32,
             bricks,
-            shading: s.shade.then(|| Shading::new(self.spacing)),
+            shading: s.shade.then(|| {
+                let apron = self.store.grid().apron;
+                Shading::new(self.spacing).with_filter(GradientFilter::for_apron(apron))
+            }),
         };
 
         stats.ms_order = ms(t_start);

@@ -154,6 +154,13 @@ pub trait VolumeSource: Send {
     /// Reads the next `buf.len() / slice_bytes` Z-slices into `buf` as little-endian voxels
     /// of `info().dtype`. A source that ends early is an error naming the file.
     fn read_slices(&mut self, buf: &mut [u8]) -> Result<()>;
+
+    /// The voxel-to-patient (RAS+: +x right, +y anterior, +z superior) linear map, rows x,
+    /// y, z: row r holds the patient-space r-coordinate's step per voxel along i, j, k.
+    /// Default `None` (raw, NRRD); NIfTI gives its sform or qform.
+    fn patient_axes(&self) -> Option<[[f64; 3]; 3]> {
+        None
+    }
 }
 
 /// What the user said on the command line, overriding or completing the file's own header.

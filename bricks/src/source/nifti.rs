@@ -1,8 +1,9 @@
 //! Single-file NIfTI volumes (`.nii`, `.nii.gz`), NIfTI-1 and NIfTI-2, either byte order.
 //!
-//! Only what the store keeps is read: dims, datatype, voxel spacing and where the voxels
-//! start. Orientation (qform/sform) and intent are ignored, as are header extensions, which
-//! are skipped with the rest of the bytes before `vox_offset`.
+//! Only what the store keeps is read: dims, datatype, voxel spacing, where the voxels
+//! start, and the orientation (the sform, else the qform: the voxel-to-patient RAS+ axes,
+//! for named views). Intent is ignored, as are header extensions, which are skipped with the
+//! rest of the bytes before `vox_offset`.
 
 use super::raw::read_exact_or_short;
 use super::{validate_info, SourceInfo, VolumeSource};
@@ -33,6 +34,8 @@ pub(crate) struct NiftiSource {
     reader: Box<dyn Read + Send>,
     /// Whether voxels must be byte-swapped to become little-endian.
     big_endian: bool,
+    /// The voxel-to-patient linear map (rows x, y, z), if the header gives one.
+    affine: Option<[[f64; 3]; 3]>,
 }
 
 /// The header fields used, read from either version's layout.
@@ -48,6 +51,48 @@ struct Header {
     pixdim: [f64; 8],
     /// `vox_offset`, clamped up to the header size as niftilib does for single files.
     vox_offset: u64,
+    /// `qform_code`, `sform_code`.
+    codes: [i64; 2],
+    /// `quatern_b`, `quatern_c`, `quatern_d`.
+    quatern: [f64; 3],
+    /// `srow_x`, `srow_y`, `srow_z` without their offsets.
+    srow: [[f64; 3]; 3],
+}
+
+impl Header {
+    /// The voxel-to-patient linear map: the sform when its code is set, else the qform (the
+    /// quaternion's rotation × pixdim, the last column × qfac), else none.
+    fn affine(&self) -> Option<[[f64; 3]; 3]> {
+        let m = if self.codes[1] > 0 {
+            self.srow
+        } else if self.codes[0] > 0 {
+            let [b, c, d] = self.quatern;
+            let a = (1.0 - (b * b + c * c + d * d)).max(0.0).sqrt();
+            let r = [
+                [
+                    a * a + b * b - c * c - d * d,
+                    2.0 * (b * c - a * d),
+                    2.0 * (b * d + a * c),
+                ],
+                [
+                    2.0 * (b * c + a * d),
+                    a * a + c * c - b * b - d * d,
+                    2.0 * (c * d - a * b),
+                ],
+                [
+                    2.0 * (b * d - a * c),
+                    2.0 * (c * d + a * b),
+                    a * a + d * d - c * c - b * b,
+                ],
+            ];
+            let qfac = if self.pixdim[0] < 0.0 { -1.0 } else { 1.0 };
+            let s = [self.pixdim[1], self.pixdim[2], self.pixdim[3] * qfac];
+            r.map(|row| [row[0] * s[0], row[1] * s[1], row[2] * s[2]])
+        } else {
+            return None;
+        };
+        m.iter().flatten().all(|v| v.is_finite()).then_some(m)
+    }
 }
 
 impl NiftiSource {
@@ -137,6 +182,7 @@ impl NiftiSource {
             info,
             reader,
             big_endian: h.big_endian,
+            affine: h.affine(),
         })
     }
 }
@@ -144,6 +190,10 @@ impl NiftiSource {
 impl VolumeSource for NiftiSource {
     fn info(&self) -> &SourceInfo {
         &self.info
+    }
+
+    fn patient_axes(&self) -> Option<[[f64; 3]; 3]> {
+        self.affine
     }
 
     fn format(&self) -> super::SourceFormat {
@@ -204,6 +254,10 @@ fn read_header(r: &mut dyn Read, path: &Path) -> Result<Header> {
             pixdim: std::array::from_fn(|i| f64::from(f.f32(76 + 4 * i))),
             // `as` saturates (negative to 0), and the clamp then lifts it to the header size.
             vox_offset: (off as u64).max(len as u64),
+            // qform_code 252, sform_code 254, quatern_b..d 256, srow_x/y/z 280/296/312.
+            codes: [i64::from(f.i16(252)), i64::from(f.i16(254))],
+            quatern: [0, 1, 2].map(|i| f64::from(f.f32(256 + 4 * i))),
+            srow: [0, 1, 2].map(|r| [0, 1, 2].map(|c| f64::from(f.f32(280 + 16 * r + 4 * c)))),
         }
     } else {
         // NIfTI-2 offsets: magic 4, datatype 12, dim 16, pixdim 104, vox_offset 168.
@@ -216,6 +270,10 @@ fn read_header(r: &mut dyn Read, path: &Path) -> Result<Header> {
             dim: std::array::from_fn(|i| f.i64(16 + 8 * i)),
             pixdim: std::array::from_fn(|i| f.f64(104 + 8 * i)),
             vox_offset: u64::try_from(f.i64(168)).unwrap_or(0).max(len as u64),
+            // qform_code 344, sform_code 348 (int32), quatern_b..d 352, srow_x/y/z 400/432/464.
+            codes: [i64::from(f.i32(344)), i64::from(f.i32(348))],
+            quatern: [0, 1, 2].map(|i| f.f64(352 + 8 * i)),
+            srow: [0, 1, 2].map(|r| [0, 1, 2].map(|c| f.f64(400 + 32 * r + 8 * c))),
         }
     })
 }
@@ -253,6 +311,10 @@ impl Fields<'_> {
 
     fn i16(&self, off: usize) -> i16 {
         i16::from_le_bytes(self.ordered(off))
+    }
+
+    fn i32(&self, off: usize) -> i32 {
+        i32::from_le_bytes(self.ordered(off))
     }
 
     fn i64(&self, off: usize) -> i64 {

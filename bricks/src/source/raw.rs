@@ -21,7 +21,32 @@ impl RawSource {
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
+        if path.is_dir() {
+            return Err(StoreError::new(
+                path,
+                "is a folder, not a volume file (give a .raw, .raw.gz, .nrrd, .nii or .nii.gz file)",
+            ));
+        }
         let from_name = super::parse_name(&file_name);
+        // A flag that contradicts the file's name is taken for a mistake: converting with
+        // either could give a wrong image whose length still fits.
+        if let Some((dims, dtype)) = from_name {
+            if let Some(d) = over.dims.filter(|&d| d != dims) {
+                return Err(StoreError::new(
+                    path,
+                    format!(
+                        "--dims {} {} {} contradicts the file name's {}x{}x{}; rename the file or drop --dims",
+                        d[0], d[1], d[2], dims[0], dims[1], dims[2]
+                    ),
+                ));
+            }
+            if let Some(t) = over.dtype.filter(|&t| t != dtype) {
+                return Err(StoreError::new(
+                    path,
+                    format!("--dtype {t} contradicts the file name's {dtype}; rename the file or drop --dtype"),
+                ));
+            }
+        }
         let dims = over.dims.or(from_name.map(|n| n.0)).ok_or_else(|| {
             StoreError::new(
                 path,

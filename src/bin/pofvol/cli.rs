@@ -1,6 +1,6 @@
 //! The top of the command line: the subcommands, each with the arguments its module in
-//! `commands/` owns, and the dispatch. The flags are those of `../shared/CONTRACT.md`;
-//! additions are marked `[pofvol]` in their help.
+//! `commands/` owns, and the dispatch. The flags keep the project contract's spellings;
+//! additions are marked `[pofvol]` in their help. docs/GUIDE.md is the user's reference.
 
 use crate::commands::{compare, demo, pof, render, store, sweep, synth};
 use clap::{Parser, Subcommand};
@@ -12,7 +12,15 @@ use pofvol::Result;
 /// (POFs) are precomputed once per transfer-function family; every frame then culls occluded
 /// bricks from the POFs alone before a voxel is read.
 #[derive(Parser, Debug)]
-#[command(name = "pofvol", version, about, long_about = None)]
+#[command(
+    name = "pofvol",
+    version,
+    about,
+    long_about = None,
+    arg_required_else_help = true,
+    after_help = "Start with `pofvol demo`. The TF format, camera conventions, units and every \
+                  stats field: docs/GUIDE.md in the repository."
+)]
 pub struct Cli {
     /// The command to run.
     #[command(subcommand)]
@@ -27,7 +35,7 @@ pub enum Command {
     /// Convert a raw / raw.gz / NRRD / NIfTI / OME-Zarr / TIFF / DICOM volume into a brick
     /// store, streaming.
     Convert(store::ConvertArgs),
-    /// Print a store's dims, type, bricks, value range and compression.
+    /// Print a store's dims, type, bricks, value range and compression (and its histogram).
     Info(store::InfoArgs),
     /// Write a store's voxels (or a region) back out as raw little-endian bytes.
     Export(store::ExportArgs),

@@ -5,8 +5,10 @@
 // The "[pofvol]" that marks an addition in `--help` is text, not a rustdoc link.
 #![allow(rustdoc::broken_intra_doc_links)]
 
+mod clap_error;
 mod cli;
 mod commands;
+mod out;
 mod values;
 
 use clap::Parser;
@@ -20,17 +22,13 @@ fn main() {
     let cli = match cli::Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) if !e.use_stderr() => e.exit(), // --help, --version: print and exit 0
+        Err(e) if e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            // `pofvol` alone: the command list, on stderr, and exit 2 (nothing was done).
+            let _ = e.print();
+            std::process::exit(2);
+        }
         Err(e) => {
-            // One line: clap's first line names the flag and the fault.
-            let text = e.to_string();
-            let first = text
-                .lines()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("invalid arguments");
-            eprintln!(
-                "pofvol: {} (see --help)",
-                first.trim_start_matches("error: ")
-            );
+            eprintln!("pofvol: {}", clap_error::brief(&e.render().to_string()));
             std::process::exit(2);
         }
     };

@@ -4,6 +4,7 @@
 
 use clap::ValueEnum;
 use pofvol::frame::{CasterKind, CullMode};
+use pofvol::orientation::NamedView;
 use pofvol::pof::{Combine, Encoding};
 use pofvol::tf::Classify;
 use pofvol_bricks::{Curve, Dtype, NonFinite};
@@ -174,6 +175,36 @@ impl From<ClassifyArg> for Classify {
             ClassifyArg::Post => Classify::Post,
             ClassifyArg::Pre => Classify::Pre,
             ClassifyArg::PreAttenuated => Classify::PreAttenuated,
+        }
+    }
+}
+
+/// `--view`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ViewArg {
+    /// From the front, head up.
+    Anterior,
+    /// From the back, head up.
+    Posterior,
+    /// From the patient's left, head up.
+    Left,
+    /// From the patient's right, head up.
+    Right,
+    /// From above the head, face up.
+    Superior,
+    /// From below the feet, face up.
+    Inferior,
+}
+
+impl From<ViewArg> for NamedView {
+    fn from(v: ViewArg) -> NamedView {
+        match v {
+            ViewArg::Anterior => NamedView::Anterior,
+            ViewArg::Posterior => NamedView::Posterior,
+            ViewArg::Left => NamedView::Left,
+            ViewArg::Right => NamedView::Right,
+            ViewArg::Superior => NamedView::Superior,
+            ViewArg::Inferior => NamedView::Inferior,
         }
     }
 }

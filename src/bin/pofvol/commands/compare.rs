@@ -1,5 +1,6 @@
 //! `pofvol compare`.
 
+use crate::out::say;
 use clap::Args;
 use pofvol::error::{Error, Result};
 use pofvol::image::{compare as diff, Image};
@@ -24,12 +25,16 @@ pub fn compare(a: CompareArgs) -> Result<()> {
     let c = diff(&x, &y)
         .map_err(|m| Error::new(format!("{} vs {}", a.a.display(), a.b.display()), m))?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&c).expect("JSON"));
+        say!("{}", serde_json::to_string_pretty(&c).expect("JSON"))?;
     } else {
-        println!(
+        say!(
             "rmse {:.6}  psnr {:.2} dB  max_abs {:.6}  pixels_off {} of {}",
-            c.rmse, c.psnr, c.max_abs, c.pixels_off, c.pixels
-        );
+            c.rmse,
+            c.psnr,
+            c.max_abs,
+            c.pixels_off,
+            c.pixels
+        )?;
     }
     Ok(())
 }

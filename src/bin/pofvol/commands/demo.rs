@@ -2,6 +2,7 @@
 
 use super::render::{render_to, Outputs};
 use super::util::check_output;
+use crate::out::say;
 use clap::Args;
 use pofvol::error::{Error, Result};
 use pofvol::frame::CullMode;
@@ -43,22 +44,29 @@ pub fn demo(a: DemoArgs) -> Result<()> {
     ));
     let stats_path = stem.with_extension("stats.json");
     let n = a.size;
-    println!(
+    say!(
         "1/4 synthesising a {n}³ u16 head phantom into {}",
         store_path.display()
-    );
+    )?;
     let mut src = PhantomSource::new([n, n, n], Dtype::U16, 1)?;
+    // Bricks of 8: a phantom this small has few bricks of 16 wholly behind its skull, and
+    // culling is what the demo shows.
     pofvol_bricks::convert(
         &mut src,
         Path::new("synth"),
         &store_path,
-        &ConvertOptions::default(),
+        &ConvertOptions {
+            brick: 8,
+            // Two voxels of apron: smooth central-difference gradients for the shading.
+            apron: 2,
+            ..ConvertOptions::default()
+        },
         &|_, _| {},
     )?;
     pofvol_bricks::atomic::write_atomic(&tf_path, |w| w.write_all(PHANTOM_TF.as_bytes()))?;
     let tf = TfFamily::load(&tf_path)?;
     let store = Store::open(&store_path)?;
-    println!("2/4 precomputing POFs (36x36 views, 2 bases)");
+    say!("2/4 precomputing POFs (36x36 views, 2 bases)")?;
     let views = ViewGrid {
         n_theta: 36,
         n_phi: 36,
@@ -75,12 +83,14 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         &pof::default_path(&store_path),
         &|_, _| {},
     )?;
-    println!("    {} bricks in {:.1} s", s.bricks, s.seconds);
-    println!("3/4 rendering with POF culling");
+    say!("    {} bricks in {:.1} s", s.bricks, s.seconds)?;
+    say!("3/4 rendering with POF culling")?;
     let settings = RenderSettings {
-        k: Some("1.5,0.5".into()),
-        theta: 80.0,
-        phi: -70.0,
+        // Weights that make skin and skull opaque enough to hide what lies behind them,
+        // seen from the front, head up (the phantom's head points along +z).
+        k: Some("4,4".into()),
+        theta: 90.0,
+        phi: -90.0,
         step: Some(0.25),
         cull: Some(CullMode::Pof),
         cache_mb: 256,
@@ -88,28 +98,33 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         ..RenderSettings::new(&store_path, &tf_path)
     };
     let out = Outputs {
-        png: &a.output,
+        image: &a.output,
         float: None,
         stats: Some(&stats_path),
+        background: pofvol::image::OPAQUE_BLACK,
+        summary: false,
     };
     render_to(&settings, 0, &out)?;
     let stats = std::fs::read_to_string(&stats_path).unwrap_or_default();
-    println!("4/4 done: image {}", a.output.display());
-    println!(
+    say!("4/4 done: image {}", a.output.display())?;
+    say!(
         "    store {}, TF {}, stats {}",
         store_path.display(),
         tf_path.display(),
         stats_path.display()
-    );
+    )?;
     if let Ok(v) = serde_json::from_str::<serde_json::Value>(&stats) {
-        println!(
-            "    bricks: {} total, {} empty, {} visible, {} culled by POFs; {:.1} ms",
-            v["bricks_total"],
-            v["bricks_empty"],
-            v["bricks_visible"],
-            v["bricks_culled"],
+        let u = |k: &str| v[k].as_u64().unwrap_or(0);
+        let nonempty = u("bricks_total") - u("bricks_empty");
+        say!(
+            "    view theta 90 phi -90: POFs culled {} of {nonempty} non-empty bricks ({:.0}%) \
+             before reading them; {} cast, {} skipped by early termination; {:.1} ms",
+            u("bricks_culled_pof"),
+            100.0 * u("bricks_culled_pof") as f64 / nonempty.max(1) as f64,
+            u("bricks_cast"),
+            u("bricks_terminated"),
             v["ms_total"].as_f64().unwrap_or(0.0)
-        );
+        )?;
     }
     Ok(())
 }

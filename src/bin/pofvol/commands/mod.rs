@@ -6,6 +6,7 @@ mod plot;
 pub mod pof;
 pub mod render;
 pub mod store;
+mod summary;
 pub mod sweep;
 pub mod synth;
 

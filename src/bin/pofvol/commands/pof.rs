@@ -1,6 +1,7 @@
 //! `pofvol pof`.
 
 use super::util::{check_output, in_pool, progress_bar, threads};
+use crate::out::say;
 use crate::values::EncodingArg;
 use clap::Args;
 use pofvol::error::{Error, Result};
@@ -14,7 +15,7 @@ use std::path::PathBuf;
 pub struct PofArgs {
     /// The store.
     pub store: PathBuf,
-    /// Transfer-function family (JSON, see the contract).
+    /// Transfer-function family (JSON; the format is in docs/GUIDE.md).
     #[arg(long)]
     pub tf: PathBuf,
     /// Sample views as THETAxPHI.
@@ -98,11 +99,11 @@ pub fn pof(a: PofArgs) -> Result<()> {
     if a.json {
         let mut v = serde_json::to_value(first).expect("JSON");
         v["levels"] = serde_json::to_value(&summaries).expect("JSON");
-        println!("{}", serde_json::to_string_pretty(&v).expect("JSON"));
+        say!("{}", serde_json::to_string_pretty(&v).expect("JSON"))?;
     } else {
         for (level, summary) in (a.min_level..).zip(&summaries) {
-            println!(
-                "{}: level {level}: {} bricks x {} views x {} bases in {:.2} s ({:.0} brick-views/s), {} bytes",
+            say!(
+                "{}: level {level}: {} non-empty bricks x {} views x {} bases in {:.2} s ({:.0} brick-views/s), {} bytes",
                 summary.path,
                 summary.bricks,
                 summary.views,
@@ -110,7 +111,7 @@ pub fn pof(a: PofArgs) -> Result<()> {
                 summary.seconds,
                 summary.brick_views_per_s,
                 summary.bytes
-            );
+            )?;
         }
     }
     Ok(())

@@ -1,16 +1,19 @@
 //! `pofvol render`.
 
+use super::summary::{self, ImageFormat};
 use super::util::{check_output, in_pool, parse_size, threads, write_json};
-use crate::values::{CasterArg, ClassifyArg, CombineArg, CullArg, CurveArg};
+use crate::values::{CasterArg, ClassifyArg, CombineArg, CullArg, CurveArg, ViewArg};
 use clap::Args;
 use pofvol::camera::Projection;
 use pofvol::error::{Error, Result};
+use pofvol::image::OPAQUE_BLACK;
 use pofvol::lod::Lod;
 use pofvol::raycast::reference::{render_reference, DenseVolume};
 use pofvol::raycast::reference_preint::render_reference_preint;
 use pofvol::scene::{RenderSettings, Scene};
 use pofvol::tf::{BasisTables, Classify, PreintBases, TableAxis};
 use serde_json::json;
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 /// `pofvol render`.
@@ -18,18 +21,29 @@ use std::path::{Path, PathBuf};
 pub struct RenderArgs {
     /// The store.
     pub store: PathBuf,
-    /// Transfer-function family (JSON, see the contract).
+    /// Transfer-function family (JSON; the format is in docs/GUIDE.md).
     #[arg(long)]
     pub tf: PathBuf,
     /// Weights k0,k1,... overriding the file's (one per basis, each ≥ 0).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub k: Option<String>,
-    /// Polar angle of the eye direction, degrees.
+    /// Polar angle of the eye direction from +z, degrees (docs/GUIDE.md, Camera).
     #[arg(long, default_value_t = 90.0, allow_negative_numbers = true)]
     pub theta: f64,
-    /// Azimuth of the eye direction, degrees.
+    /// Azimuth of the eye direction from +x towards +y, degrees.
     #[arg(long, default_value_t = -90.0, allow_negative_numbers = true)]
     pub phi: f64,
+    /// View-up X Y Z (world), projected onto the image plane [default: +z; +y looking along z].
+    #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"], allow_negative_numbers = true)]
+    pub up: Option<Vec<f64>>,
+    /// A named view of a store whose patient orientation is known (NIfTI input): anterior,
+    /// posterior, left, right (head up), superior, inferior (face up). Replaces --theta,
+    /// --phi and --up.
+    #[arg(long, value_enum, conflicts_with_all = ["theta", "phi", "up"])]
+    pub view: Option<ViewArg>,
+    /// Magnification: > 1 zooms in (ortho: half-height R/F; perspective: the eye moves in).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub zoom: f64,
     /// Orthographic projection (the default).
     #[arg(long, conflicts_with = "fov")]
     pub ortho: bool,
@@ -91,9 +105,19 @@ pub struct RenderArgs {
     /// Render N more warm frames after the first and report their times.
     #[arg(long, default_value_t = 0)]
     pub frames: usize,
-    /// Output PNG (8-bit RGB over black).
+    /// Output image, by extension: .png (8-bit, over --background) or .pfm (float RGB).
     #[arg(short, long)]
     pub output: PathBuf,
+    /// PNG background R G B [A], linear, each in [0, 1]: A < 1 writes RGBA, A = 0 a
+    /// transparent background [default: 0 0 0 1, opaque black].
+    #[arg(long, num_args = 3..=4, value_names = ["R", "G", "B", "A"], allow_negative_numbers = true)]
+    pub background: Option<Vec<f32>>,
+    /// No summary line (it is printed only when stderr is a terminal anyway).
+    #[arg(short, long)]
+    pub quiet: bool,
+    /// Print the summary line even when stderr is not a terminal. [pofvol]
+    #[arg(long, conflicts_with = "quiet")]
+    pub summary: bool,
     /// Also write the linear premultiplied RGB as PFM.
     #[arg(long)]
     pub float: Option<PathBuf>,
@@ -128,6 +152,9 @@ impl RenderArgs {
             curve: self.curve.into(),
             classify: self.classify.into(),
             lod: parse_lod(&self.lod, self.lod_pixels)?,
+            up: self.up.as_ref().map(|u| [u[0], u[1], u[2]]),
+            view: self.view.map(Into::into),
+            zoom: self.zoom,
             ..RenderSettings::new(&self.store, &self.tf)
         })
     }
@@ -143,30 +170,41 @@ pub fn parse_lod(lod: &str, pixels: f64) -> Result<Lod> {
         .map_err(|_| Error::new("--lod", format!("{lod:?} is not auto or a level number")))
 }
 
-/// Where a render writes: the PNG, and optionally the PFM and the stats.
+/// Where a render writes: the image, and optionally the PFM and the stats.
 pub struct Outputs<'a> {
-    /// The PNG.
-    pub png: &'a Path,
+    /// The image (`-o`), its format by extension.
+    pub image: &'a Path,
     /// The linear premultiplied RGB as PFM.
     pub float: Option<&'a Path>,
     /// The frame's statistics as JSON.
     pub stats: Option<&'a Path>,
+    /// The PNG background (linear RGBA, straight).
+    pub background: [f32; 4],
+    /// Whether to print the one-line summary on stderr.
+    pub summary: bool,
 }
 
 /// `pofvol render`.
 pub fn render(a: RenderArgs) -> Result<()> {
+    let background = match a.background.as_deref() {
+        None => OPAQUE_BLACK,
+        Some(b) => summary::background(b)?,
+    };
     let out = Outputs {
-        png: &a.output,
+        image: &a.output,
         float: a.float.as_deref(),
         stats: a.stats.as_deref(),
+        background,
+        summary: a.summary || (!a.quiet && std::io::stderr().is_terminal()),
     };
     check_outputs(&out)?;
     render_to(&a.settings()?, a.frames, &out)
 }
 
-/// Checks every output's folder before any work.
+/// Checks every output's folder (and the image's format) before any work.
 fn check_outputs(out: &Outputs) -> Result<()> {
-    check_output("-o", out.png)?;
+    check_output("-o", out.image)?;
+    ImageFormat::of("-o", out.image)?;
     if let Some(f) = out.float {
         check_output("--float", f)?;
     }
@@ -179,6 +217,7 @@ fn check_outputs(out: &Outputs) -> Result<()> {
 /// Renders `settings` (and `frames` more warm frames) to `out`.
 pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Result<()> {
     check_outputs(out)?;
+    let started = std::time::Instant::now();
     if settings.classify != Classify::Post && (!settings.reference || settings.shade) {
         return Err(Error::new(
             "--classify",
@@ -186,8 +225,11 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
         ));
     }
     let scene: Scene = settings.open()?;
+    for w in &scene.warnings {
+        eprintln!("pofvol: warning: {w}");
+    }
     let n = scene.renderer.caches_len();
-    let (image, stats_json) = in_pool(n, || -> Result<_> {
+    let (image, mut stats_json) = in_pool(n, || -> Result<_> {
         if settings.reference {
             let t = std::time::Instant::now();
             let vol = DenseVolume::load(scene.renderer.store(), &scene.tf, &scene.k)?;
@@ -217,7 +259,7 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
                 scene.settings.shade,
             );
             let ms = t.elapsed().as_secs_f64() * 1e3;
-            let v = json!({"reference": true, "step": scene.settings.step, "ms_total": ms, "ms_first": ms, "threads": n});
+            let v = json!({"reference": true, "ms_total": ms, "ms_first": ms, "threads": n});
             return Ok((img, v));
         }
         let before = scene.renderer.cache_counters();
@@ -238,9 +280,6 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
         }
         let mut v = serde_json::to_value(&stats).expect("stats serialise");
         v["ms_first"] = first.into();
-        v["cull"] = scene.settings.cull.name().into();
-        v["step"] = scene.settings.step.into();
-        v["caster"] = scene.settings.caster.name().into();
         if !times.is_empty() {
             times.sort_by(f64::total_cmp);
             v["frames"] = times.len().into();
@@ -250,6 +289,7 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
         }
         Ok((img, v))
     })??;
+    summary::describe(&mut stats_json, settings, &scene);
     if image
         .pixels
         .iter()
@@ -260,12 +300,21 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
             "the image has non-finite pixels (a numerical fault; not written)",
         ));
     }
-    image.write_png(out.png)?;
+    match ImageFormat::of("-o", out.image)? {
+        ImageFormat::Png => image.write_png_over(out.image, out.background)?,
+        ImageFormat::Pfm => image.write_pfm(out.image)?,
+    }
     if let Some(f) = out.float {
         image.write_pfm(f)?;
     }
     if let Some(s) = out.stats {
         write_json(s, &stats_json)?;
+    }
+    if out.summary {
+        eprintln!(
+            "pofvol: {}",
+            summary::line(out.image, &stats_json, started.elapsed().as_secs_f64())
+        );
     }
     Ok(())
 }

@@ -1,9 +1,12 @@
 //! `convert`, `pyramid`, `info`, `export`, `verify`: the store's own commands.
 
 use super::util::{check_output, progress_bar};
+use crate::out::say;
 use crate::values::{CurveArg, DtypeArg, NonFiniteArg};
 use clap::Args;
 use pofvol::error::{Error, Result};
+use pofvol::histogram::{Histogram, PERCENTILES};
+use pofvol::tf::{BasisTables, TableAxis, TfFamily};
 use pofvol_bricks::atomic::AtomicFile;
 use pofvol_bricks::{open_source, ConvertOptions, Levels, SourceOverrides, Store};
 use rayon::prelude::*;
@@ -36,6 +39,10 @@ pub struct ConvertArgs {
     /// Brick edge in voxels.
     #[arg(long, default_value_t = 16)]
     pub brick: u32,
+    /// Apron voxels stored around each brick: 2 gives `--shade` its smooth central-difference
+    /// gradients (docs/GUIDE.md), at ~1.4x the decoded size of 1. [pofvol]
+    #[arg(long, default_value_t = 1)]
+    pub apron: u32,
     /// zstd compression level (1–22).
     #[arg(long, default_value_t = 3)]
     pub level: i32,
@@ -82,6 +89,17 @@ pub struct InfoArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Also count the bricks empty under this TF family (zero opacity for every basis over
+    /// the brick's values): the non-empty ones are those `pofvol pof` computes POFs for. [pofvol]
+    #[arg(long)]
+    pub tf: Option<PathBuf>,
+    /// Also read every voxel once and print the value histogram and the 1/5/50/95/99th
+    /// percentiles, to place a TF's points.
+    #[arg(long)]
+    pub histogram: bool,
+    /// Histogram bins (with --histogram).
+    #[arg(long, default_value_t = 32, requires = "histogram")]
+    pub bins: usize,
 }
 
 /// `pofvol export`.
@@ -115,8 +133,11 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
         c: a.c,
         series: a.series,
     };
+    // Every field is set today; the update keeps this compiling when options are added.
+    #[allow(clippy::needless_update)]
     let opts = ConvertOptions {
         brick: a.brick,
+        apron: a.apron,
         level: a.level,
         curve: a.curve.into(),
         non_finite: a.non_finite.into(),
@@ -131,8 +152,9 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
         bar.set_position(done)
     })?;
     bar.finish_and_clear();
+    pofvol::orientation::write_sidecar(&a.output, src.patient_axes())?;
     let secs = started.elapsed().as_secs_f64();
-    println!(
+    say!(
         "{}: {} bricks, {:.1} MB in, {:.1} MB out ({:.2}x), {:.1} MB/s",
         a.output.display(),
         report.header.brick_count,
@@ -140,17 +162,17 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
         report.bytes_out as f64 / 1e6,
         report.bytes_in as f64 / report.bytes_out.max(1) as f64,
         report.bytes_in as f64 / 1e6 / secs.max(1e-9)
-    );
-    print_levels_and_times(&report);
+    )?;
+    print_levels_and_times(&report)?;
     Ok(())
 }
 
 /// The second line of `convert` and `synth`: the levels' overhead and the phases' times.
-pub fn print_levels_and_times(r: &pofvol_bricks::ConvertReport) {
+pub fn print_levels_and_times(r: &pofvol_bricks::ConvertReport) -> Result<()> {
     let l0 = r.level_payload_bytes[0].max(1) as f64;
     let above: u64 = r.level_payload_bytes[1..].iter().sum();
     let t = r.timings;
-    println!(
+    say!(
         "  {} levels (+{:.1}% of level 0); s: waiting for input {:.1}, bricking+compressing {:.1}, writing {:.1}, sync {:.1}",
         r.header.levels,
         100.0 * above as f64 / l0,
@@ -158,7 +180,7 @@ pub fn print_levels_and_times(r: &pofvol_bricks::ConvertReport) {
         t.pack,
         t.write,
         t.finish
-    );
+    )
 }
 
 /// `--levels auto|N`.
@@ -176,13 +198,13 @@ pub fn pyramid(a: PyramidArgs) -> Result<()> {
     bar.finish_and_clear();
     let l0 = report.level_payload_bytes[0].max(1) as f64;
     let above: u64 = report.level_payload_bytes[1..].iter().sum();
-    println!(
+    say!(
         "{}: {} levels, {:.1} MB of levels above 0 ({:.1}% of level 0)",
         a.store.display(),
         report.header.levels,
         above as f64 / 1e6,
         100.0 * above as f64 / l0
-    );
+    )?;
     Ok(())
 }
 
@@ -199,7 +221,8 @@ fn describe_source(input: &std::path::Path, src: &dyn pofvol_bricks::VolumeSourc
             format!("{} {x}x{y}x{z}{halves}", l.name)
         })
         .collect();
-    println!(
+    // A closed stdout is reported by the summary line that follows.
+    let _ = say!(
         "{}: {}, axes {axes}; converting level {} of: {}",
         input.display(),
         src.format().name(),
@@ -213,14 +236,22 @@ pub fn info(a: InfoArgs) -> Result<()> {
     let store = Store::open(&a.store)?;
     let h = store.header();
     let g = store.grid();
-    // "Empty" here is data-independent of any TF: a brick whose values are all equal
-    // (typically air). Renders report TF emptiness in their stats.
+    if !(1..=100_000).contains(&a.bins) {
+        return Err(Error::new(
+            "--bins",
+            format!("{} is not in 1..=100000", a.bins),
+        ));
+    }
+    // The brick vocabulary (docs/GUIDE.md): *constant* bricks hold one value (data only, no
+    // TF); *empty* bricks have zero opacity under a TF over their values (needs --tf).
     let constant = store.entries().iter().filter(|e| e.min == e.max).count();
     let raw = h.dims.iter().product::<u64>() * h.dtype.size() as u64;
-    let v = json!({
+    let mut v = json!({
         "dims": h.dims, "dtype": h.dtype.name(), "spacing": h.spacing,
         "brick": h.brick, "apron": h.apron, "bricks_per_axis": g.counts,
-        "bricks_total": g.len(), "bricks_empty": constant, "bricks_nonempty": g.len() - constant,
+        "bricks_total": g.len(), "bricks_constant": constant,
+        // The contract's fields, kept as they always were: constant bricks.
+        "bricks_empty": constant, "bricks_nonempty": g.len() - constant,
         "value_min": h.value_min, "value_max": h.value_max,
         "bytes_on_disk": h.file_len, "bytes_raw": raw,
         "compression_ratio": raw as f64 / h.file_len as f64,
@@ -230,43 +261,107 @@ pub fn info(a: InfoArgs) -> Result<()> {
         "level_payload_bytes": (0..store.levels()).map(|l| store.level(l).payload_bytes()).collect::<Vec<_>>(),
         "source_format": h.source_format.name(),
     });
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&v).expect("JSON"));
+    let orientation =
+        pofvol::orientation::read_sidecar(&a.store, glam::DVec3::from_array(h.spacing))?;
+    v["orientation"] = orientation
+        .map(|o| json!({"right": o.right.to_array(), "anterior": o.anterior.to_array(), "superior": o.superior.to_array()}))
+        .into();
+    if let Some(tf_path) = &a.tf {
+        let tf = TfFamily::load(tf_path)?;
+        let tables = BasisTables::new(&tf, TableAxis::for_store(h));
+        let nonempty = pofvol::pof::nonempty_bricks(store.level(0), &tables).len();
+        v["tf"] = tf_path.display().to_string().into();
+        v["bricks_empty_under_tf"] = (g.len() - nonempty).into();
+        v["bricks_nonempty_under_tf"] = nonempty.into();
+    }
+    let hist = if a.histogram {
+        let hist = Histogram::of_store(&store, a.bins)?;
+        let pct: serde_json::Map<String, serde_json::Value> = PERCENTILES
+            .iter()
+            .map(|&p| (format!("p{p}"), hist.percentile(p).into()))
+            .collect();
+        v["percentiles"] = pct.into();
+        v["histogram"] = json!({
+            "bins": a.bins,
+            "edges": (0..=a.bins).map(|b| hist.edge(b)).collect::<Vec<_>>(),
+            "counts": hist.counts,
+        });
+        Some(hist)
     } else {
-        println!("store       {}", a.store.display());
-        println!(
-            "dims        {} x {} x {} {}",
-            h.dims[0], h.dims[1], h.dims[2], h.dtype
-        );
-        println!(
-            "spacing     {} {} {}",
-            h.spacing[0], h.spacing[1], h.spacing[2]
-        );
-        println!(
-            "bricks      {} ({} x {} x {} of {}³, apron {})",
-            g.len(),
-            g.counts[0],
-            g.counts[1],
-            g.counts[2],
-            h.brick,
-            h.apron
-        );
-        println!(
-            "empty       {constant} constant-valued, {} non-empty",
-            g.len() - constant
-        );
-        println!("values      {} .. {}", h.value_min, h.value_max);
-        println!(
-            "levels      {} (source {})",
-            store.levels(),
-            h.source_format.name()
-        );
-        println!(
-            "on disk     {} bytes ({:.2}x compression of {} raw bytes)",
-            h.file_len,
-            raw as f64 / h.file_len as f64,
-            raw
-        );
+        None
+    };
+    if a.json {
+        return say!("{}", serde_json::to_string_pretty(&v).expect("JSON"));
+    }
+    say!("store       {}", a.store.display())?;
+    say!(
+        "dims        {} x {} x {} {}",
+        h.dims[0],
+        h.dims[1],
+        h.dims[2],
+        h.dtype
+    )?;
+    say!(
+        "spacing     {} {} {}",
+        h.spacing[0],
+        h.spacing[1],
+        h.spacing[2]
+    )?;
+    say!(
+        "bricks      {} ({} x {} x {} of {}³, apron {}), {constant} constant (one value)",
+        g.len(),
+        g.counts[0],
+        g.counts[1],
+        g.counts[2],
+        h.brick,
+        h.apron
+    )?;
+    if let Some(tf) = &a.tf {
+        say!(
+            "under TF    {} empty, {} non-empty ({})",
+            v["bricks_empty_under_tf"],
+            v["bricks_nonempty_under_tf"],
+            tf.display()
+        )?;
+    }
+    say!("values      {} .. {}", h.value_min, h.value_max)?;
+    say!(
+        "levels      {} (source {})",
+        store.levels(),
+        h.source_format.name()
+    )?;
+    match orientation {
+        Some(o) => say!(
+            "orientation patient anterior along world {:.2?}, superior along {:.2?} (--view works)",
+            o.anterior.to_array(),
+            o.superior.to_array()
+        )?,
+        None => say!("orientation unknown (--view needs NIfTI input)")?,
+    }
+    say!(
+        "on disk     {} bytes ({:.2}x compression of {} raw bytes)",
+        h.file_len,
+        raw as f64 / h.file_len as f64,
+        raw
+    )?;
+    if let Some(hist) = hist {
+        let pct: Vec<String> = PERCENTILES
+            .iter()
+            .map(|&p| format!("{p}%: {:.1}", hist.percentile(p)))
+            .collect();
+        say!("percentiles {}", pct.join(", "))?;
+        let most = hist.counts.iter().copied().max().unwrap_or(1).max(1);
+        for (b, &c) in hist.counts.iter().enumerate() {
+            // A log scale: air and background would flatten every other bar.
+            let bar = ((c as f64).ln_1p() / (most as f64).ln_1p() * 40.0).round() as usize;
+            say!(
+                "  {:>12.1} .. {:<12.1} {:>12} {}",
+                hist.edge(b),
+                hist.edge(b + 1),
+                c,
+                "#".repeat(bar)
+            )?;
+        }
     }
     Ok(())
 }
@@ -377,11 +472,11 @@ pub fn verify(a: VerifyArgs) -> Result<()> {
     let store = Store::open(&a.store)?;
     let bad = store.verify();
     if bad.is_empty() {
-        println!(
+        say!(
             "{}: all {} bricks verified",
             a.store.display(),
             store.grid().len()
-        );
+        )?;
         return Ok(());
     }
     eprintln!("pofvol: {}", bad[0]);

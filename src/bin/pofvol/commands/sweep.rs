@@ -24,6 +24,7 @@
 
 use super::plot::plot;
 use super::util::{in_pool, parse_size, progress_bar, threads};
+use crate::out::say;
 use clap::Args;
 use pofvol::camera::{Camera, Projection};
 use pofvol::error::{Error, Result};
@@ -348,7 +349,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         if views.len() == 1 { "" } else { "s" }
     );
     plot(&svg_path, &rows, &title)?;
-    println!(
+    say!(
         "{}: {} runs ({} views x {} settings x {} steps); plot {}",
         csv_path.display(),
         rows.len(),
@@ -356,7 +357,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         grid.len(),
         STEPS.len(),
         svg_path.display()
-    );
+    )?;
     Ok(())
 }
 

@@ -1,6 +1,7 @@
 //! `pofvol synth`: the phantom, streamed to a raw file or bricked straight into a store.
 
 use super::util::{check_output, progress_bar};
+use crate::out::say;
 use crate::values::DtypeArg;
 use clap::Args;
 use pofvol::error::{Error, Result};
@@ -58,10 +59,10 @@ pub fn synth(a: SynthArgs) -> Result<()> {
                 bar.set_position(z)
             })?;
         bar.finish_and_clear();
-        super::store::print_levels_and_times(&report);
+        super::store::print_levels_and_times(&report)?;
     }
     bar.finish_and_clear();
-    println!(
+    say!(
         "{}: {}x{}x{} {} phantom (seed {})",
         a.output.display(),
         dims[0],
@@ -69,7 +70,7 @@ pub fn synth(a: SynthArgs) -> Result<()> {
         dims[2],
         dtype,
         a.seed
-    );
+    )?;
     Ok(())
 }
 

@@ -1,5 +1,6 @@
 //! Small pieces the commands share: progress bars, output checks, flag parsing.
 
+use crate::out::say;
 use indicatif::{ProgressBar, ProgressStyle};
 use pofvol::error::{Error, Result};
 use std::path::Path;
@@ -68,7 +69,7 @@ pub fn in_pool<T: Send>(n: usize, f: impl FnOnce() -> T + Send) -> Result<T> {
 pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<()> {
     let text = serde_json::to_string_pretty(value).expect("JSON values serialise");
     if path == Path::new("-") {
-        println!("{text}");
+        say!("{text}")?;
         return Ok(());
     }
     pofvol_bricks::atomic::write_atomic(path, |w| writeln!(w, "{text}"))?;

@@ -1,0 +1,210 @@
+//! Patient orientation and the named views it gives (`--view anterior|posterior|left|right|
+//! superior|inferior`): where the patient's right, anterior and superior directions point in
+//! pofvol's world (voxel (i, j, k) at (i·sx, j·sy, k·sz)). Known for NIfTI (qform/sform);
+//! raw volumes have none, and a named view of them is an error, never a guess.
+//!
+//! The store keeps it beside itself, in `STORE.orientation.json` (written by `convert`, which
+//! removes a stale one when the new input has no orientation), until the store header has a
+//! field for it.
+
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use glam::{DMat3, DVec3};
+use std::path::{Path, PathBuf};
+
+/// The world directions (unit) of the patient's +R, +A, +S axes (NIfTI's RAS+: +x towards
+/// the patient's right, +y anterior, +z superior).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Orientation {
+    /// World direction towards the patient's right.
+    pub right: DVec3,
+    /// World direction towards the patient's front.
+    pub anterior: DVec3,
+    /// World direction towards the patient's head.
+    pub superior: DVec3,
+}
+
+/// A named view: where the eye is, relative to the patient.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NamedView {
+    /// From the front, head up.
+    Anterior,
+    /// From the back, head up.
+    Posterior,
+    /// From the patient's left side, head up.
+    Left,
+    /// From the patient's right side, head up.
+    Right,
+    /// From above the head, the face up in the image.
+    Superior,
+    /// From below the feet (the radiological axial view), the face up in the image.
+    Inferior,
+}
+
+impl NamedView {
+    /// The flag spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            NamedView::Anterior => "anterior",
+            NamedView::Posterior => "posterior",
+            NamedView::Left => "left",
+            NamedView::Right => "right",
+            NamedView::Superior => "superior",
+            NamedView::Inferior => "inferior",
+        }
+    }
+}
+
+impl Orientation {
+    /// The orientation of a volume whose voxel-to-patient (RAS+) affine has the 3×3 linear
+    /// part `m` (columns: the patient-space step of one voxel along i, j, k; NIfTI's sform,
+    /// or the qform's rotation × pixdim × qfac) and whose spacing is `spacing`. `None` when
+    /// `m` is singular or not finite.
+    pub fn from_affine(m: DMat3, spacing: DVec3) -> Option<Orientation> {
+        if !(m.is_finite() && m.determinant().abs() > 1e-12) {
+            return None;
+        }
+        // A patient direction p is the voxel direction m⁻¹·p, the world direction S·m⁻¹·p.
+        let to_world = DMat3::from_diagonal(spacing) * m.inverse();
+        let axis = |p: DVec3| (to_world * p).try_normalize();
+        Some(Orientation {
+            right: axis(DVec3::X)?,
+            anterior: axis(DVec3::Y)?,
+            superior: axis(DVec3::Z)?,
+        })
+    }
+
+    /// The eye direction (centre to eye, world) and view-up of `view`.
+    pub fn view(&self, view: NamedView) -> (DVec3, DVec3) {
+        match view {
+            NamedView::Anterior => (self.anterior, self.superior),
+            NamedView::Posterior => (-self.anterior, self.superior),
+            NamedView::Right => (self.right, self.superior),
+            NamedView::Left => (-self.right, self.superior),
+            NamedView::Superior => (self.superior, self.anterior),
+            NamedView::Inferior => (-self.superior, self.anterior),
+        }
+    }
+}
+
+/// Where a store's orientation is kept: `STORE.orientation.json`.
+pub fn sidecar_path(store: &Path) -> PathBuf {
+    let mut s = store.as_os_str().to_owned();
+    s.push(".orientation.json");
+    PathBuf::from(s)
+}
+
+/// Records `rows` (the voxel-to-patient map, rows x, y, z, as
+/// `VolumeSource::patient_axes` gives it) beside `store`, atomically; `None` removes a
+/// stale record.
+pub fn write_sidecar(store: &Path, rows: Option<[[f64; 3]; 3]>) -> Result<()> {
+    let path = sidecar_path(store);
+    match rows {
+        Some(r) => {
+            let text = serde_json::json!({ "voxel_to_patient_ras": r }).to_string();
+            pofvol_bricks::atomic::write_atomic(&path, |w| writeln!(w, "{text}"))?;
+        }
+        None => match std::fs::remove_file(&path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(Error::new(path.display(), format!("cannot remove: {e}")));
+            }
+            _ => {}
+        },
+    }
+    Ok(())
+}
+
+/// The orientation recorded beside `store` (of spacing `spacing`), if any; a damaged
+/// record is an error naming it.
+pub fn read_sidecar(store: &Path, spacing: DVec3) -> Result<Option<Orientation>> {
+    let path = sidecar_path(store);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(Error::new(path.display(), format!("cannot read: {e}"))),
+    };
+    let bad = || {
+        Error::new(
+            path.display(),
+            "not an orientation record (convert the store again)",
+        )
+    };
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|_| bad())?;
+    let rows: [[f64; 3]; 3] =
+        serde_json::from_value(v["voxel_to_patient_ras"].clone()).map_err(|_| bad())?;
+    let m = DMat3::from_cols_array_2d(&rows).transpose();
+    Orientation::from_affine(m, spacing)
+        .map(Some)
+        .ok_or_else(bad)
+}
+
+/// The camera the view flags make of `camera` (the one `--theta`/`--phi` give): `view`
+/// (`--view`, default none) replaces its direction and view-up by the named view of the
+/// orientation recorded beside `store` (an error when there is none), `up` (`--up`, default
+/// none: the contract's rule) sets the view-up, `zoom` (`--zoom`, default 1) magnifies.
+pub fn place_camera(
+    camera: Camera,
+    store: &Path,
+    spacing: [f64; 3],
+    view: Option<NamedView>,
+    up: Option<[f64; 3]>,
+    zoom: f64,
+) -> Result<Camera> {
+    let mut camera = camera;
+    if let Some(view) = view {
+        let o = read_sidecar(store, DVec3::from_array(spacing))?.ok_or_else(|| {
+            Error::new(
+                format!("--view {}", view.name()),
+                format!(
+                    "{} has no patient orientation (only NIfTI input records one); \
+                     use --theta, --phi and --up instead",
+                    store.display()
+                ),
+            )
+        })?;
+        let (d, up) = o.view(view);
+        camera = camera.looking_from(d, up, "--view")?;
+    }
+    if let Some(up) = up {
+        camera = camera.with_up(DVec3::from_array(up), "--up")?;
+    }
+    camera.with_zoom(zoom)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn identity_affine_maps_patient_axes_to_world_axes() {
+        let o = Orientation::from_affine(
+            DMat3::from_diagonal(DVec3::new(1.0, 1.0, 2.0)),
+            DVec3::new(1.0, 1.0, 2.0),
+        )
+        .unwrap();
+        assert!((o.right - DVec3::X).length() < 1e-12);
+        assert!((o.anterior - DVec3::Y).length() < 1e-12);
+        assert!((o.superior - DVec3::Z).length() < 1e-12);
+        let (d, up) = o.view(NamedView::Anterior);
+        assert_eq!((d, up), (DVec3::Y, DVec3::Z));
+        let (d, up) = o.view(NamedView::Inferior);
+        assert_eq!((d, up), (-DVec3::Z, DVec3::Y));
+    }
+
+    #[test]
+    fn flipped_axes_follow_the_affine() {
+        // LPS-stored data (i towards the left, j towards the back, k towards the head): the
+        // RAS affine negates the first two columns.
+        let m = DMat3::from_diagonal(DVec3::new(-0.5, -0.5, 3.0));
+        let o = Orientation::from_affine(m, DVec3::new(0.5, 0.5, 3.0)).unwrap();
+        assert!((o.right + DVec3::X).length() < 1e-12);
+        assert!((o.anterior + DVec3::Y).length() < 1e-12);
+        assert!((o.superior - DVec3::Z).length() < 1e-12);
+        // Slices stored head first (k towards the feet): superior is world −z, so the
+        // anterior view's up is −z.
+        let m = DMat3::from_diagonal(DVec3::new(1.0, 1.0, -2.0));
+        let o = Orientation::from_affine(m, DVec3::new(1.0, 1.0, 2.0)).unwrap();
+        assert_eq!(o.view(NamedView::Anterior).1, -DVec3::Z);
+        assert!(Orientation::from_affine(DMat3::ZERO, DVec3::ONE).is_none());
+    }
+}
