@@ -6,11 +6,11 @@ use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
 use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
 use crate::lod::Lod;
+use crate::orientation::{self, NamedView};
 use crate::pof::{self, Combine, PofStore};
 use crate::raycast::reference::REFERENCE_STEP;
 use crate::render::Renderer;
 use crate::tf::{BasisTables, Classify, TableAxis, TfFamily};
-use crate::orientation::{self, NamedView};
 use pofvol_bricks::{Curve, Store};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -230,8 +230,10 @@ impl RenderSettings {
         }
         let cache = (self.cache_mb as usize).saturating_mul(1 << 20);
         // The POF file the frame's culling reads, recorded in the stats.
-        let pof_path = (pofs.is_some() && !self.reference && matches!(cull, CullMode::Pof | CullMode::Feedback))
-            .then_some(pof_path);
+        let pof_path = (pofs.is_some()
+            && !self.reference
+            && matches!(cull, CullMode::Pof | CullMode::Feedback))
+        .then_some(pof_path);
         let renderer = Renderer::new(store, &tf, pofs, cache, self.threads, self.curve)
             .with_level_pofs(level_pofs);
         let camera = Camera::new(

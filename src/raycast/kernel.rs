@@ -89,8 +89,12 @@ pub(crate) trait PacketLoop: Lanes + Div<Output = Self> {
     /// lane's cell x + `d[0]` clamped to [0, size − 2], y and z its cell's + `d[1]`, `d[2]`
     /// clamped to [0, size − 1]: the reads of the central-difference stencil
     /// ([`stencil`]). Read at least in the lanes of `occupied`.
-    fn pair(block: &Self::Block<'_>, cell: &Self::Cell, d: [i32; 3], occupied: Self::Mask)
-        -> [Self; 2];
+    fn pair(
+        block: &Self::Block<'_>,
+        cell: &Self::Cell,
+        d: [i32; 3],
+        occupied: Self::Mask,
+    ) -> [Self; 2];
 }
 
 /// The central-difference stencil of every lane's cell (`gradient::Stencil`, each

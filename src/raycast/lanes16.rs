@@ -124,7 +124,12 @@ impl PacketLoop for F {
         unsafe { block.entries(value, occupied) }.map(F)
     }
     #[inline(always)]
-    fn pair(block: &BlockLanes16<'_>, cell: &[__m512i; 3], d: [i32; 3], occupied: __mmask16) -> [F; 2] {
+    fn pair(
+        block: &BlockLanes16<'_>,
+        cell: &[__m512i; 3],
+        d: [i32; 3],
+        occupied: __mmask16,
+    ) -> [F; 2] {
         unsafe { block.pair(cell, d, occupied) }
     }
 }

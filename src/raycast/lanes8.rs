@@ -114,7 +114,12 @@ impl PacketLoop for f32x8 {
         block.entries(value)
     }
     #[inline(always)]
-    fn pair(block: &BlockLanes8<'_>, cell: &[i32x8; 3], d: [i32; 3], _occupied: f32x8) -> [f32x8; 2] {
+    fn pair(
+        block: &BlockLanes8<'_>,
+        cell: &[i32x8; 3],
+        d: [i32; 3],
+        _occupied: f32x8,
+    ) -> [f32x8; 2] {
         // Unmasked: every index is clamped into the block.
         block.pair(cell, d)
     }
@@ -250,7 +255,9 @@ impl<'a> BlockLanes8<'a> {
                 .max(i32x8::ZERO)
                 .min(i32x8::splat(top))
         };
-        let idx = at(0, s[0] - 2) + at(1, s[1] - 1) * i32x8::splat(sy) + at(2, s[2] - 1) * i32x8::splat(sz);
+        let idx = at(0, s[0] - 2)
+            + at(1, s[1] - 1) * i32x8::splat(sy)
+            + at(2, s[2] - 1) * i32x8::splat(sz);
         match self.block.data {
             VoxelData::Wide(v) => [gather(v, idx), gather(v, idx + i32x8::splat(1))],
             VoxelData::Narrow { values, offset } => {
