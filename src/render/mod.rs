@@ -24,6 +24,7 @@ use crate::cull::feedback::{FeedbackCull, PendingBounds};
 use crate::error::{Error, Result};
 pub use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
 use crate::frame::{FrameContext, PlacedBrick};
+use crate::gradient::GradientFilter;
 use crate::image::Image;
 use crate::lod::LevelBrick;
 use crate::pof::PofStore;
@@ -186,7 +187,10 @@ impl Renderer {
             table: self.tables.combine(k, delta),
             delta: delta as f32,
             bricks,
-            shading: s.shade.then(|| Shading::new(self.spacing)),
+            shading: s.shade.then(|| {
+                let apron = self.store.grid().apron;
+                Shading::new(self.spacing).with_filter(GradientFilter::for_apron(apron))
+            }),
         };
 
         stats.ms_order = ms(t_start);
