@@ -46,11 +46,12 @@ fn feedback_frames_are_the_same_bits_for_any_thread_count_and_every_frame() {
     let tf = cthead_tf();
     for prefetch in [3, 40] {
         let mut want: Option<(Vec<[f32; 4]>, usize, usize)> = None;
-        for n in [1, 2, 3] {
-            // A budget of a third of the visible bricks: later frames are part warm, part
-            // cold, and the cold part is read in other batches than in the first frame.
+        // A budget of a third of the visible bricks: later frames are part warm, part cold,
+        // and the cold part is read in other batches than in the first frame. A budget that
+        // holds everything: later frames are warm (no reader stage at all).
+        for (n, budget) in [(1, 3 << 20), (2, 3 << 20), (3, 3 << 20), (2, 256 << 20)] {
             let s = Arc::new(Store::open(&store).unwrap());
-            let r = Renderer::new(s, &tf, None, 3 << 20, n, Curve::Hilbert);
+            let r = Renderer::new(s, &tf, None, budget, n, Curve::Hilbert);
             with_threads(n, || {
                 let cam = camera(&r, 70.0, -50.0, Projection::Ortho, 96, 80);
                 for frame in 0..3 {

@@ -100,13 +100,14 @@ fn sweep_writes_the_contract_csv_and_a_plot() {
     ]);
 
     let rows = read_csv(&out.join("sweep.csv"));
-    // With POFs: none × {simd, scalar} + {pof, exact} × 3 thresholds = 8 settings, and the
-    // level axis (lod 1, 2, auto: the store has levels 0..2) × {none, pof T=0.95} = 6 more;
-    // 4 steps.
-    assert_eq!(rows.len(), 14 * 4, "one row per run");
+    // With POFs: none × {simd, scalar} + {pof, feedback, exact} × 3 thresholds = 11
+    // settings, and the level axis (lod 1, 2, auto: the store has levels 0..2) × {none,
+    // pof T=0.95} = 6 more; 4 steps.
+    assert_eq!(rows.len(), 17 * 4, "one row per run");
+    assert_eq!(rows.iter().filter(|r| r.cull == "feedback").count(), 3 * 4);
     for r in &rows {
         assert!(
-            ["none", "pof", "exact"].contains(&r.cull.as_str()),
+            ["none", "pof", "feedback", "exact"].contains(&r.cull.as_str()),
             "cull {}",
             r.cull
         );
@@ -171,10 +172,11 @@ fn sweep_without_pofs_skips_pof_culling() {
     let rows = read_csv(&out.join("sweep.csv"));
     assert_eq!(
         rows.len(),
-        7 * 4,
-        "none × 2 casters + exact × 3 thresholds + none at lod 1 and auto (no level 2), 4 steps"
+        10 * 4,
+        "none × 2 casters + (feedback, exact) × 3 thresholds + none at lod 1 and auto (no level 2), 4 steps"
     );
     assert!(rows.iter().all(|r| r.cull != "pof"));
+    assert_eq!(rows.iter().filter(|r| r.cull == "feedback").count(), 3 * 4);
 }
 
 #[test]

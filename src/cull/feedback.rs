@@ -15,10 +15,8 @@
 //! the opacity the frame really reaches in front of it (real image ∪ lower bounds of bricks
 //! that will be cast), so culling changes no pixel by more than 1 − T.
 
-use super::pof::brick_bound;
-use crate::error::Result;
 use crate::frame::FrameContext;
-use crate::pof::{BrickBound, Combine, PofCursor, PofStore};
+use crate::pof::BrickBound;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
@@ -31,11 +29,12 @@ pub(crate) trait CompositedImage: Sync {
     fn transmittance(&self, i: usize, j: usize) -> f32;
 }
 
-/// The POFs that credit bricks decided but not yet cast.
+/// What credits the bricks decided but not yet cast: every placed brick's POF bound
+/// (`cull::pof::brick_bounds`, the frame's one computation, shared with POF culling).
 pub(crate) struct PendingBounds<'a> {
-    pub pofs: &'a [Option<PofStore>],
-    pub k: &'a [f64],
-    pub combine: Combine,
+    /// Per brick of `ctx.bricks`, its bound.
+    pub bounds: &'a [BrickBound],
+    /// World spacing.
     pub spacing: DVec3,
 }
 
@@ -95,18 +94,11 @@ impl FeedbackCull {
         batch: &[usize],
         bounds: Option<&PendingBounds>,
         image: &impl CompositedImage,
-    ) -> Result<Vec<bool>> {
-        let credits: Vec<Option<BrickBound>> = match bounds {
-            Some(p) => batch
-                .par_iter()
-                .map_init(PofCursor::default, |cur, &bi| {
-                    let b = &ctx.bricks[bi];
-                    let d = brick_bound(ctx, p.pofs, p.k, p.combine, &p.spacing, b, cur)?;
-                    Ok((!d.is_zero()).then_some(d))
-                })
-                .collect::<Result<_>>()?,
-            None => vec![None; batch.len()],
-        };
+    ) -> Vec<bool> {
+        let credits: Vec<Option<&BrickBound>> = batch
+            .iter()
+            .map(|&bi| bounds.map(|p| &p.bounds[bi]).filter(|d| !d.is_zero()))
+            .collect();
         let sp = bounds.map_or(Vec3::ONE, |p| p.spacing.as_vec3());
         let (t_opaque, w) = (self.t_opaque, ctx.camera.width);
         let cur = n % 2;
@@ -153,12 +145,17 @@ impl FeedbackCull {
                         continue;
                     }
                     keep[slot] = true;
-                    let Some(d) = &credits[slot] else {
+                    let Some(d) = credits[slot] else {
                         continue;
                     };
                     t.used[cur] = true;
                     for j in by0..by1 {
                         for i in bx0..bx1 {
+                            // Opaque in the real image: past T for good (the image only
+                            // darkens), so a credit there would decide nothing.
+                            if image.transmittance(i, j) <= t_opaque {
+                                continue;
+                            }
                             let ray = ctx.rays.get(j * w + i);
                             let c = ray.chord(b.lo, b.hi, ctx.delta);
                             if c <= 0.0 {
@@ -174,8 +171,8 @@ impl FeedbackCull {
                 keep
             })
             .collect();
-        Ok((0..batch.len())
+        (0..batch.len())
             .map(|slot| flags.iter().any(|f| f[slot]))
-            .collect())
+            .collect()
     }
 }

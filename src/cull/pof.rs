@@ -13,27 +13,34 @@ use rayon::prelude::*;
 /// Tile edge of the culling pass.
 const CULL_TILE: usize = 64;
 
-/// Indices (into `ctx.bricks`) of the bricks POF culling keeps, in visibility order;
-/// `pofs[l]` holds level l's POFs (a brick of a level without them is credited only its
-/// value-range floor); a POF
-/// record that cannot be read is an error.
-pub(crate) fn pof_cull(
+/// Every placed brick's POF bound for this frame (`brick_bound`), in the order of
+/// `ctx.bricks`: computed once per frame, read by POF culling and by feedback culling's
+/// pending credits. `pofs[l]` holds level l's POFs (a brick of a level without them is
+/// credited only its value-range floor); a POF record that cannot be read is an error.
+pub(crate) fn brick_bounds(
     ctx: &FrameContext,
     pofs: &[Option<PofStore>],
     k: &[f64],
-    threshold: f64,
     combine: Combine,
     spacing: &DVec3,
-) -> Result<Vec<usize>> {
-    let opaque = (-(1.0 - threshold).ln()) as f32;
-    // POF values once per brick (the same for every tile).
-    let per_brick: Vec<BrickBound> = ctx
-        .bricks
+) -> Result<Vec<BrickBound>> {
+    ctx.bricks
         .par_iter()
         .map_init(PofCursor::default, |cur, b| {
             brick_bound(ctx, pofs, k, combine, spacing, b, cur)
         })
-        .collect::<Result<_>>()?;
+        .collect()
+}
+
+/// Indices (into `ctx.bricks`) of the bricks POF culling keeps, in visibility order;
+/// `per_brick` is every brick's bound (`brick_bounds`), `spacing` the world spacing.
+pub(crate) fn pof_cull(
+    ctx: &FrameContext,
+    per_brick: &[BrickBound],
+    threshold: f64,
+    spacing: &DVec3,
+) -> Vec<usize> {
+    let opaque = (-(1.0 - threshold).ln()) as f32;
     let sp = spacing.as_vec3();
     let (w, h) = (ctx.camera.width, ctx.camera.height);
     let tiles: Vec<(usize, usize)> = (0..h.div_ceil(CULL_TILE))
@@ -91,9 +98,9 @@ pub(crate) fn pof_cull(
             visible
         })
         .collect();
-    Ok((0..ctx.bricks.len())
+    (0..ctx.bricks.len())
         .filter(|&bi| flags.iter().any(|f| f[bi]))
-        .collect())
+        .collect()
 }
 
 /// Brick `b`'s POF for this frame (its view direction, weights `k`), with the floor of its

@@ -191,15 +191,21 @@ impl Renderer {
 
         stats.ms_order = ms(t_start);
 
-        // Stage 2, cull: POFs alone (pof, and feedback's first pass), or the oracle.
+        // Stage 2, cull: POFs alone (pof, and feedback's first pass), or the oracle. The
+        // bounds are computed once, for POF culling and feedback's pending credits alike.
         let t_cull = Instant::now();
-        let pof_pass = || {
-            crate::cull::pof::pof_cull(&ctx, &self.pofs, k, s.threshold, s.combine, &self.spacing)
+        let bounds = match s.cull {
+            CullMode::Pof | CullMode::Feedback if self.has_pofs() => Some(
+                crate::cull::pof::brick_bounds(&ctx, &self.pofs, k, s.combine, &self.spacing)?,
+            ),
+            _ => None,
         };
-        let candidates: Vec<usize> = match (s.cull, self.has_pofs()) {
-            (CullMode::None, _) | (CullMode::Feedback, false) => (0..ctx.bricks.len()).collect(),
-            (CullMode::Pof | CullMode::Feedback, true) => pof_pass()?,
-            (CullMode::Pof, false) => {
+        let candidates: Vec<usize> = match (s.cull, &bounds) {
+            (CullMode::None, _) | (CullMode::Feedback, None) => (0..ctx.bricks.len()).collect(),
+            (CullMode::Pof | CullMode::Feedback, Some(b)) => {
+                crate::cull::pof::pof_cull(&ctx, b, s.threshold, &self.spacing)
+            }
+            (CullMode::Pof, None) => {
                 return Err(Error::new(
                     "--cull pof",
                     "no POFs for this store and TF: run `pofvol pof` first",
@@ -227,10 +233,8 @@ impl Renderer {
         if s.cull != CullMode::Exact {
             stats.bricks_culled_pof = ctx.bricks.len() - candidates.len();
             // Stages 3 and 4, streamed: feedback decisions, reads and casts overlapped.
-            let pending = self.has_pofs().then(|| PendingBounds {
-                pofs: &self.pofs,
-                k,
-                combine: s.combine,
+            let pending = bounds.as_deref().map(|bounds| PendingBounds {
+                bounds,
                 spacing: self.spacing,
             });
             self.stream_frame(&ctx, &candidates, s, pending, &mut tiles, &mut stats)?;
@@ -289,7 +293,7 @@ impl Renderer {
             let t = Instant::now();
             let batch = batches[n];
             let keep: Vec<bool> = match feedback {
-                Some(f) => f.decide(ctx, n, batch, pending.as_ref(), tiles)?,
+                Some(f) => f.decide(ctx, n, batch, pending.as_ref(), tiles),
                 None => batch
                     .iter()
                     .map(|&b| !tiles.all_done(ctx.bricks[b].rect))

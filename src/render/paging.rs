@@ -84,6 +84,19 @@ impl Pager {
         t
     }
 
+    /// Whether every read of `plan` (`plan`) would be a cache hit, as far as can be told
+    /// without waiting: false if a cache is locked (its reader is busy).
+    pub(crate) fn cached_now(&self, plan: &[Vec<Read>]) -> bool {
+        plan.iter().enumerate().all(|(w, reads)| {
+            reads.is_empty()
+                || self.caches[w].try_lock().is_ok_and(|c| {
+                    reads
+                        .iter()
+                        .all(|r| c.contains_level(r.level as usize, r.id))
+                })
+        })
+    }
+
     /// Cuts the visible list into the spans a frame pages in and casts one after another:
     /// at most `fits` bricks each (what the caches hold), and at most `chunk` bricks that
     /// must be read. Bricks already cached cost no I/O, so they do not end a span: a warm

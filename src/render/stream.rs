@@ -10,9 +10,14 @@
 //! decoding competes for CPU only when there is CPU to take. What is read, and into which
 //! cache, is decided before a batch is requested, so nothing about the image depends on when
 //! a reader finishes.
+//!
+//! A batch whose every brick is already cached (every batch of a warm frame) skips the
+//! readers: it is paged in (cache hits only) on the frame's thread when it is requested. The
+//! batches and their decisions are the same either way; what is saved is two thread
+//! hand-offs per batch, which on a loaded host wait for the scheduler.
 
 use super::paging::{Pager, Read, Slots};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crossbeam::channel::{bounded, unbounded, Receiver, Sender};
 use pofvol_bricks::{DecodedBrick, Store};
 use std::collections::HashMap;
@@ -35,25 +40,33 @@ struct Reply {
 }
 
 /// The reader threads of one frame and the batches in flight.
-pub(crate) struct BrickStream {
+pub(crate) struct BrickStream<'e> {
+    /// Per worker, its reader's queue.
     requests: Vec<Sender<Request>>,
+    /// For batches already cached: paged in when requested, on this thread.
+    pager: &'e Pager,
+    store: &'e Store,
     replies: Receiver<Reply>,
-    /// Per batch in flight: its size and the worker replies still missing.
-    open: HashMap<usize, (Slots, usize)>,
+    /// Per batch in flight: its bricks so far, the worker replies still missing, and the
+    /// first fault a reader met in it.
+    open: HashMap<usize, (Slots, usize, Option<Error>)>,
     /// When some reader was busy this frame.
     busy: Vec<(Instant, Instant)>,
     /// Time the frame waited in `collect`, ms.
     waited: f64,
 }
 
-impl BrickStream {
+impl<'e> BrickStream<'e> {
     /// Starts one reader per worker of `pager` inside `scope`; they end when the stream is
     /// dropped.
-    pub(crate) fn start<'s, 'e: 's>(
+    pub(crate) fn start<'s>(
         scope: &'s Scope<'s, 'e>,
         pager: &'e Pager,
         store: &'e Store,
-    ) -> BrickStream {
+    ) -> BrickStream<'e>
+    where
+        'e: 's,
+    {
         let (reply_tx, replies) = unbounded();
         let requests = (0..pager.workers())
             .map(|w| {
@@ -79,6 +92,8 @@ impl BrickStream {
             .collect();
         BrickStream {
             requests,
+            pager,
+            store,
             replies,
             busy: Vec::new(),
             open: HashMap::new(),
@@ -87,9 +102,25 @@ impl BrickStream {
     }
 
     /// Asks the readers for batch `batch` of `len` bricks, `plan` saying which worker reads
-    /// which (`Pager::plan`). At most two batches may be open at once.
+    /// which (`Pager::plan`); a batch already cached is paged in here and now. At most two
+    /// batches may be open at once.
     pub(crate) fn request(&mut self, batch: usize, len: usize, plan: Vec<Vec<Read>>) {
         debug_assert!(self.open.len() < QUEUED, "the lookahead is two batches");
+        if self.pager.cached_now(&plan) {
+            let (pager, store) = (self.pager, self.store);
+            let t = Instant::now();
+            let mut slots = Slots::new(len);
+            let mut fault = None;
+            for (w, reads) in plan.iter().enumerate().filter(|(_, r)| !r.is_empty()) {
+                match pager.read_own(w, store, reads) {
+                    Ok(l) => slots.fill(l),
+                    Err(e) => fault = fault.or(Some(e)),
+                }
+            }
+            self.busy.push((t, Instant::now()));
+            self.open.insert(batch, (slots, 0, fault));
+            return;
+        }
         let mut asked = 0;
         for (w, reads) in plan.into_iter().enumerate() {
             if reads.is_empty() {
@@ -101,13 +132,12 @@ impl BrickStream {
                 .send(Request { batch, reads })
                 .expect("reader alive");
         }
-        self.open.insert(batch, (Slots::new(len), asked));
+        self.open.insert(batch, (Slots::new(len), asked, None));
     }
 
     /// Waits for batch `batch` and returns its bricks in the order they were requested.
     pub(crate) fn collect(&mut self, batch: usize) -> Result<Vec<DecodedBrick>> {
         let t = Instant::now();
-        let mut fault = None;
         while self.open[&batch].1 > 0 {
             let reply = self
                 .replies
@@ -117,12 +147,12 @@ impl BrickStream {
             entry.1 -= 1;
             match reply.loaded {
                 Ok(l) => entry.0.fill(l),
-                Err(e) => fault = fault.or(Some(e)),
+                Err(e) => entry.2 = entry.2.take().or(Some(e)),
             }
             self.busy.push(reply.span);
         }
         self.waited += t.elapsed().as_secs_f64() * 1e3;
-        let (slots, _) = self.open.remove(&batch).expect("an open batch");
+        let (slots, _, fault) = self.open.remove(&batch).expect("an open batch");
         match fault {
             Some(e) => Err(e),
             None => Ok(slots.finish()),

@@ -114,7 +114,8 @@ pub const LODS: [Lod; 3] = [Lod::Level(1), Lod::Level(2), Lod::AUTO];
 
 /// The grid of settings: `none` with both casters (the scalar caster only there, where
 /// it gives the SIMD speed-up without multiplying the slow runs by every threshold), then
-/// `pof` (only when POFs exist) and `exact` at every threshold with the SIMD caster.
+/// `pof` (only when POFs exist), `feedback` (POF bounds where they exist, else the real
+/// image alone) and `exact` at every threshold with the SIMD caster.
 pub fn settings(has_pofs: bool) -> Vec<Setting> {
     let mut out = vec![
         Setting {
@@ -131,9 +132,9 @@ pub fn settings(has_pofs: bool) -> Vec<Setting> {
         },
     ];
     let culls: &[CullMode] = if has_pofs {
-        &[CullMode::Pof, CullMode::Exact]
+        &[CullMode::Pof, CullMode::Feedback, CullMode::Exact]
     } else {
-        &[CullMode::Exact]
+        &[CullMode::Feedback, CullMode::Exact]
     };
     for &cull in culls {
         for t in THRESHOLDS {
@@ -482,13 +483,23 @@ mod tests {
     #[test]
     fn grid_skips_pof_without_pofs() {
         assert!(settings(false).iter().all(|s| s.cull != CullMode::Pof));
-        // 2 unculled casters, 2 culling modes at each threshold, and the level axis with
-        // and without POF culling.
+        // 2 unculled casters, 3 culling modes at each threshold (2 without POFs), and the
+        // level axis with and without POF culling.
         assert_eq!(
             settings(true).len(),
-            2 + 2 * THRESHOLDS.len() + 2 * LODS.len()
+            2 + 3 * THRESHOLDS.len() + 2 * LODS.len()
         );
-        assert_eq!(settings(false).len(), 2 + THRESHOLDS.len() + LODS.len());
+        assert_eq!(settings(false).len(), 2 + 2 * THRESHOLDS.len() + LODS.len());
+        for has_pofs in [false, true] {
+            assert_eq!(
+                settings(has_pofs)
+                    .iter()
+                    .filter(|s| s.cull == CullMode::Feedback)
+                    .count(),
+                THRESHOLDS.len(),
+                "feedback at every threshold"
+            );
+        }
         assert!(settings(true)
             .iter()
             .all(|s| (s.cull == CullMode::None) == s.threshold.is_none()));
