@@ -47,8 +47,14 @@ store engine "$data/engine_256x256x128_uint8.raw.gz" "$here/tf/engine.json"
 
 phantom=$work/phantom.store
 ptf=$here/tf/phantom.json
+# Written by the pre-stream binary: it reads only version-1 stores, which this build reads too.
 if [ ! -e "$phantom" ]; then
-    "$bin" synth -o "$phantom" --dims 512 512 1728 --brick 16 >/dev/null
+    "$before" synth -o "$phantom" --dims 512 512 1728 --brick 16 >/dev/null
+fi
+ct1=$work/cthead_v1.store
+if [ ! -e "$ct1.pof" ]; then
+    "$before" convert "$data/cthead_256x256x113_uint16.raw" -o "$ct1" --spacing 1 1 2 >/dev/null
+    "$before" pof "$ct1" --tf "$peers_tf/cthead.json" >/dev/null
 fi
 if [ "${PHANTOM_POF:-1}" != 0 ] && [ ! -e "$phantom.pof" ]; then
     "$bin" pof "$phantom" --tf "$ptf" >/dev/null
@@ -65,7 +71,7 @@ python3 "$here/tools/cold_frame_ab.py" --store "$phantom" --tf "$ptf" --rounds 3
 
 echo
 echo "## Warm frames, CThead (60, 30), 30 frames"
-python3 "$here/tools/warm_ab.py" --store "$work/cthead.store" --tf "$peers_tf/cthead.json" \
+python3 "$here/tools/warm_ab.py" --store "$ct1" --tf "$peers_tf/cthead.json" \
     --rounds 6 --frames 30 before="$before" after="$bin" pof="$bin,--cull,pof" \
     --extra "--theta 60 --phi 30"
 echo
