@@ -5,6 +5,7 @@
 //! (`render::tiles`). Each stage takes a `FrameContext` and imports nothing above it.
 
 use crate::camera::{Camera, PixelRect};
+use crate::clip::ClipBox;
 use crate::lod::Lod;
 use crate::pof::Combine;
 use crate::rays::PixelRays;
@@ -116,6 +117,9 @@ pub struct FrameSettings {
     /// Level of detail; default `Lod::Level(0)`, full resolution (the command line's
     /// default is `Lod::AUTO`).
     pub lod: Lod,
+    /// The clipping box (`clip`): only what lies inside is rendered; default `None`, the
+    /// whole volume.
+    pub clip: Option<ClipBox>,
 }
 
 /// The default `FrameSettings::prefetch` (measured: docs/PERFORMANCE.md).
@@ -132,6 +136,7 @@ impl Default for FrameSettings {
             shade: false,
             prefetch: DEFAULT_PREFETCH,
             lod: Lod::Level(0),
+            clip: None,
         }
     }
 }
@@ -159,6 +164,9 @@ pub(crate) struct PlacedBrick {
     pub lo: [f32; 3],
     pub hi: [f32; 3],
     pub hi_inclusive: [bool; 3],
+    /// Whether the clip box trimmed its owned box (then its POF, which speaks for the whole
+    /// brick, is not used: `cull::pof::brick_bound`).
+    pub clipped: bool,
 }
 
 impl PlacedBrick {

@@ -89,10 +89,7 @@ impl Image {
     /// levels; NaN becomes 0. No gamma is applied (see the module notes).
     pub fn write_png(&self, path: &Path) -> Result<(), StoreError> {
         let (w, h) = self.checked_dims(path)?;
-        let mut data = Vec::with_capacity(self.pixels.len() * 3);
-        for p in &self.pixels {
-            data.extend(p[..3].iter().map(|&v| to_u8(v)));
-        }
+        let data = self.rgb8();
         write_atomic(path, |out| {
             let mut encoder = png::Encoder::new(out, w, h);
             encoder.set_color(png::ColorType::Rgb);
@@ -101,6 +98,16 @@ impl Image {
             writer.write_image_data(&data).map_err(png_to_io)?;
             writer.finish().map_err(png_to_io)
         })
+    }
+
+    /// The 8-bit RGB bytes the PNG holds, row by row from the top: each channel clamped to
+    /// [0, 1] and rounded to the nearest of 256 levels, NaN as 0, alpha dropped.
+    pub fn rgb8(&self) -> Vec<u8> {
+        let mut data = Vec::with_capacity(self.pixels.len() * 3);
+        for p in &self.pixels {
+            data.extend(p[..3].iter().map(|&v| to_u8(v)));
+        }
+        data
     }
 
     /// Writes the image as a colour PFM, atomically: exact `f32` RGB, alpha dropped.

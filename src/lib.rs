@@ -2,7 +2,7 @@
 //! functions (Gao, Huang, Shen, Kohl). See ARCHITECTURE.md for the frame pipeline.
 //!
 //! Modules from the bottom layer up (each imports only those before it): `error`, `stats`,
-//! `image`, `camera`, `synth`, `tf`, `simd`, `rays`, `sampler`, `composite`, `shading`,
+//! `image`, `camera`, `camera_path`, `clip`, `synth`, `tf`, `simd`, `rays`, `sampler`, `composite`, `shading`,
 //! `order`, `pof`, `frame`, `cull`, `raycast`, `render`, `scene`. The command line lives in
 //! the binary (`src/bin/pofvol/`), not here.
 
@@ -10,6 +10,8 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod camera;
+pub mod camera_path;
+pub mod clip;
 pub mod composite;
 pub mod cull;
 pub mod error;

@@ -3,6 +3,7 @@
 //! `pofvol render`, `sweep` and `demo` share, so no command copies another's defaults.
 
 use crate::camera::{Camera, Projection};
+use crate::clip::ClipBox;
 use crate::error::{Error, Result};
 use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
 use crate::lod::Lod;
@@ -61,6 +62,11 @@ pub struct RenderSettings {
     /// Level of detail; default `Lod::AUTO` (level 0 on a store without levels; the
     /// reference is always full resolution).
     pub lod: Lod,
+    /// A ParaView preset's range: its colour positions mapped onto (lo, hi); default `None`
+    /// (the preset's own positions; a pofvol TF takes none).
+    pub tf_range: Option<(f64, f64)>,
+    /// The clipping box, world units; default `None` (the whole volume).
+    pub clip: Option<ClipBox>,
 }
 
 /// Everything a render needs, validated.
@@ -102,13 +108,15 @@ impl RenderSettings {
             curve: Curve::Hilbert,
             classify: Classify::Post,
             lod: Lod::AUTO,
+            tf_range: None,
+            clip: None,
         }
     }
 
     /// Opens store, TF and POFs and checks every setting.
     pub fn open(&self) -> Result<Scene> {
         let store = Arc::new(Store::open(&self.store)?);
-        let tf = TfFamily::load(&self.tf)?;
+        let tf = TfFamily::load_with_range(&self.tf, self.tf_range)?;
         let k = match &self.k {
             Some(s) => tf.parse_weights(s)?,
             None => tf.weights.clone(),
@@ -212,6 +220,7 @@ impl RenderSettings {
                 shade: self.shade,
                 prefetch: self.prefetch,
                 lod: self.lod,
+                clip: self.clip,
             },
             camera,
         })

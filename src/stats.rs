@@ -28,6 +28,8 @@ pub struct FrameStats {
     pub bricks_terminated: usize,
     /// Non-empty bricks outside the image.
     pub bricks_offscreen: usize,
+    /// Non-empty bricks wholly outside the clip box (`--clip`): never culled nor read.
+    pub bricks_clipped: usize,
     /// Payload bytes read from the store file during this frame.
     pub bytes_read: u64,
     /// Decoded bricks served from the caches.

@@ -111,6 +111,8 @@ pub(crate) fn brick_bound(
     let hi = DVec3::from_array(b.hi.map(|v| v as f64)) * *spacing;
     let dir = ctx.camera.view_dir_at((lo + hi) * 0.5);
     let bound = match pofs.get(b.level as usize) {
+        // A brick the clip box trims keeps only the floor: its POF covers the whole brick.
+        _ if b.clipped => BrickBound::floor_only(lo, hi),
         Some(Some(p)) => p.bound(b.id, k, dir, combine, lo, hi, cur)?,
         // A level without POFs: only the value-range floor, which holds at any level.
         _ => BrickBound::floor_only(lo, hi),

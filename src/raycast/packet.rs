@@ -265,17 +265,18 @@ fn occupied_box(block: &Sampler) -> Option<([f32; 3], [f32; 3])> {
         // The box is the whole brick: clipping to it would change nothing.
         return None;
     }
-    // Cell k holds the samples whose lowest interpolation corner is voxel lo + 4k … lo + 4k + 3.
+    // Cell k holds the samples whose lowest interpolation corner is voxel o + 4k … o + 4k + 3,
+    // o = base + apron the brick's first own voxel (not `lo`, which a clip box may move).
     let m = pofvol_bricks::MACRO as f32;
+    let ap = block.apron as f32;
     if block.scale == 1.0 {
         return Some((
-            [0, 1, 2].map(|a| block.lo[a] + m * c0[a] as f32 - 0.5),
-            [0, 1, 2].map(|a| block.lo[a] + m * (c1[a] + 1) as f32 + 0.5),
+            [0, 1, 2].map(|a| block.base[a] + ap + m * c0[a] as f32 - 0.5),
+            [0, 1, 2].map(|a| block.base[a] + ap + m * (c1[a] + 1) as f32 + 0.5),
         ));
     }
     // A coarse level: stored index q = p·scale − base, so p = (q + base) / scale; cell 0
     // also holds the samples reading the apron voxel before it (clamped cell index).
-    let ap = block.apron as f32;
     let first = |a: usize| if c0[a] == 0 { 1.0 } else { 0.0 };
     Some((
         [0, 1, 2].map(|a| (block.base[a] + ap + m * c0[a] as f32 - 0.5 - first(a)) / block.scale),

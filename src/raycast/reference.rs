@@ -4,6 +4,7 @@
 //! memory, so it is for volumes that fit.
 
 use crate::camera::Camera;
+use crate::clip::ClipBox;
 use crate::error::Result;
 use crate::image::Image;
 use crate::rays::slab;
@@ -111,9 +112,28 @@ pub fn render_reference(
     step: f64,
     shade: bool,
 ) -> Image {
+    render_reference_clipped(vol, tf, k, camera, spacing, step, shade, None)
+}
+
+/// Renders the reference image of what lies inside `clip` (default `None`: the whole
+/// volume): every ray clipped exactly to the volume's box and the clip box.
+#[allow(clippy::too_many_arguments)]
+pub fn render_reference_clipped(
+    vol: &DenseVolume,
+    tf: &TfFamily,
+    k: &[f64],
+    camera: &Camera,
+    spacing: DVec3,
+    step: f64,
+    shade: bool,
+    clip: Option<&ClipBox>,
+) -> Image {
     let sh = super::Shading::new(spacing);
     let h = step * spacing.min_element();
-    let hi = vol.world_hi(spacing);
+    let (lo, hi) = (DVec3::ZERO, vol.world_hi(spacing));
+    let Some((lo, hi)) = clip.map_or(Some((lo, hi)), |c| c.intersect(lo, hi)) else {
+        return Image::new(camera.width, camera.height);
+    };
     let mut img = Image::new(camera.width, camera.height);
     img.pixels
         .par_chunks_mut(camera.width)
@@ -121,7 +141,7 @@ pub fn render_reference(
         .for_each(|(j, row)| {
             for (i, px) in row.iter_mut().enumerate() {
                 let ray = camera.ray(i, j);
-                let Some((t0, t1)) = slab(ray.origin, ray.dir, DVec3::ZERO, hi) else {
+                let Some((t0, t1)) = slab(ray.origin, ray.dir, lo, hi) else {
                     continue;
                 };
                 let (mut c, mut t) = ([0f64; 3], 1f64);

@@ -19,6 +19,7 @@ pub mod stream;
 pub mod tiles;
 
 use crate::camera::Camera;
+use crate::clip::{ClipBox, Trimmed};
 use crate::cull::exact::{exact_cull, OracleImage};
 use crate::cull::feedback::{FeedbackCull, PendingBounds};
 use crate::error::{Error, Result};
@@ -167,7 +168,14 @@ impl Renderer {
             })
             .collect();
         stats.bricks_empty = stats.bricks_total - ids.len();
-        let bricks: Vec<PlacedBrick> = ids.iter().filter_map(|&b| self.place(camera, b)).collect();
+        let mut bricks = Vec::with_capacity(ids.len());
+        for &b in &ids {
+            match self.place(camera, b, s.clip.as_ref()) {
+                Placement::OnScreen(p) => bricks.push(p),
+                Placement::Clipped => stats.bricks_clipped += 1,
+                Placement::OffScreen => {}
+            }
+        }
         stats.count_levels(self.store.levels(), bricks.iter().map(|b| b.level), s.lod);
         let (mut tiles, mut rays) = match self.spare.lock().unwrap().take() {
             Some((mut t, rays)) if t.size() == (camera.width, camera.height) => {
@@ -223,7 +231,7 @@ impl Renderer {
             }
         };
         stats.ms_cull = ms(t_cull);
-        stats.bricks_offscreen = ids.len() - ctx.bricks.len();
+        stats.bricks_offscreen = ids.len() - ctx.bricks.len() - stats.bricks_clipped;
         if s.cull != CullMode::Exact {
             stats.bricks_culled_pof = ctx.bricks.len() - candidates.len();
             // Stages 3 and 4, streamed: feedback decisions, reads and casts overlapped.
@@ -350,19 +358,33 @@ impl Renderer {
         })
     }
 
-    /// Where brick `b` lies on screen, which samples it owns (its drawn box, `lod`) and how
-    /// its sampler reads them; `None` if off-screen.
-    fn place(&self, camera: &Camera, b: LevelBrick) -> Option<PlacedBrick> {
+    /// Where brick `b` lies on screen, which samples it owns (its drawn box, `lod`, trimmed
+    /// to the clip box: the one place rays are clipped to it) and how its sampler reads them.
+    fn place(&self, camera: &Camera, b: LevelBrick, clip: Option<&ClipBox>) -> Placement {
         let level = b.level as usize;
         let grid = self.store.level(level).grid();
         let c = grid.coords(b.id);
         let ob = crate::lod::drawn_box(&self.store, level, c);
-        let lo = DVec3::new(ob[0].0, ob[1].0, ob[2].0);
-        let hi = DVec3::new(ob[0].1, ob[1].1, ob[2].1);
-        let rect = camera.footprint(lo * self.spacing, hi * self.spacing)?;
+        let owned = Trimmed {
+            lo: [0, 1, 2].map(|i| ob[i].0 as f32),
+            hi: [0, 1, 2].map(|i| ob[i].1 as f32),
+            hi_inclusive: [0, 1, 2].map(|i| ob[i].2),
+            clipped: false,
+        };
+        let owned = match clip {
+            None => owned,
+            Some(clip) => match clip.trim(self.spacing, owned.lo, owned.hi, owned.hi_inclusive) {
+                Some(t) => t,
+                None => return Placement::Clipped,
+            },
+        };
+        let corner = |v: [f32; 3]| DVec3::from_array(v.map(f64::from)) * self.spacing;
+        let Some(rect) = camera.footprint(corner(owned.lo), corner(owned.hi)) else {
+            return Placement::OffScreen;
+        };
         let (base, scale) = crate::lod::sampler_transform(grid, level, c);
         let e = self.store.level(level).entry(b.id);
-        Some(PlacedBrick {
+        Placement::OnScreen(PlacedBrick {
             level: b.level,
             id: b.id,
             worker: self.pager.owner(b.level, b.id),
@@ -371,11 +393,22 @@ impl Renderer {
             base,
             scale,
             apron: grid.apron as i32,
-            lo: [0, 1, 2].map(|i| ob[i].0 as f32),
-            hi: [0, 1, 2].map(|i| ob[i].1 as f32),
-            hi_inclusive: [0, 1, 2].map(|i| ob[i].2),
+            lo: owned.lo,
+            hi: owned.hi,
+            hi_inclusive: owned.hi_inclusive,
+            clipped: owned.clipped,
         })
     }
+}
+
+/// Where a brick lies in a frame.
+enum Placement {
+    /// On screen, to be culled or cast.
+    OnScreen(PlacedBrick),
+    /// Wholly outside the clip box: neither culled nor read.
+    Clipped,
+    /// Outside the image.
+    OffScreen,
 }
 
 /// The exact oracle's image: the frame's tiles, each kept brick paged in and cast as the

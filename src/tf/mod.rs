@@ -1,6 +1,7 @@
 //! The transfer-function family: bases of piecewise-linear opacity and colour, weights kᵢ
 //! (this file); the per-basis tables at the data type's resolution (`tables.rs`); the table
-//! one frame samples (`frame_table.rs`); pre-integration's cumulative tables (`preint.rs`).
+//! one frame samples (`frame_table.rs`); pre-integration's cumulative tables (`preint.rs`);
+//! ParaView colour-map presets read as a family of one basis (`paraview.rs`).
 //!
 //! A basis' extinction is σᵢ(v) = −ln(1 − aᵢ(v)) per unit world length; the member with
 //! weights kᵢ has σ(v) = Σ kᵢσᵢ(v) and colour Σ kᵢσᵢcᵢ / Σ kᵢσᵢ (the contract).
@@ -10,6 +11,7 @@ use serde::Deserialize;
 use std::path::Path;
 
 mod frame_table;
+pub mod paraview;
 mod preint;
 mod tables;
 
@@ -104,11 +106,42 @@ struct BasisFile {
 }
 
 impl TfFamily {
-    /// Reads and validates a TF file; every fault names the file.
+    /// Reads and validates a TF file (the project's format, or a ParaView preset at its
+    /// own range); every fault names the file.
     pub fn load(path: &Path) -> Result<TfFamily> {
+        TfFamily::load_with_range(path, None)
+    }
+
+    /// As [`TfFamily::load`]; a ParaView preset's positions are mapped onto `range` when one
+    /// is given (default `None`: the preset's own). The project's format takes no range.
+    pub fn load_with_range(path: &Path, range: Option<(f64, f64)>) -> Result<TfFamily> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| Error::new(path.display(), format!("cannot read TF file: {e}")))?;
-        TfFamily::parse(&text).map_err(|m| Error::new(path.display(), m))
+        let tf = if paraview::is_preset(&text) {
+            paraview::parse_preset(&text, range)
+        } else if range.is_some() {
+            Err("--range applies to ParaView presets; this is a pofvol TF file".into())
+        } else {
+            TfFamily::parse(&text)
+        };
+        tf.map_err(|m| Error::new(path.display(), m))
+    }
+
+    /// The family in the project's TF JSON (what [`TfFamily::parse`] reads back).
+    pub fn to_json(&self) -> String {
+        let bases: Vec<serde_json::Value> = self
+            .bases
+            .iter()
+            .map(|b| {
+                serde_json::json!({
+                    "name": b.name,
+                    "opacity": b.opacity.iter().map(|&(x, a)| [x, a]).collect::<Vec<_>>(),
+                    "color": b.color.iter().map(|&(x, c)| [x, c[0], c[1], c[2]]).collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        let v = serde_json::json!({ "bases": bases, "weights": self.weights });
+        serde_json::to_string_pretty(&v).expect("JSON values serialise")
     }
 
     /// Parses and validates TF JSON (the contract's format).
@@ -197,6 +230,11 @@ impl TfFamily {
             })?;
         check_weights(&w, self.bases.len()).map_err(|m| Error::new("--k", m))?;
         Ok(w)
+    }
+
+    /// Checks weights `k` against this family: one per basis, each finite and ≥ 0.
+    pub fn check_weights(&self, k: &[f64]) -> std::result::Result<(), String> {
+        check_weights(k, self.bases.len())
     }
 
     /// A hash of the bases (not the weights): POFs computed for one family serve all weights.

@@ -2,7 +2,7 @@
 //! `commands/` owns, and the dispatch. The flags are those of `../shared/CONTRACT.md`;
 //! additions are marked `[pofvol]` in their help.
 
-use crate::commands::{compare, demo, pof, render, store, sweep, synth};
+use crate::commands::{compare, demo, pof, render, store, sweep, synth, tf};
 use clap::{Parser, Subcommand};
 use pofvol::Result;
 
@@ -45,6 +45,8 @@ pub enum Command {
     Compare(compare::CompareArgs),
     /// Time against error: render a grid of settings from seeded views against --reference.
     Sweep(sweep::SweepArgs),
+    /// Transfer functions: `tf convert IN OUT` writes a ParaView preset in pofvol's format.
+    Tf(tf::TfArgs),
     /// Synthesise a small phantom, convert, precompute POFs and render it with culling.
     Demo(demo::DemoArgs),
 }
@@ -63,5 +65,6 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Compare(a) => compare::compare(a),
         Command::Sweep(a) => sweep::sweep(a),
         Command::Demo(a) => demo::demo(a),
+        Command::Tf(a) => tf::tf(a),
     }
 }

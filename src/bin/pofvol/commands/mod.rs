@@ -2,11 +2,14 @@
 
 pub mod compare;
 pub mod demo;
+mod frame_sink;
+mod movie;
 mod plot;
 pub mod pof;
 pub mod render;
 pub mod store;
 pub mod sweep;
 pub mod synth;
+pub mod tf;
 
 mod util;

@@ -39,6 +39,9 @@ pub struct PofArgs {
     /// 0 into OUTPUT itself). Default 0: every level.
     #[arg(long, default_value_t = 0)]
     pub min_level: usize,
+    /// With a ParaView preset as --tf: map its colour positions onto LO..HI. [pofvol]
+    #[arg(long, num_args = 2, value_names = ["LO", "HI"], allow_negative_numbers = true)]
+    pub range: Option<Vec<f64>>,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -47,7 +50,7 @@ pub struct PofArgs {
 /// `pofvol pof`.
 pub fn pof(a: PofArgs) -> Result<()> {
     let store = Store::open(&a.store)?;
-    let tf = TfFamily::load(&a.tf)?;
+    let tf = TfFamily::load_with_range(&a.tf, super::tf::range_pair(&a.range))?;
     let views = ViewGrid::parse(&a.views).ok_or_else(|| {
         Error::new(
             "--views",

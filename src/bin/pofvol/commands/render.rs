@@ -4,9 +4,10 @@ use super::util::{check_output, in_pool, parse_size, threads, write_json};
 use crate::values::{CasterArg, ClassifyArg, CombineArg, CullArg, CurveArg};
 use clap::Args;
 use pofvol::camera::Projection;
+use pofvol::clip::ClipBox;
 use pofvol::error::{Error, Result};
 use pofvol::lod::Lod;
-use pofvol::raycast::reference::{render_reference, DenseVolume};
+use pofvol::raycast::reference::{render_reference_clipped, DenseVolume};
 use pofvol::raycast::reference_preint::render_reference_preint;
 use pofvol::scene::{RenderSettings, Scene};
 use pofvol::tf::{BasisTables, Classify, PreintBases, TableAxis};
@@ -91,6 +92,30 @@ pub struct RenderArgs {
     /// Render N more warm frames after the first and report their times.
     #[arg(long, default_value_t = 0)]
     pub frames: usize,
+    /// With a ParaView preset as --tf: map its colour positions onto LO..HI (data
+    /// values) [default: the preset's own positions]. [pofvol]
+    #[arg(long, num_args = 2, value_names = ["LO", "HI"], allow_negative_numbers = true)]
+    pub range: Option<Vec<f64>>,
+    /// Render only what lies inside this box, world units (the volume's box is
+    /// [0,(X−1)sx] × …): X0 ≤ x < X1 and so on. [pofvol]
+    #[arg(long, num_args = 6, value_names = ["X0", "X1", "Y0", "Y1", "Z0", "Z1"], allow_negative_numbers = true)]
+    pub clip: Option<Vec<f64>>,
+    /// A turntable: N frames evenly around the vertical axis from --theta/--phi (frame N
+    /// would be frame 0). -o then takes a %04d pattern, an animated .png/.apng or an .mp4.
+    /// [pofvol]
+    #[arg(long, conflicts_with = "path")]
+    pub orbit: Option<usize>,
+    /// A keyframed camera path (JSON, docs/GUIDE.md); -o as with --orbit. [pofvol]
+    #[arg(long)]
+    pub path: Option<PathBuf>,
+    /// With --orbit/--path: render only frames A..B (half-open; files keep their numbers in
+    /// the whole path). [pofvol]
+    #[arg(long)]
+    pub frame_range: Option<String>,
+    /// With --orbit/--path: frames per second of an animated PNG or MP4 [default: the
+    /// path's, or 30]. [pofvol]
+    #[arg(long)]
+    pub fps: Option<f64>,
     /// Output PNG (8-bit RGB over black).
     #[arg(short, long)]
     pub output: PathBuf,
@@ -128,6 +153,8 @@ impl RenderArgs {
             curve: self.curve.into(),
             classify: self.classify.into(),
             lod: parse_lod(&self.lod, self.lod_pixels)?,
+            tf_range: super::tf::range_pair(&self.range),
+            clip: self.clip.as_deref().map(ClipBox::from_flags).transpose()?,
             ..RenderSettings::new(&self.store, &self.tf)
         })
     }
@@ -155,6 +182,15 @@ pub struct Outputs<'a> {
 
 /// `pofvol render`.
 pub fn render(a: RenderArgs) -> Result<()> {
+    if a.orbit.is_some() || a.path.is_some() {
+        return super::movie::movie(a);
+    }
+    if a.frame_range.is_some() || a.fps.is_some() {
+        return Err(Error::new(
+            "--frame-range/--fps",
+            "only with --orbit or --path",
+        ));
+    }
     let out = Outputs {
         png: &a.output,
         float: a.float.as_deref(),
@@ -192,6 +228,12 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
             let t = std::time::Instant::now();
             let vol = DenseVolume::load(scene.renderer.store(), &scene.tf, &scene.k)?;
             if settings.classify != Classify::Post {
+                if settings.clip.is_some() {
+                    return Err(Error::new(
+                        "--clip",
+                        "not yet with --classify pre (the post-classified reference clips)",
+                    ));
+                }
                 let axis = TableAxis::for_store(scene.renderer.store().header());
                 let table = PreintBases::new(&BasisTables::new(&scene.tf, axis)).combine(&scene.k);
                 let img = render_reference_preint(
@@ -207,7 +249,7 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
                 let v = json!({"reference": true, "classify": format!("{:?}", settings.classify), "step": scene.settings.step, "ms_total": ms, "ms_first": ms, "threads": n});
                 return Ok((img, v));
             }
-            let img = render_reference(
+            let img = render_reference_clipped(
                 &vol,
                 &scene.tf,
                 &scene.k,
@@ -215,6 +257,7 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
                 scene.renderer.spacing(),
                 scene.settings.step,
                 scene.settings.shade,
+                scene.settings.clip.as_ref(),
             );
             let ms = t.elapsed().as_secs_f64() * 1e3;
             let v = json!({"reference": true, "step": scene.settings.step, "ms_total": ms, "ms_first": ms, "threads": n});

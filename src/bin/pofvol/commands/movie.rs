@@ -1,0 +1,134 @@
+//! `pofvol render --orbit N | --path PATH.json`: every frame of a camera path rendered in
+//! one process (one scene, one warm cache), written to a [`FrameSink`], with a progress bar
+//! on a terminal and one stats line per frame.
+
+use super::frame_sink::FrameSink;
+use super::render::RenderArgs;
+use super::util::{check_output, in_pool, progress_bar};
+use pofvol::camera::{Camera, Projection};
+use pofvol::camera_path::{parse_frame_range, CameraPath};
+use pofvol::error::{Error, Result};
+use pofvol::scene::Scene;
+
+/// Renders the run `a.orbit` or `a.path` names.
+pub fn movie(a: RenderArgs) -> Result<()> {
+    if a.reference {
+        return Err(Error::new(
+            "--reference",
+            "renders one frame: not with --orbit or --path",
+        ));
+    }
+    if a.frames > 0 {
+        return Err(Error::new(
+            "--frames",
+            "times one view: not with --orbit or --path",
+        ));
+    }
+    if a.float.is_some() {
+        return Err(Error::new(
+            "--float",
+            "one image: not with --orbit or --path",
+        ));
+    }
+    let settings = a.settings()?;
+    let mut path = match (&a.path, a.orbit) {
+        (Some(p), _) => CameraPath::load(p)?,
+        (None, Some(n)) => CameraPath::orbit(a.theta, a.phi, n)?,
+        (None, None) => unreachable!("movie runs only with --orbit or --path"),
+    };
+    if let Some(fps) = a.fps {
+        if !(fps > 0.0 && fps.is_finite()) {
+            return Err(Error::new(
+                "--fps",
+                format!("{fps} is not a positive number"),
+            ));
+        }
+        path.fps = fps;
+    }
+    let range = parse_frame_range(a.frame_range.as_deref(), path.views.len())?;
+    if let Some(s) = &a.stats {
+        check_output("--stats", s)?;
+    }
+    let scene: Scene = settings.open()?;
+    for (i, v) in path.views.iter().enumerate() {
+        if let Some(k) = &v.k {
+            scene.tf.check_weights(k).map_err(|m| {
+                Error::new(
+                    a.path.as_ref().expect("k only in path files").display(),
+                    format!("frame {i}: {m}"),
+                )
+            })?;
+        }
+    }
+    let mut sink = FrameSink::open(&a.output, range.len(), settings.size, path.fps)?;
+    let bar = progress_bar(range.len() as u64, "frames");
+    let (w, h) = settings.size;
+    let extent = scene.renderer.extent();
+    let n = scene.renderer.caches_len();
+    let t_run = std::time::Instant::now();
+    let run = in_pool(n, || -> Result<Vec<String>> {
+        let mut lines = Vec::new();
+        for i in range.clone() {
+            let v = &path.views[i];
+            let projection = match v.fov {
+                Some(fov) => Projection::Perspective { fov },
+                None => settings.projection,
+            };
+            let camera = Camera::new(v.theta, v.phi, projection, extent, w, h)?;
+            let k = v.k.as_ref().unwrap_or(&scene.k);
+            let before = scene.renderer.cache_counters();
+            let (image, mut stats) = scene.renderer.render(&camera, k, &scene.settings)?;
+            let after = scene.renderer.cache_counters();
+            stats.cache_hits = after.hits - before.hits;
+            stats.cache_misses = after.misses - before.misses;
+            stats.finish();
+            if image
+                .pixels
+                .iter()
+                .any(|p| p.iter().any(|c| !c.is_finite()))
+            {
+                return Err(Error::new(
+                    settings.store.display(),
+                    format!("frame {i}: the image has non-finite pixels (not written)"),
+                ));
+            }
+            sink.push(i, &image)?;
+            let mut line = serde_json::to_value(&stats).expect("stats serialise");
+            line["frame"] = i.into();
+            line["theta"] = v.theta.into();
+            line["phi"] = v.phi.into();
+            line["k"] = k.clone().into();
+            line["cull"] = scene.settings.cull.name().into();
+            line["step"] = scene.settings.step.into();
+            line["caster"] = scene.settings.caster.name().into();
+            lines.push(serde_json::to_string(&line).expect("JSON values serialise"));
+            bar.inc(1);
+        }
+        Ok(lines)
+    })?;
+    let lines = match run {
+        Ok(lines) => lines,
+        Err(e) => {
+            sink.abort();
+            return Err(e);
+        }
+    };
+    sink.finish()?;
+    bar.finish_and_clear();
+    let secs = t_run.elapsed().as_secs_f64();
+    use std::io::IsTerminal;
+    if std::io::stderr().is_terminal() {
+        eprintln!(
+            "{} frames in {secs:.2} s ({:.2} frames/s) → {}",
+            lines.len(),
+            lines.len() as f64 / secs.max(1e-9),
+            a.output.display()
+        );
+    }
+    if let Some(s) = &a.stats {
+        pofvol_bricks::atomic::write_atomic(s, |w| {
+            lines.iter().try_for_each(|l| writeln!(w, "{l}"))
+        })?;
+    }
+    Ok(())
+}

@@ -1,0 +1,7 @@
+<ColorMaps>
+<ColorMap name="unsorted" space="RGB">
+<Point x="0" o="0" r="0" g="0" b="0"/>
+<Point x="2" o="0.5" r="1" g="1" b="1"/>
+<Point x="1" o="0.5" r="1" g="1" b="1"/>
+</ColorMap>
+</ColorMaps>
