@@ -4,7 +4,6 @@
 mod common;
 
 use common::*;
-use glam::DVec3;
 use pofvol::camera::Projection;
 use pofvol::clip::ClipBox;
 use pofvol::image::{compare, Image};
@@ -160,10 +159,19 @@ fn simd_and_scalar_give_the_same_bits_when_clipped() {
     }
 }
 
+/// The blobs behind an opaque wall (8 ≤ y < 16): from −y the wall hides what lies behind.
+fn walled(x: f64, y: f64, z: f64) -> f64 {
+    if (8.0..16.0).contains(&y) {
+        200.0
+    } else {
+        blobs(x, y, z)
+    }
+}
+
 #[test]
 fn pof_culling_stays_conservative_inside_a_clip() {
     let dir = tempfile::tempdir().unwrap();
-    let path = analytic_store(dir.path(), [40, 36, 44], 8, blobs);
+    let path = analytic_store(dir.path(), [40, 36, 44], 8, walled);
     let tf = TfFamily::parse(BLOB_TF).unwrap();
     let k = tf.weights.clone();
     let s = Store::open(&path).unwrap();
@@ -181,15 +189,14 @@ fn pof_culling_stays_conservative_inside_a_clip() {
     PofStore::open(&out, &s, &tf).unwrap();
     let r = renderer(&path, &tf, Some(&out), 2);
     let threshold = FrameSettings::default().threshold as f32;
-    // The clip removes the front of the shell (y < 6 seen from −y) and more: trimmed
-    // bricks there must not be credited their whole POF, or what shows through the cut
-    // would be culled.
+    // Clips at y = 14 leave 2 voxels of the wall in its bricks: credited their whole POF
+    // (8 voxels of wall), they would cull what now shows through. Clips across x leave the
+    // wall's inner bricks wholly inside, whose POFs do cull.
     let (mut culled, mut excess) = (0, 0f32);
     for (t, p, b) in [
-        (90.0, -90.0, [0.0, 39.0, 6.0, 35.0, 0.0, 43.0]),
-        (90.0, -90.0, [0.0, 39.0, 10.5, 35.0, 0.0, 43.0]),
-        (60.0, -70.0, [3.0, 36.0, 6.5, 35.0, 4.0, 40.0]),
-        (90.0, 180.0, [0.0, 20.0, 0.0, 35.0, 0.0, 43.0]),
+        (90.0, -90.0, [0.0, 39.0, 14.0, 35.0, 0.0, 43.0]),
+        (80.0, -100.0, [0.0, 39.0, 13.5, 35.0, 2.0, 43.0]),
+        (90.0, -90.0, [5.5, 30.0, 0.0, 35.0, 0.0, 43.0]),
     ] {
         let cam = camera(&r, t, p, Projection::Ortho, 48, 48);
         let c = Some(clip(b));

@@ -80,7 +80,15 @@ fn tf_convert_writes_a_family_that_reads_back() {
 #[test]
 fn a_preset_renders_and_its_pofs_cull() {
     let dir = tempfile::tempdir().unwrap();
-    let store = analytic_store(dir.path(), [40, 36, 44], 8, blobs);
+    // An opaque wall (8 ≤ y < 16) in front of the blobs, seen from −y: POFs cull behind it.
+    let wall = |x: f64, y: f64, z: f64| {
+        if (8.0..16.0).contains(&y) {
+            200.0
+        } else {
+            blobs(x, y, z)
+        }
+    };
+    let store = analytic_store(dir.path(), [40, 36, 44], 8, wall);
     let store = store.to_str().unwrap();
     let tf = preset("bone.xml");
     let tf = tf.to_str().unwrap();
@@ -92,6 +100,8 @@ fn a_preset_renders_and_its_pofs_cull() {
         store,
         "--tf",
         tf,
+        "--k",
+        "8",
         "--cull",
         "pof",
         "--size",
@@ -117,6 +127,8 @@ fn a_preset_renders_and_its_pofs_cull() {
         store,
         "--tf",
         conv.to_str().unwrap(),
+        "--k",
+        "8",
         "--cull",
         "none",
         "--size",
