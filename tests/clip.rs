@@ -159,9 +159,10 @@ fn simd_and_scalar_give_the_same_bits_when_clipped() {
     }
 }
 
-/// The blobs behind an opaque wall (8 ≤ y < 16): from −y the wall hides what lies behind.
+/// The blobs behind a wall filling the front half (8 ≤ y < 12) of a layer of bricks: from
+/// −y it hides what lies behind.
 fn walled(x: f64, y: f64, z: f64) -> f64 {
-    if (8.0..16.0).contains(&y) {
+    if (8.0..12.0).contains(&y) {
         200.0
     } else {
         blobs(x, y, z)
@@ -173,7 +174,8 @@ fn pof_culling_stays_conservative_inside_a_clip() {
     let dir = tempfile::tempdir().unwrap();
     let path = analytic_store(dir.path(), [40, 36, 44], 8, walled);
     let tf = TfFamily::parse(BLOB_TF).unwrap();
-    let k = tf.weights.clone();
+    // A dense hard basis: 4 voxels of wall are opaque.
+    let k = vec![1.0, 4.0];
     let s = Store::open(&path).unwrap();
     let out = dir.path().join("v.pof");
     let opts = PofOptions {
@@ -189,13 +191,13 @@ fn pof_culling_stays_conservative_inside_a_clip() {
     PofStore::open(&out, &s, &tf).unwrap();
     let r = renderer(&path, &tf, Some(&out), 2);
     let threshold = FrameSettings::default().threshold as f32;
-    // Clips at y = 14 leave 2 voxels of the wall in its bricks: credited their whole POF
-    // (8 voxels of wall), they would cull what now shows through. Clips across x leave the
-    // wall's inner bricks wholly inside, whose POFs do cull.
+    // Clips at y ≥ 12 leave the wall's bricks only their empty back half: credited their
+    // POF (half a brick of wall per unit chord), they would cull what now shows through.
+    // Clips across x leave the wall's inner bricks wholly inside, whose POFs do cull.
     let (mut culled, mut excess) = (0, 0f32);
     for (t, p, b) in [
-        (90.0, -90.0, [0.0, 39.0, 14.0, 35.0, 0.0, 43.0]),
-        (80.0, -100.0, [0.0, 39.0, 13.5, 35.0, 2.0, 43.0]),
+        (90.0, -90.0, [0.0, 39.0, 12.0, 35.0, 0.0, 43.0]),
+        (80.0, -100.0, [0.0, 39.0, 12.5, 35.0, 2.0, 43.0]),
         (90.0, -90.0, [5.5, 30.0, 0.0, 35.0, 0.0, 43.0]),
     ] {
         let cam = camera(&r, t, p, Projection::Ortho, 48, 48);
