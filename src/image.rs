@@ -132,6 +132,16 @@ impl Image {
         })
     }
 
+    /// The 8-bit RGB bytes the PNG holds, row by row from the top: each channel clamped to
+    /// [0, 1] and rounded to the nearest of 256 levels, NaN as 0, alpha dropped.
+    pub fn rgb8(&self) -> Vec<u8> {
+        let mut data = Vec::with_capacity(self.pixels.len() * 3);
+        for p in &self.pixels {
+            data.extend(p[..3].iter().map(|&v| to_u8(v)));
+        }
+        data
+    }
+
     /// Writes the image as a colour PFM, atomically: exact `f32` RGB, alpha dropped.
     ///
     /// The layout is `"PF\n{w} {h}\n-1.0\n"` then little-endian `f32` RGB triples, bottom row

@@ -3,6 +3,7 @@
 //! `pofvol render`, `sweep` and `demo` share, so no command copies another's defaults.
 
 use crate::camera::{Camera, Projection};
+use crate::clip::ClipBox;
 use crate::error::{Error, Result};
 use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
 use crate::lod::Lod;
@@ -69,6 +70,11 @@ pub struct RenderSettings {
     pub view: Option<NamedView>,
     /// Magnification; default 1 (the volume's bounding sphere just fits).
     pub zoom: f64,
+    /// A ParaView preset's range: its colour positions mapped onto (lo, hi); default `None`
+    /// (the preset's own positions; a pofvol TF takes none).
+    pub tf_range: Option<(f64, f64)>,
+    /// The clipping box, world units; default `None` (the whole volume).
+    pub clip: Option<ClipBox>,
 }
 
 /// Everything a render needs, validated.
@@ -118,13 +124,15 @@ impl RenderSettings {
             up: None,
             view: None,
             zoom: 1.0,
+            tf_range: None,
+            clip: None,
         }
     }
 
     /// Opens store, TF and POFs and checks every setting.
     pub fn open(&self) -> Result<Scene> {
         let store = Arc::new(Store::open(&self.store)?);
-        let tf = TfFamily::load(&self.tf)?;
+        let tf = TfFamily::load_with_range(&self.tf, self.tf_range)?;
         let k = match &self.k {
             Some(s) => tf.parse_weights(s)?,
             None => tf.weights.clone(),
@@ -265,6 +273,7 @@ impl RenderSettings {
                 shade: self.shade,
                 prefetch: self.prefetch,
                 lod: self.lod,
+                clip: self.clip,
             },
             camera,
             pof_path,

@@ -2,7 +2,7 @@
 //! `commands/` owns, and the dispatch. The flags keep the project contract's spellings;
 //! additions are marked `[pofvol]` in their help. docs/GUIDE.md is the user's reference.
 
-use crate::commands::{compare, demo, pof, render, store, sweep, synth};
+use crate::commands::{compare, demo, pof, render, store, sweep, synth, tf};
 use clap::{Parser, Subcommand};
 use pofvol::Result;
 
@@ -53,6 +53,8 @@ pub enum Command {
     Compare(compare::CompareArgs),
     /// Time against error: render a grid of settings from seeded views against --reference.
     Sweep(sweep::SweepArgs),
+    /// Transfer functions: `tf convert IN OUT` writes a ParaView preset in pofvol's format.
+    Tf(tf::TfArgs),
     /// Synthesise a small phantom, convert, precompute POFs and render it with culling.
     Demo(demo::DemoArgs),
 }
@@ -71,5 +73,6 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Compare(a) => compare::compare(a),
         Command::Sweep(a) => sweep::sweep(a),
         Command::Demo(a) => demo::demo(a),
+        Command::Tf(a) => tf::tf(a),
     }
 }

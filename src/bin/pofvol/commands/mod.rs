@@ -2,6 +2,8 @@
 
 pub mod compare;
 pub mod demo;
+mod frame_sink;
+mod movie;
 mod plot;
 pub mod pof;
 pub mod render;
@@ -9,5 +11,6 @@ pub mod store;
 mod summary;
 pub mod sweep;
 pub mod synth;
+pub mod tf;
 
 mod util;
