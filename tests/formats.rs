@@ -143,7 +143,8 @@ fn shared_ome_zarr_equals_its_raw_volume() {
     assert_eq!(levels.len(), 3);
     assert_eq!(levels[1].dims, [128, 128, 56]);
     assert_eq!(levels[2].dims, [64, 64, 28]);
-    assert!(levels.iter().all(|l| l.halves));
+    // ome-zarr-py rounds 113 / 2 down; pofvol's level 1 is ⌈113/2⌉ = 57 deep.
+    assert!(!levels[1].halves);
     assert!((levels[1].spacing[2] - 4.035714285714286).abs() < 1e-12);
     assert!((levels[2].origin[0] - 1.5).abs() < 1e-12);
 }
@@ -214,7 +215,7 @@ fn zarr_v2_blosc_with_t_and_c_axes() {
     let src = open_source(&input, &over).unwrap();
     // Translation, then the multiscale's scale.
     assert!(close(src.origin(), [6.0, -8.0, 20.0]), "{:?}", src.origin());
-    assert_eq!(src.axes(), Some("t c z y x, t=1, c=2"));
+    assert_eq!(src.axes().unwrap().to_string(), "t,c,z,y,x (t=1, c=2)");
     let l = src.levels();
     assert_eq!(l[1].dims, [7, 6, 5]);
     assert!(l[1].halves);
@@ -232,6 +233,177 @@ fn zarr_v2_blosc_with_t_and_c_axes() {
         &["--c", "3"],
         &["--c 3", "out of range"],
     );
+}
+
+/// Level `l` of the store at `path`, assembled from its bricks (X fastest).
+fn level_voxels(path: &Path, l: usize) -> (Vec<u8>, [u64; 3]) {
+    let store = pofvol_bricks::Store::open(path).unwrap();
+    let level = store.level(l);
+    let g = *level.grid();
+    let s = store.header().dtype.size();
+    let (p, a, b) = (g.padded(), g.apron as u64, g.brick as u64);
+    let d = g.dims;
+    let mut out = vec![0u8; (d[0] * d[1] * d[2]) as usize * s];
+    let mut buf = Vec::new();
+    for id in 0..g.len() as u32 {
+        store.read_level_brick_bytes(l, id, &mut buf).unwrap();
+        let o = g.origin(g.coords(id));
+        for z in o[2]..(o[2] + b).min(d[2]) {
+            for y in o[1]..(o[1] + b).min(d[1]) {
+                for x in o[0]..(o[0] + b).min(d[0]) {
+                    let (lx, ly, lz) = ((x - o[0] + a) as usize, (y - o[1] + a), (z - o[2] + a));
+                    let src = ((lz as usize * p + ly as usize) * p + lx) * s;
+                    let dst = (((z * d[1] + y) * d[0]) + x) as usize * s;
+                    out[dst..dst + s].copy_from_slice(&buf[src..src + s]);
+                }
+            }
+        }
+    }
+    (out, d)
+}
+
+/// pofvol's own halving of a u8 volume of `d` (bricks/FORMAT.md "Levels").
+fn halve_u8(v: &[u8], d: [u64; 3]) -> Vec<u8> {
+    let h = d.map(|n| n.div_ceil(2));
+    let at = |x: u64, y: u64, z: u64| {
+        let c = |i: u64, n: u64| i.min(n - 1);
+        v[((c(z, d[2]) * d[1] + c(y, d[1])) * d[0] + c(x, d[0])) as usize] as u32
+    };
+    let mut out = Vec::new();
+    for z in 0..h[2] {
+        for y in 0..h[1] {
+            for x in 0..h[0] {
+                let mut s = 0;
+                for (i, j, k) in (0..8).map(|n| (n & 1, (n >> 1) & 1, n >> 2)) {
+                    s += at(2 * x + i, 2 * y + j, 2 * z + k);
+                }
+                out.push(((s + 4) / 8) as u8);
+            }
+        }
+    }
+    out
+}
+
+/// Every other voxel of a u8 volume of `d`: what the fixture's stored level 1 holds.
+fn subsample_u8(v: &[u8], d: [u64; 3]) -> Vec<u8> {
+    let mut out = Vec::new();
+    for z in (0..d[2]).step_by(2) {
+        for y in (0..d[1]).step_by(2) {
+            for x in (0..d[0]).step_by(2) {
+                out.push(v[((z * d[1] + y) * d[0] + x) as usize]);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn zarr_stored_levels_become_pyramid_levels_when_they_follow_the_rule() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = fixture("v2_blosc_tczyx.ome.zarr");
+    let store = dir.path().join("s.store");
+    let level0 = expected(T::U8, 1, 2);
+    let d0 = [13, 11, 9];
+    let convert = |input: &Path| {
+        let _ = fs::remove_file(&store);
+        let out = run(&[
+            "convert".as_ref(),
+            input.as_os_str(),
+            "-o".as_ref(),
+            store.as_os_str(),
+            "--t".as_ref(),
+            "1".as_ref(),
+            "--c".as_ref(),
+            "2".as_ref(),
+            "--brick".as_ref(),
+            "4".as_ref(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+
+    // Level "1" is 7x6x5 = ⌈13x11x9 / 2⌉ at twice the scale: it is the store's level 1
+    // (every other voxel, not the mean), and level 2 is halved from it.
+    let said = convert(&input);
+    assert_eq!(said.lines().count(), 1, "{said}");
+    assert!(
+        said.contains("level 1 is the stored level 1; level 2 built by halving 1"),
+        "{said}"
+    );
+    let (l0, _) = level_voxels(&store, 0);
+    assert!(l0 == level0);
+    let (l1, d1) = level_voxels(&store, 1);
+    assert_eq!(d1, [7, 6, 5]);
+    let stored = subsample_u8(&level0, d0);
+    assert!(
+        stored != halve_u8(&level0, d0),
+        "the fixture must tell the two apart"
+    );
+    assert!(l1 == stored, "level 1 is not the stored level");
+    let (l2, d2) = level_voxels(&store, 2);
+    assert_eq!(d2, [4, 3, 3]);
+    assert!(
+        l2 == halve_u8(&stored, d1),
+        "level 2 is not halved from the stored level"
+    );
+    let info = run(&["info".as_ref(), store.as_os_str(), "--json".as_ref()]);
+    let j: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    assert_eq!(j["source_levels"], serde_json::json!(["0", "1"]));
+    assert_eq!(
+        j["source_axes"],
+        serde_json::json!(["t", "c", "z", "y", "x"])
+    );
+    assert_eq!(j["source_picked"], serde_json::json!({"t": 1, "c": 2}));
+    assert_eq!(j["source_origin"], serde_json::json!([6.0, -8.0, 20.0]));
+    let text = run(&["info".as_ref(), store.as_os_str()]);
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(
+        text.contains("source      axes t,c,z,y,x (t=1, c=2), origin 6 -8 20; levels 0, 1 are store levels 0..1"),
+        "{text}"
+    );
+
+    // The same level rounded down on z (4 = ⌊9/2⌋), or at another scale: the pyramid is
+    // built from level 0, and the message says why.
+    for (what, edit, why) in [
+        (
+            "shape",
+            Box::new(|v: &mut serde_json::Value| v["shape"][2] = 4.into())
+                as Box<dyn Fn(&mut serde_json::Value)>,
+            "stored level 1 is 7x6x4, halving 0 gives 7x6x5",
+        ),
+        (
+            "scale",
+            Box::new(|v: &mut serde_json::Value| {
+                v["multiscales"][0]["datasets"][1]["coordinateTransformations"][0]["scale"][2] =
+                    7.5.into()
+            }),
+            "stored level 1 has spacing 1 2 15, not twice 0's 0.5 1 5",
+        ),
+    ] {
+        let copy = dir.path().join(format!("{what}.ome.zarr"));
+        copy_tree(&input, &copy);
+        let file = if what == "shape" {
+            copy.join("1/.zarray")
+        } else {
+            copy.join(".zattrs")
+        };
+        edit_json(&file, edit);
+        let said = convert(&copy);
+        assert!(
+            said.contains("levels 1..2 built by halving 0"),
+            "{what}: {said}"
+        );
+        assert!(said.contains(why), "{what}: {said}");
+        let (l1, _) = level_voxels(&store, 1);
+        assert!(l1 == halve_u8(&level0, d0), "{what}: level 1 is not built");
+        let info = run(&["info".as_ref(), store.as_os_str(), "--json".as_ref()]);
+        let j: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+        assert_eq!(j["source_levels"], serde_json::json!(["0"]), "{what}");
+    }
 }
 
 #[test]

@@ -53,6 +53,9 @@ pub struct Header {
     pub levels: u32,
     /// What the volume was converted from (`Unknown` in version-1 stores).
     pub source_format: SourceFormat,
+    /// Whether a source record follows the last payload (byte 67 bit 0; false in stores
+    /// written before it existed). See [`crate::source_record`].
+    pub source_record: bool,
 }
 
 impl Header {
@@ -85,6 +88,7 @@ impl Header {
             Curve::Z => 1,
         };
         b[66] = self.source_format.code();
+        b[67] = self.source_record as u8;
         b[68..72].copy_from_slice(&self.brick.to_le_bytes());
         b[72..76].copy_from_slice(&self.apron.to_le_bytes());
         b[76..80].copy_from_slice(&self.index_crc.to_le_bytes());
@@ -157,6 +161,8 @@ impl Header {
             // Reserved (0) in version 1, whose stores have level 0 only.
             levels: if version >= 2 { u32_at(120) } else { 1 },
             source_format: SourceFormat::from_code(b[66]),
+            // Reserved (0) before the record existed; other bits are a newer writer's.
+            source_record: b[67] & 1 == 1,
         };
         h.validate(file_len)?;
         Ok(h)

@@ -16,6 +16,8 @@ mod layer;
 pub mod pyramid;
 pub mod reader;
 pub mod source;
+pub mod source_record;
+pub mod stored_levels;
 pub mod writer;
 
 pub use cache::{Brick, BrickCache, BrickKey, CacheCounters, DecodedBrick, Voxels, MACRO};
@@ -27,8 +29,10 @@ pub use grid::BrickGrid;
 pub use pyramid::Placement;
 pub use reader::{Level, PayloadReader, Store};
 pub use source::{
-    open_source, SourceFormat, SourceInfo, SourceLevel, SourceOverrides, VolumeSource,
+    open_source, SourceAxes, SourceFormat, SourceInfo, SourceLevel, SourceOverrides, VolumeSource,
 };
+pub use source_record::SourceRecord;
+pub use stored_levels::PyramidPlan;
 pub use writer::{
     add_levels, convert, ConvertOptions, ConvertReport, ConvertTimings, Levels, NonFinite,
 };

@@ -22,6 +22,8 @@ use crate::layer::{value_range, LayerView, SliceWindow};
 use crate::pyramid::{auto_levels, level_dims, Halver};
 use crate::reader::Store;
 use crate::source::VolumeSource;
+use crate::source_record::SourceRecord;
+use crate::stored_levels::{plan, PyramidPlan};
 use rayon::prelude::*;
 use std::cell::RefCell;
 use std::io::{BufWriter, Seek, SeekFrom, Write};
@@ -120,6 +122,10 @@ pub struct ConvertReport {
     pub bytes_out: u64,
     /// Compressed payload bytes of each level, level 0 first.
     pub level_payload_bytes: Vec<u64>,
+    /// Which levels are the source's stored levels and which were built by halving.
+    pub pyramid: PyramidPlan,
+    /// What the store records of its source (written after the payloads unless empty).
+    pub record: SourceRecord,
     /// Where the wall-clock time went.
     pub timings: ConvertTimings,
 }
@@ -149,7 +155,7 @@ pub fn convert(
     opts: &ConvertOptions,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<ConvertReport> {
-    write_store(src, src_path, target, opts, None, progress)
+    write_store(src, src_path, target, opts, None, None, progress)
 }
 
 /// Rewrites the store at `path` with `levels` resolution levels (recomputed from its level
@@ -172,18 +178,31 @@ pub fn add_levels(
         non_finite: NonFinite::Reject,
         levels,
     };
+    // The store's record stays, but its levels above 0 are now all built by halving.
+    let mut record = SourceRecord::read(path, h)?.unwrap_or_default();
+    record.levels.truncate(1);
     let mut src = crate::source::StoreSource::new(&store);
-    write_store(&mut src, path, path, &opts, Some(&store), progress)
+    write_store(
+        &mut src,
+        path,
+        path,
+        &opts,
+        Some(&store),
+        Some(record),
+        progress,
+    )
 }
 
 /// Writes `target` from `src`; with `level0`, a store holding the same volume as `src`,
 /// level 0's payloads are copied from it instead of cut and compressed again (`pyramid`).
+/// The store records `record`, else what `src` says of itself.
 pub(crate) fn write_store(
     src: &mut dyn VolumeSource,
     src_path: &Path,
     target: &Path,
     opts: &ConvertOptions,
     level0: Option<&Store>,
+    record: Option<SourceRecord>,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<ConvertReport> {
     if opts.brick < 2 || opts.brick > MAX_BRICK {
@@ -215,6 +234,36 @@ pub(crate) fn write_store(
         .levels
         .resolve(info.dims, opts.brick)
         .map_err(|m| StoreError::new(target, m))?;
+    let dims_of_levels = level_dims(info.dims, n_levels);
+    let pyramid = plan(src.levels(), n_levels);
+    // Levels 1..=stored stream from the source's own levels; the rest are halved.
+    let mut feeds: Vec<LevelFeed> = Vec::with_capacity(n_levels - 1);
+    for l in 1..n_levels {
+        let d = dims_of_levels[l];
+        if l <= pyramid.stored() {
+            let stored = src.stored_level(l)?.ok_or_else(|| {
+                StoreError::new(src_path, format!("stored level {l} cannot be opened"))
+            })?;
+            if stored.info().dims != d || stored.info().dtype != info.dtype {
+                return Err(StoreError::new(
+                    src_path,
+                    format!("stored level {} does not read as its metadata says", l),
+                ));
+            }
+            let name = src_path.join(&src.levels()[l].name);
+            feeds.push(LevelFeed::Stored(stored, name));
+        } else {
+            feeds.push(LevelFeed::Halve(Halver::new(
+                dims_of_levels[l - 1],
+                info.dtype,
+            )));
+        }
+    }
+    let record = record.unwrap_or_else(|| SourceRecord {
+        axes: src.axes().cloned(),
+        origin: src.origin(),
+        levels: pyramid.taken.clone(),
+    });
     let mut levels: Vec<LevelState> = level_dims(info.dims, n_levels)
         .into_iter()
         .map(|d| {
@@ -247,17 +296,16 @@ pub(crate) fn write_store(
     std::thread::scope(|scope| -> Result<()> {
         // Each message: the next slices of every level (None: none this time), level 0 first.
         let (tx, rx) = mpsc::sync_channel::<Result<Vec<Option<Vec<u8>>>>>(ahead);
-        let mut halvers: Vec<Halver> = level_dims(info.dims, n_levels)
-            .into_iter()
-            .take(n_levels - 1)
-            .map(|d| Halver::new(d, info.dtype))
-            .collect();
+        let mut feeds = feeds;
+        let level_dims = dims_of_levels.clone();
         let (give_back, reuse) = mpsc::channel::<Vec<u8>>();
         let non_finite = opts.non_finite;
         let dtype = info.dtype;
         let dims = info.dims;
         scope.spawn(move || {
             let mut z = 0u64;
+            // Slices of each level handed on so far.
+            let mut made = vec![0u64; level_dims.len()];
             while z < dz {
                 let n = chunk.min(dz - z);
                 let len = n as usize * slice_bytes;
@@ -285,20 +333,28 @@ pub(crate) fn write_store(
                         })
                     }
                 };
-                let failed = read.is_err();
-                // Down the pyramid: each level's halver turns the pairs complete so far into
-                // the next level's slices.
-                let step = read.map(|()| {
+                // Down the pyramid: each level's feed gives the next level's slices that
+                // are complete now (halved pairs, or read from the stored level).
+                let step = read.and_then(|()| {
                     let mut step = vec![Some(buf)];
-                    for h in &mut halvers {
-                        let next = step
-                            .last()
-                            .and_then(|c| c.as_deref())
-                            .and_then(|c| h.push(c));
+                    made[0] += n;
+                    for (l, feed) in feeds.iter_mut().enumerate() {
+                        let next = feed.next(
+                            step.last().and_then(|c| c.as_deref()),
+                            (made[l], level_dims[l][2]),
+                            made[l + 1],
+                            non_finite,
+                        )?;
+                        if let Some(s) = &next {
+                            let sb = (level_dims[l + 1][0] * level_dims[l + 1][1]) as usize
+                                * dtype.size();
+                            made[l + 1] += (s.len() / sb.max(1)) as u64;
+                        }
                         step.push(next);
                     }
-                    step
+                    Ok(step)
                 });
+                let failed = step.is_err();
                 if tx.send(step).is_err() || failed {
                     return;
                 }
@@ -409,8 +465,10 @@ pub(crate) fn write_store(
     for e in entries.iter().flatten() {
         e.encode(&mut index);
     }
+    // Over every level: a stored level need not lie inside level 0's range as a halved
+    // one does, and every level's values must lie inside the header's.
     let (mut vmin, mut vmax) = (f32::INFINITY, f32::NEG_INFINITY);
-    for e in &entries[0] {
+    for e in entries.iter().flatten() {
         vmin = vmin.min(e.min);
         vmax = vmax.max(e.max);
     }
@@ -430,8 +488,18 @@ pub(crate) fn write_store(
         index_crc: crc32fast::hash(&index),
         levels: n_levels as u32,
         source_format,
+        source_record: !record.is_empty(),
     };
     let file = out.file();
+    if header.source_record {
+        let trailer = record.encode();
+        file.write_all_at(&trailer, at).map_err(werr)?;
+        at += trailer.len() as u64;
+    }
+    let header = Header {
+        file_len: at,
+        ..header
+    };
     file.write_all_at(&index, HEADER_LEN as u64).map_err(werr)?;
     file.write_all_at(&header.encode(), 0).map_err(werr)?;
     out.commit()?;
@@ -444,8 +512,54 @@ pub(crate) fn write_store(
             .iter()
             .map(|l| l.iter().map(|e| e.len as u64).sum())
             .collect(),
+        pyramid,
+        record,
         timings,
     })
+}
+
+/// Where a level above 0 gets its slices.
+enum LevelFeed {
+    /// Halved from the level before, as its slices arrive.
+    Halve(Halver),
+    /// Read from the source's own stored level (at the path given, for messages).
+    Stored(Box<dyn VolumeSource>, std::path::PathBuf),
+}
+
+impl LevelFeed {
+    /// The level's slices complete once the level before has handed on `prev_made` of its
+    /// `prev_depth` slices (`prev`: the ones it handed on just now), the level having handed
+    /// on `made` so far: as many as halving would have paired by then (⌊prev_made/2⌋, all of
+    /// them once the level before is complete), so stored and halved levels advance alike.
+    fn next(
+        &mut self,
+        prev: Option<&[u8]>,
+        (prev_made, prev_depth): (u64, u64),
+        made: u64,
+        non_finite: NonFinite,
+    ) -> Result<Option<Vec<u8>>> {
+        match self {
+            LevelFeed::Halve(h) => Ok(prev.and_then(|c| h.push(c))),
+            LevelFeed::Stored(src, path) => {
+                let info = src.info().clone();
+                let due = if prev_made >= prev_depth {
+                    info.dims[2]
+                } else {
+                    prev_made / 2
+                };
+                if due <= made {
+                    return Ok(None);
+                }
+                let sb = info.slice_bytes().unwrap_or(u64::MAX) as usize;
+                let mut buf = vec![0u8; (due - made) as usize * sb];
+                src.read_slices(&mut buf)?;
+                if info.dtype == Dtype::F32 {
+                    check_finite(&mut buf, path, made, info.dims, non_finite)?;
+                }
+                Ok(Some(buf))
+            }
+        }
+    }
 }
 
 /// Bound of the decoded bytes of one layout group's bricks (64 MiB).

@@ -117,10 +117,69 @@ pub struct SourceLevel {
     pub spacing: [f64; 3],
     /// World position of voxel (0, 0, 0) along X, Y, Z.
     pub origin: [f64; 3],
-    /// Whether every axis has half the voxels of the level before (rounded down or up; an
-    /// axis of one voxel stays one), i.e. whether the level can stand as a 2× pyramid level.
-    /// Always true for the finest level.
+    /// Whether the level can stand as the pyramid level after the one before it
+    /// ([`SourceLevel::halves_of`]). Always true for the finest level.
     pub halves: bool,
+}
+
+/// Relative tolerance on a stored level's spacing being twice the level before's (scales
+/// are written as decimals).
+const SCALE_TOLERANCE: f64 = 1e-3;
+
+impl SourceLevel {
+    /// Whether this level is what pofvol's pyramid makes of `prev` (bricks/FORMAT.md,
+    /// "Levels"): ⌈d/2⌉ voxels on every axis and twice the spacing. A level that rounds odd
+    /// sizes down, or scales by another factor, is not; the message says how it differs.
+    pub fn halves_of(&self, prev: &SourceLevel) -> std::result::Result<(), String> {
+        let want = prev.dims.map(|d| d.div_ceil(2));
+        if self.dims != want {
+            let [x, y, z] = self.dims;
+            let [wx, wy, wz] = want;
+            return Err(format!(
+                "stored level {} is {x}x{y}x{z}, halving {} gives {wx}x{wy}x{wz}",
+                self.name, prev.name
+            ));
+        }
+        let doubled = (0..3)
+            .all(|a| (self.spacing[a] / (2.0 * prev.spacing[a]) - 1.0).abs() <= SCALE_TOLERANCE);
+        if !doubled {
+            let f = |s: [f64; 3]| format!("{} {} {}", s[0], s[1], s[2]);
+            return Err(format!(
+                "stored level {} has spacing {}, not twice {}'s {}",
+                self.name,
+                f(self.spacing),
+                prev.name,
+                f(prev.spacing)
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The axes of a source with more than three (OME-Zarr), and the index picked on each
+/// non-spatial one.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct SourceAxes {
+    /// Every axis's name, in the source's order (e.g. `t`, `c`, `z`, `y`, `x`).
+    pub names: Vec<String>,
+    /// The non-spatial axes and the index converted (e.g. `t` 0, `c` 1).
+    pub picked: Vec<(String, u64)>,
+}
+
+impl std::fmt::Display for SourceAxes {
+    /// `t,c,z,y,x (t=0, c=1)`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.names.join(","))?;
+        if !self.picked.is_empty() {
+            let p: Vec<String> = self
+                .picked
+                .iter()
+                .map(|(a, i)| format!("{a}={i}"))
+                .collect();
+            write!(f, " ({})", p.join(", "))?;
+        }
+        Ok(())
+    }
 }
 
 /// A volume read slice by slice, front (z = 0) to back.
@@ -145,10 +204,15 @@ pub trait VolumeSource: Send {
         &[]
     }
 
-    /// The source's axes and the volume picked from them (e.g. `t c z y x, t=0 c=1`);
-    /// default none (a plain 3-D volume).
-    fn axes(&self) -> Option<&str> {
+    /// The source's axes and the volume picked from them; default none (a plain 3-D volume).
+    fn axes(&self) -> Option<&SourceAxes> {
         None
+    }
+
+    /// Stored level `k` of `levels()` (k ≥ 1) as a source of its own, streamed like this one
+    /// (for the converter to take as a pyramid level); default none (nothing stored).
+    fn stored_level(&self, _k: usize) -> Result<Option<Box<dyn VolumeSource>>> {
+        Ok(None)
     }
 
     /// Reads the next `buf.len() / slice_bytes` Z-slices into `buf` as little-endian voxels
@@ -308,8 +372,11 @@ impl VolumeSource for WithSpacing {
     fn levels(&self) -> &[SourceLevel] {
         self.inner.levels()
     }
-    fn axes(&self) -> Option<&str> {
+    fn axes(&self) -> Option<&SourceAxes> {
         self.inner.axes()
+    }
+    fn stored_level(&self, k: usize) -> Result<Option<Box<dyn VolumeSource>>> {
+        self.inner.stored_level(k)
     }
     fn read_slices(&mut self, buf: &mut [u8]) -> Result<()> {
         self.inner.read_slices(buf)

@@ -7,7 +7,7 @@
 //! multiscale's own. Chunks span several Z, so one row of chunks (all Y and X, the chunks'
 //! depth in Z) is decoded at a time and handed out slice by slice: memory is one chunk row.
 
-use super::{one_line, validate_info, SourceInfo, SourceLevel, VolumeSource};
+use super::{one_line, validate_info, SourceAxes, SourceInfo, SourceLevel, VolumeSource};
 use crate::dtype::Dtype;
 use crate::error::{Result, StoreError};
 use serde_json::{Map, Value};
@@ -45,13 +45,17 @@ struct AxisMap {
 
 /// An OME-Zarr image (or a plain 3-D Zarr array), streamed one chunk row at a time.
 pub(crate) struct ZarrSource {
-    /// The array read (the finest level), for messages.
+    /// The image folder, the `--t`/`--c` given and the level read, to open other levels.
+    root: PathBuf,
+    pick: (Option<u64>, Option<u64>),
+    read: usize,
+    /// The array read (the finest level, unless another was asked for), for messages.
     array_path: PathBuf,
     array: ZarrArray,
     info: SourceInfo,
     origin: [f64; 3],
     levels: Vec<SourceLevel>,
-    axes_text: String,
+    source_axes: SourceAxes,
     /// Index along every axis for the non-spatial ones (the chosen t and c, else 0).
     fixed: Vec<u64>,
     axes: AxisMap,
@@ -66,8 +70,14 @@ pub(crate) struct ZarrSource {
 }
 
 impl ZarrSource {
-    /// Opens the image at `path` and picks time point `t` and channel `c` (default 0).
+    /// Opens the image at `path` and picks time point `t` and channel `c` (default 0); the
+    /// volume read is the finest level.
     pub(crate) fn open(path: &Path, t: Option<u64>, c: Option<u64>) -> Result<ZarrSource> {
+        ZarrSource::open_level(path, t, c, 0)
+    }
+
+    /// As `open`, reading multiscale level `read` (0: the finest) instead.
+    fn open_level(path: &Path, t: Option<u64>, c: Option<u64>, read: usize) -> Result<ZarrSource> {
         let store = Arc::new(
             FilesystemStore::new(path)
                 .map_err(|e| StoreError::new(path, format!("cannot open as Zarr: {e}")))?,
@@ -132,11 +142,44 @@ impl ZarrSource {
             }
         }
 
-        let dims = [shape[axes.x], shape[axes.y], shape[axes.z]];
-        let (spacing, origin) = image.transform(&array_path, 0, &axes, shape.len())?;
+        let mut levels: Vec<SourceLevel> = Vec::with_capacity(image.datasets.len());
+        let mut arrays = Vec::with_capacity(image.datasets.len());
+        for (k, ds) in image.datasets.iter().enumerate() {
+            let p = path.join(&ds.path);
+            let level = open_array(store.clone(), &p, &ds.path)?;
+            if level.shape().len() != shape.len() {
+                return Err(StoreError::new(
+                    &p,
+                    "level has a different number of axes than the first",
+                ));
+            }
+            let s = level.shape();
+            let (spacing, origin) = image.transform(&p, k, &axes, shape.len())?;
+            let mut l = SourceLevel {
+                name: ds.path.clone(),
+                dims: [s[axes.x], s[axes.y], s[axes.z]],
+                spacing,
+                origin,
+                halves: true,
+            };
+            if let Some(prev) = levels.last() {
+                l.halves = l.halves_of(prev).is_ok();
+            }
+            levels.push(l);
+            arrays.push(level);
+        }
+        let Some(array) = arrays.into_iter().nth(read) else {
+            return Err(StoreError::new(
+                path,
+                format!("the image has no multiscale level {read}"),
+            ));
+        };
+        let picked = &levels[read];
+        let array_path = path.join(&picked.name);
+        let (dims, spacing, origin) = (picked.dims, picked.spacing, picked.origin);
         let info = SourceInfo {
             dims,
-            dtype,
+            dtype: zarr_dtype(&array_path, &array)?,
             spacing,
         };
         validate_info(&array_path, &info)?;
@@ -151,56 +194,34 @@ impl ZarrSource {
                 ),
             ));
         }
+        if info.dtype != dtype {
+            return Err(StoreError::new(
+                &array_path,
+                format!("level is {}, the finest level {dtype}", info.dtype),
+            ));
+        }
         let chunk_z = chunk_depth(&array_path, &array, axes.z)?;
         let row_depth = chunk_z.min((MAX_ROW_BYTES / plane).max(1)).min(dims[2]);
 
-        let mut levels = vec![SourceLevel {
-            name: first.path.clone(),
-            dims,
-            spacing,
-            origin,
-            halves: true,
-        }];
-        for (k, ds) in image.datasets.iter().enumerate().skip(1) {
-            let p = path.join(&ds.path);
-            let level = open_array(store.clone(), &p, &ds.path)?;
-            if level.shape().len() != shape.len() {
-                return Err(StoreError::new(
-                    &p,
-                    "level has a different number of axes than the first",
-                ));
-            }
-            let s = level.shape();
-            let d = [s[axes.x], s[axes.y], s[axes.z]];
-            let (sp, or) = image.transform(&p, k, &axes, shape.len())?;
-            let prev = levels[k - 1].dims;
-            let halves = (0..3).all(|i| {
-                let half_down = prev[i] / 2;
-                let half_up = prev[i].div_ceil(2);
-                d[i] == half_down.max(1) || d[i] == half_up
-            });
-            levels.push(SourceLevel {
-                name: ds.path.clone(),
-                dims: d,
-                spacing: sp,
-                origin: or,
-                halves,
-            });
-        }
-
-        let mut axes_text = axes.names.join(" ");
+        let mut source_axes = SourceAxes {
+            names: axes.names.clone(),
+            picked: Vec::new(),
+        };
         for (axis, name) in [(axes.t, "t"), (axes.c, "c")] {
             if let Some(a) = axis {
-                axes_text.push_str(&format!(", {name}={}", fixed[a]));
+                source_axes.picked.push((name.to_string(), fixed[a]));
             }
         }
         Ok(ZarrSource {
+            root: path.to_path_buf(),
+            pick: (t, c),
+            read,
             array_path,
             array,
             info,
             origin,
             levels,
-            axes_text,
+            source_axes,
             fixed,
             axes,
             chunk_z,
@@ -281,8 +302,16 @@ impl VolumeSource for ZarrSource {
         &self.levels
     }
 
-    fn axes(&self) -> Option<&str> {
-        Some(&self.axes_text)
+    fn axes(&self) -> Option<&SourceAxes> {
+        Some(&self.source_axes)
+    }
+
+    fn stored_level(&self, k: usize) -> Result<Option<Box<dyn VolumeSource>>> {
+        if self.read != 0 || k == 0 || k >= self.levels.len() {
+            return Ok(None);
+        }
+        let (t, c) = self.pick;
+        Ok(Some(Box::new(ZarrSource::open_level(&self.root, t, c, k)?)))
     }
 
     fn read_slices(&mut self, buf: &mut [u8]) -> Result<()> {

@@ -5,7 +5,7 @@ use crate::values::{CurveArg, DtypeArg, NonFiniteArg};
 use clap::Args;
 use pofvol::error::{Error, Result};
 use pofvol_bricks::atomic::AtomicFile;
-use pofvol_bricks::{open_source, ConvertOptions, Levels, SourceOverrides, Store};
+use pofvol_bricks::{open_source, ConvertOptions, Levels, SourceOverrides, SourceRecord, Store};
 use rayon::prelude::*;
 use serde_json::json;
 use std::io::{BufWriter, Write};
@@ -16,7 +16,8 @@ use std::path::PathBuf;
 pub struct ConvertArgs {
     /// Input volume: .raw, .raw.gz, .nrrd/.nhdr, .nii, .nii.gz; an OME-Zarr folder (NGFF 0.4
     /// on Zarr v2, 0.5 on Zarr v3: blosc, zstd, gzip, sharding; the finest level, spacing and
-    /// origin from its transforms); a .tif/.tiff multi-page or BigTIFF file, or a folder of
+    /// origin from its transforms; stored levels of ⌈d/2⌉ voxels at twice the scale become
+    /// the pyramid's levels, else it is built, stderr says which); a .tif/.tiff multi-page or BigTIFF file, or a folder of
     /// 2-D TIFF slices in natural name order (u8/u16/i16/f32, strips or tiles); a folder of
     /// one DICOM series (order by ImagePositionPatient, spacing from PixelSpacing and the
     /// positions, RescaleSlope/Intercept applied: CT gives HU). See docs/input-formats.md.
@@ -131,6 +132,9 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
         bar.set_position(done)
     })?;
     bar.finish_and_clear();
+    if let Some(note) = &report.pyramid.note {
+        eprintln!("pofvol: {}: {note}", a.input.display());
+    }
     let secs = started.elapsed().as_secs_f64();
     println!(
         "{}: {} bricks, {:.1} MB in, {:.1} MB out ({:.2}x), {:.1} MB/s",
@@ -187,14 +191,15 @@ pub fn pyramid(a: PyramidArgs) -> Result<()> {
 }
 
 /// Says which volume of a multi-axis or multiscale source (OME-Zarr) is converted, and
-/// which of its stored levels halve every axis (those can become pyramid levels).
+/// which of its stored levels halve every axis as pofvol's pyramid does (those become
+/// pyramid levels).
 fn describe_source(input: &std::path::Path, src: &dyn pofvol_bricks::VolumeSource) {
     let Some(axes) = src.axes() else { return };
     let levels: Vec<String> = src
         .levels()
         .iter()
         .map(|l| {
-            let halves = if l.halves { "" } else { " (does not halve)" };
+            let halves = if l.halves { "" } else { " (not a 2x level)" };
             let [x, y, z] = l.dims;
             format!("{} {x}x{y}x{z}{halves}", l.name)
         })
@@ -217,7 +222,8 @@ pub fn info(a: InfoArgs) -> Result<()> {
     // (typically air). Renders report TF emptiness in their stats.
     let constant = store.entries().iter().filter(|e| e.min == e.max).count();
     let raw = h.dims.iter().product::<u64>() * h.dtype.size() as u64;
-    let v = json!({
+    let record = SourceRecord::read(&a.store, h)?.unwrap_or_default();
+    let mut v = json!({
         "dims": h.dims, "dtype": h.dtype.name(), "spacing": h.spacing,
         "brick": h.brick, "apron": h.apron, "bricks_per_axis": g.counts,
         "bricks_total": g.len(), "bricks_empty": constant, "bricks_nonempty": g.len() - constant,
@@ -230,6 +236,15 @@ pub fn info(a: InfoArgs) -> Result<()> {
         "level_payload_bytes": (0..store.levels()).map(|l| store.level(l).payload_bytes()).collect::<Vec<_>>(),
         "source_format": h.source_format.name(),
     });
+    let r = record.to_json();
+    for (key, field) in [
+        ("source_axes", "axes"),
+        ("source_picked", "picked"),
+        ("source_origin", "origin"),
+        ("source_levels", "levels"),
+    ] {
+        v[key] = r[field].clone();
+    }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&v).expect("JSON"));
     } else {
@@ -261,6 +276,7 @@ pub fn info(a: InfoArgs) -> Result<()> {
             store.levels(),
             h.source_format.name()
         );
+        println!("source      {}", describe_record(&record));
         println!(
             "on disk     {} bytes ({:.2}x compression of {} raw bytes)",
             h.file_len,
@@ -269,6 +285,25 @@ pub fn info(a: InfoArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// `info`'s source line: the source's axes and picks, origin, and the stored levels taken.
+fn describe_record(r: &SourceRecord) -> String {
+    let axes = r
+        .axes
+        .as_ref()
+        .map_or("z,y,x".to_string(), |a| a.to_string());
+    let [x, y, z] = r.origin;
+    let levels = match r.levels.len() {
+        0 => String::new(),
+        1 => format!("; level {} read, pyramid built by halving", r.levels[0]),
+        n => format!(
+            "; levels {} are store levels 0..{}",
+            r.levels.join(", "),
+            n - 1
+        ),
+    };
+    format!("axes {axes}, origin {x} {y} {z}{levels}")
 }
 
 /// `pofvol export`: one brick layer at a time, so memory stays bounded.
