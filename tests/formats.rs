@@ -404,6 +404,17 @@ fn zarr_stored_levels_become_pyramid_levels_when_they_follow_the_rule() {
         let j: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
         assert_eq!(j["source_levels"], serde_json::json!(["0"]), "{what}");
     }
+
+    // A truncated chunk of the stored level is an error naming that level's array.
+    let copy = dir.path().join("cut.ome.zarr");
+    copy_tree(&input, &copy);
+    truncate(&copy.join("1/1.2.0.0.0"), 0.5);
+    convert_fails(
+        dir.path(),
+        &copy,
+        &["--t", "1", "--c", "2", "--brick", "4"],
+        &["cut.ome.zarr/1", "cannot read the chunks"],
+    );
 }
 
 #[test]
@@ -786,6 +797,25 @@ fn hostile_dicom() {
     lying[at..at + 2].copy_from_slice(&60000u16.to_le_bytes());
     fs::write(&victim, &lying).unwrap();
     convert_fails(dir.path(), &series, &[], &["A002.dcm"]);
+
+    // Huge declared dims in every file (so the slices agree): refused at the header,
+    // before a slab of 65535² pixels is allocated.
+    fs::write(&victim, &original).unwrap();
+    for f in fs::read_dir(&series).unwrap() {
+        let p = f.unwrap().path();
+        let mut b = fs::read(&p).unwrap();
+        for tag in [0x10u8, 0x11] {
+            let at = find(&b, &[0x28, 0x00, tag, 0x00, b'U', b'S', 2, 0]).unwrap() + 8;
+            b[at..at + 2].copy_from_slice(&65535u16.to_le_bytes());
+        }
+        fs::write(&p, &b).unwrap();
+    }
+    convert_fails(
+        dir.path(),
+        &series,
+        &[],
+        &["A00", "65535x65535", "more than"],
+    );
 
     // An empty folder.
     let empty = dir.path().join("empty");

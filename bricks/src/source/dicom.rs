@@ -21,6 +21,9 @@ use std::path::{Path, PathBuf};
 /// Most files accepted in one series folder.
 const MAX_FILES: usize = 1 << 17;
 
+/// Largest slice accepted, in bytes of stored pixels (1 GiB: 16384² at 16 bits fits).
+const MAX_SLICE_BYTES: u64 = 1 << 30;
+
 /// Relative tolerance on slice gaps: positions are written as decimal strings, rounded; a
 /// missing slice makes a gap of 100 %.
 const GAP_TOLERANCE: f64 = 0.01;
@@ -344,6 +347,18 @@ fn read_header(path: &Path) -> Result<SliceHeader> {
     };
     if header.rows == 0 || header.cols == 0 {
         return Err(missing("Rows and Columns (nonzero)"));
+    }
+    // The converter holds a slab of slices: a lying Rows × Columns must not size it.
+    let bytes = header.rows as u64 * header.cols as u64 * (bits_allocated as u64 / 8);
+    if bytes > MAX_SLICE_BYTES {
+        return Err(StoreError::new(
+            path,
+            format!(
+                "DICOM image declares {}x{} pixels of {bits_allocated} bits ({bytes} bytes), \
+                 more than the {MAX_SLICE_BYTES} a slice may have",
+                header.cols, header.rows
+            ),
+        ));
     }
     Ok(header)
 }
