@@ -58,7 +58,7 @@ pub struct LevelBrick {
 /// hi inclusive). At level 0 it is `BrickGrid::owned_box`.
 pub fn drawn_box(store: &Store, level: usize, c: [u32; 3]) -> [(f64, f64, bool); 3] {
     let g0 = store.grid();
-    let counts = store.level(level).grid().counts;
+    let counts = store.level_grid(level).counts;
     let edge = g0.brick as f64 * (1u64 << level) as f64;
     [0, 1, 2].map(|a| {
         let lo = c[a] as f64 * edge;
@@ -102,7 +102,7 @@ pub fn level_for(pixel_size: f64, spacing: DVec3, pixels: f64, levels: usize) ->
 pub fn cut(store: &Store, camera: &Camera, spacing: DVec3, lod: Lod) -> Result<Vec<LevelBrick>> {
     let levels = store.levels();
     let single = |level: usize| {
-        let grid = store.level(level).grid();
+        let grid = store.level_grid(level);
         let mut ids: Vec<u32> = (0..grid.len() as u32).collect();
         let edge = store.grid().brick as f64 * (1u64 << level) as f64;
         front_to_back_edge(&mut ids, grid, camera, spacing, edge);
@@ -137,7 +137,7 @@ pub fn cut(store: &Store, camera: &Camera, spacing: DVec3, lod: Lod) -> Result<V
                 let top = levels - 1;
                 let mut out = Vec::new();
                 for root in single(top) {
-                    let c = store.level(top).grid().coords(root.id);
+                    let c = store.level_grid(top).coords(root.id);
                     refine(store, camera, spacing, eye, pixels, top, c, &mut out);
                 }
                 Ok(out)
@@ -161,7 +161,7 @@ fn refine(
     c: [u32; 3],
     out: &mut Vec<LevelBrick>,
 ) {
-    let grid = store.level(level).grid();
+    let grid = store.level_grid(level);
     let b = drawn_box(store, level, c);
     let lo = DVec3::new(b[0].0, b[1].0, b[2].0) * spacing;
     let hi = DVec3::new(b[0].1, b[1].1, b[2].1) * spacing;
@@ -174,7 +174,7 @@ fn refine(
         });
         return;
     }
-    let finer = store.level(level - 1).grid().counts;
+    let finer = store.level_grid(level - 1).counts;
     let edge = store.grid().brick as f64 * (1u64 << (level - 1)) as f64;
     let eye_v = eye / spacing;
     let mut children: Vec<(u32, [u32; 3])> = Vec::with_capacity(8);

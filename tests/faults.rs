@@ -122,7 +122,7 @@ fn a_store_truncated_between_frames_is_an_error_naming_the_file_and_the_brick() 
     let (mut raw, mut vals) = (Vec::new(), Vec::new());
     let s = r.store();
     let last = (0..s.grid().len() as u32)
-        .max_by_key(|&id| s.entry(id).offset)
+        .max_by_key(|&id| s.entry(id).unwrap().offset)
         .unwrap();
     let err = s.read_brick_f32(last, &mut raw, &mut vals).unwrap_err();
     assert_names_file_and_brick(&err.to_string(), &store);

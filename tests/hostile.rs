@@ -308,6 +308,11 @@ fn store_readers(dir: &Path, store: &Path, tf: &Path) -> Vec<(Vec<std::ffi::OsSt
                 "16x16".into(),
                 "--threads".into(),
                 "1".into(),
+                // Full resolution, where the faults these tests plant lie: a tiny image
+                // draws a coarse level, and a level's payloads are checked for overlaps
+                // on its first use (the index's checksum and entries at open).
+                "--lod".into(),
+                "0".into(),
                 "-o".into(),
                 png.clone().into(),
             ],
@@ -823,6 +828,22 @@ fn index_offsets_past_the_end_absurd_or_overlapping_exit_2() {
     put_u64(&mut b, entry_at(1), off0 + 1);
     fix_index_crc(&mut b);
     assert_store_rejected(d, "overlap.store", &b, &["overlap"]);
+    // Overlaps are checked on a level's first use: a frame drawn at level 1 never decodes
+    // level 0's index, so it renders (the faulty level-0 frames above exit 2).
+    let tf = write_tf(d, "good.json", GOOD_TF);
+    let coarse = d.join("coarse.png");
+    ok(&[
+        OsStr::new("render"),
+        p(&d.join("overlap.store")),
+        OsStr::new("--tf"),
+        p(&tf),
+        OsStr::new("--size"),
+        OsStr::new("16x16"),
+        OsStr::new("--lod"),
+        OsStr::new("1"),
+        OsStr::new("-o"),
+        p(&coarse),
+    ]);
     // A NaN value range in an entry.
     let mut b = good.clone();
     b[entry_at(2) + 16..entry_at(2) + 20].copy_from_slice(&f32::NAN.to_le_bytes());

@@ -36,7 +36,7 @@ fn coarse_bricks_sample_their_level_where_its_voxels_lie() {
     let mut rng = Rng(7);
     let (mut raw, mut vals) = (Vec::new(), Vec::new());
     for level in 0..3 {
-        let grid = *store.level(level).grid();
+        let grid = *store.level_grid(level);
         let f = (1u64 << level) as f64;
         let tolerance = 1e-3;
         let mut checked = 0;

@@ -42,7 +42,10 @@ fn violations(store_path: &Path, tf: &TfFamily, pofs: &PofStore, seed: u64) -> (
     let mut rng = Rng(seed);
     let ones = vec![1.0; tf.bases.len()];
     let ids: Vec<u32> = (0..g.len() as u32)
-        .filter(|&id| !tables.empty(&ones, store.entry(id).min, store.entry(id).max))
+        .filter(|&id| {
+            let e = store.entry(id).unwrap();
+            !tables.empty(&ones, e.min, e.max)
+        })
         .collect();
     let (mut raw, mut vals) = (Vec::new(), Vec::new());
     let mut near = pof::PofCursor::default();
@@ -78,7 +81,7 @@ fn violations(store_path: &Path, tf: &TfFamily, pofs: &PofStore, seed: u64) -> (
             for combine in [Combine::Bound] {
                 // With the floor from the brick's value range, as the culling pass uses it
                 // (it also credits rays too short for the POF itself).
-                let e = store.entry(id);
+                let e = store.entry(id).unwrap();
                 let bound = pofs
                     .bound(id, &k, d, combine, lo, hi, &mut near)
                     .unwrap()
@@ -376,7 +379,7 @@ fn culled_bricks_are_never_read_and_new_weights_touch_no_stored_file() {
         let visible_bytes: u64 = st
             .visible_ids
             .iter()
-            .map(|&id| s.entry(id).len as u64)
+            .map(|&id| s.entry(id).unwrap().len as u64)
             .sum();
         assert_eq!(
             st.bytes_read, visible_bytes,

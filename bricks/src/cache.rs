@@ -208,7 +208,7 @@ impl BrickCache {
         }
         self.counters.misses += 1;
         if let Some(e) = (level < store.levels())
-            .then(|| store.level(level).entries().get(id as usize))
+            .then(|| store.level(level).ok()?.entries().get(id as usize))
             .flatten()
         {
             self.counters.bytes_read += e.len as u64;

@@ -13,6 +13,7 @@ pub mod error;
 pub mod format;
 pub mod grid;
 mod layer;
+pub mod level;
 pub mod pyramid;
 pub mod reader;
 pub mod source;
@@ -24,8 +25,9 @@ pub use dtype::Dtype;
 pub use error::{Result, StoreError};
 pub use format::{BrickEntry, Header};
 pub use grid::BrickGrid;
+pub use level::Level;
 pub use pyramid::Placement;
-pub use reader::{Level, PayloadReader, Store};
+pub use reader::{PayloadReader, Store};
 pub use source::{
     open_source, SourceFormat, SourceInfo, SourceLevel, SourceOverrides, VolumeSource,
 };

@@ -7,9 +7,9 @@
 //! was.
 
 use crate::error::{Result, StoreError};
-use crate::format::{BrickEntry, Header, ENTRY_LEN, HEADER_LEN};
+use crate::format::{BrickEntry, Header, HEADER_LEN};
 use crate::grid::BrickGrid;
-use crate::pyramid::Placement;
+use crate::level::{brick_name as name, Level};
 use std::cell::RefCell;
 use std::fs::File;
 use std::os::unix::fs::FileExt;
@@ -73,66 +73,18 @@ pub fn read_fault(what: &str, offset: u64, len: usize, err: &std::io::Error) -> 
 }
 
 /// An open store: the file open for positioned reads, header and the indices of every
-/// level validated.
+/// level validated (see `crate::level`: checked at open, decoded on a level's first use).
 ///
 /// Level 0 is the volume at full resolution; the methods without a level (`grid`, `entry`,
-/// `entries`, `read_brick_bytes`, `read_brick_f32`) are level 0's. `levels()` and
-/// `level(l)` give the pyramid (see `crate::pyramid` for how levels are made and placed).
+/// `entries`, `read_brick_bytes`, `read_brick_f32`) are level 0's. `levels()`,
+/// `level_grid(l)` (no I/O) and `level(l)` (loads the index) give the pyramid (see
+/// `crate::pyramid` for how levels are made and placed).
 pub struct Store {
     path: PathBuf,
     reader: PayloadReader,
     header: Header,
     levels: Vec<Level>,
     bytes_read: AtomicU64,
-}
-
-/// One resolution level of a store: its brick grid, index and world placement.
-///
-/// Bricks of every level have the store's brick edge and apron, so a decoded brick of any
-/// level has the same size and layout as one of level 0.
-#[derive(Clone, Debug)]
-pub struct Level {
-    number: usize,
-    grid: BrickGrid,
-    index: Vec<BrickEntry>,
-    placement: Placement,
-}
-
-impl Level {
-    /// The level's number: 0 is full resolution, each next one halves every axis.
-    pub fn number(&self) -> usize {
-        self.number
-    }
-
-    /// The level's brick grid (its `dims` are the level's voxels).
-    pub fn grid(&self) -> &BrickGrid {
-        &self.grid
-    }
-
-    /// The level's voxels along X, Y, Z.
-    pub fn dims(&self) -> [u64; 3] {
-        self.grid.dims
-    }
-
-    /// Index entry of brick `id` of this level (payload, checksum, min/max, apron included).
-    pub fn entry(&self, id: u32) -> &BrickEntry {
-        &self.index[id as usize]
-    }
-
-    /// All index entries of this level, by linear brick id.
-    pub fn entries(&self) -> &[BrickEntry] {
-        &self.index
-    }
-
-    /// Where the level's voxels lie in the world (origin of voxel 0, spacing).
-    pub fn placement(&self) -> Placement {
-        self.placement
-    }
-
-    /// Compressed bytes of this level's payloads.
-    pub fn payload_bytes(&self) -> u64 {
-        self.index.iter().map(|e| e.len as u64).sum()
-    }
 }
 
 thread_local! {
@@ -143,8 +95,9 @@ thread_local! {
 
 impl Store {
     /// Opens and validates `path`: magic, version, header checksum, index checksum, and
-    /// that every payload of every level lies inside the data area without overlapping
-    /// another.
+    /// that every payload of every level lies inside the data area (one sequential read of
+    /// the indices; a level's index is decoded, and its payloads checked not to overlap, on
+    /// its first use: [`Store::level`]).
     pub fn open(path: &Path) -> Result<Store> {
         let file = File::open(path).map_err(|e| StoreError::io(path, "cannot open store", e))?;
         let len = file
@@ -172,79 +125,7 @@ impl Store {
         };
         let head = read(0, HEADER_LEN, "header")?;
         let header = Header::decode(&head, len).map_err(|m| StoreError::new(path, m))?;
-        let index_bytes = read(
-            header.index_offset,
-            (header.data_offset - header.index_offset) as usize,
-            "brick index",
-        )?;
-        if crc32fast::hash(&index_bytes) != header.index_crc {
-            return Err(StoreError::new(
-                path,
-                "brick index checksum mismatch (the index is corrupt)",
-            ));
-        }
-        let mut entries = index_bytes.chunks_exact(ENTRY_LEN).map(BrickEntry::decode);
-        let levels: Vec<Level> = header
-            .level_grids()
-            .into_iter()
-            .enumerate()
-            .map(|(number, grid)| Level {
-                number,
-                grid,
-                index: entries.by_ref().take(grid.len()).collect(),
-                placement: Placement::of_level(number, header.spacing),
-            })
-            .collect();
-        let raw_len = header.grid().padded_voxels() * header.dtype.size();
-        let bound = zstd::zstd_safe::compress_bound(raw_len) as u64;
-        let mut spans: Vec<(u64, u64, usize, usize)> = Vec::new();
-        for level in &levels {
-            let l = level.number;
-            for (id, e) in level.index.iter().enumerate() {
-                let end = e.offset.checked_add(e.len as u64);
-                if e.offset < header.data_offset || end.is_none_or(|x| x > len) {
-                    return Err(StoreError::new(
-                        path,
-                        format!("{}: payload offset points outside the file", name(l, id)),
-                    ));
-                }
-                if e.len as u64 > bound || e.len == 0 {
-                    return Err(StoreError::new(
-                        path,
-                        format!("{}: absurd payload length {}", name(l, id), e.len),
-                    ));
-                }
-                // Every brick's values (apron included) are voxels of the volume or means of
-                // them, so its range lies inside the header's; this also refuses NaN and
-                // infinite bounds.
-                if !(e.min <= e.max && e.min >= header.value_min && e.max <= header.value_max) {
-                    return Err(StoreError::new(
-                        path,
-                        format!(
-                            "{}: invalid value range {} .. {} (the volume's is {} .. {})",
-                            name(l, id),
-                            e.min,
-                            e.max,
-                            header.value_min,
-                            header.value_max
-                        ),
-                    ));
-                }
-                spans.push((e.offset, e.offset + e.len as u64, l, id));
-            }
-        }
-        spans.sort_unstable();
-        for w in spans.windows(2) {
-            if w[1].0 < w[0].1 {
-                let (a, b) = (name(w[0].2, w[0].3), name(w[1].2, w[1].3));
-                let msg = if w[0].2 == 0 && w[1].2 == 0 {
-                    format!("bricks {} and {} have overlapping payloads", w[0].3, w[1].3)
-                } else {
-                    format!("{a} and {b} have overlapping payloads")
-                };
-                return Err(StoreError::new(path, msg));
-            }
-        }
+        let levels = crate::level::scan(&reader, &header).map_err(|m| StoreError::new(path, m))?;
         Ok(Store {
             path: path.to_path_buf(),
             reader,
@@ -266,17 +147,22 @@ impl Store {
 
     /// The brick grid of level 0.
     pub fn grid(&self) -> &BrickGrid {
-        &self.levels[0].grid
+        self.levels[0].grid()
     }
 
-    /// Index entry of brick `id` of level 0.
-    pub fn entry(&self, id: u32) -> &BrickEntry {
-        &self.levels[0].index[id as usize]
+    /// Index entry of brick `id` of level 0 (loading level 0's index on first use).
+    pub fn entry(&self, id: u32) -> Result<&BrickEntry> {
+        self.level(0)?.entries().get(id as usize).ok_or_else(|| {
+            StoreError::new(
+                &self.path,
+                format!("{} does not exist", name(0, id as usize)),
+            )
+        })
     }
 
-    /// All index entries of level 0, by linear brick id.
-    pub fn entries(&self) -> &[BrickEntry] {
-        &self.levels[0].index
+    /// All index entries of level 0, by linear brick id (loading its index on first use).
+    pub fn entries(&self) -> Result<&[BrickEntry]> {
+        Ok(self.level(0)?.entries())
     }
 
     /// Number of resolution levels, level 0 included (1 for a store without a pyramid).
@@ -284,9 +170,21 @@ impl Store {
         self.levels.len()
     }
 
-    /// Level `l` (0 = full resolution). Panics if `l >= self.levels()`.
-    pub fn level(&self, l: usize) -> &Level {
-        &self.levels[l]
+    /// The brick grid of level `l`, without touching its index. Panics if
+    /// `l >= self.levels()`.
+    pub fn level_grid(&self, l: usize) -> &BrickGrid {
+        self.levels[l].grid()
+    }
+
+    /// Level `l` (0 = full resolution) with its index, read and checked on the first call
+    /// (a fault then, and on every later call: an error naming the store). Panics if
+    /// `l >= self.levels()`.
+    pub fn level(&self, l: usize) -> Result<&Level> {
+        let level = &self.levels[l];
+        level
+            .load(&self.reader)
+            .map_err(|m| StoreError::new(&self.path, m))?;
+        Ok(level)
     }
 
     /// Payload bytes read (checksummed and decoded) since the store was opened.
@@ -307,7 +205,8 @@ impl Store {
         if let Some(e) = self
             .levels
             .get(level)
-            .and_then(|l| l.index.get(id as usize))
+            .and_then(Level::loaded)
+            .and_then(|index| index.get(id as usize))
         {
             self.reader.will_need(e.offset, e.len as usize);
         }
@@ -341,10 +240,16 @@ impl Store {
         id: u32,
         use_payload: impl FnOnce(&[u8]) -> Result<R>,
     ) -> Result<R> {
+        if level >= self.levels.len() {
+            return Err(StoreError::new(
+                &self.path,
+                format!("{} does not exist", name(level, id as usize)),
+            ));
+        }
         let e = *self
-            .levels
-            .get(level)
-            .and_then(|l| l.index.get(id as usize))
+            .level(level)?
+            .entries()
+            .get(id as usize)
             .ok_or_else(|| {
                 StoreError::new(
                     &self.path,
@@ -424,31 +329,27 @@ impl Store {
     /// found.
     pub fn verify(&self) -> Vec<StoreError> {
         use rayon::prelude::*;
-        let all: Vec<(usize, u32)> = self
-            .levels
-            .iter()
-            .flat_map(|l| (0..l.index.len() as u32).map(move |id| (l.number, id)))
-            .collect();
-        all.into_par_iter()
-            .map_init(Vec::new, |buf, (l, id)| {
-                self.read_level_brick_bytes(l, id, buf).err()
-            })
-            .flatten()
-            .collect()
+        let mut faults = Vec::new();
+        let mut all: Vec<(usize, u32)> = Vec::new();
+        for l in 0..self.levels() {
+            match self.level(l) {
+                Ok(level) => all.extend((0..level.grid().len() as u32).map(|id| (l, id))),
+                Err(e) => faults.push(e),
+            }
+        }
+        faults.extend(
+            all.into_par_iter()
+                .map_init(Vec::new, |buf, (l, id)| {
+                    self.read_level_brick_bytes(l, id, buf).err()
+                })
+                .flatten()
+                .collect::<Vec<_>>(),
+        );
+        faults
     }
 
-    /// Compressed bytes of all payloads, every level.
-    pub fn payload_bytes(&self) -> u64 {
-        self.levels.iter().map(Level::payload_bytes).sum()
-    }
-}
-
-/// How errors name a brick: "brick 7" at level 0 (as before levels existed), "level 2
-/// brick 7" above.
-fn name(level: usize, id: usize) -> String {
-    if level == 0 {
-        format!("brick {id}")
-    } else {
-        format!("level {level} brick {id}")
+    /// Compressed bytes of all payloads, every level (loading every level's index).
+    pub fn payload_bytes(&self) -> Result<u64> {
+        (0..self.levels()).try_fold(0, |sum, l| Ok(sum + self.level(l)?.payload_bytes()))
     }
 }

@@ -473,7 +473,7 @@ struct Packed {
 
 /// Level 0's payload of brick `id` as `store` holds it (checksum verified).
 fn copy_payload(store: &Store, id: u32) -> Result<Packed> {
-    let e = *store.entry(id);
+    let e = *store.entry(id)?;
     let mut payload = Vec::new();
     store.read_payload(0, id, &mut payload)?;
     Ok(Packed {

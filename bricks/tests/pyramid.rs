@@ -79,7 +79,7 @@ fn every_level_holds_the_documented_means_and_its_index_the_bricks_ranges() {
     let (mut want, mut d) = (v, dims);
     let (mut bytes, mut vals) = (Vec::new(), Vec::new());
     for l in 0..store.levels() {
-        let level = store.level(l);
+        let level = store.level(l).unwrap();
         assert_eq!(level.dims(), d, "level {l}");
         let g = *level.grid();
         let p = g.padded();

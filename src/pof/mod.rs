@@ -123,7 +123,8 @@ pub fn precompute_level(
 ) -> Result<PofSummary> {
     let started = std::time::Instant::now();
     let h = store.header();
-    let grid = *store.level(level).grid();
+    let index = store.level(level)?;
+    let grid = *index.grid();
     let f = (1u64 << level) as f64;
     // Level-0 voxel units to the level's own: voxel i of level l lies at 2ˡ·i + (2ˡ − 1)/2.
     let to_level = |x: f64| (x - (f - 1.0) / 2.0) / f;
@@ -132,7 +133,7 @@ pub fn precompute_level(
     let ones = vec![1.0; tables.bases()];
     let ids: Vec<u32> = (0..grid.len() as u32)
         .filter(|&id| {
-            let e = store.level(level).entry(id);
+            let e = index.entry(id);
             !tables.empty(&ones, e.min, e.max)
         })
         .collect();
@@ -378,7 +379,7 @@ impl PofStore {
         if u64_at(40) != h.file_len
             || u32_at(48) != h.index_crc
             || level >= store.levels()
-            || u64_at(32) != store.level(level).grid().len() as u64
+            || u64_at(32) != store.level_grid(level).len() as u64
             || u32_at(68) as usize != level
         {
             return Err(bad(
@@ -409,7 +410,7 @@ impl PofStore {
         }
         let has_sets = u32_at(28) != 0;
         let records = u32_at(52) as usize;
-        let n = store.level(level).grid().len();
+        let n = store.level_grid(level).len();
         let per = match encoding {
             Encoding::Table => views.len() * 2,
             Encoding::Poly => poly::COEFFS * 4,

@@ -44,7 +44,7 @@ impl DenseVolume {
         let mut vals = Vec::new();
         let mut empty = vec![false; g.len()];
         for id in 0..g.len() as u32 {
-            let e = store.entry(id);
+            let e = store.entry(id)?;
             empty[id as usize] = tables.empty(k, e.min, e.max);
             let c = g.coords(id);
             let r = g.voxel_range(c);

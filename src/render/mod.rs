@@ -33,7 +33,7 @@ use crate::stats::FrameStats;
 use crate::tf::{BasisTables, TableAxis, TfFamily};
 use glam::DVec3;
 use paging::Pager;
-use pofvol_bricks::{Curve, Store};
+use pofvol_bricks::{Curve, Level, Store};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 use stream::BrickStream;
@@ -159,15 +159,27 @@ impl Renderer {
         // zero extinction over their value range for every weighted basis.
         let cut = crate::lod::cut(&self.store, camera, self.spacing, s.lod)?;
         let mut stats = FrameStats::new(cut.len(), self.pager.workers());
+        // The indices of the levels the cut draws (a level's first use reads and checks it).
+        let mut drawn: Vec<Option<&Level>> = vec![None; self.store.levels()];
+        for b in &cut {
+            let l = b.level as usize;
+            if drawn[l].is_none() {
+                drawn[l] = Some(self.store.level(l)?);
+            }
+        }
+        let index = |b: &LevelBrick| drawn[b.level as usize].expect("loaded above");
         let ids: Vec<LevelBrick> = cut
             .into_iter()
             .filter(|b| {
-                let e = self.store.level(b.level as usize).entry(b.id);
+                let e = index(b).entry(b.id);
                 !self.tables.empty(k, e.min, e.max)
             })
             .collect();
         stats.bricks_empty = stats.bricks_total - ids.len();
-        let bricks: Vec<PlacedBrick> = ids.iter().filter_map(|&b| self.place(camera, b)).collect();
+        let bricks: Vec<PlacedBrick> = ids
+            .iter()
+            .filter_map(|&b| self.place(camera, b, index(&b)))
+            .collect();
         stats.count_levels(self.store.levels(), bricks.iter().map(|b| b.level), s.lod);
         let (mut tiles, mut rays) = match self.spare.lock().unwrap().take() {
             Some((mut t, rays)) if t.size() == (camera.width, camera.height) => {
@@ -351,17 +363,17 @@ impl Renderer {
     }
 
     /// Where brick `b` lies on screen, which samples it owns (its drawn box, `lod`) and how
-    /// its sampler reads them; `None` if off-screen.
-    fn place(&self, camera: &Camera, b: LevelBrick) -> Option<PlacedBrick> {
+    /// its sampler reads them (`index`: its level's); `None` if off-screen.
+    fn place(&self, camera: &Camera, b: LevelBrick, index: &Level) -> Option<PlacedBrick> {
         let level = b.level as usize;
-        let grid = self.store.level(level).grid();
+        let grid = index.grid();
         let c = grid.coords(b.id);
         let ob = crate::lod::drawn_box(&self.store, level, c);
         let lo = DVec3::new(ob[0].0, ob[1].0, ob[2].0);
         let hi = DVec3::new(ob[0].1, ob[1].1, ob[2].1);
         let rect = camera.footprint(lo * self.spacing, hi * self.spacing)?;
         let (base, scale) = crate::lod::sampler_transform(grid, level, c);
-        let e = self.store.level(level).entry(b.id);
+        let e = index.entry(b.id);
         Some(PlacedBrick {
             level: b.level,
             id: b.id,

@@ -6,14 +6,19 @@ use crate::error::Result;
 use crate::frame::FrameContext;
 use pofvol_bricks::{Brick, BrickCache, CacheCounters, Curve, DecodedBrick, Store};
 use rayon::prelude::*;
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
 
 /// The workers' brick caches and which worker owns each brick.
 pub(crate) struct Pager {
     caches: Vec<Mutex<BrickCache>>,
     /// Worker owning each brick of each level: its rank along the level's curve mod
-    /// workers. Caches are keyed by (level, id), so one cache holds bricks of any level.
-    owner: Vec<Vec<u16>>,
+    /// workers, computed on the level's first use (ranking level 0 of a 32 GiB volume, 4 M
+    /// bricks, costs a second; a frame drawn at level 3 never needs it). Caches are keyed
+    /// by (level, id), so one cache holds bricks of any level.
+    owner: Vec<OnceLock<Vec<u16>>>,
+    /// Brick counts per axis of each level, and the curve bricks are dealt along.
+    counts: Vec<[u32; 3]>,
+    curve: Curve,
     /// Each worker's cache budget, bytes (kept here so that planning a batch never waits
     /// for a cache lock that a reader holds).
     budget_each: usize,
@@ -23,21 +28,18 @@ impl Pager {
     /// `cache_bytes` of decoded bricks shared out over `threads` workers, the bricks of
     /// `store` dealt along `curve`.
     pub(crate) fn new(store: &Store, cache_bytes: usize, threads: usize, curve: Curve) -> Pager {
-        let owner = (0..store.levels())
-            .map(|l| {
-                curve
-                    .ranks(store.level(l).grid().counts)
-                    .iter()
-                    .map(|&r| (r as usize % threads) as u16)
-                    .collect()
-            })
+        let counts: Vec<[u32; 3]> = (0..store.levels())
+            .map(|l| store.level_grid(l).counts)
             .collect();
+        let owner = counts.iter().map(|_| OnceLock::new()).collect();
         let caches = (0..threads)
             .map(|_| Mutex::new(BrickCache::new(cache_bytes / threads)))
             .collect();
         Pager {
             caches,
             owner,
+            counts,
+            curve,
             budget_each: cache_bytes / threads,
         }
     }
@@ -49,7 +51,15 @@ impl Pager {
 
     /// The worker owning brick `id` of `level`.
     pub(crate) fn owner(&self, level: u8, id: u32) -> u16 {
-        self.owner[level as usize][id as usize]
+        let l = level as usize;
+        let workers = self.caches.len();
+        self.owner[l].get_or_init(|| {
+            self.curve
+                .ranks(self.counts[l])
+                .iter()
+                .map(|&r| (r as usize % workers) as u16)
+                .collect()
+        })[id as usize]
     }
 
     /// What a cache charges for one decoded brick of `store` (`Brick::cost_for`).

@@ -69,7 +69,7 @@ pub fn pof(a: PofArgs) -> Result<()> {
     }
     let mut summaries = Vec::new();
     for level in a.min_level..store.levels() {
-        let bar = progress_bar(store.level(level).grid().len() as u64, "pof");
+        let bar = progress_bar(store.level_grid(level).len() as u64, "pof");
         let path = pof::level_path(&out, level);
         let summary = in_pool(n, || {
             pof::precompute_level(

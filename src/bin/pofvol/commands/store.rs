@@ -215,8 +215,11 @@ pub fn info(a: InfoArgs) -> Result<()> {
     let g = store.grid();
     // "Empty" here is data-independent of any TF: a brick whose values are all equal
     // (typically air). Renders report TF emptiness in their stats.
-    let constant = store.entries().iter().filter(|e| e.min == e.max).count();
+    let constant = store.entries()?.iter().filter(|e| e.min == e.max).count();
     let raw = h.dims.iter().product::<u64>() * h.dtype.size() as u64;
+    let level_bytes = (0..store.levels())
+        .map(|l| Ok(store.level(l)?.payload_bytes()))
+        .collect::<pofvol_bricks::Result<Vec<u64>>>()?;
     let v = json!({
         "dims": h.dims, "dtype": h.dtype.name(), "spacing": h.spacing,
         "brick": h.brick, "apron": h.apron, "bricks_per_axis": g.counts,
@@ -226,8 +229,8 @@ pub fn info(a: InfoArgs) -> Result<()> {
         "compression_ratio": raw as f64 / h.file_len as f64,
         "curve": format!("{:?}", h.curve).to_lowercase(), "version": pofvol_bricks::format::VERSION,
         "levels": store.levels(),
-        "level_dims": (0..store.levels()).map(|l| store.level(l).dims()).collect::<Vec<_>>(),
-        "level_payload_bytes": (0..store.levels()).map(|l| store.level(l).payload_bytes()).collect::<Vec<_>>(),
+        "level_dims": (0..store.levels()).map(|l| store.level_grid(l).dims).collect::<Vec<_>>(),
+        "level_payload_bytes": level_bytes,
         "source_format": h.source_format.name(),
     });
     if a.json {
