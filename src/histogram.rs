@@ -46,7 +46,7 @@ impl Histogram {
                 || (Vec::new(), Vec::new()),
                 |(raw, vals), id| -> Result<Vec<u64>> {
                     let mut c = vec![0u64; bins];
-                    let e = store.entry(id);
+                    let e = store.entry(id)?;
                     let r = grid.voxel_range(grid.coords(id));
                     let owned = (r[0].1 - r[0].0) * (r[1].1 - r[1].0) * (r[2].1 - r[2].0);
                     if e.min == e.max {

@@ -238,7 +238,7 @@ fn zarr_v2_blosc_with_t_and_c_axes() {
 /// Level `l` of the store at `path`, assembled from its bricks (X fastest).
 fn level_voxels(path: &Path, l: usize) -> (Vec<u8>, [u64; 3]) {
     let store = pofvol_bricks::Store::open(path).unwrap();
-    let level = store.level(l);
+    let level = store.level(l).unwrap();
     let g = *level.grid();
     let s = store.header().dtype.size();
     let (p, a, b) = (g.padded(), g.apron as u64, g.brick as u64);

@@ -136,13 +136,14 @@ pub fn precompute_level(
 ) -> Result<PofSummary> {
     let started = std::time::Instant::now();
     let h = store.header();
-    let grid = *store.level(level).grid();
+    let index = store.level(level)?;
+    let grid = *index.grid();
     let f = (1u64 << level) as f64;
     // Level-0 voxel units to the level's own: voxel i of level l lies at 2ˡ·i + (2ˡ − 1)/2.
     let to_level = |x: f64| (x - (f - 1.0) / 2.0) / f;
     let tables = BasisTables::new(tf, TableAxis::for_store(h));
     let mins: Vec<RangeMin> = tables.sigma.iter().map(|s| RangeMin::new(s)).collect();
-    let ids = nonempty_bricks(store.level(level), &tables);
+    let ids = nonempty_bricks(index, &tables);
     let spacing = DVec3::from_array(h.spacing) * f;
     let p = tables.bases();
     let nv = opts.views.len();
@@ -385,7 +386,7 @@ impl PofStore {
         if u64_at(40) != h.file_len
             || u32_at(48) != h.index_crc
             || level >= store.levels()
-            || u64_at(32) != store.level(level).grid().len() as u64
+            || u64_at(32) != store.level_grid(level).len() as u64
             || u32_at(68) as usize != level
         {
             return Err(bad(
@@ -416,7 +417,7 @@ impl PofStore {
         }
         let has_sets = u32_at(28) != 0;
         let records = u32_at(52) as usize;
-        let n = store.level(level).grid().len();
+        let n = store.level_grid(level).len();
         let per = match encoding {
             Encoding::Table => views.len() * 2,
             Encoding::Poly => poly::COEFFS * 4,

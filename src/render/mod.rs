@@ -35,7 +35,7 @@ use crate::stats::FrameStats;
 use crate::tf::{BasisTables, TableAxis, TfFamily};
 use glam::DVec3;
 use paging::Pager;
-use pofvol_bricks::{Curve, Store};
+use pofvol_bricks::{Curve, Level, Store};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 use stream::BrickStream;
@@ -161,17 +161,26 @@ impl Renderer {
         // zero extinction over their value range for every weighted basis.
         let cut = crate::lod::cut(&self.store, camera, self.spacing, s.lod)?;
         let mut stats = FrameStats::new(cut.len(), self.pager.workers());
+        // The indices of the levels the cut draws (a level's first use reads and checks it).
+        let mut drawn: Vec<Option<&Level>> = vec![None; self.store.levels()];
+        for b in &cut {
+            let l = b.level as usize;
+            if drawn[l].is_none() {
+                drawn[l] = Some(self.store.level(l)?);
+            }
+        }
+        let index = |b: &LevelBrick| drawn[b.level as usize].expect("loaded above");
         let ids: Vec<LevelBrick> = cut
             .into_iter()
             .filter(|b| {
-                let e = self.store.level(b.level as usize).entry(b.id);
+                let e = index(b).entry(b.id);
                 !self.tables.empty(k, e.min, e.max)
             })
             .collect();
         stats.bricks_empty = stats.bricks_total - ids.len();
         let mut bricks = Vec::with_capacity(ids.len());
         for &b in &ids {
-            match self.place(camera, b, s.clip.as_ref()) {
+            match self.place(camera, b, index(&b), s.clip.as_ref()) {
                 Placement::OnScreen(p) => bricks.push(p),
                 Placement::Clipped => stats.bricks_clipped += 1,
                 Placement::OffScreen => {}
@@ -367,10 +376,17 @@ impl Renderer {
     }
 
     /// Where brick `b` lies on screen, which samples it owns (its drawn box, `lod`, trimmed
-    /// to the clip box: the one place rays are clipped to it) and how its sampler reads them.
-    fn place(&self, camera: &Camera, b: LevelBrick, clip: Option<&ClipBox>) -> Placement {
+    /// to the clip box: the one place rays are clipped to it) and how its sampler reads them
+    /// (`index`: its level's).
+    fn place(
+        &self,
+        camera: &Camera,
+        b: LevelBrick,
+        index: &Level,
+        clip: Option<&ClipBox>,
+    ) -> Placement {
         let level = b.level as usize;
-        let grid = self.store.level(level).grid();
+        let grid = index.grid();
         let c = grid.coords(b.id);
         let ob = crate::lod::drawn_box(&self.store, level, c);
         let owned = Trimmed {
@@ -391,7 +407,7 @@ impl Renderer {
             return Placement::OffScreen;
         };
         let (base, scale) = crate::lod::sampler_transform(grid, level, c);
-        let e = self.store.level(level).entry(b.id);
+        let e = index.entry(b.id);
         Placement::OnScreen(PlacedBrick {
             level: b.level,
             id: b.id,

@@ -91,8 +91,14 @@ pub fn movie(a: RenderArgs) -> Result<()> {
                 None => settings.projection,
             };
             let camera = Camera::new(v.theta, v.phi, projection, extent, w, h)?;
-            let camera =
-                place_camera(camera, &settings.store, spacing, None, settings.up, settings.zoom)?;
+            let camera = place_camera(
+                camera,
+                &settings.store,
+                spacing,
+                None,
+                settings.up,
+                settings.zoom,
+            )?;
             let k = v.k.as_ref().unwrap_or(&scene.k);
             let before = scene.renderer.cache_counters();
             let (image, mut stats) = scene.renderer.render(&camera, k, &scene.settings)?;

@@ -249,8 +249,11 @@ pub fn info(a: InfoArgs) -> Result<()> {
     }
     // The brick vocabulary (docs/GUIDE.md): *constant* bricks hold one value (data only, no
     // TF); *empty* bricks have zero opacity under a TF over their values (needs --tf).
-    let constant = store.entries().iter().filter(|e| e.min == e.max).count();
+    let constant = store.entries()?.iter().filter(|e| e.min == e.max).count();
     let raw = h.dims.iter().product::<u64>() * h.dtype.size() as u64;
+    let level_bytes = (0..store.levels())
+        .map(|l| Ok(store.level(l)?.payload_bytes()))
+        .collect::<pofvol_bricks::Result<Vec<u64>>>()?;
     let record = SourceRecord::read(&a.store, h)?.unwrap_or_default();
     let mut v = json!({
         "dims": h.dims, "dtype": h.dtype.name(), "spacing": h.spacing,
@@ -263,8 +266,8 @@ pub fn info(a: InfoArgs) -> Result<()> {
         "compression_ratio": raw as f64 / h.file_len as f64,
         "curve": format!("{:?}", h.curve).to_lowercase(), "version": pofvol_bricks::format::VERSION,
         "levels": store.levels(),
-        "level_dims": (0..store.levels()).map(|l| store.level(l).dims()).collect::<Vec<_>>(),
-        "level_payload_bytes": (0..store.levels()).map(|l| store.level(l).payload_bytes()).collect::<Vec<_>>(),
+        "level_dims": (0..store.levels()).map(|l| store.level_grid(l).dims).collect::<Vec<_>>(),
+        "level_payload_bytes": level_bytes,
         "source_format": h.source_format.name(),
     });
     let orientation =
@@ -275,7 +278,7 @@ pub fn info(a: InfoArgs) -> Result<()> {
     if let Some(tf_path) = &a.tf {
         let tf = TfFamily::load(tf_path)?;
         let tables = BasisTables::new(&tf, TableAxis::for_store(h));
-        let nonempty = pofvol::pof::nonempty_bricks(store.level(0), &tables).len();
+        let nonempty = pofvol::pof::nonempty_bricks(store.level(0)?, &tables).len();
         v["tf"] = tf_path.display().to_string().into();
         v["bricks_empty_under_tf"] = (g.len() - nonempty).into();
         v["bricks_nonempty_under_tf"] = nonempty.into();
