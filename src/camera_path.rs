@@ -23,6 +23,9 @@ pub struct View {
     pub phi: f64,
     /// Perspective vertical field of view, degrees; `None`: the command line's projection.
     pub fov: Option<f64>,
+    /// Magnification (the camera's `--zoom`: 1 fits the volume's bounding sphere); `None`:
+    /// the command line's.
+    pub zoom: Option<f64>,
     /// TF weights kᵢ; `None`: the command line's (or the TF file's).
     pub k: Option<Vec<f64>>,
 }
@@ -58,6 +61,8 @@ struct KeyFile {
     #[serde(default)]
     fov: Option<f64>,
     #[serde(default)]
+    zoom: Option<f64>,
+    #[serde(default)]
     k: Option<Vec<f64>>,
 }
 
@@ -76,6 +81,7 @@ impl CameraPath {
                 theta,
                 phi: phi + 360.0 * i as f64 / n as f64,
                 fov: None,
+                zoom: None,
                 k: None,
             })
             .collect();
@@ -110,6 +116,11 @@ impl CameraPath {
                     return Err(format!("key {i}: fov {f} is not in (0, 180) degrees"));
                 }
             }
+            if let Some(z) = k.zoom {
+                if !(z > 0.0 && z.is_finite()) {
+                    return Err(format!("key {i}: zoom {z} is not a positive number"));
+                }
+            }
             if let Some(w) = &k.k {
                 if let Some(x) = w.iter().find(|x| !x.is_finite() || **x < 0.0) {
                     return Err(format!("key {i}: weight {x} is not a finite number ≥ 0"));
@@ -124,6 +135,9 @@ impl CameraPath {
             }
             if k.fov.is_some() != keys[0].fov.is_some() {
                 return Err(format!("key {i}: give fov in every key or in none"));
+            }
+            if k.zoom.is_some() != keys[0].zoom.is_some() {
+                return Err(format!("key {i}: give zoom in every key or in none"));
             }
             if k.k.as_ref().map(Vec::len) != keys[0].k.as_ref().map(Vec::len) {
                 return Err(format!(
@@ -161,6 +175,7 @@ impl CameraPath {
         let theta = channel(&|k| k.theta);
         let phi = channel(&|k| k.phi);
         let fov = keys[0].fov.map(|_| channel(&|k| k.fov.unwrap_or(0.0)));
+        let zoom = keys[0].zoom.map(|_| channel(&|k| k.zoom.unwrap_or(1.0)));
         let weights: Option<Vec<MonotoneCubic>> = keys[0].k.as_ref().map(|w| {
             (0..w.len())
                 .map(|i| channel(&|k| k.k.as_ref().map_or(0.0, |w| w[i])))
@@ -172,6 +187,7 @@ impl CameraPath {
                 theta: theta.at(x),
                 phi: phi.at(x),
                 fov: fov.as_ref().map(|c| c.at(x)),
+                zoom: zoom.as_ref().map(|c| c.at(x)),
                 k: weights
                     .as_ref()
                     .map(|w| w.iter().map(|c| c.at(x).max(0.0)).collect()),
@@ -331,13 +347,15 @@ mod tests {
     #[test]
     fn path_file_frames_and_fps() {
         let text = r#"{ "frames": 5, "keys": [
-            {"t": 0, "theta": 90, "phi": 0, "fov": 30, "k": [1, 0]},
-            {"t": 2, "theta": 60, "phi": 180, "fov": 40, "k": [0, 2]} ] }"#;
+            {"t": 0, "theta": 90, "phi": 0, "fov": 30, "zoom": 1, "k": [1, 0]},
+            {"t": 2, "theta": 60, "phi": 180, "fov": 40, "zoom": 3, "k": [0, 2]} ] }"#;
         let p = CameraPath::parse(text).unwrap();
         assert_eq!(p.views.len(), 5);
         assert_eq!(p.views[0].theta, 90.0);
         assert_eq!(p.views[4].phi, 180.0);
         assert_eq!(p.views[4].fov, Some(40.0));
+        assert_eq!(p.views[2].zoom, Some(2.0));
+        assert_eq!(p.views[4].zoom, Some(3.0));
         assert_eq!(p.views[2].k.as_ref().unwrap(), &vec![0.5, 1.0]);
         let q = CameraPath::parse(&text.replace("\"frames\": 5", "\"fps\": 10")).unwrap();
         assert_eq!(q.views.len(), 21);
@@ -361,8 +379,16 @@ mod tests {
                 "give frames",
             ),
             (
-                r#"{"frames": 2, "keys": [{"t": 0, "theta": 0, "phi": 0, "zoom": 2}]}"#,
+                r#"{"frames": 2, "keys": [{"t": 0, "theta": 0, "phi": 0, "distance": 2}]}"#,
                 "unknown field",
+            ),
+            (
+                r#"{"frames": 2, "keys": [{"t": 0, "theta": 0, "phi": 0, "zoom": 0}]}"#,
+                "zoom 0 is not a positive number",
+            ),
+            (
+                r#"{"frames": 3, "keys": [{"t": 0, "theta": 0, "phi": 0, "zoom": 2}, {"t": 1, "theta": 0, "phi": 0}]}"#,
+                "zoom in every key",
             ),
             (
                 r#"{"frames": 2, "keys": [{"t": 0, "theta": 0, "phi": 0, "k": [-1]}]}"#,

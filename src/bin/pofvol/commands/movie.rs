@@ -97,7 +97,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
                 spacing,
                 None,
                 settings.up,
-                settings.zoom,
+                v.zoom.unwrap_or(settings.zoom),
             )?;
             let k = v.k.as_ref().unwrap_or(&scene.k);
             let before = scene.renderer.cache_counters();
