@@ -156,7 +156,7 @@ pub fn place_camera(
             Error::new(
                 format!("--view {}", view.name()),
                 format!(
-                    "{} has no patient orientation (only NIfTI input records one); \
+                    "{} has no patient orientation (only NIfTI and DICOM input record one); \
                      use --theta, --phi and --up instead",
                     store.display()
                 ),

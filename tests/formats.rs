@@ -187,6 +187,71 @@ fn shared_dicom_series_equals_its_raw_volume_in_hu() {
     assert!(close(spacing, [3.2, 3.2, 1.5]), "{spacing:?}");
 }
 
+/// The series' ImageOrientationPatient (1 0 0 0 1 0: i towards the patient's left, j towards
+/// the back, in DICOM's LPS) reaches the store's orientation in RAS terms, so named views work.
+#[test]
+fn dicom_orientation_gives_named_views() {
+    let Some(dicom) = common::shared_data("formats/headsq_dicom") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("h.store");
+    let out = run(&[
+        "convert".as_ref(),
+        dicom.as_os_str(),
+        "-o".as_ref(),
+        store.as_os_str(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let info = run(&["info".as_ref(), store.as_os_str(), "--json".as_ref()]);
+    let json: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    let axis = |name: &str| {
+        let v = json["orientation"][name]
+            .as_array()
+            .unwrap_or_else(|| panic!("no orientation.{name} in {json}"));
+        [0, 1, 2].map(|i| v[i].as_f64().unwrap())
+    };
+    assert!(
+        close(axis("right"), [-1.0, 0.0, 0.0]),
+        "{:?}",
+        axis("right")
+    );
+    assert!(
+        close(axis("anterior"), [0.0, -1.0, 0.0]),
+        "{:?}",
+        axis("anterior")
+    );
+    assert!(
+        close(axis("superior"), [0.0, 0.0, 1.0]),
+        "{:?}",
+        axis("superior")
+    );
+    let tf = Path::new(env!("CARGO_MANIFEST_DIR")).join("tf/headsq.json");
+    let png = dir.path().join("a.png");
+    let out = run(&[
+        "render".as_ref(),
+        store.as_os_str(),
+        "--tf".as_ref(),
+        tf.as_os_str(),
+        "--view".as_ref(),
+        "anterior".as_ref(),
+        "--size".as_ref(),
+        "32x32".as_ref(),
+        "-o".as_ref(),
+        png.as_os_str(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(png.exists());
+}
+
 // ---------------------------------------------------------------------------------------
 // Other layouts: Zarr v2/v3, blosc/gzip/zstd/sharding, t and c axes
 // ---------------------------------------------------------------------------------------

@@ -53,6 +53,8 @@ struct SliceHeader {
 pub(crate) struct DicomSource {
     info: SourceInfo,
     origin: [f64; 3],
+    /// Voxel steps in RAS+ patient space (`VolumeSource::patient_axes`).
+    axes: [[f64; 3]; 3],
     /// Files in Z order.
     slices: Vec<SliceHeader>,
     next: usize,
@@ -179,9 +181,19 @@ impl DicomSource {
         validate_info(dir, &info)?;
         let p = slices[0].position;
         let origin = [dot(p, row_dir), dot(p, col_dir), dot(p, normal)];
+        // DICOM's patient space is LPS (+x left, +y posterior); patient_axes speaks RAS, so
+        // x and y change sign. Voxel i steps along the row direction by the column spacing,
+        // j along the column direction by the row spacing, k along the normal by dz.
+        let steps = [row_dir, col_dir, normal];
+        let sizes = info.spacing;
+        let axes = [0, 1, 2].map(|r| {
+            let sign = if r < 2 { -1.0 } else { 1.0 };
+            [0, 1, 2].map(|c| sign * steps[c][r] * sizes[c])
+        });
         Ok(DicomSource {
             info,
             origin,
+            axes,
             slices,
             next: 0,
         })
@@ -199,6 +211,10 @@ impl VolumeSource for DicomSource {
 
     fn origin(&self) -> [f64; 3] {
         self.origin
+    }
+
+    fn patient_axes(&self) -> Option<[[f64; 3]; 3]> {
+        Some(self.axes)
     }
 
     fn read_slices(&mut self, buf: &mut [u8]) -> Result<()> {

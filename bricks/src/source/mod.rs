@@ -221,7 +221,8 @@ pub trait VolumeSource: Send {
 
     /// The voxel-to-patient (RAS+: +x right, +y anterior, +z superior) linear map, rows x,
     /// y, z: row r holds the patient-space r-coordinate's step per voxel along i, j, k.
-    /// Default `None` (raw, NRRD); NIfTI gives its sform or qform.
+    /// Default `None` (raw, NRRD, TIFF, Zarr); NIfTI gives its sform or qform, DICOM its
+    /// ImageOrientationPatient and spacing.
     fn patient_axes(&self) -> Option<[[f64; 3]; 3]> {
         None
     }

@@ -37,7 +37,7 @@ pub struct RenderArgs {
     /// View-up X Y Z (world), projected onto the image plane [default: +z; +y looking along z].
     #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"], allow_negative_numbers = true)]
     pub up: Option<Vec<f64>>,
-    /// A named view of a store whose patient orientation is known (NIfTI input): anterior,
+    /// A named view of a store whose patient orientation is known (NIfTI or DICOM input): anterior,
     /// posterior, left, right (head up), superior, inferior (face up). Replaces --theta,
     /// --phi and --up.
     #[arg(long, value_enum, conflicts_with_all = ["theta", "phi", "up"])]

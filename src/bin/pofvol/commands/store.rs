@@ -355,7 +355,7 @@ pub fn info(a: InfoArgs) -> Result<()> {
             o.anterior.to_array(),
             o.superior.to_array()
         )?,
-        None => say!("orientation unknown (--view needs NIfTI input)")?,
+        None => say!("orientation unknown (--view needs NIfTI or DICOM input)")?,
     }
     say!(
         "on disk     {} bytes ({:.2}x compression of {} raw bytes)",
