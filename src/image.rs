@@ -71,6 +71,11 @@ impl Image {
         }
     }
 
+    /// Whether every channel of every pixel is finite (a NaN or ∞ is a numerical fault).
+    pub fn all_finite(&self) -> bool {
+        self.pixels.iter().flatten().all(|c| c.is_finite())
+    }
+
     /// The pixel at column `x`, row `y` (row 0 is the top).
     ///
     /// Panics if `x` or `y` is outside the image: checking `x` separately matters, since an

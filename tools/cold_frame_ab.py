@@ -22,29 +22,7 @@ import subprocess
 import sys
 import tempfile
 
-
-def cgroup(mem_mb):
-    """A fresh memory cgroup directory and the file to write a pid into."""
-    name = f"pofvol-cold-{os.getpid()}"
-    v1 = "/sys/fs/cgroup/memory"
-    if os.path.isdir(v1):
-        d = os.path.join(v1, name)
-        os.makedirs(d, exist_ok=True)
-        with open(os.path.join(d, "memory.limit_in_bytes"), "w") as f:
-            f.write(str(mem_mb << 20))
-        return d
-    v2 = "/sys/fs/cgroup"
-    d = os.path.join(v2, name)
-    os.makedirs(d, exist_ok=True)
-    with open(os.path.join(d, "memory.max"), "w") as f:
-        f.write(str(mem_mb << 20))
-    return d
-
-
-def drop_caches():
-    os.sync()
-    with open("/proc/sys/vm/drop_caches", "w") as f:
-        f.write("3\n")
+import benchlib
 
 
 def run(cg, cmd):
@@ -72,19 +50,15 @@ def main():
     ap.add_argument("--size", default="512x512")
     ap.add_argument("--extra", default="", help="flags for every run, space-separated")
     a = ap.parse_args()
-    variants = []
-    for v in a.variants:
-        name, spec = v.split("=", 1)
-        binary, *flags = spec.split(",")
-        variants.append((name, binary, flags))
-    cg = cgroup(a.mem_mb)
+    variants = benchlib.variants(a.variants)
+    cg = benchlib.cgroup(a.mem_mb, "cold")
     rows = {name: [] for name, _, _ in variants}
     keys = ["ms_total", "ms_io", "ms_raycast", "ms_io_wait", "bytes_read", "kernel_read"]
     with tempfile.TemporaryDirectory() as tmp:
         stats = os.path.join(tmp, "s.json")
         for r in range(a.rounds):
             for name, binary, flags in variants:
-                drop_caches()
+                benchlib.drop_caches()
                 cmd = [binary, "render", a.store, "--tf", a.tf, "--size", a.size,
                        "-o", os.path.join(tmp, "x.png"), "--stats", stats]
                 cmd += flags + a.extra.split()

@@ -24,28 +24,7 @@ import subprocess
 import sys
 import time
 
-
-def cgroup(mem_mb):
-    """A fresh memory cgroup directory (v1 memory controller, else v2)."""
-    name = f"pofvol-convert-{os.getpid()}"
-    v1 = "/sys/fs/cgroup/memory"
-    if os.path.isdir(v1):
-        d = os.path.join(v1, name)
-        os.makedirs(d, exist_ok=True)
-        with open(os.path.join(d, "memory.limit_in_bytes"), "w") as f:
-            f.write(str(mem_mb << 20))
-        return d
-    d = os.path.join("/sys/fs/cgroup", name)
-    os.makedirs(d, exist_ok=True)
-    with open(os.path.join(d, "memory.max"), "w") as f:
-        f.write(str(mem_mb << 20))
-    return d
-
-
-def drop_caches():
-    os.sync()
-    with open("/proc/sys/vm/drop_caches", "w") as f:
-        f.write("3\n")
+import benchlib
 
 
 def timed(cmd, cg=None, shell=False):
@@ -133,14 +112,14 @@ def main():
     a.formats = a.formats.split(",")
     files = prepare(a)
     voxel_bytes = a.dims[0] * a.dims[1] * a.dims[2] * 2
-    cg = cgroup(a.mem_mb)
+    cg = benchlib.cgroup(a.mem_mb, "convert")
     zst = os.path.join(a.work, "out.zst")
     store = os.path.join(a.work, "out.store")
     results = {}
     for r in range(a.rounds):
         for fmt in a.formats:
             f = files[fmt]
-            drop_caches()
+            benchlib.drop_caches()
             if fmt == "raw.gz":
                 cmd = f"gzip -dc {f} | zstd -q -f -T{a.threads} -3 -o {zst}"
                 w, c, m = timed(cmd, shell=True)
@@ -149,7 +128,7 @@ def main():
             results.setdefault((fmt, "zstd"), []).append((w, c, m))
             print(f"round {r} {fmt:6} zstd          {w:7.2f} s  cpu {c:7.2f} s", flush=True)
             for lv in a.levels.split(","):
-                drop_caches()
+                benchlib.drop_caches()
                 cmd = [a.pofvol, "convert", f, "-o", store, "--levels", lv]
                 w, c, m = timed(cmd, cg=cg)
                 results.setdefault((fmt, lv), []).append((w, c, m))

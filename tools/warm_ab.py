@@ -20,6 +20,8 @@ import subprocess
 import sys
 import tempfile
 
+import benchlib
+
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -31,11 +33,7 @@ def main():
     ap.add_argument("--size", default="512x512")
     ap.add_argument("--extra", default="", help="flags for every run, space-separated")
     a = ap.parse_args()
-    variants = []
-    for v in a.variants:
-        name, spec = v.split("=", 1)
-        binary, *flags = spec.split(",")
-        variants.append((name, binary, flags))
+    variants = benchlib.variants(a.variants)
     rows = {name: [] for name, _, _ in variants}
     with tempfile.TemporaryDirectory() as tmp:
         stats = os.path.join(tmp, "s.json")

@@ -3,7 +3,7 @@
 //! termination. The truth every speed-up is measured against. It holds the whole volume in
 //! memory, so it is for volumes that fit.
 
-use crate::camera::Camera;
+use crate::camera::{Camera, Ray};
 use crate::clip::ClipBox;
 use crate::error::Result;
 use crate::gradient::{central, stencil_of, GradientFilter};
@@ -149,6 +149,68 @@ pub fn render_reference_clipped(
     let Some((lo, hi)) = clip.map_or(Some((lo, hi)), |c| c.intersect(lo, hi)) else {
         return Image::new(camera.width, camera.height);
     };
+    trace_box(camera, lo, hi, |ray, t0, t1| {
+        let (mut c, mut t) = ([0f64; 3], 1f64);
+        let segments = ((t1 - t0) / h).ceil() as usize;
+        for m in 0..segments {
+            let a = t0 + m as f64 * h;
+            let len = (t1 - a).min(h);
+            let q = (ray.origin + ray.dir * (a + 0.5 * len)) / spacing;
+            if vol.empty_at(q) {
+                continue;
+            }
+            let (v, grad) = vol.sample_gradient(q);
+            let (mut sig, mut sc) = (0f64, [0f64; 3]);
+            for (b, kb) in tf.bases.iter().zip(k) {
+                let s = kb * b.sigma_at(v);
+                if s > 0.0 {
+                    let col = b.color_at(v);
+                    sig += s;
+                    for ch in 0..3 {
+                        sc[ch] += s * col[ch];
+                    }
+                }
+            }
+            if sig <= 0.0 {
+                continue;
+            }
+            let trans = (-sig * len).exp();
+            let w = t * (1.0 - trans) / sig;
+            let (factor, spec) = if shade {
+                let n: [f64; 3] = std::array::from_fn(|a| grad[a] * sh.inv_spacing[a] as f64);
+                let m = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+                if m < 1e-12 {
+                    ((sh.ambient + sh.diffuse) as f64, 0.0)
+                } else {
+                    let ndl = ((-n[0] * ray.dir.x - n[1] * ray.dir.y - n[2] * ray.dir.z) / m)
+                        .abs()
+                        .min(1.0);
+                    (
+                        sh.ambient as f64 + sh.diffuse as f64 * ndl,
+                        sh.specular as f64 * ndl.powi(sh.power),
+                    )
+                }
+            } else {
+                (1.0, 0.0)
+            };
+            for ch in 0..3 {
+                c[ch] += w * sc[ch] * factor + t * (1.0 - trans) * spec;
+            }
+            t *= trans;
+        }
+        [c[0] as f32, c[1] as f32, c[2] as f32, (1.0 - t) as f32]
+    })
+}
+
+/// The image of `pixel(ray, t0, t1)` for every pixel whose ray meets the world box
+/// [lo, hi] over [t0, t1]; pixels whose rays miss it stay transparent. Image order, rows
+/// in parallel: the loop both f64 references share.
+pub(crate) fn trace_box(
+    camera: &Camera,
+    lo: DVec3,
+    hi: DVec3,
+    pixel: impl Fn(&Ray, f64, f64) -> [f32; 4] + Sync,
+) -> Image {
     let mut img = Image::new(camera.width, camera.height);
     img.pixels
         .par_chunks_mut(camera.width)
@@ -156,60 +218,9 @@ pub fn render_reference_clipped(
         .for_each(|(j, row)| {
             for (i, px) in row.iter_mut().enumerate() {
                 let ray = camera.ray(i, j);
-                let Some((t0, t1)) = slab(ray.origin, ray.dir, lo, hi) else {
-                    continue;
-                };
-                let (mut c, mut t) = ([0f64; 3], 1f64);
-                let segments = ((t1 - t0) / h).ceil() as usize;
-                for m in 0..segments {
-                    let a = t0 + m as f64 * h;
-                    let len = (t1 - a).min(h);
-                    let q = (ray.origin + ray.dir * (a + 0.5 * len)) / spacing;
-                    if vol.empty_at(q) {
-                        continue;
-                    }
-                    let (v, grad) = vol.sample_gradient(q);
-                    let (mut sig, mut sc) = (0f64, [0f64; 3]);
-                    for (b, kb) in tf.bases.iter().zip(k) {
-                        let s = kb * b.sigma_at(v);
-                        if s > 0.0 {
-                            let col = b.color_at(v);
-                            sig += s;
-                            for ch in 0..3 {
-                                sc[ch] += s * col[ch];
-                            }
-                        }
-                    }
-                    if sig <= 0.0 {
-                        continue;
-                    }
-                    let trans = (-sig * len).exp();
-                    let w = t * (1.0 - trans) / sig;
-                    let (factor, spec) = if shade {
-                        let n: [f64; 3] =
-                            std::array::from_fn(|a| grad[a] * sh.inv_spacing[a] as f64);
-                        let m = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-                        if m < 1e-12 {
-                            ((sh.ambient + sh.diffuse) as f64, 0.0)
-                        } else {
-                            let ndl = ((-n[0] * ray.dir.x - n[1] * ray.dir.y - n[2] * ray.dir.z)
-                                / m)
-                                .abs()
-                                .min(1.0);
-                            (
-                                sh.ambient as f64 + sh.diffuse as f64 * ndl,
-                                sh.specular as f64 * ndl.powi(sh.power),
-                            )
-                        }
-                    } else {
-                        (1.0, 0.0)
-                    };
-                    for ch in 0..3 {
-                        c[ch] += w * sc[ch] * factor + t * (1.0 - trans) * spec;
-                    }
-                    t *= trans;
+                if let Some((t0, t1)) = slab(ray.origin, ray.dir, lo, hi) {
+                    *px = pixel(&ray, t0, t1);
                 }
-                *px = [c[0] as f32, c[1] as f32, c[2] as f32, (1.0 - t) as f32];
             }
         });
     img

@@ -8,10 +8,8 @@
 use super::reference::DenseVolume;
 use crate::camera::Camera;
 use crate::image::Image;
-use crate::rays::slab;
 use crate::tf::{PreintTable, TableAxis};
 use glam::DVec3;
-use rayon::prelude::*;
 
 /// Sub-segments of each segment when integrating self-attenuation.
 const SUB_SEGMENTS: usize = 64;
@@ -31,36 +29,24 @@ pub fn render_reference_preint(
     let h = step * spacing.min_element();
     let hi = vol.world_hi(spacing);
     let coord = |v: f64| (v - axis.lo as f64) * axis.scale as f64;
-    let mut img = Image::new(camera.width, camera.height);
-    img.pixels
-        .par_chunks_mut(camera.width)
-        .enumerate()
-        .for_each(|(j, row)| {
-            for (i, px) in row.iter_mut().enumerate() {
-                let ray = camera.ray(i, j);
-                let Some((t0, t1)) = slab(ray.origin, ray.dir, DVec3::ZERO, hi) else {
-                    continue;
-                };
-                let at =
-                    |a: f64| coord(vol.sample_gradient((ray.origin + ray.dir * a) / spacing).0);
-                let (mut c, mut t) = ([0f64; 3], 1f64);
-                let (mut a, mut u) = (t0, at(t0));
-                while a < t1 {
-                    let b = (a + h).min(t1);
-                    let ub = at(b);
-                    let s = if attenuated {
-                        table.segment_attenuated(u, ub, b - a, SUB_SEGMENTS)
-                    } else {
-                        table.segment(u, ub, b - a)
-                    };
-                    for ch in 0..3 {
-                        c[ch] += t * s[1 + ch];
-                    }
-                    t *= s[0];
-                    (a, u) = (b, ub);
-                }
-                *px = [c[0] as f32, c[1] as f32, c[2] as f32, (1.0 - t) as f32];
+    super::reference::trace_box(camera, DVec3::ZERO, hi, |ray, t0, t1| {
+        let at = |a: f64| coord(vol.sample_gradient((ray.origin + ray.dir * a) / spacing).0);
+        let (mut c, mut t) = ([0f64; 3], 1f64);
+        let (mut a, mut u) = (t0, at(t0));
+        while a < t1 {
+            let b = (a + h).min(t1);
+            let ub = at(b);
+            let s = if attenuated {
+                table.segment_attenuated(u, ub, b - a, SUB_SEGMENTS)
+            } else {
+                table.segment(u, ub, b - a)
+            };
+            for ch in 0..3 {
+                c[ch] += t * s[1 + ch];
             }
-        });
-    img
+            t *= s[0];
+            (a, u) = (b, ub);
+        }
+        [c[0] as f32, c[1] as f32, c[2] as f32, (1.0 - t) as f32]
+    })
 }

@@ -106,11 +106,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
             stats.cache_hits = after.hits - before.hits;
             stats.cache_misses = after.misses - before.misses;
             stats.finish();
-            if image
-                .pixels
-                .iter()
-                .any(|p| p.iter().any(|c| !c.is_finite()))
-            {
+            if !image.all_finite() {
                 return Err(Error::new(
                     settings.store.display(),
                     format!("frame {i}: the image has non-finite pixels (not written)"),

@@ -333,11 +333,7 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
         Ok((img, v))
     })??;
     summary::describe(&mut stats_json, settings, &scene);
-    if image
-        .pixels
-        .iter()
-        .any(|p| p.iter().any(|c| !c.is_finite()))
-    {
+    if !image.all_finite() {
         return Err(Error::new(
             settings.store.display(),
             "the image has non-finite pixels (a numerical fault; not written)",

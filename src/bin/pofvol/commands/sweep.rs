@@ -423,7 +423,7 @@ fn run(
 
 /// A non-finite pixel is a numerical fault: stop rather than report a silently wrong figure.
 fn check_finite(img: &Image, store: &Path, what: &str) -> Result<()> {
-    if img.pixels.iter().any(|p| p.iter().any(|c| !c.is_finite())) {
+    if !img.all_finite() {
         return Err(Error::new(
             store.display(),
             format!("{what}: the image has non-finite pixels (a numerical fault)"),
