@@ -5,7 +5,8 @@ For each STORE:TF pair, renders N seeded random views (uniform on the sphere, or
 512x512 unless --size) in fresh processes (cold caches: bricks read = bricks cast), once per
 mode, and prints a markdown table: the median over the views of the bricks each mode reads,
 and the median of its per-view ratio to the oracle's. Modes that need POFs are skipped
-("n/a") when the store has none for the TF.
+("n/a") when the store has none for the TF. --detail FILE appends one row per view and mode
+(bricks cast, bricks read from the store, culled by cause) to FILE, to see which views miss.
 
     tools/cull_vs_oracle.py --pofvol target/release/pofvol \\
         ct.store:tf/cthead.json chest.store:tf/chest.json ... [--views 8] [--seed 1]
@@ -20,7 +21,8 @@ import subprocess
 import sys
 import tempfile
 
-MODES = ["pof", "feedback", "exact"]
+# The oracle first: the per-view detail rows give each mode's ratio to it.
+MODES = ["exact", "pof", "feedback"]
 
 
 def views(n, seed):
@@ -52,10 +54,18 @@ def main():
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--size", default="512x512")
     ap.add_argument("--extra", default="", help="more render flags, space-separated")
+    ap.add_argument("--detail", help="append per-view rows (markdown) to this file")
+    ap.add_argument("--no-header", action="store_true", help="rows only (to extend a table)")
     a = ap.parse_args()
     extra = a.extra.split()
-    print("| data | pof | feedback | exact (oracle) | pof / oracle | feedback / oracle |")
-    print("|---|---|---|---|---|---|")
+    if not a.no_header:
+        print("| data | pof | feedback | exact (oracle) | pof / oracle | feedback / oracle |")
+        print("|---|---|---|---|---|---|")
+    detail = open(a.detail, "a") if a.detail else None
+    if detail and detail.tell() == 0:
+        detail.write("| data | theta | phi | mode | bricks cast | read (cache misses) "
+                     "| / oracle | culled POF | culled feedback | terminated |\n"
+                     "|---|---|---|---|---|---|---|---|---|---|\n")
     with tempfile.TemporaryDirectory() as tmp:
         for pair in a.pairs:
             store, tf = pair.rsplit(":", 1)
@@ -73,6 +83,20 @@ def main():
                         skipped.add(m)
                         continue
                     got[m] = st["bricks_cast"]
+                    # A fresh process starts cold: every brick cast is read from the store.
+                    if st.get("cache_misses", st["bricks_cast"]) != st["bricks_cast"]:
+                        print(f"{store} {m} ({theta}, {phi}): {st['cache_misses']} bricks "
+                              f"read, {st['bricks_cast']} cast", file=sys.stderr)
+                    if detail:
+                        ex = got.get("exact")
+                        detail.write(
+                            f"| {os.path.basename(store)} | {theta} | {phi} | {m} "
+                            f"| {st['bricks_cast']} | {st.get('cache_misses', 'n/a')} "
+                            f"| {st['bricks_cast'] / ex if ex else float('nan'):.3f} "
+                            f"| {st.get('bricks_culled_pof', 'n/a')} "
+                            f"| {st.get('bricks_culled_feedback', 'n/a')} "
+                            f"| {st.get('bricks_terminated', 'n/a')} |\n")
+                        detail.flush()
                 for m, n in got.items():
                     read[m].append(n)
                     if got.get("exact"):

@@ -37,6 +37,20 @@ store() { # NAME INPUT TF [convert flags...]
     pairs+=("$work/$name.store:$tf")
 }
 
+# The phantom first: its POFs (110,592 bricks) take longest, so they are computed in the
+# background while the small scans are converted, precomputed and measured.
+phantom=$work/phantom.store
+ptf=$here/tf/phantom.json
+# Written by the pre-stream binary: it reads only version-1 stores, which this build reads too.
+if [ ! -e "$phantom" ]; then
+    "$before" synth -o "$phantom" --dims 512 512 1728 --brick 16 >/dev/null
+fi
+phantom_pof=
+if [ "${PHANTOM_POF:-1}" != 0 ] && [ ! -e "$phantom.pof" ]; then
+    "$bin" pof "$phantom" --tf "$ptf" >"$work/phantom_pof.log" 2>&1 &
+    phantom_pof=$!
+fi
+
 pairs=()
 store cthead "$data/cthead_256x256x113_uint16.raw" "$peers_tf/cthead.json" --spacing 1 1 2
 store chest "$data/lidc_chest_256x256x133_uint8.raw.gz" "$here/tf/chest.json" \
@@ -45,24 +59,22 @@ store tooth "$data/tooth_103x94x161_uint16.raw" "$here/tf/tooth.json"
 store headsq "$data/headsq_64x64x93_uint16.raw" "$here/tf/headsq.json" --spacing 3.2 3.2 1.5
 store engine "$data/engine_256x256x128_uint8.raw.gz" "$here/tf/engine.json"
 
-phantom=$work/phantom.store
-ptf=$here/tf/phantom.json
-# Written by the pre-stream binary: it reads only version-1 stores, which this build reads too.
-if [ ! -e "$phantom" ]; then
-    "$before" synth -o "$phantom" --dims 512 512 1728 --brick 16 >/dev/null
-fi
 ct1=$work/cthead_v1.store
 if [ ! -e "$ct1.pof" ]; then
     "$before" convert "$data/cthead_256x256x113_uint16.raw" -o "$ct1" --spacing 1 1 2 >/dev/null
     "$before" pof "$ct1" --tf "$peers_tf/cthead.json" >/dev/null
 fi
-if [ "${PHANTOM_POF:-1}" != 0 ] && [ ! -e "$phantom.pof" ]; then
-    "$bin" pof "$phantom" --tf "$ptf" >/dev/null
-fi
-pairs+=("$phantom:$ptf")
 
 echo "## Bricks read against the oracle (median of 8 views, 512x512, T = 0.95)"
-python3 "$here/tools/cull_vs_oracle.py" --pofvol "$bin" --views 8 "${pairs[@]}"
+# Per-view counts (and the culled bricks by cause) go to cull_views.md, to see which views
+# miss a goal.
+python3 "$here/tools/cull_vs_oracle.py" --pofvol "$bin" --views 8 \
+    --detail "$work/cull_views.md" "${pairs[@]}"
+if [ -n "$phantom_pof" ]; then
+    wait "$phantom_pof" || { cat "$work/phantom_pof.log" >&2; exit 1; }
+fi
+python3 "$here/tools/cull_vs_oracle.py" --pofvol "$bin" --views 8 --no-header \
+    --detail "$work/cull_views_phantom.md" "$phantom:$ptf"
 
 echo
 echo "## Cold first phantom frame, 512 MiB cgroup, --cache-mb 256, (90, -90)"
