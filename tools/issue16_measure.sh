@@ -13,8 +13,8 @@
 #
 # BEFORE_BINARY is the pre-stream pofvol (main at 9d24b23, built in another checkout).
 # Needs root for the cold runs (drop_caches, cgroup). ../shared/data holds the scans.
-# Set PHANTOM_POF=0 to skip the phantom's POFs (110,592 bricks: about half an hour on two
-# loaded cores); its pof row is then n/a and its feedback row uses the real image alone.
+# Set PHANTOM_POF=0 to skip the phantom's POFs (44,952 non-empty bricks of 110,592: 6.7 min at
+# load 6-9 on two cores); its pof row is then n/a and its feedback row uses the real image alone.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 before=${1:?usage: tools/issue16_measure.sh BEFORE_BINARY [WORKDIR]}
