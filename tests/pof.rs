@@ -312,6 +312,48 @@ fn pof_culling_matches_the_oracle_on_an_opaque_block() {
 }
 
 #[test]
+fn feedback_credits_cull_nothing_a_translucent_medium_still_shows() {
+    // A uniform translucent medium in bricks of 8: no brick is opaque (optical depth 0.41
+    // along an axis), seen along an axis every brick's POF bound is close to its real depth,
+    // and a pixel passes T only some layers deep. So the bricks just in front of that depth
+    // are decided on the pending credits (the POF bounds of the bricks decided but not yet
+    // cast): a larger credit, or a looser test against it, culls bricks the image still
+    // shows. (On CThead the bounds are too loose for the credits to decide much.)
+    let dir = tempfile::tempdir().unwrap();
+    let store = analytic_store(dir.path(), [64, 64, 64], 8, |_, _, _| 150.0);
+    let tf = TfFamily::parse(r#"{"bases": [{"opacity": [[100, 0.05], [255, 0.05]]}]}"#).unwrap();
+    let pof_path = dir.path().join("medium.pof");
+    precompute(&store, &tf, Encoding::Table, &pof_path);
+    let r = renderer(&store, &tf, Some(&pof_path), 2);
+    let (mut excess, mut pof_culled, mut fb_culled) = (f32::MIN, 0, 0);
+    for (theta, phi) in [(180.0, 0.0), (90.0, 0.0), (90.0, 90.0)] {
+        let cam = camera(&r, theta, phi, Projection::Ortho, 64, 64);
+        for threshold in [0.8, 0.9] {
+            for prefetch in [8, 64, 200] {
+                let s = |cull| FrameSettings {
+                    cull,
+                    threshold,
+                    prefetch,
+                    caster: CasterKind::Simd,
+                    ..FrameSettings::default()
+                };
+                let (none, _) = r.render(&cam, &[1.0], &s(CullMode::None)).unwrap();
+                let (fb, st) = r.render(&cam, &[1.0], &s(CullMode::Feedback)).unwrap();
+                excess = excess.max(max_abs(&none, &fb) - (1.0 - threshold as f32));
+                pof_culled += st.bricks_culled_pof;
+                fb_culled += st.bricks_culled_feedback;
+            }
+        }
+    }
+    eprintln!("beyond 1 − T: {excess:.4}; culled: POF {pof_culled}, feedback {fb_culled}");
+    assert!(excess <= 2.0 / 255.0, "a pixel moved {excess} beyond 1 − T");
+    assert!(
+        pof_culled > 0,
+        "the POFs culled nothing: the credits would decide nothing"
+    );
+}
+
+#[test]
 fn equation_3_is_linear_in_k_at_the_extremes() {
     let dir = tempfile::tempdir().unwrap();
     let store_path = analytic_store(dir.path(), [40, 40, 40], 16, |x, y, _| 100.0 + 2.0 * x + y);
