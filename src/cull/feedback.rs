@@ -7,9 +7,11 @@
 //! The frame decides in batches of visibility order (the lookahead): batch n is decided
 //! against the image after batches ..n−2 were cast plus the bounds of batch n−1 and of the
 //! bricks of batch n kept so far, and is read while batch n−1 is cast. So what is culled
-//! depends on the batch size, never on timing or the thread count. The pass runs by screen
-//! tile in parallel; every pixel's estimate depends only on that pixel's history, so the
-//! verdicts equal those of the sequential pass (as in `pof`).
+//! depends on the batch size, never on timing or the thread count. A batch is decided by
+//! screen tile (`DecisionTile::decide`), the tiles in parallel; every pixel's estimate
+//! depends only on that pixel's history, so the verdicts equal those of the sequential pass
+//! (as in `pof`), and a tile may decide as soon as its own pixels hold the image it needs
+//! (the frame fuses deciding with casting: `render::rounds`).
 //!
 //! Conservative: a culled brick's covered pixels are past T in an estimate that is at most
 //! the opacity the frame really reaches in front of it (real image ∪ lower bounds of bricks
@@ -18,10 +20,10 @@
 use crate::frame::FrameContext;
 use crate::pof::BrickBound;
 use glam::{DVec3, Vec3};
-use rayon::prelude::*;
 
-/// Tile edge of the decision pass.
-const DECISION_TILE: usize = 64;
+/// Tile edge of the decision pass: each tile's verdicts depend on its own pixels only, and
+/// on this edge (what a tile credits is its own), so it stays fixed.
+pub(crate) const DECISION_TILE: usize = 64;
 
 /// What feedback culling reads of the image composited so far.
 pub(crate) trait CompositedImage: Sync {
@@ -40,13 +42,18 @@ pub(crate) struct PendingBounds<'a> {
 
 /// The feedback culler of one frame: per decision tile, the POF credits of the two batches
 /// that may be pending (decided, not yet in the image), a ring indexed by batch parity.
+///
+/// A batch is decided tile by tile (`DecisionTile::decide`, the tiles in any order or in
+/// parallel, each after its own pixels hold the image it needs); a brick is kept when any
+/// tile keeps it.
 pub(crate) struct FeedbackCull {
     /// Transmittance at or below which a pixel counts as opaque: 1 − T.
     t_opaque: f32,
     tiles: Vec<DecisionTile>,
 }
 
-struct DecisionTile {
+/// One `DECISION_TILE` square of the frame and the credits pending on its pixels.
+pub(crate) struct DecisionTile {
     x0: usize,
     y0: usize,
     x1: usize,
@@ -55,6 +62,17 @@ struct DecisionTile {
     pending: [Vec<f32>; 2],
     /// Whether `pending[p]` holds anything (to skip clearing untouched tiles).
     used: [bool; 2],
+}
+
+/// One batch to decide (`FeedbackCull::batch`): its bricks and what credits each while it
+/// is pending.
+pub(crate) struct Batch<'a> {
+    n: usize,
+    bricks: &'a [usize],
+    /// Per slot, its POF bound, if it claims anything.
+    credits: Vec<Option<&'a BrickBound>>,
+    spacing: Vec3,
+    t_opaque: f32,
 }
 
 impl FeedbackCull {
@@ -84,95 +102,116 @@ impl FeedbackCull {
         }
     }
 
-    /// Decides batch number `n`, the bricks `batch` (indices into ctx.bricks, in visibility
-    /// order): which to keep. `image` must hold every batch before n − 1 cast, and no later
-    /// one; `bounds` (if any) credits the kept bricks until they are.
+    /// Batch number `n`, the bricks `bricks` (indices into ctx.bricks, in visibility order),
+    /// ready to decide; `bounds` (if any) credits the kept bricks until they are cast.
+    pub(crate) fn batch<'a>(
+        &self,
+        n: usize,
+        bricks: &'a [usize],
+        bounds: Option<&PendingBounds<'a>>,
+    ) -> Batch<'a> {
+        Batch {
+            n,
+            bricks,
+            credits: bricks
+                .iter()
+                .map(|&bi| bounds.map(|p| &p.bounds[bi]).filter(|d| !d.is_zero()))
+                .collect(),
+            spacing: bounds.map_or(Vec3::ONE, |p| p.spacing.as_vec3()),
+            t_opaque: self.t_opaque,
+        }
+    }
+
+    /// The decision tiles, in row-major order (`DECISION_TILE` squares from the top left).
+    pub(crate) fn tiles_mut(&mut self) -> &mut [DecisionTile] {
+        &mut self.tiles
+    }
+}
+
+impl Batch<'_> {
+    /// Its bricks, indices into ctx.bricks.
+    pub(crate) fn bricks(&self) -> &[usize] {
+        self.bricks
+    }
+}
+
+impl DecisionTile {
+    /// Its top-left pixel.
+    pub(crate) fn origin(&self) -> (usize, usize) {
+        (self.x0, self.y0)
+    }
+
+    /// Decides `batch` (number n) in this tile: per slot, whether a pixel of this tile keeps
+    /// the brick. Batches are decided in order; `image` must hold, on this tile's pixels,
+    /// every batch before n − 1 cast and no later one.
     pub(crate) fn decide(
         &mut self,
         ctx: &FrameContext,
-        n: usize,
-        batch: &[usize],
-        bounds: Option<&PendingBounds>,
+        batch: &Batch,
         image: &impl CompositedImage,
     ) -> Vec<bool> {
-        let credits: Vec<Option<&BrickBound>> = batch
-            .iter()
-            .map(|&bi| bounds.map(|p| &p.bounds[bi]).filter(|d| !d.is_zero()))
-            .collect();
-        let sp = bounds.map_or(Vec3::ONE, |p| p.spacing.as_vec3());
-        let (t_opaque, w) = (self.t_opaque, ctx.camera.width);
-        let cur = n % 2;
-        let flags: Vec<Vec<bool>> = self
-            .tiles
-            .par_iter_mut()
-            // One task per tile: their costs differ widely (see `render::tiles`).
-            .with_max_len(1)
-            .map(|t| {
-                // This slot held batch n − 2, which is in the image now.
-                if t.used[cur] {
-                    t.pending[cur].fill(0.0);
-                    t.used[cur] = false;
-                }
-                let tw = t.x1 - t.x0;
-                let mut keep = vec![false; batch.len()];
-                for (slot, &bi) in batch.iter().enumerate() {
-                    let b = &ctx.bricks[bi];
-                    let (bx0, by0) = (b.rect.x0.max(t.x0), b.rect.y0.max(t.y0));
-                    let (bx1, by1) = (b.rect.x1.min(t.x1), b.rect.y1.min(t.y1));
-                    if bx0 >= bx1 || by0 >= by1 {
+        let (t_opaque, w, sp) = (batch.t_opaque, ctx.camera.width, batch.spacing);
+        let cur = batch.n % 2;
+        let t = self;
+        // This slot held batch n − 2, which is in the image now.
+        if t.used[cur] {
+            t.pending[cur].fill(0.0);
+            t.used[cur] = false;
+        }
+        let tw = t.x1 - t.x0;
+        let mut keep = vec![false; batch.bricks.len()];
+        for (slot, &bi) in batch.bricks.iter().enumerate() {
+            let b = &ctx.bricks[bi];
+            let (bx0, by0) = (b.rect.x0.max(t.x0), b.rect.y0.max(t.y0));
+            let (bx1, by1) = (b.rect.x1.min(t.x1), b.rect.y1.min(t.y1));
+            if bx0 >= bx1 || by0 >= by1 {
+                continue;
+            }
+            // Kept as soon as one covered pixel is not yet opaque.
+            let mut seen = false;
+            'scan: for j in by0..by1 {
+                for i in bx0..bx1 {
+                    let tr = image.transmittance(i, j);
+                    if tr <= t_opaque {
                         continue;
                     }
-                    // Kept as soon as one covered pixel is not yet opaque.
-                    let mut seen = false;
-                    'scan: for j in by0..by1 {
-                        for i in bx0..bx1 {
-                            let tr = image.transmittance(i, j);
-                            if tr <= t_opaque {
-                                continue;
-                            }
-                            let q = (j - t.y0) * tw + (i - t.x0);
-                            let p = t.pending[0][q] + t.pending[1][q];
-                            if p > 0.0 && tr * (-p).exp() <= t_opaque {
-                                continue;
-                            }
-                            if ctx.rays.get(j * w + i).chord(b.lo, b.hi, ctx.delta) > 0.0 {
-                                seen = true;
-                                break 'scan;
-                            }
-                        }
-                    }
-                    if !seen {
+                    let q = (j - t.y0) * tw + (i - t.x0);
+                    let p = t.pending[0][q] + t.pending[1][q];
+                    if p > 0.0 && tr * (-p).exp() <= t_opaque {
                         continue;
                     }
-                    keep[slot] = true;
-                    let Some(d) = credits[slot] else {
-                        continue;
-                    };
-                    t.used[cur] = true;
-                    for j in by0..by1 {
-                        for i in bx0..bx1 {
-                            // Opaque in the real image: past T for good (the image only
-                            // darkens), so a credit there would decide nothing.
-                            if image.transmittance(i, j) <= t_opaque {
-                                continue;
-                            }
-                            let ray = ctx.rays.get(j * w + i);
-                            let c = ray.chord(b.lo, b.hi, ctx.delta);
-                            if c <= 0.0 {
-                                continue;
-                            }
-                            let o = Vec3::from_array(ray.o) * sp;
-                            let q = (j - t.y0) * tw + (i - t.x0);
-                            t.pending[cur][q] +=
-                                d.credit(o, Vec3::from_array(ray.s) * sp, c, ctx.delta);
-                        }
+                    if ctx.rays.get(j * w + i).chord(b.lo, b.hi, ctx.delta) > 0.0 {
+                        seen = true;
+                        break 'scan;
                     }
                 }
-                keep
-            })
-            .collect();
-        (0..batch.len())
-            .map(|slot| flags.iter().any(|f| f[slot]))
-            .collect()
+            }
+            if !seen {
+                continue;
+            }
+            keep[slot] = true;
+            let Some(d) = batch.credits[slot] else {
+                continue;
+            };
+            t.used[cur] = true;
+            for j in by0..by1 {
+                for i in bx0..bx1 {
+                    // Opaque in the real image: past T for good (the image only
+                    // darkens), so a credit there would decide nothing.
+                    if image.transmittance(i, j) <= t_opaque {
+                        continue;
+                    }
+                    let ray = ctx.rays.get(j * w + i);
+                    let c = ray.chord(b.lo, b.hi, ctx.delta);
+                    if c <= 0.0 {
+                        continue;
+                    }
+                    let o = Vec3::from_array(ray.o) * sp;
+                    let q = (j - t.y0) * tw + (i - t.x0);
+                    t.pending[cur][q] += d.credit(o, Vec3::from_array(ray.s) * sp, c, ctx.delta);
+                }
+            }
+        }
+        keep
     }
 }

@@ -15,6 +15,7 @@
 //! cast) slots in between two of these.
 
 pub mod paging;
+mod rounds;
 pub mod stream;
 pub mod tiles;
 
@@ -36,6 +37,7 @@ use crate::tf::{BasisTables, TableAxis, TfFamily};
 use glam::DVec3;
 use paging::Pager;
 use pofvol_bricks::{Curve, Level, Store};
+use rounds::{Step, Verdict};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 use stream::BrickStream;
@@ -281,9 +283,9 @@ impl Renderer {
     ///
     /// Batches: with `feedback`, `prefetch` candidates each, whatever the caches hold (so
     /// that the culling, which changes the image, is the same on every frame and for every
-    /// thread count); otherwise the spans of `Pager::spans` (a warm frame is one span cast
-    /// over all tiles at once, and skipping terminated bricks is exact). Batch n is decided
-    /// once batch n − 2 is cast, then read while batch n − 1 is cast.
+    /// thread count: `stream_feedback`); otherwise the spans of `Pager::spans` (a warm frame
+    /// is one span cast over all tiles at once, and skipping terminated bricks is exact).
+    /// Batch n is decided once batch n − 2 is cast, then read while batch n − 1 is cast.
     fn stream_frame(
         &self,
         ctx: &FrameContext,
@@ -298,43 +300,27 @@ impl Renderer {
         let fits = (self.pager.budget() / per_brick).max(workers).max(1);
         // Two batches are in flight at once: together they fit the caches.
         let prefetch = s.prefetch.clamp(1, (fits / 2).max(1));
-        let batches: Vec<&[usize]> = if s.cull == CullMode::Feedback {
-            candidates.chunks(prefetch).collect()
-        } else {
-            self.pager.spans(ctx, candidates, prefetch, fits)
-        };
-        let mut feedback = (s.cull == CullMode::Feedback)
-            .then(|| FeedbackCull::new(ctx.camera.width, ctx.camera.height, s.threshold));
-        // Which of batch n to read; the rest counted by cause.
-        let decide = |n: usize,
-                      tiles: &Tiles,
-                      feedback: &mut Option<FeedbackCull>,
-                      stats: &mut FrameStats|
-         -> Result<Vec<usize>> {
+        if s.cull == CullMode::Feedback {
+            let batches: Vec<&[usize]> = candidates.chunks(prefetch).collect();
+            return self.stream_feedback(ctx, &batches, s, pending, tiles, stats);
+        }
+        let batches = self.pager.spans(ctx, candidates, prefetch, fits);
+        // Which of batch n to read; the rest terminated.
+        let decide = |n: usize, tiles: &Tiles, stats: &mut FrameStats| -> Vec<usize> {
             let t = Instant::now();
-            let batch = batches[n];
-            let keep: Vec<bool> = match feedback {
-                Some(f) => f.decide(ctx, n, batch, pending.as_ref(), tiles),
-                None => batch
-                    .iter()
-                    .map(|&b| !tiles.all_done(ctx.bricks[b].rect))
-                    .collect(),
-            };
-            let mut kept = Vec::with_capacity(batch.len());
-            for (&b, keep) in batch.iter().zip(keep) {
-                if keep {
-                    kept.push(b);
-                } else if tiles.all_done(ctx.bricks[b].rect) {
+            let mut kept = Vec::with_capacity(batches[n].len());
+            for &b in batches[n] {
+                if tiles.all_done(ctx.bricks[b].rect) {
                     stats.bricks_terminated += 1;
                 } else {
-                    stats.bricks_culled_feedback += 1;
+                    kept.push(b);
                 }
             }
             stats
                 .visible_ids
                 .extend(kept.iter().map(|&b| ctx.bricks[b].id));
             stats.ms_cull += ms(t);
-            Ok(kept)
+            kept
         };
         let p = self.store.grid().padded();
         let mut taken = vec![0usize; workers];
@@ -343,16 +329,14 @@ impl Renderer {
             let mut ahead = std::collections::VecDeque::new();
             let mut ask =
                 |n: usize, stream: &mut BrickStream, tiles: &Tiles, stats: &mut FrameStats| {
-                    let kept = decide(n, tiles, &mut feedback, stats)?;
+                    let kept = decide(n, tiles, stats);
                     let plan = self.pager.plan(&self.store, ctx, &kept, &mut taken);
                     stream.request(n, kept.len(), plan);
-                    Ok::<_, Error>(kept)
+                    kept
                 };
-            let mut requested = Vec::new();
             for n in 0..batches.len().min(2) {
-                requested.push(ask(n, &mut stream, tiles, stats)?);
+                ahead.push_back(ask(n, &mut stream, tiles, stats));
             }
-            ahead.extend(requested);
             for n in 0..batches.len() {
                 let part = ahead
                     .pop_front()
@@ -366,8 +350,123 @@ impl Renderer {
                 }
                 drop(data);
                 if n + 2 < batches.len() {
-                    ahead.push_back(ask(n + 2, &mut stream, tiles, stats)?);
+                    ahead.push_back(ask(n + 2, &mut stream, tiles, stats));
                 }
+            }
+            stats.ms_io += stream.ms_read();
+            stats.ms_io_wait += stream.ms_waited();
+            Ok(())
+        })
+    }
+
+    /// `stream_frame` under feedback culling: `batches` decided by `cull::feedback` in
+    /// rounds fused with casting (`rounds`). Batches 0 and 1 are decided against the empty
+    /// image; each round then casts the next batch, and the one after it too if its bricks
+    /// are in hand (every batch of a warm frame), each tile deciding batch m + 2 as soon as
+    /// it has cast batch m. Which batches share a round depends on timing; the verdicts
+    /// never do (`rounds`).
+    fn stream_feedback(
+        &self,
+        ctx: &FrameContext,
+        batches: &[&[usize]],
+        s: &FrameSettings,
+        pending: Option<PendingBounds>,
+        tiles: &mut Tiles,
+        stats: &mut FrameStats,
+    ) -> Result<()> {
+        let mut feedback = FeedbackCull::new(ctx.camera.width, ctx.camera.height, s.threshold);
+        let p = self.store.grid().padded();
+        let mut taken = vec![0usize; self.pager.workers()];
+        std::thread::scope(|scope| -> Result<()> {
+            let mut stream = BrickStream::start(scope, &self.pager, &self.store);
+            // The kept bricks of the batches decided and asked for, not yet cast, in order.
+            let mut ahead = std::collections::VecDeque::new();
+            // Counts batch n's verdict by cause and asks the readers for its kept bricks.
+            let mut settle =
+                |n: usize, v: Verdict, stream: &mut BrickStream, stats: &mut FrameStats| {
+                    let t = Instant::now();
+                    let mut kept = Vec::with_capacity(v.keep.len());
+                    for (slot, &b) in batches[n].iter().enumerate() {
+                        if v.keep[slot] {
+                            kept.push(b);
+                        } else if v.terminated[slot] {
+                            stats.bricks_terminated += 1;
+                        } else {
+                            stats.bricks_culled_feedback += 1;
+                        }
+                    }
+                    stats
+                        .visible_ids
+                        .extend(kept.iter().map(|&b| ctx.bricks[b].id));
+                    let plan = self.pager.plan(&self.store, ctx, &kept, &mut taken);
+                    stream.request(n, kept.len(), plan);
+                    stats.ms_cull += ms(t);
+                    kept
+                };
+            let first: Vec<usize> = (0..batches.len().min(2)).collect();
+            let mut decide = first;
+            let mut cast: Vec<usize> = Vec::new();
+            loop {
+                let data = cast
+                    .iter()
+                    .map(|&n| stream.collect(n))
+                    .collect::<Result<Vec<_>>>()?;
+                let parts: Vec<Vec<usize>> = cast
+                    .iter()
+                    .map(|_| {
+                        ahead
+                            .pop_front()
+                            .expect("each batch asked for before it is cast")
+                    })
+                    .collect();
+                let t_prep = Instant::now();
+                let casts: Vec<_> = parts
+                    .iter()
+                    .zip(&data)
+                    .map(|(part, d)| tiles.prepare(ctx, part, d, p, s.caster))
+                    .collect();
+                stats.ms_raycast += ms(t_prep);
+                let decides: Vec<_> = decide
+                    .iter()
+                    .map(|&n| feedback.batch(n, batches[n], pending.as_ref()))
+                    .collect();
+                // Casts first (in order), each followed by the decision it makes possible.
+                let mut steps = Vec::new();
+                let mut d = 0;
+                while d < decide.len() && cast.iter().all(|&c| decide[d] < c + 2) {
+                    steps.push(Step::Decide(d));
+                    d += 1;
+                }
+                for (ci, &c) in cast.iter().enumerate() {
+                    steps.push(Step::Cast(ci));
+                    if d < decide.len() && decide[d] == c + 2 {
+                        steps.push(Step::Decide(d));
+                        d += 1;
+                    }
+                }
+                debug_assert_eq!(d, decide.len(), "every decision has its step");
+                let verdicts =
+                    rounds::round(ctx, tiles, &mut feedback, &casts, &decides, &steps, stats);
+                stats.bricks_cast += parts.iter().map(Vec::len).sum::<usize>();
+                drop(casts);
+                drop(data);
+                for (&n, v) in decide.iter().zip(verdicts) {
+                    ahead.push_back(settle(n, v, &mut stream, stats));
+                }
+                // The next round: the oldest batch asked for, and the next if it is in hand.
+                let next = cast.last().map_or(0, |&c| c + 1);
+                if next >= batches.len() {
+                    break;
+                }
+                cast = vec![next];
+                if next + 1 < batches.len() && stream.ready(next + 1) {
+                    cast.push(next + 1);
+                }
+                decide = cast
+                    .iter()
+                    .map(|&c| c + 2)
+                    .filter(|&n| n < batches.len())
+                    .collect();
             }
             stats.ms_io += stream.ms_read();
             stats.ms_io_wait += stream.ms_waited();

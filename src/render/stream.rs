@@ -135,6 +135,25 @@ impl<'e> BrickStream<'e> {
         self.open.insert(batch, (Slots::new(len), asked, None));
     }
 
+    /// Whether batch `batch` (open) is in hand: `collect` would not wait.
+    pub(crate) fn ready(&mut self, batch: usize) -> bool {
+        while let Ok(reply) = self.replies.try_recv() {
+            self.take(reply);
+        }
+        self.open[&batch].1 == 0
+    }
+
+    /// Files one reader's reply with its batch.
+    fn take(&mut self, reply: Reply) {
+        let entry = self.open.get_mut(&reply.batch).expect("an open batch");
+        entry.1 -= 1;
+        match reply.loaded {
+            Ok(l) => entry.0.fill(l),
+            Err(e) => entry.2 = entry.2.take().or(Some(e)),
+        }
+        self.busy.push(reply.span);
+    }
+
     /// Waits for batch `batch` and returns its bricks in the order they were requested.
     pub(crate) fn collect(&mut self, batch: usize) -> Result<Vec<DecodedBrick>> {
         let t = Instant::now();
@@ -143,13 +162,7 @@ impl<'e> BrickStream<'e> {
                 .replies
                 .recv()
                 .expect("readers alive while the stream is");
-            let entry = self.open.get_mut(&reply.batch).expect("an open batch");
-            entry.1 -= 1;
-            match reply.loaded {
-                Ok(l) => entry.0.fill(l),
-                Err(e) => entry.2 = entry.2.take().or(Some(e)),
-            }
-            self.busy.push(reply.span);
+            self.take(reply);
         }
         self.waited += t.elapsed().as_secs_f64() * 1e3;
         let (slots, _, fault) = self.open.remove(&batch).expect("an open batch");

@@ -32,11 +32,58 @@ struct Tile {
     acc: Vec<PixelAcc>,
     /// Pixels not yet terminated.
     live: usize,
-    /// Slots of the bricks being cast that cover this tile, in visibility order.
-    bricks: Vec<u32>,
 }
 
 impl Tile {
+    /// Casts `batch`'s bricks that cover this tile (number `index` of the frame's), in
+    /// visibility order; samples taken, in all and by the worker owning each brick.
+    fn cast(
+        &mut self,
+        index: usize,
+        ctx: &FrameContext,
+        batch: &CastBatch,
+        workers: usize,
+    ) -> TileSamples {
+        let mut out = TileSamples {
+            total: 0,
+            by_owner: vec![0; workers],
+        };
+        let mine = &batch.slots[batch.starts[index] as usize..batch.starts[index + 1] as usize];
+        for &slot in mine {
+            if self.live == 0 {
+                break;
+            }
+            let slot = slot as usize;
+            let b = &ctx.bricks[batch.part[slot]];
+            let Some(r) = b.rect.intersect(&self.rect) else {
+                continue;
+            };
+            let sampler = b.sampler(&batch.data[slot], &batch.occupied[slot], batch.padded);
+            // The casters skip pixels that have stopped and say how many stop here, so the
+            // tile knows when it is finished without scanning its pixels.
+            let (acc, rect) = (&mut self.acc[..], self.rect);
+            let masks = &batch.masks;
+            let (n, stopped) = match batch.caster {
+                CasterKind::Scalar => cast_rect_scalar(ctx, acc, rect, r, &sampler),
+                CasterKind::Simd | CasterKind::Simd8 => {
+                    cast_rect::<f32x8>(ctx, acc, rect, r, &sampler, &masks[slot])
+                }
+                #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+                CasterKind::Simd16 => cast_rect::<F>(ctx, acc, rect, r, &sampler, &masks[slot]),
+                #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+                CasterKind::Simd16 => unreachable!("the frame refuses an unbuilt caster"),
+            };
+            out.total += n;
+            out.by_owner[b.worker as usize] += n;
+            self.live -= stopped;
+        }
+        out
+    }
+
+    fn acc_at(&self, i: usize, j: usize) -> &PixelAcc {
+        &self.acc[(j - self.rect.y0) * (self.rect.x1 - self.rect.x0) + (i - self.rect.x0)]
+    }
+
     /// Terminated pixels inside `r`.
     fn done_in(&self, r: PixelRect) -> usize {
         let w = self.rect.x1 - self.rect.x0;
@@ -70,7 +117,6 @@ impl Tiles {
                     rect,
                     acc: vec![PixelAcc::default(); n],
                     live: n,
-                    bricks: Vec::new(),
                 });
             }
         }
@@ -116,8 +162,7 @@ impl Tiles {
     }
 
     pub(crate) fn acc(&self, i: usize, j: usize) -> PixelAcc {
-        let t = &self.tiles[(j / TILE) * self.across + i / TILE];
-        t.acc[(j - t.rect.y0) * (t.rect.x1 - t.rect.x0) + (i - t.rect.x0)]
+        *self.tiles[(j / TILE) * self.across + i / TILE].acc_at(i, j)
     }
 
     /// Casts bricks `part` (indices into ctx.bricks, in visibility order; `data` holds their
@@ -132,8 +177,32 @@ impl Tiles {
         caster: CasterKind,
         stats: &mut FrameStats,
     ) {
+        let batch = self.prepare(ctx, part, data, padded, caster);
         let workers = stats.worker_samples.len();
-        let caster = caster.resolved();
+        let per_tile: Vec<TileSamples> = self
+            .tiles
+            .par_iter_mut()
+            .enumerate()
+            // Tiles differ in cost by orders of magnitude (centre against corner): one task
+            // each, so that work stealing balances them (rayon's default halves would not).
+            .with_max_len(1)
+            .map(|(ti, tile)| tile.cast(ti, ctx, &batch, workers))
+            .collect();
+        for s in &per_tile {
+            s.add_to(stats);
+        }
+    }
+
+    /// What casting bricks `part` (as `cast`) needs once per frame, before any tile casts:
+    /// which macro cells of each brick the frame's table can see, and each tile's bricks.
+    pub(crate) fn prepare<'a>(
+        &self,
+        ctx: &FrameContext,
+        part: &'a [usize],
+        data: &'a [DecodedBrick],
+        padded: usize,
+        caster: CasterKind,
+    ) -> CastBatch<'a> {
         // Which macro cells of each brick this frame's table can see (empty: no per-sample
         // test at all, for a brick whose every cell can), and what the SIMD caster derives
         // from that once per brick.
@@ -153,70 +222,76 @@ impl Tiles {
                 (m, mask)
             })
             .unzip();
-        // Each tile's bricks, in visibility order: binned once, not tested by every tile.
-        for t in &mut self.tiles {
-            t.bricks.clear();
-        }
-        for (slot, &bi) in part.iter().enumerate() {
+        // Each tile's bricks, in visibility order: binned once (counted, then placed), not
+        // tested by every tile.
+        let covered = |bi: usize| {
             let r = ctx.bricks[bi].rect;
-            if r.x0 >= r.x1 || r.y0 >= r.y1 {
-                continue;
-            }
-            for ty in r.y0 / TILE..=(r.y1 - 1) / TILE {
-                for tx in r.x0 / TILE..=(r.x1 - 1) / TILE {
-                    self.tiles[ty * self.across + tx].bricks.push(slot as u32);
-                }
+            let empty = r.x0 >= r.x1 || r.y0 >= r.y1;
+            let (ty, tx) = if empty {
+                (1..1, 1..1)
+            } else {
+                (
+                    r.y0 / TILE..(r.y1 - 1) / TILE + 1,
+                    r.x0 / TILE..(r.x1 - 1) / TILE + 1,
+                )
+            };
+            ty.flat_map(move |ty| tx.clone().map(move |tx| (ty, tx)))
+        };
+        let mut starts = vec![0u32; self.tiles.len() + 1];
+        for &bi in part {
+            for (ty, tx) in covered(bi) {
+                starts[ty * self.across + tx + 1] += 1;
             }
         }
-        let per_tile: Vec<(u64, Vec<u64>)> = self
-            .tiles
-            .par_iter_mut()
-            // Tiles differ in cost by orders of magnitude (centre against corner): one task
-            // each, so that work stealing balances them (rayon's default halves would not).
-            .with_max_len(1)
-            .map(|tile| {
-                let mut by_owner = vec![0u64; workers];
-                let mut total = 0;
-                let bricks = std::mem::take(&mut tile.bricks);
-                for &slot in &bricks {
-                    if tile.live == 0 {
-                        break;
-                    }
-                    let slot = slot as usize;
-                    let b = &ctx.bricks[part[slot]];
-                    let Some(r) = b.rect.intersect(&tile.rect) else {
-                        continue;
-                    };
-                    let sampler = b.sampler(&data[slot], &occupied[slot], padded);
-                    // The casters skip pixels that have stopped and say how many stop here,
-                    // so the tile knows when it is finished without scanning its pixels.
-                    let (acc, rect) = (&mut tile.acc[..], tile.rect);
-                    let (n, stopped) = match caster {
-                        CasterKind::Scalar => cast_rect_scalar(ctx, acc, rect, r, &sampler),
-                        CasterKind::Simd | CasterKind::Simd8 => {
-                            cast_rect::<f32x8>(ctx, acc, rect, r, &sampler, &masks[slot])
-                        }
-                        #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-                        CasterKind::Simd16 => {
-                            cast_rect::<F>(ctx, acc, rect, r, &sampler, &masks[slot])
-                        }
-                        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
-                        CasterKind::Simd16 => unreachable!("the frame refuses an unbuilt caster"),
-                    };
-                    total += n;
-                    by_owner[b.worker as usize] += n;
-                    tile.live -= stopped;
+        for t in 0..self.tiles.len() {
+            starts[t + 1] += starts[t];
+        }
+        let mut fill = starts.clone();
+        let mut slots = vec![0u32; starts[self.tiles.len()] as usize];
+        for (slot, &bi) in part.iter().enumerate() {
+            for (ty, tx) in covered(bi) {
+                let f = &mut fill[ty * self.across + tx];
+                slots[*f as usize] = slot as u32;
+                *f += 1;
+            }
+        }
+        CastBatch {
+            part,
+            data,
+            padded,
+            caster: caster.resolved(),
+            occupied,
+            masks,
+            starts,
+            slots,
+        }
+    }
+
+    /// The tiles grouped into blocks of `edge` pixels (a multiple of `TILE`), in row-major
+    /// order of blocks, each borrowed for one task: what feedback culling decides by.
+    pub(crate) fn blocks_mut(&mut self, edge: usize) -> Vec<TileBlock<'_>> {
+        assert!(edge.is_multiple_of(TILE), "a block is whole tiles");
+        let k = edge / TILE;
+        let (across, down) = (self.across, self.tiles.len() / self.across);
+        let blocks_across = across.div_ceil(k);
+        let mut blocks: Vec<TileBlock> = (0..down.div_ceil(k) * blocks_across)
+            .map(|b| {
+                let (tx0, ty0) = ((b % blocks_across) * k, (b / blocks_across) * k);
+                TileBlock {
+                    tx0,
+                    ty0,
+                    across: k.min(across - tx0),
+                    tiles: Vec::with_capacity(k * k),
                 }
-                tile.bricks = bricks;
-                (total, by_owner)
             })
             .collect();
-        for (total, by_owner) in per_tile {
-            stats.samples += total;
-            for (w, n) in by_owner.into_iter().enumerate() {
-                stats.worker_samples[w] += n;
-            }
+        for (ti, t) in self.tiles.iter_mut().enumerate() {
+            let (tx, ty) = (ti % across, ti / across);
+            blocks[(ty / k) * blocks_across + tx / k]
+                .tiles
+                .push((ti, t));
         }
+        blocks
     }
 
     pub(crate) fn image(&self) -> Image {
@@ -252,5 +327,87 @@ impl Tiles {
 impl CompositedImage for Tiles {
     fn transmittance(&self, i: usize, j: usize) -> f32 {
         self.acc(i, j).t
+    }
+}
+
+/// One batch of bricks ready to cast (`Tiles::prepare`): their voxels, visible cells, and
+/// per tile the slots of those covering it, in visibility order.
+pub(crate) struct CastBatch<'a> {
+    part: &'a [usize],
+    data: &'a [DecodedBrick],
+    padded: usize,
+    caster: CasterKind,
+    occupied: Vec<Vec<i32>>,
+    masks: Vec<CastMask>,
+    /// Tile t's slots are `slots[starts[t]..starts[t + 1]]`.
+    starts: Vec<u32>,
+    slots: Vec<u32>,
+}
+
+/// Samples one tile took casting a batch.
+pub(crate) struct TileSamples {
+    total: u64,
+    by_owner: Vec<u64>,
+}
+
+impl TileSamples {
+    /// Adds these samples to the frame's counts.
+    pub(crate) fn add_to(&self, stats: &mut FrameStats) {
+        stats.samples += self.total;
+        for (w, &n) in self.by_owner.iter().enumerate() {
+            stats.worker_samples[w] += n;
+        }
+    }
+}
+
+/// A square block of the frame's tiles, borrowed by one task (`Tiles::blocks_mut`).
+pub(crate) struct TileBlock<'t> {
+    /// Its first tile's column and row.
+    tx0: usize,
+    ty0: usize,
+    /// Tiles across it.
+    across: usize,
+    /// Its tiles in row-major order, each with its index in the frame.
+    tiles: Vec<(usize, &'t mut Tile)>,
+}
+
+impl TileBlock<'_> {
+    /// Its top-left pixel.
+    pub(crate) fn origin(&self) -> (usize, usize) {
+        (self.tx0 * TILE, self.ty0 * TILE)
+    }
+
+    /// Casts `batch`'s bricks into this block's tiles (in parallel, as `Tiles::cast`).
+    pub(crate) fn cast(
+        &mut self,
+        ctx: &FrameContext,
+        batch: &CastBatch,
+        workers: usize,
+    ) -> Vec<TileSamples> {
+        self.tiles
+            .par_iter_mut()
+            .with_max_len(1)
+            .map(|(ti, tile)| tile.cast(*ti, ctx, batch, workers))
+            .collect()
+    }
+
+    fn tile(&self, i: usize, j: usize) -> &Tile {
+        let (tx, ty) = (i / TILE - self.tx0, j / TILE - self.ty0);
+        &*self.tiles[ty * self.across + tx].1
+    }
+
+    /// Whether every pixel of `r` inside this block has stopped (early ray termination).
+    pub(crate) fn all_done(&self, r: PixelRect) -> bool {
+        self.tiles.iter().all(|(_, t)| {
+            t.live == 0
+                || r.intersect(&t.rect)
+                    .is_none_or(|q| t.done_in(q) == q.area())
+        })
+    }
+}
+
+impl CompositedImage for TileBlock<'_> {
+    fn transmittance(&self, i: usize, j: usize) -> f32 {
+        self.tile(i, j).acc_at(i, j).t
     }
 }

@@ -1,0 +1,142 @@
+//! A feedback frame's rounds: casting fused with deciding, per decision tile.
+//!
+//! Batch n is decided against the image after batches ..n − 2 (`cull::feedback`), and a
+//! tile's verdicts read only that tile's pixels. So once a decision tile has cast batch m it
+//! can decide batch m + 2 at once, without waiting for the other tiles; and it can go on to
+//! cast batch m + 1 (decided in an earlier round) and decide m + 3. Only the verdict of a
+//! batch needs every tile (a brick is kept when any tile keeps it), and batch m + 2 is not
+//! cast before the next round. A round is one parallel pass over the decision tiles: one
+//! barrier per one or two batches instead of two per batch (a decision pass, then a cast
+//! pass), which on two cores shared with other work is where a warm frame's time went.
+//! The verdicts are those of deciding batch by batch over the whole image: each tile does the
+//! same steps on the same pixels in the same order.
+
+use super::tiles::{CastBatch, TileSamples, Tiles, TILE};
+use crate::cull::feedback::{Batch, FeedbackCull, DECISION_TILE};
+use crate::frame::FrameContext;
+use crate::stats::FrameStats;
+use rayon::prelude::*;
+use std::time::{Duration, Instant};
+
+/// One step of a round, done by every decision tile in order.
+#[derive(Clone, Copy, Debug)]
+pub(super) enum Step {
+    /// Cast `casts[i]`.
+    Cast(usize),
+    /// Decide `decides[i]`.
+    Decide(usize),
+}
+
+/// A decided batch, per slot.
+pub(super) struct Verdict {
+    /// Whether some tile keeps the brick.
+    pub keep: Vec<bool>,
+    /// For a brick not kept: whether every pixel it covers had stopped (early ray
+    /// termination) when it was decided.
+    pub terminated: Vec<bool>,
+}
+
+/// A tile kept the brick.
+const KEPT: u8 = 1;
+/// The brick covers a pixel of the tile that has not stopped.
+const LIVE: u8 = 2;
+
+/// What one decision tile did in a round.
+struct TileRound {
+    samples: Vec<TileSamples>,
+    /// Per decided batch, per slot: `KEPT` | `LIVE`.
+    flags: Vec<Vec<u8>>,
+    cast: Duration,
+    decide: Duration,
+}
+
+/// Runs `steps` over every decision tile of the frame in parallel and returns the verdicts
+/// of `decides`, in order; samples go to `stats`, and the round's wall time to `ms_raycast`
+/// and `ms_cull` in proportion to the time the tiles spent casting and deciding.
+pub(super) fn round(
+    ctx: &FrameContext,
+    tiles: &mut Tiles,
+    feedback: &mut FeedbackCull,
+    casts: &[CastBatch],
+    decides: &[Batch],
+    steps: &[Step],
+    stats: &mut FrameStats,
+) -> Vec<Verdict> {
+    const _: () = assert!(
+        DECISION_TILE.is_multiple_of(TILE),
+        "a decision tile is whole cast tiles"
+    );
+    let t0 = Instant::now();
+    let workers = stats.worker_samples.len();
+    let blocks = tiles.blocks_mut(DECISION_TILE);
+    let dtiles = feedback.tiles_mut();
+    assert_eq!(blocks.len(), dtiles.len(), "the same squares");
+    let done: Vec<TileRound> = blocks
+        .into_par_iter()
+        .zip(dtiles.par_iter_mut())
+        // One task per tile: their costs differ widely (see `render::tiles`).
+        .with_max_len(1)
+        .map(|(mut block, dtile)| {
+            debug_assert_eq!(block.origin(), dtile.origin());
+            let mut out = TileRound {
+                samples: Vec::new(),
+                flags: Vec::with_capacity(decides.len()),
+                cast: Duration::ZERO,
+                decide: Duration::ZERO,
+            };
+            for &step in steps {
+                let t = Instant::now();
+                match step {
+                    Step::Cast(c) => {
+                        out.samples.extend(block.cast(ctx, &casts[c], workers));
+                        out.cast += t.elapsed();
+                    }
+                    Step::Decide(d) => {
+                        let batch = &decides[d];
+                        let keep = dtile.decide(ctx, batch, &block);
+                        let flags = keep
+                            .iter()
+                            .zip(batch.bricks())
+                            .map(|(&k, &bi)| {
+                                if k {
+                                    KEPT
+                                } else if block.all_done(ctx.bricks[bi].rect) {
+                                    0
+                                } else {
+                                    LIVE
+                                }
+                            })
+                            .collect();
+                        out.flags.push(flags);
+                        out.decide += t.elapsed();
+                    }
+                }
+            }
+            out
+        })
+        .collect();
+    let (mut cast, mut decide) = (Duration::ZERO, Duration::ZERO);
+    for d in &done {
+        for s in &d.samples {
+            s.add_to(stats);
+        }
+        cast += d.cast;
+        decide += d.decide;
+    }
+    let verdicts = decides
+        .iter()
+        .enumerate()
+        .map(|(k, batch)| {
+            let any = |slot: usize, f: u8| done.iter().any(|d| d.flags[k][slot] & f != 0);
+            let keep: Vec<bool> = (0..batch.bricks().len()).map(|s| any(s, KEPT)).collect();
+            let terminated = (0..keep.len()).map(|s| !keep[s] && !any(s, LIVE)).collect();
+            Verdict { keep, terminated }
+        })
+        .collect();
+    let wall = t0.elapsed().as_secs_f64() * 1e3;
+    let busy = (cast + decide).as_secs_f64().max(1e-12);
+    let cast_share = cast.as_secs_f64() / busy;
+    stats.ms_raycast += wall * cast_share;
+    stats.ms_cull += wall * (1.0 - cast_share);
+    verdicts
+}
