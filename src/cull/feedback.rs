@@ -17,6 +17,7 @@
 //! the opacity the frame really reaches in front of it (real image ∪ lower bounds of bricks
 //! that will be cast), so culling changes no pixel by more than 1 − T.
 
+use super::pending::PendingCredits;
 use crate::frame::FrameContext;
 use crate::pof::BrickBound;
 use glam::{DVec3, Vec3};
@@ -49,6 +50,8 @@ pub(crate) struct PendingBounds<'a> {
 pub(crate) struct FeedbackCull {
     /// Transmittance at or below which a pixel counts as opaque: 1 − T.
     t_opaque: f32,
+    width: usize,
+    height: usize,
     tiles: Vec<DecisionTile>,
 }
 
@@ -58,10 +61,8 @@ pub(crate) struct DecisionTile {
     y0: usize,
     x1: usize,
     y1: usize,
-    /// Optical depth credited to each pixel by the kept bricks of batches of either parity.
-    pending: [Vec<f32>; 2],
-    /// Whether `pending[p]` holds anything (to skip clearing untouched tiles).
-    used: [bool; 2],
+    /// What the kept bricks of the batches of either parity credit its pixels.
+    pending: PendingCredits,
 }
 
 /// One batch to decide (`FeedbackCull::batch`): its bricks and what credits each while it
@@ -69,8 +70,10 @@ pub(crate) struct DecisionTile {
 pub(crate) struct Batch<'a> {
     n: usize,
     bricks: &'a [usize],
-    /// Per slot, its POF bound, if it claims anything.
-    credits: Vec<Option<&'a BrickBound>>,
+    /// Per slot, whether its POF bound claims anything.
+    credits: Vec<bool>,
+    /// The frame's bounds, per brick of ctx.bricks.
+    bounds: Option<&'a [BrickBound]>,
     spacing: Vec3,
     t_opaque: f32,
 }
@@ -85,20 +88,41 @@ impl FeedbackCull {
                     (x0 + DECISION_TILE).min(width),
                     (y0 + DECISION_TILE).min(height),
                 );
-                let n = (x1 - x0) * (y1 - y0);
                 tiles.push(DecisionTile {
                     x0,
                     y0,
                     x1,
                     y1,
-                    pending: [vec![0.0; n], vec![0.0; n]],
-                    used: [false; 2],
+                    pending: PendingCredits::new(x0, y0, x1, y1),
                 });
             }
         }
         FeedbackCull {
             t_opaque: (1.0 - threshold) as f32,
+            width,
+            height,
             tiles,
+        }
+    }
+
+    /// A culler for a frame as `new`, reusing `spare` (an earlier frame's) when it has the
+    /// same size: nothing pending, and no fresh megabytes to fault in every frame.
+    pub(crate) fn reuse(
+        spare: Option<FeedbackCull>,
+        width: usize,
+        height: usize,
+        threshold: f64,
+    ) -> FeedbackCull {
+        match spare {
+            Some(mut f) if (f.width, f.height) == (width, height) => {
+                f.t_opaque = (1.0 - threshold) as f32;
+                for t in &mut f.tiles {
+                    t.pending.clear(0);
+                    t.pending.clear(1);
+                }
+                f
+            }
+            _ => FeedbackCull::new(width, height, threshold),
         }
     }
 
@@ -115,8 +139,9 @@ impl FeedbackCull {
             bricks,
             credits: bricks
                 .iter()
-                .map(|&bi| bounds.map(|p| &p.bounds[bi]).filter(|d| !d.is_zero()))
+                .map(|&bi| bounds.is_some_and(|p| !p.bounds[bi].is_zero()))
                 .collect(),
+            bounds: bounds.map(|p| p.bounds),
             spacing: bounds.map_or(Vec3::ONE, |p| p.spacing.as_vec3()),
             t_opaque: self.t_opaque,
         }
@@ -154,11 +179,7 @@ impl DecisionTile {
         let cur = batch.n % 2;
         let t = self;
         // This slot held batch n − 2, which is in the image now.
-        if t.used[cur] {
-            t.pending[cur].fill(0.0);
-            t.used[cur] = false;
-        }
-        let tw = t.x1 - t.x0;
+        t.pending.clear(cur);
         let mut keep = vec![false; batch.bricks.len()];
         for (slot, &bi) in batch.bricks.iter().enumerate() {
             let b = &ctx.bricks[bi];
@@ -175,8 +196,7 @@ impl DecisionTile {
                     if tr <= t_opaque {
                         continue;
                     }
-                    let q = (j - t.y0) * tw + (i - t.x0);
-                    let p = t.pending[0][q] + t.pending[1][q];
+                    let p = t.pending.at(ctx, i, j, batch.bounds, sp);
                     if p > 0.0 && tr * (-p).exp() <= t_opaque {
                         continue;
                     }
@@ -190,26 +210,8 @@ impl DecisionTile {
                 continue;
             }
             keep[slot] = true;
-            let Some(d) = batch.credits[slot] else {
-                continue;
-            };
-            t.used[cur] = true;
-            for j in by0..by1 {
-                for i in bx0..bx1 {
-                    // Opaque in the real image: past T for good (the image only
-                    // darkens), so a credit there would decide nothing.
-                    if image.transmittance(i, j) <= t_opaque {
-                        continue;
-                    }
-                    let ray = ctx.rays.get(j * w + i);
-                    let c = ray.chord(b.lo, b.hi, ctx.delta);
-                    if c <= 0.0 {
-                        continue;
-                    }
-                    let o = Vec3::from_array(ray.o) * sp;
-                    let q = (j - t.y0) * tw + (i - t.x0);
-                    t.pending[cur][q] += d.credit(o, Vec3::from_array(ray.s) * sp, c, ctx.delta);
-                }
+            if batch.credits[slot] {
+                t.pending.push(cur, bi);
             }
         }
         keep

@@ -6,6 +6,7 @@
 
 pub mod exact;
 pub mod feedback;
+mod pending;
 pub mod pof;
 
 pub use crate::pof::Combine;

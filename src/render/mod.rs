@@ -54,6 +54,8 @@ pub struct Renderer {
     /// The last frame's tiles and rays, reset and reused by the next frame of the same
     /// size (no fresh megabytes to zero and fault in every frame).
     spare: Mutex<Option<(Tiles, PixelRays)>>,
+    /// The last feedback frame's culler, likewise.
+    spare_feedback: Mutex<Option<FeedbackCull>>,
 }
 
 impl Renderer {
@@ -78,6 +80,7 @@ impl Renderer {
             pager,
             spacing,
             spare: Mutex::new(None),
+            spare_feedback: Mutex::new(None),
         }
     }
 
@@ -374,7 +377,9 @@ impl Renderer {
         tiles: &mut Tiles,
         stats: &mut FrameStats,
     ) -> Result<()> {
-        let mut feedback = FeedbackCull::new(ctx.camera.width, ctx.camera.height, s.threshold);
+        let spare = self.spare_feedback.lock().unwrap().take();
+        let (w, h) = (ctx.camera.width, ctx.camera.height);
+        let mut feedback = FeedbackCull::reuse(spare, w, h, s.threshold);
         let p = self.store.grid().padded();
         let mut taken = vec![0usize; self.pager.workers()];
         std::thread::scope(|scope| -> Result<()> {
@@ -470,6 +475,7 @@ impl Renderer {
             }
             stats.ms_io += stream.ms_read();
             stats.ms_io_wait += stream.ms_waited();
+            *self.spare_feedback.lock().unwrap() = Some(feedback);
             Ok(())
         })
     }

@@ -14,6 +14,7 @@ use crate::simd::avx512::F;
 use crate::stats::FrameStats;
 use pofvol_bricks::DecodedBrick;
 use rayon::prelude::*;
+use std::sync::OnceLock;
 use wide::f32x8;
 
 /// Edge of a screen tile in pixels: the unit of parallel casting.
@@ -58,18 +59,18 @@ impl Tile {
             let Some(r) = b.rect.intersect(&self.rect) else {
                 continue;
             };
-            let sampler = b.sampler(&batch.data[slot], &batch.occupied[slot], batch.padded);
+            let (occupied, mask) = batch.cells(ctx, slot);
+            let sampler = b.sampler(&batch.data[slot], occupied, batch.padded);
             // The casters skip pixels that have stopped and say how many stop here, so the
             // tile knows when it is finished without scanning its pixels.
             let (acc, rect) = (&mut self.acc[..], self.rect);
-            let masks = &batch.masks;
             let (n, stopped) = match batch.caster {
                 CasterKind::Scalar => cast_rect_scalar(ctx, acc, rect, r, &sampler),
                 CasterKind::Simd | CasterKind::Simd8 => {
-                    cast_rect::<f32x8>(ctx, acc, rect, r, &sampler, &masks[slot])
+                    cast_rect::<f32x8>(ctx, acc, rect, r, &sampler, mask)
                 }
                 #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-                CasterKind::Simd16 => cast_rect::<F>(ctx, acc, rect, r, &sampler, &masks[slot]),
+                CasterKind::Simd16 => cast_rect::<F>(ctx, acc, rect, r, &sampler, mask),
                 #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
                 CasterKind::Simd16 => unreachable!("the frame refuses an unbuilt caster"),
             };
@@ -193,8 +194,8 @@ impl Tiles {
         }
     }
 
-    /// What casting bricks `part` (as `cast`) needs once per frame, before any tile casts:
-    /// which macro cells of each brick the frame's table can see, and each tile's bricks.
+    /// What casting bricks `part` (as `cast`) needs before any tile casts: each tile's
+    /// bricks.
     pub(crate) fn prepare<'a>(
         &self,
         ctx: &FrameContext,
@@ -203,25 +204,6 @@ impl Tiles {
         padded: usize,
         caster: CasterKind,
     ) -> CastBatch<'a> {
-        // Which macro cells of each brick this frame's table can see (empty: no per-sample
-        // test at all, for a brick whose every cell can), and what the SIMD caster derives
-        // from that once per brick.
-        let (occupied, masks): (Vec<Vec<i32>>, Vec<CastMask>) = part
-            .par_iter()
-            .zip(data)
-            .map(|(&bi, b)| {
-                let mut m: Vec<i32> = b
-                    .ranges
-                    .iter()
-                    .map(|&(mn, mx)| -i32::from(!ctx.table.transparent(mn, mx)))
-                    .collect();
-                if m.iter().all(|&o| o != 0) {
-                    m.clear();
-                }
-                let mask = CastMask::new(&ctx.bricks[bi].sampler(b, &m, padded));
-                (m, mask)
-            })
-            .unzip();
         // Each tile's bricks, in visibility order: binned once (counted, then placed), not
         // tested by every tile.
         let covered = |bi: usize| {
@@ -260,8 +242,7 @@ impl Tiles {
             data,
             padded,
             caster: caster.resolved(),
-            occupied,
-            masks,
+            cells: part.iter().map(|_| OnceLock::new()).collect(),
             starts,
             slots,
         }
@@ -337,11 +318,34 @@ pub(crate) struct CastBatch<'a> {
     data: &'a [DecodedBrick],
     padded: usize,
     caster: CasterKind,
-    occupied: Vec<Vec<i32>>,
-    masks: Vec<CastMask>,
+    /// Per slot, its visible cells (`CastBatch::cells`), computed by the first tile to cast it.
+    cells: Vec<OnceLock<(Vec<i32>, CastMask)>>,
     /// Tile t's slots are `slots[starts[t]..starts[t + 1]]`.
     starts: Vec<u32>,
     slots: Vec<u32>,
+}
+
+impl CastBatch<'_> {
+    /// Which macro cells of brick `slot` this frame's table can see (empty: no per-sample
+    /// test at all, for a brick whose every cell can), and what the SIMD caster derives from
+    /// that: once per brick, by the first tile that casts it (not in a pass of its own before
+    /// the tiles start: one barrier less per batch).
+    fn cells(&self, ctx: &FrameContext, slot: usize) -> (&[i32], &CastMask) {
+        let (m, mask) = self.cells[slot].get_or_init(|| {
+            let b = &self.data[slot];
+            let mut m: Vec<i32> = b
+                .ranges
+                .iter()
+                .map(|&(mn, mx)| -i32::from(!ctx.table.transparent(mn, mx)))
+                .collect();
+            if m.iter().all(|&o| o != 0) {
+                m.clear();
+            }
+            let mask = CastMask::new(&ctx.bricks[self.part[slot]].sampler(b, &m, self.padded));
+            (m, mask)
+        });
+        (m, mask)
+    }
 }
 
 /// Samples one tile took casting a batch.
@@ -377,7 +381,8 @@ impl TileBlock<'_> {
         (self.tx0 * TILE, self.ty0 * TILE)
     }
 
-    /// Casts `batch`'s bricks into this block's tiles (in parallel, as `Tiles::cast`).
+    /// Casts `batch`'s bricks into this block's tiles, one after another (the block is one
+    /// task of a round; measured, tiles cast in parallel inside it were no faster).
     pub(crate) fn cast(
         &mut self,
         ctx: &FrameContext,
@@ -385,8 +390,7 @@ impl TileBlock<'_> {
         workers: usize,
     ) -> Vec<TileSamples> {
         self.tiles
-            .par_iter_mut()
-            .with_max_len(1)
+            .iter_mut()
             .map(|(ti, tile)| tile.cast(*ti, ctx, batch, workers))
             .collect()
     }
