@@ -11,11 +11,12 @@
 //! The verdicts are those of deciding batch by batch over the whole image: each tile does the
 //! same steps on the same pixels in the same order.
 
-use super::tiles::{CastBatch, TileSamples, Tiles, TILE};
-use crate::cull::feedback::{Batch, FeedbackCull, DECISION_TILE};
+use super::tiles::{CastBatch, TileBlock, TileSamples, Tiles, TILE};
+use crate::cull::feedback::{Batch, DecisionTile, FeedbackCull, DECISION_TILE};
 use crate::frame::FrameContext;
 use crate::stats::FrameStats;
-use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 /// One step of a round, done by every decision tile in order.
@@ -71,49 +72,73 @@ pub(super) fn round(
     let blocks = tiles.blocks_mut(DECISION_TILE);
     let dtiles = feedback.tiles_mut();
     assert_eq!(blocks.len(), dtiles.len(), "the same squares");
-    let done: Vec<TileRound> = blocks
-        .into_par_iter()
-        .zip(dtiles.par_iter_mut())
-        // One task per tile: their costs differ widely (see `render::tiles`).
-        .with_max_len(1)
-        .map(|(mut block, dtile)| {
-            debug_assert_eq!(block.origin(), dtile.origin());
-            let mut out = TileRound {
-                samples: Vec::new(),
-                flags: Vec::with_capacity(decides.len()),
-                cast: Duration::ZERO,
-                decide: Duration::ZERO,
-            };
-            for &step in steps {
-                let t = Instant::now();
-                match step {
-                    Step::Cast(c) => {
-                        out.samples.extend(block.cast(ctx, &casts[c], workers));
-                        out.cast += t.elapsed();
-                    }
-                    Step::Decide(d) => {
-                        let batch = &decides[d];
-                        let keep = dtile.decide(ctx, batch, &block);
-                        let flags = keep
-                            .iter()
-                            .zip(batch.bricks())
-                            .map(|(&k, &bi)| {
-                                if k {
-                                    KEPT
-                                } else if block.all_done(ctx.bricks[bi].rect) {
-                                    0
-                                } else {
-                                    LIVE
-                                }
-                            })
-                            .collect();
-                        out.flags.push(flags);
-                        out.decide += t.elapsed();
-                    }
+    // Largest first, pulled by the pool's threads one at a time: a batch's bricks lie close
+    // together on screen, so one block may hold half of a round's work, and it must not be
+    // the last to start (rayon's halving of the range would start it anywhere).
+    let work: Vec<usize> = blocks
+        .iter()
+        .map(|b| casts.iter().map(|c| b.bricks_in(c)).sum())
+        .collect();
+    let mut order: Vec<usize> = (0..blocks.len()).collect();
+    order.sort_by_key(|&k| std::cmp::Reverse(work[k]));
+    let jobs: Vec<Mutex<Option<_>>> = blocks
+        .into_iter()
+        .zip(dtiles.iter_mut())
+        .map(|job| Mutex::new(Some(job)))
+        .collect();
+    let results: Vec<Mutex<Option<TileRound>>> = jobs.iter().map(|_| Mutex::new(None)).collect();
+    let next = AtomicUsize::new(0);
+    let run = |(mut block, dtile): (TileBlock, &mut DecisionTile)| {
+        debug_assert_eq!(block.origin(), dtile.origin());
+        let mut out = TileRound {
+            samples: Vec::new(),
+            flags: Vec::with_capacity(decides.len()),
+            cast: Duration::ZERO,
+            decide: Duration::ZERO,
+        };
+        for &step in steps {
+            let t = Instant::now();
+            match step {
+                Step::Cast(c) => {
+                    out.samples.extend(block.cast(ctx, &casts[c], workers));
+                    out.cast += t.elapsed();
+                }
+                Step::Decide(d) => {
+                    let batch = &decides[d];
+                    let keep = dtile.decide(ctx, batch, &block);
+                    let flags = keep
+                        .iter()
+                        .zip(batch.bricks())
+                        .map(|(&k, &bi)| {
+                            if k {
+                                KEPT
+                            } else if block.all_done(ctx.bricks[bi].rect) {
+                                0
+                            } else {
+                                LIVE
+                            }
+                        })
+                        .collect();
+                    out.flags.push(flags);
+                    out.decide += t.elapsed();
                 }
             }
-            out
-        })
+        }
+        out
+    };
+    rayon::scope(|scope| {
+        for _ in 0..rayon::current_num_threads() {
+            scope.spawn(|_| {
+                while let Some(&k) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
+                    let job = jobs[k].lock().unwrap().take().expect("each block once");
+                    *results[k].lock().unwrap() = Some(run(job));
+                }
+            });
+        }
+    });
+    let done: Vec<TileRound> = results
+        .into_iter()
+        .map(|r| r.into_inner().unwrap().expect("every block ran"))
         .collect();
     let (mut cast, mut decide) = (Duration::ZERO, Duration::ZERO);
     for d in &done {

@@ -395,6 +395,15 @@ impl TileBlock<'_> {
             .collect()
     }
 
+    /// How many of `batch`'s bricks cover its tiles, counted once per tile: its share of
+    /// the batch's work.
+    pub(crate) fn bricks_in(&self, batch: &CastBatch) -> usize {
+        self.tiles
+            .iter()
+            .map(|&(ti, _)| (batch.starts[ti + 1] - batch.starts[ti]) as usize)
+            .sum()
+    }
+
     fn tile(&self, i: usize, j: usize) -> &Tile {
         let (tx, ty) = (i / TILE - self.tx0, j / TILE - self.ty0);
         &*self.tiles[ty * self.across + tx].1
