@@ -91,6 +91,10 @@ impl PendingCredits {
         let q = (j - self.y0) * self.w + (i - self.x0);
         let mut total = [0.0f32; 2];
         for p in 0..2 {
+            if self.lists[p].is_empty() {
+                // Nothing listed in this generation: nothing folded (no POFs, or none kept).
+                continue;
+            }
             let cell = self.cells[q][p];
             let (count, depth) = if cell.seen == self.stamp[p] {
                 (cell.count as usize, cell.depth)

@@ -44,7 +44,7 @@ const LIVE: u8 = 2;
 
 /// What one decision tile did in a round.
 struct TileRound {
-    samples: Vec<TileSamples>,
+    samples: TileSamples,
     /// Per decided batch, per slot: `KEPT` | `LIVE`.
     flags: Vec<Vec<u8>>,
     cast: Duration,
@@ -91,7 +91,7 @@ pub(super) fn round(
     let run = |(mut block, dtile): (TileBlock, &mut DecisionTile)| {
         debug_assert_eq!(block.origin(), dtile.origin());
         let mut out = TileRound {
-            samples: Vec::new(),
+            samples: TileSamples::new(workers),
             flags: Vec::with_capacity(decides.len()),
             cast: Duration::ZERO,
             decide: Duration::ZERO,
@@ -100,19 +100,21 @@ pub(super) fn round(
             let t = Instant::now();
             match step {
                 Step::Cast(c) => {
-                    out.samples.extend(block.cast(ctx, &casts[c], workers));
+                    block.cast(ctx, &casts[c], &mut out.samples);
                     out.cast += t.elapsed();
                 }
                 Step::Decide(d) => {
                     let batch = &decides[d];
                     let keep = dtile.decide(ctx, batch, &block);
+                    let area = block.rect();
                     let flags = keep
                         .iter()
                         .zip(batch.bricks())
                         .map(|(&k, &bi)| {
+                            let r = ctx.bricks[bi].rect;
                             if k {
                                 KEPT
-                            } else if block.all_done(ctx.bricks[bi].rect) {
+                            } else if r.intersect(&area).is_none() || block.all_done(r) {
                                 0
                             } else {
                                 LIVE
@@ -142,9 +144,7 @@ pub(super) fn round(
         .collect();
     let (mut cast, mut decide) = (Duration::ZERO, Duration::ZERO);
     for d in &done {
-        for s in &d.samples {
-            s.add_to(stats);
-        }
+        d.samples.add_to(stats);
         cast += d.cast;
         decide += d.decide;
     }

@@ -37,18 +37,8 @@ struct Tile {
 
 impl Tile {
     /// Casts `batch`'s bricks that cover this tile (number `index` of the frame's), in
-    /// visibility order; samples taken, in all and by the worker owning each brick.
-    fn cast(
-        &mut self,
-        index: usize,
-        ctx: &FrameContext,
-        batch: &CastBatch,
-        workers: usize,
-    ) -> TileSamples {
-        let mut out = TileSamples {
-            total: 0,
-            by_owner: vec![0; workers],
-        };
+    /// visibility order, counting the samples taken into `out`.
+    fn cast(&mut self, index: usize, ctx: &FrameContext, batch: &CastBatch, out: &mut TileSamples) {
         let mine = &batch.slots[batch.starts[index] as usize..batch.starts[index + 1] as usize];
         for &slot in mine {
             if self.live == 0 {
@@ -78,7 +68,6 @@ impl Tile {
             out.by_owner[b.worker as usize] += n;
             self.live -= stopped;
         }
-        out
     }
 
     fn acc_at(&self, i: usize, j: usize) -> &PixelAcc {
@@ -187,7 +176,11 @@ impl Tiles {
             // Tiles differ in cost by orders of magnitude (centre against corner): one task
             // each, so that work stealing balances them (rayon's default halves would not).
             .with_max_len(1)
-            .map(|(ti, tile)| tile.cast(ti, ctx, &batch, workers))
+            .map(|(ti, tile)| {
+                let mut out = TileSamples::new(workers);
+                tile.cast(ti, ctx, &batch, &mut out);
+                out
+            })
             .collect();
         for s in &per_tile {
             s.add_to(stats);
@@ -348,13 +341,22 @@ impl CastBatch<'_> {
     }
 }
 
-/// Samples one tile took casting a batch.
+/// Samples taken casting, in all and by the worker owning each brick (of one tile, or of
+/// one block in a round).
 pub(crate) struct TileSamples {
     total: u64,
     by_owner: Vec<u64>,
 }
 
 impl TileSamples {
+    /// None yet, of `workers` workers' bricks.
+    pub(crate) fn new(workers: usize) -> TileSamples {
+        TileSamples {
+            total: 0,
+            by_owner: vec![0; workers],
+        }
+    }
+
     /// Adds these samples to the frame's counts.
     pub(crate) fn add_to(&self, stats: &mut FrameStats) {
         stats.samples += self.total;
@@ -381,18 +383,25 @@ impl TileBlock<'_> {
         (self.tx0 * TILE, self.ty0 * TILE)
     }
 
+    /// The pixels it covers.
+    pub(crate) fn rect(&self) -> PixelRect {
+        let first = &self.tiles[0].1.rect;
+        let last = &self.tiles[self.tiles.len() - 1].1.rect;
+        PixelRect {
+            x0: first.x0,
+            y0: first.y0,
+            x1: last.x1,
+            y1: last.y1,
+        }
+    }
+
     /// Casts `batch`'s bricks into this block's tiles, one after another (the block is one
-    /// task of a round; measured, tiles cast in parallel inside it were no faster).
-    pub(crate) fn cast(
-        &mut self,
-        ctx: &FrameContext,
-        batch: &CastBatch,
-        workers: usize,
-    ) -> Vec<TileSamples> {
-        self.tiles
-            .iter_mut()
-            .map(|(ti, tile)| tile.cast(*ti, ctx, batch, workers))
-            .collect()
+    /// task of a round; measured, tiles cast in parallel inside it were no faster), counting
+    /// the samples into `out`.
+    pub(crate) fn cast(&mut self, ctx: &FrameContext, batch: &CastBatch, out: &mut TileSamples) {
+        for (ti, tile) in &mut self.tiles {
+            tile.cast(*ti, ctx, batch, out);
+        }
     }
 
     /// How many of `batch`'s bricks cover its tiles, counted once per tile: its share of
@@ -412,9 +421,11 @@ impl TileBlock<'_> {
     /// Whether every pixel of `r` inside this block has stopped (early ray termination).
     pub(crate) fn all_done(&self, r: PixelRect) -> bool {
         self.tiles.iter().all(|(_, t)| {
+            // Stops at the first pixel still running.
             t.live == 0
-                || r.intersect(&t.rect)
-                    .is_none_or(|q| t.done_in(q) == q.area())
+                || r.intersect(&t.rect).is_none_or(|q| {
+                    (q.y0..q.y1).all(|j| (q.x0..q.x1).all(|i| t.acc_at(i, j).done()))
+                })
         })
     }
 }
