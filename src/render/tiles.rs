@@ -14,6 +14,7 @@ use crate::simd::avx512::F;
 use crate::stats::FrameStats;
 use pofvol_bricks::DecodedBrick;
 use rayon::prelude::*;
+use std::sync::OnceLock;
 use wide::f32x8;
 
 /// Edge of a screen tile in pixels: the unit of parallel casting.
@@ -32,11 +33,47 @@ struct Tile {
     acc: Vec<PixelAcc>,
     /// Pixels not yet terminated.
     live: usize,
-    /// Slots of the bricks being cast that cover this tile, in visibility order.
-    bricks: Vec<u32>,
 }
 
 impl Tile {
+    /// Casts `batch`'s bricks that cover this tile (number `index` of the frame's), in
+    /// visibility order, counting the samples taken into `out`.
+    fn cast(&mut self, index: usize, ctx: &FrameContext, batch: &CastBatch, out: &mut TileSamples) {
+        let mine = &batch.slots[batch.starts[index] as usize..batch.starts[index + 1] as usize];
+        for &slot in mine {
+            if self.live == 0 {
+                break;
+            }
+            let slot = slot as usize;
+            let b = &ctx.bricks[batch.part[slot]];
+            let Some(r) = b.rect.intersect(&self.rect) else {
+                continue;
+            };
+            let (occupied, mask) = batch.cells(ctx, slot);
+            let sampler = b.sampler(&batch.data[slot], occupied, batch.padded);
+            // The casters skip pixels that have stopped and say how many stop here, so the
+            // tile knows when it is finished without scanning its pixels.
+            let (acc, rect) = (&mut self.acc[..], self.rect);
+            let (n, stopped) = match batch.caster {
+                CasterKind::Scalar => cast_rect_scalar(ctx, acc, rect, r, &sampler),
+                CasterKind::Simd | CasterKind::Simd8 => {
+                    cast_rect::<f32x8>(ctx, acc, rect, r, &sampler, mask)
+                }
+                #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+                CasterKind::Simd16 => cast_rect::<F>(ctx, acc, rect, r, &sampler, mask),
+                #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+                CasterKind::Simd16 => unreachable!("the frame refuses an unbuilt caster"),
+            };
+            out.total += n;
+            out.by_owner[b.worker as usize] += n;
+            self.live -= stopped;
+        }
+    }
+
+    fn acc_at(&self, i: usize, j: usize) -> &PixelAcc {
+        &self.acc[(j - self.rect.y0) * (self.rect.x1 - self.rect.x0) + (i - self.rect.x0)]
+    }
+
     /// Terminated pixels inside `r`.
     fn done_in(&self, r: PixelRect) -> usize {
         let w = self.rect.x1 - self.rect.x0;
@@ -70,7 +107,6 @@ impl Tiles {
                     rect,
                     acc: vec![PixelAcc::default(); n],
                     live: n,
-                    bricks: Vec::new(),
                 });
             }
         }
@@ -116,8 +152,7 @@ impl Tiles {
     }
 
     pub(crate) fn acc(&self, i: usize, j: usize) -> PixelAcc {
-        let t = &self.tiles[(j / TILE) * self.across + i / TILE];
-        t.acc[(j - t.rect.y0) * (t.rect.x1 - t.rect.x0) + (i - t.rect.x0)]
+        *self.tiles[(j / TILE) * self.across + i / TILE].acc_at(i, j)
     }
 
     /// Casts bricks `part` (indices into ctx.bricks, in visibility order; `data` holds their
@@ -132,91 +167,105 @@ impl Tiles {
         caster: CasterKind,
         stats: &mut FrameStats,
     ) {
+        let batch = self.prepare(ctx, part, data, padded, caster);
         let workers = stats.worker_samples.len();
-        let caster = caster.resolved();
-        // Which macro cells of each brick this frame's table can see (empty: no per-sample
-        // test at all, for a brick whose every cell can), and what the SIMD caster derives
-        // from that once per brick.
-        let (occupied, masks): (Vec<Vec<i32>>, Vec<CastMask>) = part
-            .par_iter()
-            .zip(data)
-            .map(|(&bi, b)| {
-                let mut m: Vec<i32> = b
-                    .ranges
-                    .iter()
-                    .map(|&(mn, mx)| -i32::from(!ctx.table.transparent(mn, mx)))
-                    .collect();
-                if m.iter().all(|&o| o != 0) {
-                    m.clear();
-                }
-                let mask = CastMask::new(&ctx.bricks[bi].sampler(b, &m, padded));
-                (m, mask)
-            })
-            .unzip();
-        // Each tile's bricks, in visibility order: binned once, not tested by every tile.
-        for t in &mut self.tiles {
-            t.bricks.clear();
-        }
-        for (slot, &bi) in part.iter().enumerate() {
-            let r = ctx.bricks[bi].rect;
-            if r.x0 >= r.x1 || r.y0 >= r.y1 {
-                continue;
-            }
-            for ty in r.y0 / TILE..=(r.y1 - 1) / TILE {
-                for tx in r.x0 / TILE..=(r.x1 - 1) / TILE {
-                    self.tiles[ty * self.across + tx].bricks.push(slot as u32);
-                }
-            }
-        }
-        let per_tile: Vec<(u64, Vec<u64>)> = self
+        let per_tile: Vec<TileSamples> = self
             .tiles
             .par_iter_mut()
+            .enumerate()
             // Tiles differ in cost by orders of magnitude (centre against corner): one task
             // each, so that work stealing balances them (rayon's default halves would not).
             .with_max_len(1)
-            .map(|tile| {
-                let mut by_owner = vec![0u64; workers];
-                let mut total = 0;
-                let bricks = std::mem::take(&mut tile.bricks);
-                for &slot in &bricks {
-                    if tile.live == 0 {
-                        break;
-                    }
-                    let slot = slot as usize;
-                    let b = &ctx.bricks[part[slot]];
-                    let Some(r) = b.rect.intersect(&tile.rect) else {
-                        continue;
-                    };
-                    let sampler = b.sampler(&data[slot], &occupied[slot], padded);
-                    // The casters skip pixels that have stopped and say how many stop here,
-                    // so the tile knows when it is finished without scanning its pixels.
-                    let (acc, rect) = (&mut tile.acc[..], tile.rect);
-                    let (n, stopped) = match caster {
-                        CasterKind::Scalar => cast_rect_scalar(ctx, acc, rect, r, &sampler),
-                        CasterKind::Simd | CasterKind::Simd8 => {
-                            cast_rect::<f32x8>(ctx, acc, rect, r, &sampler, &masks[slot])
-                        }
-                        #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-                        CasterKind::Simd16 => {
-                            cast_rect::<F>(ctx, acc, rect, r, &sampler, &masks[slot])
-                        }
-                        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
-                        CasterKind::Simd16 => unreachable!("the frame refuses an unbuilt caster"),
-                    };
-                    total += n;
-                    by_owner[b.worker as usize] += n;
-                    tile.live -= stopped;
-                }
-                tile.bricks = bricks;
-                (total, by_owner)
+            .map(|(ti, tile)| {
+                let mut out = TileSamples::new(workers);
+                tile.cast(ti, ctx, &batch, &mut out);
+                out
             })
             .collect();
-        for (total, by_owner) in per_tile {
-            stats.samples += total;
-            for (w, n) in by_owner.into_iter().enumerate() {
-                stats.worker_samples[w] += n;
+        for s in &per_tile {
+            s.add_to(stats);
+        }
+    }
+
+    /// What casting bricks `part` (as `cast`) needs before any tile casts: each tile's
+    /// bricks.
+    pub(crate) fn prepare<'a>(
+        &self,
+        ctx: &FrameContext,
+        part: &'a [usize],
+        data: &'a [DecodedBrick],
+        padded: usize,
+        caster: CasterKind,
+    ) -> CastBatch<'a> {
+        // Each tile's bricks, in visibility order: binned once (counted, then placed), not
+        // tested by every tile.
+        let covered = |bi: usize| {
+            let r = ctx.bricks[bi].rect;
+            let empty = r.x0 >= r.x1 || r.y0 >= r.y1;
+            let (ty, tx) = if empty {
+                (1..1, 1..1)
+            } else {
+                (
+                    r.y0 / TILE..(r.y1 - 1) / TILE + 1,
+                    r.x0 / TILE..(r.x1 - 1) / TILE + 1,
+                )
+            };
+            ty.flat_map(move |ty| tx.clone().map(move |tx| (ty, tx)))
+        };
+        let mut starts = vec![0u32; self.tiles.len() + 1];
+        for &bi in part {
+            for (ty, tx) in covered(bi) {
+                starts[ty * self.across + tx + 1] += 1;
             }
         }
+        for t in 0..self.tiles.len() {
+            starts[t + 1] += starts[t];
+        }
+        let mut fill = starts.clone();
+        let mut slots = vec![0u32; starts[self.tiles.len()] as usize];
+        for (slot, &bi) in part.iter().enumerate() {
+            for (ty, tx) in covered(bi) {
+                let f = &mut fill[ty * self.across + tx];
+                slots[*f as usize] = slot as u32;
+                *f += 1;
+            }
+        }
+        CastBatch {
+            part,
+            data,
+            padded,
+            caster: caster.resolved(),
+            cells: part.iter().map(|_| OnceLock::new()).collect(),
+            starts,
+            slots,
+        }
+    }
+
+    /// The tiles grouped into blocks of `edge` pixels (a multiple of `TILE`), in row-major
+    /// order of blocks, each borrowed for one task: what feedback culling decides by.
+    pub(crate) fn blocks_mut(&mut self, edge: usize) -> Vec<TileBlock<'_>> {
+        assert!(edge.is_multiple_of(TILE), "a block is whole tiles");
+        let k = edge / TILE;
+        let (across, down) = (self.across, self.tiles.len() / self.across);
+        let blocks_across = across.div_ceil(k);
+        let mut blocks: Vec<TileBlock> = (0..down.div_ceil(k) * blocks_across)
+            .map(|b| {
+                let (tx0, ty0) = ((b % blocks_across) * k, (b / blocks_across) * k);
+                TileBlock {
+                    tx0,
+                    ty0,
+                    across: k.min(across - tx0),
+                    tiles: Vec::with_capacity(k * k),
+                }
+            })
+            .collect();
+        for (ti, t) in self.tiles.iter_mut().enumerate() {
+            let (tx, ty) = (ti % across, ti / across);
+            blocks[(ty / k) * blocks_across + tx / k]
+                .tiles
+                .push((ti, t));
+        }
+        blocks
     }
 
     pub(crate) fn image(&self) -> Image {
@@ -252,5 +301,137 @@ impl Tiles {
 impl CompositedImage for Tiles {
     fn transmittance(&self, i: usize, j: usize) -> f32 {
         self.acc(i, j).t
+    }
+}
+
+/// One batch of bricks ready to cast (`Tiles::prepare`): their voxels, visible cells, and
+/// per tile the slots of those covering it, in visibility order.
+pub(crate) struct CastBatch<'a> {
+    part: &'a [usize],
+    data: &'a [DecodedBrick],
+    padded: usize,
+    caster: CasterKind,
+    /// Per slot, its visible cells (`CastBatch::cells`), computed by the first tile to cast it.
+    cells: Vec<OnceLock<(Vec<i32>, CastMask)>>,
+    /// Tile t's slots are `slots[starts[t]..starts[t + 1]]`.
+    starts: Vec<u32>,
+    slots: Vec<u32>,
+}
+
+impl CastBatch<'_> {
+    /// Which macro cells of brick `slot` this frame's table can see (empty: no per-sample
+    /// test at all, for a brick whose every cell can), and what the SIMD caster derives from
+    /// that: once per brick, by the first tile that casts it (not in a pass of its own before
+    /// the tiles start: one barrier less per batch).
+    fn cells(&self, ctx: &FrameContext, slot: usize) -> (&[i32], &CastMask) {
+        let (m, mask) = self.cells[slot].get_or_init(|| {
+            let b = &self.data[slot];
+            let mut m: Vec<i32> = b
+                .ranges
+                .iter()
+                .map(|&(mn, mx)| -i32::from(!ctx.table.transparent(mn, mx)))
+                .collect();
+            if m.iter().all(|&o| o != 0) {
+                m.clear();
+            }
+            let mask = CastMask::new(&ctx.bricks[self.part[slot]].sampler(b, &m, self.padded));
+            (m, mask)
+        });
+        (m, mask)
+    }
+}
+
+/// Samples taken casting, in all and by the worker owning each brick (of one tile, or of
+/// one block in a round).
+pub(crate) struct TileSamples {
+    total: u64,
+    by_owner: Vec<u64>,
+}
+
+impl TileSamples {
+    /// None yet, of `workers` workers' bricks.
+    pub(crate) fn new(workers: usize) -> TileSamples {
+        TileSamples {
+            total: 0,
+            by_owner: vec![0; workers],
+        }
+    }
+
+    /// Adds these samples to the frame's counts.
+    pub(crate) fn add_to(&self, stats: &mut FrameStats) {
+        stats.samples += self.total;
+        for (w, &n) in self.by_owner.iter().enumerate() {
+            stats.worker_samples[w] += n;
+        }
+    }
+}
+
+/// A square block of the frame's tiles, borrowed by one task (`Tiles::blocks_mut`).
+pub(crate) struct TileBlock<'t> {
+    /// Its first tile's column and row.
+    tx0: usize,
+    ty0: usize,
+    /// Tiles across it.
+    across: usize,
+    /// Its tiles in row-major order, each with its index in the frame.
+    tiles: Vec<(usize, &'t mut Tile)>,
+}
+
+impl TileBlock<'_> {
+    /// Its top-left pixel.
+    pub(crate) fn origin(&self) -> (usize, usize) {
+        (self.tx0 * TILE, self.ty0 * TILE)
+    }
+
+    /// The pixels it covers.
+    pub(crate) fn rect(&self) -> PixelRect {
+        let first = &self.tiles[0].1.rect;
+        let last = &self.tiles[self.tiles.len() - 1].1.rect;
+        PixelRect {
+            x0: first.x0,
+            y0: first.y0,
+            x1: last.x1,
+            y1: last.y1,
+        }
+    }
+
+    /// Casts `batch`'s bricks into this block's tiles, one after another (the block is one
+    /// task of a round; measured, tiles cast in parallel inside it were no faster), counting
+    /// the samples into `out`.
+    pub(crate) fn cast(&mut self, ctx: &FrameContext, batch: &CastBatch, out: &mut TileSamples) {
+        for (ti, tile) in &mut self.tiles {
+            tile.cast(*ti, ctx, batch, out);
+        }
+    }
+
+    /// How many of `batch`'s bricks cover its tiles, counted once per tile: its share of
+    /// the batch's work.
+    pub(crate) fn bricks_in(&self, batch: &CastBatch) -> usize {
+        self.tiles
+            .iter()
+            .map(|&(ti, _)| (batch.starts[ti + 1] - batch.starts[ti]) as usize)
+            .sum()
+    }
+
+    fn tile(&self, i: usize, j: usize) -> &Tile {
+        let (tx, ty) = (i / TILE - self.tx0, j / TILE - self.ty0);
+        &*self.tiles[ty * self.across + tx].1
+    }
+
+    /// Whether every pixel of `r` inside this block has stopped (early ray termination).
+    pub(crate) fn all_done(&self, r: PixelRect) -> bool {
+        self.tiles.iter().all(|(_, t)| {
+            // Stops at the first pixel still running.
+            t.live == 0
+                || r.intersect(&t.rect).is_none_or(|q| {
+                    (q.y0..q.y1).all(|j| (q.x0..q.x1).all(|i| t.acc_at(i, j).done()))
+                })
+        })
+    }
+}
+
+impl CompositedImage for TileBlock<'_> {
+    fn transmittance(&self, i: usize, j: usize) -> f32 {
+        self.tile(i, j).acc_at(i, j).t
     }
 }
