@@ -117,6 +117,10 @@ pub struct FrameSettings {
     /// Level of detail; default `Lod::Level(0)`, full resolution (the command line's
     /// default is `Lod::AUTO`).
     pub lod: Lod,
+    /// With `Lod::Auto`: the TF-aware refinement's tolerance (`lod_tolerance`, the
+    /// `--lod-tolerance` flag): bricks whose classification bends by more than this are
+    /// drawn finer. Default `None`, off (the auto cut as it is); ignored with a forced level.
+    pub lod_tolerance: Option<f64>,
     /// The clipping box (`clip`): only what lies inside is rendered; default `None`, the
     /// whole volume.
     pub clip: Option<ClipBox>,
@@ -136,6 +140,7 @@ impl Default for FrameSettings {
             shade: false,
             prefetch: DEFAULT_PREFETCH,
             lod: Lod::Level(0),
+            lod_tolerance: None,
             clip: None,
         }
     }

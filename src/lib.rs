@@ -3,7 +3,7 @@
 //!
 //! Modules from the bottom layer up (each imports only those before it): `error`, `stats`,
 //! `image`, `camera`, `camera_path`, `clip`, `orientation`, `histogram`, `synth`, `tf`, `simd`, `rays`, `sampler`,
-//! `gradient`, `composite`, `shading`, `order`, `pof`, `frame`, `cull`, `raycast`, `render`,
+//! `gradient`, `composite`, `shading`, `order`, `lod`, `lod_tolerance`, `pof`, `frame`, `cull`, `raycast`, `render`,
 //! `scene`. The command line lives in
 //! the binary (`src/bin/pofvol/`), not here.
 
@@ -21,6 +21,7 @@ pub mod gradient;
 pub mod histogram;
 pub mod image;
 pub mod lod;
+pub mod lod_tolerance;
 pub mod order;
 pub mod orientation;
 pub mod pof;

@@ -63,6 +63,9 @@ pub struct RenderSettings {
     /// Level of detail; default `Lod::AUTO` (level 0 on a store without levels; the
     /// reference is always full resolution).
     pub lod: Lod,
+    /// The TF-aware refinement of the auto cut (`FrameSettings::lod_tolerance`); default
+    /// `None`, off.
+    pub lod_tolerance: Option<f64>,
     /// View-up (world); default `None`: world +z, or +y looking along z (the contract's rule).
     pub up: Option<[f64; 3]>,
     /// A named view (replaces θ, φ and the view-up); default `None`. Needs the store's
@@ -121,6 +124,7 @@ impl RenderSettings {
             curve: Curve::Hilbert,
             classify: Classify::Post,
             lod: Lod::AUTO,
+            lod_tolerance: None,
             up: None,
             view: None,
             zoom: 1.0,
@@ -273,6 +277,7 @@ impl RenderSettings {
                 shade: self.shade,
                 prefetch: self.prefetch,
                 lod: self.lod,
+                lod_tolerance: self.lod_tolerance,
                 clip: self.clip,
             },
             camera,

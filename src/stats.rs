@@ -66,8 +66,8 @@ pub struct FrameStats {
     /// Bricks of the frame's level-of-detail cut placed on screen (non-empty), per level:
     /// index l counts level l's (one entry per level of the store).
     pub level_bricks: Vec<usize>,
-    /// The level drawn: the forced or orthographic level; with a perspective cut, the
-    /// finest level drawn.
+    /// The level drawn: the forced or orthographic level; with a perspective cut, or one
+    /// refined by `--lod-tolerance` (orthographic too), the finest level drawn.
     pub level: usize,
     /// Ids of the bricks read and cast, in visibility order (not written to the stats file).
     #[serde(skip)]

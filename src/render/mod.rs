@@ -27,7 +27,8 @@ pub use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
 use crate::frame::{FrameContext, PlacedBrick};
 use crate::gradient::GradientFilter;
 use crate::image::Image;
-use crate::lod::LevelBrick;
+use crate::lod::{LevelBrick, Lod};
+use crate::lod_tolerance::SubtreeRanges;
 use crate::pof::PofStore;
 use crate::rays::PixelRays;
 use crate::shading::Shading;
@@ -36,7 +37,7 @@ use crate::tf::{BasisTables, TableAxis, TfFamily};
 use glam::DVec3;
 use paging::Pager;
 use pofvol_bricks::{Curve, Level, Store};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
 use stream::BrickStream;
 use tiles::Tiles;
@@ -52,6 +53,9 @@ pub struct Renderer {
     /// The last frame's tiles and rays, reset and reused by the next frame of the same
     /// size (no fresh megabytes to zero and fault in every frame).
     spare: Mutex<Option<(Tiles, PixelRays)>>,
+    /// Every brick's range with the bricks under it, built on the first frame that refines
+    /// by `--lod-tolerance` (`lod_tolerance`).
+    subtree_ranges: OnceLock<SubtreeRanges>,
 }
 
 impl Renderer {
@@ -76,6 +80,7 @@ impl Renderer {
             pager,
             spacing,
             spare: Mutex::new(None),
+            subtree_ranges: OnceLock::new(),
         }
     }
 
@@ -159,7 +164,26 @@ impl Renderer {
 
         // Stage 1, order: the level of detail's cut, front to back (`lod`). Empty bricks:
         // zero extinction over their value range for every weighted basis.
-        let cut = crate::lod::cut(&self.store, camera, self.spacing, s.lod)?;
+        let mut cut = crate::lod::cut(&self.store, camera, self.spacing, s.lod)?;
+        if let (Lod::Auto { .. }, Some(tolerance)) = (s.lod, s.lod_tolerance) {
+            let ranges = match self.subtree_ranges.get() {
+                Some(r) => r,
+                None => {
+                    let r = SubtreeRanges::new(&self.store)?;
+                    self.subtree_ranges.get_or_init(|| r)
+                }
+            };
+            cut = crate::lod_tolerance::refine_by_tf(
+                &self.store,
+                ranges,
+                camera,
+                self.spacing,
+                &self.tables,
+                k,
+                tolerance,
+                cut,
+            )?;
+        }
         let mut stats = FrameStats::new(cut.len(), self.pager.workers());
         // The indices of the levels the cut draws (a level's first use reads and checks it).
         let mut drawn: Vec<Option<&Level>> = vec![None; self.store.levels()];

@@ -1,7 +1,8 @@
 //! The transfer-function family: bases of piecewise-linear opacity and colour, weights kᵢ
 //! (this file); the per-basis tables at the data type's resolution (`tables.rs`); the table
 //! one frame samples (`frame_table.rs`); pre-integration's cumulative tables (`preint.rs`);
-//! ParaView colour-map presets read as a family of one basis (`paraview.rs`).
+//! ParaView colour-map presets read as a family of one basis (`paraview.rs`); how far the
+//! classification bends over a value range, for the level of detail (`bend.rs`).
 //!
 //! A basis' extinction is σᵢ(v) = −ln(1 − aᵢ(v)) per unit world length; the member with
 //! weights kᵢ has σ(v) = Σ kᵢσᵢ(v) and colour Σ kᵢσᵢcᵢ / Σ kᵢσᵢ (the contract).
@@ -10,11 +11,13 @@ use crate::error::{Error, Result};
 use serde::Deserialize;
 use std::path::Path;
 
+mod bend;
 mod frame_table;
 pub mod paraview;
 mod preint;
 mod tables;
 
+pub use bend::Bend;
 pub use frame_table::FrameTable;
 pub use preint::{Classify, PreintBases, PreintTable};
 pub use tables::{BasisTables, RangeMin, TableAxis, F32_TABLE_BINS, MIN_INTEGER_ENTRIES};

@@ -103,6 +103,13 @@ pub struct RenderArgs {
     /// With --lod auto: the largest on-screen size of a drawn voxel, pixels.
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub lod_pixels: f64,
+    /// With --lod auto: refine the cut where the TF bends inside a brick's values — a brick
+    /// is drawn at the next finer level while one voxel's opacity (or premultiplied colour)
+    /// departs from its chord over the full-resolution values under the brick by more than
+    /// E (E ≥ 0; 0: wherever the TF bends; 0.1 is the measured trade, docs/PERFORMANCE.md)
+    /// [default: off]. [pofvol]
+    #[arg(long, value_name = "E", allow_negative_numbers = true)]
+    pub lod_tolerance: Option<f64>,
     /// Render N more warm frames after the first and report their times.
     #[arg(long, default_value_t = 0)]
     pub frames: usize,
@@ -177,6 +184,7 @@ impl RenderArgs {
             curve: self.curve.into(),
             classify: self.classify.into(),
             lod: parse_lod(&self.lod, self.lod_pixels)?,
+            lod_tolerance: self.lod_tolerance_checked()?,
             up: self.up.as_ref().map(|u| [u[0], u[1], u[2]]),
             view: self.view.map(Into::into),
             zoom: self.zoom,
@@ -184,6 +192,19 @@ impl RenderArgs {
             clip: self.clip.as_deref().map(ClipBox::from_flags).transpose()?,
             ..RenderSettings::new(&self.store, &self.tf)
         })
+    }
+}
+
+impl RenderArgs {
+    /// `--lod-tolerance`, which refines the auto cut: an error beside a forced level.
+    fn lod_tolerance_checked(&self) -> Result<Option<f64>> {
+        match self.lod_tolerance {
+            Some(_) if self.lod != "auto" => Err(Error::new(
+                "--lod-tolerance",
+                format!("refines --lod auto, not --lod {}", self.lod),
+            )),
+            t => Ok(t),
+        }
     }
 }
 

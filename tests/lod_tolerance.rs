@@ -1,0 +1,239 @@
+//! The level of detail's TF-aware refinement (`--lod-tolerance`): a refined cut is still a
+//! partition of the volume in a valid front-to-back order, it refines only where the TF
+//! bends inside a brick's values, and it brings the image closer to full resolution.
+
+mod common;
+
+use common::*;
+use pofvol::camera::{Camera, Projection};
+use pofvol::image::compare;
+use pofvol::lod::{cut, drawn_box, refine_cut, LevelBrick, Lod};
+use pofvol::lod_tolerance::{refine_by_tf, SubtreeRanges};
+use pofvol::render::{CullMode, FrameSettings};
+use pofvol::tf::{BasisTables, TableAxis, TfFamily};
+use pofvol_bricks::Store;
+
+/// Level-0 bricks each brick of `cut` covers, counted: a partition covers each exactly once.
+fn coverage(store: &Store, cut: &[LevelBrick]) -> Vec<u32> {
+    let g0 = store.grid();
+    let mut n = vec![0u32; g0.len()];
+    for b in cut {
+        let l = b.level as u32;
+        let c = store.level_grid(l as usize).coords(b.id);
+        let lo = c.map(|x| x << l);
+        let hi = [0, 1, 2].map(|a| ((c[a] + 1) << l).min(g0.counts[a]));
+        for z in lo[2]..hi[2] {
+            for y in lo[1]..hi[1] {
+                for x in lo[0]..hi[0] {
+                    n[g0.id([x, y, z]) as usize] += 1;
+                }
+            }
+        }
+    }
+    n
+}
+
+/// Whether some ray along `dir` meets box `b` before box `a` (interiors): then `b` must not
+/// come after `a` in a front-to-back order. With boxes as [lo, hi] per axis: whether the
+/// open ray t·dir, t > 0, meets the interior of a − b = [a.lo − b.hi, a.hi − b.lo].
+fn in_front(b: &[(f64, f64, bool); 3], a: &[(f64, f64, bool); 3], dir: [f64; 3]) -> bool {
+    let (mut t0, mut t1) = (0f64, f64::INFINITY);
+    for k in 0..3 {
+        let (lo, hi) = (a[k].0 - b[k].1, a[k].1 - b[k].0);
+        if dir[k].abs() < 1e-12 {
+            if !(lo < 0.0 && 0.0 < hi) {
+                return false;
+            }
+            continue;
+        }
+        let (u, v) = ((lo / dir[k]), (hi / dir[k]));
+        t0 = t0.max(u.min(v));
+        t1 = t1.min(u.max(v));
+    }
+    t0 < t1 - 1e-9
+}
+
+/// Splitting bricks of an orthographic auto cut by any rule (here, a hash of the brick)
+/// leaves a partition of the volume (every level-0 brick under exactly one drawn brick, no
+/// crack, no double) in a valid front-to-back order (no brick after one it lies in front
+/// of along the rays).
+#[test]
+fn refined_cuts_partition_the_volume_front_to_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = analytic_store(dir.path(), [61, 47, 70], 8, blobs);
+    let store = Store::open(&path).unwrap();
+    assert!(store.levels() >= 4, "levels: {}", store.levels());
+    let tf = TfFamily::parse(BLOB_TF).unwrap();
+    let r = renderer(&path, &tf, None, 1);
+    let mut mixed = 0;
+    for (t, p) in [(60.0, 30.0), (120.0, 200.0), (90.0, 0.0), (10.0, 300.0)] {
+        let cam: Camera = camera(&r, t, p, Projection::Ortho, 24, 24);
+        let plain = cut(&store, &cam, r.spacing(), Lod::Auto { pixels: 2.0 }).unwrap();
+        assert!(plain.iter().all(|b| b.level >= 2), "auto must start coarse");
+        let mut split =
+            |b: LevelBrick| Ok(!(b.id.wrapping_mul(2654435761) ^ b.level as u32).is_multiple_of(3));
+        let refined = refine_cut(&store, &cam, r.spacing(), plain, &mut split).unwrap();
+        let levels: std::collections::BTreeSet<u8> = refined.iter().map(|b| b.level).collect();
+        mixed += usize::from(levels.len() > 2);
+        let n = coverage(&store, &refined);
+        assert!(
+            n.iter().all(|&k| k == 1),
+            "({t},{p}): level-0 bricks covered {:?} times",
+            n.iter().filter(|&&k| k != 1).collect::<Vec<_>>()
+        );
+        let dir = (-cam.d * r.spacing()).to_array();
+        let boxes: Vec<_> = refined
+            .iter()
+            .map(|b| {
+                let l = b.level as usize;
+                drawn_box(&store, l, store.level_grid(l).coords(b.id))
+            })
+            .collect();
+        for i in 0..boxes.len() {
+            for j in i + 1..boxes.len() {
+                assert!(
+                    !in_front(&boxes[j], &boxes[i], dir),
+                    "({t},{p}): {:?} drawn after {:?}, which it lies in front of",
+                    refined[j],
+                    refined[i]
+                );
+            }
+        }
+    }
+    assert!(
+        mixed >= 3,
+        "the cuts must mix three levels or more ({mixed} did)"
+    );
+}
+
+/// The ortho auto cut of a 64³ store at 64² with 4-pixel voxels (level 2), and the store.
+fn coarse_scene(dir: &std::path::Path) -> (std::path::PathBuf, Store) {
+    let path = analytic_store(dir, [64, 64, 64], 8, blobs);
+    let store = Store::open(&path).unwrap();
+    assert!(store.levels() >= 4);
+    (path, store)
+}
+
+/// A TF linear over the data's range (and one constant there) refines nothing; a narrow
+/// band refines exactly the bricks whose values reach into it (and some do), and no brick
+/// whose values lie wholly outside it.
+#[test]
+fn refinement_follows_where_the_tf_bends() {
+    let dir = tempfile::tempdir().unwrap();
+    let (path, store) = coarse_scene(dir.path());
+    let axis = TableAxis::for_store(store.header());
+    let ranges = SubtreeRanges::new(&store).unwrap();
+    let refine = |tf: &str, tolerance: f64| {
+        let tf = TfFamily::parse(tf).unwrap();
+        let r = renderer(&path, &tf, None, 1);
+        let cam = camera(&r, 60.0, 30.0, Projection::Ortho, 64, 64);
+        let plain = cut(&store, &cam, r.spacing(), Lod::Auto { pixels: 4.0 }).unwrap();
+        let tables = BasisTables::new(&tf, axis);
+        let refined = refine_by_tf(
+            &store,
+            &ranges,
+            &cam,
+            r.spacing(),
+            &tables,
+            &tf.weights,
+            tolerance,
+            plain.clone(),
+        )
+        .unwrap();
+        (plain, refined)
+    };
+    for tf in [
+        r#"{"bases": [{"opacity": [[0, 0.02], [255, 0.02]]}]}"#,
+        r#"{"bases": [{"opacity": [[0, 0.0], [255, 0.02]]}]}"#,
+    ] {
+        let (plain, refined) = refine(tf, 0.01);
+        assert!(plain.iter().all(|b| b.level == 2));
+        assert_eq!(plain, refined, "{tf}: a linear TF refined");
+    }
+    let (plain, refined) = refine(
+        r#"{"bases": [{"opacity": [[100, 0.0], [110, 0.3], [120, 0.0]]}]}"#,
+        0.01,
+    );
+    let finer = refined.iter().filter(|b| b.level < 2).count();
+    assert!(finer > 0, "the band refined nothing");
+    // No level-2 brick the refinement kept straddles the band's peak (there its opacity
+    // leaves the chord by about the peak); every one it split reaches into the band (its
+    // range with the bricks under it meets (100, 120)).
+    let kept: std::collections::HashSet<u32> = refined
+        .iter()
+        .filter(|b| b.level == 2)
+        .map(|b| b.id)
+        .collect();
+    let mut split = 0;
+    for b in &plain {
+        let (lo, hi) = ranges.of(*b);
+        if kept.contains(&b.id) {
+            assert!(!(lo < 105.0 && hi > 115.0), "{b:?} {lo}..{hi} kept coarse");
+        } else {
+            split += 1;
+            assert!(
+                hi > 100.0 && lo < 120.0,
+                "{b:?} {lo}..{hi} split though it misses the band"
+            );
+        }
+    }
+    assert!(
+        split > 0 && split < plain.len(),
+        "split {split} of {}",
+        plain.len()
+    );
+}
+
+/// A thin bright shell (values to ~200, 2.4 voxels thick) in a soft medium (40…80), under a
+/// TF flat over the medium and steep at the shell: coarse means thin the shell below the
+/// steep part. With a tolerance the image of the coarse auto cut comes closer to full
+/// resolution by several dB, while the bricks of medium alone stay coarse; a tolerance of 0
+/// comes as close or closer.
+#[test]
+fn a_tolerance_brings_auto_closer_to_full_resolution() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = analytic_store(dir.path(), [64, 64, 64], 4, |x, y, z| {
+        let r = ((x - 30.0).powi(2) + (y - 34.0).powi(2) + (z - 31.0).powi(2)).sqrt();
+        60.0 + 20.0 * (x * 0.4).sin() * (y * 0.3).cos()
+            + 140.0 * (-((r - 17.0) / 1.2).powi(2)).exp()
+    });
+    let tf = TfFamily::parse(
+        r#"{"bases": [{"opacity": [[0, 0.02], [120, 0.02], [150, 0.6], [255, 0.6]],
+            "color": [[0, 0.2, 0.4, 1.0], [120, 0.2, 0.4, 1.0], [150, 1.0, 0.9, 0.8], [255, 1.0, 0.9, 0.8]]}]}"#,
+    )
+    .unwrap();
+    let r = renderer(&path, &tf, None, 2);
+    for (t, p) in [(60.0, 30.0), (100.0, 250.0)] {
+        let cam = camera(&r, t, p, Projection::Ortho, 64, 64);
+        let s = |lod, lod_tolerance| FrameSettings {
+            cull: CullMode::None,
+            lod,
+            lod_tolerance,
+            ..FrameSettings::default()
+        };
+        let auto = Lod::Auto { pixels: 4.0 };
+        let full = render(&r, &cam, &tf.weights, &s(Lod::Level(0), None));
+        let psnr = |tolerance| {
+            let (img, stats) = r.render(&cam, &tf.weights, &s(auto, tolerance)).unwrap();
+            (compare(&full, &img).unwrap().psnr, stats.level_bricks)
+        };
+        let ((plain, l_plain), (loose, l_loose), (tight, _)) =
+            (psnr(None), psnr(Some(0.1)), psnr(Some(0.0)));
+        eprintln!(
+            "({t},{p}): auto {plain:.1} dB {l_plain:?}, E 0.1 {loose:.1} {l_loose:?}, E 0 {tight:.1}"
+        );
+        assert!(l_plain[2] > 0 && l_plain[0] == 0, "auto draws level 2");
+        assert!(
+            l_loose[0] > 0 && l_loose[2] > 0,
+            "E 0.1 must refine the shell and keep the medium coarse: {l_loose:?}"
+        );
+        assert!(
+            loose > plain + 6.0,
+            "E 0.1: {loose} dB against auto's {plain}"
+        );
+        assert!(
+            tight >= loose - 0.5,
+            "E 0: {tight} dB against E 0.1's {loose}"
+        );
+    }
+}
