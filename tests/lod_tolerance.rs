@@ -9,9 +9,10 @@ use pofvol::camera::{Camera, Projection};
 use pofvol::image::compare;
 use pofvol::lod::{cut, drawn_box, refine_cut, LevelBrick, Lod};
 use pofvol::lod_tolerance::{refine_by_tf, SubtreeRanges};
-use pofvol::render::{CullMode, FrameSettings};
+use pofvol::pof::{self, Encoding, PofOptions, PofStore, ViewGrid};
+use pofvol::render::{CullMode, FrameSettings, Renderer};
 use pofvol::tf::{BasisTables, TableAxis, TfFamily};
-use pofvol_bricks::Store;
+use pofvol_bricks::{Curve, Store};
 
 /// Level-0 bricks each brick of `cut` covers, counted: a partition covers each exactly once.
 fn coverage(store: &Store, cut: &[LevelBrick]) -> Vec<u32> {
@@ -184,15 +185,11 @@ fn refinement_follows_where_the_tf_bends() {
     );
 }
 
-/// A thin bright shell (values to ~200, 2.4 voxels thick) in a soft medium (40…80), under a
-/// TF flat over the medium and steep at the shell: coarse means thin the shell below the
-/// steep part. With a tolerance the image of the coarse auto cut comes closer to full
-/// resolution by several dB, while the bricks of medium alone stay coarse; a tolerance of 0
-/// comes as close or closer.
-#[test]
-fn a_tolerance_brings_auto_closer_to_full_resolution() {
-    let dir = tempfile::tempdir().unwrap();
-    let path = analytic_store(dir.path(), [64, 64, 64], 4, |x, y, z| {
+/// A thin bright shell (values to ~200, 2.4 voxels thick) in a soft medium (40…80), brick 4
+/// (levels 0 … 4), under a TF flat over the medium and steep at the shell (coarse means thin
+/// the shell below the steep part).
+fn shell_scene(dir: &std::path::Path) -> (std::path::PathBuf, TfFamily) {
+    let path = analytic_store(dir, [64, 64, 64], 4, |x, y, z| {
         let r = ((x - 30.0).powi(2) + (y - 34.0).powi(2) + (z - 31.0).powi(2)).sqrt();
         60.0 + 20.0 * (x * 0.4).sin() * (y * 0.3).cos()
             + 140.0 * (-((r - 17.0) / 1.2).powi(2)).exp()
@@ -202,6 +199,16 @@ fn a_tolerance_brings_auto_closer_to_full_resolution() {
             "color": [[0, 0.2, 0.4, 1.0], [120, 0.2, 0.4, 1.0], [150, 1.0, 0.9, 0.8], [255, 1.0, 0.9, 0.8]]}]}"#,
     )
     .unwrap();
+    (path, tf)
+}
+
+/// On the shell scene, with a tolerance the image of the coarse auto cut comes closer to full
+/// resolution by several dB, while the bricks of medium alone stay coarse; a tolerance of 0
+/// comes as close or closer.
+#[test]
+fn a_tolerance_brings_auto_closer_to_full_resolution() {
+    let dir = tempfile::tempdir().unwrap();
+    let (path, tf) = shell_scene(dir.path());
     let r = renderer(&path, &tf, None, 2);
     for (t, p) in [(60.0, 30.0), (100.0, 250.0)] {
         let cam = camera(&r, t, p, Projection::Ortho, 64, 64);
@@ -236,4 +243,65 @@ fn a_tolerance_brings_auto_closer_to_full_resolution() {
             "E 0: {tight} dB against E 0.1's {loose}"
         );
     }
+}
+
+/// POF culling with every level's POFs stays within 1 − T of the unculled image on cuts the
+/// TF refined (levels mixed in orthographic views), and culls.
+#[test]
+fn pof_culling_stays_within_the_threshold_on_refined_cuts() {
+    let dir = tempfile::tempdir().unwrap();
+    let (path, _) = shell_scene(dir.path());
+    // Denser than the shell scene's TF, so that the shell hides what lies behind it.
+    let tf = TfFamily::parse(
+        r#"{"bases": [{"opacity": [[0, 0.08], [120, 0.08], [150, 0.95], [255, 0.95]]}]}"#,
+    )
+    .unwrap();
+    let store = std::sync::Arc::new(Store::open(&path).unwrap());
+    let opts = PofOptions {
+        views: ViewGrid {
+            n_theta: 16,
+            n_phi: 16,
+        },
+        encoding: Encoding::Table,
+        sets: false,
+        subdiv: 2,
+    };
+    let base = dir.path().join("s.pof");
+    let mut pofs: Vec<Option<PofStore>> = (0..store.levels())
+        .map(|l| {
+            let p = pof::level_path(&base, l);
+            with_threads(2, || {
+                pof::precompute_level(&store, l, &tf, opts, &p, &|_, _| {})
+            })
+            .unwrap();
+            Some(PofStore::open_level(&p, &store, l, &tf).unwrap())
+        })
+        .collect();
+    let level0 = pofs.remove(0);
+    let r = Renderer::new(store.clone(), &tf, level0, 64 << 20, 2, Curve::Hilbert)
+        .with_level_pofs(pofs);
+    let threshold = 0.9;
+    let (mut worst, mut culled, mut mixed) = (0f32, 0, 0);
+    for (t, p) in [(60.0, 30.0), (100.0, 250.0), (20.0, 140.0)] {
+        let cam = camera(&r, t, p, Projection::Ortho, 64, 64);
+        let s = |cull| FrameSettings {
+            cull,
+            threshold,
+            lod: Lod::Auto { pixels: 4.0 },
+            lod_tolerance: Some(0.1),
+            ..FrameSettings::default()
+        };
+        let (none, _) = r.render(&cam, &tf.weights, &s(CullMode::None)).unwrap();
+        let (img, st) = r.render(&cam, &tf.weights, &s(CullMode::Pof)).unwrap();
+        worst = worst.max(max_abs(&none, &img));
+        culled += st.bricks_culled_pof;
+        mixed += usize::from(st.level_bricks.iter().filter(|&&n| n > 0).count() > 1);
+    }
+    eprintln!("refined cuts: max change {worst:.4}, culled {culled}, mixed {mixed}");
+    assert_eq!(mixed, 3, "every cut must mix levels");
+    assert!(culled > 0, "level POFs culled nothing");
+    assert!(
+        worst <= (1.0 - threshold) as f32 + 2.0 / 255.0,
+        "culling changed a pixel by {worst}"
+    );
 }

@@ -26,9 +26,22 @@ pub(crate) fn brick_bounds(
 ) -> Result<Vec<BrickBound>> {
     ctx.bricks
         .par_iter()
-        .map_init(PofCursor::default, |cur, b| {
-            brick_bound(ctx, pofs, k, combine, spacing, b, cur)
-        })
+        // A cursor per level: a cursor's chunks are keyed by view only, so one shared by two
+        // levels' POF files would serve one level's chunk for the other's brick.
+        .map_init(
+            || -> Vec<PofCursor> { pofs.iter().map(|_| PofCursor::default()).collect() },
+            |curs, b| {
+                brick_bound(
+                    ctx,
+                    pofs,
+                    k,
+                    combine,
+                    spacing,
+                    b,
+                    &mut curs[b.level as usize],
+                )
+            },
+        )
         .collect()
 }
 
