@@ -222,6 +222,12 @@ fn a_tolerance_brings_auto_closer_to_full_resolution() {
         let full = render(&r, &cam, &tf.weights, &s(Lod::Level(0), None));
         let psnr = |tolerance| {
             let (img, stats) = r.render(&cam, &tf.weights, &s(auto, tolerance)).unwrap();
+            let finest = stats.level_bricks.iter().position(|&n| n > 0);
+            assert_eq!(
+                Some(stats.level),
+                finest,
+                "the level stat: the finest drawn"
+            );
             (compare(&full, &img).unwrap().psnr, stats.level_bricks)
         };
         let ((plain, l_plain), (loose, l_loose), (tight, _)) =
@@ -304,4 +310,41 @@ fn pof_culling_stays_within_the_threshold_on_refined_cuts() {
         worst <= (1.0 - threshold) as f32 + 2.0 / 255.0,
         "culling changed a pixel by {worst}"
     );
+}
+
+/// `--lod-tolerance` beside a forced level is an error naming the flag: exit 2, one line,
+/// no image.
+#[test]
+fn a_tolerance_beside_a_forced_level_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = analytic_store(dir.path(), [24, 24, 24], 8, blobs);
+    let tf = dir.path().join("tf.json");
+    std::fs::write(&tf, BLOB_TF).unwrap();
+    let out = dir.path().join("x.png");
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_pofvol"))
+        .args([
+            "render",
+            store.to_str().unwrap(),
+            "--tf",
+            tf.to_str().unwrap(),
+        ])
+        .args([
+            "--size",
+            "16x16",
+            "--lod",
+            "1",
+            "--lod-tolerance",
+            "0.1",
+            "-o",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--lod-tolerance") && err.trim().lines().count() == 1,
+        "{err}"
+    );
+    assert!(!out.exists());
 }
