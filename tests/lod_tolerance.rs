@@ -8,7 +8,7 @@ use common::*;
 use pofvol::camera::{Camera, Projection};
 use pofvol::image::compare;
 use pofvol::lod::{cut, drawn_box, refine_cut, LevelBrick, Lod};
-use pofvol::lod_tolerance::{refine_by_tf, SubtreeRanges};
+use pofvol::lod_tolerance::{refine_by_tf, SubtreeRanges, Tolerance};
 use pofvol::pof::{self, Encoding, PofOptions, PofStore, ViewGrid};
 use pofvol::render::{CullMode, FrameSettings, Renderer};
 use pofvol::tf::{BasisTables, TableAxis, TfFamily};
@@ -54,7 +54,43 @@ fn in_front(b: &[(f64, f64, bool); 3], a: &[(f64, f64, bool); 3], dir: [f64; 3])
     t0 < t1 - 1e-9
 }
 
-/// Splitting bricks of an orthographic auto cut by any rule (here, a hash of the brick)
+/// Asserts that `refined` is a partition of the volume (every level-0 brick under exactly
+/// one drawn brick) in a valid front-to-back order for the orthographic `cam` (no brick
+/// after one it lies in front of along the rays).
+fn assert_partition_front_to_back(
+    store: &Store,
+    r: &Renderer,
+    cam: &Camera,
+    refined: &[LevelBrick],
+    what: &str,
+) {
+    let n = coverage(store, refined);
+    assert!(
+        n.iter().all(|&k| k == 1),
+        "{what}: level-0 bricks covered {:?} times",
+        n.iter().filter(|&&k| k != 1).collect::<Vec<_>>()
+    );
+    let dir = (-cam.d * r.spacing()).to_array();
+    let boxes: Vec<_> = refined
+        .iter()
+        .map(|b| {
+            let l = b.level as usize;
+            drawn_box(store, l, store.level_grid(l).coords(b.id))
+        })
+        .collect();
+    for i in 0..boxes.len() {
+        for j in i + 1..boxes.len() {
+            assert!(
+                !in_front(&boxes[j], &boxes[i], dir),
+                "{what}: {:?} drawn after {:?}, which it lies in front of",
+                refined[j],
+                refined[i]
+            );
+        }
+    }
+}
+
+/// Splitting bricks of an orthographic auto cut by any rule (and by `refine_by_tf`'s) (here, a hash of the brick)
 /// leaves a partition of the volume (every level-0 brick under exactly one drawn brick, no
 /// crack, no double) in a valid front-to-back order (no brick after one it lies in front
 /// of along the rays).
@@ -66,7 +102,9 @@ fn refined_cuts_partition_the_volume_front_to_back() {
     assert!(store.levels() >= 4, "levels: {}", store.levels());
     let tf = TfFamily::parse(BLOB_TF).unwrap();
     let r = renderer(&path, &tf, None, 1);
-    let mut mixed = 0;
+    let ranges = SubtreeRanges::new(&store).unwrap();
+    let tables = BasisTables::new(&tf, TableAxis::for_store(store.header()));
+    let (mut mixed, mut tf_refined, mut tf_mixed) = (0, 0, 0);
     for (t, p) in [(60.0, 30.0), (120.0, 200.0), (90.0, 0.0), (10.0, 300.0)] {
         let cam: Camera = camera(&r, t, p, Projection::Ortho, 24, 24);
         let plain = cut(&store, &cam, r.spacing(), Lod::Auto { pixels: 2.0 }).unwrap();
@@ -76,34 +114,38 @@ fn refined_cuts_partition_the_volume_front_to_back() {
         let refined = refine_cut(&store, &cam, r.spacing(), plain, &mut split).unwrap();
         let levels: std::collections::BTreeSet<u8> = refined.iter().map(|b| b.level).collect();
         mixed += usize::from(levels.len() > 2);
-        let n = coverage(&store, &refined);
-        assert!(
-            n.iter().all(|&k| k == 1),
-            "({t},{p}): level-0 bricks covered {:?} times",
-            n.iter().filter(|&&k| k != 1).collect::<Vec<_>>()
-        );
-        let dir = (-cam.d * r.spacing()).to_array();
-        let boxes: Vec<_> = refined
-            .iter()
-            .map(|b| {
-                let l = b.level as usize;
-                drawn_box(&store, l, store.level_grid(l).coords(b.id))
-            })
-            .collect();
-        for i in 0..boxes.len() {
-            for j in i + 1..boxes.len() {
-                assert!(
-                    !in_front(&boxes[j], &boxes[i], dir),
-                    "({t},{p}): {:?} drawn after {:?}, which it lies in front of",
-                    refined[j],
-                    refined[i]
-                );
-            }
-        }
+        assert_partition_front_to_back(&store, &r, &cam, &refined, &format!("({t},{p}) hash"));
+        // The TF- and view-aware rule itself (`refine_by_tf`, silhouettes included).
+        let plain = cut(&store, &cam, r.spacing(), Lod::Auto { pixels: 2.0 }).unwrap();
+        let plain_len = plain.len();
+        let by_tf = refine_by_tf(
+            &store,
+            &ranges,
+            &cam,
+            r.spacing(),
+            &tables,
+            &tf.weights,
+            Tolerance {
+                bend: 0.0,
+                silhouette: 0.6,
+            },
+            plain,
+        )
+        .unwrap();
+        let levels: std::collections::BTreeSet<u8> = by_tf.iter().map(|b| b.level).collect();
+        eprintln!("({t},{p}) by TF: levels {levels:?}");
+        tf_refined += usize::from(by_tf.len() > plain_len);
+        tf_mixed += usize::from(levels.len() > 2);
+        assert_partition_front_to_back(&store, &r, &cam, &by_tf, &format!("({t},{p}) by TF"));
     }
     assert!(
         mixed >= 3,
         "the cuts must mix three levels or more ({mixed} did)"
+    );
+    // By TF: a bending brick refines one level below auto's, a silhouette further.
+    assert!(
+        tf_refined == 4 && tf_mixed == 4,
+        "by TF: {tf_refined} cuts refined, {tf_mixed} mixed three levels"
     );
 }
 
@@ -137,7 +179,7 @@ fn refinement_follows_where_the_tf_bends() {
             r.spacing(),
             &tables,
             &tf.weights,
-            tolerance,
+            Tolerance::new(tolerance),
             plain.clone(),
         )
         .unwrap();
@@ -236,9 +278,11 @@ fn a_tolerance_brings_auto_closer_to_full_resolution() {
             "({t},{p}): auto {plain:.1} dB {l_plain:?}, E 0.1 {loose:.1} {l_loose:?}, E 0 {tight:.1}"
         );
         assert!(l_plain[2] > 0 && l_plain[0] == 0, "auto draws level 2");
+        // The shell lies in a visible medium, not against empty space: no brick of it is a
+        // silhouette, so it refines one level below auto's, and no further.
         assert!(
-            l_loose[0] > 0 && l_loose[2] > 0,
-            "E 0.1 must refine the shell and keep the medium coarse: {l_loose:?}"
+            l_loose[1] > 0 && l_loose[2] > 0 && l_loose[0] == 0,
+            "E 0.1 must refine the shell one level and keep the medium coarse: {l_loose:?}"
         );
         assert!(
             loose > plain + 6.0,
@@ -347,4 +391,107 @@ fn a_tolerance_beside_a_forced_level_is_an_error() {
         "{err}"
     );
     assert!(!out.exists());
+}
+
+/// A ball of soft tissue (60) with a bright skin (to ~200, 2.4 voxels thick) in air (0),
+/// 64³ in bricks of 4 (levels 0 … 4), under a TF empty over the air, flat over the tissue
+/// and steep at the skin; the ball's centre and radius.
+fn ball_scene(dir: &std::path::Path) -> (std::path::PathBuf, TfFamily, [f64; 3], f64) {
+    let (centre, radius) = ([31.0, 33.0, 32.0], 20.0);
+    let path = analytic_store(dir, [64, 64, 64], 4, move |x, y, z| {
+        let r =
+            ((x - centre[0]).powi(2) + (y - centre[1]).powi(2) + (z - centre[2]).powi(2)).sqrt();
+        60.0 * (0.5 - 0.5 * ((r - radius) / 0.8).tanh())
+            + 140.0 * (-((r - radius) / 1.2).powi(2)).exp()
+    });
+    let tf = TfFamily::parse(
+        r#"{"bases": [{"opacity": [[0, 0], [30, 0], [40, 0.02], [120, 0.02], [150, 0.6], [255, 0.6]]}]}"#,
+    )
+    .unwrap();
+    (path, tf, centre, radius)
+}
+
+/// The silhouette rule is view-dependent: on the ball, from auto's level 2 every skin brick
+/// refines one level, and only bricks along the outline (their direction from the ball's
+/// centre nearly square to the view) go on to level 0, while skin bricks facing the view
+/// stay at level 1; turning the view moves which bricks reach level 0.
+#[test]
+fn only_the_outline_refines_to_full_resolution() {
+    let dir = tempfile::tempdir().unwrap();
+    let (path, tf, centre, _) = ball_scene(dir.path());
+    let store = Store::open(&path).unwrap();
+    let ranges = SubtreeRanges::new(&store).unwrap();
+    let tables = BasisTables::new(&tf, TableAxis::for_store(store.header()));
+    let r = renderer(&path, &tf, None, 1);
+    let centre = glam::DVec3::from_array(centre) * r.spacing();
+    let mut fine_sets = Vec::new();
+    for (t, p) in [(90.0, 0.0), (90.0, 90.0), (30.0, 45.0)] {
+        let cam = camera(&r, t, p, Projection::Ortho, 64, 64);
+        let plain = cut(&store, &cam, r.spacing(), Lod::Auto { pixels: 4.0 }).unwrap();
+        assert!(plain.iter().all(|b| b.level == 2), "auto must draw level 2");
+        let refined = refine_by_tf(
+            &store,
+            &ranges,
+            &cam,
+            r.spacing(),
+            &tables,
+            &tf.weights,
+            Tolerance::new(0.0),
+            plain,
+        )
+        .unwrap();
+        let v = cam.view_dir_at(centre);
+        // |cos| between the view and a brick's direction from the ball's centre.
+        let facing = |b: &LevelBrick| {
+            let l = b.level as usize;
+            let bx = drawn_box(&store, l, store.level_grid(l).coords(b.id));
+            let c = glam::DVec3::new(bx[0].0 + bx[0].1, bx[1].0 + bx[1].1, bx[2].0 + bx[2].1)
+                * 0.5
+                * r.spacing();
+            (c - centre).normalize().dot(v).abs()
+        };
+        let skin = |b: &LevelBrick| {
+            let (lo, hi) = ranges.of(*b);
+            lo < 120.0 && hi > 150.0
+        };
+        let fine: Vec<&LevelBrick> = refined.iter().filter(|b| b.level == 0).collect();
+        let worst = fine.iter().map(|b| facing(b)).fold(0f64, f64::max);
+        let facing_skin = refined
+            .iter()
+            .filter(|b| b.level == 1 && skin(b) && facing(b) > 0.9)
+            .count();
+        eprintln!(
+            "({t},{p}): {} level 0 (largest |cos| {worst:.2}), {facing_skin} facing skin bricks at level 1, levels {:?}",
+            fine.len(),
+            [0, 1, 2].map(|l| refined.iter().filter(|b| b.level == l).count())
+        );
+        assert!(!fine.is_empty(), "({t},{p}): the outline did not refine");
+        assert!(
+            worst < 0.75,
+            "({t},{p}): a brick facing the view (|cos| {worst:.2}) refined to level 0"
+        );
+        assert!(
+            facing_skin > 0,
+            "({t},{p}): no skin brick facing the view stayed at level 1"
+        );
+        assert!(
+            refined.iter().all(|b| b.level < 2 || !skin(b)),
+            "({t},{p}): a skin brick stayed at auto's level"
+        );
+        fine_sets.push(
+            fine.iter()
+                .map(|b| b.id)
+                .collect::<std::collections::BTreeSet<u32>>(),
+        );
+    }
+    for i in 0..fine_sets.len() {
+        for j in 0..fine_sets.len() {
+            if i != j {
+                assert!(
+                    fine_sets[i].difference(&fine_sets[j]).count() > 0,
+                    "views {i} and {j}: the level-0 bricks did not move with the view"
+                );
+            }
+        }
+    }
 }

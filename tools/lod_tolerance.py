@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Time against error of `--lod-tolerance` (issue 15): the phantom at 256², CThead at 128² and 64².
+"""Time against error of `--lod-tolerance` (issue 15): the phantom at 256² (at (60°, 30°) and
+at the sweep's first seeded view), CThead at 128² and 64².
 
 For each scene, renders the f64 reference once (`render --reference`), then each setting of
 SETTINGS with `--frames F` warm frames after the first, and measures it against the
@@ -8,7 +9,7 @@ histogram of the frame (`level_bricks`), bricks cast, the warm median and its ra
 MB read by the first frame (stats) and the PSNR.
 
     tools/lod_tolerance.py --bin target/release/pofvol --out /tmp/lodtol [--frames 4]
-        [--cull none] [--scenes phantom,cthead,cthead64]
+        [--cull none] [--scenes phantom,phantom_seed,cthead,cthead64]
 
 Stores are made in OUT the first time (`synth --dims 512 512 1728`, `convert` of CThead with
 spacing 1 1 2). One run, settings in sequence: on a shared machine, read the ratios.
@@ -23,24 +24,27 @@ ROOT = os.path.dirname(HERE)
 SHARED = os.path.join(ROOT, "..", "shared")
 TF = os.path.join(SHARED, "peers", "tf", "cthead.json")
 
-# name (its store: the name less trailing digits): (how to make the store, size, theta, phi)
+PHANTOM = ("phantom", ["synth", "--dims", "512", "512", "1728"])
+CTHEAD = ("cthead", ["convert", os.path.join(SHARED, "data", "cthead_256x256x113_uint16.raw"),
+                     "--spacing", "1", "1", "2"])
+# name: ((its store's name, how to make it), size, theta, phi)
 SCENES = {
-    "phantom": (["synth", "--dims", "512", "512", "1728"], "256x256", 60, 30),
-    "cthead": (["convert", os.path.join(SHARED, "data", "cthead_256x256x113_uint16.raw"),
-                "--spacing", "1", "1", "2"], "128x128", 90, -90),
+    "phantom": (PHANTOM, "256x256", 60, 30),
+    # `sweep`'s first view with its default seed 1 (`sweep::views(1, 1)`).
+    "phantom_seed": (PHANTOM, "256x256", 82.35, 268.48),
+    "cthead": (CTHEAD, "128x128", 90, -90),
     # Where auto leaves level 0 on CThead (a level-1 voxel is 4 units, a pixel 6.6).
-    "cthead64": (["convert", os.path.join(SHARED, "data", "cthead_256x256x113_uint16.raw"),
-                  "--spacing", "1", "1", "2"], "64x64", 90, -90),
+    "cthead64": (CTHEAD, "64x64", 90, -90),
 }
 
 # label: extra render flags
 SETTINGS = [
     ("lod 0", ["--lod", "0"]),
     ("auto", []),
+    ("auto, --lod-pixels 0.5", ["--lod-pixels", "0.5"]),
     ("auto, E 0.2", ["--lod-tolerance", "0.2"]),
     ("auto, E 0.1", ["--lod-tolerance", "0.1"]),
     ("auto, E 0.05", ["--lod-tolerance", "0.05"]),
-    ("auto, --lod-pixels 0.5", ["--lod-pixels", "0.5"]),
 ]
 
 
@@ -54,14 +58,14 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--frames", type=int, default=4)
     ap.add_argument("--cull", default="none")
-    ap.add_argument("--scenes", default="phantom,cthead,cthead64")
+    ap.add_argument("--scenes", default="phantom,phantom_seed,cthead,cthead64")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     print("| scene | setting | level_bricks | bricks cast | warm ms | × lod 0 | MB read | PSNR dB |")
     print("|---|---|---|---|---|---|---|---|")
     for name in a.scenes.split(","):
-        make, size, theta, phi = SCENES[name]
-        store = os.path.join(a.out, name.rstrip("0123456789") + ".pvb")
+        (store_name, make), size, theta, phi = SCENES[name]
+        store = os.path.join(a.out, store_name + ".pvb")
         if not os.path.exists(store):
             run([a.bin] + make + ["-o", store])
         view = ["--tf", TF, "--size", size, "--theta", str(theta), "--phi", str(phi), "-q"]

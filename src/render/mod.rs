@@ -180,7 +180,7 @@ impl Renderer {
                 self.spacing,
                 &self.tables,
                 k,
-                tolerance,
+                crate::lod_tolerance::Tolerance::new(tolerance),
                 cut,
             )?;
         }

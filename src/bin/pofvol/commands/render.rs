@@ -104,10 +104,12 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub lod_pixels: f64,
     /// With --lod auto: refine the cut where the TF bends inside a brick's values — a brick
-    /// is drawn at the next finer level while one voxel's opacity (or premultiplied colour)
-    /// departs from its chord over the full-resolution values under the brick by more than
-    /// E (E ≥ 0; 0: wherever the TF bends; 0.1 is the measured trade, docs/PERFORMANCE.md)
-    /// [default: off]. [pofvol]
+    /// is drawn one level finer than auto's while one voxel's opacity (or premultiplied
+    /// colour) departs from its chord over the full-resolution values under the brick by
+    /// more than E, and down to level 0 (while it departs by more than E/4) only where the
+    /// brick lies on the object's outline as seen (next to TF-empty bricks on a side the
+    /// view grazes: there rays run long inside a coarse, thickened band) (E ≥ 0; 0.1 is
+    /// the measured trade, docs/PERFORMANCE.md) [default: off]. [pofvol]
     #[arg(long, value_name = "E", allow_negative_numbers = true)]
     pub lod_tolerance: Option<f64>,
     /// Render N more warm frames after the first and report their times.
