@@ -185,18 +185,18 @@ pub fn refine_by_tf(
             let level = b.level as usize;
             let bend = bends[level]
                 .get_or_insert_with(|| Bend::new(tables, k, voxel * (1u64 << level) as f64));
+            // The silhouette test (26 O(1) lookups) before the bend's scan of the range.
             Ok((b.level >= root.level && bend.exceeds(lo, hi, e))
-                || (bend.exceeds(lo, hi, e_outline)
-                    && is_silhouette(
-                        store,
-                        ranges,
-                        camera,
-                        spacing,
-                        tables,
-                        k,
-                        tolerance.silhouette,
-                        b,
-                    )))
+                || (is_silhouette(
+                    store,
+                    ranges,
+                    camera,
+                    spacing,
+                    tables,
+                    k,
+                    tolerance.silhouette,
+                    b,
+                ) && bend.exceeds(lo, hi, e_outline)))
         };
         out.extend(refine_cut(store, camera, spacing, vec![root], &mut split)?);
     }
