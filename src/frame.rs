@@ -119,7 +119,8 @@ pub struct FrameSettings {
     pub lod: Lod,
     /// With `Lod::Auto`: the TF-aware refinement's tolerance (`lod_tolerance`, the
     /// `--lod-tolerance` flag): bricks whose classification bends by more than this are
-    /// drawn finer. Default `None`, off (the auto cut as it is); ignored with a forced level.
+    /// drawn one level finer, and outline bricks down to level 0 (`lod_tolerance::refine_by_tf`).
+    /// Default `None`, off (the auto cut as it is); ignored with a forced level.
     pub lod_tolerance: Option<f64>,
     /// The clipping box (`clip`): only what lies inside is rendered; default `None`, the
     /// whole volume.
