@@ -408,8 +408,8 @@ impl Renderer {
                     stats.ms_cull += ms(t);
                     kept
                 };
-            let first: Vec<usize> = (0..batches.len().min(2)).collect();
-            let mut decide = first;
+            // The first round casts nothing and decides batches 0 and 1.
+            let mut decide: Vec<usize> = (0..batches.len().min(2)).collect();
             let mut cast: Vec<usize> = Vec::new();
             loop {
                 let data = cast
