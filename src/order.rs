@@ -29,7 +29,13 @@ pub fn front_to_back_edge(
     edge: f64,
 ) {
     let key = key_fn(grid, camera, spacing, edge);
-    ids.sort_unstable_by_key(|&id| (key(grid.coords(id)), id));
+    // Keys computed once per brick, not twice per comparison (a frame sorts every brick
+    // of its level: 110 592 on the 512×512×1728 phantom).
+    let mut keyed: Vec<(i64, u32)> = ids.iter().map(|&id| (key(grid.coords(id)), id)).collect();
+    keyed.sort_unstable();
+    for (id, (_, k)) in ids.iter_mut().zip(keyed) {
+        *id = k;
+    }
 }
 
 fn key_fn(

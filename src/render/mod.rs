@@ -38,6 +38,7 @@ use crate::tf::{BasisTables, TableAxis, TfFamily};
 use glam::DVec3;
 use paging::Pager;
 use pofvol_bricks::{Curve, Level, Store};
+use rayon::prelude::*;
 use rounds::{Step, Verdict};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
@@ -208,8 +209,13 @@ impl Renderer {
             .collect();
         stats.bricks_empty = stats.bricks_total - ids.len();
         let mut bricks = Vec::with_capacity(ids.len());
-        for &b in &ids {
-            match self.place(camera, b, index(&b), s.clip.as_ref()) {
+        // Placed in parallel (footprints of tens of thousands of bricks), kept in order.
+        let placed: Vec<Placement> = ids
+            .par_iter()
+            .map(|&b| self.place(camera, b, index(&b), s.clip.as_ref()))
+            .collect();
+        for placement in placed {
+            match placement {
                 Placement::OnScreen(p) => bricks.push(p),
                 Placement::Clipped => stats.bricks_clipped += 1,
                 Placement::OffScreen => {}

@@ -20,6 +20,7 @@ use super::paging::{Pager, Read, Slots};
 use crate::error::{Error, Result};
 use crossbeam::channel::{bounded, unbounded, Receiver, Sender};
 use pofvol_bricks::{DecodedBrick, Store};
+use rayon::prelude::*;
 use std::collections::HashMap;
 use std::thread::Scope;
 use std::time::Instant;
@@ -111,8 +112,15 @@ impl<'e> BrickStream<'e> {
             let t = Instant::now();
             let mut slots = Slots::new(len);
             let mut fault = None;
-            for (w, reads) in plan.iter().enumerate().filter(|(_, r)| !r.is_empty()) {
-                match pager.read_own(w, store, reads) {
+            // Each worker's hits from its own cache, in parallel (as `Pager::page_in`).
+            let loaded: Vec<_> = plan
+                .par_iter()
+                .enumerate()
+                .filter(|(_, r)| !r.is_empty())
+                .map(|(w, reads)| pager.read_own(w, store, reads))
+                .collect();
+            for l in loaded {
+                match l {
                     Ok(l) => slots.fill(l),
                     Err(e) => fault = fault.or(Some(e)),
                 }
