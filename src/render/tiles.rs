@@ -74,18 +74,16 @@ impl Tile {
         &self.acc[(j - self.rect.y0) * (self.rect.x1 - self.rect.x0) + (i - self.rect.x0)]
     }
 
-    /// Terminated pixels inside `r`.
-    fn done_in(&self, r: PixelRect) -> usize {
+    /// Whether every pixel inside `r` has terminated; stops at the first still running
+    /// (before a frame's first cast, that is the first pixel of every brick).
+    fn all_done_in(&self, r: PixelRect) -> bool {
         let w = self.rect.x1 - self.rect.x0;
-        (r.y0..r.y1)
-            .map(|j| {
-                let row = (j - self.rect.y0) * w;
-                self.acc[row + r.x0 - self.rect.x0..row + r.x1 - self.rect.x0]
-                    .iter()
-                    .filter(|a| a.done())
-                    .count()
-            })
-            .sum()
+        (r.y0..r.y1).all(|j| {
+            let row = (j - self.rect.y0) * w;
+            self.acc[row + r.x0 - self.rect.x0..row + r.x1 - self.rect.x0]
+                .iter()
+                .all(PixelAcc::done)
+        })
     }
 }
 
@@ -142,7 +140,7 @@ impl Tiles {
                     continue;
                 }
                 if let Some(q) = r.intersect(&t.rect) {
-                    if t.done_in(q) < q.area() {
+                    if !t.all_done_in(q) {
                         return false;
                     }
                 }
