@@ -13,6 +13,7 @@
 
 use crate::camera::Camera;
 use pofvol_bricks::BrickGrid;
+use rayon::prelude::*;
 
 /// Sorts brick ids front to back for `camera` (ties by id, so the order is deterministic).
 pub fn front_to_back(ids: &mut [u32], grid: &BrickGrid, camera: &Camera, spacing: glam::DVec3) {
@@ -31,8 +32,12 @@ pub fn front_to_back_edge(
     let key = key_fn(grid, camera, spacing, edge);
     // Keys computed once per brick, not twice per comparison (a frame sorts every brick
     // of its level: 110 592 on the 512×512×1728 phantom).
-    let mut keyed: Vec<(i64, u32)> = ids.iter().map(|&id| (key(grid.coords(id)), id)).collect();
-    keyed.sort_unstable();
+    // (key, id) pairs are distinct, so any sort, parallel or not, gives the same order.
+    let mut keyed: Vec<(i64, u32)> = ids
+        .par_iter()
+        .map(|&id| (key(grid.coords(id)), id))
+        .collect();
+    keyed.par_sort_unstable();
     for (id, (_, k)) in ids.iter_mut().zip(keyed) {
         *id = k;
     }

@@ -201,7 +201,7 @@ impl Renderer {
         }
         let index = |b: &LevelBrick| drawn[b.level as usize].expect("loaded above");
         let ids: Vec<LevelBrick> = cut
-            .into_iter()
+            .into_par_iter()
             .filter(|b| {
                 let e = index(b).entry(b.id);
                 !self.tables.empty(k, e.min, e.max)
