@@ -23,7 +23,8 @@ use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
 use crate::order::front_to_back_edge;
 use glam::DVec3;
-use pofvol_bricks::{BrickGrid, Store};
+use pofvol_bricks::{BrickGrid, Level, Store};
+use rayon::prelude::*;
 
 /// Which level a frame draws each brick at.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -100,19 +101,63 @@ pub fn level_for(pixel_size: f64, spacing: DVec3, pixels: f64, levels: usize) ->
 /// or a forced level), or an octree cut by distance (perspective auto). Empty bricks are
 /// included (the frame skips them under its TF); off-screen ones too (the frame places them).
 pub fn cut(store: &Store, camera: &Camera, spacing: DVec3, lod: Lod) -> Result<Vec<LevelBrick>> {
+    Ok(match single_level(store, camera, spacing, lod)? {
+        Some(level) => single(store, camera, spacing, level, all_ids(store, level)),
+        None => octree_cut(store, camera, spacing, lod),
+    })
+}
+
+/// The bricks of `cut` that `keep` keeps (given each brick's level index and id), in the
+/// same order, and how many bricks `cut` has. A one-level cut drops the others before it
+/// sorts (a TF can empty most bricks: 65,640 of the 512×512×1728 phantom's 110,592), and
+/// the kept ones come in the same order, since (key, id) orders bricks totally.
+pub fn cut_kept(
+    store: &Store,
+    camera: &Camera,
+    spacing: DVec3,
+    lod: Lod,
+    keep: impl Fn(&Level, u32) -> bool + Sync,
+) -> Result<(Vec<LevelBrick>, usize)> {
+    match single_level(store, camera, spacing, lod)? {
+        Some(level) => {
+            let index = store.level(level)?;
+            let total = store.level_grid(level).len();
+            let ids: Vec<u32> = (0..total as u32)
+                .into_par_iter()
+                .filter(|&id| keep(index, id))
+                .collect();
+            Ok((single(store, camera, spacing, level, ids), total))
+        }
+        None => kept(store, octree_cut(store, camera, spacing, lod), keep),
+    }
+}
+
+/// The bricks of `cut` that `keep` keeps (given each brick's level index and id), in
+/// order, and how many `cut` has; each level's index is loaded (and checked) on first use.
+pub fn kept(
+    store: &Store,
+    cut: Vec<LevelBrick>,
+    keep: impl Fn(&Level, u32) -> bool + Sync,
+) -> Result<(Vec<LevelBrick>, usize)> {
+    let mut levels: Vec<Option<&Level>> = vec![None; store.levels()];
+    for b in &cut {
+        let l = b.level as usize;
+        if levels[l].is_none() {
+            levels[l] = Some(store.level(l)?);
+        }
+    }
+    let total = cut.len();
+    let kept = cut
+        .into_par_iter()
+        .filter(|b| keep(levels[b.level as usize].expect("loaded above"), b.id))
+        .collect();
+    Ok((kept, total))
+}
+
+/// The level every brick of `lod`'s cut is drawn at, or None for an octree cut
+/// (perspective auto); an error for a level the store lacks or a bad `--lod-pixels`.
+fn single_level(store: &Store, camera: &Camera, spacing: DVec3, lod: Lod) -> Result<Option<usize>> {
     let levels = store.levels();
-    let single = |level: usize| {
-        let grid = store.level_grid(level);
-        let mut ids: Vec<u32> = (0..grid.len() as u32).collect();
-        let edge = store.grid().brick as f64 * (1u64 << level) as f64;
-        front_to_back_edge(&mut ids, grid, camera, spacing, edge);
-        ids.into_iter()
-            .map(|id| LevelBrick {
-                level: level as u8,
-                id,
-            })
-            .collect()
-    };
     match lod {
         Lod::Level(n) if n >= levels => Err(Error::new(
             "--lod",
@@ -121,29 +166,59 @@ pub fn cut(store: &Store, camera: &Camera, spacing: DVec3, lod: Lod) -> Result<V
                 levels - 1
             ),
         )),
-        Lod::Level(n) => Ok(single(n)),
+        Lod::Level(n) => Ok(Some(n)),
         Lod::Auto { pixels } if !(pixels > 0.0 && pixels.is_finite()) => Err(Error::new(
             "--lod-pixels",
             format!("{pixels} is not a positive number"),
         )),
         Lod::Auto { pixels } => match (camera.projection, camera.eye()) {
-            (Projection::Ortho, _) | (_, None) => Ok(single(level_for(
+            (Projection::Ortho, _) | (_, None) => Ok(Some(level_for(
                 camera.pixel_size(1.0),
                 spacing,
                 pixels,
                 levels,
             ))),
-            (Projection::Perspective { .. }, Some(eye)) => {
-                let top = levels - 1;
-                let mut out = Vec::new();
-                for root in single(top) {
-                    let c = store.level_grid(top).coords(root.id);
-                    refine(store, camera, spacing, eye, pixels, top, c, &mut out);
-                }
-                Ok(out)
-            }
+            (Projection::Perspective { .. }, Some(_)) => Ok(None),
         },
     }
+}
+
+/// Every brick id of `level`.
+fn all_ids(store: &Store, level: usize) -> Vec<u32> {
+    (0..store.level_grid(level).len() as u32).collect()
+}
+
+/// The bricks `ids` of `level`, front to back.
+fn single(
+    store: &Store,
+    camera: &Camera,
+    spacing: DVec3,
+    level: usize,
+    mut ids: Vec<u32>,
+) -> Vec<LevelBrick> {
+    let grid = store.level_grid(level);
+    let edge = store.grid().brick as f64 * (1u64 << level) as f64;
+    front_to_back_edge(&mut ids, grid, camera, spacing, edge);
+    ids.into_iter()
+        .map(|id| LevelBrick {
+            level: level as u8,
+            id,
+        })
+        .collect()
+}
+
+/// The octree cut of a perspective `lod` (`single_level` gave None).
+fn octree_cut(store: &Store, camera: &Camera, spacing: DVec3, lod: Lod) -> Vec<LevelBrick> {
+    let (Lod::Auto { pixels }, Some(eye)) = (lod, camera.eye()) else {
+        unreachable!("single_level: an octree cut is perspective auto")
+    };
+    let top = store.levels() - 1;
+    let mut out = Vec::new();
+    for root in single(store, camera, spacing, top, all_ids(store, top)) {
+        let c = store.level_grid(top).coords(root.id);
+        refine(store, camera, spacing, eye, pixels, top, c, &mut out);
+    }
+    out
 }
 
 /// Appends the cut under brick `c` of `level`, front to back: the brick itself where its

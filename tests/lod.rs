@@ -6,7 +6,7 @@ mod common;
 
 use common::*;
 use pofvol::camera::Projection;
-use pofvol::lod::{drawn_box, sampler_transform, Lod};
+use pofvol::lod::{cut, cut_kept, drawn_box, sampler_transform, LevelBrick, Lod};
 use pofvol::raycast::{Sampler, VoxelData};
 use pofvol::render::{CasterKind, CullMode, FrameSettings};
 use pofvol::tf::TfFamily;
@@ -148,4 +148,42 @@ fn level_zero_is_full_resolution_and_missing_levels_are_errors() {
         panic!("level 99 does not exist");
     };
     assert!(e.to_string().contains("--lod"), "{e}");
+}
+
+/// `cut_kept` (which drops bricks before sorting a one-level cut) keeps exactly the bricks
+/// of `cut` its predicate keeps, in `cut`'s order, and counts all of `cut`: orthographic
+/// and forced levels (one level) and perspective auto (an octree cut).
+#[test]
+fn a_kept_cut_is_the_cut_filtered_in_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let tf = TfFamily::parse(BLOB_TF).unwrap();
+    let path = analytic_store(dir.path(), [37, 29, 45], 8, |_, _, _| 70.0);
+    let r = renderer(&path, &tf, None, 2);
+    let store = r.store();
+    let keep = |index: &pofvol_bricks::Level, id: u32| id % 3 != 1 && index.entry(id).max >= 0.0;
+    for (t, p, proj, lod) in [
+        (63.0, 21.0, Projection::Ortho, Lod::Level(0)),
+        (140.0, -100.0, Projection::Ortho, Lod::Level(1)),
+        (
+            70.0,
+            200.0,
+            Projection::Perspective { fov: 60.0 },
+            Lod::AUTO,
+        ),
+    ] {
+        let cam = camera(&r, t, p, proj, 64, 48);
+        let all = cut(store, &cam, r.spacing(), lod).unwrap();
+        let (kept, total) = cut_kept(store, &cam, r.spacing(), lod, keep).unwrap();
+        let want: Vec<LevelBrick> = all
+            .iter()
+            .copied()
+            .filter(|b| keep(store.level(b.level as usize).unwrap(), b.id))
+            .collect();
+        assert_eq!(total, all.len(), "({t},{p}) {lod:?}");
+        assert!(
+            kept.len() < all.len() && !kept.is_empty(),
+            "({t},{p}) {lod:?}"
+        );
+        assert_eq!(kept, want, "({t},{p}) {lod:?}");
+    }
 }

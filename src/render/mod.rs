@@ -170,44 +170,49 @@ impl Renderer {
 
         // Stage 1, order: the level of detail's cut, front to back (`lod`). Empty bricks:
         // zero extinction over their value range for every weighted basis.
-        let mut cut = crate::lod::cut(&self.store, camera, self.spacing, s.lod)?;
-        if let (Lod::Auto { .. }, Some(tolerance)) = (s.lod, s.lod_tolerance) {
-            let ranges = match self.subtree_ranges.get() {
-                Some(r) => r,
-                None => {
-                    let r = SubtreeRanges::new(&self.store)?;
-                    self.subtree_ranges.get_or_init(|| r)
-                }
-            };
-            cut = crate::lod_tolerance::refine_by_tf(
-                &self.store,
-                ranges,
-                camera,
-                self.spacing,
-                &self.tables,
-                k,
-                crate::lod_tolerance::Tolerance::new(tolerance),
-                cut,
-            )?;
-        }
-        let mut stats = FrameStats::new(cut.len(), self.pager.workers());
-        // The indices of the levels the cut draws (a level's first use reads and checks it).
+        let empty = |index: &Level, id: u32| {
+            let e = index.entry(id);
+            self.tables.empty(k, e.min, e.max)
+        };
+        let (ids, total) = match (s.lod, s.lod_tolerance) {
+            (Lod::Auto { .. }, Some(tolerance)) => {
+                // Refined by the TF from the whole cut, then the empty bricks dropped.
+                let cut = crate::lod::cut(&self.store, camera, self.spacing, s.lod)?;
+                let ranges = match self.subtree_ranges.get() {
+                    Some(r) => r,
+                    None => {
+                        let r = SubtreeRanges::new(&self.store)?;
+                        self.subtree_ranges.get_or_init(|| r)
+                    }
+                };
+                let cut = crate::lod_tolerance::refine_by_tf(
+                    &self.store,
+                    ranges,
+                    camera,
+                    self.spacing,
+                    &self.tables,
+                    k,
+                    crate::lod_tolerance::Tolerance::new(tolerance),
+                    cut,
+                )?;
+                crate::lod::kept(&self.store, cut, |index, id| !empty(index, id))?
+            }
+            // The empty bricks dropped before the sort (fewer to sort, same order).
+            _ => crate::lod::cut_kept(&self.store, camera, self.spacing, s.lod, |index, id| {
+                !empty(index, id)
+            })?,
+        };
+        let mut stats = FrameStats::new(total, self.pager.workers());
+        stats.bricks_empty = total - ids.len();
+        // The indices of the levels the kept bricks are drawn at (loaded above).
         let mut drawn: Vec<Option<&Level>> = vec![None; self.store.levels()];
-        for b in &cut {
+        for b in &ids {
             let l = b.level as usize;
             if drawn[l].is_none() {
                 drawn[l] = Some(self.store.level(l)?);
             }
         }
         let index = |b: &LevelBrick| drawn[b.level as usize].expect("loaded above");
-        let ids: Vec<LevelBrick> = cut
-            .into_par_iter()
-            .filter(|b| {
-                let e = index(b).entry(b.id);
-                !self.tables.empty(k, e.min, e.max)
-            })
-            .collect();
-        stats.bricks_empty = stats.bricks_total - ids.len();
         let mut bricks = Vec::with_capacity(ids.len());
         // Placed in parallel (footprints of tens of thousands of bricks), kept in order.
         let placed: Vec<Placement> = ids

@@ -182,6 +182,27 @@ impl Pager {
         {
             store.will_need(r.level as usize, r.id);
         }
+        Pager::get_all(&mut cache, store, reads)
+    }
+
+    /// Worker `w` pages in its own `reads`, all of them cache hits when asked
+    /// (`cached_now`): no misses to announce to the disk first, so one cache lookup per
+    /// brick instead of two. A brick evicted since is still read, only without the hint.
+    pub(crate) fn read_own_hits(
+        &self,
+        w: usize,
+        store: &Store,
+        reads: &[Read],
+    ) -> Result<Vec<(usize, DecodedBrick)>> {
+        Pager::get_all(&mut self.caches[w].lock().unwrap(), store, reads)
+    }
+
+    /// `reads` through `cache`, in order.
+    fn get_all(
+        cache: &mut BrickCache,
+        store: &Store,
+        reads: &[Read],
+    ) -> Result<Vec<(usize, DecodedBrick)>> {
         reads
             .iter()
             .map(|r| {

@@ -117,7 +117,7 @@ impl<'e> BrickStream<'e> {
                 .par_iter()
                 .enumerate()
                 .filter(|(_, r)| !r.is_empty())
-                .map(|(w, reads)| pager.read_own(w, store, reads))
+                .map(|(w, reads)| pager.read_own_hits(w, store, reads))
                 .collect();
             for l in loaded {
                 match l {
