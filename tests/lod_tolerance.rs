@@ -9,7 +9,7 @@ use pofvol::camera::{Camera, Projection};
 use pofvol::image::compare;
 use pofvol::lod::{cut, drawn_box, refine_cut, LevelBrick, Lod};
 use pofvol::lod_tolerance::{refine_by_tf, SubtreeRanges, Tolerance};
-use pofvol::pof::{self, Encoding, PofOptions, PofStore, ViewGrid};
+use pofvol::pof::{Encoding, PofOptions, ViewGrid};
 use pofvol::render::{CullMode, FrameSettings, Renderer};
 use pofvol::tf::{BasisTables, TableAxis, TfFamily};
 use pofvol_bricks::{Curve, Store};
@@ -317,16 +317,7 @@ fn pof_culling_stays_within_the_threshold_on_refined_cuts() {
         subdiv: 2,
     };
     let base = dir.path().join("s.pof");
-    let mut pofs: Vec<Option<PofStore>> = (0..store.levels())
-        .map(|l| {
-            let p = pof::level_path(&base, l);
-            with_threads(2, || {
-                pof::precompute_level(&store, l, &tf, opts, &p, &|_, _| {})
-            })
-            .unwrap();
-            Some(PofStore::open_level(&p, &store, l, &tf).unwrap())
-        })
-        .collect();
+    let mut pofs = level_pofs(&store, &tf, opts, &base, 0..store.levels());
     let level0 = pofs.remove(0);
     let r = Renderer::new(store.clone(), &tf, level0, 64 << 20, 2, Curve::Hilbert)
         .with_level_pofs(pofs);

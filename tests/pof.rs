@@ -460,16 +460,7 @@ fn pof_culling_stays_within_the_threshold_at_every_level() {
         subdiv: 2,
     };
     let base = dir.path().join("b.pof");
-    let coarse: Vec<Option<PofStore>> = (1..store.levels())
-        .map(|l| {
-            let p = pof::level_path(&base, l);
-            with_threads(2, || {
-                pof::precompute_level(&store, l, &tf, opts, &p, &|_, _| {})
-            })
-            .unwrap();
-            Some(PofStore::open_level(&p, &store, l, &tf).unwrap())
-        })
-        .collect();
+    let coarse = level_pofs(&store, &tf, opts, &base, 1..store.levels());
     let r = Renderer::new(store.clone(), &tf, None, 64 << 20, 2, Curve::Hilbert)
         .with_level_pofs(coarse);
     let mut rng = Rng(5);

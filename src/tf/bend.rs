@@ -29,15 +29,7 @@ impl Bend {
     pub fn new(tables: &BasisTables, k: &[f64], length: f64) -> Bend {
         let classes = (0..tables.axis.len)
             .map(|e| {
-                let mut sigma = 0f64;
-                let mut sc = [0f64; 3];
-                for i in 0..tables.bases() {
-                    let s = k[i] * tables.sigma[i][e] as f64;
-                    sigma += s;
-                    for c in 0..3 {
-                        sc[c] += s * tables.color[i][e][c] as f64;
-                    }
-                }
+                let (sigma, sc) = tables.mix(k, e);
                 if sigma > 0.0 && sigma.is_finite() {
                     let alpha = -(-sigma * length).exp_m1();
                     let [r, g, b] = sc.map(|x| (alpha * x / sigma) as f32);

@@ -128,6 +128,21 @@ impl BasisTables {
         (0..self.bases()).all(|i| k[i] == 0.0 || self.basis_empty(i, vmin, vmax))
     }
 
+    /// Entry `e` under weights `k`, in f64: the extinction Σ kᵢσᵢ and the
+    /// extinction-weighted colour Σ kᵢσᵢcᵢ (divide by the first for the mixed colour).
+    pub(crate) fn mix(&self, k: &[f64], e: usize) -> (f64, [f64; 3]) {
+        let mut sigma = 0f64;
+        let mut sc = [0f64; 3];
+        for i in 0..self.bases() {
+            let s = k[i] * self.sigma[i][e] as f64;
+            sigma += s;
+            for c in 0..3 {
+                sc[c] += s * self.color[i][e][c] as f64;
+            }
+        }
+        (sigma, sc)
+    }
+
     /// The table one frame samples: weights `k`, samples `delta` world units apart.
     ///
     /// Each entry holds what one sample of that value does to a ray — its transmittance
@@ -138,15 +153,7 @@ impl BasisTables {
         let n = self.axis.len;
         let mut entries = vec![[1f32, 0.0, 0.0, 0.0]; n];
         for (e, out) in entries.iter_mut().enumerate() {
-            let mut sigma = 0f64;
-            let mut sc = [0f64; 3];
-            for i in 0..self.bases() {
-                let s = k[i] * self.sigma[i][e] as f64;
-                sigma += s;
-                for c in 0..3 {
-                    sc[c] += s * self.color[i][e][c] as f64;
-                }
-            }
+            let (sigma, sc) = self.mix(k, e);
             if sigma > 0.0 && sigma.is_finite() {
                 let trans = (-sigma * delta).exp();
                 let alpha = -(-sigma * delta).exp_m1();

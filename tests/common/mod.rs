@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 use pofvol::camera::{Camera, Projection};
+use pofvol::pof::{self, PofOptions, PofStore};
 use pofvol::render::{FrameSettings, Renderer};
 use pofvol::tf::TfFamily;
 use pofvol_bricks::{open_source, ConvertOptions, Curve, SourceOverrides, Store};
@@ -183,4 +184,25 @@ pub fn max_abs(a: &pofvol::image::Image, b: &pofvol::image::Image) -> f32 {
         .zip(&b.pixels)
         .map(|(p, q)| (0..4).map(|c| (p[c] - q[c]).abs()).fold(0.0, f32::max))
         .fold(0.0, f32::max)
+}
+
+/// POFs of `store` for `tf` at each level of `levels`, computed beside `base`
+/// (`pof::level_path`) on 2 threads and opened.
+pub fn level_pofs(
+    store: &Store,
+    tf: &TfFamily,
+    opts: PofOptions,
+    base: &Path,
+    levels: std::ops::Range<usize>,
+) -> Vec<Option<PofStore>> {
+    levels
+        .map(|l| {
+            let p = pof::level_path(base, l);
+            with_threads(2, || {
+                pof::precompute_level(store, l, tf, opts, &p, &|_, _| {})
+            })
+            .unwrap();
+            Some(PofStore::open_level(&p, store, l, tf).unwrap())
+        })
+        .collect()
 }
