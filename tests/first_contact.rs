@@ -525,6 +525,22 @@ fn stats_record_what_they_describe() {
         u("bricks_culled")
     );
     assert!(u("bricks_cast") > 0);
+    // Each warm stage's median lies within the warm frames' times (a stage is part of a
+    // frame), and casting, which every frame here does, took some.
+    let f = |x: &serde_json::Value| x.as_f64().unwrap_or_else(|| panic!("{x} in {v}"));
+    let stages = &v["warm_stages"];
+    for stage in [
+        "ms_order",
+        "ms_cull",
+        "ms_io",
+        "ms_io_wait",
+        "ms_raycast",
+        "ms_composite",
+    ] {
+        let t = f(&stages[stage]);
+        assert!(t >= 0.0 && t <= f(&v["ms_max"]), "{stage} {t} in {v}");
+    }
+    assert!(f(&stages["ms_raycast"]) > 0.0, "{v}");
 }
 
 #[test]

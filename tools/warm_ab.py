@@ -52,12 +52,19 @@ def main():
                       f"bricks_cast {st.get('bricks_cast', st.get('bricks_visible'))}",
                       flush=True)
     base = statistics.median(s["ms_median"] for s in rows[variants[0][0]])
-    print("\n| variant | ms_median (median of rounds) | bricks cast | / first |")
-    print("|---|---|---|---|")
+    stages = ["ms_order", "ms_cull", "ms_io", "ms_raycast"]
+    print("\n| variant | ms_median (median of rounds) | bricks cast | / first | "
+          + " | ".join(stages) + " |")
+    print("|---|---|---|---|" + "---|" * len(stages))
     for name, _, _ in variants:
         med = statistics.median(s["ms_median"] for s in rows[name])
         cast = statistics.median(s.get("bricks_cast", s.get("bricks_visible")) for s in rows[name])
-        print(f"| {name} | {med:.1f} | {cast:.0f} | {med / base:.2f} |")
+        # Binaries older than the warm_stages stat show "-".
+        parts = []
+        for k in stages:
+            got = [s["warm_stages"][k] for s in rows[name] if "warm_stages" in s]
+            parts.append(f"{statistics.median(got):.1f}" if got else "-")
+        print(f"| {name} | {med:.1f} | {cast:.0f} | {med / base:.2f} | " + " | ".join(parts) + " |")
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ use pofvol::lod::Lod;
 use pofvol::raycast::reference::{render_reference_clipped, DenseVolume};
 use pofvol::raycast::reference_preint::render_reference_preint;
 use pofvol::scene::{RenderSettings, Scene};
+use pofvol::stats::FrameStats;
 use pofvol::tf::{BasisTables, Classify, PreintBases, TableAxis};
 use serde_json::json;
 use std::io::IsTerminal;
@@ -337,21 +338,35 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
         stats.cache_misses = after.misses - before.misses;
         stats.finish();
         let first = stats.ms_total;
-        let mut times = Vec::new();
+        let mut warm = Vec::new();
         for _ in 0..frames {
             let (_, s) = scene
                 .renderer
                 .render(&scene.camera, &scene.k, &scene.settings)?;
-            times.push(s.ms_total);
+            warm.push(s);
         }
         let mut v = serde_json::to_value(&stats).expect("stats serialise");
         v["ms_first"] = first.into();
-        if !times.is_empty() {
-            times.sort_by(f64::total_cmp);
-            v["frames"] = times.len().into();
-            v["ms_median"] = times[times.len() / 2].into();
-            v["ms_min"] = times[0].into();
-            v["ms_max"] = times[times.len() - 1].into();
+        if !warm.is_empty() {
+            let median = |stage: fn(&FrameStats) -> f64| {
+                let mut t: Vec<f64> = warm.iter().map(stage).collect();
+                t.sort_by(f64::total_cmp);
+                t[t.len() / 2]
+            };
+            let times: Vec<f64> = warm.iter().map(|s| s.ms_total).collect();
+            v["frames"] = warm.len().into();
+            v["ms_median"] = median(|s| s.ms_total).into();
+            v["ms_min"] = times.iter().copied().fold(f64::INFINITY, f64::min).into();
+            v["ms_max"] = times.iter().copied().fold(0.0, f64::max).into();
+            // Where a warm frame's time goes: each stage's median over the warm frames.
+            v["warm_stages"] = json!({
+                "ms_order": median(|s| s.ms_order),
+                "ms_cull": median(|s| s.ms_cull),
+                "ms_io": median(|s| s.ms_io),
+                "ms_io_wait": median(|s| s.ms_io_wait),
+                "ms_raycast": median(|s| s.ms_raycast),
+                "ms_composite": median(|s| s.ms_composite),
+            });
         }
         Ok((img, v))
     })??;
