@@ -4,6 +4,7 @@
 //! for. It reads POFs only: no voxel, no payload is touched. Screen tiles run in parallel;
 //! each pixel's decisions depend only on that pixel, so the result equals the sequential pass.
 
+use crate::camera::PixelRect;
 use crate::error::Result;
 use crate::frame::{FrameContext, PlacedBrick};
 use crate::pof::{BrickBound, Combine, PofCursor, PofStore};
@@ -56,25 +57,22 @@ pub(crate) fn pof_cull(
     let opaque = (-(1.0 - threshold).ln()) as f32;
     let sp = spacing.as_vec3();
     let (w, h) = (ctx.camera.width, ctx.camera.height);
-    let tiles: Vec<(usize, usize)> = (0..h.div_ceil(CULL_TILE))
-        .flat_map(|ty| (0..w.div_ceil(CULL_TILE)).map(move |tx| (tx, ty)))
-        .collect();
-    let flags: Vec<Vec<bool>> = tiles
-        .par_iter()
+    let (ntx, nty) = (w.div_ceil(CULL_TILE), h.div_ceil(CULL_TILE));
+    let bins = TileBins::new(ctx.bricks.iter().map(|b| b.rect), w, h);
+    let kept: Vec<Vec<u32>> = (0..ntx * nty)
+        .into_par_iter()
         // One task per tile: their costs differ widely (see `render::tiles`).
         .with_max_len(1)
-        .map(|&(tx, ty)| {
-            let (x0, y0) = (tx * CULL_TILE, ty * CULL_TILE);
+        .map(|t| {
+            let (x0, y0) = ((t % ntx) * CULL_TILE, (t / ntx) * CULL_TILE);
             let (x1, y1) = ((x0 + CULL_TILE).min(w), (y0 + CULL_TILE).min(h));
             let tw = x1 - x0;
             let mut buf = vec![0f32; tw * (y1 - y0)];
-            let mut visible = vec![false; ctx.bricks.len()];
-            for (bi, b) in ctx.bricks.iter().enumerate() {
+            let mut visible = Vec::new();
+            for &bi in bins.of(t) {
+                let b = &ctx.bricks[bi as usize];
                 let (bx0, by0) = (b.rect.x0.max(x0), b.rect.y0.max(y0));
                 let (bx1, by1) = (b.rect.x1.min(x1), b.rect.y1.min(y1));
-                if bx0 >= bx1 || by0 >= by1 {
-                    continue;
-                }
                 // Visible as soon as one covered pixel is not yet opaque.
                 let mut seen = false;
                 'scan: for j in by0..by1 {
@@ -90,8 +88,8 @@ pub(crate) fn pof_cull(
                 if !seen {
                     continue;
                 }
-                visible[bi] = true;
-                let d = &per_brick[bi];
+                visible.push(bi);
+                let d = &per_brick[bi as usize];
                 if d.is_zero() {
                     continue;
                 }
@@ -111,9 +109,68 @@ pub(crate) fn pof_cull(
             visible
         })
         .collect();
-    (0..ctx.bricks.len())
-        .filter(|&bi| flags.iter().any(|f| f[bi]))
-        .collect()
+    let mut keep = vec![false; ctx.bricks.len()];
+    for &bi in kept.iter().flatten() {
+        keep[bi as usize] = true;
+    }
+    (0..ctx.bricks.len()).filter(|&bi| keep[bi]).collect()
+}
+
+/// The bricks whose footprint meets each cull tile (row-major tiles of `CULL_TILE`²), each
+/// tile's in visibility order: a tile visits only its own, not every brick on screen.
+struct TileBins {
+    /// Tile t's bricks are `bricks[start[t]..start[t + 1]]`.
+    start: Vec<usize>,
+    /// Indices into the frame's bricks.
+    bricks: Vec<u32>,
+}
+
+impl TileBins {
+    /// The bins of the bricks with footprints `rects` (in visibility order) on a `w`×`h`
+    /// screen.
+    fn new(rects: impl Iterator<Item = PixelRect> + Clone, w: usize, h: usize) -> TileBins {
+        let ntx = w.div_ceil(CULL_TILE);
+        // The tiles a footprint meets: x in [x0, x1) meets tile columns x0/T ..= (x1 − 1)/T,
+        // clipped to the screen; an empty or off-screen footprint meets none.
+        let span = |a0: usize, a1: usize, n: usize| {
+            let a1 = a1.min(n);
+            (a0 < a1).then(|| (a0 / CULL_TILE, (a1 - 1) / CULL_TILE))
+        };
+        let tiles = |r: PixelRect| {
+            span(r.x0, r.x1, w)
+                .zip(span(r.y0, r.y1, h))
+                .into_iter()
+                .flat_map(move |((tx0, tx1), (ty0, ty1))| {
+                    (ty0..=ty1).flat_map(move |ty| (tx0..=tx1).map(move |tx| ty * ntx + tx))
+                })
+        };
+        let mut start = vec![0usize; ntx * h.div_ceil(CULL_TILE) + 1];
+        for r in rects.clone() {
+            for t in tiles(r) {
+                start[t + 1] += 1;
+            }
+        }
+        for t in 1..start.len() {
+            start[t] += start[t - 1];
+        }
+        let mut fill = start.clone();
+        let mut order = vec![0u32; start[start.len() - 1]];
+        for (bi, r) in rects.enumerate() {
+            for t in tiles(r) {
+                order[fill[t]] = bi as u32;
+                fill[t] += 1;
+            }
+        }
+        TileBins {
+            start,
+            bricks: order,
+        }
+    }
+
+    /// Tile t's bricks, in visibility order.
+    fn of(&self, t: usize) -> &[u32] {
+        &self.bricks[self.start[t]..self.start[t + 1]]
+    }
 }
 
 /// Brick `b`'s POF for this frame (its view direction, weights `k`), with the floor of its
@@ -138,4 +195,53 @@ pub(crate) fn brick_bound(
         _ => BrickBound::floor_only(lo, hi),
     };
     Ok(bound.with_floor(ctx.table.min_sample_depth(b.range.0, b.range.1), ctx.delta))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each tile's bin is exactly the bricks whose footprint meets it (the test every tile
+    /// made of every brick before binning), in visibility order, on a screen whose edges are
+    /// not multiples of the tile, with footprints empty, off screen or past its edges.
+    #[test]
+    fn bins_hold_the_bricks_meeting_each_tile_in_order() {
+        let (w, h) = (150, 97);
+        let mut seed = 7u64;
+        let mut next = |n: usize| {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) as usize % n
+        };
+        let rects: Vec<PixelRect> = (0..400)
+            .map(|_| {
+                let (x0, y0) = (next(w + 40), next(h + 40));
+                PixelRect {
+                    x0,
+                    y0,
+                    x1: x0 + next(80),
+                    y1: y0 + next(80),
+                }
+            })
+            .collect();
+        let bins = TileBins::new(rects.iter().copied(), w, h);
+        let ntx = w.div_ceil(CULL_TILE);
+        let mut met = 0;
+        for t in 0..ntx * h.div_ceil(CULL_TILE) {
+            let (x0, y0) = ((t % ntx) * CULL_TILE, (t / ntx) * CULL_TILE);
+            let tile = PixelRect {
+                x0,
+                y0,
+                x1: (x0 + CULL_TILE).min(w),
+                y1: (y0 + CULL_TILE).min(h),
+            };
+            let want: Vec<u32> = (0..rects.len() as u32)
+                .filter(|&b| rects[b as usize].intersect(&tile).is_some())
+                .collect();
+            assert_eq!(bins.of(t), &want[..], "tile {t}");
+            met += want.len();
+        }
+        assert!(met > rects.len(), "footprints should meet several tiles");
+    }
 }
