@@ -99,6 +99,16 @@ pub struct PofCursor {
     pub(crate) mine: Vec<(ChunkKey, Arc<[u8]>)>,
     /// Per entry of `near`, its chunk in `mine`.
     pub(crate) near_chunks: Vec<usize>,
+    /// The direction (its bits) `near` and `near_chunks` were found for, once found: the
+    /// next lookup along the same direction (every brick of an orthographic frame) skips
+    /// finding them again.
+    pub(crate) near_dir: Option<[u64; 3]>,
+    /// `near_dir`'s normalised angles (θ/180°, φ/360°), for polynomials.
+    pub(crate) near_xy: (f64, f64),
+    /// A direction (its bits) and its view frame (`views::view_frame`), as `near_dir`.
+    pub(crate) frame: Option<([u64; 3], glam::DVec3, glam::DVec3)>,
+    /// Scratch of `PofStore::bound`'s depths.
+    pub(crate) depths: Vec<f64>,
 }
 
 impl PofCursor {

@@ -566,10 +566,16 @@ impl PofStore {
             return Ok(());
         }
         let rec = rec as usize;
-        self.views.neighbours(dir, &mut cur.near);
-        self.fetch(id, cur)?;
-        let (t, p) = ViewGrid::angles(dir);
-        let xy = (t / 180.0, p / 360.0);
+        let bits = dir.to_array().map(f64::to_bits);
+        if cur.near_dir != Some(bits) {
+            cur.near_dir = None;
+            self.views.neighbours(dir, &mut cur.near);
+            self.fetch(id, cur)?;
+            let (t, p) = ViewGrid::angles(dir);
+            cur.near_xy = (t / 180.0, p / 360.0);
+            cur.near_dir = Some(bits);
+        }
+        let xy = cur.near_xy;
         let pb = self.bases;
         for (s, o) in out.iter_mut().enumerate() {
             *o = match combine {
@@ -610,13 +616,24 @@ impl PofStore {
         hi: DVec3,
         cur: &mut PofCursor,
     ) -> Result<BrickBound> {
-        let mut out = Vec::new();
-        self.depths(id, k, dir, combine, cur, &mut out)?;
-        let (right, up) = views::view_frame(dir);
+        let mut out = std::mem::take(&mut cur.depths);
+        let found = self.depths(id, k, dir, combine, cur, &mut out);
+        let rho = Rho::new(out.iter().map(|&d| d.min(f32::MAX as f64) as f32));
+        cur.depths = out;
+        found?;
+        let bits = dir.to_array().map(f64::to_bits);
+        let (right, up) = match cur.frame {
+            Some((b, right, up)) if b == bits => (right, up),
+            _ => {
+                let (right, up) = views::view_frame(dir);
+                cur.frame = Some((bits, right, up));
+                (right, up)
+            }
+        };
         let [u0, u1, v0, v1] = views::footprint_uv(lo, hi, right, up);
         let n = self.subdiv as f64;
         Ok(BrickBound {
-            rho: out.iter().map(|&d| d.min(f32::MAX as f64) as f32).collect(),
+            rho,
             subdiv: self.subdiv,
             center: ((lo + hi) * 0.5).as_vec3(),
             right: right.as_vec3(),
@@ -636,7 +653,7 @@ impl PofStore {
 /// where the sub-footprints lie.
 #[derive(Clone, Debug)]
 pub struct BrickBound {
-    rho: Vec<f32>,
+    rho: Rho,
     subdiv: usize,
     center: glam::Vec3,
     right: glam::Vec3,
@@ -649,12 +666,49 @@ pub struct BrickBound {
     floor: f32,
 }
 
+/// A bound's depths per unit chord, row-major over its sub-footprints: up to `Rho::INLINE`
+/// (subdiv 2, the default) in place, more on the heap, so that a frame's 10⁵ bounds are not
+/// as many allocations.
+#[derive(Clone, Debug)]
+enum Rho {
+    Inline([f32; Rho::INLINE], u8),
+    Heap(Box<[f32]>),
+}
+
+impl Rho {
+    /// Values held in place.
+    const INLINE: usize = 4;
+
+    /// The values `v`.
+    fn new(v: impl ExactSizeIterator<Item = f32>) -> Rho {
+        if v.len() <= Rho::INLINE {
+            let mut a = [0f32; Rho::INLINE];
+            let n = v.len() as u8;
+            for (a, v) in a.iter_mut().zip(v) {
+                *a = v;
+            }
+            Rho::Inline(a, n)
+        } else {
+            Rho::Heap(v.collect())
+        }
+    }
+
+    /// The values.
+    #[inline]
+    fn get(&self) -> &[f32] {
+        match self {
+            Rho::Inline(a, n) => &a[..*n as usize],
+            Rho::Heap(v) => v,
+        }
+    }
+}
+
 impl BrickBound {
     /// A bound with no POF for the world box [lo, hi]: it claims nothing until given a
     /// floor (`with_floor`).
     pub fn floor_only(lo: DVec3, hi: DVec3) -> BrickBound {
         BrickBound {
-            rho: vec![0.0],
+            rho: Rho::new([0.0].into_iter()),
             subdiv: 1,
             center: ((lo + hi) * 0.5).as_vec3(),
             right: glam::Vec3::X,
@@ -668,7 +722,7 @@ impl BrickBound {
 
     /// Whether the brick claims no opacity anywhere.
     pub fn is_zero(&self) -> bool {
-        self.floor <= 0.0 && self.rho.iter().all(|&r| r <= 0.0)
+        self.floor <= 0.0 && self.rho.get().iter().all(|&r| r <= 0.0)
     }
 
     /// The bound with a floor: `sample_depth` (`FrameTable::min_sample_depth` of the
@@ -692,7 +746,7 @@ impl BrickBound {
             return floor;
         }
         let rho = if self.subdiv == 1 {
-            self.rho[0]
+            self.rho.get()[0]
         } else {
             // The ray's point nearest the brick's centre, in the brick's view frame.
             let t = (self.center - origin).dot(dir) / dir.length_squared();
@@ -702,7 +756,7 @@ impl BrickBound {
                 |x: f32, x0: f32, inv: f32| (((x - x0) * inv).floor().max(0.0) as usize).min(s - 1);
             let su = cell(q.dot(self.right), self.uv0[0], self.inv[0]);
             let sv = cell(q.dot(self.up), self.uv0[1], self.inv[1]);
-            self.rho[sv * s + su]
+            self.rho.get()[sv * s + su]
         };
         (rho * (chord - delta).max(0.0)).max(floor)
     }
