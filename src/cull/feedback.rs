@@ -25,6 +25,7 @@ use glam::{DVec3, Vec3};
 /// Tile edge of the decision pass: each tile's verdicts depend on its own pixels only, and
 /// on this edge (what a tile credits is its own), so it stays fixed.
 pub(crate) const DECISION_TILE: usize = 64;
+const _: () = assert!(DECISION_TILE <= 64, "a tile row is one u64 of open pixels");
 
 /// What feedback culling reads of the image composited so far.
 pub(crate) trait CompositedImage: Sync {
@@ -63,6 +64,11 @@ pub(crate) struct DecisionTile {
     y1: usize,
     /// What the kept bricks of the batches of either parity credit its pixels.
     pending: PendingCredits,
+    /// Per pixel row, bit k: pixel x0 + k was not opaque in the real image when last read
+    /// (all its pixels at the frame's start). The image only darkens, so a cleared bit stays
+    /// true, and a scan skips 64 opaque pixels with one test; the pixels it still reads are
+    /// those it read before, in the same order: the same verdicts.
+    open: Vec<u64>,
 }
 
 /// One batch to decide (`FeedbackCull::batch`): its bricks and what credits each while it
@@ -88,13 +94,16 @@ impl FeedbackCull {
                     (x0 + DECISION_TILE).min(width),
                     (y0 + DECISION_TILE).min(height),
                 );
-                tiles.push(DecisionTile {
+                let mut tile = DecisionTile {
                     x0,
                     y0,
                     x1,
                     y1,
                     pending: PendingCredits::new(x0, y0, x1, y1),
-                });
+                    open: Vec::new(),
+                };
+                tile.open_all();
+                tiles.push(tile);
             }
         }
         FeedbackCull {
@@ -119,6 +128,7 @@ impl FeedbackCull {
                 for t in &mut f.tiles {
                     t.pending.clear(0);
                     t.pending.clear(1);
+                    t.open_all();
                 }
                 f
             }
@@ -161,6 +171,13 @@ impl Batch<'_> {
 }
 
 impl DecisionTile {
+    /// Every pixel open: the start of a frame.
+    fn open_all(&mut self) {
+        let row = u64::MAX >> (64 - (self.x1 - self.x0));
+        self.open.clear();
+        self.open.resize(self.y1 - self.y0, row);
+    }
+
     /// Its top-left pixel.
     pub(crate) fn origin(&self) -> (usize, usize) {
         (self.x0, self.y0)
@@ -189,11 +206,18 @@ impl DecisionTile {
                 continue;
             }
             // Kept as soon as one covered pixel is not yet opaque.
+            let cols = (u64::MAX >> (64 - (bx1 - bx0))) << (bx0 - t.x0);
             let mut seen = false;
             'scan: for j in by0..by1 {
-                for i in bx0..bx1 {
+                let row = j - t.y0;
+                let mut open = t.open[row] & cols;
+                while open != 0 {
+                    let k = open.trailing_zeros() as usize;
+                    open &= open - 1;
+                    let i = t.x0 + k;
                     let tr = image.transmittance(i, j);
                     if tr <= t_opaque {
+                        t.open[row] &= !(1 << k);
                         continue;
                     }
                     let p = t.pending.at(ctx, i, j, batch.bounds, sp);
