@@ -220,14 +220,18 @@ impl DecisionTile {
                         t.open[row] &= !(1 << k);
                         continue;
                     }
+                    // The chord first: the pending depth is the same whenever it is folded
+                    // (its terms in list order), and most pixels of a footprint's rectangle
+                    // that are asked about lie outside the box itself.
+                    if ctx.rays.get(j * w + i).chord(b.lo, b.hi, ctx.delta) <= 0.0 {
+                        continue;
+                    }
                     let p = t.pending.at(ctx, i, j, batch.bounds, sp);
                     if p > 0.0 && tr * (-p).exp() <= t_opaque {
                         continue;
                     }
-                    if ctx.rays.get(j * w + i).chord(b.lo, b.hi, ctx.delta) > 0.0 {
-                        seen = true;
-                        break 'scan;
-                    }
+                    seen = true;
+                    break 'scan;
                 }
             }
             if !seen {
