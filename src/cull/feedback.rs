@@ -183,21 +183,23 @@ impl DecisionTile {
         (self.x0, self.y0)
     }
 
-    /// Decides `batch` (number n) in this tile: per slot, whether a pixel of this tile keeps
-    /// the brick. Batches are decided in order; `image` must hold, on this tile's pixels,
-    /// every batch before n − 1 cast and no later one.
+    /// Decides `batch` (number n) in this tile: sets `keep[slot]` (one per slot, false on
+    /// entry) where a pixel of this tile keeps the brick. Batches are decided in order;
+    /// `image` must hold, on this tile's pixels, every batch before n − 1 cast and no later
+    /// one.
     pub(crate) fn decide(
         &mut self,
         ctx: &FrameContext,
         batch: &Batch,
         image: &impl CompositedImage,
-    ) -> Vec<bool> {
+        keep: &mut [bool],
+    ) {
         let (t_opaque, w, sp) = (batch.t_opaque, ctx.camera.width, batch.spacing);
         let cur = batch.n % 2;
         let t = self;
         // This slot held batch n − 2, which is in the image now.
         t.pending.clear(cur);
-        let mut keep = vec![false; batch.bricks.len()];
+        assert_eq!(keep.len(), batch.bricks.len(), "a verdict per slot");
         for (slot, &bi) in batch.bricks.iter().enumerate() {
             let b = &ctx.bricks[bi];
             let (bx0, by0) = (b.rect.x0.max(t.x0), b.rect.y0.max(t.y0));
@@ -242,6 +244,5 @@ impl DecisionTile {
                 t.pending.push(cur, bi);
             }
         }
-        keep
     }
 }

@@ -45,8 +45,8 @@ const LIVE: u8 = 2;
 /// What one decision tile did in a round.
 struct TileRound {
     samples: TileSamples,
-    /// Per decided batch, per slot: `KEPT` | `LIVE`.
-    flags: Vec<Vec<u8>>,
+    /// Per decided batch, per slot: `KEPT` | `LIVE`; batch d's slots from `firsts[d]`.
+    flags: Vec<u8>,
     cast: Duration,
     decide: Duration,
 }
@@ -88,14 +88,24 @@ pub(super) fn round(
         .collect();
     let results: Vec<Mutex<Option<TileRound>>> = jobs.iter().map(|_| Mutex::new(None)).collect();
     let next = AtomicUsize::new(0);
+    // Where each decided batch's slots start in a tile's flags: one allocation per tile and
+    // round, not two per tile and batch.
+    let mut firsts = Vec::with_capacity(decides.len() + 1);
+    firsts.push(0);
+    for batch in decides {
+        firsts.push(firsts[firsts.len() - 1] + batch.bricks().len());
+    }
+    let slots = firsts[decides.len()];
+    let widest = decides.iter().map(|b| b.bricks().len()).max().unwrap_or(0);
     let run = |(mut block, dtile): (TileBlock, &mut DecisionTile)| {
         debug_assert_eq!(block.origin(), dtile.origin());
         let mut out = TileRound {
             samples: TileSamples::new(workers),
-            flags: Vec::with_capacity(decides.len()),
+            flags: vec![0; slots],
             cast: Duration::ZERO,
             decide: Duration::ZERO,
         };
+        let mut keep = vec![false; widest];
         for &step in steps {
             let t = Instant::now();
             match step {
@@ -105,23 +115,21 @@ pub(super) fn round(
                 }
                 Step::Decide(d) => {
                     let batch = &decides[d];
-                    let keep = dtile.decide(ctx, batch, &block);
+                    let keep = &mut keep[..batch.bricks().len()];
+                    keep.fill(false);
+                    dtile.decide(ctx, batch, &block, keep);
                     let area = block.rect();
-                    let flags = keep
-                        .iter()
-                        .zip(batch.bricks())
-                        .map(|(&k, &bi)| {
-                            let r = ctx.bricks[bi].rect;
-                            if k {
-                                KEPT
-                            } else if r.intersect(&area).is_none() || block.all_done(r) {
-                                0
-                            } else {
-                                LIVE
-                            }
-                        })
-                        .collect();
-                    out.flags.push(flags);
+                    let flags = &mut out.flags[firsts[d]..firsts[d + 1]];
+                    for ((f, &k), &bi) in flags.iter_mut().zip(keep.iter()).zip(batch.bricks()) {
+                        let r = ctx.bricks[bi].rect;
+                        *f = if k {
+                            KEPT
+                        } else if r.intersect(&area).is_none() || block.all_done(r) {
+                            0
+                        } else {
+                            LIVE
+                        };
+                    }
                     out.decide += t.elapsed();
                 }
             }
@@ -148,14 +156,20 @@ pub(super) fn round(
         cast += d.cast;
         decide += d.decide;
     }
-    let verdicts = decides
-        .iter()
-        .enumerate()
-        .map(|(k, batch)| {
-            let any = |slot: usize, f: u8| done.iter().any(|d| d.flags[k][slot] & f != 0);
-            let keep: Vec<bool> = (0..batch.bricks().len()).map(|s| any(s, KEPT)).collect();
-            let terminated = (0..keep.len()).map(|s| !keep[s] && !any(s, LIVE)).collect();
-            Verdict { keep, terminated }
+    // Per slot, what any tile said.
+    let mut any = vec![0u8; slots];
+    for d in &done {
+        for (a, &f) in any.iter_mut().zip(&d.flags) {
+            *a |= f;
+        }
+    }
+    let verdicts = (0..decides.len())
+        .map(|k| {
+            let said = &any[firsts[k]..firsts[k + 1]];
+            Verdict {
+                keep: said.iter().map(|&f| f & KEPT != 0).collect(),
+                terminated: said.iter().map(|&f| f & (KEPT | LIVE) == 0).collect(),
+            }
         })
         .collect();
     let wall = t0.elapsed().as_secs_f64() * 1e3;
