@@ -419,3 +419,125 @@ fn preintegrated_reference_converges_to_the_post_reference() {
         "pre with self-attenuation at 1/16: {attenuated:.1} dB"
     );
 }
+
+/// A scene of `a_frame_is_the_same_whatever_frame_came_before`: name, view (θ, φ,
+/// projection, width, height), weights, settings.
+type Scene = (
+    &'static str,
+    (f64, f64, Projection, usize, usize),
+    Vec<f64>,
+    FrameSettings,
+);
+
+/// A renderer keeps some of a frame's results for the next (`render::reuse`): whatever
+/// frame came before, a frame must be bit for bit the first frame of a fresh renderer, with
+/// the same counts, as the view, the weights, the step, the clip box and the size change
+/// (each scene is rendered twice in a row, so that a repeat reuses everything).
+#[test]
+fn a_frame_is_the_same_whatever_frame_came_before() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = analytic_store(dir.path(), [37, 29, 45], 8, blobs);
+    let tf = TfFamily::parse(BLOB_TF).unwrap();
+    let warm = renderer(&store, &tf, None, 2);
+    let clip = pofvol::clip::ClipBox::from_flags(&[3.0, 30.0, 0.0, 20.0, 5.0, 40.0]).unwrap();
+    let base = settings(CasterKind::Simd, CullMode::None, 0.5);
+    let scenes: Vec<Scene> = vec![
+        (
+            "base",
+            (63.0, 21.0, Projection::Ortho, 64, 48),
+            tf.weights.clone(),
+            base.clone(),
+        ),
+        // The soft basis off: bricks only it shows are empty now.
+        (
+            "weights",
+            (63.0, 21.0, Projection::Ortho, 64, 48),
+            vec![0.0, 1.0],
+            base.clone(),
+        ),
+        (
+            "step",
+            (63.0, 21.0, Projection::Ortho, 64, 48),
+            tf.weights.clone(),
+            FrameSettings {
+                step: 0.25,
+                ..base.clone()
+            },
+        ),
+        (
+            "view",
+            (140.0, -100.0, Projection::Perspective { fov: 35.0 }, 64, 48),
+            tf.weights.clone(),
+            base.clone(),
+        ),
+        (
+            "clip",
+            (140.0, -100.0, Projection::Perspective { fov: 35.0 }, 64, 48),
+            tf.weights.clone(),
+            FrameSettings {
+                clip: Some(clip),
+                ..base.clone()
+            },
+        ),
+        (
+            "size",
+            (140.0, -100.0, Projection::Perspective { fov: 35.0 }, 48, 64),
+            tf.weights.clone(),
+            FrameSettings {
+                clip: Some(clip),
+                ..base.clone()
+            },
+        ),
+        (
+            "base again",
+            (63.0, 21.0, Projection::Ortho, 64, 48),
+            tf.weights.clone(),
+            base.clone(),
+        ),
+    ];
+    let counts = |s: &pofvol::stats::FrameStats| {
+        (
+            s.bricks_empty,
+            s.bricks_clipped,
+            s.bricks_offscreen,
+            s.bricks_cast,
+            s.samples,
+        )
+    };
+    let mut empty_at_base = None;
+    for (name, (t, p, proj, w, h), k, s) in &scenes {
+        let cam = camera(&warm, *t, *p, *proj, *w, *h);
+        let fresh = renderer(&store, &tf, None, 2);
+        let (want, want_stats) = fresh.render(&cam, k, s).unwrap();
+        assert!(
+            want.pixels.iter().filter(|p| p[3] > 0.1).count() > 100,
+            "{name}: the scene must show something"
+        );
+        // The changes reach the order stage: the weights empty more bricks, the clip box
+        // drops some.
+        let empty = *empty_at_base.get_or_insert(want_stats.bricks_empty);
+        if *name == "weights" {
+            assert!(
+                want_stats.bricks_empty > empty,
+                "the weights must empty bricks"
+            );
+        }
+        assert_eq!(
+            s.clip.is_some(),
+            want_stats.bricks_clipped > 0,
+            "{name}: clipped"
+        );
+        for repeat in 0..2 {
+            let (got, got_stats) = warm.render(&cam, k, s).unwrap();
+            assert!(
+                same_bits(&got, &want),
+                "{name} (repeat {repeat}): the image changed"
+            );
+            assert_eq!(
+                counts(&got_stats),
+                counts(&want_stats),
+                "{name} (repeat {repeat}): the counts changed"
+            );
+        }
+    }
+}

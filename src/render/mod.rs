@@ -15,6 +15,7 @@
 //! cast) slots in between two of these.
 
 pub mod paging;
+mod reuse;
 mod rounds;
 pub mod stream;
 pub mod tiles;
@@ -31,7 +32,6 @@ use crate::image::Image;
 use crate::lod::{LevelBrick, Lod};
 use crate::lod_tolerance::SubtreeRanges;
 use crate::pof::PofStore;
-use crate::rays::PixelRays;
 use crate::shading::Shading;
 use crate::stats::FrameStats;
 use crate::tf::{BasisTables, TableAxis, TfFamily};
@@ -39,6 +39,7 @@ use glam::DVec3;
 use paging::Pager;
 use pofvol_bricks::{Curve, Level, Store};
 use rayon::prelude::*;
+use reuse::{FrameReuse, Keyed, Ordered};
 use rounds::{Step, Verdict};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
@@ -53,9 +54,9 @@ pub struct Renderer {
     pofs: Vec<Option<PofStore>>,
     pager: Pager,
     spacing: DVec3,
-    /// The last frame's tiles and rays, reset and reused by the next frame of the same
-    /// size (no fresh megabytes to zero and fault in every frame).
-    spare: Mutex<Option<(Tiles, PixelRays)>>,
+    /// What the last frame left for the next: its buffers, and its order stage, rays and
+    /// table, reused where the next frame's inputs are the same (`reuse`).
+    spare: Mutex<Option<FrameReuse>>,
     /// The last feedback frame's culler, likewise.
     spare_feedback: Mutex<Option<FeedbackCull>>,
     /// Every brick's range with the bricks under it, built on the first frame that refines
@@ -168,80 +169,44 @@ impl Renderer {
         let bytes_before = self.store.bytes_read();
         let delta = s.step * self.spacing.min_element();
 
-        // Stage 1, order: the level of detail's cut, front to back (`lod`). Empty bricks:
-        // zero extinction over their value range for every weighted basis.
-        let empty = |index: &Level, id: u32| {
-            let e = index.entry(id);
-            self.tables.empty(k, e.min, e.max)
+        // Stage 1, order (`order`), and the frame's rays and table: each taken from the
+        // last frame where computed from the same inputs (`reuse`), bit for bit the same.
+        let mut spare = self.spare.lock().unwrap().take().unwrap_or_default();
+        let order_key = reuse::key(&(camera, k, s.lod, s.lod_tolerance, s.clip));
+        let ordered = match spare.order.take().and_then(|o| o.matching(&order_key)) {
+            Some(o) => o,
+            None => self.order(camera, k, s)?,
         };
-        let (ids, total) = match (s.lod, s.lod_tolerance) {
-            (Lod::Auto { .. }, Some(tolerance)) => {
-                // Refined by the TF from the whole cut, then the empty bricks dropped.
-                let cut = crate::lod::cut(&self.store, camera, self.spacing, s.lod)?;
-                let ranges = match self.subtree_ranges.get() {
-                    Some(r) => r,
-                    None => {
-                        let r = SubtreeRanges::new(&self.store)?;
-                        self.subtree_ranges.get_or_init(|| r)
-                    }
-                };
-                let cut = crate::lod_tolerance::refine_by_tf(
-                    &self.store,
-                    ranges,
-                    camera,
-                    self.spacing,
-                    &self.tables,
-                    k,
-                    crate::lod_tolerance::Tolerance::new(tolerance),
-                    cut,
-                )?;
-                crate::lod::kept(&self.store, cut, |index, id| !empty(index, id))?
-            }
-            // The empty bricks dropped before the sort (fewer to sort, same order).
-            _ => crate::lod::cut_kept(&self.store, camera, self.spacing, s.lod, |index, id| {
-                !empty(index, id)
-            })?,
-        };
-        let mut stats = FrameStats::new(total, self.pager.workers());
-        stats.bricks_empty = total - ids.len();
-        // The indices of the levels the kept bricks are drawn at (loaded above).
-        let mut drawn: Vec<Option<&Level>> = vec![None; self.store.levels()];
-        for b in &ids {
-            let l = b.level as usize;
-            if drawn[l].is_none() {
-                drawn[l] = Some(self.store.level(l)?);
-            }
-        }
-        let index = |b: &LevelBrick| drawn[b.level as usize].expect("loaded above");
-        let mut bricks = Vec::with_capacity(ids.len());
-        // Placed in parallel (footprints of tens of thousands of bricks), kept in order.
-        let placed: Vec<Placement> = ids
-            .par_iter()
-            .map(|&b| self.place(camera, b, index(&b), s.clip.as_ref()))
-            .collect();
-        for placement in placed {
-            match placement {
-                Placement::OnScreen(p) => bricks.push(p),
-                Placement::Clipped => stats.bricks_clipped += 1,
-                Placement::OffScreen => {}
-            }
-        }
+        let mut stats = FrameStats::new(ordered.total, self.pager.workers());
+        stats.bricks_empty = ordered.total - ordered.kept;
+        stats.bricks_clipped = ordered.clipped;
+        let bricks = ordered.bricks;
         stats.count_levels(self.store.levels(), bricks.iter().map(|b| b.level), s.lod);
-        let (mut tiles, mut rays) = match self.spare.lock().unwrap().take() {
-            Some((mut t, rays)) if t.size() == (camera.width, camera.height) => {
+        let mut tiles = match spare.tiles.take() {
+            Some(mut t) if t.size() == (camera.width, camera.height) => {
                 t.reset();
-                (t, rays)
+                t
             }
-            spare => (
-                Tiles::new(camera.width, camera.height),
-                spare.map(|(_, r)| r).unwrap_or_default(),
-            ),
+            _ => Tiles::new(camera.width, camera.height),
         };
-        rays.fill(camera, self.spacing, delta);
+        let rays_key = reuse::key(&(camera, delta));
+        let rays = match spare.rays.take() {
+            Some(r) if r.key == rays_key => r.value,
+            spare_rays => {
+                let mut rays = spare_rays.map(|r| r.value).unwrap_or_default();
+                rays.fill(camera, self.spacing, delta);
+                rays
+            }
+        };
+        let table_key = reuse::key(&(k, delta));
+        let table = match spare.table.take().and_then(|t| t.matching(&table_key)) {
+            Some(t) => t,
+            None => self.tables.combine(k, delta),
+        };
         let ctx = FrameContext {
             camera,
             rays,
-            table: self.tables.combine(k, delta),
+            table,
             delta: delta as f32,
             bricks,
             shading: s.shade.then(|| {
@@ -290,7 +255,7 @@ impl Renderer {
             }
         };
         stats.ms_cull = ms(t_cull);
-        stats.bricks_offscreen = ids.len() - ctx.bricks.len() - stats.bricks_clipped;
+        stats.bricks_offscreen = ordered.kept - ctx.bricks.len() - stats.bricks_clipped;
         if s.cull != CullMode::Exact {
             stats.bricks_culled_pof = ctx.bricks.len() - candidates.len();
             // Stages 3 and 4, streamed: feedback decisions, reads and casts overlapped.
@@ -307,12 +272,99 @@ impl Renderer {
         // Stage 5, composite.
         let t_comp = Instant::now();
         let image = tiles.image();
-        *self.spare.lock().unwrap() = Some((tiles, ctx.rays));
+        let FrameContext {
+            rays,
+            table,
+            bricks,
+            ..
+        } = ctx;
+        *self.spare.lock().unwrap() = Some(FrameReuse {
+            tiles: Some(tiles),
+            rays: Some(Keyed {
+                key: rays_key,
+                value: rays,
+            }),
+            table: Some(Keyed {
+                key: table_key,
+                value: table,
+            }),
+            order: Some(Keyed {
+                key: order_key,
+                value: Ordered { bricks, ..ordered },
+            }),
+        });
         stats.ms_composite = ms(t_comp);
         stats.bytes_read = self.store.bytes_read() - bytes_before;
         stats.cache_used_bytes += self.pager.used_bytes();
         stats.ms_total = ms(t_start);
         Ok((image, stats))
+    }
+
+    /// Stage 1, order: the level of detail's cut, front to back (`lod`), less its empty
+    /// bricks (zero extinction over their value range for every weighted basis), placed on
+    /// screen (`place`).
+    fn order(&self, camera: &Camera, k: &[f64], s: &FrameSettings) -> Result<Ordered> {
+        let empty = |index: &Level, id: u32| {
+            let e = index.entry(id);
+            self.tables.empty(k, e.min, e.max)
+        };
+        let (ids, total) = match (s.lod, s.lod_tolerance) {
+            (Lod::Auto { .. }, Some(tolerance)) => {
+                // Refined by the TF from the whole cut, then the empty bricks dropped.
+                let cut = crate::lod::cut(&self.store, camera, self.spacing, s.lod)?;
+                let ranges = match self.subtree_ranges.get() {
+                    Some(r) => r,
+                    None => {
+                        let r = SubtreeRanges::new(&self.store)?;
+                        self.subtree_ranges.get_or_init(|| r)
+                    }
+                };
+                let cut = crate::lod_tolerance::refine_by_tf(
+                    &self.store,
+                    ranges,
+                    camera,
+                    self.spacing,
+                    &self.tables,
+                    k,
+                    crate::lod_tolerance::Tolerance::new(tolerance),
+                    cut,
+                )?;
+                crate::lod::kept(&self.store, cut, |index, id| !empty(index, id))?
+            }
+            // The empty bricks dropped before the sort (fewer to sort, same order).
+            _ => crate::lod::cut_kept(&self.store, camera, self.spacing, s.lod, |index, id| {
+                !empty(index, id)
+            })?,
+        };
+        // The indices of the levels the kept bricks are drawn at (loaded above).
+        let mut drawn: Vec<Option<&Level>> = vec![None; self.store.levels()];
+        for b in &ids {
+            let l = b.level as usize;
+            if drawn[l].is_none() {
+                drawn[l] = Some(self.store.level(l)?);
+            }
+        }
+        let index = |b: &LevelBrick| drawn[b.level as usize].expect("loaded above");
+        // Placed in parallel (footprints of tens of thousands of bricks), kept in order.
+        let placed: Vec<Placement> = ids
+            .par_iter()
+            .map(|&b| self.place(camera, b, index(&b), s.clip.as_ref()))
+            .collect();
+        let mut bricks = Vec::with_capacity(ids.len());
+        let mut clipped = 0;
+        for placement in placed {
+            match placement {
+                Placement::OnScreen(p) => bricks.push(p),
+                Placement::Clipped => clipped += 1,
+                Placement::OffScreen => {}
+            }
+        }
+        Ok(Ordered {
+            bricks,
+            total,
+            kept: ids.len(),
+            clipped,
+        })
     }
 
     /// Stages 3 and 4 of a frame whose `candidates` (indices into ctx.bricks, visibility
