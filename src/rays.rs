@@ -4,6 +4,7 @@
 
 use crate::camera::{Camera, Ray};
 use glam::DVec3;
+use wide::{f32x8, CmpEq, CmpGt, CmpLt};
 
 /// A ray in voxel units: sample n lies at `o + n·s`. Plain floats (`Pod`), so that the SIMD
 /// caster gathers a packet's rays lane by lane.
@@ -122,6 +123,45 @@ impl VoxelRay {
     }
 }
 
+/// Up to 8 rays in the lanes of `wide` vectors (lane l: ray l's components): what the
+/// culling pass's row kernels test 8 pixels of a row with.
+#[derive(Clone, Copy)]
+pub(crate) struct RayLanes {
+    /// Origins per axis.
+    pub(crate) o: [f32x8; 3],
+    /// Steps per axis.
+    pub(crate) s: [f32x8; 3],
+    /// Inverse steps per axis.
+    pub(crate) inv: [f32x8; 3],
+}
+
+impl RayLanes {
+    /// Lanes per vector.
+    pub(crate) const N: usize = 8;
+
+    /// `VoxelRay::chord` of every lane, bit for bit but for the sign of a zero chord (a
+    /// miss either way): the same operations in the same order, and `wide`'s min and max
+    /// return the operand that is not NaN, as `f32::min` and `f32::max` do. An axis the ray
+    /// does not move along (step 0) is blended out instead of skipped.
+    #[inline(always)]
+    pub(crate) fn chord(&self, lo: [f32; 3], hi: [f32; 3], delta: f32) -> f32x8 {
+        let zero = f32x8::splat(0.0);
+        let mut t0 = f32x8::splat(f32::MIN);
+        let mut t1 = f32x8::splat(f32::MAX);
+        let mut missed = zero;
+        for a in 0..3 {
+            let (o, s) = (self.o[a], self.s[a]);
+            let (l, h) = (f32x8::splat(lo[a]), f32x8::splat(hi[a]));
+            let flat = s.cmp_eq(zero);
+            missed |= flat & (o.cmp_lt(l) | o.cmp_gt(h));
+            let (u, v) = ((l - o) * self.inv[a], (h - o) * self.inv[a]);
+            t0 = flat.blend(t0, t0.max(u.min(v)));
+            t1 = flat.blend(t1, t1.min(u.max(v)));
+        }
+        missed.blend(zero, ((t1 - t0) * f32x8::splat(delta)).max(zero))
+    }
+}
+
 /// The voxel-unit rays of every pixel of a camera, row by row.
 pub fn pixel_rays(camera: &Camera, spacing: DVec3, delta: f64) -> Vec<VoxelRay> {
     let mut rays = PixelRays::default();
@@ -204,6 +244,47 @@ impl PixelRays {
         }
     }
 
+    /// The rays of pixels `p..p + n` (row-major, 1 ≤ n ≤ `RayLanes::N`) in lanes; lanes
+    /// from n on repeat the last of them.
+    #[inline(always)]
+    pub(crate) fn lanes(&self, p: usize, n: usize) -> RayLanes {
+        debug_assert!((1..=RayLanes::N).contains(&n));
+        let mut o = [[0f32; RayLanes::N]; 3];
+        match &self.shared {
+            Some(shared) => {
+                let rays = &self.origins[p..p + n];
+                for l in 0..RayLanes::N {
+                    let r = &rays[l.min(n - 1)];
+                    for a in 0..3 {
+                        o[a][l] = r[a];
+                    }
+                }
+                RayLanes {
+                    o: o.map(f32x8::from),
+                    s: shared.s.map(f32x8::splat),
+                    inv: shared.inv.map(f32x8::splat),
+                }
+            }
+            None => {
+                let rays = &self.rays[p..p + n];
+                let (mut s, mut inv) = (o, o);
+                for l in 0..RayLanes::N {
+                    let r = &rays[l.min(n - 1)];
+                    for a in 0..3 {
+                        o[a][l] = r.o[a];
+                        s[a][l] = r.s[a];
+                        inv[a][l] = r.inv[a];
+                    }
+                }
+                RayLanes {
+                    o: o.map(f32x8::from),
+                    s: s.map(f32x8::from),
+                    inv: inv.map(f32x8::from),
+                }
+            }
+        }
+    }
+
     /// For orthographic cameras, a ray with the step and inverse step every ray has.
     #[inline]
     pub(crate) fn shared(&self) -> Option<&VoxelRay> {
@@ -245,6 +326,87 @@ pub fn slab(origin: DVec3, dir: DVec3, lo: DVec3, hi: DVec3) -> Option<(f64, f64
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A small deterministic generator for the lane tests.
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f32 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 40) as f32 / (1u64 << 24) as f32
+        }
+        fn pick<T: Copy>(&mut self, v: &[T]) -> T {
+            v[(self.next() * v.len() as f32) as usize % v.len()]
+        }
+    }
+
+    /// The lanes' chords are `VoxelRay::chord`'s bit for bit (a zero's sign aside), for
+    /// orthographic and perspective rays, partial lane counts, axis-parallel rays (steps
+    /// of 0 and −0), steps so small their inverse is infinite, origins on a box face (0·∞),
+    /// flat boxes and misses.
+    #[test]
+    fn ray_lanes_chords_are_the_scalar_chords() {
+        let mut g = Lcg(3);
+        let (mut hits, mut zeros) = (0, 0);
+        for case in 0..4000 {
+            let lo = [0, 1, 2].map(|_| g.next() * 16.0 - 4.0);
+            let hi = lo.map(|l| l + g.pick(&[0.0, 3.0, 16.0, 16.0]) * g.next().max(0.5));
+            let step = |g: &mut Lcg| {
+                let v = g.next() * 2.0 - 1.0;
+                g.pick(&[v, v, v, 0.0, -0.0, 1e-40, -1e-40, v * 1e-3])
+            };
+            let ray = |g: &mut Lcg, s: [f32; 3]| {
+                let o = [0, 1, 2].map(|a| match g.pick(&[0, 0, 0, 1, 2]) {
+                    0 => lo[a] + (g.next() * 2.0 - 0.5) * (hi[a] - lo[a] + 1.0),
+                    1 => lo[a],
+                    _ => hi[a],
+                });
+                VoxelRay::from_parts(o, s)
+            };
+            let n = 1 + case % RayLanes::N;
+            let shared = [0, 1, 2].map(|_| step(&mut g));
+            let ortho = case % 2 == 0;
+            let rays: Vec<VoxelRay> = (0..n + 3)
+                .map(|_| {
+                    let s = if ortho {
+                        shared
+                    } else {
+                        [0, 1, 2].map(|_| step(&mut g))
+                    };
+                    ray(&mut g, s)
+                })
+                .collect();
+            let pixel_rays = if ortho {
+                PixelRays {
+                    origins: rays.iter().map(|r| r.o).collect(),
+                    rays: Vec::new(),
+                    shared: Some(VoxelRay::from_parts([0.0; 3], shared)),
+                }
+            } else {
+                PixelRays {
+                    origins: Vec::new(),
+                    rays: rays.clone(),
+                    shared: None,
+                }
+            };
+            let p = case % 4;
+            let delta = g.pick(&[0.5, 1.0, 0.37]);
+            let got = pixel_rays.lanes(p, n).chord(lo, hi, delta).to_array();
+            for l in 0..n {
+                let want = rays[p + l].chord(lo, hi, delta);
+                let same = got[l].to_bits() == want.to_bits() || (got[l] == 0.0 && want == 0.0);
+                assert!(same, "case {case} lane {l}: {} vs {want}", got[l]);
+                if want > 0.0 {
+                    hits += 1;
+                } else {
+                    zeros += 1;
+                }
+            }
+        }
+        assert!(hits > 1000 && zeros > 1000, "{hits} hits, {zeros} misses");
+    }
 
     #[test]
     fn pixel_rays_are_the_cameras_rays_bit_for_bit() {

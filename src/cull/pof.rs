@@ -8,8 +8,10 @@ use crate::camera::PixelRect;
 use crate::error::Result;
 use crate::frame::{FrameContext, PlacedBrick};
 use crate::pof::{BrickBound, Combine, PofCursor, PofStore};
-use glam::{DVec3, Vec3};
+use crate::rays::RayLanes;
+use glam::DVec3;
 use rayon::prelude::*;
+use wide::{f32x8, CmpGe, CmpGt, CmpLt};
 
 /// Tile edge of the culling pass.
 const CULL_TILE: usize = 64;
@@ -55,7 +57,7 @@ pub(crate) fn pof_cull(
     spacing: &DVec3,
 ) -> Vec<usize> {
     let opaque = (-(1.0 - threshold).ln()) as f32;
-    let sp = spacing.as_vec3();
+    let sp = spacing.as_vec3().to_array();
     let (w, h) = (ctx.camera.width, ctx.camera.height);
     let (ntx, nty) = (w.div_ceil(CULL_TILE), h.div_ceil(CULL_TILE));
     let bins = TileBins::new(ctx.bricks.iter().map(|b| b.rect), w, h);
@@ -68,23 +70,36 @@ pub(crate) fn pof_cull(
             let (x1, y1) = ((x0 + CULL_TILE).min(w), (y0 + CULL_TILE).min(h));
             let tw = x1 - x0;
             let mut buf = vec![0f32; tw * (y1 - y0)];
+            // Per row of the tile, bit i: whether pixel i is open (its depth below opaque);
+            // a covered row with no open pixel is passed over without reading its depths.
+            let mut open = vec![if 0.0 < opaque { columns(0, tw) } else { 0 }; y1 - y0];
             let mut visible = Vec::new();
             for &bi in bins.of(t) {
                 let b = &ctx.bricks[bi as usize];
                 let (bx0, by0) = (b.rect.x0.max(x0), b.rect.y0.max(y0));
                 let (bx1, by1) = (b.rect.x1.min(x1), b.rect.y1.min(y1));
-                // Visible as soon as one covered pixel is not yet opaque.
-                let mut seen = false;
-                'scan: for j in by0..by1 {
-                    for i in bx0..bx1 {
-                        if buf[(j - y0) * tw + (i - x0)] < opaque
-                            && ctx.rays.get(j * w + i).chord(b.lo, b.hi, ctx.delta) > 0.0
-                        {
-                            seen = true;
-                            break 'scan;
+                let span = columns(bx0 - x0, bx1 - x0);
+                // Visible as soon as one covered open pixel's ray crosses the box; 8 pixels
+                // of a row at a time (`RayLanes`), bit for bit the scalar chords.
+                let seen = (by0..by1).any(|j| {
+                    let mut left = open[j - y0] & span;
+                    while left != 0 {
+                        let c = left.trailing_zeros() as usize;
+                        let n = (bx1 - x0 - c).min(RayLanes::N);
+                        let lanes = columns(0, n) << c;
+                        let crosses = ctx
+                            .rays
+                            .lanes(j * w + x0 + c, n)
+                            .chord(b.lo, b.hi, ctx.delta)
+                            .cmp_gt(f32x8::splat(0.0))
+                            .move_mask() as u64;
+                        if (crosses << c) & left & lanes != 0 {
+                            return true;
                         }
+                        left &= !lanes;
                     }
-                }
+                    false
+                });
                 if !seen {
                     continue;
                 }
@@ -94,15 +109,24 @@ pub(crate) fn pof_cull(
                     continue;
                 }
                 for j in by0..by1 {
-                    for i in bx0..bx1 {
-                        let px = &mut buf[(j - y0) * tw + (i - x0)];
-                        if *px >= opaque {
+                    for x in (bx0..bx1).step_by(RayLanes::N) {
+                        let n = (bx1 - x).min(RayLanes::N);
+                        let px = &mut buf[(j - y0) * tw + (x - x0)..][..n];
+                        let before = lanes(px);
+                        let credited = !before.cmp_ge(f32x8::splat(opaque));
+                        if credited.none() {
                             continue;
                         }
-                        let ray = &ctx.rays.get(j * w + i);
+                        let ray = ctx.rays.lanes(j * w + x, n);
                         let c = ray.chord(b.lo, b.hi, ctx.delta);
-                        let o = Vec3::from_array(ray.o) * sp;
-                        *px += d.credit(o, Vec3::from_array(ray.s) * sp, c, ctx.delta);
+                        let scaled = |v: [f32x8; 3]| [0, 1, 2].map(|a| v[a] * f32x8::splat(sp[a]));
+                        let credit = d.credit_lanes(scaled(ray.o), scaled(ray.s), c, ctx.delta);
+                        let after = credited.blend(before + credit, before);
+                        px.copy_from_slice(&after.to_array()[..n]);
+                        let now_open = after.cmp_lt(f32x8::splat(opaque)).move_mask() as u64;
+                        let at = x - x0;
+                        let row = &mut open[j - y0];
+                        *row = (*row & !(columns(0, n) << at)) | ((now_open & columns(0, n)) << at);
                     }
                 }
             }
@@ -114,6 +138,22 @@ pub(crate) fn pof_cull(
         keep[bi as usize] = true;
     }
     (0..ctx.bricks.len()).filter(|&bi| keep[bi]).collect()
+}
+
+/// The bits of columns [a, b) of a tile row (b ≤ `CULL_TILE` = 64).
+#[inline(always)]
+fn columns(a: usize, b: usize) -> u64 {
+    let below = |n: usize| if n >= 64 { u64::MAX } else { (1u64 << n) - 1 };
+    below(b) & !below(a)
+}
+
+/// Up to `RayLanes::N` pixels' accumulated depths in lanes; lanes past them are infinite
+/// (never open).
+#[inline(always)]
+fn lanes(px: &[f32]) -> f32x8 {
+    let mut v = [f32::INFINITY; RayLanes::N];
+    v[..px.len()].copy_from_slice(px);
+    f32x8::from(v)
 }
 
 /// The bricks whose footprint meets each cull tile (row-major tiles of `CULL_TILE`²), each

@@ -23,6 +23,7 @@ use rayon::prelude::*;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 pub use views::ViewGrid;
+use wide::{f32x8, CmpLt};
 
 const MAGIC: [u8; 8] = *b"PVPOF\0\0\0";
 const VERSION: u32 = 1;
@@ -760,11 +761,142 @@ impl BrickBound {
         };
         (rho * (chord - delta).max(0.0)).max(floor)
     }
+
+    /// `credit` of 8 rays at once (lane l: ray l's origin, direction and chord), bit for
+    /// bit: the same operations in the same order per lane (`wide`'s max and min return the
+    /// operand that is not NaN, as `f32::max` and `f32::min` do; the sub-footprint cell is
+    /// clamped before it becomes an integer, which gives `as usize`'s saturation).
+    #[inline(always)]
+    pub(crate) fn credit_lanes(
+        &self,
+        origin: [f32x8; 3],
+        dir: [f32x8; 3],
+        chord: f32x8,
+        delta: f32,
+    ) -> f32x8 {
+        let zero = f32x8::splat(0.0);
+        let run = (chord - f32x8::splat(delta)).max(zero);
+        let floor = f32x8::splat(self.floor) * run;
+        let rho = if self.subdiv == 1 {
+            f32x8::splat(self.rho.get()[0])
+        } else {
+            let dot = |a: [f32x8; 3], b: [f32x8; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+            let splat = |v: glam::Vec3| v.to_array().map(f32x8::splat);
+            let c = splat(self.center);
+            let t = dot([0, 1, 2].map(|a| c[a] - origin[a]), dir) / dot(dir, dir);
+            let q = [0, 1, 2].map(|a| origin[a] + dir[a] * t - c[a]);
+            let s = self.subdiv;
+            let last = f32x8::splat((s - 1) as f32);
+            let cell = |x: f32x8, x0: f32, inv: f32| {
+                ((x - f32x8::splat(x0)) * f32x8::splat(inv))
+                    .floor()
+                    .max(zero)
+                    .min(last)
+            };
+            let su = cell(dot(q, splat(self.right)), self.uv0[0], self.inv[0]);
+            let sv = cell(dot(q, splat(self.up)), self.uv0[1], self.inv[1]);
+            // Small whole numbers: exact in f32 and in the conversion.
+            let at = (sv * f32x8::splat(s as f32) + su).fast_trunc_int();
+            crate::simd::wide8::gather(self.rho.get(), at)
+        };
+        chord
+            .cmp_lt(f32x8::splat(self.need))
+            .blend(floor, (rho * run).max(floor))
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `credit_lanes` is `credit` bit for bit, lane by lane: 1, 2×2 (in place) and 3×3 (on
+    /// the heap) sub-footprints, chords of 0, below Δ, below `need` and long, directions
+    /// along an axis and zero, rays far outside the footprint (clamped cells).
+    #[test]
+    fn credit_lanes_are_the_scalar_credits() {
+        use glam::Vec3;
+        let seed = std::cell::Cell::new(11u64);
+        let next = || {
+            let v = seed
+                .get()
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            seed.set(v);
+            (v >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let (mut cells, mut floors) = (std::collections::HashSet::new(), 0);
+        for case in 0..3000 {
+            let subdiv = [1, 2, 2, 3][case % 4];
+            let v3 = |scale: f32| Vec3::new(next() - 0.5, next() - 0.5, next() - 0.5) * scale;
+            let (center, right, up) = (v3(40.0), v3(2.0).normalize(), v3(2.0).normalize());
+            let rho: Vec<f32> = (0..subdiv * subdiv)
+                .map(|i| i as f32 * 0.25 + 0.1)
+                .collect();
+            let mut bound = BrickBound {
+                rho: Rho::new(rho.iter().copied()),
+                subdiv,
+                center,
+                right,
+                up,
+                uv0: [-(next() * 9.0), -(next() * 9.0)],
+                inv: [next() * 0.5, next() * 0.5],
+                need: if case % 7 == 0 {
+                    f32::INFINITY
+                } else {
+                    next() * 4.0
+                },
+                floor: if case % 3 == 0 { 0.0 } else { next() },
+            };
+            let mut dir = v3(2.0);
+            match case % 5 {
+                0 => dir = Vec3::new(0.0, 0.0, dir.z),
+                1 => dir = Vec3::new(dir.x, 0.0, 0.0),
+                2 if case % 25 == 2 => dir = Vec3::ZERO,
+                _ => {}
+            }
+            let delta = 0.5;
+            let lanes: Vec<(Vec3, f32)> = (0..8)
+                .map(|l| {
+                    let o = center + v3(if l % 3 == 0 { 200.0 } else { 20.0 });
+                    let chord = [0.0, 0.3, next() * 8.0, next() * 30.0][(l + case) % 4];
+                    (o, chord)
+                })
+                .collect();
+            if case % 6 == 5 && dir != Vec3::ZERO {
+                // Cells 10⁻⁵ wide around lane 0's point: one rounding of the nearest point
+                // apart moves it to another cell.
+                let (o, _) = lanes[0];
+                let t = (center - o).dot(dir) / dir.length_squared();
+                let q = o + dir * t - center;
+                bound.inv = [1e5; 2];
+                bound.uv0 = [q.dot(right) - 1.5e-5, q.dot(up) - 1.5e-5];
+            }
+            let axis = |f: &dyn Fn(usize) -> f32| f32x8::from(std::array::from_fn::<f32, 8, _>(f));
+            let o = [0, 1, 2].map(|a| axis(&|l| lanes[l].0[a]));
+            let d = [0, 1, 2].map(|a| f32x8::splat(dir[a]));
+            let got = bound
+                .credit_lanes(o, d, axis(&|l| lanes[l].1), delta)
+                .to_array();
+            for (l, &(o, chord)) in lanes.iter().enumerate() {
+                let want = bound.credit(o, dir, chord, delta);
+                assert_eq!(got[l].to_bits(), want.to_bits(), "case {case} lane {l}");
+                if chord >= bound.need && subdiv > 1 {
+                    cells.insert((
+                        subdiv,
+                        rho.iter().position(|&r| r * (chord - delta) == want),
+                    ));
+                } else if want > 0.0 {
+                    floors += 1;
+                }
+            }
+        }
+        // Every cell of both grids was credited from, and some pixels had the floor alone.
+        assert!(
+            cells.len() >= 4 + 9 && floors > 100,
+            "{} cells, {floors} floors",
+            cells.len()
+        );
+    }
 
     #[test]
     fn bf16_rounds_down() {
