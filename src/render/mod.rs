@@ -14,6 +14,8 @@
 //! above it; a new stage (a reader ahead of the casters, a feedback pass between cull and
 //! cast) slots in between two of these.
 
+#[cfg(test)]
+mod feedback_verdicts;
 pub mod paging;
 mod rounds;
 pub mod stream;
@@ -39,7 +41,7 @@ use glam::DVec3;
 use paging::Pager;
 use pofvol_bricks::{Curve, Level, Store};
 use rayon::prelude::*;
-use rounds::{Step, Verdict};
+use rounds::{Plan, Verdict};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
 use stream::BrickStream;
@@ -443,10 +445,9 @@ impl Renderer {
                     stats.ms_cull += ms(t);
                     kept
                 };
-            // The first round casts nothing and decides batches 0 and 1.
-            let mut decide: Vec<usize> = (0..batches.len().min(2)).collect();
-            let mut cast: Vec<usize> = Vec::new();
+            let mut plan = Plan::first(batches.len());
             loop {
+                let Plan { cast, decide } = &plan;
                 let data = cast
                     .iter()
                     .map(|&n| stream.collect(n))
@@ -470,21 +471,7 @@ impl Renderer {
                     .iter()
                     .map(|&n| feedback.batch(n, batches[n], pending.as_ref()))
                     .collect();
-                // Casts first (in order), each followed by the decision it makes possible.
-                let mut steps = Vec::new();
-                let mut d = 0;
-                while d < decide.len() && cast.iter().all(|&c| decide[d] < c + 2) {
-                    steps.push(Step::Decide(d));
-                    d += 1;
-                }
-                for (ci, &c) in cast.iter().enumerate() {
-                    steps.push(Step::Cast(ci));
-                    if d < decide.len() && decide[d] == c + 2 {
-                        steps.push(Step::Decide(d));
-                        d += 1;
-                    }
-                }
-                debug_assert_eq!(d, decide.len(), "every decision has its step");
+                let steps = plan.steps();
                 let verdicts =
                     rounds::round(ctx, tiles, &mut feedback, &casts, &decides, &steps, stats);
                 stats.bricks_cast += parts.iter().map(Vec::len).sum::<usize>();
@@ -493,20 +480,10 @@ impl Renderer {
                 for (&n, v) in decide.iter().zip(verdicts) {
                     ahead.push_back(settle(n, v, &mut stream, stats));
                 }
-                // The next round: the oldest batch asked for, and the next if it is in hand.
-                let next = cast.last().map_or(0, |&c| c + 1);
-                if next >= batches.len() {
-                    break;
+                match plan.next(batches.len(), |n| stream.ready(n)) {
+                    Some(following) => plan = following,
+                    None => break,
                 }
-                cast = vec![next];
-                if next + 1 < batches.len() && stream.ready(next + 1) {
-                    cast.push(next + 1);
-                }
-                decide = cast
-                    .iter()
-                    .map(|&c| c + 2)
-                    .filter(|&n| n < batches.len())
-                    .collect();
             }
             stats.ms_io += stream.ms_read();
             stats.ms_io_wait += stream.ms_waited();

@@ -28,6 +28,69 @@ pub(super) enum Step {
     Decide(usize),
 }
 
+/// Which batches one round casts and which it decides (batch numbers, in order).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(super) struct Plan {
+    /// Batches cast, in order.
+    pub cast: Vec<usize>,
+    /// Batches decided, in order: batch c + 2 for each cast c (the first round: 0 and 1).
+    pub decide: Vec<usize>,
+}
+
+impl Plan {
+    /// The first round of a frame of `batches` batches: it casts nothing and decides batches
+    /// 0 and 1, against the empty image.
+    pub(super) fn first(batches: usize) -> Plan {
+        Plan {
+            cast: Vec::new(),
+            decide: (0..batches.min(2)).collect(),
+        }
+    }
+
+    /// The round after this one, if any batch is left to cast: the oldest batch decided and
+    /// not cast, and the one after it too if `ready` says its bricks are in hand (asked only
+    /// of a batch that exists); each cast c lets the round decide batch c + 2.
+    pub(super) fn next(&self, batches: usize, ready: impl FnOnce(usize) -> bool) -> Option<Plan> {
+        let next = self.cast.last().map_or(0, |&c| c + 1);
+        if next >= batches {
+            return None;
+        }
+        let mut cast = vec![next];
+        if next + 1 < batches && ready(next + 1) {
+            cast.push(next + 1);
+        }
+        let decide = cast
+            .iter()
+            .map(|&c| c + 2)
+            .filter(|&n| n < batches)
+            .collect();
+        Some(Plan { cast, decide })
+    }
+
+    /// What every decision tile does in this round, in order: the casts (in order), each
+    /// followed by the decision it makes possible, so that a tile decides batch n on its
+    /// image holding batches ..n − 1 and no later one (decisions that wait for no cast of
+    /// this round first).
+    pub(super) fn steps(&self) -> Vec<Step> {
+        let (cast, decide) = (&self.cast, &self.decide);
+        let mut steps = Vec::new();
+        let mut d = 0;
+        while d < decide.len() && cast.iter().all(|&c| decide[d] < c + 2) {
+            steps.push(Step::Decide(d));
+            d += 1;
+        }
+        for (ci, &c) in cast.iter().enumerate() {
+            steps.push(Step::Cast(ci));
+            if d < decide.len() && decide[d] == c + 2 {
+                steps.push(Step::Decide(d));
+                d += 1;
+            }
+        }
+        debug_assert_eq!(d, decide.len(), "every decision has its step");
+        steps
+    }
+}
+
 /// A decided batch, per slot.
 pub(super) struct Verdict {
     /// Whether some tile keeps the brick.
