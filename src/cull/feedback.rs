@@ -8,10 +8,13 @@
 //! against the image after batches ..n−2 were cast plus the bounds of batch n−1 and of the
 //! bricks of batch n kept so far, and is read while batch n−1 is cast. So what is culled
 //! depends on the batch size, never on timing or the thread count. A batch is decided by
-//! screen tile (`DecisionTile::decide`), the tiles in parallel; every pixel's estimate
-//! depends only on that pixel's history, so the verdicts equal those of the sequential pass
-//! (as in `pof`), and a tile may decide as soon as its own pixels hold the image it needs
-//! (the frame fuses deciding with casting: `render::rounds`).
+//! screen tile (`DecisionTile::decide`), the tiles in parallel, and a tile may decide as
+//! soon as its own pixels hold the image it needs (the frame fuses deciding with casting:
+//! `render::rounds`). A tile knows only its own verdicts, so a kept brick's pending credit
+//! is added on the tiles where one of its pixels kept it, not on the rest of its footprint:
+//! the verdicts depend on the fixed `DECISION_TILE` edge too, and keep at least what
+//! crediting the whole footprint would (fewer credits, less culled). The test
+//! `render::feedback_verdicts` pins them to this definition with a sequential reference.
 //!
 //! Conservative: a culled brick's covered pixels are past T in an estimate that is at most
 //! the opacity the frame really reaches in front of it (real image ∪ lower bounds of bricks
