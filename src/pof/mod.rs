@@ -806,6 +806,37 @@ impl BrickBound {
 }
 
 #[cfg(test)]
+impl BrickBound {
+    /// A bound of `subdiv`² sub-footprints with depths per unit chord `rho` (row-major),
+    /// centred at `center` in the view frame (`right`, `up`), its cells from `uv0` on,
+    /// `inv` per unit of u and v, crediting chords from `need` on: for tests of culling.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn of_cells(
+        rho: &[f32],
+        subdiv: usize,
+        center: glam::Vec3,
+        right: glam::Vec3,
+        up: glam::Vec3,
+        uv0: [f32; 2],
+        inv: [f32; 2],
+        need: f32,
+    ) -> BrickBound {
+        assert_eq!(rho.len(), subdiv * subdiv);
+        BrickBound {
+            rho: Rho::new(rho.iter().copied()),
+            subdiv,
+            center,
+            right,
+            up,
+            uv0,
+            inv,
+            need,
+            floor: 0.0,
+        }
+    }
+}
+
+#[cfg(test)]
 mod tests {
     use super::*;
 
