@@ -273,28 +273,100 @@ impl Camera {
 
     /// Continuous pixel coordinates of world point `p` (inverse of `ray_at`).
     pub fn project(&self, p: DVec3) -> (f64, f64) {
-        let hh = self.half_height();
-        let hw = hh * self.width as f64 / self.height as f64;
-        let (sx, sy) = match self.eye() {
-            None => {
-                let q = p - self.center;
-                (q.dot(self.right), q.dot(self.up))
-            }
-            Some(eye) => {
-                let q = p - eye;
-                let depth = -q.dot(self.d);
-                (q.dot(self.right) / depth, q.dot(self.up) / depth)
-            }
-        };
-        (
-            (sx / hw + 1.0) * 0.5 * self.width as f64,
-            (1.0 - sy / hh) * 0.5 * self.height as f64,
-        )
+        self.projector().project(p)
     }
 
     /// Pixels whose centres may see the world box [lo, hi]: the bounding rectangle of its
     /// projected corners, as half-open pixel ranges clipped to the image; `None` if off-screen.
     pub fn footprint(&self, lo: DVec3, hi: DVec3) -> Option<PixelRect> {
+        self.projector().footprint(lo, hi)
+    }
+
+    /// This camera's projection with its constants (image half-sizes, eye) worked out once,
+    /// for projecting many points: `project` and `footprint` bit for bit.
+    pub fn projector(&self) -> Projector<'_> {
+        let hh = self.half_height();
+        Projector {
+            camera: self,
+            hh,
+            hw: hh * self.width as f64 / self.height as f64,
+            eye: self.eye(),
+        }
+    }
+
+    /// The view direction a brick at world point `p` is seen along (unit, toward the eye):
+    /// d for ortho, the direction to the eye for perspective.
+    pub fn view_dir_at(&self, p: DVec3) -> DVec3 {
+        match self.eye() {
+            None => self.d,
+            Some(eye) => (eye - p).normalize(),
+        }
+    }
+}
+
+/// A camera's projection with its per-frame constants worked out (`Camera::projector`): a
+/// frame places tens of thousands of bricks, eight corners each, and the perspective
+/// constants cost a sine and a tangent each time.
+#[derive(Clone, Copy, Debug)]
+pub struct Projector<'c> {
+    camera: &'c Camera,
+    /// Image-plane half-height (`Camera::half_height`).
+    hh: f64,
+    /// Image-plane half-width.
+    hw: f64,
+    /// The eye (perspective only).
+    eye: Option<DVec3>,
+}
+
+impl Projector<'_> {
+    /// Continuous pixel coordinates of world point `p` (`Camera::project`).
+    pub fn project(&self, p: DVec3) -> (f64, f64) {
+        let c = self.camera;
+        let (sx, sy) = match self.eye {
+            None => {
+                let q = p - c.center;
+                (q.dot(c.right), q.dot(c.up))
+            }
+            Some(eye) => {
+                let q = p - eye;
+                let depth = -q.dot(c.d);
+                (q.dot(c.right) / depth, q.dot(c.up) / depth)
+            }
+        };
+        self.pixel(sx, sy)
+    }
+
+    /// Continuous pixel coordinates of screen offsets (sx, sy): monotone in each, x rising
+    /// with sx and y falling with sy.
+    fn pixel(&self, sx: f64, sy: f64) -> (f64, f64) {
+        let c = self.camera;
+        (
+            (sx / self.hw + 1.0) * 0.5 * c.width as f64,
+            (1.0 - sy / self.hh) * 0.5 * c.height as f64,
+        )
+    }
+
+    /// The footprint of the world box [lo, hi] (`Camera::footprint`).
+    pub fn footprint(&self, lo: DVec3, hi: DVec3) -> Option<PixelRect> {
+        let (x0, y0, x1, y1) = match self.eye {
+            None if lo.is_finite() && hi.is_finite() => self.ortho_bounds(lo, hi),
+            _ => self.corner_bounds(lo, hi),
+        };
+        let c = self.camera;
+        // Pixel i's centre is i + 0.5; widen by one pixel against rounding at the edges.
+        let clip = |a: f64, n: usize| a.clamp(0.0, n as f64) as usize;
+        let r = PixelRect {
+            x0: clip((x0 - 0.5).floor() - 1.0, c.width),
+            y0: clip((y0 - 0.5).floor() - 1.0, c.height),
+            x1: clip((x1 - 0.5).ceil() + 2.0, c.width),
+            y1: clip((y1 - 0.5).ceil() + 2.0, c.height),
+        };
+        (r.x0 < r.x1 && r.y0 < r.y1).then_some(r)
+    }
+
+    /// The least and greatest pixel coordinates (x0, y0, x1, y1) of the box's eight
+    /// projected corners.
+    fn corner_bounds(&self, lo: DVec3, hi: DVec3) -> (f64, f64, f64, f64) {
         let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
         for c in 0..8 {
             let p = DVec3::new(
@@ -308,24 +380,36 @@ impl Camera {
             x1 = x1.max(x);
             y1 = y1.max(y);
         }
-        // Pixel i's centre is i + 0.5; widen by one pixel against rounding at the edges.
-        let clip = |a: f64, n: usize| a.clamp(0.0, n as f64) as usize;
-        let r = PixelRect {
-            x0: clip((x0 - 0.5).floor() - 1.0, self.width),
-            y0: clip((y0 - 0.5).floor() - 1.0, self.height),
-            x1: clip((x1 - 0.5).ceil() + 2.0, self.width),
-            y1: clip((y1 - 0.5).ceil() + 2.0, self.height),
-        };
-        (r.x0 < r.x1 && r.y0 < r.y1).then_some(r)
+        (x0, y0, x1, y1)
     }
 
-    /// The view direction a brick at world point `p` is seen along (unit, toward the eye):
-    /// d for ortho, the direction to the eye for perspective.
-    pub fn view_dir_at(&self, p: DVec3) -> DVec3 {
-        match self.eye() {
-            None => self.d,
-            Some(eye) => (eye - p).normalize(),
-        }
+    /// `corner_bounds` of an orthographic camera and a finite box, bit for bit, without
+    /// projecting eight corners: an offset (p − C)·v is the rounded sum, in axis order, of
+    /// the terms (pₐ − Cₐ)·vₐ, and rounding is monotone, so its least value over the corners
+    /// is that of the corner taking each axis' least term (itself one of the eight corners,
+    /// computed with the same operations), and `pixel` is monotone too. (Terms of ±0 may
+    /// pick either zero: a sum's sign of zero then differs at most, which `pixel`'s + 1
+    /// forgets.)
+    fn ortho_bounds(&self, lo: DVec3, hi: DVec3) -> (f64, f64, f64, f64) {
+        let c = self.camera;
+        let (a, b) = (lo - c.center, hi - c.center);
+        // The least and greatest offset along v over the box's corners.
+        let range = |v: DVec3| {
+            let (p, q) = (a * v, b * v);
+            let (l, h) = (p.min(q), p.max(q));
+            (l.x + l.y + l.z, h.x + h.y + h.z)
+        };
+        let (sx0, sx1) = range(c.right);
+        let (sy0, sy1) = range(c.up);
+        let (x0, y1) = self.pixel(sx0, sy0);
+        let (x1, y0) = self.pixel(sx1, sy1);
+        // As `corner_bounds` folds them (a NaN is never the least or greatest).
+        (
+            f64::MAX.min(x0),
+            f64::MAX.min(y0),
+            f64::MIN.max(x1),
+            f64::MIN.max(y1),
+        )
     }
 }
 
@@ -406,5 +490,42 @@ mod tests {
         assert!(Camera::new(0.0, f64::INFINITY, Projection::Ortho, ext, 1, 1).is_err());
         assert!(Camera::new(0.0, 0.0, Projection::Perspective { fov: 0.0 }, ext, 1, 1).is_err());
         assert!(Camera::new(0.0, 0.0, Projection::Ortho, ext, 0, 1).is_err());
+    }
+
+    /// The orthographic footprint takes each axis' nearer and farther face instead of eight
+    /// projected corners: the same bounds bit for bit, for boxes off-centre, on screen and
+    /// off, thin and flat, on axis-aligned views (zero terms) and oblique ones.
+    #[test]
+    fn ortho_bounds_are_the_corners_bounds_bit_for_bit() {
+        let ext = DVec3::new(511.0, 511.0, 1727.0);
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let views = [
+            (90.0, -90.0),
+            (0.0, 0.0),
+            (90.0, 0.0),
+            (37.3, 211.9),
+            (91.0, -89.0),
+        ];
+        for (t, p) in views {
+            let c = Camera::new(t, p, Projection::Ortho, ext, 512, 384)
+                .unwrap()
+                .with_zoom(1.7)
+                .unwrap();
+            let pr = c.projector();
+            for _ in 0..2000 {
+                let lo = DVec3::new(next(), next(), next()) * ext * 1.4 - 0.2 * ext;
+                let size = DVec3::new(next(), next(), next()) * 64.0;
+                let hi = lo + size * DVec3::new(1.0, (next() > 0.1) as u8 as f64, 1.0);
+                let (a, b) = (pr.ortho_bounds(lo, hi), pr.corner_bounds(lo, hi));
+                let bits = |v: (f64, f64, f64, f64)| [v.0, v.1, v.2, v.3].map(f64::to_bits);
+                assert_eq!(bits(a), bits(b), "({t}, {p}) box {lo} {hi}");
+            }
+        }
     }
 }

@@ -32,6 +32,10 @@ def main():
     ap.add_argument("--frames", type=int, default=20)
     ap.add_argument("--size", default="512x512")
     ap.add_argument("--extra", default="", help="flags for every run, space-separated")
+    ap.add_argument("--moving", type=float, metavar="DEG",
+                    help="a moving camera instead: the first frame, then --frames warm ones, "
+                         "each DEG degrees further round the vertical axis (--orbit; no frame "
+                         "repeats the last one's view); ms_median is their median ms_total")
     a = ap.parse_args()
     variants = benchlib.variants(a.variants)
     rows = {name: [] for name, _, _ in variants}
@@ -40,13 +44,28 @@ def main():
         for r in range(a.rounds):
             for name, binary, flags in variants:
                 cmd = [binary, "render", a.store, "--tf", a.tf, "--size", a.size,
-                       "--frames", str(a.frames), "-o", os.path.join(tmp, "x.png"),
                        "--stats", stats] + flags + a.extra.split()
+                if a.moving:
+                    steps = round(360 / a.moving)
+                    cmd += ["--orbit", str(steps), "--frame-range", f"0..{a.frames + 1}",
+                            "-o", os.path.join(tmp, "f%04d.png")]
+                else:
+                    cmd += ["--frames", str(a.frames), "-o", os.path.join(tmp, "x.png")]
                 p = subprocess.run(cmd, capture_output=True, text=True)
                 if p.returncode != 0:
                     sys.exit(f"{name} failed: {p.stderr.strip()}")
                 with open(stats) as f:
-                    st = json.load(f)
+                    if a.moving:
+                        # One line per frame: the warm ones are all after the first.
+                        frames = [json.loads(line) for line in f if line.strip()]
+                        st = frames[0]
+                        warm = frames[1:]
+                        st["ms_median"] = statistics.median(x["ms_total"] for x in warm)
+                        st["warm_stages"] = {k: statistics.median(x[k] for x in warm)
+                                             for k in ("ms_order", "ms_cull", "ms_io",
+                                                       "ms_raycast")}
+                    else:
+                        st = json.load(f)
                 rows[name].append(st)
                 print(f"round {r} {name}: ms_median {st['ms_median']:.1f}, "
                       f"bricks_cast {st.get('bricks_cast', st.get('bricks_visible'))}",

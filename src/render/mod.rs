@@ -20,7 +20,7 @@ mod rounds;
 pub mod stream;
 pub mod tiles;
 
-use crate::camera::Camera;
+use crate::camera::{Camera, Projector};
 use crate::clip::{ClipBox, Trimmed};
 use crate::cull::exact::{exact_cull, OracleImage};
 use crate::cull::feedback::{FeedbackCull, PendingBounds};
@@ -173,9 +173,13 @@ impl Renderer {
         // last frame where computed from the same inputs (`reuse`), bit for bit the same.
         let mut spare = self.spare.lock().unwrap().take().unwrap_or_default();
         let order_key = reuse::key(&(camera, k, s.lod, s.lod_tolerance, s.clip));
-        let ordered = match spare.order.take().and_then(|o| o.matching(&order_key)) {
-            Some(o) => o,
-            None => self.order(camera, k, s)?,
+        let ordered = match spare.order.take() {
+            Some(o) if o.key == order_key => o.value,
+            // The last frame's bricks lend their buffer (no fresh megabytes to fault in).
+            last => {
+                let buffer = last.map(|o| o.value.bricks).unwrap_or_default();
+                self.order(camera, k, s, buffer, &mut spare.placements)?
+            }
         };
         let mut stats = FrameStats::new(ordered.total, self.pager.workers());
         stats.bricks_empty = ordered.total - ordered.kept;
@@ -292,6 +296,7 @@ impl Renderer {
                 key: order_key,
                 value: Ordered { bricks, ..ordered },
             }),
+            placements: spare.placements,
         });
         stats.ms_composite = ms(t_comp);
         stats.bytes_read = self.store.bytes_read() - bytes_before;
@@ -302,8 +307,16 @@ impl Renderer {
 
     /// Stage 1, order: the level of detail's cut, front to back (`lod`), less its empty
     /// bricks (zero extinction over their value range for every weighted basis), placed on
-    /// screen (`place`).
-    fn order(&self, camera: &Camera, k: &[f64], s: &FrameSettings) -> Result<Ordered> {
+    /// screen (`place`). `bricks` and `placements` are buffers to fill (their contents are
+    /// dropped).
+    fn order(
+        &self,
+        camera: &Camera,
+        k: &[f64],
+        s: &FrameSettings,
+        mut bricks: Vec<PlacedBrick>,
+        placements: &mut Vec<Placement>,
+    ) -> Result<Ordered> {
         let empty = |index: &Level, id: u32| {
             let e = index.entry(id);
             self.tables.empty(k, e.min, e.max)
@@ -346,13 +359,14 @@ impl Renderer {
         }
         let index = |b: &LevelBrick| drawn[b.level as usize].expect("loaded above");
         // Placed in parallel (footprints of tens of thousands of bricks), kept in order.
-        let placed: Vec<Placement> = ids
-            .par_iter()
-            .map(|&b| self.place(camera, b, index(&b), s.clip.as_ref()))
-            .collect();
-        let mut bricks = Vec::with_capacity(ids.len());
+        let projector = camera.projector();
+        ids.par_iter()
+            .map(|&b| self.place(&projector, b, index(&b), s.clip.as_ref()))
+            .collect_into_vec(placements);
+        bricks.clear();
+        bricks.reserve(ids.len());
         let mut clipped = 0;
-        for placement in placed {
+        for placement in placements.drain(..) {
             match placement {
                 Placement::OnScreen(p) => bricks.push(p),
                 Placement::Clipped => clipped += 1,
@@ -572,7 +586,7 @@ impl Renderer {
     /// (`index`: its level's).
     fn place(
         &self,
-        camera: &Camera,
+        camera: &Projector,
         b: LevelBrick,
         index: &Level,
         clip: Option<&ClipBox>,
@@ -618,7 +632,7 @@ impl Renderer {
 }
 
 /// Where a brick lies in a frame.
-enum Placement {
+pub(crate) enum Placement {
     /// On screen, to be culled or cast.
     OnScreen(PlacedBrick),
     /// Wholly outside the clip box: neither culled nor read.

@@ -5,6 +5,7 @@
 //! of its key and of the renderer's store and TF family, which a renderer never changes.
 
 use super::tiles::Tiles;
+use super::Placement;
 use crate::frame::PlacedBrick;
 use crate::rays::PixelRays;
 use crate::tf::FrameTable;
@@ -57,6 +58,9 @@ pub(crate) struct FrameReuse {
     pub rays: Option<Keyed<PixelRays>>,
     /// Its table, key (weights, step).
     pub table: Option<Keyed<FrameTable>>,
-    /// Its order stage, key (camera, weights, level of detail, tolerance, clip box).
+    /// Its order stage, key (camera, weights, level of detail, tolerance, clip box); its
+    /// bricks' buffer is refilled by a frame whose key differs.
     pub order: Option<Keyed<Ordered>>,
+    /// The order stage's buffer of placements (empty between frames).
+    pub placements: Vec<Placement>,
 }
