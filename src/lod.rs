@@ -118,18 +118,43 @@ pub fn cut_kept(
     lod: Lod,
     keep: impl Fn(&Level, u32) -> bool + Sync,
 ) -> Result<(Vec<LevelBrick>, usize)> {
+    cut_kept_by(store, camera, spacing, lod, &keep, |level| {
+        kept_ids(store, level, &keep)
+    })
+}
+
+/// `cut_kept`, a one-level cut taking the kept ids of its level from `level_ids` (which must
+/// give `kept_ids(store, level, keep)`: a frame keeps them for the next, since they depend
+/// on the weights and not on the view).
+pub fn cut_kept_by(
+    store: &Store,
+    camera: &Camera,
+    spacing: DVec3,
+    lod: Lod,
+    keep: impl Fn(&Level, u32) -> bool + Sync,
+    level_ids: impl FnOnce(usize) -> Result<Vec<u32>>,
+) -> Result<(Vec<LevelBrick>, usize)> {
     match single_level(store, camera, spacing, lod)? {
         Some(level) => {
-            let index = store.level(level)?;
             let total = store.level_grid(level).len();
-            let ids: Vec<u32> = (0..total as u32)
-                .into_par_iter()
-                .filter(|&id| keep(index, id))
-                .collect();
+            let ids = level_ids(level)?;
             Ok((single(store, camera, spacing, level, ids), total))
         }
         None => kept(store, octree_cut(store, camera, spacing, lod), keep),
     }
+}
+
+/// The ids of the bricks of `level` that `keep` keeps, ascending.
+pub fn kept_ids(
+    store: &Store,
+    level: usize,
+    keep: impl Fn(&Level, u32) -> bool + Sync,
+) -> Result<Vec<u32>> {
+    let index = store.level(level)?;
+    Ok((0..store.level_grid(level).len() as u32)
+        .into_par_iter()
+        .filter(|&id| keep(index, id))
+        .collect())
 }
 
 /// The bricks of `cut` that `keep` keeps (given each brick's level index and id), in

@@ -494,6 +494,20 @@ fn a_frame_is_the_same_whatever_frame_came_before() {
             tf.weights.clone(),
             base.clone(),
         ),
+        // A moving camera: the non-empty bricks of the last frame's level are kept for
+        // the next, then its weights change and must empty bricks again.
+        (
+            "moved",
+            (80.0, 35.0, Projection::Ortho, 64, 48),
+            tf.weights.clone(),
+            base.clone(),
+        ),
+        (
+            "moved, weights",
+            (97.0, 49.0, Projection::Ortho, 64, 48),
+            vec![0.0, 1.0],
+            base.clone(),
+        ),
     ];
     let counts = |s: &pofvol::stats::FrameStats| {
         (
@@ -516,7 +530,7 @@ fn a_frame_is_the_same_whatever_frame_came_before() {
         // The changes reach the order stage: the weights empty more bricks, the clip box
         // drops some.
         let empty = *empty_at_base.get_or_insert(want_stats.bricks_empty);
-        if *name == "weights" {
+        if name.ends_with("weights") {
             assert!(
                 want_stats.bricks_empty > empty,
                 "the weights must empty bricks"

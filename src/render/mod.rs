@@ -178,7 +178,14 @@ impl Renderer {
             // The last frame's bricks lend their buffer (no fresh megabytes to fault in).
             last => {
                 let buffer = last.map(|o| o.value.bricks).unwrap_or_default();
-                self.order(camera, k, s, buffer, &mut spare.placements)?
+                self.order(
+                    camera,
+                    k,
+                    s,
+                    buffer,
+                    &mut spare.placements,
+                    &mut spare.kept_ids,
+                )?
             }
         };
         let mut stats = FrameStats::new(ordered.total, self.pager.workers());
@@ -297,6 +304,7 @@ impl Renderer {
                 value: Ordered { bricks, ..ordered },
             }),
             placements: spare.placements,
+            kept_ids: spare.kept_ids,
         });
         stats.ms_composite = ms(t_comp);
         stats.bytes_read = self.store.bytes_read() - bytes_before;
@@ -308,7 +316,8 @@ impl Renderer {
     /// Stage 1, order: the level of detail's cut, front to back (`lod`), less its empty
     /// bricks (zero extinction over their value range for every weighted basis), placed on
     /// screen (`place`). `bricks` and `placements` are buffers to fill (their contents are
-    /// dropped).
+    /// dropped); `kept_ids`, the non-empty bricks of a one-level cut's level, kept for the
+    /// next frame.
     fn order(
         &self,
         camera: &Camera,
@@ -316,6 +325,7 @@ impl Renderer {
         s: &FrameSettings,
         mut bricks: Vec<PlacedBrick>,
         placements: &mut Vec<Placement>,
+        kept_ids: &mut Option<Keyed<Vec<u32>>>,
     ) -> Result<Ordered> {
         let empty = |index: &Level, id: u32| {
             let e = index.entry(id);
@@ -344,10 +354,24 @@ impl Renderer {
                 )?;
                 crate::lod::kept(&self.store, cut, |index, id| !empty(index, id))?
             }
-            // The empty bricks dropped before the sort (fewer to sort, same order).
-            _ => crate::lod::cut_kept(&self.store, camera, self.spacing, s.lod, |index, id| {
-                !empty(index, id)
-            })?,
+            // The empty bricks dropped before the sort (fewer to sort, same order); those
+            // of a one-level cut are the last frame's where its level and weights were the
+            // same (a moving camera's), bit for bit.
+            _ => {
+                let keep = |index: &Level, id: u32| !empty(index, id);
+                crate::lod::cut_kept_by(&self.store, camera, self.spacing, s.lod, keep, |l| {
+                    let key = reuse::key(&(l, k));
+                    let ids = match kept_ids.take() {
+                        Some(c) if c.key == key => c.value,
+                        _ => crate::lod::kept_ids(&self.store, l, keep)?,
+                    };
+                    *kept_ids = Some(Keyed {
+                        key,
+                        value: ids.clone(),
+                    });
+                    Ok(ids)
+                })?
+            }
         };
         // The indices of the levels the kept bricks are drawn at (loaded above).
         let mut drawn: Vec<Option<&Level>> = vec![None; self.store.levels()];
