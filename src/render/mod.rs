@@ -22,7 +22,7 @@ mod rounds;
 pub mod stream;
 pub mod tiles;
 
-use crate::camera::Camera;
+use crate::camera::{Camera, Projector};
 use crate::clip::{ClipBox, Trimmed};
 use crate::cull::exact::{exact_cull, OracleImage};
 use crate::cull::feedback::{FeedbackCull, PendingBounds};
@@ -175,9 +175,20 @@ impl Renderer {
         // last frame where computed from the same inputs (`reuse`), bit for bit the same.
         let mut spare = self.spare.lock().unwrap().take().unwrap_or_default();
         let order_key = reuse::key(&(camera, k, s.lod, s.lod_tolerance, s.clip));
-        let ordered = match spare.order.take().and_then(|o| o.matching(&order_key)) {
-            Some(o) => o,
-            None => self.order(camera, k, s)?,
+        let ordered = match spare.order.take() {
+            Some(o) if o.key == order_key => o.value,
+            // The last frame's bricks lend their buffer (no fresh megabytes to fault in).
+            last => {
+                let buffer = last.map(|o| o.value.bricks).unwrap_or_default();
+                self.order(
+                    camera,
+                    k,
+                    s,
+                    buffer,
+                    &mut spare.placements,
+                    &mut spare.kept_ids,
+                )?
+            }
         };
         let mut stats = FrameStats::new(ordered.total, self.pager.workers());
         stats.bricks_empty = ordered.total - ordered.kept;
@@ -294,6 +305,8 @@ impl Renderer {
                 key: order_key,
                 value: Ordered { bricks, ..ordered },
             }),
+            placements: spare.placements,
+            kept_ids: spare.kept_ids,
         });
         stats.ms_composite = ms(t_comp);
         stats.bytes_read = self.store.bytes_read() - bytes_before;
@@ -304,8 +317,18 @@ impl Renderer {
 
     /// Stage 1, order: the level of detail's cut, front to back (`lod`), less its empty
     /// bricks (zero extinction over their value range for every weighted basis), placed on
-    /// screen (`place`).
-    fn order(&self, camera: &Camera, k: &[f64], s: &FrameSettings) -> Result<Ordered> {
+    /// screen (`place`). `bricks` and `placements` are buffers to fill (their contents are
+    /// dropped); `kept_ids`, the non-empty bricks of a one-level cut's level, kept for the
+    /// next frame.
+    fn order(
+        &self,
+        camera: &Camera,
+        k: &[f64],
+        s: &FrameSettings,
+        mut bricks: Vec<PlacedBrick>,
+        placements: &mut Vec<Placement>,
+        kept_ids: &mut Option<Keyed<Vec<u32>>>,
+    ) -> Result<Ordered> {
         let empty = |index: &Level, id: u32| {
             let e = index.entry(id);
             self.tables.empty(k, e.min, e.max)
@@ -333,10 +356,24 @@ impl Renderer {
                 )?;
                 crate::lod::kept(&self.store, cut, |index, id| !empty(index, id))?
             }
-            // The empty bricks dropped before the sort (fewer to sort, same order).
-            _ => crate::lod::cut_kept(&self.store, camera, self.spacing, s.lod, |index, id| {
-                !empty(index, id)
-            })?,
+            // The empty bricks dropped before the sort (fewer to sort, same order); those
+            // of a one-level cut are the last frame's where its level and weights were the
+            // same (a moving camera's), bit for bit.
+            _ => {
+                let keep = |index: &Level, id: u32| !empty(index, id);
+                crate::lod::cut_kept_by(&self.store, camera, self.spacing, s.lod, keep, |l| {
+                    let key = reuse::key(&(l, k));
+                    let ids = match kept_ids.take() {
+                        Some(c) if c.key == key => c.value,
+                        _ => crate::lod::kept_ids(&self.store, l, keep)?,
+                    };
+                    *kept_ids = Some(Keyed {
+                        key,
+                        value: ids.clone(),
+                    });
+                    Ok(ids)
+                })?
+            }
         };
         // The indices of the levels the kept bricks are drawn at (loaded above).
         let mut drawn: Vec<Option<&Level>> = vec![None; self.store.levels()];
@@ -348,13 +385,14 @@ impl Renderer {
         }
         let index = |b: &LevelBrick| drawn[b.level as usize].expect("loaded above");
         // Placed in parallel (footprints of tens of thousands of bricks), kept in order.
-        let placed: Vec<Placement> = ids
-            .par_iter()
-            .map(|&b| self.place(camera, b, index(&b), s.clip.as_ref()))
-            .collect();
-        let mut bricks = Vec::with_capacity(ids.len());
+        let projector = camera.projector();
+        ids.par_iter()
+            .map(|&b| self.place(&projector, b, index(&b), s.clip.as_ref()))
+            .collect_into_vec(placements);
+        bricks.clear();
+        bricks.reserve(ids.len());
         let mut clipped = 0;
-        for placement in placed {
+        for placement in placements.drain(..) {
             match placement {
                 Placement::OnScreen(p) => bricks.push(p),
                 Placement::Clipped => clipped += 1,
@@ -549,7 +587,7 @@ impl Renderer {
     /// (`index`: its level's).
     fn place(
         &self,
-        camera: &Camera,
+        camera: &Projector,
         b: LevelBrick,
         index: &Level,
         clip: Option<&ClipBox>,
@@ -595,7 +633,7 @@ impl Renderer {
 }
 
 /// Where a brick lies in a frame.
-enum Placement {
+pub(crate) enum Placement {
     /// On screen, to be culled or cast.
     OnScreen(PlacedBrick),
     /// Wholly outside the clip box: neither culled nor read.
