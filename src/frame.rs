@@ -176,6 +176,32 @@ pub(crate) struct PlacedBrick {
 }
 
 impl PlacedBrick {
+    /// Level-0 brick `id` owning the box [lo, hi) (voxel units) over `rect`, value range
+    /// `range`, nothing clipped: for tests of culling, which read no voxel.
+    #[cfg(test)]
+    pub(crate) fn bare(
+        id: u32,
+        rect: PixelRect,
+        lo: [f32; 3],
+        hi: [f32; 3],
+        range: (f32, f32),
+    ) -> PlacedBrick {
+        PlacedBrick {
+            level: 0,
+            id,
+            worker: 0,
+            range,
+            rect,
+            base: [0.0; 3],
+            scale: 1.0,
+            apron: 0,
+            lo,
+            hi,
+            hi_inclusive: [false; 3],
+            clipped: false,
+        }
+    }
+
     /// The sampler over the decoded `brick` (`p` voxels a side, apron included), with the
     /// frame's macro-cell mask `occupied`.
     pub(crate) fn sampler<'a>(

@@ -164,19 +164,29 @@ pub fn kept(
     cut: Vec<LevelBrick>,
     keep: impl Fn(&Level, u32) -> bool + Sync,
 ) -> Result<(Vec<LevelBrick>, usize)> {
-    let mut levels: Vec<Option<&Level>> = vec![None; store.levels()];
-    for b in &cut {
-        let l = b.level as usize;
-        if levels[l].is_none() {
-            levels[l] = Some(store.level(l)?);
-        }
-    }
+    let levels = level_indices(store, &cut)?;
     let total = cut.len();
     let kept = cut
         .into_par_iter()
         .filter(|b| keep(levels[b.level as usize].expect("loaded above"), b.id))
         .collect();
     Ok((kept, total))
+}
+
+/// The index of each level `bricks` are drawn at (None for the others), each loaded (and
+/// checked) on its first use.
+pub fn level_indices<'s>(
+    store: &'s Store,
+    bricks: &[LevelBrick],
+) -> Result<Vec<Option<&'s Level>>> {
+    let mut levels: Vec<Option<&Level>> = vec![None; store.levels()];
+    for b in bricks {
+        let l = b.level as usize;
+        if levels[l].is_none() {
+            levels[l] = Some(store.level(l)?);
+        }
+    }
+    Ok(levels)
 }
 
 /// The level every brick of `lod`'s cut is drawn at, or None for an octree cut

@@ -20,6 +20,7 @@
 //! the opacity the frame really reaches in front of it (real image ∪ lower bounds of bricks
 //! that will be cast), so culling changes no pixel by more than 1 − T.
 
+use super::columns;
 use super::pending::PendingCredits;
 use crate::frame::FrameContext;
 use crate::pof::BrickBound;
@@ -176,7 +177,7 @@ impl Batch<'_> {
 impl DecisionTile {
     /// Every pixel open: the start of a frame.
     fn open_all(&mut self) {
-        let row = u64::MAX >> (64 - (self.x1 - self.x0));
+        let row = columns(0, self.x1 - self.x0);
         self.open.clear();
         self.open.resize(self.y1 - self.y0, row);
     }
@@ -211,7 +212,7 @@ impl DecisionTile {
                 continue;
             }
             // Kept as soon as one covered pixel is not yet opaque.
-            let cols = (u64::MAX >> (64 - (bx1 - bx0))) << (bx0 - t.x0);
+            let cols = columns(bx0 - t.x0, bx1 - t.x0);
             let mut seen = false;
             'scan: for j in by0..by1 {
                 let row = j - t.y0;

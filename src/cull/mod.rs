@@ -10,3 +10,11 @@ mod pending;
 pub mod pof;
 
 pub use crate::pof::Combine;
+
+/// The bits [a, b) of a tile row's pixel mask (b ≤ 64): POF culling and feedback culling
+/// keep a u64 per 64-pixel tile row of the pixels not yet opaque.
+#[inline(always)]
+pub(crate) fn columns(a: usize, b: usize) -> u64 {
+    let below = |n: usize| if n >= 64 { u64::MAX } else { (1u64 << n) - 1 };
+    below(b) & !below(a)
+}

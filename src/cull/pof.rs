@@ -4,6 +4,7 @@
 //! for. It reads POFs only: no voxel, no payload is touched. Screen tiles run in parallel;
 //! each pixel's decisions depend only on that pixel, so the result equals the sequential pass.
 
+use super::columns;
 use crate::camera::PixelRect;
 use crate::error::Result;
 use crate::frame::{FrameContext, PlacedBrick};
@@ -153,13 +154,6 @@ fn cull_tile(
         }
     }
     (visible, buf)
-}
-
-/// The bits of columns [a, b) of a tile row (b ≤ `CULL_TILE` = 64).
-#[inline(always)]
-fn columns(a: usize, b: usize) -> u64 {
-    let below = |n: usize| if n >= 64 { u64::MAX } else { (1u64 << n) - 1 };
-    below(b) & !below(a)
 }
 
 /// Up to `RayLanes::N` pixels' accumulated depths in lanes; lanes past them are infinite
@@ -420,20 +414,7 @@ mod tests {
                     }
                 };
                 let bound = bound.with_floor(floor * delta as f32, delta as f32);
-                let brick = PlacedBrick {
-                    level: 0,
-                    id: i as u32,
-                    worker: 0,
-                    range: (0.0, 0.0),
-                    rect,
-                    base: [0.0; 3],
-                    scale: 1.0,
-                    apron: 0,
-                    lo,
-                    hi,
-                    hi_inclusive: [false; 3],
-                    clipped: false,
-                };
+                let brick = PlacedBrick::bare(i as u32, rect, lo, hi, (0.0, 0.0));
                 // Nearest the eye first (ties kept in order).
                 (-camera.d.dot(center), brick, bound)
             })

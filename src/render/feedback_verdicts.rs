@@ -107,20 +107,13 @@ fn case<'a>(rng: &mut Rng, camera: &'a Camera, spacing: DVec3) -> Case<'a> {
         if rect.x0 >= rect.x1 || rect.y0 >= rect.y1 {
             continue;
         }
-        bricks.push(PlacedBrick {
-            level: 0,
-            id: bricks.len() as u32,
-            worker: 0,
-            range: (0.0, 1.0),
+        bricks.push(PlacedBrick::bare(
+            bricks.len() as u32,
             rect,
-            base: [0.0; 3],
-            scale: 1.0,
-            apron: 0,
             lo,
             hi,
-            hi_inclusive: [false; 3],
-            clipped: false,
-        });
+            (0.0, 1.0),
+        ));
         // A quarter claim nothing; the rest a floor from faint to nearly opaque per chord.
         let depth = if rng.unit() < 0.25 {
             0.0

@@ -376,13 +376,7 @@ impl Renderer {
             }
         };
         // The indices of the levels the kept bricks are drawn at (loaded above).
-        let mut drawn: Vec<Option<&Level>> = vec![None; self.store.levels()];
-        for b in &ids {
-            let l = b.level as usize;
-            if drawn[l].is_none() {
-                drawn[l] = Some(self.store.level(l)?);
-            }
-        }
+        let drawn = crate::lod::level_indices(&self.store, &ids)?;
         let index = |b: &LevelBrick| drawn[b.level as usize].expect("loaded above");
         // Placed in parallel (footprints of tens of thousands of bricks), kept in order.
         let projector = camera.projector();
