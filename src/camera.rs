@@ -151,6 +151,17 @@ impl Camera {
         Ok(Camera { up, right, ..self })
     }
 
+    /// This camera with its image mirrored left to right (the image right negated, the
+    /// view direction and up kept): a camera alone cannot change handedness, so a named
+    /// view of a store whose world and patient frames differ in handedness needs this to
+    /// show the patient the right way round. `with_up` undoes it (it recomputes the right).
+    pub fn mirrored(self) -> Camera {
+        Camera {
+            right: -self.right,
+            ..self
+        }
+    }
+
     /// This camera magnified `zoom` times (`--zoom`, > 0; 1 is the default fit). Perspective
     /// moves the eye in, so it must stay outside the volume's bounding sphere.
     pub fn with_zoom(self, zoom: f64) -> Result<Camera> {

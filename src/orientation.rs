@@ -74,6 +74,14 @@ impl Orientation {
         })
     }
 
+    /// Whether the patient frame (R, A, S) keeps its handedness in the world: false when the
+    /// voxel-to-patient affine and the spacing disagree (LAS, slices stored head first...).
+    /// Patient space is right-handed like the world, so a camera placed by direction and up
+    /// alone shows such a store mirrored.
+    pub fn keeps_handedness(&self) -> bool {
+        self.right.cross(self.anterior).dot(self.superior) > 0.0
+    }
+
     /// The eye direction (centre to eye, world) and view-up of `view`.
     pub fn view(&self, view: NamedView) -> (DVec3, DVec3) {
         match view {
@@ -142,6 +150,14 @@ pub fn read_sidecar(store: &Path, spacing: DVec3) -> Result<Option<Orientation>>
 /// (`--view`, default none) replaces its direction and view-up by the named view of the
 /// orientation recorded beside `store` (an error when there is none), `up` (`--up`, default
 /// none: the contract's rule) sets the view-up, `zoom` (`--zoom`, default 1) magnifies.
+///
+/// A named view shows the patient as a radiologist expects whatever the affine: anterior
+/// puts the patient's left on the image's right (facing the patient), posterior on its left;
+/// the left view puts the front on the image's left, the right view on its right (head up in
+/// all four); superior (from above, face up) puts the patient's left on the image's left,
+/// inferior (the radiological axial view) on its right. When the store's frame flips the
+/// patient's handedness the image is mirrored to keep that; otherwise the camera is the one
+/// direction and up give.
 pub fn place_camera(
     camera: Camera,
     store: &Path,
@@ -151,6 +167,7 @@ pub fn place_camera(
     zoom: f64,
 ) -> Result<Camera> {
     let mut camera = camera;
+    let mut mirror = false;
     if let Some(view) = view {
         let o = read_sidecar(store, DVec3::from_array(spacing))?.ok_or_else(|| {
             Error::new(
@@ -164,9 +181,13 @@ pub fn place_camera(
         })?;
         let (d, up) = o.view(view);
         camera = camera.looking_from(d, up, "--view")?;
+        mirror = !o.keeps_handedness();
     }
     if let Some(up) = up {
         camera = camera.with_up(DVec3::from_array(up), "--up")?;
+    }
+    if mirror {
+        camera = camera.mirrored();
     }
     camera.with_zoom(zoom)
 }
@@ -206,5 +227,14 @@ mod tests {
         let o = Orientation::from_affine(m, DVec3::new(1.0, 1.0, 2.0)).unwrap();
         assert_eq!(o.view(NamedView::Anterior).1, -DVec3::Z);
         assert!(Orientation::from_affine(DMat3::ZERO, DVec3::ONE).is_none());
+    }
+
+    #[test]
+    fn handedness_flips_with_an_odd_number_of_flipped_axes() {
+        let o = |d: DVec3| Orientation::from_affine(DMat3::from_diagonal(d), DVec3::ONE).unwrap();
+        assert!(o(DVec3::new(1.0, 1.0, 1.0)).keeps_handedness()); // RAS
+        assert!(!o(DVec3::new(-1.0, 1.0, 1.0)).keeps_handedness()); // LAS
+        assert!(o(DVec3::new(-1.0, -1.0, 1.0)).keeps_handedness()); // LPS
+        assert!(!o(DVec3::new(1.0, 1.0, -1.0)).keeps_handedness()); // RAI
     }
 }

@@ -795,13 +795,21 @@ fn named_views_follow_the_nifti_orientation() {
         ok(&a);
         read_pfm(&out).2
     };
+    // The sform flips one axis (k towards the feet), so the world is the patient mirrored:
+    // a named view is the explicit camera's image mirrored left to right (tests/named_views.rs
+    // checks which side is which).
+    let mirrored = |px: Vec<[f32; 3]>| -> Vec<[f32; 3]> {
+        px.chunks(24)
+            .flat_map(|row| row.iter().rev().copied())
+            .collect()
+    };
     // Anterior: the eye at the patient's front (+y), head (world −z) up.
     let named = render("a.pfm", &["--view", "anterior"]);
     let explicit = render(
         "b.pfm",
         &["--theta", "90", "--phi", "90", "--up", "0", "0", "-1"],
     );
-    assert_eq!(named, explicit);
+    assert_eq!(named, mirrored(explicit));
     let (_, cy) = centroid(24, &named);
     // The blob sits at high k, towards the feet: low in the image.
     assert!(cy > 12.0 + 2.0, "{cy}");
@@ -811,7 +819,7 @@ fn named_views_follow_the_nifti_orientation() {
         "d.pfm",
         &["--theta", "180", "--phi", "0", "--up", "0", "1", "0"],
     );
-    assert_eq!(named, explicit);
+    assert_eq!(named, mirrored(explicit));
     // Converting a raw file over it removes the stale orientation.
     ok(&[
         "convert",

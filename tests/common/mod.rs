@@ -206,3 +206,5 @@ pub fn level_pofs(
         })
         .collect()
 }
+
+pub mod binary;
