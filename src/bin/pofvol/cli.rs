@@ -59,8 +59,30 @@ pub enum Command {
     Demo(demo::DemoArgs),
 }
 
+impl Command {
+    /// Whether the command writes files (and so has temporaries to remove on a signal).
+    fn writes(&self) -> bool {
+        match self {
+            Command::Convert(_)
+            | Command::Export(_)
+            | Command::Synth(_)
+            | Command::Pyramid(_)
+            | Command::Pof(_)
+            | Command::Render(_)
+            | Command::Sweep(_)
+            | Command::Tf(_)
+            | Command::Demo(_) => true,
+            Command::Info(_) | Command::Verify(_) | Command::Compare(_) => false,
+        }
+    }
+}
+
 /// Runs one parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
+    if cli.command.writes() {
+        crate::interrupt::remove_temporaries_on_signal()
+            .map_err(|e| pofvol::error::Error::new("signals", format!("cannot be caught: {e}")))?;
+    }
     match cli.command {
         Command::Convert(a) => store::convert(a),
         Command::Info(a) => store::info(a),

@@ -8,6 +8,7 @@
 mod clap_error;
 mod cli;
 mod commands;
+mod interrupt;
 mod out;
 mod values;
 

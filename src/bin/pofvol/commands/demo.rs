@@ -1,7 +1,7 @@
 //! `pofvol demo`: the README's first command. Everything it needs it makes itself.
 
 use super::render::{render_to, Outputs};
-use super::util::check_output;
+use super::output_guard::{Kind, Plan};
 use crate::out::say;
 use clap::Args;
 use pofvol::error::{Error, Result};
@@ -23,11 +23,14 @@ pub struct DemoArgs {
     /// Phantom edge in voxels. [pofvol]
     #[arg(long, default_value_t = 128)]
     pub size: u64,
+    /// Replace an existing output file of another kind (never a store, POF file, TF or
+    /// scan). [pofvol]
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `pofvol demo`.
 pub fn demo(a: DemoArgs) -> Result<()> {
-    check_output("-o", &a.output)?;
     if !(16..=512).contains(&a.size) {
         return Err(Error::new(
             "--size",
@@ -43,6 +46,14 @@ pub fn demo(a: DemoArgs) -> Result<()> {
             .unwrap_or_default()
     ));
     let stats_path = stem.with_extension("stats.json");
+    let pof_path = pof::default_path(&store_path);
+    Plan::new(a.force)
+        .output("-o", &a.output, Kind::Png)
+        .output("the demo's store", &store_path, Kind::Store)
+        .output("the demo's TF", &tf_path, Kind::Tf)
+        .output("the demo's stats", &stats_path, Kind::Json)
+        .output("the demo's POF file", &pof_path, Kind::Pof)
+        .check()?;
     let n = a.size;
     say!(
         "1/4 synthesising a {n}³ u16 head phantom into {}",
@@ -80,7 +91,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
             sets: false,
             subdiv: 2,
         },
-        &pof::default_path(&store_path),
+        &pof_path,
         &|_, _| {},
     )?;
     say!("    {} bricks in {:.1} s", s.bricks, s.seconds)?;

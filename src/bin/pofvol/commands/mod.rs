@@ -4,6 +4,7 @@ pub mod compare;
 pub mod demo;
 mod frame_sink;
 mod movie;
+mod output_guard;
 mod plot;
 pub mod pof;
 pub mod render;

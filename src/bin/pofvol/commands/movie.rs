@@ -4,7 +4,8 @@
 
 use super::frame_sink::FrameSink;
 use super::render::RenderArgs;
-use super::util::{check_output, in_pool, progress_bar};
+use super::output_guard::Kind;
+use super::util::{in_pool, progress_bar};
 use pofvol::camera::{Camera, Projection};
 use pofvol::camera_path::{parse_frame_range, CameraPath};
 use pofvol::error::{Error, Result};
@@ -61,9 +62,23 @@ pub fn movie(a: RenderArgs) -> Result<()> {
         path.fps = fps;
     }
     let range = parse_frame_range(a.frame_range.as_deref(), path.views.len())?;
-    if let Some(s) = &a.stats {
-        check_output("--stats", s)?;
-    }
+    let pof = a.pof_path();
+    let name = a.output.to_string_lossy();
+    let ext = a
+        .output
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    let plan = a.plan(&pof);
+    // A %d pattern names many files, each written as a PNG; one file has a kind (any other
+    // name is refused by the frame sink, with the choices).
+    let plan = match ext.as_deref() {
+        _ if name.contains('%') => plan,
+        Some("mp4") => plan.output("-o", &a.output, Kind::Mp4),
+        Some("png" | "apng") => plan.output("-o", &a.output, Kind::Png),
+        _ => plan,
+    };
+    plan.output_opt("--stats", a.stats.as_deref(), Kind::Json)
+        .check()?;
     let scene: Scene = settings.open()?;
     for (i, v) in path.views.iter().enumerate() {
         if let Some(k) = &v.k {

@@ -1,6 +1,7 @@
 //! `pofvol pof`.
 
-use super::util::{check_output, in_pool, progress_bar, threads};
+use super::output_guard::{Kind, Plan};
+use super::util::{in_pool, progress_bar, threads};
 use crate::out::say;
 use crate::values::EncodingArg;
 use clap::Args;
@@ -46,6 +47,10 @@ pub struct PofArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Replace an existing output file of another kind (never a store, POF file, TF or
+    /// scan). [pofvol]
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `pofvol pof`.
@@ -63,7 +68,6 @@ pub fn pof(a: PofArgs) -> Result<()> {
         .output
         .clone()
         .unwrap_or_else(|| pof::default_path(&a.store));
-    check_output("-o", &out)?;
     let n = threads(a.threads)?;
     if a.min_level >= store.levels() {
         return Err(Error::new(
@@ -71,6 +75,16 @@ pub fn pof(a: PofArgs) -> Result<()> {
             format!("the store has levels 0..{}", store.levels() - 1),
         ));
     }
+    let level_paths: Vec<PathBuf> = (a.min_level..store.levels())
+        .map(|level| pof::level_path(&out, level))
+        .collect();
+    let plan = Plan::new(a.force)
+        .input("STORE", &a.store)
+        .input("--tf", &a.tf);
+    level_paths
+        .iter()
+        .fold(plan, |plan, p| plan.output("-o", p, Kind::Pof))
+        .check()?;
     let mut summaries = Vec::new();
     for level in a.min_level..store.levels() {
         let bar = progress_bar(store.level_grid(level).len() as u64, "pof");

@@ -1,5 +1,6 @@
 //! `pofvol render`.
 
+use super::output_guard::{Kind, Plan};
 use super::summary::{self, ImageFormat};
 use super::util::{check_output, in_pool, parse_size, threads, write_json};
 use crate::values::{CasterArg, ClassifyArg, CombineArg, CullArg, CurveArg, ViewArg};
@@ -159,6 +160,10 @@ pub struct RenderArgs {
     /// Write the frame's statistics as JSON.
     #[arg(long)]
     pub stats: Option<PathBuf>,
+    /// Replace an existing output file of another kind (never a store, POF file, TF or
+    /// scan). [pofvol]
+    #[arg(long)]
+    pub force: bool,
 }
 
 impl RenderArgs {
@@ -199,6 +204,26 @@ impl RenderArgs {
 }
 
 impl RenderArgs {
+    /// The POF file this render reads: `--pof`, or the default one beside the store.
+    pub fn pof_path(&self) -> PathBuf {
+        self.pof
+            .clone()
+            .unwrap_or_else(|| pofvol::pof::default_path(&self.store))
+    }
+
+    /// The output rule's plan with this render's inputs declared (the store, the TF, the
+    /// POF file `pof` from `pof_path`, the camera path); the caller adds the outputs.
+    pub fn plan<'a>(&'a self, pof: &'a Path) -> Plan<'a> {
+        let plan = Plan::new(self.force)
+            .input("STORE", &self.store)
+            .input("--tf", &self.tf)
+            .input("--pof", pof);
+        match &self.path {
+            Some(p) => plan.input("--path", p),
+            None => plan,
+        }
+    }
+
     /// `--lod-tolerance`, which refines the auto cut: an error beside a forced level.
     fn lod_tolerance_checked(&self) -> Result<Option<f64>> {
         match self.lod_tolerance {
@@ -257,7 +282,16 @@ pub fn render(a: RenderArgs) -> Result<()> {
         background,
         summary: a.summary || (!a.quiet && std::io::stderr().is_terminal()),
     };
-    check_outputs(&out)?;
+    let pof = a.pof_path();
+    let image_kind = match ImageFormat::of("-o", out.image)? {
+        ImageFormat::Png => Kind::Png,
+        ImageFormat::Pfm => Kind::Pfm,
+    };
+    a.plan(&pof)
+        .output("-o", out.image, image_kind)
+        .output_opt("--float", out.float, Kind::Pfm)
+        .output_opt("--stats", out.stats, Kind::Json)
+        .check()?;
     render_to(&a.settings()?, a.frames, &out)
 }
 

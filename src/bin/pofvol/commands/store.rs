@@ -1,6 +1,7 @@
 //! `convert`, `pyramid`, `info`, `export`, `verify`: the store's own commands.
 
-use super::util::{check_output, progress_bar};
+use super::output_guard::{Kind, Plan};
+use super::util::progress_bar;
 use crate::out::say;
 use crate::values::{CurveArg, DtypeArg, NonFiniteArg};
 use clap::Args;
@@ -67,6 +68,10 @@ pub struct ConvertArgs {
     /// without it lists them) [default: the only series].
     #[arg(long, value_name = "UID")]
     pub series: Option<String>,
+    /// Replace an existing output file of another kind (never a store, POF file, TF or
+    /// scan). [pofvol]
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `pofvol pyramid`.
@@ -114,6 +119,10 @@ pub struct ExportArgs {
     /// Half-open voxel region X0,Y0,Z0,X1,Y1,Z1 [default: the whole volume].
     #[arg(long)]
     pub region: Option<String>,
+    /// Replace an existing output file of another kind (never a store, POF file, TF or
+    /// scan). [pofvol]
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `pofvol verify`.
@@ -125,7 +134,10 @@ pub struct VerifyArgs {
 
 /// `pofvol convert`.
 pub fn convert(a: ConvertArgs) -> Result<()> {
-    check_output("-o", &a.output)?;
+    Plan::new(a.force)
+        .input("INPUT", &a.input)
+        .output("-o", &a.output, Kind::Store)
+        .check()?;
     let over = SourceOverrides {
         dims: a.dims.map(|d| [d[0], d[1], d[2]]),
         dtype: a.dtype.map(Into::into),
@@ -406,7 +418,10 @@ fn describe_record(r: &SourceRecord) -> String {
 
 /// `pofvol export`: one brick layer at a time, so memory stays bounded.
 pub fn export(a: ExportArgs) -> Result<()> {
-    check_output("-o", &a.output)?;
+    Plan::new(a.force)
+        .input("STORE", &a.store)
+        .output("-o", &a.output, Kind::Raw)
+        .check()?;
     let store = Store::open(&a.store)?;
     let h = store.header().clone();
     let g = *store.grid();
@@ -508,6 +523,7 @@ fn parse_region(r: &str, dims: [u64; 3]) -> Result<([u64; 3], [u64; 3])> {
 /// `pofvol verify`.
 pub fn verify(a: VerifyArgs) -> Result<()> {
     let store = Store::open(&a.store)?;
+    warn_of_stale_temporaries(&a.store);
     let bad = store.verify();
     if bad.is_empty() {
         say!(
@@ -526,4 +542,30 @@ pub fn verify(a: VerifyArgs) -> Result<()> {
             store.grid().len()
         ),
     ))
+}
+
+/// Warns of temporaries beside `store` (of it, its POF files, its side files) that a writer
+/// killed outright left: hidden, and as large as what was being written. The next write of
+/// the same file removes them; the warning says so, and how much space they hold.
+fn warn_of_stale_temporaries(store: &std::path::Path) {
+    let Some(name) = store.file_name().and_then(|n| n.to_str()) else {
+        return;
+    };
+    let dir = store.parent().unwrap_or(std::path::Path::new(""));
+    let stale = pofvol_bricks::atomic::stale_temporaries(dir, name);
+    if stale.is_empty() {
+        return;
+    }
+    let bytes: u64 = stale
+        .iter()
+        .filter_map(|p| std::fs::metadata(p).ok())
+        .map(|m| m.len())
+        .sum();
+    let names: Vec<String> = stale.iter().map(|p| p.display().to_string()).collect();
+    eprintln!(
+        "pofvol: warning: {} temporary file(s) of {bytes} bytes left by interrupted runs \
+         (safe to delete; the next write of the same file removes them): {}",
+        stale.len(),
+        names.join(", ")
+    );
 }

@@ -1,6 +1,7 @@
 //! `pofvol synth`: the phantom, streamed to a raw file or bricked straight into a store.
 
-use super::util::{check_output, progress_bar};
+use super::output_guard::{Kind, Plan};
+use super::util::progress_bar;
 use crate::out::say;
 use crate::values::DtypeArg;
 use clap::Args;
@@ -33,18 +34,23 @@ pub struct SynthArgs {
     /// Resolution levels beside level 0 when writing a store: auto or N (0: none).
     #[arg(long, default_value = "auto")]
     pub levels: String,
+    /// Replace an existing output file of another kind (never a store, POF file, TF or
+    /// scan). [pofvol]
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `pofvol synth`.
 pub fn synth(a: SynthArgs) -> Result<()> {
-    check_output("-o", &a.output)?;
-    let dtype: Dtype = a.dtype.into();
-    let dims = [a.dims[0], a.dims[1], a.dims[2]];
-    let mut src = PhantomSource::new(dims, dtype, a.seed)?;
     let is_raw = a
         .output
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("raw"));
+    let kind = if is_raw { Kind::Raw } else { Kind::Store };
+    Plan::new(a.force).output("-o", &a.output, kind).check()?;
+    let dtype: Dtype = a.dtype.into();
+    let dims = [a.dims[0], a.dims[1], a.dims[2]];
+    let mut src = PhantomSource::new(dims, dtype, a.seed)?;
     let bar = progress_bar(dims[2], "synth");
     if is_raw {
         write_raw(&mut src, &a.output, &|z| bar.set_position(z))?;

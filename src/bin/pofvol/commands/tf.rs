@@ -1,6 +1,7 @@
 //! `pofvol tf convert IN OUT`: a ParaView colour-map preset (or a pofvol TF) written in
 //! the project's TF format, and `--range LO HI`, the flag every `--tf` reader shares.
 
+use super::output_guard::{Kind, Plan};
 use clap::{Args, Subcommand};
 use pofvol::error::{Error, Result};
 use pofvol::tf::TfFamily;
@@ -31,6 +32,10 @@ pub struct TfConvertArgs {
     /// Map a preset's first..last colour position onto LO..HI (data values).
     #[arg(long, num_args = 2, value_names = ["LO", "HI"], allow_negative_numbers = true)]
     pub range: Option<Vec<f64>>,
+    /// Replace an existing output file of another kind (never a store, POF file, TF or
+    /// scan). [pofvol]
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `--range LO HI` as a pair.
@@ -42,7 +47,10 @@ pub fn range_pair(range: &Option<Vec<f64>>) -> Option<(f64, f64)> {
 pub fn tf(a: TfArgs) -> Result<()> {
     match a.command {
         TfCommand::Convert(c) => {
-            super::util::check_output("OUT", &c.output)?;
+            Plan::new(c.force)
+                .input("IN", &c.input)
+                .output("OUT", &c.output, Kind::Tf)
+                .check()?;
             let tf = TfFamily::load_with_range(&c.input, range_pair(&c.range))?;
             // What is written must read back as the same family.
             let text = tf.to_json();
