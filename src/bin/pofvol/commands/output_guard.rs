@@ -125,7 +125,6 @@ impl<'a> Plan<'a> {
                 continue;
             }
             super::util::check_output(o.flag, o.path)?;
-            check_extension(o)?;
             for (flag, input) in &self.inputs {
                 if same_file(o.path, input) {
                     return Err(Error::new(
@@ -145,6 +144,7 @@ impl<'a> Plan<'a> {
                     ));
                 }
             }
+            check_extension(o)?;
             self.check_existing(o)?;
         }
         Ok(())
