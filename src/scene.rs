@@ -16,6 +16,10 @@ use pofvol_bricks::{Curve, Store};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+/// The smallest sample distance, in units of the smallest voxel spacing: a thousand samples
+/// a voxel is far past any visible difference, and much smaller steps run out of samples.
+pub const MIN_STEP: f64 = 1e-3;
+
 /// How to open and render a scene. [`RenderSettings::new`] gives the defaults.
 #[derive(Clone, Debug)]
 pub struct RenderSettings {
@@ -231,6 +235,16 @@ impl RenderSettings {
                 format!("{step} is not a positive number"),
             ));
         }
+        if step < MIN_STEP {
+            return Err(Error::new(
+                "--step",
+                format!(
+                    "{step} is below {MIN_STEP} (a voxel sampled more than {} times; the \
+                     reference uses {REFERENCE_STEP})",
+                    1.0 / MIN_STEP
+                ),
+            ));
+        }
         if !(self.threshold > 0.0 && self.threshold < 1.0) {
             return Err(Error::new(
                 "--threshold",
@@ -256,6 +270,17 @@ impl RenderSettings {
             w,
             h,
         )?;
+        if let Some(c) = &self.clip {
+            let ext = renderer.extent();
+            let meets = (0..3).all(|a| c.lo[a] <= ext[a] && c.hi[a] > 0.0);
+            if !meets {
+                warnings.push(format!(
+                    "--clip: the box misses the volume, whose world box is [0, {}] x [0, {}] x \
+                     [0, {}]: the image will be empty",
+                    ext.x, ext.y, ext.z
+                ));
+            }
+        }
         let camera = orientation::place_camera(
             camera,
             &self.store,

@@ -59,9 +59,14 @@ pub struct PofOptions {
     pub encoding: Encoding,
     /// Also store POF sets; default false.
     pub sets: bool,
-    /// Sub-footprints per side (S×S minima per view; 1 = the paper's); default 2.
+    /// Sub-footprints per side (S×S minima per view; 1 = the paper's); default 2, at most
+    /// [`MAX_SUBDIV`].
     pub subdiv: usize,
 }
+
+/// The most sub-footprints per side: 8×8 minima per view already make the file 16 times
+/// the default's, and the culling gains little past 4.
+pub const MAX_SUBDIV: usize = 8;
 
 /// What a precompute did.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -135,6 +140,15 @@ pub fn precompute_level(
     out: &Path,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<PofSummary> {
+    if !(1..=MAX_SUBDIV).contains(&opts.subdiv) {
+        return Err(Error::new(
+            "--subdiv",
+            format!(
+                "{} is not in 1..={MAX_SUBDIV} (sub-footprints per side)",
+                opts.subdiv
+            ),
+        ));
+    }
     let started = std::time::Instant::now();
     let h = store.header();
     let index = store.level(level)?;
@@ -413,7 +427,7 @@ impl PofStore {
         }
         let bases = tf.bases.len();
         let subdiv = u32_at(64) as usize;
-        if !(1..=8).contains(&subdiv) {
+        if !(1..=MAX_SUBDIV).contains(&subdiv) {
             return Err(bad("absurd sub-footprint count"));
         }
         let has_sets = u32_at(28) != 0;

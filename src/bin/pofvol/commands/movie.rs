@@ -80,6 +80,9 @@ pub fn movie(a: RenderArgs) -> Result<()> {
     plan.output_opt("--stats", a.stats.as_deref(), Kind::Json)
         .check()?;
     let scene: Scene = settings.open()?;
+    for w in &scene.warnings {
+        eprintln!("pofvol: warning: {w}");
+    }
     for (i, v) in path.views.iter().enumerate() {
         if let Some(k) = &v.k {
             scene.tf.check_weights(k).map_err(|m| {
@@ -152,7 +155,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
     bar.finish_and_clear();
     let secs = t_run.elapsed().as_secs_f64();
     use std::io::IsTerminal;
-    if std::io::stderr().is_terminal() {
+    if a.summary || (!a.quiet && std::io::stderr().is_terminal()) {
         eprintln!(
             "{} frames in {secs:.2} s ({:.2} frames/s) → {}",
             lines.len(),

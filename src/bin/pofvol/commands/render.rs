@@ -265,6 +265,12 @@ pub fn render(a: RenderArgs) -> Result<()> {
     if a.orbit.is_some() || a.path.is_some() {
         return super::movie::movie(a);
     }
+    if a.reference && a.cull.is_some() {
+        return Err(Error::new(
+            "--cull",
+            "the --reference image culls nothing (every brick, no early stop): drop one",
+        ));
+    }
     if a.frame_range.is_some() || a.fps.is_some() {
         return Err(Error::new(
             "--frame-range/--fps",

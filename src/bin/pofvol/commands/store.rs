@@ -138,6 +138,9 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
         .input("INPUT", &a.input)
         .output("-o", &a.output, Kind::Store)
         .check()?;
+    if let Some(s) = &a.spacing {
+        check_spacing(s)?;
+    }
     let over = SourceOverrides {
         dims: a.dims.map(|d| [d[0], d[1], d[2]]),
         dtype: a.dtype.map(Into::into),
@@ -568,4 +571,31 @@ fn warn_of_stale_temporaries(store: &std::path::Path) {
         stale.len(),
         names.join(", ")
     );
+}
+
+/// The spacings `--spacing` accepts: each in [1e-6, 1e6] world units, and at most 1000
+/// times its smallest along another axis (the sample step follows the smallest, so a larger
+/// ratio puts millions of samples on a ray).
+const SPACING_RANGE: (f64, f64) = (1e-6, 1e6);
+const SPACING_MAX_RATIO: f64 = 1e3;
+
+/// `--spacing SX SY SZ`, checked before anything is read or written.
+fn check_spacing(s: &[f64]) -> Result<()> {
+    let (lo, hi) = SPACING_RANGE;
+    if let Some(bad) = s.iter().find(|v| !(**v >= lo && **v <= hi)) {
+        return Err(Error::new(
+            "--spacing",
+            format!("{bad} is not a voxel spacing in [{lo:e}, {hi:e}] (world units)"),
+        ));
+    }
+    let (min, max) = s
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
+    if max > SPACING_MAX_RATIO * min {
+        return Err(Error::new(
+            "--spacing",
+            format!("{max} is more than {SPACING_MAX_RATIO} times {min}: give the spacings in one unit"),
+        ));
+    }
+    Ok(())
 }
