@@ -1,4 +1,4 @@
-//! Converter throughput (issue 23): `pofvol_bricks::convert` of a small page-cached raw
+//! Converter throughput: `pofvol_bricks::convert` of a small page-cached raw
 //! phantom (128³ u16, 4 MiB) into a store, without levels and with the automatic pyramid,
 //! and the phantom bricked straight into a store (`synth`). Unit: `Throughput::Bytes` of
 //! level-0 input voxels, so criterion reports MB/s of input on the global rayon pool (all

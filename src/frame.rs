@@ -33,13 +33,13 @@ pub enum CullMode {
 /// Which caster samples the bricks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CasterKind {
-    /// Explicit SIMD at the widest width built: [`CasterKind::Simd16`] where AVX-512 is
-    /// compiled in, else [`CasterKind::Simd8`] (default).
+    /// Explicit SIMD at the widest width the CPU runs: [`CasterKind::Simd16`] where it has
+    /// AVX-512F, else [`CasterKind::Simd8`] (default).
     Simd,
     /// Explicit SIMD, 8 `wide` lanes (every build).
     Simd8,
-    /// Explicit SIMD, 16 AVX-512 lanes (builds with `avx512f` only; elsewhere a frame
-    /// refuses it).
+    /// Explicit SIMD, 16 AVX-512 lanes (CPUs with AVX-512F only, detected at run time;
+    /// elsewhere a frame refuses it).
     Simd16,
     /// One ray at a time (the conformance reference for the SIMD caster).
     Scalar,
@@ -68,10 +68,11 @@ impl CasterKind {
         }
     }
 
-    /// Whether this build has the caster (only `Simd16` may be missing).
-    pub const fn is_built(self) -> bool {
+    /// Whether this CPU runs the caster (only `Simd16` may be missing: it needs AVX-512F,
+    /// detected at run time).
+    pub fn is_built(self) -> bool {
         match self {
-            CasterKind::Simd16 => cfg!(all(target_arch = "x86_64", target_feature = "avx512f")),
+            CasterKind::Simd16 => crate::simd::has_avx512(),
             _ => true,
         }
     }
@@ -85,7 +86,7 @@ impl CasterKind {
     }
 
     /// `Simd` resolved to the width it runs at; other kinds unchanged.
-    pub const fn resolved(self) -> CasterKind {
+    pub fn resolved(self) -> CasterKind {
         match self {
             CasterKind::Simd if CasterKind::Simd16.is_built() => CasterKind::Simd16,
             CasterKind::Simd => CasterKind::Simd8,
@@ -94,7 +95,10 @@ impl CasterKind {
     }
 }
 
-/// Per-frame settings.
+/// Per-frame settings. `FrameSettings::default()` is a plain frame (no culling, full
+/// resolution: what the conformance tests compare); a `Scene`'s settings
+/// (`scene::RenderSettings::new`) are the command line's defaults (feedback culling where it
+/// can, automatic levels), resolved against the store and its POFs.
 #[derive(Clone, Debug)]
 pub struct FrameSettings {
     /// Sample distance in units of the smallest spacing; default 0.5.
@@ -130,12 +134,16 @@ pub struct FrameSettings {
 /// The default `FrameSettings::prefetch` (measured: docs/PERFORMANCE.md).
 pub const DEFAULT_PREFETCH: usize = 64;
 
+/// The opacity at which a pixel counts as opaque for culling (`threshold`): the one place
+/// this default is written.
+pub const DEFAULT_THRESHOLD: f64 = 0.95;
+
 impl Default for FrameSettings {
     fn default() -> FrameSettings {
         FrameSettings {
             step: 0.5,
             cull: CullMode::None,
-            threshold: 0.95,
+            threshold: DEFAULT_THRESHOLD,
             combine: Combine::Bound,
             caster: CasterKind::Simd,
             shade: false,

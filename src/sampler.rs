@@ -84,6 +84,29 @@ pub struct Sampler<'a> {
 }
 
 impl Sampler<'_> {
+    /// Panics unless the block's layout is what the SIMD casters' unchecked gathers rely on:
+    /// at least 2 stored voxels per axis, `data` holding all of them, and `occupied` empty
+    /// or one entry per macro cell. Checked once per block (the fields are public), so the
+    /// gathers, whose indices are clamped into `size`, read inside `data` and `occupied`.
+    pub fn assert_layout(&self) {
+        let n = self.size.iter().product::<usize>();
+        let len = match self.data {
+            VoxelData::Wide(v) => v.len(),
+            VoxelData::Narrow { values, .. } => values.len(),
+        };
+        assert!(
+            self.size.iter().all(|&s| s >= 2) && len >= n,
+            "sampler of {:?} voxels over {len} values",
+            self.size
+        );
+        assert!(
+            self.occupied.is_empty() || self.occupied.len() >= self.cells.pow(3),
+            "occupancy of {} entries for {} cells per axis",
+            self.occupied.len(),
+            self.cells
+        );
+    }
+
     /// Stored voxels before `lo` on each axis (the apron): macro cell 0 starts there.
     #[inline(always)]
     pub fn apron(&self) -> i32 {

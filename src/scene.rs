@@ -112,7 +112,7 @@ impl RenderSettings {
             size: (512, 512),
             step: None,
             cull: None,
-            threshold: 0.95,
+            threshold: crate::frame::DEFAULT_THRESHOLD,
             combine: Combine::Bound,
             pof: None,
             cache_mb: 1024,

@@ -1,4 +1,4 @@
-//! Faults under a running frame (issue 21): a store or POF file that shrinks between frames
+//! Faults under a running frame: a store or POF file that shrinks between frames
 //! is an error naming the file and the brick (never SIGBUS), files replaced by rename are
 //! never mixed into a frame, and concurrent processes rendering one store agree bit for bit.
 //!

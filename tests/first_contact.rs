@@ -1,4 +1,4 @@
-//! First contact (issue 22): what a new user trips over, each tried again the same way
+//! First contact: what a new user trips over, each tried again the same way
 //! through the real binary. Errors keep their point (one line); nothing panics on
 //! a closed or full stdout or on a folder where a file belongs; silent fallbacks warn; the
 //! camera's `--up`, `--zoom` and `--background` do what the guide says; stats say what they

@@ -1,4 +1,4 @@
-//! OME-Zarr, TIFF and DICOM input (issue 13): each converts to a store whose exported voxels
+//! OME-Zarr, TIFF and DICOM input: each converts to a store whose exported voxels
 //! equal the source's and whose spacing is the source's; hostile variants exit 2 with one
 //! line naming the file and leave nothing under the output name.
 //!

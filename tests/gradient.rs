@@ -1,10 +1,10 @@
-//! Shading gradients that do not terrace on integer data (issue 22): stores with an apron
+//! Shading gradients that do not terrace on integer data: stores with an apron
 //! of 2 shade with central differences interpolated trilinearly; every caster width gives
 //! the scalar caster's image bit for bit, and the reference shades with the same filter.
 
 mod common;
 
-use common::{blobs, camera, render, renderer, same_bits, BLOB_TF};
+use common::{assert_widths_match_scalar, blobs, camera, render, renderer, BLOB_TF};
 use pofvol::camera::Projection;
 use pofvol::frame::{CasterKind, CullMode, FrameSettings};
 use pofvol::image::{compare, Image};
@@ -74,11 +74,9 @@ fn apron_2_shades_with_central_differences_bit_for_bit_in_every_caster() {
     let vol = DenseVolume::load(&Store::open(&path).unwrap(), &tf, &tf.weights).unwrap();
     for proj in [Projection::Ortho, Projection::Perspective { fov: 40.0 }] {
         let cam = camera(&r, 55.0, 130.0, proj, 64, 64);
-        let b = render(&r, &cam, &tf.weights, &shaded(CasterKind::Scalar));
-        for simd in CasterKind::simd_widths() {
-            let a = render(&r, &cam, &tf.weights, &shaded(simd));
-            assert!(same_bits(&a, &b), "{proj:?}: {simd:?} vs scalar");
-        }
+        let (b, ()) = assert_widths_match_scalar(&format!("{proj:?}"), |c| {
+            (render(&r, &cam, &tf.weights, &shaded(c)), ())
+        });
         // The filter is in use: the apron-1 store of the same voxels shades otherwise.
         let cell = render(&r1, &cam, &tf.weights, &shaded(CasterKind::Scalar));
         assert!(compare(&b, &cell).unwrap().max_abs > 0.01, "{proj:?}");

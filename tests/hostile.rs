@@ -1,4 +1,4 @@
-//! Hostile input and faults (issue 8): every bad file, corrupt store or bad flag must end
+//! Hostile input and faults: every bad file, corrupt store or bad flag must end
 //! with exit status 2, one non-empty line on stderr naming what is wrong (two for `verify`:
 //! the first bad brick, then the count), no panic,
 //! and no file left under the requested output name. Also: a convert killed half-way leaves
@@ -447,10 +447,7 @@ fn raw_file_too_short_or_too_long_for_its_dims_exits_2() {
 fn gzip_raw_that_is_short_or_cut_off_exits_2() {
     // A .raw.gz whose stream ends before the volume does (its length cannot be checked up
     // front, so the converter must notice while streaming), and one cut mid-stream.
-    let Some(gz) = gzip(&Rng::new(3).bytes(3000)) else {
-        eprintln!("gzip not available; skipping");
-        return;
-    };
+    let gz = gzip(&Rng::new(3).bytes(3000));
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let out = d.join("out.store");
@@ -482,24 +479,22 @@ fn gzip_raw_that_is_short_or_cut_off_exits_2() {
     );
 }
 
-/// gzip-compresses `bytes` with the system's gzip, if there is one.
-fn gzip(bytes: &[u8]) -> Option<Vec<u8>> {
+/// gzip-compresses `bytes` (flate2, the converter's own gzip library).
+fn gzip(bytes: &[u8]) -> Vec<u8> {
     use std::io::Write;
-    let mut child = Command::new("gzip")
-        .arg("-c")
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .spawn()
-        .ok()?;
-    child.stdin.take()?.write_all(bytes).ok()?;
-    let out = child.wait_with_output().ok()?;
-    out.status.success().then_some(out.stdout)
+    let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    e.write_all(bytes).unwrap();
+    e.finish().unwrap()
 }
 
-/// Decompresses a .gz file with the system's gzip, if there is one.
-fn gunzip(path: &Path) -> Option<Vec<u8>> {
-    let out = Command::new("gzip").arg("-dc").arg(path).output().ok()?;
-    out.status.success().then_some(out.stdout)
+/// Decompresses a .gz file.
+fn gunzip(path: &Path) -> Vec<u8> {
+    use std::io::Read;
+    let mut out = Vec::new();
+    flate2::read::MultiGzDecoder::new(fs::File::open(path).unwrap())
+        .read_to_end(&mut out)
+        .unwrap();
+    out
 }
 
 #[test]
@@ -925,10 +920,7 @@ fn convert_of_a_source_claiming_huge_dims_exits_2() {
     // converter allocated its brick-layer window (here 16 slices of 1048576x65536 = 1.1 TB)
     // with `vec!`, aborting the process. Fixed in bricks/src/writer.rs: the window is
     // allocated fallibly and the brick index grows with the data actually read.
-    let Some(gz) = gzip(&[0u8; 1000]) else {
-        eprintln!("gzip not available; skipping");
-        return;
-    };
+    let gz = gzip(&[0u8; 1000]);
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let out = d.join("out.store");
@@ -1725,13 +1717,7 @@ fn convert_export_round_trips_the_shared_data() {
     files.sort();
     for f in files {
         let want = if f.extension().is_some_and(|e| e == "gz") {
-            match gunzip(&f) {
-                Some(b) => b,
-                None => {
-                    eprintln!("gzip not available; skipping {}", f.display());
-                    continue;
-                }
-            }
+            gunzip(&f)
         } else {
             fs::read(&f).unwrap()
         };

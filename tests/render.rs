@@ -262,20 +262,14 @@ fn simd_matches_scalar_with_bricks_of_32() {
             r.render(&cam, &tf.weights, &settings(caster, CullMode::None, 0.5))
                 .unwrap()
         };
-        let (a, sa) = run(CasterKind::Scalar);
+        let (a, _) = assert_widths_match_scalar(&format!("{proj:?}"), |c| {
+            let (img, st) = run(c);
+            (img, st.samples)
+        });
         assert!(
             a.pixels.iter().any(|p| p[3] > 0.1),
             "{proj:?}: the blobs must show"
         );
-        for simd in CasterKind::simd_widths() {
-            let (b, sb) = run(simd);
-            assert_eq!(sa.samples, sb.samples, "{proj:?} {simd:?}: sample counts");
-            assert!(
-                same_bits(&a, &b),
-                "{proj:?}: {simd:?} differs from scalar by {}",
-                max_abs(&a, &b)
-            );
-        }
     }
 }
 
@@ -293,16 +287,9 @@ fn shading_simd_matches_scalar_and_the_reference() {
             shade: true,
             ..settings(caster, CullMode::None, 0.25)
         };
-        let a = render(&r, &cam, &tf.weights, &shaded(CasterKind::Simd));
-        let b = render(&r, &cam, &tf.weights, &shaded(CasterKind::Scalar));
-        for simd in CasterKind::simd_widths() {
-            let a = render(&r, &cam, &tf.weights, &shaded(simd));
-            assert!(
-                same_bits(&a, &b),
-                "{proj:?}: {simd:?} vs scalar {}",
-                max_abs(&a, &b)
-            );
-        }
+        let (a, ()) = assert_widths_match_scalar(&format!("{proj:?} shaded"), |c| {
+            (render(&r, &cam, &tf.weights, &shaded(c)), ())
+        });
         let plain = render(
             &r,
             &cam,

@@ -123,15 +123,9 @@ fn float_volumes_with_huge_and_tiny_values_render() {
     assert!(finite_and_bounded(&img));
     // f32 bricks take the casters' wide path (integer stores the 16-bit one): the same
     // bits as the scalar caster.
-    let scalar = render(&r, &cam, &[1.0], &frame(0.5, CasterKind::Scalar));
-    for simd in CasterKind::simd_widths() {
-        let img = render(&r, &cam, &[1.0], &frame(0.5, simd));
-        assert!(
-            same_bits(&img, &scalar),
-            "{simd:?} vs scalar on f32 bricks: {}",
-            max_abs(&img, &scalar)
-        );
-    }
+    assert_widths_match_scalar("f32 bricks", |c| {
+        (render(&r, &cam, &[1.0], &frame(0.5, c)), ())
+    });
     assert!(
         img.pixels.iter().any(|p| p[3] > 0.01),
         "1e-30 values sit at opacity 0.5 and must show"
@@ -158,17 +152,11 @@ fn axis_views_poles_and_brick_boundaries_match_the_scalar_caster_and_stay_finite
         for proj in [Projection::Ortho, Projection::Perspective { fov: 50.0 }] {
             // 33 px over the box: pixel rays fall on voxel and brick planes.
             let cam = camera(&r, t, p, proj, 33, 33);
-            let b = render(&r, &cam, &tf.weights, &frame(1.0, CasterKind::Scalar));
             let a = render(&r, &cam, &tf.weights, &frame(1.0, CasterKind::Simd));
-            for simd in CasterKind::simd_widths() {
-                let a = render(&r, &cam, &tf.weights, &frame(1.0, simd));
-                assert!(finite_and_bounded(&a), "({t},{p}) {proj:?} {simd:?}");
-                assert!(
-                    same_bits(&a, &b),
-                    "({t},{p}) {proj:?}: {simd:?} vs scalar {}",
-                    max_abs(&a, &b)
-                );
-            }
+            let (b, ()) = assert_widths_match_scalar(&format!("({t},{p}) {proj:?}"), |c| {
+                (render(&r, &cam, &tf.weights, &frame(1.0, c)), ())
+            });
+            assert!(finite_and_bounded(&b), "({t},{p}) {proj:?}");
             assert!(
                 a.pixels.iter().any(|q| q[3] > 0.05),
                 "({t},{p}) {proj:?}: blank image"

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Cold and warm frame times of two pofvol builds, alternated A/B (issue 21: how the store
+"""Cold and warm frame times of two pofvol builds, alternated A/B (how the store
 and POF files are read).
 
     tools/ab_read.py OLD_BIN NEW_BIN STORE TF [--rounds 3] [--frames 15] [render flags...]

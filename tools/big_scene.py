@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""One cold render of a big store, as issue 15 measures the 32 GiB scene.
+"""One cold render of a big store: the 32 GiB scene, say.
 
     tools/big_scene.py BIN STORE OUTDIR TAG [--mem-mb 2048] [-- render flags...]
 

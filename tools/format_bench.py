@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Conversion throughput and peak memory per input format (issue 13, "Measure").
+"""Conversion throughput and peak memory per input format.
 
     python3 tools/format_bench.py [--dims X Y Z] [--limit 1G] [--out /tmp/fmtbench] [--keep]
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Time against error of `--lod-tolerance` (issue 15): the phantom at 256² (at (60°, 30°) and
+"""Time against error of `--lod-tolerance`: the phantom at 256² (at (60°, 30°) and
 at the sweep's first seeded view), CThead at 128² and 64².
 
 For each scene, renders the f64 reference once (`render --reference`), then each setting of

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# scale_bench.sh — the whole pofvol pipeline at scale, under a memory limit (issue 9).
+# scale_bench.sh — the whole pofvol pipeline at scale, under a memory limit.
 #
 #   tools/scale_bench.sh DIMS MEMLIMIT CACHE_MB VIEWS
 #   e.g. tools/scale_bench.sh 512x512x1728 512M 256 36x36

@@ -797,7 +797,10 @@ impl BrickBound {
             let sv = cell(dot(q, splat(self.up)), self.uv0[1], self.inv[1]);
             // Small whole numbers: exact in f32 and in the conversion.
             let at = (sv * f32x8::splat(s as f32) + su).fast_trunc_int();
-            crate::simd::wide8::gather(self.rho.get(), at)
+            let rho = self.rho.get();
+            assert!(rho.len() >= s * s);
+            // SAFETY: su and sv are whole numbers clamped to [0, s − 1], so at < s² ≤ rho.len().
+            unsafe { crate::simd::wide8::gather(rho, at) }
         };
         chord
             .cmp_lt(f32x8::splat(self.need))

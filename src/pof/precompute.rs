@@ -512,6 +512,9 @@ impl SlabField {
             f32x8::splat((self.n[c] - 1) as f32),
         );
         let bases = self.bases;
+        assert!(
+            m2.len() >= self.n.iter().product::<usize>() * bases && self.n.iter().all(|&n| n > 0)
+        );
         let mut acc = [f32x8::ZERO; MAX_BASES];
         for k in first..last {
             let kf = f32x8::splat(k as f32);
@@ -525,14 +528,19 @@ impl SlabField {
             let mid = f32x8::splat(0.5) * (x0 + x1) - sa;
             let cb = (sb + gb * mid).floor().max(f32x8::ZERO).min(nb).round_int();
             let cc = (sc + gc * mid).floor().max(f32x8::ZERO).min(nc).round_int();
-            let ci = ki * i32x8::splat(stride[a])
+            // Every axis' cell clamped into the grid (k already is, inside the slab; the clamp
+            // makes the unchecked gather below sound whatever the segments say).
+            let ka = ki.max(i32x8::ZERO).min(i32x8::splat(self.n[a] as i32 - 1));
+            let ci = ka * i32x8::splat(stride[a])
                 + cb * i32x8::splat(stride[b])
                 + cc * i32x8::splat(stride[c]);
             // Idle lanes read cell 0 and add 0.
             let ci = (ci & bytemuck::cast::<f32x8, i32x8>(live)) * i32x8::splat(bases as i32);
             let w = live.blend((x1 - x0) * len_per_a, f32x8::ZERO);
             for (j, acc) in acc.iter_mut().enumerate().take(bases) {
-                let s = gather(m2, ci + i32x8::splat(j as i32));
+                // SAFETY: the cell is clamped into the grid on every axis and j < bases, so the
+                // index is below n0·n1·n2·bases, the length of `m2` (asserted above the loop).
+                let s = unsafe { gather(m2, ci + i32x8::splat(j as i32)) };
                 *acc += s * w;
             }
         }

@@ -150,6 +150,10 @@ impl<'a> BlockLanes8<'a> {
         table: &'a FrameTable,
         shading: Option<&'a Shading>,
     ) -> BlockLanes8<'a> {
+        // The gathers below read unchecked: their indices are clamped into `block.size` and
+        // the table, which this makes sound.
+        block.assert_layout();
+        assert!(table.axis.len >= 1 && table.entries.len() >= table.axis.len);
         let axis = table.axis;
         BlockLanes8 {
             block,
@@ -216,7 +220,9 @@ impl<'a> BlockLanes8<'a> {
                 for (c, stride) in cells.into_iter().zip(self.cell_stride) {
                     cell += c.max(i32x8::ZERO).min(self.cells_max) * i32x8::splat(stride);
                 }
-                bytemuck::cast(gather_i32(self.block.occupied, cell))
+                // SAFETY: each axis' cell is clamped to [0, cells − 1] and `occupied` holds
+                // cells³ entries (`Sampler::assert_layout` in `new`).
+                bytemuck::cast(unsafe { gather_i32(self.block.occupied, cell) })
             }
         }
     }
@@ -230,13 +236,18 @@ impl<'a> BlockLanes8<'a> {
         let at = |off: i32| idx + i32x8::splat(off);
         match self.block.data {
             VoxelData::Wide(d) => {
-                [0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1].map(|off| gather(d, at(off)))
+                // SAFETY: every corner is inside the block (above), which `d` holds
+                // (`Sampler::assert_layout` in `new`).
+                [0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1]
+                    .map(|off| unsafe { gather(d, at(off)) })
             }
             VoxelData::Narrow { values, offset } => {
                 let mut c = [f32x8::ZERO; 8];
                 for (k, o) in [0, sy, sz, sy + sz].into_iter().enumerate() {
                     // A voxel and its X neighbour (x ≤ size − 2), as VoxelData::get.
-                    let (x0, x1) = gather_pair_u16(values, at(o));
+                    // SAFETY: x ≤ size − 2, so the voxel and its neighbour are in the block,
+                    // which `values` holds (`Sampler::assert_layout` in `new`).
+                    let (x0, x1) = unsafe { gather_pair_u16(values, at(o)) };
                     c[2 * k] = x0 + f32x8::splat(offset);
                     c[2 * k + 1] = x1 + f32x8::splat(offset);
                 }
@@ -259,9 +270,14 @@ impl<'a> BlockLanes8<'a> {
             + at(1, s[1] - 1) * i32x8::splat(sy)
             + at(2, s[2] - 1) * i32x8::splat(sz);
         match self.block.data {
-            VoxelData::Wide(v) => [gather(v, idx), gather(v, idx + i32x8::splat(1))],
+            VoxelData::Wide(v) => {
+                // SAFETY: x is clamped to [0, size − 2] and y, z into the block, so idx and
+                // idx + 1 are in the block, which the data holds (`assert_layout`).
+                unsafe { [gather(v, idx), gather(v, idx + i32x8::splat(1))] }
+            }
             VoxelData::Narrow { values, offset } => {
-                let (x0, x1) = gather_pair_u16(values, idx);
+                // SAFETY: as above.
+                let (x0, x1) = unsafe { gather_pair_u16(values, idx) };
                 [x0 + f32x8::splat(offset), x1 + f32x8::splat(offset)]
             }
         }
@@ -273,6 +289,8 @@ impl<'a> BlockLanes8<'a> {
         // Nearest table entry, as FrameTable::index; clamped to [0, len − 1] first.
         let [tlo, tscale, tmax] = self.table_axis;
         let u = ((value - tlo) * tscale).max(f32x8::ZERO).min(tmax) + f32x8::splat(0.5);
-        gather_entries(&self.table.entries, u.trunc_int())
+        // SAFETY: u is clamped to [0.5, len − 0.5], so its truncation is in the table
+        // (`new` checks the table holds `len` entries).
+        unsafe { gather_entries(&self.table.entries, u.trunc_int()) }
     }
 }

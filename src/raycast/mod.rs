@@ -5,7 +5,7 @@
 //! ([`reference`](mod@reference)). The SIMD casters' images are the scalar caster's, bit for bit.
 
 mod kernel;
-mod lanes16;
+pub(crate) mod lanes16;
 mod lanes8;
 pub mod packet;
 pub mod reference;

@@ -64,7 +64,9 @@ impl CastMask {
 
 /// Casts the pixels of `r` (inside tile `tile`, whose accumulators are `acc`) through one
 /// block (`mask` is its `CastMask`), a packet at a time. Returns the samples taken and the
-/// pixels that stopped (early termination) on this block.
+/// pixels that stopped (early termination) on this block. Inlined into its callers so that
+/// the 16-lane instance compiles inside its `#[target_feature]` entry.
+#[inline(always)]
 pub(crate) fn cast_rect<L: PacketLoop>(
     ctx: &FrameContext,
     acc: &mut [PixelAcc],
@@ -74,6 +76,9 @@ pub(crate) fn cast_rect<L: PacketLoop>(
     mask: &CastMask,
 ) -> (u64, usize) {
     let w = tile.x1 - tile.x0;
+    // The rays' gathers read unchecked (`cast_packet`): every pixel of `r` has a ray.
+    let (floats, stride) = ctx.rays.floats();
+    assert!(r.x1 <= ctx.camera.width && r.y1 * ctx.camera.width * stride <= floats.len());
     let lanes = L::block(block, mask.bits, &ctx.table, ctx.shading.as_ref());
     let occupied = mask.occupied;
     let (mut taken, mut stopped) = (0, 0);
@@ -124,6 +129,7 @@ struct Packet<'a> {
 /// Casts one packet (at most `L::N` pixels still going) through `block`: their owned
 /// ranges at once, then the packet loop. Returns the samples taken and the pixels that
 /// stopped.
+#[inline(always)]
 fn cast_packet<L: PacketLoop>(
     ctx: &FrameContext,
     packet: Packet,
@@ -139,7 +145,9 @@ fn cast_packet<L: PacketLoop>(
     for (l, b) in base.iter_mut().enumerate().take(L::N) {
         *b = (packet.rays[if l < n { l } else { 0 }] * stride) as i32;
     }
-    let at = |k: usize| L::gather(&floats[k..], &base[..L::N]);
+    // SAFETY: lane l reads floats[base[l] + k], k < stride, inside its ray's own floats: the
+    // packet's rays are pixels of `r`, which `cast_rect` checked lies inside the frame's rays.
+    let at = |k: usize| unsafe { L::gather(&floats[k..], &base[..L::N]) };
     let o = [0, 1, 2].map(at);
     // Orthographic rays share one step: splat it rather than gather it.
     let (st, inv) = match ctx.rays.shared() {
@@ -304,8 +312,12 @@ mod tests {
     #[test]
     fn lane_ranges_equal_the_scalar_owned_samples() {
         check_lane_ranges::<wide::f32x8>();
-        #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-        check_lane_ranges::<crate::simd::avx512::F>();
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::has_avx512() {
+            check_lane_ranges::<crate::simd::avx512::F>();
+        } else {
+            eprintln!("this CPU has no AVX-512F: the 16-lane ranges are not checked here");
+        }
     }
 
     /// `owned_ranges` in `L`'s lanes against `Sampler::owned_samples`, on seeded rays.

@@ -9,8 +9,6 @@ use crate::frame::{CasterKind, FrameContext};
 use crate::image::Image;
 use crate::raycast::packet::{cast_rect, CastMask};
 use crate::raycast::scalar::cast_rect_scalar;
-#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-use crate::simd::avx512::F;
 use crate::stats::FrameStats;
 use pofvol_bricks::DecodedBrick;
 use rayon::prelude::*;
@@ -59,9 +57,15 @@ impl Tile {
                 CasterKind::Simd | CasterKind::Simd8 => {
                     cast_rect::<f32x8>(ctx, acc, rect, r, &sampler, mask)
                 }
-                #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-                CasterKind::Simd16 => cast_rect::<F>(ctx, acc, rect, r, &sampler, mask),
-                #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+                #[cfg(target_arch = "x86_64")]
+                CasterKind::Simd16 => {
+                    // SAFETY: a frame resolves its caster to `Simd16` only where the CPU has
+                    // AVX-512F (`CasterKind::is_built`, checked when the frame is set up).
+                    unsafe {
+                        crate::raycast::lanes16::cast_rect16(ctx, acc, rect, r, &sampler, mask)
+                    }
+                }
+                #[cfg(not(target_arch = "x86_64"))]
                 CasterKind::Simd16 => unreachable!("the frame refuses an unbuilt caster"),
             };
             out.total += n;

@@ -1,5 +1,9 @@
-//! 16 lanes in AVX-512 registers: the [`Lanes`] operations for [`F`], compiled only where
-//! `avx512f` is enabled.
+//! 16 lanes in AVX-512 registers: the [`Lanes`] operations for [`F`], compiled on every
+//! x86-64 build. Its operations execute AVX-512F instructions, so the module is private to
+//! the crate and reached only from the 16-lane caster's `#[target_feature(enable =
+//! "avx512f")]` entry (`raycast::lanes16::cast_rect16`), which is entered after
+//! [`super::has_avx512`], and from tests behind the same check. That is the "AVX-512F is
+//! available" every SAFETY comment here relies on.
 
 use super::Lanes;
 use std::arch::x86_64::*;
@@ -14,7 +18,7 @@ impl Add for F {
     type Output = F;
     #[inline(always)]
     fn add(self, o: F) -> F {
-        // SAFETY: this module is compiled only with AVX-512F enabled.
+        // SAFETY: AVX-512F is available (the module's note).
         F(unsafe { _mm512_add_ps(self.0, o.0) })
     }
 }
@@ -74,25 +78,45 @@ impl Not for F {
 }
 
 /// The bits of `v` as integers, and back.
+///
+/// # Safety
+///
+/// AVX-512F is available.
 #[inline(always)]
 pub(crate) unsafe fn int(v: F) -> __m512i {
-    _mm512_castps_si512(v.0)
+    // SAFETY: AVX-512F is available (the module's note).
+    unsafe { _mm512_castps_si512(v.0) }
 }
+///
+/// # Safety
+///
+/// AVX-512F is available.
 #[inline(always)]
 pub(crate) unsafe fn bits(v: __m512i) -> __m512 {
-    _mm512_castsi512_ps(v)
+    // SAFETY: AVX-512F is available (the module's note).
+    unsafe { _mm512_castsi512_ps(v) }
 }
 
 /// A lane mask as a vector: all ones where set.
+///
+/// # Safety
+///
+/// AVX-512F is available.
 #[inline(always)]
 pub(crate) unsafe fn from_mask(m: __mmask16) -> F {
-    F(bits(_mm512_maskz_mov_epi32(m, _mm512_set1_epi32(-1))))
+    // SAFETY: AVX-512F is available (the module's note).
+    unsafe { F(bits(_mm512_maskz_mov_epi32(m, _mm512_set1_epi32(-1)))) }
 }
 
 /// A vector mask (all-ones lanes) as a lane mask.
+///
+/// # Safety
+///
+/// AVX-512F is available.
 #[inline(always)]
 pub(crate) unsafe fn to_mask(v: F) -> __mmask16 {
-    _mm512_test_epi32_mask(int(v), int(v))
+    // SAFETY: AVX-512F is available (the module's note).
+    unsafe { _mm512_test_epi32_mask(int(v), int(v)) }
 }
 
 impl Lanes for F {
@@ -124,16 +148,19 @@ impl Lanes for F {
         out
     }
     #[inline(always)]
-    fn gather(values: &[f32], idx: &[i32]) -> F {
-        let idx: &[i32; 16] = idx[..16].try_into().expect("16 lanes");
-        debug_assert!(idx.iter().all(|&i| i >= 0 && (i as usize) < values.len()));
-        // SAFETY: as above; callers keep every index in bounds (checked in debug builds).
-        F(unsafe {
-            _mm512_i32gather_ps::<4>(
-                _mm512_loadu_si512(idx.as_ptr() as *const _),
-                values.as_ptr(),
-            )
-        })
+    unsafe fn gather(values: &[f32], idx: &[i32]) -> F {
+        {
+            let idx: &[i32; 16] = idx[..16].try_into().expect("16 lanes");
+            debug_assert!(idx.iter().all(|&i| i >= 0 && (i as usize) < values.len()));
+            // SAFETY: AVX-512F is available; the caller keeps every index in bounds (this fn's
+            // contract), so each lane reads inside `values`.
+            F(unsafe {
+                _mm512_i32gather_ps::<4>(
+                    _mm512_loadu_si512(idx.as_ptr() as *const _),
+                    values.as_ptr(),
+                )
+            })
+        }
     }
     #[inline(always)]
     fn less(self, o: F) -> F {
@@ -179,6 +206,7 @@ impl Lanes for F {
     fn ceil(self) -> F {
         // SAFETY: as above.
         F(
+            // SAFETY: AVX-512F is available (the module's note).
             unsafe {
                 _mm512_roundscale_ps::<{ _MM_FROUND_TO_POS_INF | _MM_FROUND_NO_EXC }>(self.0)
             },
@@ -188,6 +216,7 @@ impl Lanes for F {
     fn floor(self) -> F {
         // SAFETY: as above.
         F(
+            // SAFETY: AVX-512F is available (the module's note).
             unsafe {
                 _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(self.0)
             },

@@ -1,10 +1,25 @@
 //! SIMD lanes apart from any caster: the [`Lanes`] operations the packet set-up is written
-//! over, for 8 lanes (`wide::f32x8`, every build: [`wide8`]) and 16 lanes (AVX-512, builds with
-//! `avx512f`: `avx512`), and the gathers the casters and the POF precompute share.
+//! over, for 8 lanes (`wide::f32x8`, every build: [`wide8`]) and 16 lanes (AVX-512, every
+//! x86-64 build, run only where the CPU has it: `avx512`), and the gathers the casters and the
+//! POF precompute share.
 
-#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-pub mod avx512;
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx512;
 pub mod wide8;
+
+/// Whether this CPU runs the 16-lane AVX-512 loop (checked once; the answer is cached by
+/// `std`). Every path into `avx512` code starts behind this check.
+#[inline]
+pub fn has_avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
 
 /// Most lanes any [`Lanes`] type has.
 pub const MAX_LANES: usize = 16;
@@ -33,8 +48,13 @@ pub trait Lanes:
     /// The lanes, in the first `N` entries (for tests: the casters keep lanes in vectors).
     #[cfg(test)]
     fn to_lanes(self) -> [f32; MAX_LANES];
-    /// `values[idx[l]]` in lane l; `idx` has `N` entries, each in bounds.
-    fn gather(values: &[f32], idx: &[i32]) -> Self;
+    /// `values[idx[l]]` in lane l.
+    ///
+    /// # Safety
+    ///
+    /// `idx` has at least `N` entries and each of the first `N` is in `0..values.len()`
+    /// (checked only in debug builds: the gather reads unchecked).
+    unsafe fn gather(values: &[f32], idx: &[i32]) -> Self;
     /// The mask of lanes where `self < o` (ordered: false for NaN), as are the other
     /// comparisons.
     fn less(self, o: Self) -> Self;

@@ -33,11 +33,10 @@ impl Lanes for f32x8 {
         out
     }
     #[inline(always)]
-    fn gather(values: &[f32], idx: &[i32]) -> f32x8 {
-        gather(
-            values,
-            i32x8::from(<[i32; LANES]>::try_from(&idx[..LANES]).expect("8 lanes")),
-        )
+    unsafe fn gather(values: &[f32], idx: &[i32]) -> f32x8 {
+        let idx = i32x8::from(<[i32; LANES]>::try_from(&idx[..LANES]).expect("8 lanes"));
+        // SAFETY: the caller keeps the first 8 indices in bounds (the trait's contract).
+        unsafe { gather(values, idx) }
     }
     #[inline(always)]
     fn less(self, o: f32x8) -> f32x8 {
@@ -85,17 +84,21 @@ impl Lanes for f32x8 {
     }
 }
 
-/// `values[idx[l]]` in every lane. Callers guarantee every index is in bounds; it is checked
-/// in debug builds.
+/// `values[idx[l]]` in every lane.
+///
+/// # Safety
+///
+/// Every lane of `idx` is in `0..values.len()` (checked only in debug builds: the gather
+/// reads unchecked).
 #[inline(always)]
-pub fn gather(values: &[f32], idx: i32x8) -> f32x8 {
+pub unsafe fn gather(values: &[f32], idx: i32x8) -> f32x8 {
     let ids = idx.to_array();
     debug_assert!(ids.iter().all(|&i| i >= 0 && (i as usize) < values.len()));
     #[cfg(target_feature = "avx2")]
     {
         use std::arch::x86_64::*;
-        // SAFETY: AVX2 is enabled at compile time; all indices are in bounds (callers clamp
-        // them), so every lane reads inside `values`.
+        // SAFETY: AVX2 is enabled at compile time; all indices are in bounds (this fn's
+        // contract), so every lane reads inside `values`.
         unsafe {
             let vi: __m256i = std::mem::transmute(idx);
             std::mem::transmute(_mm256_i32gather_ps::<4>(values.as_ptr(), vi))
@@ -103,23 +106,32 @@ pub fn gather(values: &[f32], idx: i32x8) -> f32x8 {
     }
     #[cfg(not(target_feature = "avx2"))]
     {
-        // SAFETY: all indices are in bounds (callers clamp them).
+        // SAFETY: all indices are in bounds (this fn's contract).
         f32x8::from(ids.map(|i| unsafe { *values.get_unchecked(i as usize) }))
     }
 }
 
 /// `values[idx[l]]` in every lane, for 32-bit integers: `gather` on their bits (a gather
 /// moves bits, it does no arithmetic).
+///
+/// # Safety
+///
+/// As [`gather`]: every lane of `idx` is in `0..values.len()`.
 #[inline(always)]
-pub(crate) fn gather_i32(values: &[i32], idx: i32x8) -> i32x8 {
-    bytemuck::cast(gather(bytemuck::cast_slice(values), idx))
+pub(crate) unsafe fn gather_i32(values: &[i32], idx: i32x8) -> i32x8 {
+    // SAFETY: the same indices into the same number of 32-bit words (this fn's contract).
+    bytemuck::cast(unsafe { gather(bytemuck::cast_slice(values), idx) })
 }
 
 /// `(values[idx[l]], values[idx[l] + 1])` as floats in every lane, for 16-bit values: one
-/// 32-bit load per lane. Callers guarantee `idx[l] + 1` is in bounds; it is checked in debug
-/// builds.
+/// 32-bit load per lane.
+///
+/// # Safety
+///
+/// Every lane has `0 <= idx[l]` and `idx[l] + 1 < values.len()` (checked only in debug
+/// builds).
 #[inline(always)]
-pub(crate) fn gather_pair_u16(values: &[u16], idx: i32x8) -> (f32x8, f32x8) {
+pub(crate) unsafe fn gather_pair_u16(values: &[u16], idx: i32x8) -> (f32x8, f32x8) {
     let ids = idx.to_array();
     debug_assert!(ids
         .iter()
@@ -128,7 +140,8 @@ pub(crate) fn gather_pair_u16(values: &[u16], idx: i32x8) -> (f32x8, f32x8) {
     let w: i32x8 = {
         use std::arch::x86_64::*;
         // SAFETY: AVX2 is enabled at compile time; every lane reads 4 bytes at values[idx],
-        // inside `values` (callers keep idx + 1 in bounds). Gathers need no alignment.
+        // inside `values` (idx + 1 is in bounds: this fn's contract). Gathers need no
+        // alignment.
         unsafe {
             let vi: __m256i = std::mem::transmute(idx);
             std::mem::transmute::<__m256i, i32x8>(_mm256_i32gather_epi32::<2>(
@@ -149,17 +162,20 @@ pub(crate) fn gather_pair_u16(values: &[u16], idx: i32x8) -> (f32x8, f32x8) {
 
 /// The table entries `entries[ei[l]]` (transmittance, r, g, b) as four channels. With AVX2,
 /// 64-bit gathers fetch (t, r) and (g, b) for 4 lanes each, half the loads of four 32-bit
-/// gathers, and the pairs are unzipped by shuffles. Callers clamp every index into the
-/// table; it is checked in debug builds.
+/// gathers, and the pairs are unzipped by shuffles.
+///
+/// # Safety
+///
+/// Every lane of `ei` is in `0..entries.len()` (checked only in debug builds).
 #[inline(always)]
-pub(crate) fn gather_entries(entries: &[[f32; 4]], ei: i32x8) -> [f32x8; 4] {
+pub(crate) unsafe fn gather_entries(entries: &[[f32; 4]], ei: i32x8) -> [f32x8; 4] {
     let ids = ei.to_array();
     debug_assert!(ids.iter().all(|&i| i >= 0 && (i as usize) < entries.len()));
     #[cfg(target_feature = "avx2")]
     {
         use std::arch::x86_64::*;
         // SAFETY: AVX2 is enabled at compile time; every lane reads the 16 bytes of
-        // entries[ei], inside `entries` (callers clamp ei). Gathers need no alignment.
+        // entries[ei], inside `entries` (this fn's contract). Gathers need no alignment.
         unsafe {
             let vi: __m256i = std::mem::transmute(ei);
             let ptr = entries.as_ptr() as *const f64;

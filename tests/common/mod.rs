@@ -154,19 +154,37 @@ pub fn cthead(dir: &Path) -> Option<PathBuf> {
     Some(store)
 }
 
-/// The cthead TF family of the peers.
+/// The CThead TF family (`tf/cthead.json`).
 pub fn cthead_tf() -> TfFamily {
-    TfFamily::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/peers/tf/cthead.json"))
-        .unwrap_or_else(|_| TfFamily::parse(CTHEAD_TF).unwrap())
+    TfFamily::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tf/cthead.json"))
+        .expect("the repository's tf/cthead.json")
 }
 
-/// A copy of ../shared/peers/tf/cthead.json, for machines without it.
-pub const CTHEAD_TF: &str = r#"{ "bases": [
-    { "name": "skin", "opacity": [[900, 0.0], [1000, 0.05], [1200, 0.05], [1300, 0.0]],
-      "color":   [[900, 0.9, 0.6, 0.5], [1300, 0.9, 0.6, 0.5]] },
-    { "name": "bone", "opacity": [[1400, 0.0], [2000, 0.8], [3272, 0.8]],
-      "color":   [[1400, 1.0, 1.0, 0.95], [3272, 1.0, 1.0, 0.95]] } ],
-  "weights": [1.0, 1.0] }"#;
+/// The SIMD-against-scalar check, written once: renders with the scalar caster and with
+/// every SIMD width this CPU runs (`CasterKind::simd_widths`), and asserts that each width
+/// gives the scalar image bit for bit and the same `extra` (a sample count, or `()`).
+/// Returns the scalar render. `what` names the case in a failure.
+pub fn assert_widths_match_scalar<S: PartialEq + std::fmt::Debug>(
+    what: &str,
+    render: impl Fn(pofvol::frame::CasterKind) -> (pofvol::image::Image, S),
+) -> (pofvol::image::Image, S) {
+    use pofvol::frame::CasterKind;
+    let (scalar, extra) = render(CasterKind::Scalar);
+    let widths = CasterKind::simd_widths();
+    if !widths.contains(&CasterKind::Simd16) {
+        eprintln!("{what}: this CPU has no AVX-512F, the 16-lane loop is not checked here");
+    }
+    for simd in widths {
+        let (img, e) = render(simd);
+        assert_eq!(e, extra, "{what}: {simd:?} against scalar");
+        assert!(
+            same_bits(&img, &scalar),
+            "{what}: {simd:?} differs from scalar by {}",
+            max_abs(&img, &scalar)
+        );
+    }
+    (scalar, extra)
+}
 
 /// Whether two images are the same, bit for bit.
 pub fn same_bits(a: &pofvol::image::Image, b: &pofvol::image::Image) -> bool {

@@ -49,24 +49,25 @@ impl SourceInfo {
 /// The kind of input a store was made from, recorded in its header (`info`'s
 /// `source_format`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[repr(u8)]
 pub enum SourceFormat {
     /// Not recorded (version-1 stores, and sources that do not say; the default).
     #[default]
-    Unknown,
+    Unknown = 0,
     /// Raw or raw.gz.
-    Raw,
+    Raw = 1,
     /// NRRD.
-    Nrrd,
+    Nrrd = 2,
     /// NIfTI.
-    Nifti,
+    Nifti = 3,
     /// OME-Zarr or Zarr.
-    Zarr,
+    Zarr = 4,
     /// TIFF slices or a multi-page TIFF.
-    Tiff,
+    Tiff = 5,
     /// A DICOM series.
-    Dicom,
+    Dicom = 6,
     /// `pofvol synth`'s phantom.
-    Synth,
+    Synth = 7,
 }
 
 impl SourceFormat {
@@ -95,14 +96,17 @@ impl SourceFormat {
         }
     }
 
-    /// The header byte.
+    /// The header byte: the explicit discriminant, fixed by the format (never reorder).
     pub(crate) fn code(self) -> u8 {
-        Self::ALL.iter().position(|&f| f == self).unwrap_or(0) as u8
+        self as u8
     }
 
     /// The format of a header byte; unknown codes (a newer writer's) read as `Unknown`.
     pub(crate) fn from_code(c: u8) -> SourceFormat {
-        Self::ALL.get(c as usize).copied().unwrap_or_default()
+        Self::ALL
+            .into_iter()
+            .find(|f| f.code() == c)
+            .unwrap_or_default()
     }
 }
 

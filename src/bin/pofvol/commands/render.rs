@@ -66,7 +66,7 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = pofvol::render::DEFAULT_PREFETCH)]
     pub prefetch: usize,
     /// Opacity beyond which a pixel counts as opaque for culling.
-    #[arg(long, default_value_t = 0.95, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = pofvol::frame::DEFAULT_THRESHOLD, allow_negative_numbers = true)]
     pub threshold: f64,
     /// bound (Σ kᵢ·min Dᵢ, conservative) or sets (POF sets, aggressive).
     #[arg(long, value_enum, default_value_t = CombineArg::Bound)]

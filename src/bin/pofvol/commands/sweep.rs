@@ -159,7 +159,7 @@ pub fn settings(has_pofs: bool) -> Vec<Setting> {
         if has_pofs {
             out.push(Setting {
                 cull: CullMode::Pof,
-                threshold: Some(0.95),
+                threshold: Some(pofvol::frame::DEFAULT_THRESHOLD),
                 caster: CasterKind::Simd,
                 lod,
             });

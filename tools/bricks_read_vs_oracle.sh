@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 16's "Done when", measured in one run from a clean clone:
+# Bricks read against the oracle, cold first frames and warm frames, in one run from a clean clone:
 #   1. bricks read per frame against the oracle (pof, feedback, exact; median of 8 views) on
 #      CThead, LIDC chest, tooth, headsq, engine and the 512x512x1728 phantom;
 #   2. the cold first phantom frame under a 512 MiB memory cgroup (--cache-mb 256) against
@@ -9,7 +9,7 @@
 # The tests (determinism, conservativeness) are `cargo test --release --test feedback
 # --test pof`.
 #
-#   tools/issue16_measure.sh BEFORE_BINARY [WORKDIR]
+#   tools/bricks_read_vs_oracle.sh BEFORE_BINARY [WORKDIR]
 #
 # BEFORE_BINARY is the pre-stream pofvol (main at 9d24b23, built in another checkout).
 # Needs root for the cold runs (drop_caches, cgroup). ../shared/data holds the scans.
@@ -17,7 +17,7 @@
 # load 6-9 on two cores); its pof row is then n/a and its feedback row uses the real image alone.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
-before=${1:?usage: tools/issue16_measure.sh BEFORE_BINARY [WORKDIR]}
+before=${1:?usage: tools/bricks_read_vs_oracle.sh BEFORE_BINARY [WORKDIR]}
 work=${2:-/tmp/issue16}
 data=${DATA:-$here/../shared/data}
 peers_tf=${PEERS_TF:-$here/../shared/peers/tf}
