@@ -25,8 +25,7 @@ fn ras_voxels() -> Vec<u8> {
         for j in 0..N {
             for i in 0..N {
                 let near = |x: f64, y: f64, z: f64, r: f64| {
-                    (i as f64 - x).powi(2) + (j as f64 - y).powi(2) + (k as f64 - z).powi(2)
-                        < r * r
+                    (i as f64 - x).powi(2) + (j as f64 - y).powi(2) + (k as f64 - z).powi(2) < r * r
                 };
                 let mut val = 0;
                 if near(c, c, c, 10.0) {

@@ -13,7 +13,17 @@ use std::path::{Path, PathBuf};
 /// A small store with its TF and POF file, in `d`.
 fn scene(d: &Path) -> (PathBuf, PathBuf, PathBuf) {
     let store = d.join("victim.store");
-    ok(&["synth", "-o", s(&store), "--dims", "16", "16", "16", "--levels", "0"]);
+    ok(&[
+        "synth",
+        "-o",
+        s(&store),
+        "--dims",
+        "16",
+        "16",
+        "16",
+        "--levels",
+        "0",
+    ]);
     let tf = d.join("mni.json");
     fs::write(&tf, pofvol::synth::PHANTOM_TF).unwrap();
     let pof = d.join("victim.store.pof");
@@ -51,28 +61,61 @@ fn an_output_never_replaces_an_input_or_another_output() {
         a.extend_from_slice(extra);
         a.into_iter().map(String::from).collect::<Vec<_>>()
     };
-    let as_str = |v: &[String]| v.iter().map(|x| x.as_str()).collect::<Vec<_>>().join("\u{1}");
+    let as_str = |v: &[String]| {
+        v.iter()
+            .map(|x| x.as_str())
+            .collect::<Vec<_>>()
+            .join("\u{1}")
+    };
     let cases: Vec<(Vec<String>, &[&str])> = vec![
         // The store as stats.
-        (render(&["-o", s(&png), "--stats", s(&store)]), &["--stats", "STORE"]),
+        (
+            render(&["-o", s(&png), "--stats", s(&store)]),
+            &["--stats", "STORE"],
+        ),
         // The TF as stats.
-        (render(&["-o", s(&png), "--stats", s(&tf)]), &["--stats", "--tf"]),
+        (
+            render(&["-o", s(&png), "--stats", s(&tf)]),
+            &["--stats", "--tf"],
+        ),
         // The POF file as the image.
         (render(&["-o", s(&pof)]), &["-o"]),
         // One name for two outputs, also spelt differently.
         (
-            render(&["-o", s(&d.join("same.pfm")), "--float", s(&d.join("same.pfm"))]),
+            render(&[
+                "-o",
+                s(&d.join("same.pfm")),
+                "--float",
+                s(&d.join("same.pfm")),
+            ]),
             &["-o", "--float", "same file"],
         ),
         (
-            render(&["-o", s(&d.join("same.pfm")), "--float", s(&d.join(".").join("same.pfm"))]),
+            render(&[
+                "-o",
+                s(&d.join("same.pfm")),
+                "--float",
+                s(&d.join(".").join("same.pfm")),
+            ]),
             &["same file"],
         ),
         // The image's name for the float image; a text name for it.
-        (render(&["-o", s(&png), "--float", s(&png)]), &["--float", "same file"]),
-        (render(&["-o", s(&png), "--float", s(&d.join("f.png"))]), &["--float", ".pfm"]),
-        (render(&["-o", s(&png), "--float", s(&d.join("y.txt"))]), &["--float", ".pfm"]),
-        (render(&["-o", s(&png), "--stats", s(&d.join("stats.png"))]), &["--stats", ".json"]),
+        (
+            render(&["-o", s(&png), "--float", s(&png)]),
+            &["--float", "same file"],
+        ),
+        (
+            render(&["-o", s(&png), "--float", s(&d.join("f.png"))]),
+            &["--float", ".pfm"],
+        ),
+        (
+            render(&["-o", s(&png), "--float", s(&d.join("y.txt"))]),
+            &["--float", ".pfm"],
+        ),
+        (
+            render(&["-o", s(&png), "--stats", s(&d.join("stats.png"))]),
+            &["--stats", ".json"],
+        ),
     ];
     for (args, mention) in &cases {
         let a = as_str(args);
@@ -83,14 +126,34 @@ fn an_output_never_replaces_an_input_or_another_output() {
     let raw = d.join("v_16x16x16_uint8.raw");
     fs::write(&raw, vec![7u8; 4096]).unwrap();
     refused(d, &["convert", s(&raw), "-o", s(&raw)], &["INPUT"]);
-    refused(d, &["convert", s(&raw), "-o", s(&tf)], &["transfer function"]);
+    refused(
+        d,
+        &["convert", s(&raw), "-o", s(&tf)],
+        &["transfer function"],
+    );
     refused(d, &["export", s(&store), "-o", s(&store)], &["STORE"]);
     refused(d, &["export", s(&store), "-o", s(&pof)], &["POF file"]);
-    refused(d, &["pof", s(&store), "--tf", s(&tf), "-o", s(&tf)], &["--tf"]);
-    refused(d, &["pof", s(&store), "--tf", s(&tf), "-o", s(&store)], &["STORE"]);
+    refused(
+        d,
+        &["pof", s(&store), "--tf", s(&tf), "-o", s(&tf)],
+        &["--tf"],
+    );
+    refused(
+        d,
+        &["pof", s(&store), "--tf", s(&tf), "-o", s(&store)],
+        &["STORE"],
+    );
     refused(d, &["tf", "convert", s(&tf), s(&tf)], &["IN"]);
-    refused(d, &["synth", "-o", s(&tf), "--dims", "8", "8", "8"], &["transfer function"]);
-    refused(d, &["synth", "-o", s(&pof), "--dims", "8", "8", "8"], &["POF file"]);
+    refused(
+        d,
+        &["synth", "-o", s(&tf), "--dims", "8", "8", "8"],
+        &["transfer function"],
+    );
+    refused(
+        d,
+        &["synth", "-o", s(&pof), "--dims", "8", "8", "8"],
+        &["POF file"],
+    );
     // --force never lets a store, POF or TF go.
     refused(
         d,
@@ -101,8 +164,18 @@ fn an_output_never_replaces_an_input_or_another_output() {
     refused(
         d,
         &[
-            "render", s(&store), "--tf", s(&tf), "--size", "8x8", "--orbit", "2", "-o",
-            s(&d.join("m.png")), "--stats", s(&store),
+            "render",
+            s(&store),
+            "--tf",
+            s(&tf),
+            "--size",
+            "8x8",
+            "--orbit",
+            "2",
+            "-o",
+            s(&d.join("m.png")),
+            "--stats",
+            s(&store),
         ],
         &["--stats"],
     );
@@ -127,18 +200,34 @@ fn a_file_of_another_kind_needs_force_and_one_of_the_same_kind_is_replaced() {
     // A PFM under the PNG's name, a PNG under the stats' name: refused without --force.
     let odd_png = d.join("odd.png");
     fs::copy(&pfm, &odd_png).unwrap();
-    refused(d, &["render", s(&store), "--tf", s(&tf), "-o", s(&odd_png)], &["--force", "PFM"]);
+    refused(
+        d,
+        &["render", s(&store), "--tf", s(&tf), "-o", s(&odd_png)],
+        &["--force", "PFM"],
+    );
     let odd_stats = d.join("odd.json");
     fs::copy(&png, &odd_stats).unwrap();
     refused(
         d,
-        &["render", s(&store), "--tf", s(&tf), "-o", s(&png), "--stats", s(&odd_stats)],
+        &[
+            "render",
+            s(&store),
+            "--tf",
+            s(&tf),
+            "-o",
+            s(&png),
+            "--stats",
+            s(&odd_stats),
+        ],
         &["--force", "PNG"],
     );
     // With --force they are replaced by what was asked for.
     render(&["-o", s(&odd_png), "--stats", s(&odd_stats), "--force"]);
     assert!(fs::read(&odd_png).unwrap().starts_with(b"\x89PNG"));
-    assert!(fs::read_to_string(&odd_stats).unwrap().trim_start().starts_with('{'));
+    assert!(fs::read_to_string(&odd_stats)
+        .unwrap()
+        .trim_start()
+        .starts_with('{'));
     // A store may be converted again over itself (the same kind), from another input.
     let raw = d.join("v_16x16x16_uint8.raw");
     fs::write(&raw, vec![7u8; 4096]).unwrap();
@@ -152,6 +241,12 @@ fn demo_refuses_an_image_name_it_cannot_write_before_any_work() {
     let jpg = d.join("x.jpg");
     let started = std::time::Instant::now();
     refused(d, &["demo", "-o", s(&jpg)], &["-o", ".png"]);
-    assert!(started.elapsed().as_secs_f64() < 5.0, "refused only after work");
-    assert!(fs::read_dir(d).unwrap().next().is_none(), "demo wrote files");
+    assert!(
+        started.elapsed().as_secs_f64() < 5.0,
+        "refused only after work"
+    );
+    assert!(
+        fs::read_dir(d).unwrap().next().is_none(),
+        "demo wrote files"
+    );
 }

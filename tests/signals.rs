@@ -32,14 +32,15 @@ fn interrupted(dir: &Path, args: &[&str], signal: i32, output: &Path) {
     let start = Instant::now();
     loop {
         if let Some(status) = child.try_wait().unwrap() {
-            panic!(
-                "{args:?} ended ({status}) before its temporary appeared: make the work bigger"
-            );
+            panic!("{args:?} ended ({status}) before its temporary appeared: make the work bigger");
         }
         if !temporaries(dir).is_empty() {
             break;
         }
-        assert!(start.elapsed() < Duration::from_secs(120), "{args:?}: no temporary");
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "{args:?}: no temporary"
+        );
         std::thread::sleep(Duration::from_millis(1));
     }
     // SAFETY: kill only sends a signal to the child we spawned (its PID is positive).
@@ -78,7 +79,15 @@ fn signals_during_writes_remove_the_temporaries() {
     interrupted(
         d,
         &[
-            "synth", "-o", s(&store), "--dims", "256", "256", "512", "--levels", "0",
+            "synth",
+            "-o",
+            s(&store),
+            "--dims",
+            "256",
+            "256",
+            "512",
+            "--levels",
+            "0",
         ],
         libc::SIGTERM,
         &store,
@@ -94,7 +103,16 @@ fn signals_during_writes_remove_the_temporaries() {
     // A store with many non-empty bricks: its POF file takes a while to write.
     let small = src.path().join("head.store");
     ok(&[
-        "synth", "-o", s(&small), "--dims", "128", "128", "128", "--brick", "8", "--levels",
+        "synth",
+        "-o",
+        s(&small),
+        "--dims",
+        "128",
+        "128",
+        "128",
+        "--brick",
+        "8",
+        "--levels",
         "0",
     ]);
     let tf = src.path().join("tf.json");

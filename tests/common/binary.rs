@@ -92,7 +92,16 @@ pub fn write_nifti_u8(path: &Path, dims: [usize; 3], voxels: &[u8], srow: [[f32;
     let mut h = vec![0u8; 352];
     let put = |h: &mut Vec<u8>, o: usize, b: &[u8]| h[o..o + b.len()].copy_from_slice(b);
     put(&mut h, 0, &348i32.to_le_bytes());
-    let dim = [3, dims[0] as i16, dims[1] as i16, dims[2] as i16, 1, 1, 1, 1];
+    let dim = [
+        3,
+        dims[0] as i16,
+        dims[1] as i16,
+        dims[2] as i16,
+        1,
+        1,
+        1,
+        1,
+    ];
     for (i, d) in dim.iter().enumerate() {
         put(&mut h, 40 + 2 * i, &d.to_le_bytes());
     }

@@ -1,7 +1,7 @@
 //! `pofvol demo`: the README's first command. Everything it needs it makes itself.
 
-use super::render::{render_to, Outputs};
 use super::output_guard::{Kind, Plan};
+use super::render::{render_to, Outputs};
 use crate::out::say;
 use clap::Args;
 use pofvol::error::{Error, Result};

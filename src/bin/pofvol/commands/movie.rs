@@ -3,8 +3,8 @@
 //! on a terminal and one stats line per frame.
 
 use super::frame_sink::FrameSink;
-use super::render::RenderArgs;
 use super::output_guard::Kind;
+use super::render::RenderArgs;
 use super::util::{in_pool, progress_bar};
 use pofvol::camera::{Camera, Projection};
 use pofvol::camera_path::{parse_frame_range, CameraPath};

@@ -129,7 +129,10 @@ impl<'a> Plan<'a> {
                 if same_file(o.path, input) {
                     return Err(Error::new(
                         o.path.display(),
-                        format!("{} would overwrite the {flag} input; give another name", o.flag),
+                        format!(
+                            "{} would overwrite the {flag} input; give another name",
+                            o.flag
+                        ),
                     ));
                 }
             }

@@ -594,7 +594,9 @@ fn check_spacing(s: &[f64]) -> Result<()> {
     if max > SPACING_MAX_RATIO * min {
         return Err(Error::new(
             "--spacing",
-            format!("{max} is more than {SPACING_MAX_RATIO} times {min}: give the spacings in one unit"),
+            format!(
+                "{max} is more than {SPACING_MAX_RATIO} times {min}: give the spacings in one unit"
+            ),
         ));
     }
     Ok(())
