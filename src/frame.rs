@@ -125,6 +125,11 @@ pub struct FrameSettings {
     /// The clipping box (`clip`): only what lies inside is rendered; default `None`, the
     /// whole volume.
     pub clip: Option<ClipBox>,
+    /// Empty-space skipping inside bricks: samples in macro cells the frame's table makes
+    /// transparent are passed unread, runs of them in one step. Images are the same bits
+    /// either way (a skipped sample is an exact no-op); only `samples` (fewer) and the time
+    /// change. Default on; off is for checking exactly that.
+    pub cell_skipping: bool,
 }
 
 /// The default `FrameSettings::prefetch` (measured: docs/PERFORMANCE.md).
@@ -143,6 +148,7 @@ impl Default for FrameSettings {
             lod: Lod::Level(0),
             lod_tolerance: None,
             clip: None,
+            cell_skipping: true,
         }
     }
 }
@@ -238,4 +244,6 @@ pub(crate) struct FrameContext<'a> {
     pub bricks: Vec<PlacedBrick>,
     /// Shading, when on.
     pub shading: Option<Shading>,
+    /// Whether the casters skip samples in transparent macro cells (`FrameSettings`).
+    pub cell_skipping: bool,
 }

@@ -279,6 +279,7 @@ impl RenderSettings {
                 lod: self.lod,
                 lod_tolerance: self.lod_tolerance,
                 clip: self.clip,
+                ..FrameSettings::default()
             },
             camera,
             pof_path,

@@ -38,8 +38,13 @@ pub struct FrameStats {
     pub cache_misses: u64,
     /// Decoded bytes the caches hold after the frame.
     pub cache_used_bytes: u64,
-    /// Samples taken.
+    /// Samples taken: positions whose voxels were read and classified (early-terminated
+    /// rays take none after they stop). Not counted: `samples_skipped`.
     pub samples: u64,
+    /// Samples skipped: positions a ray owned and passed while still going that lie in
+    /// macro cells this frame's TF makes transparent, so that they are never read (each is
+    /// an exact no-op). `samples + samples_skipped` is every owned sample passed.
+    pub samples_skipped: u64,
     /// Wall time of the frame.
     pub ms_total: f64,
     /// The frame's set-up: empty-brick skip, visibility order, placement, pixel rays, the
@@ -104,5 +109,22 @@ impl FrameStats {
         let mean = self.worker_samples.iter().sum::<u64>() as f64 / n;
         let max = self.worker_samples.iter().copied().max().unwrap_or(0) as f64;
         self.imbalance = if mean > 0.0 { max / mean } else { 1.0 };
+    }
+}
+
+/// What a caster did with the samples it owned (`FrameStats::samples`,
+/// `FrameStats::samples_skipped`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SampleCount {
+    /// Read and classified.
+    pub taken: u64,
+    /// Passed unread in transparent macro cells.
+    pub skipped: u64,
+}
+
+impl std::ops::AddAssign for SampleCount {
+    fn add_assign(&mut self, o: SampleCount) {
+        self.taken += o.taken;
+        self.skipped += o.skipped;
     }
 }

@@ -192,11 +192,12 @@ fn simd_caster_matches_scalar_on_real_data() {
         let (a, sa) = run(CasterKind::Scalar);
         for simd in CasterKind::simd_widths() {
             let (b, sb) = run(simd);
-            // The same samples: the samples the SIMD caster skips (outside the occupied
-            // box, or in transparent cells) count as taken exactly where the scalar caster
-            // takes them.
+            // The same samples: those the SIMD caster skips (outside the occupied box, or
+            // in transparent cells) count as skipped exactly where the scalar caster skips
+            // them, and the rest as taken.
             assert_eq!(
-                sa.samples, sb.samples,
+                (sa.samples, sa.samples_skipped),
+                (sb.samples, sb.samples_skipped),
                 "{proj:?} ({t:.1}, {p:.1}) {simd:?}: sample counts"
             );
             // Each SIMD lane does the scalar caster's operations in its order: the same bits.

@@ -462,6 +462,7 @@ mod tests {
                 delta: c.delta as f32,
                 bricks: c.bricks,
                 shading: None,
+                cell_skipping: true,
             };
             let (want, depth) = reference(&ctx, &c.bounds, c.threshold, &c.spacing);
             let got = pof_cull(&ctx, &c.bounds, c.threshold, &c.spacing);

@@ -11,16 +11,29 @@ use crate::gradient::{central, face_corners, GradientFilter, Stencil};
 use crate::sampler::{trilinear, Sampler};
 use crate::shading::Shading;
 use crate::simd::Lanes;
+use crate::stats::SampleCount;
 use crate::tf::FrameTable;
 use std::ops::{BitAnd, Div, Not};
 
 /// Each lane's samples through one block: those it owns, [owned.0, owned.1), and of
 /// those the ones it steps through, [cast.0, cast.1) (the rest lie outside the block's
-/// occupied cells, and are counted as taken without being stepped).
+/// occupied cells, and are counted as skipped without being stepped).
 #[derive(Clone, Copy)]
 pub(crate) struct LaneRanges<L> {
     pub(crate) owned: (L, L),
     pub(crate) cast: (L, L),
+}
+
+/// What a lane needs to leave a transparent macro cell in one step (`exit_cell`): the ray's
+/// 1/s (the slab test's), and where the block's macro cells lie: stored coordinate q is at
+/// position (q + `base`) / `scale`, and macro cell k of an axis starts at stored `apron` +
+/// `MACRO`·k. Only for blocks that test cells.
+#[derive(Clone, Copy)]
+pub(crate) struct CellWalk<L> {
+    pub(crate) inv: [L; 3],
+    pub(crate) base: [L; 3],
+    pub(crate) scale: L,
+    pub(crate) apron: L,
 }
 
 /// One width's lane primitives for [`cast_packet`]: the per-block constants (splat once per
@@ -80,6 +93,11 @@ pub(crate) trait PacketLoop: Lanes + Div<Output = Self> {
     fn locate(block: &Self::Block<'_>, p: &[Self; 3]) -> ([Self; 3], Self::Cell);
     /// The lanes whose macro cell this frame's table can see.
     fn occupied(block: &Self::Block<'_>, cell: &Self::Cell) -> Self::Mask;
+    /// Each lane's macro cell on each axis, (cell − apron) >> `MACRO_SHIFT` unclamped, as
+    /// floats: what `occupied` tests is a function of these three.
+    fn macro_cell(block: &Self::Block<'_>, cell: &Self::Cell) -> [Self; 3];
+    /// The mask of lanes where `a == b`.
+    fn eq_mask(a: Self, b: Self) -> Self::Mask;
     /// The 8 corners of every lane's cell, read at least in the lanes of `occupied`.
     fn corners(block: &Self::Block<'_>, cell: &Self::Cell, occupied: Self::Mask) -> [Self; 8];
     /// The table entries (transmittance, r, g, b) nearest `value` (as
@@ -124,17 +142,21 @@ fn stencil<L: PacketLoop>(block: &L::Block<'_>, cell: &L::Cell, occupied: L::Mas
 /// Composites a packet of rays through one block, one ray per lane, one sample per step:
 /// lane l takes its `ranges` of the ray `o + n·s` into `acc[accs[l]]`, for the first
 /// `accs.len()` lanes. Each lane does the scalar caster's operations in its order, so the
-/// result is the scalar caster's, bit for bit. Returns the samples taken (as the scalar
-/// caster counts them) and the pixels that stopped.
+/// result is the scalar caster's, bit for bit. With `walk` (a block that tests cells), a
+/// lane in a transparent macro cell leaves the cell in one step: the samples it passes are
+/// no-ops (transmittance 1, no colour) that the scalar caster also reads nothing for.
+/// Returns the samples taken and skipped (as the scalar caster counts them) and the pixels
+/// that stopped.
 #[inline(always)]
 pub(crate) fn cast_packet<L: PacketLoop>(
     block: &L::Block<'_>,
     o: [L; 3],
     s: [L; 3],
     ranges: LaneRanges<L>,
+    walk: Option<&CellWalk<L>>,
     accs: &[usize],
     acc: &mut [PixelAcc],
-) -> (u64, usize) {
+) -> (SampleCount, usize) {
     let LaneRanges {
         owned,
         cast: (from, to),
@@ -155,7 +177,9 @@ pub(crate) fn cast_packet<L: PacketLoop>(
     // (which waits on the gathers): so steps overlap. A lane that has stopped still reads
     // until its range ends, but composites nothing and counts nothing.
     let mut nf = from;
+    // Samples read while going, and samples passed while going (read or skipped).
     let mut taken = zero;
+    let mut passed = zero;
     let mut inrange = L::lt(nf, to) & lanes;
     let mut going = inrange & !L::lt(t, stop);
     // Software-pipelined: each step reads the next step's corners before it composites its
@@ -175,7 +199,12 @@ pub(crate) fn cast_packet<L: PacketLoop>(
     let (mut fr, mut occupied, mut c, mut cell) = front(nf, inrange);
     let wide_filter = shading.is_some_and(|sh| sh.filter == GradientFilter::Central);
     while L::any(going) {
-        let next_nf = nf + one;
+        let next_nf = match walk {
+            Some(w) if L::any(going & !occupied) => {
+                exit_cell::<L>(block, w, o, s, nf, &cell, to, going & !occupied)
+            }
+            _ => nf + one,
+        };
         let next_inrange = L::lt(next_nf, to) & lanes;
         let next = front(next_nf, next_inrange);
         if L::any(occupied) {
@@ -204,25 +233,68 @@ pub(crate) fn cast_packet<L: PacketLoop>(
             }
             t = L::mul_where(t, take, e[0]);
         }
-        taken = L::add_where(taken, going, one);
+        taken = L::add_where(taken, occupied & going, one);
+        passed = L::add_where(passed, going, next_nf - nf);
         nf = next_nf;
         inrange = next_inrange;
         (fr, occupied, c, cell) = next;
         going = inrange & !L::lt(t, stop);
     }
     L::store_acc([rgb[0], rgb[1], rgb[2], t], accs, acc);
-    // Owned samples outside [from, to) count as taken: those before always, those after if
-    // the ray is still going (as the scalar caster, which steps through them).
+    // Owned samples outside [from, to) count as skipped: those before always, those after
+    // if the ray is still going (as the scalar caster, which steps through them).
     let (n_lo, n_hi) = owned;
     let owns = L::lt(n_lo, n_hi) & lanes;
     let stopped = L::lt(t, stop) & lanes;
     let before = L::select(owns, from - n_lo, zero);
     let after = L::select(owns & !stopped, n_hi - to, zero);
     // Sample numbers are exact integers in f32 (below 2^24), and so are their sums.
-    (
-        L::reduce_add(taken + before + after) as u64,
-        L::count(stopped),
-    )
+    let taken = L::reduce_add(taken) as u64;
+    let passed = L::reduce_add(passed + before + after) as u64;
+    let count = SampleCount {
+        taken,
+        skipped: passed - taken,
+    };
+    (count, L::count(stopped))
+}
+
+/// The next sample of each lane of `lanes` (in a transparent macro cell at sample `nf`,
+/// voxel cell `cell`): the first that may lie in another macro cell (or `to`), or nf + 1.
+/// The exit comes from the slab test of the cell's box; it is then checked exactly: the
+/// sample before it must lie in the same macro cell, computed as every sample's is. Every
+/// coordinate of o + n·s is monotone in n, and so is each axis' macro cell, so then every
+/// sample between lies in that cell too: all transparent, none skipped that adds anything.
+/// Other lanes go to nf + 1.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn exit_cell<L: PacketLoop>(
+    block: &L::Block<'_>,
+    w: &CellWalk<L>,
+    o: [L; 3],
+    s: [L; 3],
+    nf: L,
+    cell: &L::Cell,
+    to: L,
+    lanes: L::Mask,
+) -> L {
+    let (zero, one) = (L::splat(0.0), L::splat(1.0));
+    let step = nf + one;
+    let mc = L::macro_cell(block, cell);
+    let side = L::splat(pofvol_bricks::MACRO as f32);
+    let mut t = L::splat(f32::MAX);
+    for a in 0..3 {
+        // The face the ray leaves the cell by: the far one on the axis it moves along.
+        let ahead = L::select(L::lt(zero, s[a]), one, zero);
+        let q = w.apron + side * (mc[a] + ahead);
+        let ta = ((q + w.base[a]) / w.scale - o[a]) * w.inv[a];
+        t = L::select(L::eq_mask(s[a], zero), t, t.min(ta));
+    }
+    let k = t.ceil().min(to).max(step);
+    let last = k - one;
+    let (_, c) = L::locate(block, &[0, 1, 2].map(|a| o[a] + last * s[a]));
+    let mc_last = L::macro_cell(block, &c);
+    let same = L::eq_mask(mc[0], mc_last[0]) & L::eq_mask(mc[1], mc_last[1]) & L::eq_mask(mc[2], mc_last[2]);
+    L::select(same & lanes, k, step)
 }
 
 /// `Shading::light` in lanes: (colour factor, specular term).

@@ -116,6 +116,24 @@ impl PacketLoop for F {
         unsafe { block.occupied(cell) }
     }
     #[inline(always)]
+    fn macro_cell(block: &BlockLanes16<'_>, cell: &[__m512i; 3]) -> [F; 3] {
+        // SAFETY: this module is compiled only with AVX-512F enabled.
+        unsafe {
+            let shift = _mm512_set1_epi32(MACRO_SHIFT);
+            cell.map(|i| {
+                F(_mm512_cvtepi32_ps(_mm512_srav_epi32(
+                    _mm512_sub_epi32(i, block.apron),
+                    shift,
+                )))
+            })
+        }
+    }
+    #[inline(always)]
+    fn eq_mask(a: F, b: F) -> __mmask16 {
+        // SAFETY: this module is compiled only with AVX-512F enabled.
+        unsafe { _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(a.0, b.0) }
+    }
+    #[inline(always)]
     fn corners(block: &BlockLanes16<'_>, cell: &[__m512i; 3], occupied: __mmask16) -> [F; 8] {
         unsafe { block.corners(cell, occupied) }
     }

@@ -105,6 +105,14 @@ impl PacketLoop for f32x8 {
         block.occupied(cell)
     }
     #[inline(always)]
+    fn macro_cell(block: &BlockLanes8<'_>, cell: &[i32x8; 3]) -> [f32x8; 3] {
+        cell.map(|i| ((i - block.apron) >> MACRO_SHIFT).round_float())
+    }
+    #[inline(always)]
+    fn eq_mask(a: f32x8, b: f32x8) -> f32x8 {
+        a.cmp_eq(b)
+    }
+    #[inline(always)]
     fn corners(block: &BlockLanes8<'_>, cell: &[i32x8; 3], _occupied: f32x8) -> [f32x8; 8] {
         // Unmasked: `wide` gathers every lane (each index is in the block).
         block.corners(cell)

@@ -25,12 +25,13 @@
 //! same compositing and the same stop. Images are the scalar caster's, bit for bit; the
 //! conformance test in `tests/render.rs` checks that on real data.
 
-use super::kernel::{self, LaneRanges, PacketLoop};
+use super::kernel::{self, CellWalk, LaneRanges, PacketLoop};
 use crate::camera::PixelRect;
 use crate::composite::PixelAcc;
 use crate::frame::FrameContext;
 use crate::sampler::Sampler;
 use crate::simd::{Lanes, MAX_LANES};
+use crate::stats::SampleCount;
 
 /// What the caster derives from a block's macro-cell mask, once per block and frame (not
 /// per tile rectangle it covers).
@@ -63,8 +64,8 @@ impl CastMask {
 }
 
 /// Casts the pixels of `r` (inside tile `tile`, whose accumulators are `acc`) through one
-/// block (`mask` is its `CastMask`), a packet at a time. Returns the samples taken and the
-/// pixels that stopped (early termination) on this block.
+/// block (`mask` is its `CastMask`), a packet at a time. Returns the samples taken and
+/// skipped and the pixels that stopped (early termination) on this block.
 pub(crate) fn cast_rect<L: PacketLoop>(
     ctx: &FrameContext,
     acc: &mut [PixelAcc],
@@ -72,11 +73,11 @@ pub(crate) fn cast_rect<L: PacketLoop>(
     r: PixelRect,
     block: &Sampler,
     mask: &CastMask,
-) -> (u64, usize) {
+) -> (SampleCount, usize) {
     let w = tile.x1 - tile.x0;
     let lanes = L::block(block, mask.bits, &ctx.table, ctx.shading.as_ref());
     let occupied = mask.occupied;
-    let (mut taken, mut stopped) = (0, 0);
+    let (mut taken, mut stopped) = (SampleCount::default(), 0);
     let mut cast = |rays: &[usize], accs: &[usize], acc: &mut [PixelAcc]| {
         let packet = Packet { rays, accs };
         let (n, s) = cast_packet::<L>(ctx, packet, acc, block, occupied.as_ref(), &lanes);
@@ -122,8 +123,8 @@ struct Packet<'a> {
 }
 
 /// Casts one packet (at most `L::N` pixels still going) through `block`: their owned
-/// ranges at once, then the packet loop. Returns the samples taken and the pixels that
-/// stopped.
+/// ranges at once, then the packet loop. Returns the samples taken and skipped and the
+/// pixels that stopped.
 fn cast_packet<L: PacketLoop>(
     ctx: &FrameContext,
     packet: Packet,
@@ -131,7 +132,7 @@ fn cast_packet<L: PacketLoop>(
     block: &Sampler,
     occupied: Option<&([f32; 3], [f32; 3])>,
     lanes: &L::Block<'_>,
-) -> (u64, usize) {
+) -> (SampleCount, usize) {
     // The packet's rays, gathered into lanes (idle lanes read lane 0's and take nothing).
     let (floats, stride) = ctx.rays.floats();
     let n = packet.rays.len();
@@ -150,7 +151,7 @@ fn cast_packet<L: PacketLoop>(
     let (n_lo, n_hi) = owned_ranges(block, o, st, inv, want);
     // Samples outside the box of occupied macro cells are no-ops: cast only the part of each
     // range inside it, and count the rest as taken (those before it always are; those after
-    // it if the ray is still going).
+    // it if the ray is still going) as skipped.
     let (from, to) = match occupied {
         Some((lo, hi)) => {
             let (c0, c1) = slab_samples(o, st, inv, *lo, *hi, n_lo.less(n_hi));
@@ -164,7 +165,14 @@ fn cast_packet<L: PacketLoop>(
         owned: (n_lo, n_hi),
         cast: (from, to),
     };
-    kernel::cast_packet::<L>(lanes, o, st, ranges, packet.accs, acc)
+    // Blocks that test cells leave transparent ones in one step.
+    let walk = (!block.occupied.is_empty()).then(|| CellWalk {
+        inv,
+        base: block.base.map(L::splat),
+        scale: L::splat(block.scale),
+        apron: L::splat(block.apron as f32),
+    });
+    kernel::cast_packet::<L>(lanes, o, st, ranges, walk.as_ref(), packet.accs, acc)
 }
 
 /// Each lane's owned samples [n_lo, n_hi) of `block`, exactly (empty where `want` is

@@ -7,10 +7,12 @@ use crate::gradient::{central, stencil_in, GradientFilter};
 use crate::rays::VoxelRay;
 use crate::sampler::{trilinear, Sampler};
 use crate::shading::Shading;
+use crate::stats::SampleCount;
 use crate::tf::FrameTable;
 
 /// The scalar caster: composites the samples in [n0, n1) that `block` owns into `acc`,
-/// stopping early once the ray is done. Returns the samples taken.
+/// stopping early once the ray is done. Returns the samples taken, and those skipped
+/// unread in transparent macro cells (each an exact no-op).
 pub fn cast_scalar(
     ray: &VoxelRay,
     n0: u32,
@@ -19,8 +21,8 @@ pub fn cast_scalar(
     table: &FrameTable,
     shading: Option<&Shading>,
     acc: &mut PixelAcc,
-) -> u64 {
-    let mut taken = 0;
+) -> SampleCount {
+    let mut count = SampleCount::default();
     for n in n0..n1 {
         if acc.done() {
             break;
@@ -29,11 +31,12 @@ pub fn cast_scalar(
         if !block.owns(p) {
             continue;
         }
-        taken += 1;
         let (i, f) = block.locate(p);
         if !block.occupied_cell(i) {
+            count.skipped += 1;
             continue;
         }
+        count.taken += 1;
         let c = block.corners(i);
         match shading {
             None => composite(acc, table.lookup(trilinear(&c, f).0)),
@@ -48,20 +51,20 @@ pub fn cast_scalar(
             }
         }
     }
-    taken
+    count
 }
 
 /// The scalar caster over the pixels of `r` (inside tile `tile`, whose accumulators are
-/// `acc`): samples taken, pixels that stopped.
+/// `acc`): samples taken and skipped, pixels that stopped.
 pub(crate) fn cast_rect_scalar(
     ctx: &FrameContext,
     acc: &mut [PixelAcc],
     tile: PixelRect,
     r: PixelRect,
     sampler: &Sampler,
-) -> (u64, usize) {
+) -> (SampleCount, usize) {
     let w = tile.x1 - tile.x0;
-    let (mut n, mut stopped) = (0, 0);
+    let (mut n, mut stopped) = (SampleCount::default(), 0);
     for j in r.y0..r.y1 {
         for i in r.x0..r.x1 {
             let pixel = &mut acc[(j - tile.y0) * w + (i - tile.x0)];

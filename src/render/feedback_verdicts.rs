@@ -162,6 +162,7 @@ fn case<'a>(rng: &mut Rng, camera: &'a Camera, spacing: DVec3) -> Case<'a> {
             delta: delta as f32,
             bricks,
             shading: None,
+            cell_skipping: true,
         },
         bounds,
         spacing,

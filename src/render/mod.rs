@@ -226,6 +226,7 @@ impl Renderer {
                 let apron = self.store.grid().apron;
                 Shading::new(self.spacing).with_filter(GradientFilter::for_apron(apron))
             }),
+            cell_skipping: s.cell_skipping,
         };
 
         stats.ms_order = ms(t_start);

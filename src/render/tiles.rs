@@ -11,7 +11,7 @@ use crate::raycast::packet::{cast_rect, CastMask};
 use crate::raycast::scalar::cast_rect_scalar;
 #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
 use crate::simd::avx512::F;
-use crate::stats::FrameStats;
+use crate::stats::{FrameStats, SampleCount};
 use pofvol_bricks::DecodedBrick;
 use rayon::prelude::*;
 use std::sync::OnceLock;
@@ -65,7 +65,7 @@ impl Tile {
                 CasterKind::Simd16 => unreachable!("the frame refuses an unbuilt caster"),
             };
             out.total += n;
-            out.by_owner[b.worker as usize] += n;
+            out.by_owner[b.worker as usize] += n.taken;
             self.live -= stopped;
         }
     }
@@ -329,7 +329,7 @@ impl CastBatch<'_> {
                 .iter()
                 .map(|&(mn, mx)| -i32::from(!ctx.table.transparent(mn, mx)))
                 .collect();
-            if m.iter().all(|&o| o != 0) {
+            if !ctx.cell_skipping || m.iter().all(|&o| o != 0) {
                 m.clear();
             }
             let mask = CastMask::new(&ctx.bricks[self.part[slot]].sampler(b, &m, self.padded));
@@ -342,7 +342,7 @@ impl CastBatch<'_> {
 /// Samples taken casting, in all and by the worker owning each brick (of one tile, or of
 /// one block in a round).
 pub(crate) struct TileSamples {
-    total: u64,
+    total: SampleCount,
     by_owner: Vec<u64>,
 }
 
@@ -350,14 +350,15 @@ impl TileSamples {
     /// None yet, of `workers` workers' bricks.
     pub(crate) fn new(workers: usize) -> TileSamples {
         TileSamples {
-            total: 0,
+            total: SampleCount::default(),
             by_owner: vec![0; workers],
         }
     }
 
     /// Adds these samples to the frame's counts.
     pub(crate) fn add_to(&self, stats: &mut FrameStats) {
-        stats.samples += self.total;
+        stats.samples += self.total.taken;
+        stats.samples_skipped += self.total.skipped;
         for (w, &n) in self.by_owner.iter().enumerate() {
             stats.worker_samples[w] += n;
         }
