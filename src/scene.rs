@@ -58,7 +58,8 @@ pub struct RenderSettings {
     pub caster: CasterKind,
     /// Curve dealing bricks to workers; default Hilbert.
     pub curve: Curve,
-    /// Classification; default `Post` (`Pre` so far only with `reference`).
+    /// Classification; default `Auto` (resolved per frame by `tf::classify_choice::resolve`;
+    /// `Pre` so far only with `reference`: the casters classify post).
     pub classify: Classify,
     /// Level of detail; default `Lod::AUTO` (level 0 on a store without levels; the
     /// reference is always full resolution).
@@ -122,7 +123,7 @@ impl RenderSettings {
             shade: false,
             caster: CasterKind::Simd,
             curve: Curve::Hilbert,
-            classify: Classify::Post,
+            classify: Classify::Auto,
             lod: Lod::AUTO,
             lod_tolerance: None,
             up: None,

@@ -2,7 +2,8 @@
 //! (this file); the per-basis tables at the data type's resolution (`tables.rs`); the table
 //! one frame samples (`frame_table.rs`); pre-integration's cumulative tables (`preint.rs`);
 //! ParaView colour-map presets read as a family of one basis (`paraview.rs`); how far the
-//! classification bends over a value range, for the level of detail (`bend.rs`).
+//! classification bends over a value range, for the level of detail (`bend.rs`); what
+//! `Classify::Auto` chooses per basis and frame (`classify_choice.rs`).
 //!
 //! A basis' extinction is σᵢ(v) = −ln(1 − aᵢ(v)) per unit world length; the member with
 //! weights kᵢ has σ(v) = Σ kᵢσᵢ(v) and colour Σ kᵢσᵢcᵢ / Σ kᵢσᵢ (the contract).
@@ -12,6 +13,7 @@ use serde::Deserialize;
 use std::path::Path;
 
 mod bend;
+pub mod classify_choice;
 mod frame_table;
 pub mod paraview;
 mod preint;

@@ -23,12 +23,15 @@
 use super::tables::BasisTables;
 
 /// How samples are classified: each sample on its own (post) or each pair of consecutive
-/// samples integrated (pre). Default [`Classify::Post`].
+/// samples integrated (pre), or chosen per frame (auto). Default [`Classify::Post`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Classify {
     /// Each sample's value looked up in the frame's table (the casters today).
     #[default]
     Post,
+    /// Per frame, `Pre` where a weighted basis has an opacity peak narrower than the value
+    /// change of one step, else `Post` (`classify_choice::resolve`).
+    Auto,
     /// The segment between consecutive samples pre-integrated ([`PreintTable::segment`]);
     /// so far only in the f64 reference (`raycast::reference_preint`).
     Pre,

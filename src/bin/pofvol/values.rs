@@ -161,6 +161,9 @@ impl From<NonFiniteArg> for NonFinite {
 /// `--classify`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum ClassifyArg {
+    /// Per frame: pre where a weighted basis has an opacity peak narrower than the value
+    /// change of one step (with --reference; the casters classify post), else post.
+    Auto,
     /// Each sample looked up in the frame's table.
     Post,
     /// The segment between consecutive samples pre-integrated.
@@ -172,6 +175,7 @@ pub enum ClassifyArg {
 impl From<ClassifyArg> for Classify {
     fn from(c: ClassifyArg) -> Classify {
         match c {
+            ClassifyArg::Auto => Classify::Auto,
             ClassifyArg::Post => Classify::Post,
             ClassifyArg::Pre => Classify::Pre,
             ClassifyArg::PreAttenuated => Classify::PreAttenuated,

@@ -13,7 +13,7 @@ use pofvol::raycast::reference::{render_reference_clipped, DenseVolume};
 use pofvol::raycast::reference_preint::render_reference_preint;
 use pofvol::scene::{RenderSettings, Scene};
 use pofvol::stats::FrameStats;
-use pofvol::tf::{BasisTables, Classify, PreintBases, TableAxis};
+use pofvol::tf::{classify_choice, BasisTables, Classify, PreintBases, TableAxis};
 use serde_json::json;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -93,9 +93,11 @@ pub struct RenderArgs {
     /// Curve dealing bricks to workers: hilbert or z. [pofvol]
     #[arg(long, value_enum, default_value_t = CurveArg::Hilbert)]
     pub curve: CurveArg,
-    /// Classification: post (each sample looked up) or pre (consecutive samples'
-    /// segment pre-integrated; so far only with --reference, unshaded).
-    #[arg(long, value_enum, default_value_t = ClassifyArg::Post)]
+    /// Classification: auto (per frame: pre where a weighted basis has an opacity peak
+    /// narrower than one step's value change, else post; the casters classify post), post
+    /// (each sample looked up) or pre (consecutive samples' segment pre-integrated; so far
+    /// only with --reference, unshaded).
+    #[arg(long, value_enum, default_value_t = ClassifyArg::Auto)]
     pub classify: ClassifyArg,
     /// Level of detail: auto (the coarsest level whose voxel spans at most --lod-pixels
     /// pixels) or N (level N everywhere; 0 is full resolution). Stores without levels: 0.
@@ -278,7 +280,8 @@ fn check_outputs(out: &Outputs) -> Result<()> {
 pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Result<()> {
     check_outputs(out)?;
     let started = std::time::Instant::now();
-    if settings.classify != Classify::Post && (!settings.reference || settings.shade) {
+    let explicit_pre = !matches!(settings.classify, Classify::Post | Classify::Auto);
+    if explicit_pre && (!settings.reference || settings.shade) {
         return Err(Error::new(
             "--classify",
             "pre is implemented so far only with --reference and without --shade",
@@ -289,11 +292,30 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
         eprintln!("pofvol: warning: {w}");
     }
     let n = scene.renderer.caches_len();
+    // Auto's choice for this frame; pre-integration runs only in the unshaded reference.
+    let wanted = classify_choice::resolve(
+        settings.classify,
+        scene.renderer.store(),
+        &scene.tf,
+        &scene.k,
+        scene.settings.step,
+    )?;
+    let classify = if settings.reference && !settings.shade {
+        wanted
+    } else {
+        Classify::Post
+    };
+    if wanted != classify && out.summary {
+        eprintln!(
+            "pofvol: note: --classify auto would pre-integrate (a basis' opacity peak is \
+             narrower than one step's value change); the casters classify post"
+        );
+    }
     let (image, mut stats_json) = in_pool(n, || -> Result<_> {
         if settings.reference {
             let t = std::time::Instant::now();
             let vol = DenseVolume::load(scene.renderer.store(), &scene.tf, &scene.k)?;
-            if settings.classify != Classify::Post {
+            if classify != Classify::Post {
                 if settings.clip.is_some() {
                     return Err(Error::new(
                         "--clip",
@@ -309,10 +331,10 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
                     &scene.camera,
                     scene.renderer.spacing(),
                     scene.settings.step,
-                    settings.classify == Classify::PreAttenuated,
+                    classify == Classify::PreAttenuated,
                 );
                 let ms = t.elapsed().as_secs_f64() * 1e3;
-                let v = json!({"reference": true, "classify": format!("{:?}", settings.classify), "step": scene.settings.step, "ms_total": ms, "ms_first": ms, "threads": n});
+                let v = json!({"reference": true, "classify": classify_name(classify), "step": scene.settings.step, "ms_total": ms, "ms_first": ms, "threads": n});
                 return Ok((img, v));
             }
             let img = render_reference_clipped(
@@ -326,7 +348,7 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
                 scene.settings.clip.as_ref(),
             );
             let ms = t.elapsed().as_secs_f64() * 1e3;
-            let v = json!({"reference": true, "ms_total": ms, "ms_first": ms, "threads": n});
+            let v = json!({"reference": true, "classify": "post", "ms_total": ms, "ms_first": ms, "threads": n});
             return Ok((img, v));
         }
         let before = scene.renderer.cache_counters();
@@ -347,6 +369,7 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
         }
         let mut v = serde_json::to_value(&stats).expect("stats serialise");
         v["ms_first"] = first.into();
+        v["classify"] = classify_name(classify).into();
         if !warm.is_empty() {
             let median = |stage: fn(&FrameStats) -> f64| {
                 let mut t: Vec<f64> = warm.iter().map(stage).collect();
@@ -394,4 +417,13 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
         );
     }
     Ok(())
+}
+
+/// The stats' name of a resolved classification.
+fn classify_name(c: Classify) -> &'static str {
+    match c {
+        Classify::Post | Classify::Auto => "post",
+        Classify::Pre => "pre",
+        Classify::PreAttenuated => "pre-attenuated",
+    }
 }
