@@ -177,9 +177,9 @@ pub(crate) fn cast_packet<L: PacketLoop>(
     // (which waits on the gathers): so steps overlap. A lane that has stopped still reads
     // until its range ends, but composites nothing and counts nothing.
     let mut nf = from;
-    // Samples read while going, and samples passed while going (read or skipped).
+    // Samples read while going, and each lane's last one (where a lane that stops stopped).
     let mut taken = zero;
-    let mut passed = zero;
+    let mut last = zero;
     let mut inrange = L::lt(nf, to) & lanes;
     let mut going = inrange & !L::lt(t, stop);
     // Software-pipelined: each step reads the next step's corners before it composites its
@@ -199,10 +199,11 @@ pub(crate) fn cast_packet<L: PacketLoop>(
     let (mut fr, mut occupied, mut c, mut cell) = front(nf, inrange);
     let wide_filter = shading.is_some_and(|sh| sh.filter == GradientFilter::Central);
     while L::any(going) {
+        // A step where no lane reads (every lane in a transparent cell): each lane leaves
+        // its cell in one step. Only then: measured, exits taken in steps where some lanes
+        // read cost more than they save (the next step's reads wait on the exit).
         let next_nf = match walk {
-            Some(w) if L::any(going & !occupied) => {
-                exit_cell::<L>(block, w, o, s, nf, &cell, to, going & !occupied)
-            }
+            Some(w) if !L::any(occupied) => exit_cell::<L>(block, w, o, s, nf, &cell, to, going),
             _ => nf + one,
         };
         let next_inrange = L::lt(next_nf, to) & lanes;
@@ -232,25 +233,27 @@ pub(crate) fn cast_packet<L: PacketLoop>(
                 rgb[ch] = L::add_where(rgb[ch], take, t * colour[ch]);
             }
             t = L::mul_where(t, take, e[0]);
+            // Counted here, not per step: measured, a count per step cost ~5%.
+            taken = L::add_where(taken, take, one);
+            last = L::select(take, nf, last);
         }
-        taken = L::add_where(taken, occupied & going, one);
-        passed = L::add_where(passed, going, next_nf - nf);
         nf = next_nf;
         inrange = next_inrange;
         (fr, occupied, c, cell) = next;
         going = inrange & !L::lt(t, stop);
     }
     L::store_acc([rgb[0], rgb[1], rgb[2], t], accs, acc);
-    // Owned samples outside [from, to) count as skipped: those before always, those after
-    // if the ray is still going (as the scalar caster, which steps through them).
+    // The samples a lane passed while going: all it owns if it is still going (as the
+    // scalar caster, which steps through them), else those up to the one it stopped at (a
+    // sample it took: only those attenuate). Those not taken were skipped.
     let (n_lo, n_hi) = owned;
     let owns = L::lt(n_lo, n_hi) & lanes;
     let stopped = L::lt(t, stop) & lanes;
-    let before = L::select(owns, from - n_lo, zero);
-    let after = L::select(owns & !stopped, n_hi - to, zero);
+    let going_on = L::select(owns, n_hi - n_lo, zero);
+    let passed = L::select(stopped & L::lt(from, to), last + one - n_lo, going_on);
     // Sample numbers are exact integers in f32 (below 2^24), and so are their sums.
     let taken = L::reduce_add(taken) as u64;
-    let passed = L::reduce_add(passed + before + after) as u64;
+    let passed = L::reduce_add(passed) as u64;
     let count = SampleCount {
         taken,
         skipped: passed - taken,
