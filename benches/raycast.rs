@@ -3,8 +3,10 @@
 //! `frame512_<dataset>/<caster>/<N>t`: one warm 512×512 orthographic frame (front view,
 //! θ = 90°, φ = −90°) at step 0.5, no culling, with the SIMD or the scalar caster, on a rayon
 //! pool of N = 1 or 2 threads with a renderer of N workers. Unit: `Throughput::Elements` =
-//! `FrameStats::samples` of the frame, so criterion reports samples/s; SIMD/scalar and
-//! 2-vs-1-thread ratios are ratios of these rates (same scene, same sample count).
+//! the samples the frame's rays passed, `FrameStats::samples + samples_skipped` (read or
+//! skipped in transparent cells: what `samples` counted before skips were counted apart), so
+//! criterion reports samples/s comparable with earlier runs; SIMD/scalar and 2-vs-1-thread
+//! ratios are ratios of these rates (same scene, same sample count).
 //!
 //! "Warm": each renderer has a 1 GiB cache and renders the frame once before timing, so every
 //! brick is decoded and held; the timed loop is casting plus per-frame set-up.
@@ -61,7 +63,7 @@ fn bench_frames(c: &mut Criterion) {
             };
             // Warm the cache; the sample count is the same for every frame of this scene.
             let (_, stats) = frame();
-            group.throughput(Throughput::Elements(stats.samples));
+            group.throughput(Throughput::Elements(stats.samples + stats.samples_skipped));
             group.bench_function(BenchmarkId::new(name, format!("{threads}t")), |b| {
                 b.iter(frame)
             });
