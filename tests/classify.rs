@@ -27,7 +27,10 @@ fn s(p: &Path) -> &str {
 
 fn classify_of(stats: &Path) -> String {
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(stats).unwrap()).unwrap();
-    v["classify"].as_str().expect("stats name the classification").to_string()
+    v["classify"]
+        .as_str()
+        .expect("stats name the classification")
+        .to_string()
 }
 
 /// An iso-like spike at the phantom's bone (1600–2600): 20 values at half maximum.
@@ -46,8 +49,20 @@ fn auto_is_post_under_smooth_tfs_and_pre_under_a_spike() {
     let spike = d.join("spike.json");
     std::fs::write(&spike, SPIKE_TF).unwrap();
     let render = |tf: &Path, extra: &[&str], name: &str| {
-        let (png, stats) = (d.join(format!("{name}.png")), d.join(format!("{name}.json")));
-        let mut args = vec!["render", s(&store), "--tf", s(tf), "--theta", "60", "--phi", "30"];
+        let (png, stats) = (
+            d.join(format!("{name}.png")),
+            d.join(format!("{name}.json")),
+        );
+        let mut args = vec![
+            "render",
+            s(&store),
+            "--tf",
+            s(tf),
+            "--theta",
+            "60",
+            "--phi",
+            "30",
+        ];
         args.extend(["--size", "64x64", "-o", s(&png), "--stats", s(&stats)]);
         args.extend(extra);
         ok(&args);
@@ -57,17 +72,26 @@ fn auto_is_post_under_smooth_tfs_and_pre_under_a_spike() {
     // In the casters and in the reference (where auto could pre-integrate).
     for step in ["0.25", "0.5", "1", "2", "4"] {
         for reference in [&[][..], &["--reference"][..]] {
-            let flags = |c: &'static str| [&["--step", step, "--classify", c][..], reference].concat();
+            let flags =
+                |c: &'static str| [&["--step", step, "--classify", c][..], reference].concat();
             let (a, ca) = render(&smooth, &flags("auto"), "auto");
             let (p, cp) = render(&smooth, &flags("post"), "post");
-            assert_eq!((ca.as_str(), cp.as_str()), ("post", "post"), "step {step} {reference:?}");
+            assert_eq!(
+                (ca.as_str(), cp.as_str()),
+                ("post", "post"),
+                "step {step} {reference:?}"
+            );
             assert!(a == p, "step {step} {reference:?}: auto differs from post");
         }
     }
     // The spike is stepped over at step 2 but not at 0.25: the reference pre-integrates
     // then, and its image is the pre-integrated one.
     let (a, ca) = render(&spike, &["--step", "2", "--reference"], "spike_auto");
-    let (p, cp) = render(&spike, &["--step", "2", "--reference", "--classify", "pre"], "spike_pre");
+    let (p, cp) = render(
+        &spike,
+        &["--step", "2", "--reference", "--classify", "pre"],
+        "spike_pre",
+    );
     assert_eq!((ca.as_str(), cp.as_str()), ("pre", "pre"));
     assert!(a == p, "auto at step 2 is not the pre-integrated reference");
     let (_, fine) = render(&spike, &["--step", "0.25", "--reference"], "spike_fine");

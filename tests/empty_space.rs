@@ -19,7 +19,11 @@ fn phantom(dir: &Path) -> PathBuf {
         .args(["--dims", "96", "96", "80"])
         .output()
         .expect("run pofvol synth");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     store
 }
 
@@ -58,7 +62,8 @@ fn skipping_changes_no_bit(store: &Path, tf: &TfFamily, size: usize) {
                         };
                         let (on, son) = r.render(&cam, &tf.weights, &frame(true)).unwrap();
                         let (off, soff) = r.render(&cam, &tf.weights, &frame(false)).unwrap();
-                        let what = format!("{threads}t ({t},{p}) {proj:?} shade {shade} {caster:?}");
+                        let what =
+                            format!("{threads}t ({t},{p}) {proj:?} shade {shade} {caster:?}");
                         assert!(
                             same_bits(&on, &off),
                             "{what}: skipping changed the image by {}",
@@ -75,7 +80,10 @@ fn skipping_changes_no_bit(store: &Path, tf: &TfFamily, size: usize) {
             }
         });
     }
-    assert!(skipped_somewhere, "the scenes must have transparent cells to skip");
+    assert!(
+        skipped_somewhere,
+        "the scenes must have transparent cells to skip"
+    );
 }
 
 #[test]

@@ -296,7 +296,9 @@ fn exit_cell<L: PacketLoop>(
     let last = k - one;
     let (_, c) = L::locate(block, &[0, 1, 2].map(|a| o[a] + last * s[a]));
     let mc_last = L::macro_cell(block, &c);
-    let same = L::eq_mask(mc[0], mc_last[0]) & L::eq_mask(mc[1], mc_last[1]) & L::eq_mask(mc[2], mc_last[2]);
+    let same = L::eq_mask(mc[0], mc_last[0])
+        & L::eq_mask(mc[1], mc_last[1])
+        & L::eq_mask(mc[2], mc_last[2]);
     L::select(same & lanes, k, step)
 }
 

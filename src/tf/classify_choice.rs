@@ -161,7 +161,14 @@ mod tests {
         let bone = basis(&[(1400.0, 0.0), (2000.0, 0.8), (3272.0, 0.8)]);
         assert_eq!(narrowest_peak(&bone), None);
         // The narrower of two peaks.
-        let two = basis(&[(0.0, 0.0), (50.0, 0.5), (100.0, 0.0), (200.0, 0.0), (202.0, 0.4), (204.0, 0.0)]);
+        let two = basis(&[
+            (0.0, 0.0),
+            (50.0, 0.5),
+            (100.0, 0.0),
+            (200.0, 0.0),
+            (202.0, 0.4),
+            (204.0, 0.0),
+        ]);
         assert!((narrowest_peak(&two).unwrap() - 2.0).abs() < 1e-9);
     }
 
@@ -176,9 +183,18 @@ mod tests {
         };
         // 120 values a voxel: the 20-wide spike is under a quarter of a step's change at
         // step 1 (30), not at step 0.5 (15).
-        assert_eq!(bases_wanting_pre(&tf, &[1.0, 1.0], 1.0, |_| 120.0), [true, false]);
-        assert_eq!(bases_wanting_pre(&tf, &[1.0, 1.0], 0.5, |_| 120.0), [false, false]);
-        assert_eq!(bases_wanting_pre(&tf, &[0.0, 1.0], 1.0, |_| 120.0), [false, false]);
+        assert_eq!(
+            bases_wanting_pre(&tf, &[1.0, 1.0], 1.0, |_| 120.0),
+            [true, false]
+        );
+        assert_eq!(
+            bases_wanting_pre(&tf, &[1.0, 1.0], 0.5, |_| 120.0),
+            [false, false]
+        );
+        assert_eq!(
+            bases_wanting_pre(&tf, &[0.0, 1.0], 1.0, |_| 120.0),
+            [false, false]
+        );
         assert_eq!(frame_choice(&[false, true]), Classify::Pre);
         assert_eq!(frame_choice(&[false, false]), Classify::Post);
         let d = change_per_voxel([(0.0, 16.0), (0.0, 160.0), (5.0, 5.0)].into_iter(), 16);
