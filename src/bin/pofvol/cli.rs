@@ -2,7 +2,7 @@
 //! `commands/` owns, and the dispatch. The flags keep the project contract's spellings;
 //! additions are marked `[pofvol]` in their help. docs/GUIDE.md is the user's reference.
 
-use crate::commands::{compare, demo, pof, render, store, sweep, synth, tf};
+use crate::commands::{compare, demo, pof, render, store, sweep, synth, tf, view};
 use clap::{Parser, Subcommand};
 use pofvol::Result;
 
@@ -57,6 +57,8 @@ pub enum Command {
     Tf(tf::TfArgs),
     /// Synthesise a small phantom, convert, precompute POFs and render it with culling.
     Demo(demo::DemoArgs),
+    /// An interactive viewer in the browser: prints a local URL and serves until Ctrl-C.
+    View(view::ViewArgs),
 }
 
 /// Runs one parsed command line.
@@ -74,5 +76,6 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Sweep(a) => sweep::sweep(a),
         Command::Demo(a) => demo::demo(a),
         Command::Tf(a) => tf::tf(a),
+        Command::View(a) => view::view(a),
     }
 }

@@ -12,5 +12,6 @@ mod summary;
 pub mod sweep;
 pub mod synth;
 pub mod tf;
+pub mod view;
 
 mod util;

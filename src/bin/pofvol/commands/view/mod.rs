@@ -1,0 +1,303 @@
+//! `pofvol view`: a local web viewer. The binary serves one page (embedded) and streams
+//! frames rendered by the library over a WebSocket; the page sends the whole view state
+//! (camera, weights, threshold, step, clip) as it changes. Threads: one accepts
+//! connections (`http`), one per connection reads it (`client`), one renders (`frames`,
+//! taking each client's newest request in turn from `queue`), one waits for the ending
+//! signals (`signals`).
+
+mod client;
+mod frames;
+mod hub;
+mod http;
+mod message;
+mod page;
+mod queue;
+mod signals;
+mod token;
+
+use super::render::parse_lod;
+use super::util::{in_pool, parse_size, threads};
+use crate::out::say;
+use crate::values::{CullArg, ViewArg};
+use clap::Args;
+use hub::Hub;
+use pofvol::camera::Projection;
+use pofvol::clip::ClipBox;
+use pofvol::error::{Error, Result};
+use pofvol::histogram::Histogram;
+use pofvol::lod::Lod;
+use pofvol::orientation::{self, NamedView};
+use pofvol::scene::{RenderSettings, Scene};
+use serde_json::json;
+use std::net::{IpAddr, Ipv4Addr, SocketAddr, TcpListener};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// Histogram bins the page draws.
+const HISTOGRAM_BINS: usize = 128;
+/// Stores up to this many voxels get a histogram (it reads every brick once).
+const HISTOGRAM_MAX_VOXELS: u64 = 1 << 30;
+
+/// `pofvol view`. The camera, size, culling and level flags are `pofvol render`'s, with
+/// its defaults.
+#[derive(Args, Debug, Clone)]
+pub struct ViewArgs {
+    /// The store.
+    pub store: PathBuf,
+    /// Transfer-function family (JSON, or a ParaView preset).
+    #[arg(long)]
+    pub tf: PathBuf,
+    /// Port to listen on; 0 picks a free one.
+    #[arg(long, default_value_t = 0)]
+    pub port: u16,
+    /// Address to listen on. Anything but loopback lets other machines in (the token
+    /// still guards every request).
+    #[arg(long, default_value_t = IpAddr::V4(Ipv4Addr::LOCALHOST))]
+    pub bind: IpAddr,
+    /// Open the page in the default browser (xdg-open).
+    #[arg(long)]
+    pub open: bool,
+    /// Starting weights k0,k1,... [default: the file's].
+    #[arg(long, allow_hyphen_values = true)]
+    pub k: Option<String>,
+    /// Starting polar angle, degrees [default: render's].
+    #[arg(long, allow_negative_numbers = true)]
+    pub theta: Option<f64>,
+    /// Starting azimuth, degrees [default: render's].
+    #[arg(long, allow_negative_numbers = true)]
+    pub phi: Option<f64>,
+    /// Starting view-up X Y Z.
+    #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"], allow_negative_numbers = true)]
+    pub up: Option<Vec<f64>>,
+    /// A named starting view (stores with a patient orientation).
+    #[arg(long, value_enum, conflicts_with_all = ["theta", "phi", "up"])]
+    pub view: Option<ViewArg>,
+    /// Starting magnification.
+    #[arg(long, allow_negative_numbers = true)]
+    pub zoom: Option<f64>,
+    /// Perspective with this vertical field of view, degrees [default: orthographic].
+    #[arg(long, allow_negative_numbers = true)]
+    pub fov: Option<f64>,
+    /// Full-quality frame size WxH [default: render's].
+    #[arg(long)]
+    pub size: Option<String>,
+    /// Starting sample distance, smallest voxel spacings.
+    #[arg(long, allow_negative_numbers = true)]
+    pub step: Option<f64>,
+    /// Culling, as for render.
+    #[arg(long, value_enum)]
+    pub cull: Option<CullArg>,
+    /// Starting opacity threshold for culling.
+    #[arg(long, allow_negative_numbers = true)]
+    pub threshold: Option<f64>,
+    /// POF file [default: STORE.pof].
+    #[arg(long)]
+    pub pof: Option<PathBuf>,
+    /// Memory budget of decoded bricks, MiB [default: render's].
+    #[arg(long)]
+    pub cache_mb: Option<u64>,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Level of detail: auto or N, as for render.
+    #[arg(long)]
+    pub lod: Option<String>,
+    /// With --lod auto: the largest on-screen size of a drawn voxel, pixels.
+    #[arg(long, allow_negative_numbers = true)]
+    pub lod_pixels: Option<f64>,
+    /// Gradient shading.
+    #[arg(long)]
+    pub shade: bool,
+    /// With a ParaView preset as --tf: map its colour positions onto LO..HI.
+    #[arg(long, num_args = 2, value_names = ["LO", "HI"], allow_negative_numbers = true)]
+    pub range: Option<Vec<f64>>,
+    /// Starting clip box X0 X1 Y0 Y1 Z0 Z1, world units.
+    #[arg(long, num_args = 6, value_names = ["X0", "X1", "Y0", "Y1", "Z0", "Z1"], allow_negative_numbers = true)]
+    pub clip: Option<Vec<f64>>,
+}
+
+impl ViewArgs {
+    /// The render settings: each flag given, else [`RenderSettings::new`]'s default.
+    fn settings(&self) -> Result<RenderSettings> {
+        let base = RenderSettings::new(&self.store, &self.tf);
+        let lod = match (&self.lod, self.lod_pixels) {
+            (None, None) => base.lod,
+            (lod, pixels) => {
+                let default_pixels = match Lod::AUTO {
+                    Lod::Auto { pixels } => pixels,
+                    Lod::Level(_) => 1.0,
+                };
+                parse_lod(
+                    lod.as_deref().unwrap_or("auto"),
+                    pixels.unwrap_or(default_pixels),
+                )?
+            }
+        };
+        Ok(RenderSettings {
+            k: self.k.clone(),
+            theta: self.theta.unwrap_or(base.theta),
+            phi: self.phi.unwrap_or(base.phi),
+            projection: self
+                .fov
+                .map_or(Projection::Ortho, |fov| Projection::Perspective { fov }),
+            size: match &self.size {
+                Some(s) => parse_size("--size", s)?,
+                None => base.size,
+            },
+            step: self.step,
+            cull: self.cull.map(Into::into),
+            threshold: self.threshold.unwrap_or(base.threshold),
+            pof: self.pof.clone(),
+            cache_mb: self.cache_mb.unwrap_or(base.cache_mb),
+            threads: threads(self.threads)?,
+            shade: self.shade,
+            lod,
+            up: self.up.as_ref().map(|u| [u[0], u[1], u[2]]),
+            view: self.view.map(Into::into),
+            zoom: self.zoom.unwrap_or(base.zoom),
+            tf_range: super::tf::range_pair(&self.range),
+            clip: self.clip.as_deref().map(ClipBox::from_flags).transpose()?,
+            ..base
+        })
+    }
+}
+
+/// `pofvol view`: serves until a signal ends it (exit 0).
+pub fn view(a: ViewArgs) -> Result<()> {
+    // Before any thread exists, so that every thread inherits the mask.
+    signals::exit_zero_on_signals()?;
+    let settings = a.settings()?;
+    let scene = settings.open()?;
+    for w in &scene.warnings {
+        eprintln!("pofvol: warning: {w}");
+    }
+    let listener = TcpListener::bind(SocketAddr::new(a.bind, a.port)).map_err(|e| {
+        Error::new(
+            format!("--bind {} --port {}", a.bind, a.port),
+            format!("cannot listen: {e}"),
+        )
+    })?;
+    let port = listener
+        .local_addr()
+        .map_err(|e| Error::new("--port", e))?
+        .port();
+    let token = token::Token::random()?;
+    let title = settings
+        .store
+        .file_name()
+        .map_or_else(|| "store".into(), |n| n.to_string_lossy().into_owned());
+    let page = page::page(&title, &scene.tf, &scene.k);
+    let hub = Arc::new(Hub::new(
+        token,
+        page,
+        hello(&scene, &settings, &title).to_string(),
+        scene.tf.bases.len(),
+    ));
+    // An unspecified address listens on loopback too, which the printed URL names.
+    let host = match a.bind {
+        ip if ip.is_unspecified() => "127.0.0.1".to_string(),
+        IpAddr::V6(ip) => format!("[{ip}]"),
+        ip => ip.to_string(),
+    };
+    let url = format!("http://{host}:{port}/?token={}", hub.token.as_str());
+    say!("{url}")?;
+    if a.open {
+        if let Err(e) = std::process::Command::new("xdg-open").arg(&url).spawn() {
+            eprintln!("pofvol: warning: --open: cannot run xdg-open ({e}); open {url}");
+        }
+    }
+    let accept = hub.clone();
+    std::thread::Builder::new()
+        .name("view-accept".into())
+        .spawn(move || http::serve(listener, accept))
+        .map_err(|e| Error::new("view", e))?;
+    let voxels: u64 = scene.renderer.store().header().dims.iter().product();
+    if voxels <= HISTOGRAM_MAX_VOXELS {
+        let store = settings.store.clone();
+        let hist = hub.clone();
+        std::thread::Builder::new()
+            .name("view-histogram".into())
+            .spawn(move || send_histogram(&store, &hist))
+            .map_err(|e| Error::new("view", e))?;
+    }
+    let n = scene.renderer.caches_len();
+    in_pool(n, || frames::render_loop(&scene, &settings, &hub))
+}
+
+/// Computes the value histogram (on a store of its own: one more file handle) and sends it
+/// to every client, and to each that joins later.
+fn send_histogram(store: &std::path::Path, hub: &Hub) {
+    let Ok(store) = pofvol_bricks::Store::open(store) else {
+        return;
+    };
+    let Ok(h) = Histogram::of_store(&store, HISTOGRAM_BINS) else {
+        return;
+    };
+    let text = json!({"type": "histogram", "lo": h.lo, "hi": h.hi, "counts": h.counts}).to_string();
+    *hub.histogram.lock().unwrap() = Some(text.clone());
+    hub.broadcast(&text);
+}
+
+/// The named views of a store with a patient orientation, as θ, φ and view-up (what the
+/// page's keys send); none for other stores.
+fn named_views(scene: &Scene, settings: &RenderSettings) -> serde_json::Value {
+    let spacing = glam::DVec3::from_array(scene.renderer.store().header().spacing);
+    let Ok(Some(o)) = orientation::read_sidecar(&settings.store, spacing) else {
+        return json!({});
+    };
+    let mut views = serde_json::Map::new();
+    for v in [
+        NamedView::Anterior,
+        NamedView::Posterior,
+        NamedView::Left,
+        NamedView::Right,
+        NamedView::Superior,
+        NamedView::Inferior,
+    ] {
+        let (d, up) = o.view(v);
+        let c = scene.camera.clone().looking_from(d, up, "--view");
+        if let Ok(c) = c {
+            views.insert(
+                v.name().into(),
+                json!({"theta": c.angles.0, "phi": c.angles.1, "up": c.up.to_array()}),
+            );
+        }
+    }
+    views.into()
+}
+
+/// The first message a client gets: the TF family, the starting view state, the volume's
+/// box and levels.
+fn hello(scene: &Scene, settings: &RenderSettings, title: &str) -> serde_json::Value {
+    let c = &scene.camera;
+    let h = scene.renderer.store().header();
+    let bases: Vec<_> = scene
+        .tf
+        .bases
+        .iter()
+        .map(|b| json!({"name": b.name, "opacity": b.opacity, "color": b.color}))
+        .collect();
+    json!({
+        "type": "hello",
+        "title": title,
+        "bases": bases,
+        "size": [settings.size.0, settings.size.1],
+        "extent": scene.renderer.extent().to_array(),
+        "value_range": [h.value_min, h.value_max],
+        "levels": scene.renderer.store().levels(),
+        "perspective": matches!(settings.projection, Projection::Perspective { .. }),
+        "draft_ms": frames::DRAFT_MS,
+        "zoom_max": match settings.projection {
+            // Perspective: the eye must stay outside the bounding sphere (`Camera::with_zoom`).
+            Projection::Perspective { fov } => 0.999 / (fov.to_radians() * 0.5).sin(),
+            Projection::Ortho => 1e6,
+        },
+        "views": named_views(scene, settings),
+        "state": {
+            "theta": c.angles.0, "phi": c.angles.1, "up": c.up.to_array(), "zoom": c.zoom,
+            "pan": [0.0, 0.0], "k": scene.k, "threshold": scene.settings.threshold,
+            "step": scene.settings.step,
+            "clip": scene.settings.clip.map(|b| [b.lo.x, b.hi.x, b.lo.y, b.hi.y, b.lo.z, b.hi.z]),
+        },
+    })
+}
