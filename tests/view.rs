@@ -53,7 +53,8 @@ fn start(store: &Path, extra: &[&str]) -> Server {
         .arg(store)
         .arg("--tf")
         .arg(repo().join("tf/phantom.json"))
-        .args(["--port", "0", "--size", "96x80", "--threads", "2"])
+        .args(["--port", "0", "--threads", "2"])
+        .args(if extra.contains(&"--size") { &[][..] } else { &["--size", "96x80"][..] })
         .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -100,11 +101,16 @@ fn connect(srv: &Server) -> Ws {
     ws
 }
 
-/// The next JSON text, skipping nothing.
+/// The next JSON text but the histogram (which comes when it is computed).
 fn text(ws: &mut Ws) -> serde_json::Value {
-    match ws.read().expect("a message") {
-        Message::Text(t) => serde_json::from_str(&t).unwrap(),
-        m => panic!("expected a text, got {m:?}"),
+    loop {
+        let m: serde_json::Value = match ws.read().expect("a message") {
+            Message::Text(t) => serde_json::from_str(&t).unwrap(),
+            m => panic!("expected a text, got {m:?}"),
+        };
+        if m["type"] != "histogram" {
+            return m;
+        }
     }
 }
 
@@ -156,7 +162,7 @@ fn the_token_guards_every_request_and_the_page_has_one_slider_per_basis() {
     assert_eq!(get(srv.port, &format!("/nothing?token={t}")).0, 404);
     let (code, page) = get(srv.port, &format!("/?token={t}"));
     assert_eq!(code, 200);
-    assert_eq!(page.matches("type=range").count(), 2, "one slider per basis");
+    assert_eq!(page.matches("<input type=range").count(), 2, "one slider per basis");
     let first = page.find("type=range").unwrap();
     assert!(page[first..].find("id=k0").unwrap() < page[first..].find("id=k1").unwrap());
     assert!(page.contains("window.pofvol") && !page.contains("http://") && !page.contains("https://"));

@@ -160,5 +160,18 @@ fn respond(stream: &mut TcpStream, code: u16, kind: &str, body: &[u8]) -> std::i
     );
     stream.write_all(head.as_bytes())?;
     stream.write_all(body)?;
-    stream.flush()
+    stream.flush()?;
+    // Take (a bounded amount of) what the client is still sending before closing: closing
+    // with unread input would reset the connection and lose the reply on its way.
+    stream.shutdown(std::net::Shutdown::Write)?;
+    stream.set_read_timeout(Some(Duration::from_secs(1)))?;
+    let mut sink = [0u8; 4096];
+    let mut left = 4 * MAX_HEAD;
+    while left > 0 {
+        match stream.read(&mut sink) {
+            Ok(0) | Err(_) => break,
+            Ok(n) => left = left.saturating_sub(n),
+        }
+    }
+    Ok(())
 }

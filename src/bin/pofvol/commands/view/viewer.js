@@ -141,7 +141,7 @@
   }
 
   function readWeights() {
-    document.querySelectorAll("input[type=range][data-basis]").forEach((s) => {
+    document.querySelectorAll("input[data-basis]").forEach((s) => {
       const i = Number(s.dataset.basis);
       pv.state.k[i] = Number(s.value);
       $(`k${i}v`).textContent = Number(s.value).toFixed(2);
@@ -285,7 +285,7 @@
     changed(false);
   }
 
-  document.querySelectorAll("input[type=range][data-basis]").forEach((s) => {
+  document.querySelectorAll("input[data-basis]").forEach((s) => {
     s.addEventListener("input", () => { readWeights(); changed(false); });
     s.addEventListener("change", () => { readWeights(); changed(false); });
   });
