@@ -57,8 +57,8 @@ mod tests {
     #[test]
     fn one_slider_per_basis_in_order_and_names_escaped() {
         let tf = TfFamily::parse(
-            r#"{"bases": [{"name": "<b>skin</b>", "opacity": [[0, 0], [1, 1]]},
-                          {"opacity": [[0, 1], [1, 0]]}], "weights": [0.5, 3]}"#,
+            r#"{"bases": [{"name": "<b>skin</b>", "opacity": [[0, 0], [1, 0.5]]},
+                          {"opacity": [[0, 0.5], [1, 0]]}], "weights": [0.5, 3]}"#,
         )
         .unwrap();
         let p = page("a&b", &tf, &tf.weights);
