@@ -2,6 +2,7 @@
 what tools/viewer_browser_test.py and tools/viewer_measure.py share."""
 
 import base64
+from decimal import Decimal
 import os
 import signal
 import subprocess
@@ -74,6 +75,14 @@ def last_png(page):
     return base64.b64decode(page.evaluate("window.pofvol.lastPngBase64()"))
 
 
+def num(x):
+    """A float as a command-line number that parses back to the same bits: repr, or its
+    exact fixed-point expansion where repr has an exponent (which a flag parser may take
+    for an option: -3e-33)."""
+    r = repr(float(x))
+    return format(Decimal(float(x)), "f") if "e" in r else r
+
+
 def render_png(store, tf, meta, out, args=()):
     """`pofvol render` of the state a frame reports (its camera, weights, threshold, step,
     clip), at the frame's size: the PNG bytes."""
@@ -81,12 +90,12 @@ def render_png(store, tf, meta, out, args=()):
         raise ValueError("a panned view has no render flags")
     cmd = [pofvol_binary(), "render", str(store), "--tf", str(tf), "-o", str(out),
            "--size", f"{meta['width']}x{meta['height']}",
-           "--theta", repr(meta["theta"]), "--phi", repr(meta["phi"]),
-           "--up", *[repr(float(u)) for u in meta["up"]], "--zoom", repr(meta["zoom"]),
-           "--k", ",".join(repr(float(k)) for k in meta["k"]),
-           "--threshold", repr(meta["threshold"]), "--step", repr(meta["step"]), *args]
+           "--theta", num(meta["theta"]), "--phi", num(meta["phi"]),
+           "--up", *[num(u) for u in meta["up"]], "--zoom", num(meta["zoom"]),
+           "--k", ",".join(num(k) for k in meta["k"]),
+           "--threshold", num(meta["threshold"]), "--step", num(meta["step"]), *args]
     if meta["clip"]:
-        cmd += ["--clip", *[repr(float(c)) for c in meta["clip"]]]
+        cmd += ["--clip", *[num(c) for c in meta["clip"]]]
     subprocess.run(cmd, check=True, stdin=subprocess.DEVNULL)
     return Path(out).read_bytes()
 

@@ -266,6 +266,18 @@ fn named_views(scene: &Scene, settings: &RenderSettings) -> serde_json::Value {
     views.into()
 }
 
+/// The starting view-up as the flag would say it: `--up`, the world axis the contract's rule
+/// takes without one (what `Camera::new` projects), or a named view's (already across the
+/// view), so that the page sends round numbers back.
+fn start_up(c: &pofvol::camera::Camera, settings: &RenderSettings) -> [f64; 3] {
+    match (settings.up, settings.view) {
+        (Some(up), _) => up,
+        (None, Some(_)) => c.up.to_array(),
+        (None, None) if c.d.z.abs() > 0.999 => [0.0, 1.0, 0.0],
+        (None, None) => [0.0, 0.0, 1.0],
+    }
+}
+
 /// The first message a client gets: the TF family, the starting view state, the volume's
 /// box and levels.
 fn hello(scene: &Scene, settings: &RenderSettings, title: &str) -> serde_json::Value {
@@ -294,7 +306,7 @@ fn hello(scene: &Scene, settings: &RenderSettings, title: &str) -> serde_json::V
         },
         "views": named_views(scene, settings),
         "state": {
-            "theta": c.angles.0, "phi": c.angles.1, "up": c.up.to_array(), "zoom": c.zoom,
+            "theta": c.angles.0, "phi": c.angles.1, "up": start_up(c, settings), "zoom": c.zoom,
             "pan": [0.0, 0.0], "k": scene.k, "threshold": scene.settings.threshold,
             "step": scene.settings.step,
             "clip": scene.settings.clip.map(|b| [b.lo.x, b.hi.x, b.lo.y, b.hi.y, b.lo.z, b.hi.z]),
