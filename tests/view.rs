@@ -54,7 +54,11 @@ fn start(store: &Path, extra: &[&str]) -> Server {
         .arg("--tf")
         .arg(repo().join("tf/phantom.json"))
         .args(["--port", "0", "--threads", "2"])
-        .args(if extra.contains(&"--size") { &[][..] } else { &["--size", "96x80"][..] })
+        .args(if extra.contains(&"--size") {
+            &[][..]
+        } else {
+            &["--size", "96x80"][..]
+        })
         .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -70,7 +74,10 @@ fn start(store: &Path, extra: &[&str]) -> Server {
         .strip_prefix("http://127.0.0.1:")
         .unwrap_or_else(|| panic!("URL line {line:?}"));
     let (port, token) = rest.split_once("/?token=").expect("/?token=");
-    assert!(token.len() >= 16 && token.chars().all(|c| c.is_ascii_hexdigit()), "{line}");
+    assert!(
+        token.len() >= 16 && token.chars().all(|c| c.is_ascii_hexdigit()),
+        "{line}"
+    );
     Server {
         child,
         port: port.parse().expect("a port number"),
@@ -85,7 +92,11 @@ fn get(port: u16, target: &str) -> (u16, String) {
     write!(s, "GET {target} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n\r\n").unwrap();
     let mut r = String::new();
     s.read_to_string(&mut r).unwrap();
-    let code = r.split(' ').nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
+    let code = r
+        .split(' ')
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0);
     let body = r.split_once("\r\n\r\n").map_or("", |(_, b)| b).to_string();
     (code, body)
 }
@@ -162,10 +173,16 @@ fn the_token_guards_every_request_and_the_page_has_one_slider_per_basis() {
     assert_eq!(get(srv.port, &format!("/nothing?token={t}")).0, 404);
     let (code, page) = get(srv.port, &format!("/?token={t}"));
     assert_eq!(code, 200);
-    assert_eq!(page.matches("<input type=range").count(), 2, "one slider per basis");
+    assert_eq!(
+        page.matches("<input type=range").count(),
+        2,
+        "one slider per basis"
+    );
     let first = page.find("type=range").unwrap();
     assert!(page[first..].find("id=k0").unwrap() < page[first..].find("id=k1").unwrap());
-    assert!(page.contains("window.pofvol") && !page.contains("http://") && !page.contains("https://"));
+    assert!(
+        page.contains("window.pofvol") && !page.contains("http://") && !page.contains("https://")
+    );
     // The WebSocket upgrade: refused without the token and with a wrong one.
     for (target, code) in [("/ws", 401), ("/ws?token=bad", 403)] {
         let url = format!("ws://127.0.0.1:{}{target}", srv.port);
@@ -195,11 +212,18 @@ fn it_listens_on_loopback_unless_told_otherwise() {
         })
         .collect();
     assert_eq!(listening.len(), 1, "{listening:?}");
-    assert!(listening[0].split_whitespace().nth(1).unwrap().starts_with("0100007F:"));
+    assert!(listening[0]
+        .split_whitespace()
+        .nth(1)
+        .unwrap()
+        .starts_with("0100007F:"));
     drop(srv);
     let srv = start(&store(dir.path()), &["--bind", "0.0.0.0"]);
     let tcp = std::fs::read_to_string("/proc/net/tcp").unwrap();
-    assert!(tcp.contains(&format!("00000000:{:04X}", srv.port)), "--bind 0.0.0.0");
+    assert!(
+        tcp.contains(&format!("00000000:{:04X}", srv.port)),
+        "--bind 0.0.0.0"
+    );
 }
 
 #[test]
@@ -219,9 +243,13 @@ fn a_full_frame_is_the_png_render_writes_and_drafts_are_smaller() {
     state["threshold"] = 0.9.into();
     state["step"] = 0.75.into();
     state["clip"] = serde_json::json!([2.0, 30.0, 0.0, 39.0, 5.0, 35.0]);
-    ws.send(Message::text(request(&state, "view", "full", 1))).unwrap();
+    ws.send(Message::text(request(&state, "view", "full", 1)))
+        .unwrap();
     let (meta, png) = frame(&mut ws);
-    assert_eq!((meta["seq"].as_u64(), meta["quality"].as_str()), (Some(1), Some("full")));
+    assert_eq!(
+        (meta["seq"].as_u64(), meta["quality"].as_str()),
+        (Some(1), Some("full"))
+    );
     assert_eq!(png_dims(&png), (96, 80));
     let out = dir.path().join("render.png");
     let o = pofvol()
@@ -229,7 +257,16 @@ fn a_full_frame_is_the_png_render_writes_and_drafts_are_smaller() {
         .arg(&s)
         .arg("--tf")
         .arg(repo().join("tf/phantom.json"))
-        .args(["--size", "96x80", "--threads", "2", "--theta", "63.5", "--phi", "-20.25"])
+        .args([
+            "--size",
+            "96x80",
+            "--threads",
+            "2",
+            "--theta",
+            "63.5",
+            "--phi",
+            "-20.25",
+        ])
         .args(["--up", "0.1", "0.2", "1", "--zoom", "1.3", "--k", "0.9,0.4"])
         .args(["--threshold", "0.9", "--step", "0.75"])
         .args(["--clip", "2", "30", "0", "39", "5", "35", "-o"])
@@ -238,19 +275,25 @@ fn a_full_frame_is_the_png_render_writes_and_drafts_are_smaller() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let rendered = std::fs::read(&out).unwrap();
-    assert!(png == rendered, "the full frame's PNG differs from pofvol render's");
+    assert!(
+        png == rendered,
+        "the full frame's PNG differs from pofvol render's"
+    );
     // Another weight gives another image; a draft is smaller than the full size.
     state["k"] = serde_json::json!([0.0, 1.5]);
-    ws.send(Message::text(request(&state, "view", "draft", 2))).unwrap();
+    ws.send(Message::text(request(&state, "view", "draft", 2)))
+        .unwrap();
     let (meta, draft) = frame(&mut ws);
     assert_eq!(meta["quality"], "draft");
     let (w, hgt) = png_dims(&draft);
     assert!(w < 96 && hgt < 80, "draft {w}x{hgt}");
-    ws.send(Message::text(request(&state, "view", "full", 3))).unwrap();
+    ws.send(Message::text(request(&state, "view", "full", 3)))
+        .unwrap();
     let (_, other) = frame(&mut ws);
     assert!(other != png, "new weights, new image");
     // A save request answers with the full-quality PNG, marked as a save.
-    ws.send(Message::text(request(&state, "save", "full", 4))).unwrap();
+    ws.send(Message::text(request(&state, "save", "full", 4)))
+        .unwrap();
     let (meta, saved) = frame(&mut ws);
     assert_eq!(meta["type"], "save");
     assert!(saved == other);
@@ -299,17 +342,24 @@ fn hostile_messages_get_error_replies_and_the_server_goes_on() {
     let mut m = state.clone();
     m["theta"] = 0.0.into();
     m["up"] = serde_json::json!([0, 0, 1]);
-    ws.send(Message::text(request(&m, "view", "full", 10))).unwrap();
+    ws.send(Message::text(request(&m, "view", "full", 10)))
+        .unwrap();
     let r = text(&mut ws);
-    assert_eq!((r["type"].as_str(), r["seq"].as_u64()), (Some("error"), Some(10)), "{r}");
+    assert_eq!(
+        (r["type"].as_str(), r["seq"].as_u64()),
+        (Some("error"), Some(10)),
+        "{r}"
+    );
     // The same connection still gets frames.
-    ws.send(Message::text(request(&state, "view", "full", 11))).unwrap();
+    ws.send(Message::text(request(&state, "view", "full", 11)))
+        .unwrap();
     assert_eq!(frame(&mut ws).0["seq"], 11);
     // A message over the size cap ends that connection only.
     let _ = ws.send(Message::text("x".repeat(1 << 20)));
     let mut ws2 = connect(&srv);
     let st2 = hello(&mut ws2)["state"].clone();
-    ws2.send(Message::text(request(&st2, "view", "full", 1))).unwrap();
+    ws2.send(Message::text(request(&st2, "view", "full", 1)))
+        .unwrap();
     assert_eq!(frame(&mut ws2).0["seq"], 1);
     // A flood of random bytes as text and binary messages.
     let mut x: u64 = 12345;
@@ -326,7 +376,8 @@ fn hostile_messages_get_error_replies_and_the_server_goes_on() {
         ws2.send(m).unwrap();
         assert_eq!(text(&mut ws2)["type"], "error");
     }
-    ws2.send(Message::text(request(&st2, "view", "full", 2))).unwrap();
+    ws2.send(Message::text(request(&st2, "view", "full", 2)))
+        .unwrap();
     assert_eq!(frame(&mut ws2).0["seq"], 2);
 }
 
@@ -342,9 +393,11 @@ fn only_the_newest_request_is_rendered_and_clients_take_turns() {
     for i in 1..=40 {
         let mut s = sa.clone();
         s["phi"] = (i as f64 * 3.0).into();
-        a.send(Message::text(request(&s, "view", "full", i))).unwrap();
+        a.send(Message::text(request(&s, "view", "full", i)))
+            .unwrap();
     }
-    b.send(Message::text(request(&sb, "view", "full", 1))).unwrap();
+    b.send(Message::text(request(&sb, "view", "full", 1)))
+        .unwrap();
     // b is served while a's backlog would still be rendering, were there one.
     assert_eq!(frame(&mut b).0["seq"], 1);
     let mut seqs = Vec::new();
@@ -361,7 +414,8 @@ fn sigint_ends_the_server_with_exit_0_and_an_idle_server_sleeps() {
     let mut srv = start(&store(dir.path()), &[]);
     let mut ws = connect(&srv);
     let st = hello(&mut ws)["state"].clone();
-    ws.send(Message::text(request(&st, "view", "full", 1))).unwrap();
+    ws.send(Message::text(request(&st, "view", "full", 1)))
+        .unwrap();
     frame(&mut ws);
     // Idle with a client connected: no CPU time spent (utime + stime from /proc).
     let ticks = |pid: u32| -> u64 {
@@ -373,7 +427,10 @@ fn sigint_ends_the_server_with_exit_0_and_an_idle_server_sleeps() {
     let before = ticks(pid);
     std::thread::sleep(Duration::from_millis(1500));
     let spent = ticks(pid) - before;
-    assert!(spent <= 2, "an idle server used {spent} clock ticks in 1.5 s");
+    assert!(
+        spent <= 2,
+        "an idle server used {spent} clock ticks in 1.5 s"
+    );
     let k = Command::new("kill")
         .args(["-INT", &pid.to_string()])
         .status()
@@ -384,7 +441,10 @@ fn sigint_ends_the_server_with_exit_0_and_an_idle_server_sleeps() {
         if let Some(s) = srv.child.try_wait().unwrap() {
             break s;
         }
-        assert!(t.elapsed() < Duration::from_secs(10), "still running after SIGINT");
+        assert!(
+            t.elapsed() < Duration::from_secs(10),
+            "still running after SIGINT"
+        );
         std::thread::sleep(Duration::from_millis(20));
     };
     assert_eq!(status.code(), Some(0), "{status:?}");

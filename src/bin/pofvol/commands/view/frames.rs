@@ -36,7 +36,10 @@ pub fn render_loop(scene: &Scene, settings: &RenderSettings, hub: &Hub) {
                 let t_encode = Instant::now();
                 let png = encode_png(&image, req.quality == Quality::Draft);
                 let meta = describe(&req, &image, &stats, ms_render, t_encode, dropped);
-                hub.send(client, &[Message::text(meta.to_string()), Message::binary(png)]);
+                hub.send(
+                    client,
+                    &[Message::text(meta.to_string()), Message::binary(png)],
+                );
                 if req.quality == Quality::Draft {
                     scale = steer(scale, ms_render);
                 }
@@ -54,8 +57,21 @@ fn steer(scale: f64, ms: f64) -> f64 {
 
 /// The camera `pofvol render --theta --phi --up --zoom` (with the view's projection and
 /// size `w`×`h`) makes, shifted by the state's pan.
-pub fn camera(scene: &Scene, settings: &RenderSettings, s: &ViewState, w: usize, h: usize) -> Result<Camera> {
-    let c = Camera::new(s.theta, s.phi, settings.projection, scene.renderer.extent(), w, h)?;
+pub fn camera(
+    scene: &Scene,
+    settings: &RenderSettings,
+    s: &ViewState,
+    w: usize,
+    h: usize,
+) -> Result<Camera> {
+    let c = Camera::new(
+        s.theta,
+        s.phi,
+        settings.projection,
+        scene.renderer.extent(),
+        w,
+        h,
+    )?;
     let spacing = scene.renderer.store().header().spacing;
     let mut c = place_camera(c, &settings.store, spacing, None, Some(s.up), s.zoom)?;
     if s.pan != [0.0, 0.0] {
@@ -66,7 +82,12 @@ pub fn camera(scene: &Scene, settings: &RenderSettings, s: &ViewState, w: usize,
 }
 
 /// Renders one request.
-fn frame(scene: &Scene, settings: &RenderSettings, req: &Request, scale: f64) -> Result<(Image, FrameStats)> {
+fn frame(
+    scene: &Scene,
+    settings: &RenderSettings,
+    req: &Request,
+    scale: f64,
+) -> Result<(Image, FrameStats)> {
     let (w, h) = settings.size;
     let (w, h) = match req.quality {
         Quality::Full => (w, h),
@@ -77,11 +98,18 @@ fn frame(scene: &Scene, settings: &RenderSettings, req: &Request, scale: f64) ->
     };
     let s = &req.state;
     let camera = camera(scene, settings, s, w, h)?;
-    scene.tf.check_weights(&s.k).map_err(|m| Error::new("k", m))?;
+    scene
+        .tf
+        .check_weights(&s.k)
+        .map_err(|m| Error::new("k", m))?;
     let mut fs = scene.settings.clone();
     fs.step = s.step;
     fs.threshold = s.threshold;
-    fs.clip = s.clip.as_ref().map(|c| ClipBox::from_flags(c)).transpose()?;
+    fs.clip = s
+        .clip
+        .as_ref()
+        .map(|c| ClipBox::from_flags(c))
+        .transpose()?;
     let before = scene.renderer.cache_counters();
     let (image, mut stats) = scene.renderer.render(&camera, &s.k, &fs)?;
     let after = scene.renderer.cache_counters();
@@ -89,7 +117,10 @@ fn frame(scene: &Scene, settings: &RenderSettings, req: &Request, scale: f64) ->
     stats.cache_misses = after.misses - before.misses;
     stats.finish();
     if !image.all_finite() {
-        return Err(Error::new("frame", "the image has non-finite pixels (a numerical fault)"));
+        return Err(Error::new(
+            "frame",
+            "the image has non-finite pixels (a numerical fault)",
+        ));
     }
     Ok((image, stats))
 }
@@ -105,13 +136,21 @@ fn encode_png(image: &Image, fast: bool) -> Vec<u8> {
         e.set_compression(png::Compression::Fast);
     }
     let mut w = e.write_header().expect("PNG header into memory");
-    w.write_image_data(&image.rgb8()).expect("PNG data into memory");
+    w.write_image_data(&image.rgb8())
+        .expect("PNG data into memory");
     w.finish().expect("PNG into memory");
     out
 }
 
 /// The text sent before a frame's PNG: what was rendered and how it went.
-fn describe(req: &Request, image: &Image, st: &FrameStats, ms_render: f64, t_encode: Instant, dropped: u64) -> serde_json::Value {
+fn describe(
+    req: &Request,
+    image: &Image,
+    st: &FrameStats,
+    ms_render: f64,
+    t_encode: Instant,
+    dropped: u64,
+) -> serde_json::Value {
     let s = &req.state;
     json!({
         "type": match req.purpose { Purpose::View => "frame", Purpose::Save => "save" },

@@ -70,7 +70,12 @@ fn handle(mut stream: TcpStream, hub: &Hub) {
     match hub.token.check(target) {
         Access::Granted => {}
         Access::Missing => {
-            let _ = respond(&mut stream, 401, "text/plain", b"token required: open the URL pofvol view printed\n");
+            let _ = respond(
+                &mut stream,
+                401,
+                "text/plain",
+                b"token required: open the URL pofvol view printed\n",
+            );
             return;
         }
         Access::Wrong => {
@@ -90,7 +95,12 @@ fn handle(mut stream: TcpStream, hub: &Hub) {
     };
     match target.split('?').next().unwrap_or("/") {
         "/" => {
-            let _ = respond(&mut stream, 200, "text/html; charset=utf-8", hub.page.as_bytes());
+            let _ = respond(
+                &mut stream,
+                200,
+                "text/html; charset=utf-8",
+                hub.page.as_bytes(),
+            );
         }
         "/ws" => {
             let upgrade = header("upgrade").is_some_and(|u| u.eq_ignore_ascii_case("websocket"));
@@ -99,7 +109,12 @@ fn handle(mut stream: TcpStream, hub: &Hub) {
                 upgrade,
                 header("sec-websocket-version").map(str::trim),
             ) else {
-                let _ = respond(&mut stream, 400, "text/plain", b"a WebSocket upgrade (version 13) is expected\n");
+                let _ = respond(
+                    &mut stream,
+                    400,
+                    "text/plain",
+                    b"a WebSocket upgrade (version 13) is expected\n",
+                );
                 return;
             };
             let accept = tungstenite::handshake::derive_accept_key(key.trim().as_bytes());

@@ -145,7 +145,7 @@ pub fn parse(bytes: &[u8], bases: usize) -> Result<Request, String> {
         ));
     }
     for (i, &k) in w.k.iter().enumerate() {
-        if !(k >= 0.0 && k <= 1e6) {
+        if !(0.0..=1e6).contains(&k) {
             return Err(format!("k[{i}] = {k} is not in [0, 1e6]"));
         }
     }
@@ -221,11 +221,19 @@ mod tests {
             ("\"k\":[1,0.5]", "\"k\":[1]", "weights"),
             ("\"k\":[1,0.5]", "\"k\":[1,-2]", "k[1]"),
             ("\"up\":[0,0,1]", "\"up\":[0,0,0]", "up"),
-            ("\"clip\":[0,10,0,10,0,10]", "\"clip\":[5,1,0,10,0,10]", "clip"),
+            (
+                "\"clip\":[0,10,0,10,0,10]",
+                "\"clip\":[5,1,0,10,0,10]",
+                "clip",
+            ),
             ("\"theta\":90", "\"theta\":1e999", "bad message"),
             ("\"type\":\"view\"", "\"type\":\"open\"", "unknown"),
             ("\"quality\":\"draft\"", "\"quality\":\"best\"", "quality"),
-            ("\"seq\":3", "\"seq\":3,\"path\":\"/etc/passwd\"", "unknown field"),
+            (
+                "\"seq\":3",
+                "\"seq\":3,\"path\":\"/etc/passwd\"",
+                "unknown field",
+            ),
         ];
         for (from, to, says) in cases {
             let m = GOOD.replace(from, to);

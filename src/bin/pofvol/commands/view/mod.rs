@@ -7,8 +7,8 @@
 
 mod client;
 mod frames;
-mod hub;
 mod http;
+mod hub;
 mod message;
 mod page;
 mod queue;

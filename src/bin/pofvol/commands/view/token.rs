@@ -37,9 +37,7 @@ impl Token {
     /// Whether the request target (`/path?query`) carries this token.
     pub fn check(&self, target: &str) -> Access {
         let query = target.split_once('?').map_or("", |(_, q)| q);
-        let given = query
-            .split('&')
-            .find_map(|kv| kv.strip_prefix("token="));
+        let given = query.split('&').find_map(|kv| kv.strip_prefix("token="));
         match given {
             None => Access::Missing,
             Some(t) if same(t.as_bytes(), self.0.as_bytes()) => Access::Granted,
@@ -64,7 +62,10 @@ mod tests {
         assert_ne!(t.as_str(), Token::random().unwrap().as_str());
         let good = format!("/ws?token={}", t.as_str());
         assert_eq!(t.check(&good), Access::Granted);
-        assert_eq!(t.check(&format!("/?a=1&token={}", t.as_str())), Access::Granted);
+        assert_eq!(
+            t.check(&format!("/?a=1&token={}", t.as_str())),
+            Access::Granted
+        );
         assert_eq!(t.check("/"), Access::Missing);
         assert_eq!(t.check("/?tok=1"), Access::Missing);
         assert_eq!(t.check("/?token="), Access::Wrong);

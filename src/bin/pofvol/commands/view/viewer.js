@@ -286,7 +286,8 @@
   }
 
   document.querySelectorAll("input[data-basis]").forEach((s) => {
-    s.addEventListener("input", () => { readWeights(); changed(false); });
+    // While the slider moves: drafts (then the full frame once it rests); let go: full.
+    s.addEventListener("input", () => { readWeights(); changed(true); });
     s.addEventListener("change", () => { readWeights(); changed(false); });
   });
   $("threshold").addEventListener("change", (e) => { pv.state.threshold = Number(e.target.value); changed(false); });
