@@ -98,7 +98,9 @@ def main():
             out["slider_to_screen_ms"] = {"median": round(statistics.median(slider), 1),
                                           "max": round(max(slider), 1), "n": len(slider)}
 
-            # Idle: the page open, nothing moving.
+            # Idle: the page open, nothing moving (and the histogram, if one comes, done).
+            page.wait_for_function("!window.pofvol.hello.histogram_coming || window.pofvol.histogram",
+                                   timeout=600_000)
             time.sleep(1.0)
             frames_before = page.evaluate("window.pofvol.frames")
             c0, ti = server.cpu_ticks(), time.time()

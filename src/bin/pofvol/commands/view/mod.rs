@@ -35,8 +35,9 @@ use std::sync::Arc;
 
 /// Histogram bins the page draws.
 const HISTOGRAM_BINS: usize = 128;
-/// Stores up to this many voxels get a histogram (it reads every brick once).
-const HISTOGRAM_MAX_VOXELS: u64 = 1 << 30;
+/// Stores up to this many voxels get a histogram: it reads and decodes every brick once, in
+/// the background (~1 GiB of 16-bit voxels: a few seconds of both cores).
+const HISTOGRAM_MAX_VOXELS: u64 = 1 << 29;
 
 /// `pofvol view`. The camera, size, culling and level flags are `pofvol render`'s, with
 /// its defaults.
@@ -211,8 +212,7 @@ pub fn view(a: ViewArgs) -> Result<()> {
         .name("view-accept".into())
         .spawn(move || http::serve(listener, accept))
         .map_err(|e| Error::new("view", e))?;
-    let voxels: u64 = scene.renderer.store().header().dims.iter().product();
-    if voxels <= HISTOGRAM_MAX_VOXELS {
+    if histogram_coming(&scene) {
         let store = settings.store.clone();
         let hist = hub.clone();
         std::thread::Builder::new()
@@ -222,6 +222,12 @@ pub fn view(a: ViewArgs) -> Result<()> {
     }
     let n = scene.renderer.caches_len();
     in_pool(n, || frames::render_loop(&scene, &settings, &hub))
+}
+
+/// Whether the store is small enough for the page's histogram.
+fn histogram_coming(scene: &Scene) -> bool {
+    let voxels: u64 = scene.renderer.store().header().dims.iter().product();
+    voxels <= HISTOGRAM_MAX_VOXELS
 }
 
 /// Computes the value histogram (on a store of its own: one more file handle) and sends it
@@ -299,6 +305,7 @@ fn hello(scene: &Scene, settings: &RenderSettings, title: &str) -> serde_json::V
         "levels": scene.renderer.store().levels(),
         "perspective": matches!(settings.projection, Projection::Perspective { .. }),
         "draft_ms": frames::DRAFT_MS,
+        "histogram_coming": histogram_coming(scene),
         "zoom_max": match settings.projection {
             // Perspective: the eye must stay outside the bounding sphere (`Camera::with_zoom`).
             Projection::Perspective { fov } => 0.999 / (fov.to_radians() * 0.5).sin(),

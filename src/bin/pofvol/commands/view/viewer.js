@@ -173,7 +173,7 @@
       });
     } else {
       g.fillStyle = "#888";
-      g.fillText("histogram: computing (or too large a store)", 6, 14);
+      g.fillText(h.histogram_coming ? "histogram: computing…" : "no histogram (a store of over 2^29 voxels)", 6, 14);
     }
     const k = pv.state ? pv.state.k : h.state.k;
     const opacityAt = (pts, v) => {
