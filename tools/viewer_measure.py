@@ -18,7 +18,9 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -57,22 +59,36 @@ def main():
             vs.drag(page, 200, 0, steps=20, pause=0.016)
             vs.wait_refined(page, timeout=300_000)
 
-            # Orbit: a continuous drag at 60 moves/s.
-            box = page.locator("#view").bounding_box()
-            x0, y0 = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
-            page.mouse.move(x0, y0)
-            page.mouse.down()
+            # Orbit: a continuous drag at 60 moves/s, the pointer events sent inside the page
+            # (Playwright's own mouse, one round trip a move, delivers far fewer on a loaded
+            # machine).
             f0 = page.evaluate("window.pofvol.frames")
+            s0 = page.evaluate("window.pofvol.sent()")
+            g0 = page.evaluate("window.pofvol.log.length")
             l0 = page.evaluate("window.pofvol.latencies.length")
             t0 = time.time()
-            i = 0
-            while time.time() - t0 < a.seconds:
-                i += 1
-                page.mouse.move(x0 + 150 * ((i % 240) / 120 - 1), y0 + 20 * ((i % 60) / 30 - 1))
-                time.sleep(max(0.0, t0 + i / 60 - time.time()))
+            last_move = page.evaluate("""(ms) => new Promise((done) => {
+                const v = document.getElementById('view'), r = v.getBoundingClientRect();
+                const x0 = r.left + r.width / 2, y0 = r.top + r.height / 2;
+                const ev = (type, x, y) => v.dispatchEvent(new PointerEvent(type,
+                    {clientX: x, clientY: y, pointerId: 7, bubbles: true, buttons: 1}));
+                ev('pointerdown', x0, y0);
+                const t0 = performance.now();
+                let i = 0;
+                const tick = setInterval(() => {
+                    i += 1;
+                    ev('pointermove', x0 + 150 * ((i % 240) / 120 - 1), y0 + 20 * ((i % 60) / 30 - 1));
+                    if (performance.now() - t0 > ms) { clearInterval(tick); done(performance.now()); }
+                }, 1000 / 60);
+            })""", a.seconds * 1000)
             f1 = page.evaluate("window.pofvol.frames")
             t1 = time.time()
-            page.mouse.up()
+            s1 = page.evaluate("window.pofvol.sent()")
+            busy = page.evaluate(f"window.pofvol.log.slice({g0}).reduce((a, l) => a + l.ms, 0)")
+            out["orbit_requests_per_s"] = round((s1 - s0) / (t1 - t0), 1)
+            out["orbit_server_busy"] = round(busy / 1000 / (t1 - t0), 2)
+            page.evaluate("""() => document.getElementById('view').dispatchEvent(
+                new PointerEvent('pointerup', {pointerId: 7, bubbles: true}))""")
             frames = f1 - f0
             out["orbit_fps"] = round(frames / (t1 - t0), 2)
             lat = page.evaluate(f"window.pofvol.latencies.slice({l0}).filter(l => l.quality === 'draft').map(l => l.ms)")
@@ -80,11 +96,13 @@ def main():
                                        "p90": round(pct(lat, 0.9), 1) if lat else None, "n": len(lat)}
             draft = page.evaluate("window.pofvol.last")
             out["orbit_last_draft"] = {k: draft[k] for k in ("quality", "width", "height", "level", "ms_render")}
-            ts = time.time()
             still = vs.wait_refined(page, timeout=300_000)
-            out["refined_after_stop_s"] = round(time.time() - ts, 3)
+            drawn = page.evaluate("window.pofvol.log[window.pofvol.log.length - 1].t")
+            # The page's clock: the last move to the full frame drawn (the 120 ms rest included).
+            out["refined_after_stop_s"] = round((drawn - last_move) / 1000, 3)
             out["refined_ms_render"] = round(still["ms_render"], 1)
             out["refined_level"] = still["level"]
+            out["refined_ms_encode"] = round(still["ms_encode"], 1)
 
             # Weight slider: each change to the full frame on screen.
             slider = []
@@ -113,6 +131,16 @@ def main():
         out["sigint_exit"] = server.interrupt()
     finally:
         server.close()
+    # The scale of the minute: `pofvol render`'s warm frames of the starting view, same size.
+    with tempfile.TemporaryDirectory() as tmp:
+        stats = Path(tmp) / "stats.json"
+        subprocess.run([vs.pofvol_binary(), "render", a.store, "--tf", a.tf, "--size", a.size,
+                        "--frames", "5", "-o", str(Path(tmp) / "r.png"), "--stats", str(stats),
+                        *a.view_flags], check=True, stdin=subprocess.DEVNULL)
+        s = json.loads(stats.read_text())
+        out["render_same_minutes_ms"] = {"first": round(s["ms_first"], 1),
+                                         "warm_median": round(s["ms_median"], 1)}
+    out["load_after"] = os.getloadavg()
     print(json.dumps(out))
 
 

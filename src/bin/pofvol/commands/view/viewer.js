@@ -17,6 +17,7 @@
     lastPng: null, // its PNG bytes (Uint8Array)
     errors: [],
     latencies: [], // {ms, quality}: input to the first frame showing it
+    log: [], // {seq, quality, ms (render + encode), t (drawn)}: the last 2000 frames
     state: null,
     hello: null,
     saves: 0,
@@ -103,6 +104,8 @@
       }
       pv.last = m;
       pv.lastPng = bytes;
+      pv.log.push({ seq: m.seq, quality: m.quality, ms: m.ms_render + m.ms_encode, t: now });
+      if (pv.log.length > 2000) pv.log.shift();
       pv.frames += 1;
       if (m.quality === "draft") pv.drafts += 1; else pv.fulls += 1;
       status(m);
@@ -208,7 +211,11 @@
   let drag = null;
   view.addEventListener("pointerdown", (e) => {
     if (!pv.state) return;
-    view.setPointerCapture(e.pointerId);
+    try {
+      view.setPointerCapture(e.pointerId);
+    } catch (_) {
+      // A synthetic pointer (a script's) cannot be captured; the drag works without.
+    }
     drag = { x: e.clientX, y: e.clientY, pan: e.shiftKey };
     view.focus();
   });
