@@ -8,6 +8,9 @@ use std::fmt;
 #[derive(Debug)]
 pub struct Error {
     message: String,
+    /// Whether this is standard output closed by its reader (`pofvol info | head`): a
+    /// normal end for a command whose output nobody reads any more, not a failure.
+    stdout_closed: bool,
 }
 
 impl Error {
@@ -15,6 +18,7 @@ impl Error {
     pub fn new(subject: impl fmt::Display, message: impl fmt::Display) -> Error {
         Error {
             message: format!("{subject}: {message}"),
+            stdout_closed: false,
         }
     }
 
@@ -22,7 +26,22 @@ impl Error {
     pub fn msg(message: impl Into<String>) -> Error {
         Error {
             message: message.into(),
+            stdout_closed: false,
         }
+    }
+
+    /// Standard output was closed by its reader (EPIPE): the command stops, and the
+    /// process ends quietly with exit status 0.
+    pub fn stdout_closed() -> Error {
+        Error {
+            message: "stdout: closed by its reader".into(),
+            stdout_closed: true,
+        }
+    }
+
+    /// Whether this is [`Error::stdout_closed`].
+    pub fn is_stdout_closed(&self) -> bool {
+        self.stdout_closed
     }
 }
 

@@ -42,7 +42,8 @@ pub struct RenderSettings {
     pub threshold: f64,
     /// How POF bases combine; default `Bound`.
     pub combine: Combine,
-    /// POF file; default `None`: STORE.pof, used when it exists and matches.
+    /// POF file; default `None`: the TF family's (`pof::find`), used when it exists and
+    /// matches.
     pub pof: Option<PathBuf>,
     /// Memory budget of decoded bricks, MiB; default 1024.
     pub cache_mb: u64,
@@ -92,7 +93,8 @@ pub struct Scene {
     pub settings: FrameSettings,
     /// The camera.
     pub camera: Camera,
-    /// The POF file the frame culls with, if any.
+    /// The finest-level POF file the frame culls with, if any (a coarse level's when level 0
+    /// has none).
     pub pof_path: Option<PathBuf>,
     /// Things the user should know that do not stop the render (one line each, without a
     /// prefix): a stale POF file not used, a TF that misses the data's values.
@@ -151,7 +153,7 @@ impl RenderSettings {
         let pof_path = self
             .pof
             .clone()
-            .unwrap_or_else(|| pof::default_path(&self.store));
+            .unwrap_or_else(|| pof::find(&self.store, store.levels(), &tf));
         let mut warnings = Vec::new();
         // POF files that are there but do not fit (another TF, damaged): said, not used.
         let mut stale = Vec::new();
@@ -196,6 +198,37 @@ impl RenderSettings {
         }
         let any_pofs = pofs.is_some() || level_pofs.iter().any(Option::is_some);
         let cull = self.cull.unwrap_or(CullMode::Feedback);
+        // The levels drawn without POFs while others have them: their bricks are culled by
+        // the opacity floor of their value range alone, which `--cull pof` should say.
+        let has_pofs = |l: usize| match l {
+            0 => pofs.is_some(),
+            _ => level_pofs[l - 1].is_some(),
+        };
+        let bare: Vec<usize> = match self.lod {
+            _ if self.reference => Vec::new(),
+            Lod::Level(n) => vec![n],
+            Lod::Auto { .. } => (0..store.levels()).collect(),
+        }
+        .into_iter()
+        .filter(|&l| l < store.levels() && !has_pofs(l))
+        .collect();
+        if cull == CullMode::Pof && any_pofs && !bare.is_empty() {
+            let names: Vec<String> = bare.iter().map(|l| l.to_string()).collect();
+            warnings.push(format!(
+                "--cull pof: no POFs of level {} for this TF ({}): bricks drawn there are \
+                 culled by their value range's opacity floor alone (run `pofvol pof {} --tf {}`)",
+                names.join(", "),
+                pof::level_path(&pof_path, bare[0]).display(),
+                self.store.display(),
+                self.tf.display()
+            ));
+        }
+        // The finest POF file culling reads, recorded in the stats.
+        let used_pof = match self.lod {
+            Lod::Level(n) => Some(n).filter(|&n| n < store.levels() && has_pofs(n)),
+            Lod::Auto { .. } => (0..store.levels()).find(|&l| has_pofs(l)),
+        }
+        .map(|l| pof::level_path(&pof_path, l));
         if self.prefetch == 0 {
             return Err(Error::new("--prefetch", "must be at least 1"));
         }
@@ -242,10 +275,8 @@ impl RenderSettings {
         }
         let cache = (self.cache_mb as usize).saturating_mul(1 << 20);
         // The POF file the frame's culling reads, recorded in the stats.
-        let pof_path = (pofs.is_some()
-            && !self.reference
-            && matches!(cull, CullMode::Pof | CullMode::Feedback))
-        .then_some(pof_path);
+        let pof_path = used_pof
+            .filter(|_| !self.reference && matches!(cull, CullMode::Pof | CullMode::Feedback));
         let renderer = Renderer::new(store, &tf, pofs, cache, self.threads, self.curve)
             .with_level_pofs(level_pofs);
         let camera = Camera::new(

@@ -71,6 +71,29 @@ impl Level {
         self.placement
     }
 
+    /// A 64-bit fingerprint of what the level holds, independent of where its payloads lie
+    /// in the file: its dims, brick edge and apron, and every brick's payload length,
+    /// checksum and value range. `pyramid` copies level 0's payloads as they are, so level
+    /// 0's fingerprint (and whatever was computed from it, such as POFs) survives it, while
+    /// any change of a brick's bytes changes it.
+    pub fn fingerprint(&self) -> u64 {
+        // FNV-1a over 64-bit words: a fingerprint, not a defence against forgery.
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |x: u64| {
+            h ^= x;
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        };
+        for d in self.grid.dims {
+            eat(d);
+        }
+        eat(((self.grid.brick as u64) << 32) | self.grid.apron as u64);
+        for e in self.entries() {
+            eat(((e.len as u64) << 32) | e.crc as u64);
+            eat(((e.min.to_bits() as u64) << 32) | e.max.to_bits() as u64);
+        }
+        h
+    }
+
     /// Compressed bytes of this level's payloads.
     pub fn payload_bytes(&self) -> u64 {
         self.entries().iter().map(|e| e.len as u64).sum()

@@ -7,6 +7,7 @@
 //! sub-footprint bounds of [`PofStore::depths`]).
 
 mod chunks;
+mod files;
 pub mod poly;
 pub mod precompute;
 pub mod views;
@@ -15,18 +16,24 @@ use crate::error::{Error, Result};
 use crate::tf::{BasisTables, TableAxis, TfFamily};
 use chunks::{Chunks, Run, POLY_CHUNK};
 pub use chunks::{PofCursor, CHUNK_CACHE_BYTES};
+pub use files::{beside, family_path, find, legacy_path, level_path};
 use glam::DVec3;
 use pofvol_bricks::atomic::AtomicFile;
 use pofvol_bricks::Store;
 use precompute::{brick_pof, BrickGeometry, RangeMin};
 use rayon::prelude::*;
 use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 pub use views::ViewGrid;
 use wide::{f32x8, CmpLt};
 
 const MAGIC: [u8; 8] = *b"PVPOF\0\0\0";
-const VERSION: u32 = 1;
+/// Version 2 identifies the level by its fingerprint (`Level::fingerprint`), which
+/// `pyramid` keeps, instead of the store's length and index CRC, and records the bases'
+/// names; version 1 files are still read.
+const VERSION: u32 = 2;
+/// Bytes 76..124 of the header: the bases' names, comma-separated, NUL-padded.
+const NAMES: std::ops::Range<usize> = 76..124;
 const HEADER_LEN: usize = 128;
 const NO_RECORD: u32 = u32::MAX;
 /// Bricks per slab of the POF file (the unit of its view-major layout).
@@ -80,24 +87,6 @@ pub struct PofSummary {
     pub brick_views_per_s: f64,
     /// Where it was written.
     pub path: String,
-}
-
-/// The POF file of a store: `STORE.pof`.
-pub fn default_path(store: &Path) -> PathBuf {
-    let mut s = store.as_os_str().to_owned();
-    s.push(".pof");
-    PathBuf::from(s)
-}
-
-/// The POF file of pyramid level `level` beside the level-0 file `base`: `base` itself for
-/// level 0, `base.lN` for level N.
-pub fn level_path(base: &Path, level: usize) -> PathBuf {
-    if level == 0 {
-        return base.to_path_buf();
-    }
-    let mut s = base.as_os_str().to_owned();
-    s.push(format!(".l{level}"));
-    PathBuf::from(s)
 }
 
 /// The bricks of one level that get POFs: those *non-empty* under some basis of the family (a brick is
@@ -212,12 +201,13 @@ pub fn precompute_level(
         head[24..28].copy_from_slice(&(p as u32).to_le_bytes());
         head[28..32].copy_from_slice(&(opts.sets as u32).to_le_bytes());
         head[32..40].copy_from_slice(&(grid.len() as u64).to_le_bytes());
-        head[40..48].copy_from_slice(&h.file_len.to_le_bytes());
-        head[48..52].copy_from_slice(&h.index_crc.to_le_bytes());
+        head[40..48].copy_from_slice(&index.fingerprint().to_le_bytes());
         head[52..56].copy_from_slice(&(ids.len() as u32).to_le_bytes());
         head[56..64].copy_from_slice(&tf.bases_hash().to_le_bytes());
         head[64..68].copy_from_slice(&(opts.subdiv as u32).to_le_bytes());
         head[68..72].copy_from_slice(&(level as u32).to_le_bytes());
+        let names = bases_names(tf);
+        head[NAMES.start..NAMES.start + names.len()].copy_from_slice(names.as_bytes());
         let crc = crc32fast::hash(&head[..124]);
         head[124..128].copy_from_slice(&crc.to_le_bytes());
         w.write_all(&head).map_err(werr)?;
@@ -256,6 +246,95 @@ pub fn precompute_level(
         brick_views_per_s: (ids.len() * nv) as f64 / seconds.max(1e-9),
         path: out.display().to_string(),
     })
+}
+
+/// The bases' names, comma-separated, cut at a character boundary to fit the header.
+fn bases_names(tf: &TfFamily) -> String {
+    let all: Vec<&str> = tf.bases.iter().map(|b| b.name.as_str()).collect();
+    let mut s = all.join(",");
+    while s.len() > NAMES.len() {
+        s.pop();
+    }
+    s
+}
+
+/// What a POF file's header says of itself, read without its store or TF: what
+/// `pofvol info` lists.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PofFileInfo {
+    /// The pyramid level its bricks are of.
+    pub level: usize,
+    /// Bases of the family.
+    pub bases: usize,
+    /// The family's bases hash (`TfFamily::bases_hash`, the key of its file name).
+    pub family: u64,
+    /// The bases' names (version 2 files; empty in version 1).
+    pub names: String,
+    /// Sample views (θ × φ).
+    pub views: ViewGrid,
+    /// Bricks with a POF.
+    pub records: usize,
+    version: u32,
+    data: u64,
+    index_crc: u32,
+}
+
+impl PofFileInfo {
+    /// Reads the header of the POF file at `path`; an error for a file that is not one.
+    pub fn read(path: &Path) -> Result<PofFileInfo> {
+        let bad = |m: &str| Error::new(path.display(), m);
+        let mut head = [0u8; HEADER_LEN];
+        let mut f = std::fs::File::open(path)
+            .map_err(|e| Error::new(path.display(), format!("cannot open POF file: {e}")))?;
+        std::io::Read::read_exact(&mut f, &mut head).map_err(|_| bad("not a pofvol POF file"))?;
+        let u32_at = |o: usize| u32::from_le_bytes(head[o..o + 4].try_into().unwrap());
+        let u64_at = |o: usize| u64::from_le_bytes(head[o..o + 8].try_into().unwrap());
+        if head[0..8] != MAGIC || crc32fast::hash(&head[..124]) != u32_at(124) {
+            return Err(bad("not a pofvol POF file, or its header is damaged"));
+        }
+        let version = u32_at(8);
+        let names = if version >= 2 {
+            let n = &head[NAMES];
+            let end = n.iter().position(|&b| b == 0).unwrap_or(n.len());
+            String::from_utf8_lossy(&n[..end]).into_owned()
+        } else {
+            String::new()
+        };
+        Ok(PofFileInfo {
+            level: u32_at(68) as usize,
+            bases: u32_at(24) as usize,
+            family: u64_at(56),
+            names,
+            views: ViewGrid {
+                n_theta: u32_at(16) as usize,
+                n_phi: u32_at(20) as usize,
+            },
+            records: u32_at(52) as usize,
+            version,
+            data: u64_at(40),
+            index_crc: u32_at(48),
+        })
+    }
+
+    /// Whether the file was computed from `store`'s data as it is now (its level's
+    /// fingerprint; version 1: the store's length and index CRC).
+    pub fn fits_store(&self, store: &Store) -> bool {
+        let h = store.header();
+        match self.version {
+            1 => self.data == h.file_len && self.index_crc == h.index_crc,
+            _ => {
+                self.level < store.levels()
+                    && store
+                        .level(self.level)
+                        .is_ok_and(|l| l.fingerprint() == self.data)
+            }
+        }
+    }
+
+    /// Whether the file was computed for TF family `tf` (its bases, whatever the weights).
+    pub fn fits_tf(&self, tf: &TfFamily) -> bool {
+        self.family == tf.bases_hash() && self.bases == tf.bases.len()
+    }
 }
 
 /// Rounds a non-negative f32 down to bfloat16 (truncation: never above the value).
@@ -380,12 +459,16 @@ impl PofStore {
         if crc32fast::hash(&head[..124]) != u32_at(124) {
             return Err(bad("POF header checksum mismatch"));
         }
-        if u32_at(8) != VERSION {
+        let version = u32_at(8);
+        if !(1..=VERSION).contains(&version) {
             return Err(bad("POF format version not supported by this build"));
         }
         let h = store.header();
-        if u64_at(40) != h.file_len
-            || u32_at(48) != h.index_crc
+        let same_data = match version {
+            1 => u64_at(40) == h.file_len && u32_at(48) == h.index_crc,
+            _ => level < store.levels() && u64_at(40) == store.level(level)?.fingerprint(),
+        };
+        if !same_data
             || level >= store.levels()
             || u64_at(32) != store.level_grid(level).len() as u64
             || u32_at(68) as usize != level

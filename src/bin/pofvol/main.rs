@@ -33,6 +33,10 @@ fn main() {
         }
     };
     if let Err(e) = cli::run(cli) {
+        if e.is_stdout_closed() {
+            // `pofvol info STORE | head`: the reader has what it wanted.
+            std::process::exit(0);
+        }
         eprintln!("pofvol: {e}");
         std::process::exit(2);
     }

@@ -80,7 +80,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
             sets: false,
             subdiv: 2,
         },
-        &pof::default_path(&store_path),
+        &pof::family_path(&store_path, &tf),
         &|_, _| {},
     )?;
     say!("    {} bricks in {:.1} s", s.bricks, s.seconds)?;

@@ -33,7 +33,8 @@ pub struct PofArgs {
     /// Worker threads [default: all cores].
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Output POF file [default: STORE.pof beside the store]. [pofvol]
+    /// Output POF file [default: STORE.pof-<hash of the TF's bases> beside the store: one
+    /// set of files per TF family, so the POFs of another family are kept]. [pofvol]
     #[arg(short, long)]
     pub output: Option<PathBuf>,
     /// First pyramid level to compute: levels N.. of the store, each into OUTPUT.lN (level
@@ -46,6 +47,9 @@ pub struct PofArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+    /// No summary lines (errors and warnings still go to stderr).
+    #[arg(short, long, conflicts_with = "json")]
+    pub quiet: bool,
 }
 
 /// `pofvol pof`.
@@ -62,7 +66,7 @@ pub fn pof(a: PofArgs) -> Result<()> {
     let out = a
         .output
         .clone()
-        .unwrap_or_else(|| pof::default_path(&a.store));
+        .unwrap_or_else(|| pof::family_path(&a.store, &tf));
     check_output("-o", &out)?;
     let n = threads(a.threads)?;
     if a.min_level >= store.levels() {
@@ -103,7 +107,7 @@ pub fn pof(a: PofArgs) -> Result<()> {
         let mut v = serde_json::to_value(first).expect("JSON");
         v["levels"] = serde_json::to_value(&summaries).expect("JSON");
         say!("{}", serde_json::to_string_pretty(&v).expect("JSON"))?;
-    } else {
+    } else if !a.quiet {
         for (level, summary) in (a.min_level..).zip(&summaries) {
             say!(
                 "{}: level {level}: {} non-empty bricks x {} views x {} bases in {:.2} s ({:.0} brick-views/s), {} bytes",

@@ -94,8 +94,9 @@ pub struct InfoArgs {
     /// the brick's values): the non-empty ones are those `pofvol pof` computes POFs for. [pofvol]
     #[arg(long)]
     pub tf: Option<PathBuf>,
-    /// Also read every voxel once and print the value histogram and the 1/5/50/95/99th
-    /// percentiles, to place a TF's points.
+    /// Also read every voxel and print the value histogram and the data's exact
+    /// 1/5/50/95/99th percentiles (numpy's linear rule; not the bins'), to place a TF's
+    /// points. f32 stores take a second pass.
     #[arg(long)]
     pub histogram: bool,
     /// Histogram bins (with --histogram).
@@ -255,6 +256,7 @@ pub fn info(a: InfoArgs) -> Result<()> {
         .map(|l| Ok(store.level(l)?.payload_bytes()))
         .collect::<pofvol_bricks::Result<Vec<u64>>>()?;
     let record = SourceRecord::read(&a.store, h)?.unwrap_or_default();
+    let tf_family = a.tf.as_ref().map(|p| TfFamily::load(p)).transpose()?;
     let mut v = json!({
         "dims": h.dims, "dtype": h.dtype.name(), "spacing": h.spacing,
         "brick": h.brick, "apron": h.apron, "bricks_per_axis": g.counts,
@@ -275,19 +277,36 @@ pub fn info(a: InfoArgs) -> Result<()> {
     v["orientation"] = orientation
         .map(|o| json!({"right": o.right.to_array(), "anterior": o.anterior.to_array(), "superior": o.superior.to_array()}))
         .into();
-    if let Some(tf_path) = &a.tf {
-        let tf = TfFamily::load(tf_path)?;
+    if let (Some(tf_path), Some(tf)) = (&a.tf, &tf_family) {
         let tables = BasisTables::new(&tf, TableAxis::for_store(h));
         let nonempty = pofvol::pof::nonempty_bricks(store.level(0)?, &tables).len();
         v["tf"] = tf_path.display().to_string().into();
         v["bricks_empty_under_tf"] = (g.len() - nonempty).into();
         v["bricks_nonempty_under_tf"] = nonempty.into();
     }
+    // The POF files beside the store, each with the TF family it was computed for.
+    let pof_files: Vec<serde_json::Value> = pofvol::pof::beside(&a.store)
+        .into_iter()
+        .map(|(path, level)| match pofvol::pof::PofFileInfo::read(&path) {
+            Ok(f) => json!({
+                "path": path.display().to_string(), "level": level,
+                "tf_family": format!("{:016x}", f.family), "tf_bases": f.names,
+                "bases": f.bases, "views": format!("{}x{}", f.views.n_theta, f.views.n_phi),
+                "bricks": f.records, "fits_store": f.fits_store(&store),
+                "fits_tf": tf_family.as_ref().map(|t| f.fits_tf(t)),
+            }),
+            Err(e) => json!({
+                "path": path.display().to_string(), "level": level, "error": e.to_string(),
+            }),
+        })
+        .collect();
+    v["pof_files"] = pof_files.clone().into();
     let hist = if a.histogram {
         let hist = Histogram::of_store(&store, a.bins)?;
         let pct: serde_json::Map<String, serde_json::Value> = PERCENTILES
             .iter()
-            .map(|&p| (format!("p{p}"), hist.percentile(p).into()))
+            .zip(&hist.percentiles)
+            .map(|(p, &v)| (format!("p{p}"), v.into()))
             .collect();
         v["percentiles"] = pct.into();
         v["histogram"] = json!({
@@ -357,6 +376,29 @@ pub fn info(a: InfoArgs) -> Result<()> {
         )?,
         None => say!("orientation unknown (--view needs NIfTI or DICOM input)")?,
     }
+    if pof_files.is_empty() {
+        say!("pof files   none (`pofvol pof STORE --tf TF` computes them, one set per TF)")?;
+    }
+    for (i, f) in pof_files.iter().enumerate() {
+        let head = if i == 0 { "pof files  " } else { "           " };
+        let Some(family) = f["tf_family"].as_str() else {
+            say!("{head} {}: {}", f["path"].as_str().unwrap_or(""), f["error"].as_str().unwrap_or(""))?;
+            continue;
+        };
+        let fits = match f["fits_tf"].as_bool() {
+            Some(true) => ", fits --tf",
+            Some(false) => ", another TF than --tf",
+            None => "",
+        };
+        let state = if f["fits_store"] == true { "current" } else { "stale: computed for other data" };
+        say!(
+            "{head} {}: level {}, TF bases {} (family {family}), {} bricks, {state}{fits}",
+            f["path"].as_str().unwrap_or(""),
+            f["level"],
+            f["tf_bases"].as_str().filter(|n| !n.is_empty()).unwrap_or("(unnamed)"),
+            f["bricks"]
+        )?;
+    }
     say!(
         "on disk     {} bytes ({:.2}x compression of {} raw bytes)",
         h.file_len,
@@ -366,9 +408,10 @@ pub fn info(a: InfoArgs) -> Result<()> {
     if let Some(hist) = hist {
         let pct: Vec<String> = PERCENTILES
             .iter()
-            .map(|&p| format!("{p}%: {:.1}", hist.percentile(p)))
+            .zip(&hist.percentiles)
+            .map(|(p, v)| format!("{p}%: {v}"))
             .collect();
-        say!("percentiles {}", pct.join(", "))?;
+        say!("percentiles {} (of the voxels, exact)", pct.join(", "))?;
         let most = hist.counts.iter().copied().max().unwrap_or(1).max(1);
         for (b, &c) in hist.counts.iter().enumerate() {
             // A log scale: air and background would flatten every other bar.
