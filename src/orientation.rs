@@ -3,9 +3,8 @@
 //! pofvol's world (voxel (i, j, k) at (i·sx, j·sy, k·sz)). Known for NIfTI (qform/sform);
 //! raw volumes have none, and a named view of them is an error, never a guess.
 //!
-//! The store keeps it beside itself, in `STORE.orientation.json` (written by `convert`, which
-//! removes a stale one when the new input has no orientation), until the store header has a
-//! field for it.
+//! The store keeps it in its source record (bricks/FORMAT.md), written by `convert`; stores
+//! converted before that have it in a side file, `STORE.orientation.json`, still read.
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
@@ -87,36 +86,70 @@ impl Orientation {
     }
 }
 
-/// Where a store's orientation is kept: `STORE.orientation.json`.
+/// The side file that stores converted before the orientation was kept in the store had:
+/// `STORE.orientation.json`, still read for them.
 pub fn sidecar_path(store: &Path) -> PathBuf {
     let mut s = store.as_os_str().to_owned();
     s.push(".orientation.json");
     PathBuf::from(s)
 }
 
-/// Records `rows` (the voxel-to-patient map, rows x, y, z, as
-/// `VolumeSource::patient_axes` gives it) beside `store`, atomically; `None` removes a
-/// stale record.
-pub fn write_sidecar(store: &Path, rows: Option<[[f64; 3]; 3]>) -> Result<()> {
+/// Removes the side file of an older build beside a store just written, which would
+/// otherwise be taken for the new store's (the new store keeps its own in its record).
+pub fn remove_stale_sidecar(store: &Path) -> Result<()> {
     let path = sidecar_path(store);
-    match rows {
-        Some(r) => {
-            let text = serde_json::json!({ "voxel_to_patient_ras": r }).to_string();
-            pofvol_bricks::atomic::write_atomic(&path, |w| writeln!(w, "{text}"))?;
+    match std::fs::remove_file(&path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(Error::new(path.display(), format!("cannot remove: {e}")))
         }
-        None => match std::fs::remove_file(&path) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                return Err(Error::new(path.display(), format!("cannot remove: {e}")));
-            }
-            _ => {}
-        },
+        _ => Ok(()),
     }
-    Ok(())
 }
 
-/// The orientation recorded beside `store` (of spacing `spacing`), if any; a damaged
-/// record is an error naming it.
-pub fn read_sidecar(store: &Path, spacing: DVec3) -> Result<Option<Orientation>> {
+/// The patient orientation of the store at `store`: the one in its source record (see
+/// bricks/FORMAT.md), else, for stores converted before it was kept there, the old side
+/// file's. `None` when neither has one; a damaged record or side file, or a map that
+/// gives no orientation, is an error naming the file (`info`, `verify` and `--view` all
+/// read it here, so they agree).
+pub fn recorded(store: &Path) -> Result<Option<Orientation>> {
+    let header = read_header(store)?;
+    let spacing = DVec3::from_array(header.spacing);
+    let record = pofvol_bricks::SourceRecord::read(store, &header)?;
+    if let Some(rows) = record.and_then(|r| r.patient_axes) {
+        return orientation_of(rows, spacing).map(Some).ok_or_else(|| {
+            Error::new(
+                store.display(),
+                "the source record's patient orientation is singular (convert the store again)",
+            )
+        });
+    }
+    read_sidecar(store, spacing)
+}
+
+/// The store's header alone (the orientation needs its spacing and record flag, not its
+/// indices).
+fn read_header(store: &Path) -> Result<pofvol_bricks::Header> {
+    use std::os::unix::fs::FileExt;
+    let file = std::fs::File::open(store)
+        .map_err(|e| Error::new(store.display(), format!("cannot open store: {e}")))?;
+    let len = file
+        .metadata()
+        .map_err(|e| Error::new(store.display(), format!("cannot stat store: {e}")))?
+        .len();
+    let mut head = vec![0u8; pofvol_bricks::format::HEADER_LEN.min(len as usize)];
+    file.read_exact_at(&mut head, 0)
+        .map_err(|e| Error::new(store.display(), format!("cannot read: {e}")))?;
+    pofvol_bricks::Header::decode(&head, len).map_err(|m| Error::new(store.display(), m))
+}
+
+/// The orientation of voxel-to-patient rows `rows` (`VolumeSource::patient_axes`).
+fn orientation_of(rows: [[f64; 3]; 3], spacing: DVec3) -> Option<Orientation> {
+    Orientation::from_affine(DMat3::from_cols_array_2d(&rows).transpose(), spacing)
+}
+
+/// The orientation in the old side file beside `store` (of spacing `spacing`), if any; a
+/// damaged file is an error naming it.
+fn read_sidecar(store: &Path, spacing: DVec3) -> Result<Option<Orientation>> {
     let path = sidecar_path(store);
     let text = match std::fs::read_to_string(&path) {
         Ok(t) => t,
@@ -132,10 +165,7 @@ pub fn read_sidecar(store: &Path, spacing: DVec3) -> Result<Option<Orientation>>
     let v: serde_json::Value = serde_json::from_str(&text).map_err(|_| bad())?;
     let rows: [[f64; 3]; 3] =
         serde_json::from_value(v["voxel_to_patient_ras"].clone()).map_err(|_| bad())?;
-    let m = DMat3::from_cols_array_2d(&rows).transpose();
-    Orientation::from_affine(m, spacing)
-        .map(Some)
-        .ok_or_else(bad)
+    orientation_of(rows, spacing).map(Some).ok_or_else(bad)
 }
 
 /// The camera the view flags make of `camera` (the one `--theta`/`--phi` give): `view`
@@ -152,7 +182,8 @@ pub fn place_camera(
 ) -> Result<Camera> {
     let mut camera = camera;
     if let Some(view) = view {
-        let o = read_sidecar(store, DVec3::from_array(spacing))?.ok_or_else(|| {
+        let _ = spacing; // The store's own header gives it (`recorded`).
+        let o = recorded(store)?.ok_or_else(|| {
             Error::new(
                 format!("--view {}", view.name()),
                 format!(

@@ -1,6 +1,7 @@
 //! The source record: what a store was converted from beyond its format byte (axes and the
-//! t/c picked, the source's origin, the stored levels taken), kept in a trailer after the
-//! last payload (bricks/FORMAT.md, "Source record").
+//! t/c picked, the source's origin, the stored levels taken, the patient orientation), kept
+//! in a trailer after the last payload (bricks/FORMAT.md, "Source record"), so a store
+//! copied alone keeps all of it.
 //!
 //! Readers of the brick index never look at it (payloads are found through the index, and
 //! the data area may hold bytes no payload covers), so stores with a record open in every
@@ -34,6 +35,9 @@ pub struct SourceRecord {
     /// Names of the source's stored levels that are the store's levels 0, 1, … (OME-Zarr
     /// datasets, e.g. `s0`, `s1`); default none (a single-level source).
     pub levels: Vec<String>,
+    /// The voxel-to-patient (RAS+) map of NIfTI and DICOM sources, rows x, y, z as
+    /// `VolumeSource::patient_axes` gives it; default none (no patient orientation).
+    pub patient_axes: Option<[[f64; 3]; 3]>,
 }
 
 impl SourceRecord {
@@ -43,7 +47,7 @@ impl SourceRecord {
     }
 
     /// The record as JSON: `axes` (list of names), `picked` (name → index), `origin`,
-    /// `levels`.
+    /// `levels`, and `voxel_to_patient_ras` when the source has a patient orientation.
     pub fn to_json(&self) -> Value {
         let picked: Map<String, Value> = self
             .axes
@@ -51,12 +55,17 @@ impl SourceRecord {
             .flat_map(|a| a.picked.iter())
             .map(|(n, i)| (n.clone(), json!(i)))
             .collect();
-        json!({
+        let mut v = json!({
             "axes": self.axes.as_ref().map(|a| a.names.clone()),
             "picked": picked,
             "origin": self.origin,
             "levels": self.levels,
-        })
+        });
+        // Absent rather than null: records without one read as they always did.
+        if let Some(rows) = self.patient_axes {
+            v["voxel_to_patient_ras"] = json!(rows);
+        }
+        v
     }
 
     fn from_json(v: &Value) -> Option<SourceRecord> {
@@ -81,10 +90,15 @@ impl SourceRecord {
         };
         let o = v.get("origin")?.as_array()?;
         let origin = [0, 1, 2].map(|i| o.get(i).and_then(Value::as_f64));
+        let patient_axes = match v.get("voxel_to_patient_ras") {
+            None => None,
+            Some(rows) => Some(serde_json::from_value::<[[f64; 3]; 3]>(rows.clone()).ok()?),
+        };
         Some(SourceRecord {
             axes,
             origin: [origin[0]?, origin[1]?, origin[2]?],
             levels: strings(v.get("levels")?)?,
+            patient_axes,
         })
     }
 
@@ -149,8 +163,15 @@ mod tests {
             }),
             origin: [0.5, -3.0, 7.25],
             levels: vec!["0".into(), "1".into()],
+            patient_axes: Some([[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 2.5]]),
         };
-        assert_eq!(SourceRecord::from_json(&r.to_json()), Some(r));
+        assert_eq!(SourceRecord::from_json(&r.to_json()), Some(r.clone()));
+        let without = SourceRecord {
+            patient_axes: None,
+            ..r
+        };
+        assert!(!without.to_json().as_object().unwrap().contains_key("voxel_to_patient_ras"));
+        assert_eq!(SourceRecord::from_json(&without.to_json()), Some(without));
         let empty = SourceRecord::default();
         assert!(empty.is_empty());
         assert_eq!(SourceRecord::from_json(&empty.to_json()), Some(empty));

@@ -263,6 +263,7 @@ pub(crate) fn write_store(
         axes: src.axes().cloned(),
         origin: src.origin(),
         levels: pyramid.taken.clone(),
+        patient_axes: src.patient_axes(),
     });
     let mut levels: Vec<LevelState> = level_dims(info.dims, n_levels)
         .into_iter()

@@ -154,7 +154,7 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
         bar.set_position(done)
     })?;
     bar.finish_and_clear();
-    pofvol::orientation::write_sidecar(&a.output, src.patient_axes())?;
+    pofvol::orientation::remove_stale_sidecar(&a.output)?;
     if let Some(note) = &report.pyramid.note {
         eprintln!("pofvol: {}: {note}", a.input.display());
     }
@@ -272,8 +272,7 @@ pub fn info(a: InfoArgs) -> Result<()> {
         "level_payload_bytes": level_bytes,
         "source_format": h.source_format.name(),
     });
-    let orientation =
-        pofvol::orientation::read_sidecar(&a.store, glam::DVec3::from_array(h.spacing))?;
+    let orientation = pofvol::orientation::recorded(&a.store)?;
     v["orientation"] = orientation
         .map(|o| json!({"right": o.right.to_array(), "anterior": o.anterior.to_array(), "superior": o.superior.to_array()}))
         .into();
@@ -552,6 +551,9 @@ fn parse_region(r: &str, dims: [u64; 3]) -> Result<([u64; 3], [u64; 3])> {
 pub fn verify(a: VerifyArgs) -> Result<()> {
     let store = Store::open(&a.store)?;
     let bad = store.verify();
+    // The source record and the orientation: read as `info` and `--view` read them.
+    SourceRecord::read(&a.store, store.header())?;
+    pofvol::orientation::recorded(&a.store)?;
     if bad.is_empty() {
         say!(
             "{}: all {} bricks verified",
