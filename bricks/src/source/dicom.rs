@@ -71,9 +71,30 @@ impl DicomSource {
             ));
         }
         let mut by_series: BTreeMap<String, Vec<SliceHeader>> = BTreeMap::new();
-        for path in dicom_files(dir)? {
-            let h = read_header(&path)?;
+        let files = dicom_files(dir)?;
+        for path in &files.images {
+            let h = read_header(path)?;
             by_series.entry(h.series.clone()).or_default().push(h);
+        }
+        if by_series.is_empty() && !files.directories.is_empty() {
+            let subs: Vec<String> = std::fs::read_dir(dir)
+                .into_iter()
+                .flatten()
+                .filter_map(|e| e.ok())
+                .filter(|e| e.path().is_dir())
+                .map(|e| e.path().display().to_string())
+                .collect();
+            let hint = match subs.len() {
+                0 => String::new(),
+                _ => format!(" (its subfolders: {})", subs.join(", ")),
+            };
+            return Err(StoreError::new(
+                &files.directories[0],
+                format!(
+                    "is a DICOMDIR (an index of a DICOM disc, no image): pass the folder that \
+                     holds the series' image files{hint}"
+                ),
+            ));
         }
         if by_series.is_empty() {
             return Err(StoreError::new(
@@ -232,25 +253,45 @@ impl VolumeSource for DicomSource {
     }
 }
 
+/// The DICOM files of a folder: the images, and the DICOMDIR indexes set aside.
+struct DicomFiles {
+    images: Vec<PathBuf>,
+    directories: Vec<PathBuf>,
+}
+
+/// The Media Storage SOP Class of a DICOMDIR ("Media Storage Directory Storage"), in its
+/// file meta header.
+const DICOMDIR_CLASS: &[u8] = b"1.2.840.10008.1.3.10";
+
 /// The files of `dir` that start like DICOM (the `DICM` mark after the preamble), sorted by
-/// name for stable messages; other files (a README, a DICOMDIR index) are left alone.
-fn dicom_files(dir: &Path) -> Result<Vec<PathBuf>> {
+/// name for stable messages; a DICOMDIR index (by name or by its SOP class, whatever it is
+/// called) is set aside, other files (a README) are left alone.
+fn dicom_files(dir: &Path) -> Result<DicomFiles> {
     let entries =
         std::fs::read_dir(dir).map_err(|e| StoreError::io(dir, "cannot list the folder", e))?;
     let mut files = Vec::new();
+    let mut directories = Vec::new();
     for entry in entries {
         let entry = entry.map_err(|e| StoreError::io(dir, "cannot list the folder", e))?;
         let path = entry.path();
         let name = entry.file_name().to_string_lossy().to_ascii_uppercase();
-        if name.starts_with('.') || name == "DICOMDIR" || !path.is_file() {
+        if name.starts_with('.') || !path.is_file() {
             continue;
         }
-        let mut head = [0u8; 132];
-        let is_dicom = std::fs::File::open(&path)
-            .and_then(|mut f| f.read_exact(&mut head))
-            .is_ok()
-            && &head[128..] == b"DICM";
-        if is_dicom {
+        // The preamble, the mark, and the file meta group that names the SOP class.
+        let mut head = Vec::with_capacity(1024);
+        let read = std::fs::File::open(&path)
+            .and_then(|f| f.take(1024).read_to_end(&mut head))
+            .is_ok();
+        let is_dicom = read && head.len() >= 132 && &head[128..132] == b"DICM";
+        let is_directory = name == "DICOMDIR"
+            || (is_dicom
+                && head
+                    .windows(DICOMDIR_CLASS.len() + 1)
+                    .any(|w| &w[..DICOMDIR_CLASS.len()] == DICOMDIR_CLASS && !w[DICOMDIR_CLASS.len()].is_ascii_digit()));
+        if is_directory {
+            directories.push(path);
+        } else if is_dicom {
             files.push(path);
             if files.len() > MAX_FILES {
                 return Err(StoreError::new(
@@ -261,7 +302,11 @@ fn dicom_files(dir: &Path) -> Result<Vec<PathBuf>> {
         }
     }
     files.sort();
-    Ok(files)
+    directories.sort();
+    Ok(DicomFiles {
+        images: files,
+        directories,
+    })
 }
 
 fn read_header(path: &Path) -> Result<SliceHeader> {

@@ -1,12 +1,16 @@
 //! Source volumes the converter reads: raw, raw.gz, NRRD, NIfTI, OME-Zarr, TIFF (a folder
-//! of slices or a multi-page file) and DICOM series (a folder).
+//! of slices or a multi-page file), DICOM series (a folder), FreeSurfer MGH/MGZ and NumPy
+//! `.npy`. Formats it does not read (MINC, a single DICOM file, …) are named as such, never
+//! taken for raw.
 //!
 //! Every source streams Z-slices in order, so that conversion memory is bounded by a few
 //! brick layers of one XY plane (plus, for Zarr, one row of chunks), never by the volume.
 
 mod dicom;
+mod mgh;
 mod name;
 mod nifti;
+mod npy;
 mod nrrd;
 mod raw;
 mod store;
@@ -67,10 +71,14 @@ pub enum SourceFormat {
     Dicom,
     /// `pofvol synth`'s phantom.
     Synth,
+    /// FreeSurfer MGH or MGZ.
+    Mgh,
+    /// A NumPy `.npy` array.
+    Npy,
 }
 
 impl SourceFormat {
-    const ALL: [SourceFormat; 8] = [
+    const ALL: [SourceFormat; 10] = [
         SourceFormat::Unknown,
         SourceFormat::Raw,
         SourceFormat::Nrrd,
@@ -79,9 +87,12 @@ impl SourceFormat {
         SourceFormat::Tiff,
         SourceFormat::Dicom,
         SourceFormat::Synth,
+        SourceFormat::Mgh,
+        SourceFormat::Npy,
     ];
 
-    /// The contract's spelling: raw, nrrd, nifti, zarr, tiff, dicom, synth (or unknown).
+    /// The contract's spelling: raw, nrrd, nifti, zarr, tiff, dicom, synth (or unknown),
+    /// and mgh, npy.
     pub fn name(self) -> &'static str {
         match self {
             SourceFormat::Unknown => "unknown",
@@ -92,6 +103,8 @@ impl SourceFormat {
             SourceFormat::Tiff => "tiff",
             SourceFormat::Dicom => "dicom",
             SourceFormat::Synth => "synth",
+            SourceFormat::Mgh => "mgh",
+            SourceFormat::Npy => "npy",
         }
     }
 
@@ -249,7 +262,9 @@ pub struct SourceOverrides {
 /// Opens `path`. A folder is OME-Zarr when it holds Zarr metadata (`zarr.json`, `.zgroup`,
 /// `.zattrs`, `.zarray`) or is named `*.zarr`, a TIFF stack when it holds `.tif`/`.tiff`
 /// files, else a DICOM series. A file is taken by its extension: `.tif`/`.tiff` (multi-page
-/// TIFF), `.nrrd`/`.nhdr`, `.nii`/`.nii.gz`, else raw (`.gz` is decompressed on the fly).
+/// TIFF), `.nrrd`/`.nhdr`, `.nii`/`.nii.gz`, `.mgh`/`.mgz`, `.npy`; formats not read (a
+/// single DICOM file, MINC, `.npz`, HDF5, two-file Analyze) are an error saying so; else
+/// raw (`.gz` is decompressed on the fly).
 pub fn open_source(path: &Path, over: &SourceOverrides) -> Result<Box<dyn VolumeSource>> {
     let name = path
         .file_name()
@@ -262,7 +277,29 @@ pub fn open_source(path: &Path, over: &SourceOverrides) -> Result<Box<dyn Volume
         InputKind::TiffFolder | InputKind::TiffFile => Box::new(tiff::TiffSource::open(path)?),
         InputKind::Dicom => Box::new(dicom::DicomSource::open(path, over.series.as_deref())?),
         InputKind::Nrrd => Box::new(nrrd::NrrdSource::open(path)?),
-        InputKind::Nifti => Box::new(nifti::NiftiSource::open(path)?),
+        InputKind::Nifti => Box::new(nifti::NiftiSource::open(path, over.t)?),
+        InputKind::Mgh => Box::new(mgh::MghSource::open(path, over.t)?),
+        InputKind::Npy => Box::new(npy::NpySource::open(path)?),
+        InputKind::DicomFile => {
+            let dir = path
+                .parent()
+                .filter(|p| !p.as_os_str().is_empty())
+                .unwrap_or(Path::new("."));
+            return Err(StoreError::new(
+                path,
+                format!(
+                    "is one DICOM file; a series is read from the folder holding all its \
+                     slices: pass the folder ({})",
+                    dir.display()
+                ),
+            ));
+        }
+        InputKind::Unsupported(what) => {
+            return Err(StoreError::new(
+                path,
+                format!("{what} is not a format pofvol reads; {}", SUPPORTED_INPUTS),
+            ))
+        }
         InputKind::Raw => return Ok(Box::new(RawSource::open(path, over)?)),
     };
     // Headers carry dims and type; a flag that disagrees is an impossible combination.
@@ -295,6 +332,10 @@ pub fn open_source(path: &Path, over: &SourceOverrides) -> Result<Box<dyn Volume
     Ok(src)
 }
 
+/// What the converter reads, for the message about a format it does not.
+const SUPPORTED_INPUTS: &str = "convert it to NIfTI (.nii), NRRD or raw first; read are raw, \
+    NRRD, NIfTI, MGH/MGZ, .npy, OME-Zarr, TIFF, and DICOM folders";
+
 /// What kind of input a path is, by what it holds or how it is named.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum InputKind {
@@ -304,6 +345,12 @@ enum InputKind {
     Dicom,
     Nrrd,
     Nifti,
+    Mgh,
+    Npy,
+    /// One file of a DICOM series, where the folder is wanted.
+    DicomFile,
+    /// A known format that is not read, by name.
+    Unsupported(&'static str),
     Raw,
 }
 
@@ -333,24 +380,63 @@ impl InputKind {
             InputKind::Nrrd
         } else if lower_name.ends_with(".nii") || lower_name.ends_with(".nii.gz") {
             InputKind::Nifti
+        } else if lower_name.ends_with(".mgz") || lower_name.ends_with(".mgh") {
+            InputKind::Mgh
+        } else if lower_name.ends_with(".npy") {
+            InputKind::Npy
+        } else if lower_name.ends_with(".dcm") || lower_name.ends_with(".dicom") || is_dicom_file(path) {
+            InputKind::DicomFile
+        } else if let Some(what) = unsupported_name(lower_name) {
+            InputKind::Unsupported(what)
         } else {
             InputKind::Raw
         }
     }
 }
 
+/// Whether `path` starts like a DICOM file (`DICM` after the 128-byte preamble).
+fn is_dicom_file(path: &Path) -> bool {
+    use std::io::Read;
+    let mut head = [0u8; 132];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut head))
+        .is_ok()
+        && &head[128..] == b"DICM"
+}
+
+/// The name of a format pofvol knows of but does not read, by a lower-case file name.
+fn unsupported_name(lower_name: &str) -> Option<&'static str> {
+    [
+        (".mnc", "MINC"),
+        (".mnc2", "MINC 2"),
+        (".npz", "a NumPy .npz archive"),
+        (".h5", "HDF5"),
+        (".hdf5", "HDF5"),
+        (".hdr", "a two-file Analyze/NIfTI header"),
+        (".mha", "MetaImage"),
+        (".mhd", "MetaImage"),
+        (".vti", "a VTK image"),
+    ]
+    .iter()
+    .find(|(ext, _)| lower_name.ends_with(ext))
+    .map(|&(_, what)| what)
+}
+
 /// `--t`/`--c` pick a volume of an OME-Zarr image and `--series` one of a DICOM folder;
 /// given for another input they would silently do nothing, so they are refused.
 fn check_flags_apply(path: &Path, kind: InputKind, over: &SourceOverrides) -> Result<()> {
-    if kind != InputKind::Zarr {
-        for (flag, given) in [("--t", over.t.is_some()), ("--c", over.c.is_some())] {
-            if given {
-                return Err(StoreError::new(
-                    path,
-                    format!("{flag} applies to OME-Zarr input only"),
-                ));
-            }
-        }
+    let takes_t = matches!(kind, InputKind::Zarr | InputKind::Nifti | InputKind::Mgh);
+    if !takes_t && over.t.is_some() {
+        return Err(StoreError::new(
+            path,
+            "--t applies to OME-Zarr, NIfTI and MGH input only",
+        ));
+    }
+    if kind != InputKind::Zarr && over.c.is_some() {
+        return Err(StoreError::new(
+            path,
+            "--c applies to OME-Zarr input only",
+        ));
     }
     if kind != InputKind::Dicom && over.series.is_some() {
         return Err(StoreError::new(
@@ -385,6 +471,9 @@ impl VolumeSource for WithSpacing {
     }
     fn stored_level(&self, k: usize) -> Result<Option<Box<dyn VolumeSource>>> {
         self.inner.stored_level(k)
+    }
+    fn patient_axes(&self) -> Option<[[f64; 3]; 3]> {
+        self.inner.patient_axes()
     }
     fn read_slices(&mut self, buf: &mut [u8]) -> Result<()> {
         self.inner.read_slices(buf)

@@ -6,7 +6,7 @@
 //! rest of the bytes before `vox_offset`.
 
 use super::raw::read_exact_or_short;
-use super::{validate_info, SourceInfo, VolumeSource};
+use super::{validate_info, SourceAxes, SourceInfo, VolumeSource};
 use crate::dtype::Dtype;
 use crate::error::{Result, StoreError};
 use std::fs::File;
@@ -36,6 +36,8 @@ pub(crate) struct NiftiSource {
     big_endian: bool,
     /// The voxel-to-patient linear map (rows x, y, z), if the header gives one.
     affine: Option<[[f64; 3]; 3]>,
+    /// The time axis and the time point picked, for a 4-D series.
+    axes: Option<SourceAxes>,
 }
 
 /// The header fields used, read from either version's layout.
@@ -97,8 +99,9 @@ impl Header {
 
 impl NiftiSource {
     /// Opens `path`, decompressing on the fly if it starts with the gzip magic (whatever its
-    /// name), reads the header, and skips to the first voxel.
-    pub(crate) fn open(path: &Path) -> Result<NiftiSource> {
+    /// name), reads the header, and skips to the first voxel of time point `t` (default 0;
+    /// a 4-D series holds several).
+    pub(crate) fn open(path: &Path, t: Option<u64>) -> Result<NiftiSource> {
         let file = File::open(path).map_err(|e| StoreError::io(path, "cannot open", e))?;
         let file_len = file
             .metadata()
@@ -136,7 +139,14 @@ impl NiftiSource {
             }
         }
         let dtype = dtype_of(path, h.datatype)?;
-        let dims = dims_of(path, &h.dim)?;
+        let (dims, times) = dims_of(path, &h.dim)?;
+        let time = t.unwrap_or(0);
+        if time >= times {
+            return Err(StoreError::new(
+                path,
+                format!("--t {time}: the file has time points 0..{}", times - 1),
+            ));
+        }
         let spacing = [1, 2, 3].map(|i| {
             // As niftilib: a zero or non-finite spacing means "unknown", not an error; the
             // sign only flips an axis, which spacing does not carry.
@@ -154,9 +164,14 @@ impl NiftiSource {
         };
         validate_info(path, &info)?;
         let volume_bytes = info.volume_bytes().unwrap_or(u64::MAX);
+        // The volumes of earlier time points come first.
+        let before = volume_bytes.saturating_mul(time);
         // A plain file's length is known, so a short one fails now rather than after a long
         // partial conversion.
-        let fits = matches!(h.vox_offset.checked_add(volume_bytes), Some(end) if end <= file_len);
+        let fits = matches!(
+            h.vox_offset.checked_add(before).and_then(|o| o.checked_add(volume_bytes)),
+            Some(end) if end <= file_len
+        );
         if !gz && !fits {
             return Err(StoreError::new(
                 path,
@@ -168,7 +183,7 @@ impl NiftiSource {
             ));
         }
         // Read and discard rather than seek, so that gzip streams work the same way.
-        let skip = h.vox_offset - h.len;
+        let skip = (h.vox_offset - h.len).saturating_add(before);
         let skipped = io::copy(&mut (&mut reader).take(skip), &mut io::sink())
             .map_err(|e| StoreError::io(path, "cannot read", e))?;
         if skipped < skip {
@@ -177,12 +192,17 @@ impl NiftiSource {
                 format!("file ends before vox_offset {}", h.vox_offset),
             ));
         }
+        let axes = (times > 1).then(|| SourceAxes {
+            names: ["t", "z", "y", "x"].map(String::from).to_vec(),
+            picked: vec![("t".into(), time)],
+        });
         Ok(NiftiSource {
             path: path.to_path_buf(),
             info,
             reader,
             big_endian: h.big_endian,
             affine: h.affine(),
+            axes,
         })
     }
 }
@@ -194,6 +214,10 @@ impl VolumeSource for NiftiSource {
 
     fn patient_axes(&self) -> Option<[[f64; 3]; 3]> {
         self.affine
+    }
+
+    fn axes(&self) -> Option<&SourceAxes> {
+        self.axes.as_ref()
     }
 
     fn format(&self) -> super::SourceFormat {
@@ -365,11 +389,13 @@ fn dtype_of(path: &Path, code: i16) -> Result<Dtype> {
     })
 }
 
-/// Dims from `dim[1..=3]`. `dim[0]` must be 3, or up to 7 with every extra axis of size 1
-/// (a 4D file holding one time point is still one volume).
-fn dims_of(path: &Path, dim: &[i64; 8]) -> Result<[u64; 3]> {
+/// Dims from `dim[1..=3]` and the time points along `dim[4]` (1 for a 3-D file). `dim[0]`
+/// must be 3, or up to 7 with every axis after the fourth of size 1.
+fn dims_of(path: &Path, dim: &[i64; 8]) -> Result<([u64; 3], u64)> {
     let rank = dim[0];
-    let extra_ok = (3..=7).contains(&rank) && dim[4..=rank as usize].iter().all(|&d| d == 1);
+    let extra_ok = (3..=7).contains(&rank)
+        && (rank < 5 || dim[5..=rank as usize].iter().all(|&d| d == 1))
+        && (rank < 4 || dim[4] >= 1);
     if !extra_ok {
         let shown: Vec<String> = dim[1..=rank.clamp(0, 7) as usize]
             .iter()
@@ -379,7 +405,7 @@ fn dims_of(path: &Path, dim: &[i64; 8]) -> Result<[u64; 3]> {
             path,
             format!(
                 "NIfTI image has {rank} dimensions (sizes {}); \
-                 only a single 3D volume is supported",
+                 a 3-D volume or a 4-D series of them (pick one with --t N) is supported",
                 shown.join("x")
             ),
         ));
@@ -393,7 +419,8 @@ fn dims_of(path: &Path, dim: &[i64; 8]) -> Result<[u64; 3]> {
             )
         })?;
     }
-    Ok(out)
+    let times = if rank >= 4 { dim[4] as u64 } else { 1 };
+    Ok((out, times))
 }
 
 #[cfg(test)]
@@ -524,7 +551,7 @@ mod tests {
                             "v.nii"
                         };
                         let p = write(dir.path(), name, &file);
-                        let mut src = NiftiSource::open(&p).unwrap();
+                        let mut src = NiftiSource::open(&p, None).unwrap();
                         assert_eq!(src.info().dims, [3, 4, 5]);
                         assert_eq!(src.info().dtype, dtype);
                         assert_eq!(src.info().spacing, [0.5, 2.0, 1.0]);
@@ -549,14 +576,14 @@ mod tests {
         spec.dim = [4, 3, 4, 5, 1, 7, 7, 7];
         spec.pixdim[1] = f64::NAN;
         let p = write(dir.path(), "a.nii", &spec.file(&stored));
-        let mut src = NiftiSource::open(&p).unwrap();
+        let mut src = NiftiSource::open(&p, None).unwrap();
         assert_eq!(src.info().spacing, [1.0, 2.0, 1.0]);
         assert_eq!(read_all(&mut src).unwrap(), le);
         // vox_offset 0 means "right after the header", as in niftilib.
         let mut spec = Spec::new(2, true, 2);
         spec.vox_offset = 0;
         let p = write(dir.path(), "b.nii.gz", &gzip(&spec.file(&stored)));
-        let mut src = NiftiSource::open(&p).unwrap();
+        let mut src = NiftiSource::open(&p, None).unwrap();
         assert_eq!(read_all(&mut src).unwrap(), le);
     }
 
@@ -566,15 +593,15 @@ mod tests {
         let (_, stored) = voxels(Dtype::I16, 60, true);
         let file = Spec::new(1, true, 4).file(&stored[..stored.len() - 1]);
         let p = write(dir.path(), "a.nii", &file);
-        let e = NiftiSource::open(&p).err().unwrap();
+        let e = NiftiSource::open(&p, None).err().unwrap();
         assert!(e.message.contains("too short"), "{e}");
         let p = write(dir.path(), "b.nii.gz", &gzip(&file));
-        let mut src = NiftiSource::open(&p).unwrap();
+        let mut src = NiftiSource::open(&p, None).unwrap();
         let e = read_all(&mut src).unwrap_err();
         assert_eq!(e.path, p);
         let z = gzip(&Spec::new(1, true, 4).file(&stored));
         let p = write(dir.path(), "c.nii.gz", &z[..z.len() / 2]);
-        let mut src = NiftiSource::open(&p).unwrap();
+        let mut src = NiftiSource::open(&p, None).unwrap();
         assert!(read_all(&mut src).is_err());
     }
 
@@ -602,7 +629,8 @@ mod tests {
             (with(&|s| s.dim[0] = 2), "2 dimensions"),
             (with(&|s| s.dim[0] = 9), "9 dimensions"),
             (with(&|s| s.dim[0] = -1), "-1 dimensions"),
-            (with(&|s| s.dim = [4, 3, 4, 5, 2, 1, 1, 1]), "4 dimensions"),
+            (with(&|s| s.dim = [5, 3, 4, 5, 1, 2, 1, 1]), "5 dimensions"),
+            (with(&|s| s.dim = [4, 3, 4, 5, 0, 1, 1, 1]), "4 dimensions"),
             (with(&|s| s.dim[2] = -4), "negative"),
             (with(&|s| s.dim[2] = 0), "at least 1"),
             (
@@ -625,14 +653,32 @@ mod tests {
         ];
         for (i, (bytes, want)) in cases.iter().enumerate() {
             let p = write(dir.path(), &format!("bad{i}.nii"), bytes);
-            match NiftiSource::open(&p) {
+            match NiftiSource::open(&p, None) {
                 Ok(_) => panic!("case {i} opened"),
                 Err(e) => assert!(e.message.contains(want), "case {i}: {e}"),
             }
         }
         // Not gzip after all, though it starts like it.
         let p = write(dir.path(), "fake.nii.gz", &[0x1f, 0x8b, 1, 2, 3]);
-        assert!(NiftiSource::open(&p).is_err());
+        assert!(NiftiSource::open(&p, None).is_err());
+    }
+
+    /// A 4-D series: `--t` picks the time point, past the last is an error naming the range.
+    #[test]
+    fn a_time_series_gives_the_volume_picked() {
+        let dir = tempfile::tempdir().unwrap();
+        let data: Vec<u8> = (0..120).collect();
+        let mut spec = Spec::new(1, false, 2);
+        spec.dim = [4, 3, 4, 5, 2, 1, 1, 1];
+        let p = write(dir.path(), "t.nii", &spec.file(&data));
+        for (t, want) in [(None, &data[..60]), (Some(1), &data[60..])] {
+            let mut src = NiftiSource::open(&p, t).unwrap();
+            assert_eq!(src.info().dims, [3, 4, 5]);
+            assert_eq!(read_all(&mut src).unwrap(), want, "t {t:?}");
+            assert_eq!(src.axes().unwrap().picked, vec![("t".into(), t.unwrap_or(0))]);
+        }
+        let e = NiftiSource::open(&p, Some(2)).err().unwrap();
+        assert!(e.message.contains("0..1"), "{e}");
     }
 
     /// Every prefix and many corruptions of valid files: errors, never panics.
@@ -643,7 +689,7 @@ mod tests {
         let p = dir.path().join("f.nii");
         let try_open = |bytes: &[u8]| {
             std::fs::write(&p, bytes).unwrap();
-            if let Ok(mut src) = NiftiSource::open(&p) {
+            if let Ok(mut src) = NiftiSource::open(&p, None) {
                 if let Some(n) = src.info().volume_bytes().filter(|&n| n <= 1 << 16) {
                     let _ = src.read_slices(&mut vec![0; n as usize]);
                 }

@@ -23,7 +23,9 @@ pub struct ConvertArgs {
     /// the pyramid's levels, else it is built, stderr says which); a .tif/.tiff multi-page or BigTIFF file, or a folder of
     /// 2-D TIFF slices in natural name order (u8/u16/i16/f32, strips or tiles); a folder of
     /// one DICOM series (order by ImagePositionPatient, spacing from PixelSpacing and the
-    /// positions, RescaleSlope/Intercept applied: CT gives HU). See docs/input-formats.md.
+    /// positions, RescaleSlope/Intercept applied: CT gives HU; pass the folder, not one
+    /// file); FreeSurfer .mgh/.mgz; NumPy .npy (3-D, C or Fortran order). MINC and other
+    /// formats not read are named as such. See docs/input-formats.md.
     pub input: PathBuf,
     /// Output store.
     #[arg(short, long)]
@@ -57,7 +59,8 @@ pub struct ConvertArgs {
     /// (0: none).
     #[arg(long, default_value = "auto")]
     pub levels: String,
-    /// OME-Zarr with a time axis: the time point to convert [default: 0].
+    /// OME-Zarr, 4-D NIfTI or multi-frame MGH: the time point (frame) to convert
+    /// [default: 0].
     #[arg(long, value_name = "N")]
     pub t: Option<u64>,
     /// OME-Zarr with a channel axis: the channel to convert [default: 0].
@@ -227,13 +230,15 @@ fn describe_source(input: &std::path::Path, src: &dyn pofvol_bricks::VolumeSourc
             format!("{} {x}x{y}x{z}{halves}", l.name)
         })
         .collect();
+    let which = match src.levels().first() {
+        Some(l) => format!("; converting level {} of: {}", l.name, levels.join(", ")),
+        None => String::new(),
+    };
     // A closed stdout is reported by the summary line that follows.
     let _ = say!(
-        "{}: {}, axes {axes}; converting level {} of: {}",
+        "{}: {}, axes {axes}{which}",
         input.display(),
         src.format().name(),
-        src.levels().first().map_or("0", |l| l.name.as_str()),
-        levels.join(", ")
     );
 }
 
