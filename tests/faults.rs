@@ -156,7 +156,7 @@ fn a_store_and_pof_file_replaced_during_a_run_are_never_mixed_into_a_frame() {
     let dir = tempfile::tempdir().unwrap();
     let tf = tf();
     let store = analytic_store(dir.path(), [48, 40, 56], 8, blobs);
-    let pof_path = pof::default_path(&store);
+    let pof_path = pof::legacy_path(&store);
     precompute(&store, &tf, Encoding::Table, &pof_path);
     // What the old files give at a second view, before anything is replaced.
     let before = frame(
@@ -314,7 +314,7 @@ fn eight_processes_rendering_one_store_at_once_give_the_image_one_alone_gives() 
     let dir = tempfile::tempdir().unwrap();
     let store = analytic_store(dir.path(), [48, 40, 56], 8, blobs);
     let tf = tf();
-    precompute(&store, &tf, Encoding::Table, &pof::default_path(&store));
+    precompute(&store, &tf, Encoding::Table, &pof::legacy_path(&store));
     let tf_path = write_tf(dir.path());
     let render = |name: &str| {
         let mut c = pofvol();

@@ -208,10 +208,11 @@ fn negative_numbers_reach_the_real_checks() {
 }
 
 #[test]
-fn closed_or_full_stdout_is_exit_2_and_one_line() {
+fn closed_stdout_ends_quietly_and_a_full_one_is_exit_2() {
     let dir = tempfile::tempdir().unwrap();
     let (store, _) = scene(dir.path());
-    // A pipe whose reader is gone before pofvol writes: EPIPE on every write.
+    // A pipe whose reader is gone before pofvol writes (`pofvol info | head` once head has
+    // what it wants): a normal end, exit 0 and nothing on stderr.
     let (reader, writer) = std::io::pipe().unwrap();
     drop(reader);
     let o = pofvol()
@@ -221,9 +222,8 @@ fn closed_or_full_stdout_is_exit_2_and_one_line() {
         .output()
         .unwrap();
     let e = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "{e}");
-    assert_eq!(e.lines().count(), 1, "{e}");
-    assert!(e.contains("stdout") && e.contains("Broken pipe"), "{e}");
+    assert_eq!(o.status.code(), Some(0), "{e}");
+    assert!(e.is_empty(), "{e}");
     if let Ok(full) = fs::OpenOptions::new().write(true).open("/dev/full") {
         let o = pofvol()
             .args(["info", s(&store), "--json"])
@@ -400,7 +400,8 @@ fn pofs_that_do_not_fit_warn_and_say_so_in_the_stats() {
             serde_json::from_str(&fs::read_to_string(&stats).unwrap()).unwrap();
         (v["cull"].as_str().unwrap().to_string(), v["pof"].clone())
     };
-    let pof_file = serde_json::Value::from(s(&d.join("v.store.pof")));
+    let family = pofvol::pof::family_path(&store, &pofvol::tf::TfFamily::load(&tf).unwrap());
+    let pof_file = serde_json::Value::from(s(&family));
     let o = render(&tf);
     assert!(
         o.status.success() && stderr(&o).is_empty(),
@@ -408,7 +409,13 @@ fn pofs_that_do_not_fit_warn_and_say_so_in_the_stats() {
         stderr(&o)
     );
     assert_eq!(cull(), ("feedback".into(), pof_file));
-    // POFs for another TF: rendered without them, and said.
+    // Another TF family has no POFs of its own: rendered without, nothing to warn of.
+    let o = render(&other);
+    assert!(o.status.success() && stderr(&o).is_empty(), "{}", stderr(&o));
+    assert_eq!(cull(), ("feedback".into(), serde_json::Value::Null));
+    // An old store's single POF file, computed for the first TF: it does not fit the
+    // other; rendered without it, and said.
+    fs::copy(&family, d.join("v.store.pof")).unwrap();
     let o = render(&other);
     assert!(o.status.success());
     let e = stderr(&o);
@@ -419,10 +426,9 @@ fn pofs_that_do_not_fit_warn_and_say_so_in_the_stats() {
     assert_eq!(e.lines().count(), 1, "{e}");
     assert_eq!(cull(), ("feedback".into(), serde_json::Value::Null));
     // A corrupt POF file: the same.
-    let pof = d.join("v.store.pof");
-    let mut b = fs::read(&pof).unwrap();
+    let mut b = fs::read(&family).unwrap();
     b.truncate(b.len() / 2);
-    fs::write(&pof, b).unwrap();
+    fs::write(&family, b).unwrap();
     let o = render(&tf);
     assert!(o.status.success());
     assert!(stderr(&o).contains("not using them"), "{}", stderr(&o));
@@ -510,7 +516,8 @@ fn stats_record_what_they_describe() {
     assert_eq!(v["step"], 0.75);
     assert_eq!(v["zoom"], 1.5);
     assert_eq!(v["cull"], "feedback");
-    assert_eq!(v["pof"], s(&dir.path().join("v.store.pof")));
+    let family = pofvol::pof::family_path(&store, &pofvol::tf::TfFamily::load(&tf).unwrap());
+    assert_eq!(v["pof"], s(&family));
     assert_eq!(v["frames"], 2);
     // One vocabulary: every brick is empty, off-screen, culled or visible; visible ones are
     // cast or terminated.
