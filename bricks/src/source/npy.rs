@@ -110,7 +110,7 @@ impl VolumeSource for NpySource {
     }
 
     fn format(&self) -> super::SourceFormat {
-        super::SourceFormat::Raw
+        super::SourceFormat::Npy
     }
 
     fn read_slices(&mut self, buf: &mut [u8]) -> Result<()> {
