@@ -42,6 +42,12 @@ fn s(p: &Path) -> &str {
 /// A 16³ u8 NIfTI-1 whose sform stores the slices head first (k towards the feet):
 /// superior is world −z.
 fn nifti(path: &Path) {
+    nifti_with(path, -1.0);
+}
+
+/// A 16³ u8 NIfTI-1 with sform diag(1, 1, `z`): RAS for `z` = 1. Its voxels: a block at
+/// low x (the patient's right) and y > 4, so front and back views differ.
+fn nifti_with(path: &Path, z: f32) {
     let mut h = vec![0u8; 352];
     let put = |h: &mut Vec<u8>, o: usize, b: &[u8]| h[o..o + b.len()].copy_from_slice(b);
     put(&mut h, 0, &348i32.to_le_bytes());
@@ -55,14 +61,14 @@ fn nifti(path: &Path) {
     }
     put(&mut h, 108, &352f32.to_le_bytes());
     put(&mut h, 254, &1i16.to_le_bytes()); // sform_code
-    let srow = [[1f32, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 15.0]];
+    let srow = [[1f32, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, z, 15.0]];
     for (r, row) in srow.iter().enumerate() {
         for (c, v) in row.iter().enumerate() {
             put(&mut h, 280 + 16 * r + 4 * c, &v.to_le_bytes());
         }
     }
     put(&mut h, 344, b"n+1\0");
-    h.extend((0..16 * 16 * 16).map(|i| if (i / 16) % 16 > 4 { 120u8 } else { 0 }));
+    h.extend((0..16 * 16 * 16).map(|i| if (i / 16) % 16 > 4 && i % 16 < 6 { 120u8 } else { 0 }));
     fs::write(path, h).unwrap();
 }
 
@@ -132,4 +138,28 @@ fn an_old_stores_side_file_is_read_and_damage_fails_info_and_verify_alike() {
     fs::write(&store, b).unwrap();
     fails(&["info", s(&store)], "record");
     fails(&["verify", s(&store)], "record");
+}
+
+#[test]
+fn a_patient_is_seen_from_the_front_by_default() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let tf = tf(d);
+    let nii = d.join("ras.nii");
+    nifti_with(&nii, 1.0);
+    let store = d.join("ras.store");
+    ok(&["convert", s(&nii), "-o", s(&store), "--brick", "8"]);
+    let render = |name: &str, extra: &[&str]| {
+        let out = d.join(name);
+        let mut a = vec!["render", s(&store), "--tf", s(&tf), "--size", "16x16", "-o", s(&out)];
+        a.extend_from_slice(extra);
+        ok(&a);
+        fs::read(out).unwrap()
+    };
+    let default = render("d.pfm", &[]);
+    assert_eq!(default, render("a.pfm", &["--view", "anterior"]));
+    // RAS: anterior is +y, and the old default eye at −y saw the back of the head.
+    let behind = render("b.pfm", &["--theta", "90", "--phi", "-90"]);
+    assert_ne!(default, behind);
+    assert_eq!(behind, render("p.pfm", &["--view", "posterior"]));
 }

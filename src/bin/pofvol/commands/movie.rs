@@ -48,7 +48,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
     let settings = a.settings()?;
     let mut path = match (&a.path, a.orbit) {
         (Some(p), _) => CameraPath::load(p)?,
-        (None, Some(n)) => CameraPath::orbit(a.theta, a.phi, n)?,
+        (None, Some(n)) => CameraPath::orbit(a.theta(), a.phi(), n)?,
         (None, None) => unreachable!("movie runs only with --orbit or --path"),
     };
     if let Some(fps) = a.fps {

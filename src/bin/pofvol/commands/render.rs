@@ -9,6 +9,7 @@ use pofvol::clip::ClipBox;
 use pofvol::error::{Error, Result};
 use pofvol::image::OPAQUE_BLACK;
 use pofvol::lod::Lod;
+use pofvol::orientation::NamedView;
 use pofvol::raycast::reference::{render_reference_clipped, DenseVolume};
 use pofvol::raycast::reference_preint::render_reference_preint;
 use pofvol::scene::{RenderSettings, Scene};
@@ -29,12 +30,14 @@ pub struct RenderArgs {
     /// Weights k0,k1,... overriding the file's (one per basis, each ≥ 0).
     #[arg(long, allow_hyphen_values = true)]
     pub k: Option<String>,
-    /// Polar angle of the eye direction from +z, degrees (docs/GUIDE.md, Camera).
-    #[arg(long, default_value_t = 90.0, allow_negative_numbers = true)]
-    pub theta: f64,
-    /// Azimuth of the eye direction from +x towards +y, degrees.
-    #[arg(long, default_value_t = -90.0, allow_negative_numbers = true)]
-    pub phi: f64,
+    /// Polar angle of the eye direction from +z, degrees (docs/GUIDE.md, Camera)
+    /// [default: 90; with no --theta, --phi, --up or --view, a store with a patient
+    /// orientation is seen from the front (--view anterior)].
+    #[arg(long, allow_negative_numbers = true)]
+    pub theta: Option<f64>,
+    /// Azimuth of the eye direction from +x towards +y, degrees [default: -90].
+    #[arg(long, allow_negative_numbers = true)]
+    pub phi: Option<f64>,
     /// View-up X Y Z (world), projected onto the image plane [default: +z; +y looking along z].
     #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"], allow_negative_numbers = true)]
     pub up: Option<Vec<f64>>,
@@ -161,13 +164,40 @@ pub struct RenderArgs {
     pub stats: Option<PathBuf>,
 }
 
+/// The camera angles without --theta/--phi: from −y, head (+z) up.
+const DEFAULT_ANGLES: (f64, f64) = (90.0, -90.0);
+
 impl RenderArgs {
+    /// `--theta`, or its default.
+    pub fn theta(&self) -> f64 {
+        self.theta.unwrap_or(DEFAULT_ANGLES.0)
+    }
+
+    /// `--phi`, or its default.
+    pub fn phi(&self) -> f64 {
+        self.phi.unwrap_or(DEFAULT_ANGLES.1)
+    }
+
+    /// `--view`, or — when no flag places the camera and the store knows its patient
+    /// orientation — the anterior view: a patient is seen from the front, whatever way the
+    /// scanner stored the axes (a NIfTI's RAS axes would put the default eye behind).
+    fn view(&self) -> Result<Option<NamedView>> {
+        if let Some(v) = self.view {
+            return Ok(Some(v.into()));
+        }
+        let placed = self.theta.is_some() || self.phi.is_some() || self.up.is_some();
+        if placed || self.orbit.is_some() || self.path.is_some() {
+            return Ok(None);
+        }
+        Ok(pofvol::orientation::recorded(&self.store)?.map(|_| NamedView::Anterior))
+    }
+
     /// The library's render settings for these flags.
     pub fn settings(&self) -> Result<RenderSettings> {
         Ok(RenderSettings {
             k: self.k.clone(),
-            theta: self.theta,
-            phi: self.phi,
+            theta: self.theta(),
+            phi: self.phi(),
             projection: match self.fov {
                 Some(fov) => Projection::Perspective { fov },
                 None => Projection::Ortho,
@@ -189,7 +219,7 @@ impl RenderArgs {
             lod: parse_lod(&self.lod, self.lod_pixels)?,
             lod_tolerance: self.lod_tolerance_checked()?,
             up: self.up.as_ref().map(|u| [u[0], u[1], u[2]]),
-            view: self.view.map(Into::into),
+            view: self.view()?,
             zoom: self.zoom,
             tf_range: super::tf::range_pair(&self.range),
             clip: self.clip.as_deref().map(ClipBox::from_flags).transpose()?,
