@@ -408,7 +408,7 @@ fn pofs_that_do_not_fit_warn_and_say_so_in_the_stats() {
         "{}",
         stderr(&o)
     );
-    assert_eq!(cull(), ("feedback".into(), pof_file));
+    assert_eq!(cull(), ("feedback".into(), pof_file.clone()));
     // Another TF family has no POFs of its own: rendered without, nothing to warn of.
     let o = render(&other);
     assert!(o.status.success() && stderr(&o).is_empty(), "{}", stderr(&o));
@@ -432,7 +432,10 @@ fn pofs_that_do_not_fit_warn_and_say_so_in_the_stats() {
     let o = render(&tf);
     assert!(o.status.success());
     assert!(stderr(&o).contains("not using them"), "{}", stderr(&o));
-    assert_eq!(cull(), ("feedback".into(), serde_json::Value::Null));
+    // The coarse levels' files are intact and may still be used; the damaged one never.
+    let (mode, used) = cull();
+    assert_eq!(mode, "feedback");
+    assert_ne!(used, pof_file);
 }
 
 #[test]

@@ -186,7 +186,8 @@ impl RenderArgs {
             return Ok(Some(v.into()));
         }
         let placed = self.theta.is_some() || self.phi.is_some() || self.up.is_some();
-        if placed || self.orbit.is_some() || self.path.is_some() {
+        // A store that is not a file is reported when it is opened.
+        if placed || self.orbit.is_some() || self.path.is_some() || !self.store.is_file() {
             return Ok(None);
         }
         Ok(pofvol::orientation::recorded(&self.store)?.map(|_| NamedView::Anterior))
