@@ -46,7 +46,8 @@ pub fn demo(a: DemoArgs) -> Result<()> {
             .unwrap_or_default()
     ));
     let stats_path = stem.with_extension("stats.json");
-    let pof_path = pof::default_path(&store_path);
+    // The POF file is keyed by the TF family, which the demo knows before writing it.
+    let pof_path = pof::family_path(&store_path, &TfFamily::parse(PHANTOM_TF)?);
     Plan::new(a.force)
         .output("-o", &a.output, Kind::Png)
         .output("the demo's store", &store_path, Kind::Store)
