@@ -2,7 +2,7 @@
 //! functions (Gao, Huang, Shen, Kohl). See ARCHITECTURE.md for the frame pipeline.
 //!
 //! Modules from the bottom layer up (each imports only those before it): `error`, `stats`,
-//! `image`, `camera`, `camera_path`, `clip`, `orientation`, `histogram`, `synth`, `tf`, `simd`, `rays`, `sampler`,
+//! `image`, `supersample`, `camera`, `camera_path`, `clip`, `orientation`, `histogram`, `synth`, `tf`, `simd`, `rays`, `sampler`,
 //! `gradient`, `composite`, `shading`, `order`, `lod`, `lod_tolerance`, `pof`, `frame`, `cull`, `raycast`, `render`,
 //! `scene`. The command line lives in
 //! the binary (`src/bin/pofvol/`), not here.
@@ -33,6 +33,7 @@ pub mod scene;
 pub mod shading;
 pub mod simd;
 pub mod stats;
+pub mod supersample;
 pub mod synth;
 pub mod tf;
 

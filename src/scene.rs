@@ -5,6 +5,8 @@
 use crate::camera::{Camera, Projection};
 use crate::clip::ClipBox;
 use crate::error::{Error, Result};
+use crate::image::Image;
+use crate::supersample;
 use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
 use crate::lod::Lod;
 use crate::orientation::{self, NamedView};
@@ -78,6 +80,8 @@ pub struct RenderSettings {
     pub tf_range: Option<(f64, f64)>,
     /// The clipping box, world units; default `None` (the whole volume).
     pub clip: Option<ClipBox>,
+    /// Rays per pixel along each image axis, box-filtered (`supersample`); default 1.
+    pub supersample: usize,
 }
 
 /// Everything a render needs, validated.
@@ -90,8 +94,11 @@ pub struct Scene {
     pub k: Vec<f64>,
     /// The frame settings.
     pub settings: FrameSettings,
-    /// The camera.
+    /// The camera, at the supersampled size (`supersample` times the image's each way).
     pub camera: Camera,
+    /// Rays per pixel along each axis: the frame is rendered by `camera` and
+    /// [`Scene::finish`] box-filters it down to the image's size.
+    pub supersample: usize,
     /// The POF file the frame culls with, if any.
     pub pof_path: Option<PathBuf>,
     /// Things the user should know that do not stop the render (one line each, without a
@@ -130,6 +137,7 @@ impl RenderSettings {
             zoom: 1.0,
             tf_range: None,
             clip: None,
+            supersample: 1,
         }
     }
 
@@ -141,7 +149,7 @@ impl RenderSettings {
             Some(s) => tf.parse_weights(s)?,
             None => tf.weights.clone(),
         };
-        let (w, h) = self.size;
+        let (w, h) = supersample::supersampled_size("--supersample", self.supersample, self.size, MAX_SIDE)?;
         if self.threads == 0 {
             return Err(Error::new("--threads", "must be at least 1"));
         }
@@ -281,9 +289,24 @@ impl RenderSettings {
                 clip: self.clip,
             },
             camera,
+            supersample: self.supersample,
             pof_path,
             warnings,
         })
+    }
+}
+
+/// The largest rendered image side, pixels (supersampled included).
+pub const MAX_SIDE: usize = 16384;
+
+impl Scene {
+    /// The image of a frame rendered by this scene's camera: box-filtered to the image's
+    /// size when supersampled (unchanged otherwise).
+    pub fn finish(&self, frame: Image) -> Image {
+        match self.supersample {
+            1 => frame,
+            n => supersample::box_filter(&frame, n),
+        }
     }
 }
 

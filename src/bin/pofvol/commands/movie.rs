@@ -77,7 +77,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
     }
     let mut sink = FrameSink::open(&a.output, range.len(), settings.size, path.fps)?;
     let bar = progress_bar(range.len() as u64, "frames");
-    let (w, h) = settings.size;
+    let (w, h) = (scene.camera.width, scene.camera.height);
     let extent = scene.renderer.extent();
     let spacing = scene.renderer.store().header().spacing;
     let n = scene.renderer.caches_len();
@@ -112,7 +112,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
                     format!("frame {i}: the image has non-finite pixels (not written)"),
                 ));
             }
-            sink.push(i, &image)?;
+            sink.push(i, &scene.finish(image))?;
             let mut line = serde_json::to_value(&stats).expect("stats serialise");
             line["frame"] = i.into();
             line["theta"] = v.theta.into();

@@ -113,6 +113,11 @@ pub struct RenderArgs {
     /// the measured trade, docs/PERFORMANCE.md) [default: off]. [pofvol]
     #[arg(long, value_name = "E", allow_negative_numbers = true)]
     pub lod_tolerance: Option<f64>,
+    /// N×N rays per pixel, box-filtered in linear premultiplied RGBA (the frame is rendered
+    /// at N·W × N·H with the same camera and averaged down); with --reference, the
+    /// supersampled f64 reference. Stats count the N² rays.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub supersample: usize,
     /// Render N more warm frames after the first and report their times.
     #[arg(long, default_value_t = 0)]
     pub frames: usize,
@@ -193,6 +198,7 @@ impl RenderArgs {
             zoom: self.zoom,
             tf_range: super::tf::range_pair(&self.range),
             clip: self.clip.as_deref().map(ClipBox::from_flags).transpose()?,
+            supersample: self.supersample,
             ..RenderSettings::new(&self.store, &self.tf)
         })
     }
@@ -370,6 +376,7 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
         }
         Ok((img, v))
     })??;
+    let image = scene.finish(image);
     summary::describe(&mut stats_json, settings, &scene);
     if !image.all_finite() {
         return Err(Error::new(

@@ -65,7 +65,15 @@ pub fn describe(v: &mut Value, settings: &RenderSettings, scene: &Scene) {
         pofvol::camera::Projection::Ortho => "ortho".into(),
         pofvol::camera::Projection::Perspective { fov } => format!("fov {fov}").into(),
     };
-    v["size"] = format!("{}x{}", c.width, c.height).into();
+    let n = scene.supersample;
+    v["size"] = format!("{}x{}", c.width / n, c.height / n).into();
+    // What the frame's other stats (bricks, samples, times) counted: N×N rays per pixel,
+    // averaged down to `size`.
+    v["supersample"] = n.into();
+    if n > 1 {
+        v["rays_size"] = format!("{}x{}", c.width, c.height).into();
+        v["filter"] = "box, linear premultiplied RGBA".into();
+    }
     v["step"] = s.step.into();
     v["shade"] = s.shade.into();
     if settings.reference {

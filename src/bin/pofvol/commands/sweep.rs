@@ -32,7 +32,8 @@ use pofvol::frame::{CasterKind, CullMode};
 use pofvol::image::{compare, Image};
 use pofvol::lod::Lod;
 use pofvol::raycast::reference::{render_reference, DenseVolume, REFERENCE_STEP};
-use pofvol::scene::RenderSettings;
+use pofvol::scene::{RenderSettings, MAX_SIDE};
+use pofvol::supersample::{box_filter, supersampled_size};
 use pofvol_bricks::atomic::write_atomic;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -60,6 +61,11 @@ pub struct SweepArgs {
     /// Worker threads [default: all cores]. [pofvol]
     #[arg(long)]
     pub threads: Option<usize>,
+    /// The reference each row is measured against traced with N×N rays per pixel and
+    /// box-filtered (what the screen can show; 4 is the levels of detail's yardstick)
+    /// [default: 1, one ray per pixel]. [pofvol]
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub reference_supersample: usize,
 }
 
 /// Sample steps of the grid, coarse to fine (in units of the smallest spacing).
@@ -241,6 +247,8 @@ impl Row {
 /// `pofvol sweep`.
 pub fn sweep(a: SweepArgs) -> Result<()> {
     let (w, h) = parse_size("--size", &a.size)?;
+    let ss = a.reference_supersample;
+    let (ref_w, ref_h) = supersampled_size("--reference-supersample", ss, (w, h), MAX_SIDE)?;
     let n = threads(a.threads)?;
     if a.views == 0 {
         return Err(Error::new("--views", "must be at least 1"));
@@ -287,6 +295,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         "views": a.views,
         "threads": n,
         "reference_step": REFERENCE_STEP,
+        "reference_supersample": ss,
         "timed_frames": TIMED_FRAMES,
         "steps": STEPS,
         "pofs": has_pofs,
@@ -304,15 +313,19 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         let mut rows = Vec::with_capacity(runs);
         for (vi, &(theta, phi)) in views.iter().enumerate() {
             let camera = Camera::new(theta, phi, Projection::Ortho, extent, w, h)?;
+            let ref_camera = Camera::new(theta, phi, Projection::Ortho, extent, ref_w, ref_h)?;
             bar.set_message(format!("ref {vi}"));
-            let reference = render_reference(
-                &vol,
-                &probe.tf,
-                &probe.k,
-                &camera,
-                spacing,
-                REFERENCE_STEP,
-                false,
+            let reference = box_filter(
+                &render_reference(
+                    &vol,
+                    &probe.tf,
+                    &probe.k,
+                    &ref_camera,
+                    spacing,
+                    REFERENCE_STEP,
+                    false,
+                ),
+                ss,
             );
             check_finite(&reference, &a.store, &format!("reference of view {vi}"))?;
             reference.write_pfm(&a.output.join(format!("ref_view{vi}.pfm")))?;

@@ -1,0 +1,125 @@
+//! `--supersample N`: N×N rays per pixel, box-filtered, for renders and the f64 reference.
+
+mod common;
+
+use common::*;
+use pofvol::image::Image;
+use pofvol::raycast::reference::{render_reference_clipped, DenseVolume};
+use pofvol::scene::{RenderSettings, Scene};
+
+/// The frame of `settings` as `pofvol render` makes it (the reference when asked),
+/// finished by the scene (box-filtered when supersampled).
+fn frame(settings: &RenderSettings) -> Image {
+    let scene: Scene = settings.open().unwrap();
+    let img = if settings.reference {
+        let vol = DenseVolume::load(scene.renderer.store(), &scene.tf, &scene.k).unwrap();
+        render_reference_clipped(
+            &vol,
+            &scene.tf,
+            &scene.k,
+            &scene.camera,
+            scene.renderer.spacing(),
+            scene.settings.step,
+            scene.settings.shade,
+            None,
+        )
+    } else {
+        let (img, _) = scene
+            .renderer
+            .render(&scene.camera, &scene.k, &scene.settings)
+            .unwrap();
+        img
+    };
+    scene.finish(img)
+}
+
+/// Each pixel the mean of its n×n block, written out here without the library's filter.
+fn averaged(img: &Image, n: usize) -> Image {
+    let mut out = Image::new(img.width / n, img.height / n);
+    for (k, p) in out.pixels.iter_mut().enumerate() {
+        let (i, j) = (k % out.width, k / out.width);
+        let mut sum = [0f64; 4];
+        for b in 0..n {
+            for a in 0..n {
+                let q = img.get(i * n + a, j * n + b);
+                for c in 0..4 {
+                    sum[c] += q[c] as f64;
+                }
+            }
+        }
+        *p = sum.map(|s| (s / (n * n) as f64) as f32);
+    }
+    out
+}
+
+fn scene_settings(dir: &std::path::Path, reference: bool) -> RenderSettings {
+    let store = analytic_store(dir, [40, 36, 44], 16, blobs);
+    let tf = dir.join("tf.json");
+    std::fs::write(&tf, BLOB_TF).unwrap();
+    RenderSettings {
+        theta: 63.0,
+        phi: 31.0,
+        size: (21, 17),
+        threads: 2,
+        reference,
+        ..RenderSettings::new(store, tf)
+    }
+}
+
+#[test]
+fn supersampling_is_the_box_filter_of_the_larger_render() {
+    let dir = tempfile::tempdir().unwrap();
+    for reference in [false, true] {
+        let base = scene_settings(dir.path(), reference);
+        let one = with_threads(2, || frame(&base));
+        // N = 1 is today's frame, bit for bit (the camera and image untouched).
+        let explicit = RenderSettings {
+            supersample: 1,
+            ..base.clone()
+        };
+        assert!(same_bits(&one, &with_threads(2, || frame(&explicit))));
+        for n in [2, 3] {
+            let big = RenderSettings {
+                size: (base.size.0 * n, base.size.1 * n),
+                ..base.clone()
+            };
+            let ss = RenderSettings {
+                supersample: n,
+                ..base.clone()
+            };
+            let want = averaged(&with_threads(2, || frame(&big)), n);
+            let got = with_threads(2, || frame(&ss));
+            assert_eq!((got.width, got.height), base.size);
+            assert!(
+                same_bits(&got, &want),
+                "reference {reference}, N = {n}: not the box filter of the {}x{} render",
+                big.size.0,
+                big.size.1
+            );
+            // The antialiased image is a different image (the test would pass trivially if
+            // supersampling did nothing), yet close to the one-ray image.
+            let d = max_abs(&got, &one);
+            assert!(d > 1e-4 && d < 0.5, "reference {reference}, N = {n}: {d}");
+        }
+    }
+}
+
+#[test]
+fn supersample_out_of_range_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = scene_settings(dir.path(), false);
+    for n in [0, 17] {
+        let s = RenderSettings {
+            supersample: n,
+            ..base.clone()
+        };
+        let e = s.open().err().expect("refused").to_string();
+        assert!(e.contains("--supersample"), "{e}");
+    }
+    let s = RenderSettings {
+        supersample: 16,
+        size: (2000, 10),
+        ..base
+    };
+    assert!(s.open().is_err());
+}

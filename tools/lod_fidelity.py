@@ -1,0 +1,120 @@
+#!/usr/bin/env python3
+"""How close each level of detail comes to what the screen can show: PSNR against the
+4x4-supersampled full-resolution f64 reference (`render --reference --supersample 4`), with
+bytes read and warm time against `--lod 0`.
+
+For each scene and view, renders the supersampled reference once, then each setting of
+SETTINGS at one ray per pixel (`--frames F` warm frames after the first) and measures it
+against that reference (`pofvol compare --json`). Level 0 at one ray per pixel is the
+aliased image; `lod 0, 4x4` (level 0 supersampled by the fast caster) shows what the
+caster itself reaches with 16 rays per pixel. Prints one markdown row per (scene, view,
+setting): the levels drawn (`level_bricks`), MB read by the first frame (stats), its ratio
+to lod 0, the warm median and its ratio, and the PSNR; then each setting's mean PSNR and
+mean gain over lod 0 per scene.
+
+    tools/lod_fidelity.py --bin target/release/pofvol --out /tmp/lodfid [--frames 4]
+        [--scenes cthead64,cthead128,phantom128,phantom256] [--views 4] [--supersample 4]
+
+Stores are made in OUT the first time (CThead converted with spacing 1 1 2 and `--levels
+auto`; the phantom by `synth --dims 512 512 1728 --levels auto`). Settings run in sequence
+on a machine shared with other work: read the time ratios as one run's.
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+SHARED = os.path.join(ROOT, "..", "shared")
+TF = os.path.join(SHARED, "peers", "tf", "cthead.json")
+
+CTHEAD = ("cthead", ["convert", os.path.join(SHARED, "data", "cthead_256x256x113_uint16.raw"),
+                     "--spacing", "1", "1", "2", "--levels", "auto"])
+PHANTOM = ("phantom", ["synth", "--dims", "512", "512", "1728", "--levels", "auto"])
+
+# The four views of every scene: the issue's (60°, 30°) first, then three spread around.
+VIEWS = [(60, 30), (90, -90), (75, 250), (120, 160)]
+
+# name: (its store's name and how to make it, size)
+SCENES = {
+    "cthead64": (CTHEAD, "64x64"),
+    "cthead128": (CTHEAD, "128x128"),
+    "phantom128": (PHANTOM, "128x128"),
+    "phantom256": (PHANTOM, "256x256"),
+}
+
+# label: extra render flags (one ray per pixel unless said)
+SETTINGS = [
+    ("lod 0", ["--lod", "0"]),
+    ("lod 1", ["--lod", "1"]),
+    ("lod 2", ["--lod", "2"]),
+    ("auto", ["--lod", "auto"]),
+    ("auto, E 0.1", ["--lod", "auto", "--lod-tolerance", "0.1"]),
+    ("lod 0, 4x4", ["--lod", "0", "--supersample", "4"]),
+]
+
+
+def run(cmd):
+    r = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if r.returncode != 0:
+        sys.exit(f"failed ({r.returncode}): {' '.join(cmd)}\n{r.stderr}")
+    return r.stdout
+
+
+def psnr(bin_, a, b):
+    return json.loads(run([bin_, "compare", "--json", a, b]))["psnr"]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bin", default=os.path.join(ROOT, "target", "release", "pofvol"))
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--frames", type=int, default=4)
+    ap.add_argument("--views", type=int, default=len(VIEWS))
+    ap.add_argument("--supersample", type=int, default=4)
+    ap.add_argument("--scenes", default="cthead64,cthead128,phantom128,phantom256")
+    a = ap.parse_args()
+    os.makedirs(a.out, exist_ok=True)
+    print(f"Against the {a.supersample}x{a.supersample}-supersampled f64 reference.\n")
+    print("| scene | view | setting | level_bricks | MB read | × lod 0 | warm ms | × lod 0 | PSNR dB |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    means = {}
+    for name in a.scenes.split(","):
+        (store_name, make), size = SCENES[name]
+        store = os.path.join(a.out, store_name + ".pvb")
+        if not os.path.exists(store):
+            run([a.bin] + make + ["-o", store])
+        for theta, phi in VIEWS[: a.views]:
+            view = ["--tf", TF, "--size", size, "--theta", str(theta), "--phi", str(phi), "-q"]
+            tag0 = os.path.join(a.out, f"{name}_{theta}_{phi}")
+            ref = f"{tag0}_ref{a.supersample}.pfm"
+            if not os.path.exists(ref):
+                run([a.bin, "render", store] + view
+                    + ["--reference", "--supersample", str(a.supersample), "-o", ref])
+            base = None
+            for label, flags in SETTINGS:
+                tag = tag0 + "_" + label.replace(" ", "").replace(",", "_")
+                run([a.bin, "render", store] + view + ["--frames", str(a.frames), "-o",
+                     tag + ".pfm", "--stats", tag + ".json"] + flags)
+                s = json.load(open(tag + ".json"))
+                mb = s.get("bytes_read", 0) / 1e6
+                ms = s.get("ms_median", s["ms_total"])
+                db = psnr(a.bin, tag + ".pfm", ref)
+                if base is None:
+                    base = (mb, ms, db)
+                means.setdefault((name, label), []).append((db, db - base[2], mb / base[0]))
+                print(f"| {name} | ({theta}, {phi}) | {label} | {s.get('level_bricks')} | "
+                      f"{mb:.2f} | {mb / base[0]:.2f} | {ms:.1f} | {ms / base[1]:.2f} | {db:.2f} |",
+                      flush=True)
+    print("\n| scene | setting | mean PSNR dB | mean gain over lod 0, dB | mean bytes × lod 0 |")
+    print("|---|---|---|---|---|")
+    for (name, label), v in means.items():
+        n = len(v)
+        print(f"| {name} | {label} | {sum(x[0] for x in v) / n:.2f} | "
+              f"{sum(x[1] for x in v) / n:+.2f} | {sum(x[2] for x in v) / n:.2f} |")
+
+
+if __name__ == "__main__":
+    main()
