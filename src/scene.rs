@@ -5,14 +5,14 @@
 use crate::camera::{Camera, Projection};
 use crate::clip::ClipBox;
 use crate::error::{Error, Result};
-use crate::image::Image;
-use crate::supersample;
 use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
+use crate::image::Image;
 use crate::lod::Lod;
 use crate::orientation::{self, NamedView};
 use crate::pof::{self, Combine, PofStore};
 use crate::raycast::reference::REFERENCE_STEP;
 use crate::render::Renderer;
+use crate::supersample;
 use crate::tf::{BasisTables, Classify, TableAxis, TfFamily};
 use pofvol_bricks::{Curve, Store};
 use std::path::{Path, PathBuf};
@@ -149,7 +149,8 @@ impl RenderSettings {
             Some(s) => tf.parse_weights(s)?,
             None => tf.weights.clone(),
         };
-        let (w, h) = supersample::supersampled_size("--supersample", self.supersample, self.size, MAX_SIDE)?;
+        let (w, h) =
+            supersample::supersampled_size("--supersample", self.supersample, self.size, MAX_SIDE)?;
         if self.threads == 0 {
             return Err(Error::new("--threads", "must be at least 1"));
         }

@@ -95,7 +95,10 @@ mod tests {
 
     #[test]
     fn supersampled_size_is_checked() {
-        assert_eq!(supersampled_size("n", 3, (10, 20), 16384).unwrap(), (30, 60));
+        assert_eq!(
+            supersampled_size("n", 3, (10, 20), 16384).unwrap(),
+            (30, 60)
+        );
         assert!(supersampled_size("n", 0, (10, 20), 16384).is_err());
         assert!(supersampled_size("n", MAX_SUPERSAMPLE + 1, (1, 1), 16384).is_err());
         assert!(supersampled_size("n", 4, (5000, 10), 16384).is_err());

@@ -123,3 +123,22 @@ fn supersample_out_of_range_is_refused() {
     };
     assert!(s.open().is_err());
 }
+
+#[test]
+fn a_bad_supersample_exits_2_with_one_line_and_no_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = scene_settings(dir.path(), false);
+    let out = dir.path().join("o.png");
+    let r = std::process::Command::new(env!("CARGO_BIN_EXE_pofvol"))
+        .args(["render", base.store.to_str().unwrap(), "--tf"])
+        .arg(&base.tf)
+        .args(["--size", "8x8", "--supersample", "0", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(r.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("--supersample"), "{err}");
+    assert!(!out.exists());
+}

@@ -208,3 +208,67 @@ fn sweep_refuses_an_output_whose_parent_is_missing() {
     assert_eq!(r.status.code(), Some(2));
     assert!(!out.exists(), "no folder left behind for bad input");
 }
+
+#[test]
+fn sweep_measures_against_the_supersampled_reference_when_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let store = d.join("p.store");
+    let tf = d.join("tf.json");
+    std::fs::write(&tf, TF).unwrap();
+    ok(&["synth", "-o", s(&store), "--dims", "32", "32", "32"]);
+    let out = d.join("out");
+    let sweep = |out: &Path, n: &str| {
+        pofvol(&[
+            "sweep",
+            s(&store),
+            "--tf",
+            s(&tf),
+            "--views",
+            "1",
+            "--size",
+            "12x10",
+            "--reference-supersample",
+            n,
+            "-o",
+            s(out),
+        ])
+    };
+    assert!(sweep(&out, "2").status.success());
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    assert_eq!(meta["reference_supersample"], 2);
+    // The reference is `render --reference --supersample 2` of the same view.
+    let views = std::fs::read_to_string(out.join("views.csv")).unwrap();
+    let v: Vec<&str> = views.lines().nth(1).unwrap().split(',').collect();
+    let want = d.join("want.pfm");
+    ok(&[
+        "render",
+        s(&store),
+        "--tf",
+        s(&tf),
+        "--theta",
+        v[1],
+        "--phi",
+        v[2],
+        "--size",
+        "12x10",
+        "--reference",
+        "--supersample",
+        "2",
+        "-q",
+        "-o",
+        s(&want),
+    ]);
+    let got = pofvol::image::Image::read(&out.join("ref_view0.pfm")).unwrap();
+    let want = pofvol::image::Image::read(&want).unwrap();
+    assert_eq!((got.width, got.height), (12, 10));
+    assert_eq!(got, want);
+
+    let r = sweep(&d.join("out0"), "0");
+    assert_eq!(r.status.code(), Some(2), "bad input exits 2");
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    assert!(err.contains("--reference-supersample"), "{err}");
+    assert!(!d.join("out0").exists(), "nothing is created");
+}
