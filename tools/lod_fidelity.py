@@ -13,10 +13,12 @@ to lod 0, the warm median and its ratio, and the PSNR; then each setting's mean 
 mean gain over lod 0 per scene.
 
     tools/lod_fidelity.py --bin target/release/pofvol --out /tmp/lodfid [--frames 4]
-        [--scenes cthead64,cthead128,phantom128,phantom256] [--views 4] [--supersample 4]
+        [--scenes cthead64,cthead128,phantom128,phantom256,chest64,chest128] [--views 4]
+        [--supersample 4]
 
 Stores are made in OUT the first time (CThead converted with spacing 1 1 2 and `--levels
-auto`; the phantom by `synth --dims 512 512 1728 --levels auto`). Settings run in sequence
+auto`; the phantom by `synth --dims 512 512 1728 --levels auto`; the LIDC chest with spacing
+1.41 1.41 2.5 and tf/chest.json). CThead and the phantom use ../shared/peers/tf/cthead.json. Settings run in sequence
 on a machine shared with other work: read the time ratios as one run's.
 """
 import argparse
@@ -33,16 +35,21 @@ TF = os.path.join(SHARED, "peers", "tf", "cthead.json")
 CTHEAD = ("cthead", ["convert", os.path.join(SHARED, "data", "cthead_256x256x113_uint16.raw"),
                      "--spacing", "1", "1", "2", "--levels", "auto"])
 PHANTOM = ("phantom", ["synth", "--dims", "512", "512", "1728", "--levels", "auto"])
+CHEST = ("chest", ["convert", os.path.join(SHARED, "data", "lidc_chest_256x256x133_uint8.raw.gz"),
+                   "--spacing", "1.41", "1.41", "2.5", "--levels", "auto"])
+CHEST_TF = os.path.join(ROOT, "tf", "chest.json")
 
 # The four views of every scene: the issue's (60°, 30°) first, then three spread around.
 VIEWS = [(60, 30), (90, -90), (75, 250), (120, 160)]
 
-# name: (its store's name and how to make it, size)
+# name: (its store's name and how to make it, size, TF)
 SCENES = {
-    "cthead64": (CTHEAD, "64x64"),
-    "cthead128": (CTHEAD, "128x128"),
-    "phantom128": (PHANTOM, "128x128"),
-    "phantom256": (PHANTOM, "256x256"),
+    "cthead64": (CTHEAD, "64x64", TF),
+    "cthead128": (CTHEAD, "128x128", TF),
+    "phantom128": (PHANTOM, "128x128", TF),
+    "phantom256": (PHANTOM, "256x256", TF),
+    "chest64": (CHEST, "64x64", CHEST_TF),
+    "chest128": (CHEST, "128x128", CHEST_TF),
 }
 
 # label: extra render flags (one ray per pixel unless said)
@@ -82,12 +89,12 @@ def main():
     print("|---|---|---|---|---|---|---|---|---|")
     means = {}
     for name in a.scenes.split(","):
-        (store_name, make), size = SCENES[name]
+        (store_name, make), size, tf = SCENES[name]
         store = os.path.join(a.out, store_name + ".pvb")
         if not os.path.exists(store):
             run([a.bin] + make + ["-o", store])
         for theta, phi in VIEWS[: a.views]:
-            view = ["--tf", TF, "--size", size, "--theta", str(theta), "--phi", str(phi), "-q"]
+            view = ["--tf", tf, "--size", size, "--theta", str(theta), "--phi", str(phi), "-q"]
             tag0 = os.path.join(a.out, f"{name}_{theta}_{phi}")
             ref = f"{tag0}_ref{a.supersample}.pfm"
             if not os.path.exists(ref):
