@@ -6,11 +6,13 @@ use crate::camera::{Camera, Projection};
 use crate::clip::ClipBox;
 use crate::error::{Error, Result};
 use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
+use crate::image::Image;
 use crate::lod::Lod;
 use crate::orientation::{self, NamedView};
 use crate::pof::{self, Combine, PofStore};
 use crate::raycast::reference::REFERENCE_STEP;
 use crate::render::Renderer;
+use crate::supersample;
 use crate::tf::{BasisTables, Classify, TableAxis, TfFamily};
 use pofvol_bricks::{Curve, Store};
 use std::path::{Path, PathBuf};
@@ -84,6 +86,8 @@ pub struct RenderSettings {
     pub tf_range: Option<(f64, f64)>,
     /// The clipping box, world units; default `None` (the whole volume).
     pub clip: Option<ClipBox>,
+    /// Rays per pixel along each image axis, box-filtered (`supersample`); default 1.
+    pub supersample: usize,
 }
 
 /// Everything a render needs, validated.
@@ -96,8 +100,11 @@ pub struct Scene {
     pub k: Vec<f64>,
     /// The frame settings.
     pub settings: FrameSettings,
-    /// The camera.
+    /// The camera, at the supersampled size (`supersample` times the image's each way).
     pub camera: Camera,
+    /// Rays per pixel along each axis: the frame is rendered by `camera` and
+    /// [`Scene::finish`] box-filters it down to the image's size.
+    pub supersample: usize,
     /// The finest-level POF file the frame culls with, if any (a coarse level's when level 0
     /// has none).
     pub pof_path: Option<PathBuf>,
@@ -137,6 +144,7 @@ impl RenderSettings {
             zoom: 1.0,
             tf_range: None,
             clip: None,
+            supersample: 1,
         }
     }
 
@@ -148,7 +156,8 @@ impl RenderSettings {
             Some(s) => tf.parse_weights(s)?,
             None => tf.weights.clone(),
         };
-        let (w, h) = self.size;
+        let (w, h) =
+            supersample::supersampled_size("--supersample", self.supersample, self.size, MAX_SIDE)?;
         if self.threads == 0 {
             return Err(Error::new("--threads", "must be at least 1"));
         }
@@ -339,9 +348,24 @@ impl RenderSettings {
                 ..FrameSettings::default()
             },
             camera,
+            supersample: self.supersample,
             pof_path,
             warnings,
         })
+    }
+}
+
+/// The largest rendered image side, pixels (supersampled included).
+pub const MAX_SIDE: usize = 16384;
+
+impl Scene {
+    /// The image of a frame rendered by this scene's camera: box-filtered to the image's
+    /// size when supersampled (unchanged otherwise).
+    pub fn finish(&self, frame: Image) -> Image {
+        match self.supersample {
+            1 => frame,
+            n => supersample::box_filter(&frame, n),
+        }
     }
 }
 
