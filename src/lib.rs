@@ -3,8 +3,8 @@
 //!
 //! Modules from the bottom layer up (each imports only those before it): `error`, `stats`,
 //! `image`, `camera`, `camera_path`, `clip`, `orientation`, `histogram`, `synth`, `tf`, `simd`, `rays`, `sampler`,
-//! `gradient`, `composite`, `shading`, `order`, `lod`, `lod_tolerance`, `pof`, `frame`, `cull`, `raycast`, `render`,
-//! `scene`. The command line lives in
+//! `gradient`, `composite`, `shading`, `order`, `lod`, `lod_tolerance`, `pof`, `frame`, `distributed`, `cull`, `raycast`, `render`,
+//! `sort_last_frame`, `scene`. The command line lives in
 //! the binary (`src/bin/pofvol/`), not here.
 
 // Numeric kernels index several arrays by the same axis or channel; iterators obscure that.
@@ -15,6 +15,7 @@ pub mod camera_path;
 pub mod clip;
 pub mod composite;
 pub mod cull;
+pub mod distributed;
 pub mod error;
 pub mod frame;
 pub mod gradient;
@@ -32,6 +33,7 @@ pub mod sampler;
 pub mod scene;
 pub mod shading;
 pub mod simd;
+pub mod sort_last_frame;
 pub mod stats;
 pub mod synth;
 pub mod tf;

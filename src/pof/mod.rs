@@ -135,6 +135,48 @@ pub fn precompute_level(
     out: &Path,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<PofSummary> {
+    precompute_level_shared(store, level, tf, opts, out, progress, &AllHere)
+}
+
+/// Who computes which records of a POF file, and who writes it: this process alone
+/// ([`AllHere`]), or several processes each computing its own bricks' records, one writing
+/// the file from them all (the same bytes).
+pub trait RecordShare: Sync {
+    /// Whether this process computes the record of brick `id` (of the level being computed).
+    fn computes(&self, id: u32) -> bool;
+    /// Whether this process writes the file.
+    fn writes(&self) -> bool;
+    /// Every record of a slab, in the slab's order, from this process's own (`mine`: its
+    /// bricks' places in the slab and their records, or its error): on the writer, all of
+    /// them; elsewhere, nothing. An error of any process is every process's.
+    fn gather(&self, mine: Result<Vec<(u32, Vec<u8>)>>, slab_len: usize) -> Result<Vec<Vec<u8>>>;
+}
+
+/// Every record computed, and the file written, by this process.
+pub struct AllHere;
+
+impl RecordShare for AllHere {
+    fn computes(&self, _: u32) -> bool {
+        true
+    }
+    fn writes(&self) -> bool {
+        true
+    }
+    fn gather(&self, mine: Result<Vec<(u32, Vec<u8>)>>, _: usize) -> Result<Vec<Vec<u8>>> {
+        Ok(mine?.into_iter().map(|(_, r)| r).collect())
+    }
+}
+
+/// `precompute_level` with the records computed and the file written as `share` says.
+pub fn precompute_level_shared(
+    store: &Store,
+    level: usize,
+    tf: &TfFamily,
+    opts: PofOptions,
+    out: &Path,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    share: &dyn RecordShare,
+) -> Result<PofSummary> {
     let started = std::time::Instant::now();
     let h = store.header();
     let index = store.level(level)?;
@@ -153,7 +195,12 @@ pub fn precompute_level(
     // Records are computed a slab of bricks at a time and written as they come, so memory
     // holds one slab of records, not the whole file.
     let compute = |slab: &[u32]| -> Vec<Result<Vec<u8>>> {
-        slab.par_iter()
+        let own: Vec<u32> = slab
+            .iter()
+            .copied()
+            .filter(|&id| share.computes(id))
+            .collect();
+        own.par_iter()
             // One task per brick: a homogeneous brick costs nothing and a detailed one
             // much, and rayon's default halving would leave one thread the heavy half.
             .with_max_len(1)
@@ -195,10 +242,22 @@ pub fn precompute_level(
             )
             .collect()
     };
-    let mut file = AtomicFile::create(out)?;
+    // Only the writer creates the file; the others compute their records and hand them on.
+    let mut file = if share.writes() {
+        Some(AtomicFile::create(out)?)
+    } else {
+        None
+    };
     {
         let werr = |e| Error::new(out.display(), format!("cannot write: {e}"));
-        let mut w = BufWriter::with_capacity(1 << 20, file.file());
+        let mut sink = std::io::sink();
+        let mut w = BufWriter::with_capacity(
+            1 << 20,
+            match file.as_mut() {
+                Some(f) => f.file() as &mut dyn Write,
+                None => &mut sink as &mut dyn Write,
+            },
+        );
         let mut dir = vec![NO_RECORD; grid.len()];
         for (r, &id) in ids.iter().enumerate() {
             dir[id as usize] = r as u32;
@@ -225,7 +284,15 @@ pub fn precompute_level(
             w.write_all(&d.to_le_bytes()).map_err(werr)?;
         }
         for slab in ids.chunks(SLAB) {
-            let recs = compute(slab).into_iter().collect::<Result<Vec<_>>>()?;
+            let places = (0..slab.len() as u32).filter(|&i| share.computes(slab[i as usize]));
+            let mine = compute(slab)
+                .into_iter()
+                .collect::<Result<Vec<_>>>()
+                .map(|recs| places.zip(recs).collect());
+            let recs = share.gather(mine, slab.len())?;
+            if recs.is_empty() {
+                continue;
+            }
             if opts.encoding == Encoding::Table {
                 // Within a slab, view-major across bricks: a frame's culling, which reads
                 // the same few views of every brick, touches a few KB per slab.
@@ -244,7 +311,9 @@ pub fn precompute_level(
         }
         w.flush().map_err(werr)?;
     }
-    file.commit()?;
+    if let Some(file) = file {
+        file.commit()?;
+    }
     let seconds = started.elapsed().as_secs_f64();
     let bytes = std::fs::metadata(out).map(|m| m.len()).unwrap_or(0);
     Ok(PofSummary {

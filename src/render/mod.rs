@@ -16,6 +16,7 @@
 
 #[cfg(test)]
 mod feedback_verdicts;
+mod fragments;
 pub mod paging;
 mod reuse;
 mod rounds;
@@ -37,6 +38,7 @@ use crate::pof::PofStore;
 use crate::shading::Shading;
 use crate::stats::FrameStats;
 use crate::tf::{BasisTables, TableAxis, TfFamily};
+pub use fragments::OwnedFrame;
 use glam::DVec3;
 use paging::Pager;
 use pofvol_bricks::{Curve, Level, Store};
@@ -150,24 +152,7 @@ impl Renderer {
         s: &FrameSettings,
     ) -> Result<(Image, FrameStats)> {
         let t_start = Instant::now();
-        if !(s.step > 0.0 && s.step.is_finite()) {
-            return Err(Error::new(
-                "--step",
-                format!("{} is not a positive number", s.step),
-            ));
-        }
-        if !(s.threshold > 0.0 && s.threshold < 1.0) {
-            return Err(Error::new(
-                "--threshold",
-                format!("{} is not in (0, 1)", s.threshold),
-            ));
-        }
-        if !s.caster.is_built() {
-            return Err(Error::new(
-                "--caster",
-                format!("{} is not in this build", s.caster.name()),
-            ));
-        }
+        check_settings(s)?;
         let bytes_before = self.store.bytes_read();
         let delta = s.step * self.spacing.min_element();
 
@@ -664,6 +649,29 @@ impl OracleImage for Oracle<'_, '_> {
         self.stats.ms_raycast += ms(t_cast);
         Ok(())
     }
+}
+
+/// Refuses settings no frame can take.
+fn check_settings(s: &FrameSettings) -> Result<()> {
+    if !(s.step > 0.0 && s.step.is_finite()) {
+        return Err(Error::new(
+            "--step",
+            format!("{} is not a positive number", s.step),
+        ));
+    }
+    if !(s.threshold > 0.0 && s.threshold < 1.0) {
+        return Err(Error::new(
+            "--threshold",
+            format!("{} is not in (0, 1)", s.threshold),
+        ));
+    }
+    if !s.caster.is_built() {
+        return Err(Error::new(
+            "--caster",
+            format!("{} is not in this build", s.caster.name()),
+        ));
+    }
+    Ok(())
 }
 
 fn ms(t: Instant) -> f64 {

@@ -5,10 +5,11 @@
 use crate::camera::PixelRect;
 use crate::composite::PixelAcc;
 use crate::cull::feedback::CompositedImage;
-use crate::frame::{CasterKind, FrameContext};
+use crate::frame::{CasterKind, FrameContext, PlacedBrick};
 use crate::image::Image;
 use crate::raycast::packet::{cast_rect, CastMask};
 use crate::raycast::scalar::cast_rect_scalar;
+use crate::sampler::Sampler;
 #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
 use crate::simd::avx512::F;
 use crate::stats::FrameStats;
@@ -54,16 +55,7 @@ impl Tile {
             // The casters skip pixels that have stopped and say how many stop here, so the
             // tile knows when it is finished without scanning its pixels.
             let (acc, rect) = (&mut self.acc[..], self.rect);
-            let (n, stopped) = match batch.caster {
-                CasterKind::Scalar => cast_rect_scalar(ctx, acc, rect, r, &sampler),
-                CasterKind::Simd | CasterKind::Simd8 => {
-                    cast_rect::<f32x8>(ctx, acc, rect, r, &sampler, mask)
-                }
-                #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-                CasterKind::Simd16 => cast_rect::<F>(ctx, acc, rect, r, &sampler, mask),
-                #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
-                CasterKind::Simd16 => unreachable!("the frame refuses an unbuilt caster"),
-            };
+            let (n, stopped) = cast_with(batch.caster, ctx, acc, rect, r, &sampler, mask);
             out.total += n;
             out.by_owner[b.worker as usize] += n;
             self.live -= stopped;
@@ -317,26 +309,83 @@ pub(crate) struct CastBatch<'a> {
 }
 
 impl CastBatch<'_> {
-    /// Which macro cells of brick `slot` this frame's table can see (empty: no per-sample
-    /// test at all, for a brick whose every cell can), and what the SIMD caster derives from
-    /// that: once per brick, by the first tile that casts it (not in a pass of its own before
-    /// the tiles start: one barrier less per batch).
+    /// Which macro cells of brick `slot` this frame's table can see (`visible_cells`): once
+    /// per brick, by the first tile that casts it (not in a pass of its own before the tiles
+    /// start: one barrier less per batch).
     fn cells(&self, ctx: &FrameContext, slot: usize) -> (&[i32], &CastMask) {
         let (m, mask) = self.cells[slot].get_or_init(|| {
-            let b = &self.data[slot];
-            let mut m: Vec<i32> = b
-                .ranges
-                .iter()
-                .map(|&(mn, mx)| -i32::from(!ctx.table.transparent(mn, mx)))
-                .collect();
-            if m.iter().all(|&o| o != 0) {
-                m.clear();
-            }
-            let mask = CastMask::new(&ctx.bricks[self.part[slot]].sampler(b, &m, self.padded));
-            (m, mask)
+            visible_cells(
+                ctx,
+                &ctx.bricks[self.part[slot]],
+                &self.data[slot],
+                self.padded,
+            )
         });
         (m, mask)
     }
+}
+
+/// Which macro cells of `brick` (decoded as `data`) this frame's table can see (empty: no
+/// per-sample test at all, for a brick whose every cell can), and what the SIMD caster
+/// derives from that.
+fn visible_cells(
+    ctx: &FrameContext,
+    brick: &PlacedBrick,
+    data: &DecodedBrick,
+    padded: usize,
+) -> (Vec<i32>, CastMask) {
+    let mut m: Vec<i32> = data
+        .ranges
+        .iter()
+        .map(|&(mn, mx)| -i32::from(!ctx.table.transparent(mn, mx)))
+        .collect();
+    if m.iter().all(|&o| o != 0) {
+        m.clear();
+    }
+    let mask = CastMask::new(&brick.sampler(data, &m, padded));
+    (m, mask)
+}
+
+/// Casts one brick's samples over `r` into the accumulators `acc` of the pixels of `tile`
+/// (row-major) with the caster `caster` (resolved): the samples taken, and how many pixels
+/// stopped.
+fn cast_with(
+    caster: CasterKind,
+    ctx: &FrameContext,
+    acc: &mut [PixelAcc],
+    tile: PixelRect,
+    r: PixelRect,
+    sampler: &Sampler,
+    mask: &CastMask,
+) -> (u64, usize) {
+    match caster {
+        CasterKind::Scalar => cast_rect_scalar(ctx, acc, tile, r, sampler),
+        CasterKind::Simd | CasterKind::Simd8 => {
+            cast_rect::<f32x8>(ctx, acc, tile, r, sampler, mask)
+        }
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+        CasterKind::Simd16 => cast_rect::<F>(ctx, acc, tile, r, sampler, mask),
+        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+        CasterKind::Simd16 => unreachable!("the frame refuses an unbuilt caster"),
+    }
+}
+
+/// Casts `brick` (decoded as `data`) alone into `acc`, the accumulators of the pixels of
+/// its footprint `brick.rect` (row-major), whatever they hold: pixels that have stopped are
+/// skipped as in a tile. What a process that owns some of a frame's bricks casts
+/// (`render::fragments`). Returns the samples taken.
+pub(crate) fn cast_brick(
+    ctx: &FrameContext,
+    brick: &PlacedBrick,
+    data: &DecodedBrick,
+    padded: usize,
+    caster: CasterKind,
+    acc: &mut [PixelAcc],
+) -> u64 {
+    let (occupied, mask) = visible_cells(ctx, brick, data, padded);
+    let sampler = brick.sampler(data, &occupied, padded);
+    let r = brick.rect;
+    cast_with(caster.resolved(), ctx, acc, r, r, &sampler, &mask).0
 }
 
 /// Samples taken casting, in all and by the worker owning each brick (of one tile, or of

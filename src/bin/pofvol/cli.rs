@@ -61,6 +61,14 @@ pub enum Command {
 
 /// Runs one parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
+    if crate::cluster::transport().is_some()
+        && !matches!(cli.command, Command::Render(_) | Command::Pof(_))
+    {
+        return Err(pofvol::error::Error::new(
+            "mpirun",
+            "only `render` and `pof` run across MPI ranks; run this command as one process",
+        ));
+    }
     match cli.command {
         Command::Convert(a) => store::convert(a),
         Command::Info(a) => store::info(a),

@@ -7,7 +7,10 @@
 
 mod clap_error;
 mod cli;
+mod cluster;
 mod commands;
+#[cfg(feature = "mpi")]
+mod mpi_transport;
 mod out;
 mod values;
 
@@ -32,8 +35,16 @@ fn main() {
             std::process::exit(2);
         }
     };
+    // Under mpirun: MPI started after the flags parsed (a bad flag fails on every rank
+    // alike, before any rank waits for another).
+    let mpi = cluster::start();
     if let Err(e) = cli::run(cli) {
-        eprintln!("pofvol: {e}");
+        let line = cluster::ending(e);
+        drop(mpi);
+        if let Some(line) = line {
+            eprintln!("pofvol: {line}");
+        }
         std::process::exit(2);
     }
+    drop(mpi);
 }

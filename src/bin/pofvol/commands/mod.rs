@@ -7,6 +7,7 @@ mod movie;
 mod plot;
 pub mod pof;
 pub mod render;
+mod render_ranks;
 pub mod store;
 mod summary;
 pub mod sweep;

@@ -4,11 +4,14 @@ use super::util::{check_output, in_pool, progress_bar, threads};
 use crate::out::say;
 use crate::values::EncodingArg;
 use clap::Args;
+use pofvol::distributed::exchange::{round, Transport};
+use pofvol::distributed::split::Split;
 use pofvol::error::{Error, Result};
-use pofvol::pof::{self, Encoding, PofOptions, ViewGrid};
+use pofvol::pof::{self, AllHere, Encoding, PofOptions, RecordShare, ViewGrid};
 use pofvol::tf::TfFamily;
 use pofvol_bricks::Store;
 use std::path::PathBuf;
+use std::sync::Mutex;
 
 /// `pofvol pof`.
 #[derive(Args, Debug)]
@@ -75,8 +78,12 @@ pub fn pof(a: PofArgs) -> Result<()> {
     for level in a.min_level..store.levels() {
         let bar = progress_bar(store.level_grid(level).len() as u64, "pof");
         let path = pof::level_path(&out, level);
+        let share: Box<dyn RecordShare> = match crate::cluster::transport() {
+            Some(t) => Box::new(RankShare::new(t, &store, level)?),
+            None => Box::new(AllHere),
+        };
         let summary = in_pool(n, || {
-            pof::precompute_level(
+            pof::precompute_level_shared(
                 &store,
                 level,
                 &tf,
@@ -91,10 +98,15 @@ pub fn pof(a: PofArgs) -> Result<()> {
                     bar.set_length(n);
                     bar.set_position(d)
                 },
+                &*share,
             )
         })??;
         bar.finish_and_clear();
         summaries.push(summary);
+    }
+    crate::cluster::rounds_done();
+    if !crate::cluster::is_root() {
+        return Ok(());
     }
     // The finest level computed speaks for the command (the contract's fields); every
     // level's summary follows under "levels".
@@ -118,4 +130,76 @@ pub fn pof(a: PofArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The records of a POF file shared out over the MPI ranks: each computes those of the
+/// bricks it owns (`Split`, as a sort-last frame's), rank 0 gathers every slab's and
+/// writes the file: the bytes one process writes.
+struct RankShare<'t> {
+    t: &'t (dyn Transport + Sync),
+    /// Whether this rank computes each brick id of the level.
+    mine: Vec<bool>,
+    /// A gathered slab on rank 0, between the round and `gather`'s return.
+    slab: Mutex<Vec<Vec<u8>>>,
+}
+
+impl<'t> RankShare<'t> {
+    fn new(t: &'t (dyn Transport + Sync), store: &Store, level: usize) -> Result<RankShare<'t>> {
+        let split = Split::new(store, t.size(), store.header().curve);
+        let n = store.level_grid(level).len() as u32;
+        let mine = (0..n)
+            .map(|id| Ok(split.owner(store, level as u8, id)? as usize == t.rank()))
+            .collect::<Result<Vec<bool>>>()?;
+        Ok(RankShare {
+            t,
+            mine,
+            slab: Mutex::new(Vec::new()),
+        })
+    }
+}
+
+impl RecordShare for RankShare<'_> {
+    fn computes(&self, id: u32) -> bool {
+        self.mine[id as usize]
+    }
+
+    fn writes(&self) -> bool {
+        self.t.rank() == 0
+    }
+
+    fn gather(&self, mine: Result<Vec<(u32, Vec<u8>)>>, slab_len: usize) -> Result<Vec<Vec<u8>>> {
+        let mine = mine.map(|recs| {
+            let mut b = Vec::new();
+            for (place, r) in recs {
+                b.extend_from_slice(&place.to_le_bytes());
+                b.extend_from_slice(&(r.len() as u64).to_le_bytes());
+                b.extend_from_slice(&r);
+            }
+            b
+        });
+        round(self.t, mine, |all| {
+            let mut slots: Vec<Option<Vec<u8>>> = vec![None; slab_len];
+            for (rank, mut b) in all.iter().map(Vec::as_slice).enumerate() {
+                let bad = || Error::new(format!("rank {rank}"), "malformed POF records");
+                while !b.is_empty() {
+                    if b.len() < 12 {
+                        return Err(bad());
+                    }
+                    let place = u32::from_le_bytes(b[..4].try_into().unwrap()) as usize;
+                    let len = u64::from_le_bytes(b[4..12].try_into().unwrap()) as usize;
+                    let rec = b.get(12..12 + len).ok_or_else(bad)?;
+                    *slots.get_mut(place).ok_or_else(bad)? = Some(rec.to_vec());
+                    b = &b[12 + len..];
+                }
+            }
+            let recs = slots
+                .into_iter()
+                .collect::<Option<Vec<_>>>()
+                .ok_or_else(|| Error::msg("a brick's POF record came from no rank"))?;
+            *self.slab.lock().unwrap() = recs;
+            Ok(Vec::new())
+        })
+        .map_err(crate::cluster::settled)?;
+        Ok(std::mem::take(&mut *self.slab.lock().unwrap()))
+    }
 }

@@ -284,6 +284,9 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
             "pre is implemented so far only with --reference and without --shade",
         ));
     }
+    if let Some(t) = crate::cluster::transport() {
+        return super::render_ranks::render_ranks(t, settings, frames, out, started);
+    }
     let scene: Scene = settings.open()?;
     for w in &scene.warnings {
         eprintln!("pofvol: warning: {w}");
@@ -371,6 +374,17 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
         Ok((img, v))
     })??;
     summary::describe(&mut stats_json, settings, &scene);
+    write_outputs(&image, &stats_json, settings, out, started)
+}
+
+/// Writes a rendered frame's outputs (image, PFM, stats) and prints the summary line.
+pub fn write_outputs(
+    image: &pofvol::image::Image,
+    stats_json: &serde_json::Value,
+    settings: &RenderSettings,
+    out: &Outputs,
+    started: std::time::Instant,
+) -> Result<()> {
     if !image.all_finite() {
         return Err(Error::new(
             settings.store.display(),
@@ -385,12 +399,12 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
         image.write_pfm(f)?;
     }
     if let Some(s) = out.stats {
-        write_json(s, &stats_json)?;
+        write_json(s, stats_json)?;
     }
     if out.summary {
         eprintln!(
             "pofvol: {}",
-            summary::line(out.image, &stats_json, started.elapsed().as_secs_f64())
+            summary::line(out.image, stats_json, started.elapsed().as_secs_f64())
         );
     }
     Ok(())

@@ -1,0 +1,72 @@
+//! Whether this process is one of several launched by `mpirun` (builds with the `mpi`
+//! feature), and what the commands need to run as one of them: the transport of the
+//! library's rounds, and how an error ends the job (printed once, by rank 0, exit 2 on
+//! every rank, no rank left waiting).
+
+use pofvol::distributed::exchange::{round, RoundError, Transport};
+use pofvol::error::Error;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::OnceLock;
+
+/// The transport, once MPI is started.
+static TRANSPORT: OnceLock<Box<dyn Transport + Send + Sync>> = OnceLock::new();
+/// Whether the error being returned is already known to every rank (it came out of a
+/// round), or the command has done its last round: then no rank waits for another.
+static SETTLED: AtomicBool = AtomicBool::new(false);
+
+/// The ranks' transport, when launched by `mpirun` (None: one process, as without MPI).
+pub fn transport() -> Option<&'static (dyn Transport + Sync)> {
+    TRANSPORT.get().map(|t| &**t as &(dyn Transport + Sync))
+}
+
+/// Whether this process writes outputs and prints: rank 0, or the only process.
+pub fn is_root() -> bool {
+    transport().is_none_or(|t| t.rank() == 0)
+}
+
+/// A round's error as the command returns it: every rank has it, so none waits for more.
+pub fn settled(e: RoundError) -> Error {
+    SETTLED.store(true, Ordering::SeqCst);
+    e.line()
+}
+
+/// Marks the command's last round done: a later error (rank 0 writing its outputs) ends
+/// only this rank.
+pub fn rounds_done() {
+    SETTLED.store(true, Ordering::SeqCst);
+}
+
+/// How a failed command ends on this rank: the line to print (rank 0 only, None on the
+/// others). An error the other ranks do not know yet is first handed to them in a round
+/// (the one they are in, or wait at next), so all stop together.
+pub fn ending(e: Error) -> Option<Error> {
+    let Some(t) = transport() else {
+        return Some(e);
+    };
+    let e = if SETTLED.load(Ordering::SeqCst) {
+        e
+    } else {
+        match round(t, Err(e), |_| Ok(Vec::new())) {
+            Err(agreed) => agreed.line(),
+            Ok(_) => Error::msg("internal error: a failed round passed"),
+        }
+    };
+    (t.rank() == 0).then_some(e)
+}
+
+/// Starts MPI when this process was launched by an MPI launcher (its environment says so)
+/// and the build has MPI; MPI ends when the guard is dropped.
+pub fn start() -> Option<Guard> {
+    #[cfg(feature = "mpi")]
+    {
+        if crate::mpi_transport::launched() {
+            let (universe, t) = crate::mpi_transport::start()?;
+            let _ = TRANSPORT.set(Box::new(t));
+            return Some(Guard(Box::new(universe)));
+        }
+    }
+    None
+}
+
+/// Holds MPI open (`start`).
+pub struct Guard(#[allow(dead_code)] Box<dyn std::any::Any>);

@@ -1,0 +1,340 @@
+//! A frame of which this process casts only the bricks it owns, each into a fragment of its
+//! own (`distributed`): stages 1 and 2 as every frame's (so every process computes the same
+//! visible list without talking), culling by the POFs alone, then the owned visible bricks
+//! paged in and cast one by one; and the recasts where a ray stops inside one.
+
+use super::reuse::{self, Keyed, Ordered};
+use super::tiles::cast_brick;
+use super::{check_settings, ms, Renderer};
+use crate::camera::Camera;
+use crate::composite::PixelAcc;
+use crate::distributed::fragment::{Fragment, Recast, Recasted};
+use crate::distributed::split::Split;
+use crate::error::{Error, Result};
+use crate::frame::{CullMode, FrameContext, FrameSettings};
+use crate::gradient::GradientFilter;
+use crate::shading::Shading;
+use crate::stats::FrameStats;
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// One frame of a process that owns part of the bricks (`Renderer::owned_frame`).
+pub struct OwnedFrame<'c> {
+    ctx: FrameContext<'c>,
+    /// The frame's visible bricks (indices into ctx.bricks), front to back: a fragment's
+    /// `seq` is its place here.
+    visible: Vec<usize>,
+    /// The seqs of this process's own visible bricks.
+    own: Vec<u32>,
+    /// This process's figures: the frame's counts, and what it read and cast.
+    pub stats: FrameStats,
+    /// What the order stage leaves for the next frame (`Renderer::end_owned`).
+    spare: super::reuse::FrameReuse,
+    order_key: String,
+    ordered: (usize, usize, usize),
+    rays_key: String,
+    table_key: String,
+}
+
+impl OwnedFrame<'_> {
+    /// The frame's visible bricks, all processes' (each has a fragment).
+    pub fn visible(&self) -> usize {
+        self.visible.len()
+    }
+
+    /// How many of them this process owns.
+    pub fn own(&self) -> usize {
+        self.own.len()
+    }
+
+    /// Whether this process owns visible brick `seq`.
+    pub fn owns(&self, seq: u32) -> bool {
+        self.own.binary_search(&seq).is_ok()
+    }
+}
+
+impl Renderer {
+    /// Stages 1 and 2 of a frame of which process `part` of `split` casts its own bricks:
+    /// the same order and, from the POFs alone, the same visible list on every process.
+    /// Feedback culling, which needs the image composited so far, becomes POF culling
+    /// (where POFs exist); the sequential oracle is refused.
+    pub fn owned_frame<'c>(
+        &self,
+        camera: &'c Camera,
+        k: &[f64],
+        s: &FrameSettings,
+        split: &Split,
+        part: usize,
+    ) -> Result<OwnedFrame<'c>> {
+        let t_start = Instant::now();
+        check_settings(s)?;
+        if s.cull == CullMode::Exact {
+            return Err(Error::new(
+                "--cull exact",
+                "the oracle is sequential over the whole image: not across processes",
+            ));
+        }
+        let bytes_before = self.store.bytes_read();
+        let delta = s.step * self.spacing.min_element();
+        let mut spare = self.spare.lock().unwrap().take().unwrap_or_default();
+        let order_key = reuse::key(&(camera, k, s.lod, s.lod_tolerance, s.clip));
+        let ordered = match spare.order.take() {
+            Some(o) if o.key == order_key => o.value,
+            last => {
+                let buffer = last.map(|o| o.value.bricks).unwrap_or_default();
+                self.order(
+                    camera,
+                    k,
+                    s,
+                    buffer,
+                    &mut spare.placements,
+                    &mut spare.kept_ids,
+                )?
+            }
+        };
+        let mut stats = FrameStats::new(ordered.total, self.pager.workers());
+        stats.bricks_empty = ordered.total - ordered.kept;
+        stats.bricks_clipped = ordered.clipped;
+        stats.count_levels(
+            self.store.levels(),
+            ordered.bricks.iter().map(|b| b.level),
+            s.lod,
+        );
+        let rays_key = reuse::key(&(camera, delta));
+        let rays = match spare.rays.take() {
+            Some(r) if r.key == rays_key => r.value,
+            spare_rays => {
+                let mut rays = spare_rays.map(|r| r.value).unwrap_or_default();
+                rays.fill(camera, self.spacing, delta);
+                rays
+            }
+        };
+        let table_key = reuse::key(&(k, delta));
+        let table = match spare.table.take().and_then(|t| t.matching(&table_key)) {
+            Some(t) => t,
+            None => self.tables.combine(k, delta),
+        };
+        let counts = (ordered.total, ordered.kept, ordered.clipped);
+        let ctx = FrameContext {
+            camera,
+            rays,
+            table,
+            delta: delta as f32,
+            bricks: ordered.bricks,
+            shading: s.shade.then(|| {
+                let apron = self.store.grid().apron;
+                Shading::new(self.spacing).with_filter(GradientFilter::for_apron(apron))
+            }),
+        };
+        stats.ms_order = ms(t_start);
+
+        let t_cull = Instant::now();
+        let visible: Vec<usize> = match s.cull {
+            CullMode::Pof | CullMode::Feedback if self.has_pofs() => {
+                let bounds =
+                    crate::cull::pof::brick_bounds(&ctx, &self.pofs, k, s.combine, &self.spacing)?;
+                crate::cull::pof::pof_cull(&ctx, &bounds, s.threshold, &self.spacing)
+            }
+            CullMode::Pof => {
+                return Err(Error::new(
+                    "--cull pof",
+                    "no POFs for this store and TF: run `pofvol pof` first",
+                ))
+            }
+            _ => (0..ctx.bricks.len()).collect(),
+        };
+        let mut own = Vec::new();
+        for (seq, &b) in visible.iter().enumerate() {
+            let pb = &ctx.bricks[b];
+            if split.owner(&self.store, pb.level, pb.id)? as usize == part {
+                own.push(seq as u32);
+            }
+        }
+        stats.ms_cull = ms(t_cull);
+        stats.bricks_offscreen = ordered.kept - ctx.bricks.len() - ordered.clipped;
+        stats.bricks_culled_pof = ctx.bricks.len() - visible.len();
+        stats.bricks_culled = stats.bricks_culled_pof;
+        stats.bricks_visible = visible.len();
+        stats.bytes_read = self.store.bytes_read() - bytes_before;
+        stats.ms_total = ms(t_start);
+        Ok(OwnedFrame {
+            ctx,
+            visible,
+            own,
+            stats,
+            spare,
+            order_key,
+            ordered: counts,
+            rays_key,
+            table_key,
+        })
+    }
+
+    /// Stages 3 and 4 for the frame's own visible bricks: paged in through this process's
+    /// caches in spans that fit them, each brick cast alone into its fragment (bricks in
+    /// parallel), in visibility order.
+    pub fn cast_owned(&self, f: &mut OwnedFrame, s: &FrameSettings) -> Result<Vec<Fragment>> {
+        let t_start = Instant::now();
+        let bytes_before = self.store.bytes_read();
+        let ctx = &f.ctx;
+        let per_brick = super::paging::Pager::brick_cost(&self.store).max(1);
+        let fits = (self.pager.budget() / per_brick).max(1);
+        let p = self.store.grid().padded();
+        let mut taken = vec![0usize; self.pager.workers()];
+        let mut fragments = Vec::with_capacity(f.own.len());
+        for span in f.own.chunks(fits) {
+            let part: Vec<usize> = span.iter().map(|&q| f.visible[q as usize]).collect();
+            let t_io = Instant::now();
+            let data = self.pager.page_in(&self.store, ctx, &part, &mut taken)?;
+            f.stats.ms_io += ms(t_io);
+            let t_cast = Instant::now();
+            let cast: Vec<(Fragment, u64)> = span
+                .par_iter()
+                .zip(part.par_iter().zip(&data))
+                .with_max_len(1)
+                .map(|(&seq, (&b, d))| {
+                    let brick = &ctx.bricks[b];
+                    let r = brick.rect;
+                    let mut acc = vec![PixelAcc::default(); (r.x1 - r.x0) * (r.y1 - r.y0)];
+                    let n = cast_brick(ctx, brick, d, p, s.caster, &mut acc);
+                    (Fragment { seq, rect: r, acc }, n)
+                })
+                .collect();
+            f.stats.ms_raycast += ms(t_cast);
+            for ((frag, n), &b) in cast.into_iter().zip(&part) {
+                f.stats.samples += n;
+                f.stats.worker_samples[ctx.bricks[b].worker as usize] += n;
+                fragments.push(frag);
+            }
+        }
+        f.stats.bricks_cast += f.own.len();
+        f.stats
+            .visible_ids
+            .extend(f.own.iter().map(|&q| ctx.bricks[f.visible[q as usize]].id));
+        f.stats.bytes_read += self.store.bytes_read() - bytes_before;
+        f.stats.cache_used_bytes = self.pager.used_bytes();
+        f.stats.ms_total += ms(t_start);
+        Ok(fragments)
+    }
+
+    /// Casts again the own bricks of `asks` for the pixels asked, each from colour 0 and the
+    /// transmittance asked (every other pixel of the footprint stopped, so skipped): what
+    /// the one-process frame composites of the brick there, ray termination included.
+    pub fn recast(
+        &self,
+        f: &mut OwnedFrame,
+        s: &FrameSettings,
+        asks: &[Recast],
+    ) -> Result<Vec<Recasted>> {
+        let t_start = Instant::now();
+        let bytes_before = self.store.bytes_read();
+        let ctx = &f.ctx;
+        let mut by_seq: BTreeMap<u32, Vec<Recast>> = BTreeMap::new();
+        for a in asks {
+            if a.seq as usize >= f.visible.len() {
+                return Err(Error::new("recast", format!("no visible brick {}", a.seq)));
+            }
+            by_seq.entry(a.seq).or_default().push(*a);
+        }
+        let seqs: Vec<u32> = by_seq.keys().copied().collect();
+        let part: Vec<usize> = seqs.iter().map(|&q| f.visible[q as usize]).collect();
+        let p = self.store.grid().padded();
+        let mut taken = vec![0usize; self.pager.workers()];
+        let per_brick = super::paging::Pager::brick_cost(&self.store).max(1);
+        let fits = (self.pager.budget() / per_brick).max(1);
+        let mut out = Vec::with_capacity(asks.len());
+        for (span, bricks) in seqs.chunks(fits).zip(part.chunks(fits)) {
+            let t_io = Instant::now();
+            let data = self.pager.page_in(&self.store, ctx, bricks, &mut taken)?;
+            f.stats.ms_io += ms(t_io);
+            let t_cast = Instant::now();
+            let done: Vec<Result<Vec<Recasted>>> = span
+                .par_iter()
+                .zip(bricks.par_iter().zip(&data))
+                .with_max_len(1)
+                .map(|(seq, (&b, d))| {
+                    let brick = &ctx.bricks[b];
+                    let r = brick.rect;
+                    let w = r.x1 - r.x0;
+                    let stopped = PixelAcc {
+                        rgb: [0.0; 3],
+                        t: 0.0,
+                    };
+                    let mut acc = vec![stopped; w * (r.y1 - r.y0)];
+                    let here = &by_seq[seq];
+                    let at = |a: &Recast| -> Result<usize> {
+                        let (x, y) = (a.x as usize, a.y as usize);
+                        if !(r.x0..r.x1).contains(&x) || !(r.y0..r.y1).contains(&y) {
+                            return Err(Error::new(
+                                "recast",
+                                format!("pixel ({x}, {y}) is outside brick {}", a.seq),
+                            ));
+                        }
+                        Ok((y - r.y0) * w + (x - r.x0))
+                    };
+                    for a in here {
+                        acc[at(a)?] = PixelAcc {
+                            rgb: [0.0; 3],
+                            t: a.t,
+                        };
+                    }
+                    cast_brick(ctx, brick, d, p, s.caster, &mut acc);
+                    here.iter()
+                        .map(|a| {
+                            Ok(Recasted {
+                                ask: *a,
+                                acc: acc[at(a)?],
+                            })
+                        })
+                        .collect()
+                })
+                .collect();
+            f.stats.ms_raycast += ms(t_cast);
+            for d in done {
+                out.extend(d?);
+            }
+        }
+        f.stats.bytes_read += self.store.bytes_read() - bytes_before;
+        f.stats.ms_total += ms(t_start);
+        Ok(out)
+    }
+
+    /// Ends an owned frame: what its order stage, rays and table computed is kept for the
+    /// next frame, as `render` keeps its own.
+    pub fn end_owned(&self, f: OwnedFrame) {
+        let OwnedFrame {
+            ctx,
+            mut spare,
+            order_key,
+            ordered: (total, kept, clipped),
+            rays_key,
+            table_key,
+            ..
+        } = f;
+        let FrameContext {
+            rays,
+            table,
+            bricks,
+            ..
+        } = ctx;
+        spare.rays = Some(Keyed {
+            key: rays_key,
+            value: rays,
+        });
+        spare.table = Some(Keyed {
+            key: table_key,
+            value: table,
+        });
+        spare.order = Some(Keyed {
+            key: order_key,
+            value: Ordered {
+                bricks,
+                total,
+                kept,
+                clipped,
+            },
+        });
+        *self.spare.lock().unwrap() = Some(spare);
+    }
+}

@@ -1,0 +1,209 @@
+//! Sort-last frames over several processes, the processes run as threads here (the MPI
+//! launch is `tests/mpi.sh`): the image equals the one-process image within float
+//! reassociation for any number of processes, ortho and perspective, with and without POF
+//! culling, recasts included; the same number of processes gives the same bits every run;
+//! every process casts only its own bricks, each visible brick once; a process's error
+//! ends every process's frame, naming it.
+
+mod common;
+
+use common::*;
+use pofvol::camera::{Camera, Projection};
+use pofvol::distributed::exchange::{round, Transport};
+use pofvol::distributed::split::Split;
+use pofvol::pof::{self, Encoding, PofOptions, PofStore, ViewGrid};
+use pofvol::render::{CasterKind, CullMode, FrameSettings, Renderer};
+use pofvol::sort_last_frame::{render_sort_last, SortLastFrame};
+use pofvol::tf::TfFamily;
+use pofvol_bricks::{Curve, Store};
+use std::path::Path;
+use std::sync::{Arc, Barrier, Mutex};
+
+/// Processes as threads: a gather and a broadcast through shared slots and a barrier.
+struct Threads {
+    rank: usize,
+    shared: Arc<Shared>,
+}
+
+struct Shared {
+    n: usize,
+    barrier: Barrier,
+    slots: Mutex<Vec<Vec<u8>>>,
+    bcast: Mutex<Vec<u8>>,
+}
+
+impl Transport for Threads {
+    fn rank(&self) -> usize {
+        self.rank
+    }
+    fn size(&self) -> usize {
+        self.shared.n
+    }
+    fn gather(&self, mine: &[u8]) -> Vec<Vec<u8>> {
+        self.shared.slots.lock().unwrap()[self.rank] = mine.to_vec();
+        self.shared.barrier.wait();
+        let all = if self.rank == 0 {
+            self.shared.slots.lock().unwrap().clone()
+        } else {
+            Vec::new()
+        };
+        self.shared.barrier.wait();
+        all
+    }
+    fn broadcast(&self, root: &[u8]) -> Vec<u8> {
+        if self.rank == 0 {
+            *self.shared.bcast.lock().unwrap() = root.to_vec();
+        }
+        self.shared.barrier.wait();
+        let got = self.shared.bcast.lock().unwrap().clone();
+        self.shared.barrier.wait();
+        got
+    }
+}
+
+/// Runs `f` as `n` processes (threads), each with its transport; their results in order.
+fn as_processes<T: Send>(n: usize, f: impl Fn(&Threads) -> T + Sync) -> Vec<T> {
+    let shared = Arc::new(Shared {
+        n,
+        barrier: Barrier::new(n),
+        slots: Mutex::new(vec![Vec::new(); n]),
+        bcast: Mutex::new(Vec::new()),
+    });
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (0..n)
+            .map(|rank| {
+                let t = Threads {
+                    rank,
+                    shared: shared.clone(),
+                };
+                let f = &f;
+                s.spawn(move || f(&t))
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    })
+}
+
+fn settings(cull: CullMode) -> FrameSettings {
+    FrameSettings {
+        cull,
+        caster: CasterKind::Simd,
+        ..FrameSettings::default()
+    }
+}
+
+/// Every process's renderer of `store` (its own store handle and caches, as on a node).
+fn renderers(n: usize, store: &Path, tf: &TfFamily, pofs: &Path) -> Vec<Renderer> {
+    (0..n)
+        .map(|_| {
+            let s = Arc::new(Store::open(store).unwrap());
+            let p = PofStore::open(pofs, &s, tf).unwrap();
+            Renderer::new(s, tf, Some(p), 64 << 20, 2, Curve::Hilbert)
+        })
+        .collect()
+}
+
+/// One sort-last frame over `renderers.len()` processes: process 0's result.
+fn sort_last(renderers: &[Renderer], cam: &Camera, k: &[f64], s: &FrameSettings) -> SortLastFrame {
+    let n = renderers.len();
+    let split = Split::new(renderers[0].store(), n, Curve::Hilbert);
+    let mut out = as_processes(n, |t| {
+        render_sort_last(&renderers[t.rank], t, &split, cam, k, s).map_err(|e| e.line().to_string())
+    });
+    out.swap_remove(0).unwrap()
+}
+
+fn blob_scene(dir: &Path) -> (std::path::PathBuf, TfFamily, std::path::PathBuf) {
+    let store = analytic_store(dir, [45, 38, 50], 8, blobs);
+    let tf = TfFamily::parse(BLOB_TF).unwrap();
+    let pofs = dir.join("v.pof");
+    let opts = PofOptions {
+        views: ViewGrid {
+            n_theta: 12,
+            n_phi: 12,
+        },
+        encoding: Encoding::Table,
+        sets: false,
+        subdiv: 2,
+    };
+    let s = Store::open(&store).unwrap();
+    with_threads(2, || pof::precompute(&s, &tf, opts, &pofs, &|_, _| {})).unwrap();
+    (store, tf, pofs)
+}
+
+#[test]
+fn sort_last_images_equal_the_one_process_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let (store, tf, pofs) = blob_scene(dir.path());
+    let one = &renderers(1, &store, &tf, &pofs)[0];
+    let mut recasts = 0;
+    for (theta, phi, proj) in [
+        (70.0, -50.0, Projection::Ortho),
+        (0.0, 0.0, Projection::Ortho),
+        (115.0, 200.0, Projection::Perspective { fov: 40.0 }),
+    ] {
+        let cam = Camera::new(theta, phi, proj, one.extent(), 90, 70).unwrap();
+        for cull in [CullMode::None, CullMode::Pof] {
+            let s = settings(cull);
+            let (want, one_stats) = one.render(&cam, &tf.weights, &s).unwrap();
+            for n in [1, 2, 3, 4] {
+                let rs = renderers(n, &store, &tf, &pofs);
+                let got = sort_last(&rs, &cam, &tf.weights, &s);
+                let img = got.image.as_ref().unwrap();
+                let d = max_abs(img, &want);
+                assert!(
+                    d <= 1e-5,
+                    "({theta}, {phi}) {proj:?} {cull:?}, {n} processes: max abs {d}"
+                );
+                // Each visible brick cast once, by its owner alone.
+                let cast: usize = got.ranks.iter().map(|r| r.bricks_cast).sum();
+                assert_eq!(cast, got.stats.bricks_visible);
+                assert_eq!(
+                    got.stats.bricks_visible,
+                    one_stats.bricks_visible + one_stats.bricks_terminated,
+                    "the same visible list as one process"
+                );
+                assert_eq!(got.ranks.len(), n);
+                if n > 1 {
+                    assert!(got.ranks.iter().all(|r| r.bricks_cast < cast), "split");
+                }
+                recasts += got.ranks.iter().map(|r| r.recast_pixels).sum::<u64>();
+                // The same bits again, warm caches and all.
+                let again = sort_last(&rs, &cam, &tf.weights, &s);
+                assert!(
+                    same_bits(img, again.image.as_ref().unwrap()),
+                    "{n} processes: other bits on a second run"
+                );
+            }
+        }
+    }
+    assert!(
+        recasts > 0,
+        "no ray stopped inside a fragment: termination untested"
+    );
+}
+
+#[test]
+fn a_process_error_ends_every_process_naming_it() {
+    let got = as_processes(3, |t| {
+        let mine = if t.rank() == 2 {
+            Err(pofvol::error::Error::new(
+                "store.bin",
+                "cannot read brick 7",
+            ))
+        } else {
+            Ok(vec![1, 2, 3])
+        };
+        round(t, mine, |all| Ok(vec![all.len() as u8])).map_err(|e| e.line().to_string())
+    });
+    for g in &got {
+        assert_eq!(
+            g.as_ref().unwrap_err(),
+            "rank 2: store.bin: cannot read brick 7"
+        );
+    }
+    let ok = as_processes(3, |t| {
+        round(t, Ok(vec![t.rank() as u8]), |all| Ok(all.concat())).unwrap()
+    });
+    assert!(ok.iter().all(|r| r == &vec![0, 1, 2]));
+}
