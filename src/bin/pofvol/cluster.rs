@@ -54,18 +54,52 @@ pub fn ending(e: Error) -> Option<Error> {
     (t.rank() == 0).then_some(e)
 }
 
+/// This process's rank and the job's size as an MPI launcher set them in the environment
+/// (Open MPI, MPICH's Hydra, PMIx), before MPI starts; None when not launched by one.
+pub fn launched() -> Option<(usize, usize)> {
+    let var = |names: &[&str]| {
+        names
+            .iter()
+            .find_map(|v| std::env::var(v).ok()?.parse::<usize>().ok())
+    };
+    let rank = var(&["OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK"])?;
+    let size = var(&["OMPI_COMM_WORLD_SIZE", "PMI_SIZE"]).unwrap_or(1);
+    Some((rank, size))
+}
+
+/// Whether this process prints errors found before MPI starts (bad flags, every rank
+/// alike): rank 0, or the only process.
+pub fn prints_early() -> bool {
+    launched().is_none_or(|(rank, _)| rank == 0)
+}
+
 /// Starts MPI when this process was launched by an MPI launcher (its environment says so)
 /// and the build has MPI; MPI ends when the guard is dropped.
-pub fn start() -> Option<Guard> {
+pub fn start() -> Result<Option<Guard>, Error> {
+    let Some((_, size)) = launched() else {
+        return Ok(None);
+    };
     #[cfg(feature = "mpi")]
     {
-        if crate::mpi_transport::launched() {
-            let (universe, t) = crate::mpi_transport::start()?;
-            let _ = TRANSPORT.set(Box::new(t));
-            return Some(Guard(Box::new(universe)));
-        }
+        let _ = size;
+        let (universe, t) = crate::mpi_transport::start()
+            .ok_or_else(|| Error::new("mpirun", "MPI did not start"))?;
+        let _ = TRANSPORT.set(Box::new(t));
+        Ok(Some(Guard(Box::new(universe))))
     }
-    None
+    #[cfg(not(feature = "mpi"))]
+    {
+        if size > 1 {
+            return Err(Error::new(
+                "mpirun",
+                format!(
+                    "{size} ranks, but this pofvol is built without MPI \
+                     (cargo build --release --features mpi)"
+                ),
+            ));
+        }
+        Ok(None)
+    }
 }
 
 /// Holds MPI open (`start`).

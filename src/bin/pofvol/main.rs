@@ -31,13 +31,23 @@ fn main() {
             std::process::exit(2);
         }
         Err(e) => {
-            eprintln!("pofvol: {}", clap_error::brief(&e.render().to_string()));
+            if cluster::prints_early() {
+                eprintln!("pofvol: {}", clap_error::brief(&e.render().to_string()));
+            }
             std::process::exit(2);
         }
     };
     // Under mpirun: MPI started after the flags parsed (a bad flag fails on every rank
     // alike, before any rank waits for another).
-    let mpi = cluster::start();
+    let mpi = match cluster::start() {
+        Ok(mpi) => mpi,
+        Err(e) => {
+            if cluster::prints_early() {
+                eprintln!("pofvol: {e}");
+            }
+            std::process::exit(2);
+        }
+    };
     if let Err(e) = cli::run(cli) {
         let line = cluster::ending(e);
         drop(mpi);

@@ -8,14 +8,6 @@ use mpi::traits::*;
 use mpi::{Count, Threading};
 use pofvol::distributed::exchange::Transport;
 
-/// Whether an MPI launcher started this process: Open MPI, MPICH (Hydra) and PMIx each
-/// set their rank variable.
-pub fn launched() -> bool {
-    ["OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK"]
-        .iter()
-        .any(|v| std::env::var_os(v).is_some())
-}
-
 /// Starts MPI: the universe (MPI ends when it is dropped) and the transport. Rounds run on
 /// whichever thread the command's pool uses, one at a time: serialized threading.
 pub fn start() -> Option<(mpi::environment::Universe, Mpi)> {

@@ -4,12 +4,15 @@
 
 use super::frame_sink::FrameSink;
 use super::render::RenderArgs;
+use super::render_ranks::add_rank_fields;
 use super::util::{check_output, in_pool, progress_bar};
 use pofvol::camera::{Camera, Projection};
 use pofvol::camera_path::{parse_frame_range, CameraPath};
+use pofvol::distributed::split::Split;
 use pofvol::error::{Error, Result};
 use pofvol::orientation::place_camera;
 use pofvol::scene::Scene;
+use pofvol::sort_last_frame::render_sort_last;
 
 /// Renders the run `a.orbit` or `a.path` names.
 pub fn movie(a: RenderArgs) -> Result<()> {
@@ -64,7 +67,13 @@ pub fn movie(a: RenderArgs) -> Result<()> {
     if let Some(s) = &a.stats {
         check_output("--stats", s)?;
     }
-    let scene: Scene = settings.open()?;
+    // Under mpirun every rank renders its bricks of each frame and rank 0 writes the movie.
+    let ranks = crate::cluster::transport();
+    let scene: Scene = match ranks {
+        Some(t) => super::render_ranks::open_everywhere(t, &settings)?,
+        None => settings.open()?,
+    };
+    let split = ranks.map(|t| Split::new(scene.renderer.store(), t.size(), settings.curve));
     for (i, v) in path.views.iter().enumerate() {
         if let Some(k) = &v.k {
             scene.tf.check_weights(k).map_err(|m| {
@@ -75,7 +84,15 @@ pub fn movie(a: RenderArgs) -> Result<()> {
             })?;
         }
     }
-    let mut sink = FrameSink::open(&a.output, range.len(), settings.size, path.fps)?;
+    let mut sink = match crate::cluster::is_root() {
+        true => Some(FrameSink::open(
+            &a.output,
+            range.len(),
+            settings.size,
+            path.fps,
+        )?),
+        false => None,
+    };
     let bar = progress_bar(range.len() as u64, "frames");
     let (w, h) = settings.size;
     let extent = scene.renderer.extent();
@@ -100,11 +117,32 @@ pub fn movie(a: RenderArgs) -> Result<()> {
                 v.zoom.unwrap_or(settings.zoom),
             )?;
             let k = v.k.as_ref().unwrap_or(&scene.k);
-            let before = scene.renderer.cache_counters();
-            let (image, mut stats) = scene.renderer.render(&camera, k, &scene.settings)?;
-            let after = scene.renderer.cache_counters();
-            stats.cache_hits = after.hits - before.hits;
-            stats.cache_misses = after.misses - before.misses;
+            let (image, mut stats, mut line) = match (ranks, &split) {
+                (Some(t), Some(split)) => {
+                    let f =
+                        render_sort_last(&scene.renderer, t, split, &camera, k, &scene.settings)
+                            .map_err(crate::cluster::settled)?;
+                    let mut line = serde_json::Value::Object(Default::default());
+                    add_rank_fields(&mut line, &f, t.size());
+                    (f.image, f.stats, line)
+                }
+                _ => {
+                    let before = scene.renderer.cache_counters();
+                    let (image, mut stats) = scene.renderer.render(&camera, k, &scene.settings)?;
+                    let after = scene.renderer.cache_counters();
+                    stats.cache_hits = after.hits - before.hits;
+                    stats.cache_misses = after.misses - before.misses;
+                    (
+                        Some(image),
+                        stats,
+                        serde_json::Value::Object(Default::default()),
+                    )
+                }
+            };
+            // Only rank 0 (or the one process) has the image, and writes.
+            let (Some(image), Some(sink)) = (image, sink.as_mut()) else {
+                continue;
+            };
             stats.finish();
             if !image.all_finite() {
                 return Err(Error::new(
@@ -113,12 +151,21 @@ pub fn movie(a: RenderArgs) -> Result<()> {
                 ));
             }
             sink.push(i, &image)?;
+            let fields = std::mem::take(&mut line);
             let mut line = serde_json::to_value(&stats).expect("stats serialise");
+            if let serde_json::Value::Object(extra) = fields {
+                for (key, value) in extra {
+                    line[key] = value;
+                }
+            }
             line["frame"] = i.into();
             line["theta"] = v.theta.into();
             line["phi"] = v.phi.into();
             line["k"] = k.clone().into();
             line["cull"] = scene.settings.cull.name().into();
+            if ranks.is_some() {
+                super::render_ranks::note_cull(&mut line, &scene);
+            }
             line["step"] = scene.settings.step.into();
             line["caster"] = scene.settings.caster.name().into();
             lines.push(serde_json::to_string(&line).expect("JSON values serialise"));
@@ -129,9 +176,15 @@ pub fn movie(a: RenderArgs) -> Result<()> {
     let lines = match run {
         Ok(lines) => lines,
         Err(e) => {
-            sink.abort();
+            if let Some(sink) = sink {
+                sink.abort();
+            }
             return Err(e);
         }
+    };
+    crate::cluster::rounds_done();
+    let Some(sink) = sink else {
+        return Ok(());
     };
     sink.finish()?;
     bar.finish_and_clear();
