@@ -58,6 +58,12 @@ pub struct SortLastFrame {
 
 /// Renders one frame over the processes of `t`, process `t.rank()` owning its bricks of
 /// `split`.
+///
+/// The visible list goes in batches of `prefetch` bricks per process. Each batch's
+/// fragments are composited (and its recasts resolved) before the next is cast, and process
+/// 0's reply to the last round of a batch says which bricks of the next batch lie where
+/// every pixel has stopped: those are skipped by their owners, unread, as one process skips
+/// them (exact: they could add nothing). The price is a round trip per batch.
 pub fn render_sort_last(
     r: &Renderer,
     t: &dyn Transport,
@@ -73,86 +79,109 @@ pub fn render_sort_last(
         ..RankFigures::default()
     };
     let cache_before = r.cache_counters();
-    let mut frame: Option<OwnedFrame> = None;
-    let mine = (|| -> Result<Vec<u8>> {
-        let mut f = r.owned_frame(camera, k, s, split, rank)?;
-        let fragments = r.cast_owned(&mut f, s)?;
-        let mut b = Vec::new();
-        encode_fragments(&fragments, &mut b);
-        frame = Some(f);
-        Ok(b)
-    })();
-    me.fragment_bytes = mine.as_ref().map_or(0, |b| b.len() as u64);
-    // Process 0's compositing state, built from the first round's fragments.
-    let mut image: Option<(SortLast, Vec<Fragment>)> = None;
-    let mut ms_composite = 0.0;
+    let mut frame = r.owned_frame(camera, k, s, split, rank);
     let visible = frame.as_ref().map_or(0, OwnedFrame::visible);
+    let batch = (s.prefetch.max(1) * t.size()).max(1);
+    let batches = visible.div_ceil(batch).max(1);
     let (w, h) = (camera.width, camera.height);
-    let t_round = Instant::now();
-    let mut asks = round(t, mine, |all| {
-        let t = Instant::now();
-        let mut slots: Vec<Option<Fragment>> = vec![None; visible];
-        for (from, b) in all.iter().enumerate() {
-            for f in decode_fragments(b, &format!("rank {from}"))? {
-                let Some(slot) = slots.get_mut(f.seq as usize) else {
-                    return Err(Error::new(
-                        format!("rank {from}"),
-                        "a fragment beyond the visible list",
-                    ));
-                };
-                if slot.is_some() {
-                    return Err(Error::new(
-                        format!("rank {from}"),
-                        format!("brick {} cast twice", f.seq),
-                    ));
-                }
-                *slot = Some(f);
-            }
-        }
-        let fragments = slots
-            .into_iter()
-            .enumerate()
-            .map(|(q, f)| {
-                f.ok_or_else(|| {
-                    Error::msg(format!(
-                        "no process cast visible brick {q}: the processes' visible lists differ"
-                    ))
-                })
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let mut sl = SortLast::new(w, h);
-        let asks = sl.pass(&fragments.iter().collect::<Vec<_>>());
-        image = Some((sl, fragments));
-        ms_composite += ms(t);
-        Ok(encode_recasts(&asks))
-    })?;
+    // Process 0's image being composited.
+    let mut image = (rank == 0).then(|| SortLast::new(w, h));
+    let mut ms_composite = 0.0;
     let mut recast_rounds = 0;
-    loop {
-        let all_asks =
-            decode_recasts(&asks, "rank 0").map_err(|error| RoundError { rank: 0, error })?;
-        if all_asks.is_empty() {
-            break;
-        }
-        recast_rounds += 1;
-        let mine = (|| -> Result<Vec<u8>> {
-            let f = frame.as_mut().expect("a frame once the first round passed");
-            let own: Vec<Recast> = all_asks.iter().filter(|a| f.owns(a.seq)).copied().collect();
-            me.recast_pixels += own.len() as u64;
-            Ok(encode_recasted(&r.recast(f, s, &own)?))
-        })();
-        asks = round(t, mine, |all| {
-            let t = Instant::now();
-            let (sl, fragments) = image.as_mut().expect("built in the first round");
-            for (from, b) in all.iter().enumerate() {
-                sl.resolve(&decode_recasted(b, &format!("rank {from}"))?);
+    let mut terminated = 0usize;
+    let t_rounds = Instant::now();
+    let mut ms_casting = 0.0;
+    // Which bricks of the current batch every pixel under them had stopped for (process
+    // 0's verdict after the batch before).
+    let mut skip: Vec<bool> = Vec::new();
+    for b in 0..batches {
+        let seqs = (b * batch) as u32..((b + 1) * batch).min(visible) as u32;
+        let t_cast = Instant::now();
+        let mine = match frame.as_mut() {
+            Err(e) => Err(Error::msg(e.to_string())),
+            Ok(f) => {
+                let own: Vec<u32> = f
+                    .own_seqs()
+                    .iter()
+                    .copied()
+                    .filter(|q| {
+                        seqs.contains(q)
+                            && !skip
+                                .get((q - seqs.start) as usize)
+                                .copied()
+                                .unwrap_or(false)
+                    })
+                    .collect();
+                r.cast_owned(f, s, &own).map(|fragments| {
+                    let mut bytes = Vec::new();
+                    encode_fragments(&fragments, &mut bytes);
+                    bytes
+                })
             }
+        };
+        ms_casting += ms(t_cast);
+        me.fragment_bytes += mine.as_ref().map_or(0, |b| b.len() as u64);
+        let mut fragments: Vec<Fragment> = Vec::new();
+        let expected: Vec<u32> = seqs
+            .clone()
+            .filter(|q| {
+                !skip
+                    .get((q - seqs.start) as usize)
+                    .copied()
+                    .unwrap_or(false)
+            })
+            .collect();
+        let mut reply = round(t, mine, |all| {
+            let t = Instant::now();
+            let mut got: Vec<Fragment> = Vec::with_capacity(expected.len());
+            for (from, bytes) in all.iter().enumerate() {
+                got.extend(decode_fragments(bytes, &format!("rank {from}"))?);
+            }
+            got.sort_unstable_by_key(|f| f.seq);
+            if got.iter().map(|f| f.seq).ne(expected.iter().copied()) {
+                return Err(Error::msg(
+                    "the fragments are not the batch's bricks: the processes' visible lists differ",
+                ));
+            }
+            fragments = got;
+            let sl = image.as_mut().expect("process 0 composites");
             let asks = sl.pass(&fragments.iter().collect::<Vec<_>>());
             ms_composite += ms(t);
-            Ok(encode_recasts(&asks))
+            Ok(next_reply(sl, &asks, &frame, seqs.end, batch, visible))
         })?;
+        loop {
+            let (asks, verdict) =
+                decode_reply(&reply).map_err(|error| RoundError { rank: 0, error })?;
+            if asks.is_empty() {
+                skip = verdict;
+                break;
+            }
+            recast_rounds += 1;
+            let t_cast = Instant::now();
+            let mine = match frame.as_mut() {
+                Err(e) => Err(Error::msg(e.to_string())),
+                Ok(f) => {
+                    let own: Vec<Recast> = asks.iter().filter(|a| f.owns(a.seq)).copied().collect();
+                    me.recast_pixels += own.len() as u64;
+                    r.recast(f, s, &own).map(|done| encode_recasted(&done))
+                }
+            };
+            ms_casting += ms(t_cast);
+            reply = round(t, mine, |all| {
+                let t = Instant::now();
+                let sl = image.as_mut().expect("process 0 composites");
+                for (from, b) in all.iter().enumerate() {
+                    sl.resolve(&decode_recasted(b, &format!("rank {from}"))?);
+                }
+                let asks = sl.pass(&fragments.iter().collect::<Vec<_>>());
+                ms_composite += ms(t);
+                Ok(next_reply(sl, &asks, &frame, seqs.end, batch, visible))
+            })?;
+        }
+        terminated += skip.iter().filter(|&&x| x).count();
     }
-    let mut f = frame.expect("a frame once the first round passed");
-    me.ms_composite = ms(t_round);
+    let mut f = frame.map_err(|error| RoundError { rank, error })?;
+    me.ms_composite = ms(t_rounds) - ms_casting;
     let cache_after = r.cache_counters();
     f.stats.cache_hits = cache_after.hits - cache_before.hits;
     f.stats.cache_misses = cache_after.misses - cache_before.misses;
@@ -176,7 +205,7 @@ pub fn render_sort_last(
         Ok(Vec::new())
     })?;
     r.end_owned(f);
-    let image = image.map(|(sl, _)| {
+    let image = image.map(|sl| {
         let t = Instant::now();
         let img = sl.image();
         ms_composite += ms(t);
@@ -184,6 +213,9 @@ pub fn render_sort_last(
     });
     if rank == 0 {
         stats.bricks_cast = ranks.iter().map(|x| x.0.bricks_cast).sum();
+        stats.bricks_terminated = terminated;
+        stats.bricks_visible = stats.bricks_cast;
+        stats.bricks_culled = stats.bricks_culled_pof + terminated;
         stats.samples = ranks.iter().map(|x| x.0.samples).sum();
         stats.bytes_read = ranks.iter().map(|x| x.0.bytes_read).sum();
         stats.cache_hits = ranks.iter().map(|x| x.1).sum();
@@ -200,6 +232,39 @@ pub fn render_sort_last(
         ranks: ranks.into_iter().map(|x| x.0).collect(),
         recast_rounds,
     })
+}
+
+/// Process 0's reply to a batch's round: the pixels to recast, or (none left) which bricks
+/// of the next batch, `next..next + batch`, lie where every pixel has stopped.
+fn next_reply(
+    sl: &SortLast,
+    asks: &[Recast],
+    frame: &Result<OwnedFrame>,
+    next: u32,
+    batch: usize,
+    visible: usize,
+) -> Vec<u8> {
+    let mut out = (asks.len() as u64).to_le_bytes().to_vec();
+    out.extend(encode_recasts(asks));
+    if asks.is_empty() {
+        if let Ok(f) = frame {
+            let end = (next as usize + batch).min(visible) as u32;
+            out.extend((next..end).map(|q| u8::from(sl.all_done(f.rect(q)))));
+        }
+    }
+    out
+}
+
+/// Reads `next_reply`'s bytes: the asks, and the next batch's skips.
+fn decode_reply(b: &[u8]) -> Result<(Vec<Recast>, Vec<bool>)> {
+    let bad = || Error::msg("malformed reply of process 0");
+    let n = u64::from_le_bytes(b.get(..8).ok_or_else(bad)?.try_into().unwrap()) as usize;
+    let asks_end = n
+        .checked_mul(16)
+        .and_then(|x| x.checked_add(8))
+        .ok_or_else(bad)?;
+    let asks = decode_recasts(b.get(8..asks_end).ok_or_else(bad)?, "rank 0")?;
+    Ok((asks, b[asks_end..].iter().map(|&x| x != 0).collect()))
 }
 
 fn ms(t: Instant) -> f64 {

@@ -88,6 +88,8 @@ fn settings(cull: CullMode) -> FrameSettings {
     FrameSettings {
         cull,
         caster: CasterKind::Simd,
+        // Small batches: many rounds, bricks skipped behind pixels stopped by earlier ones.
+        prefetch: 3,
         ..FrameSettings::default()
     }
 }
@@ -137,6 +139,7 @@ fn sort_last_images_equal_the_one_process_image() {
     let (store, tf, pofs) = blob_scene(dir.path());
     let one = &renderers(1, &store, &tf, &pofs)[0];
     let mut recasts = 0;
+    let mut skipped = 0;
     for (theta, phi, proj) in [
         (70.0, -50.0, Projection::Ortho),
         (0.0, 0.0, Projection::Ortho),
@@ -159,10 +162,11 @@ fn sort_last_images_equal_the_one_process_image() {
                 let cast: usize = got.ranks.iter().map(|r| r.bricks_cast).sum();
                 assert_eq!(cast, got.stats.bricks_visible);
                 assert_eq!(
-                    got.stats.bricks_visible,
+                    got.stats.bricks_visible + got.stats.bricks_terminated,
                     one_stats.bricks_visible + one_stats.bricks_terminated,
                     "the same visible list as one process"
                 );
+                skipped += got.stats.bricks_terminated;
                 assert_eq!(got.ranks.len(), n);
                 if n > 1 {
                     assert!(got.ranks.iter().all(|r| r.bricks_cast < cast), "split");

@@ -108,6 +108,16 @@ impl SortLast {
         }
     }
 
+    /// Whether every pixel of `r` has stopped (early termination): a brick there adds
+    /// nothing, whoever casts it.
+    pub fn all_done(&self, r: crate::camera::PixelRect) -> bool {
+        (r.y0..r.y1).all(|y| {
+            self.acc[y * self.width + r.x0..y * self.width + r.x1]
+                .iter()
+                .all(PixelAcc::done)
+        })
+    }
+
     /// The image (premultiplied colour, alpha = 1 − transmittance), as a frame's.
     pub fn image(&self) -> Image {
         Image {

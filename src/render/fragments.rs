@@ -27,6 +27,8 @@ pub struct OwnedFrame<'c> {
     visible: Vec<usize>,
     /// The seqs of this process's own visible bricks.
     own: Vec<u32>,
+    /// Bricks each worker has paged in this frame (`Pager::plan`), across `cast_owned` calls.
+    taken: Vec<usize>,
     /// This process's figures: the frame's counts, and what it read and cast.
     pub stats: FrameStats,
     /// What the order stage leaves for the next frame (`Renderer::end_owned`).
@@ -46,6 +48,16 @@ impl OwnedFrame<'_> {
     /// How many of them this process owns.
     pub fn own(&self) -> usize {
         self.own.len()
+    }
+
+    /// Its own visible bricks' seqs, ascending.
+    pub fn own_seqs(&self) -> &[u32] {
+        &self.own
+    }
+
+    /// The footprint of visible brick `seq`.
+    pub fn rect(&self, seq: u32) -> crate::camera::PixelRect {
+        self.ctx.bricks[self.visible[seq as usize]].rect
     }
 
     /// Whether this process owns visible brick `seq`.
@@ -162,6 +174,7 @@ impl Renderer {
             ctx,
             visible,
             own,
+            taken: vec![0; self.pager.workers()],
             stats,
             spare,
             order_key,
@@ -171,22 +184,33 @@ impl Renderer {
         })
     }
 
-    /// Stages 3 and 4 for the frame's own visible bricks: paged in through this process's
-    /// caches in spans that fit them, each brick cast alone into its fragment (bricks in
-    /// parallel), in visibility order.
-    pub fn cast_owned(&self, f: &mut OwnedFrame, s: &FrameSettings) -> Result<Vec<Fragment>> {
+    /// Stages 3 and 4 for the own visible bricks `seqs` (ascending): paged in through this
+    /// process's caches in spans that fit them, each brick cast alone into its fragment
+    /// (bricks in parallel), in visibility order.
+    pub fn cast_owned(
+        &self,
+        f: &mut OwnedFrame,
+        s: &FrameSettings,
+        seqs: &[u32],
+    ) -> Result<Vec<Fragment>> {
         let t_start = Instant::now();
         let bytes_before = self.store.bytes_read();
+        if let Some(&q) = seqs.iter().find(|&&q| !f.owns(q)) {
+            return Err(Error::new(
+                "cast",
+                format!("visible brick {q} is not this process's"),
+            ));
+        }
         let ctx = &f.ctx;
         let per_brick = super::paging::Pager::brick_cost(&self.store).max(1);
         let fits = (self.pager.budget() / per_brick).max(1);
         let p = self.store.grid().padded();
-        let mut taken = vec![0usize; self.pager.workers()];
-        let mut fragments = Vec::with_capacity(f.own.len());
-        for span in f.own.chunks(fits) {
+        let taken = &mut f.taken;
+        let mut fragments = Vec::with_capacity(seqs.len());
+        for span in seqs.chunks(fits) {
             let part: Vec<usize> = span.iter().map(|&q| f.visible[q as usize]).collect();
             let t_io = Instant::now();
-            let data = self.pager.page_in(&self.store, ctx, &part, &mut taken)?;
+            let data = self.pager.page_in(&self.store, ctx, &part, taken)?;
             f.stats.ms_io += ms(t_io);
             let t_cast = Instant::now();
             let cast: Vec<(Fragment, u64)> = span
@@ -208,10 +232,10 @@ impl Renderer {
                 fragments.push(frag);
             }
         }
-        f.stats.bricks_cast += f.own.len();
+        f.stats.bricks_cast += seqs.len();
         f.stats
             .visible_ids
-            .extend(f.own.iter().map(|&q| ctx.bricks[f.visible[q as usize]].id));
+            .extend(seqs.iter().map(|&q| ctx.bricks[f.visible[q as usize]].id));
         f.stats.bytes_read += self.store.bytes_read() - bytes_before;
         f.stats.cache_used_bytes = self.pager.used_bytes();
         f.stats.ms_total += ms(t_start);
