@@ -81,6 +81,14 @@ impl Command {
 
 /// Runs one parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
+    if crate::cluster::transport().is_some()
+        && !matches!(cli.command, Command::Render(_) | Command::Pof(_))
+    {
+        return Err(pofvol::error::Error::new(
+            "mpirun",
+            "only `render` and `pof` run across MPI ranks; run this command as one process",
+        ));
+    }
     if cli.command.writes() {
         crate::interrupt::remove_temporaries_on_signal()
             .map_err(|e| pofvol::error::Error::new("signals", format!("cannot be caught: {e}")))?;

@@ -7,8 +7,11 @@
 
 mod clap_error;
 mod cli;
+mod cluster;
 mod commands;
 mod interrupt;
+#[cfg(feature = "mpi")]
+mod mpi_transport;
 mod out;
 mod values;
 
@@ -29,16 +32,34 @@ fn main() {
             std::process::exit(2);
         }
         Err(e) => {
-            eprintln!("pofvol: {}", clap_error::brief(&e.render().to_string()));
+            if cluster::prints_early() {
+                eprintln!("pofvol: {}", clap_error::brief(&e.render().to_string()));
+            }
+            std::process::exit(2);
+        }
+    };
+    // Under mpirun: MPI started after the flags parsed (a bad flag fails on every rank
+    // alike, before any rank waits for another).
+    let mpi = match cluster::start() {
+        Ok(mpi) => mpi,
+        Err(e) => {
+            if cluster::prints_early() {
+                eprintln!("pofvol: {e}");
+            }
             std::process::exit(2);
         }
     };
     if let Err(e) = cli::run(cli) {
-        if e.is_stdout_closed() {
+        if e.is_stdout_closed() && cluster::transport().is_none() {
             // `pofvol info STORE | head`: the reader has what it wanted.
             std::process::exit(0);
         }
-        eprintln!("pofvol: {e}");
+        let line = cluster::ending(e);
+        drop(mpi);
+        if let Some(line) = line {
+            eprintln!("pofvol: {line}");
+        }
         std::process::exit(2);
     }
+    drop(mpi);
 }

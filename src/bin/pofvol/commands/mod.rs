@@ -8,6 +8,7 @@ mod output_guard;
 mod plot;
 pub mod pof;
 pub mod render;
+mod render_ranks;
 pub mod store;
 mod summary;
 pub mod sweep;
