@@ -139,7 +139,6 @@ fn sort_last_images_equal_the_one_process_image() {
     let (store, tf, pofs) = blob_scene(dir.path());
     let one = &renderers(1, &store, &tf, &pofs)[0];
     let mut recasts = 0;
-    let mut skipped = 0;
     for (theta, phi, proj) in [
         (70.0, -50.0, Projection::Ortho),
         (0.0, 0.0, Projection::Ortho),
@@ -166,7 +165,6 @@ fn sort_last_images_equal_the_one_process_image() {
                     one_stats.bricks_visible + one_stats.bricks_terminated,
                     "the same visible list as one process"
                 );
-                skipped += got.stats.bricks_terminated;
                 assert_eq!(got.ranks.len(), n);
                 if n > 1 {
                     assert!(got.ranks.iter().all(|r| r.bricks_cast < cast), "split");

@@ -15,8 +15,8 @@ use crate::composite::PixelAcc;
 use crate::frame::FrameContext;
 use crate::sampler::{Sampler, VoxelData, MACRO_SHIFT};
 use crate::shading::Shading;
-use crate::stats::SampleCount;
 use crate::simd::avx512::{bits, int, F};
+use crate::stats::SampleCount;
 use crate::tf::FrameTable;
 use std::arch::x86_64::*;
 

@@ -12,10 +12,10 @@ use crate::distributed::fragment::{Fragment, Recast, Recasted};
 use crate::distributed::split::Split;
 use crate::error::{Error, Result};
 use crate::frame::{CullMode, FrameContext, FrameSettings};
-use crate::stats::SampleCount;
 use crate::gradient::GradientFilter;
 use crate::shading::Shading;
 use crate::stats::FrameStats;
+use crate::stats::SampleCount;
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -135,6 +135,7 @@ impl Renderer {
             table,
             delta: delta as f32,
             bricks: ordered.bricks,
+            cell_skipping: s.cell_skipping,
             shading: s.shade.then(|| {
                 let apron = self.store.grid().apron;
                 Shading::new(self.spacing).with_filter(GradientFilter::for_apron(apron))

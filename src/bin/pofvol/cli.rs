@@ -74,7 +74,8 @@ impl Command {
             | Command::Sweep(_)
             | Command::Tf(_)
             | Command::Demo(_) => true,
-            Command::Info(_) | Command::Verify(_) | Command::Compare(_) => false,
+            // The viewer writes no file: a saved PNG goes to the browser.
+            Command::Info(_) | Command::Verify(_) | Command::Compare(_) | Command::View(_) => false,
         }
     }
 }

@@ -47,7 +47,8 @@ pub fn demo(a: DemoArgs) -> Result<()> {
     ));
     let stats_path = stem.with_extension("stats.json");
     // The POF file is keyed by the TF family, which the demo knows before writing it.
-    let pof_path = pof::family_path(&store_path, &TfFamily::parse(PHANTOM_TF)?);
+    let family = TfFamily::parse(PHANTOM_TF).map_err(|e| Error::new("the demo's TF", e))?;
+    let pof_path = pof::family_path(&store_path, &family);
     Plan::new(a.force)
         .output("-o", &a.output, Kind::Png)
         .output("the demo's store", &store_path, Kind::Store)

@@ -1,7 +1,7 @@
 //! `pofvol pof`.
 
 use super::output_guard::{Kind, Plan};
-use super::util::{in_pool, progress_bar, threads};
+use super::util::{check_output, in_pool, progress_bar, threads};
 use crate::out::say;
 use crate::values::EncodingArg;
 use clap::Args;

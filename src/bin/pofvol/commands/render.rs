@@ -243,11 +243,19 @@ impl RenderArgs {
 }
 
 impl RenderArgs {
-    /// The POF file this render reads: `--pof`, or the default one beside the store.
+    /// The POF file this render reads: `--pof`, or the one beside the store keyed by the
+    /// TF's family (the unkeyed legacy name when the TF does not load: the render then
+    /// fails on the TF anyway).
     pub fn pof_path(&self) -> PathBuf {
-        self.pof
-            .clone()
-            .unwrap_or_else(|| pofvol::pof::default_path(&self.store))
+        self.pof.clone().unwrap_or_else(|| {
+            match pofvol::tf::TfFamily::load_with_range(
+                &self.tf,
+                super::tf::range_pair(&self.range),
+            ) {
+                Ok(tf) => pofvol::pof::family_path(&self.store, &tf),
+                Err(_) => pofvol::pof::legacy_path(&self.store),
+            }
+        })
     }
 
     /// The output rule's plan with this render's inputs declared (the store, the TF, the

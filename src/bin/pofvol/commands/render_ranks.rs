@@ -129,7 +129,7 @@ pub fn open_everywhere(t: &dyn Transport, settings: &RenderSettings) -> Result<S
             let base = s
                 .pof_path
                 .clone()
-                .unwrap_or_else(|| pof::default_path(&settings.store));
+                .unwrap_or_else(|| pof::legacy_path(&settings.store));
             let pofs: Vec<u64> = (0..store.levels())
                 .map(|l| {
                     std::fs::metadata(pof::level_path(&base, l)).map_or(0, |m| m.len())

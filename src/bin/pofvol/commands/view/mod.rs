@@ -247,8 +247,7 @@ fn send_histogram(store: &std::path::Path, hub: &Hub) {
 /// The named views of a store with a patient orientation, as θ, φ and view-up (what the
 /// page's keys send); none for other stores.
 fn named_views(scene: &Scene, settings: &RenderSettings) -> serde_json::Value {
-    let spacing = glam::DVec3::from_array(scene.renderer.store().header().spacing);
-    let Ok(Some(o)) = orientation::read_sidecar(&settings.store, spacing) else {
+    let Ok(Some(o)) = orientation::recorded(&settings.store) else {
         return json!({});
     };
     let mut views = serde_json::Map::new();
