@@ -1,7 +1,8 @@
 //! pofvol: out-of-core volume rendering with visibility culling by plenoptic opacity
 //! functions (Gao, Huang, Shen, Kohl). See ARCHITECTURE.md for the frame pipeline.
 //!
-//! Modules from the bottom layer up (each imports only those before it): `error`, `stats`,
+//! Modules from the bottom layer up (each imports only those before it; `tools/layers.py`
+//! checks it): `error`, `stats`,
 //! `image`, `supersample`, `camera`, `camera_path`, `clip`, `orientation`, `histogram`, `synth`, `tf`, `simd`, `rays`, `sampler`,
 //! `gradient`, `composite`, `shading`, `order`, `lod`, `lod_tolerance`, `pof`, `frame`, `distributed`, `cull`, `raycast`, `render`,
 //! `sort_last_frame`, `scene`. The command line lives in

@@ -44,6 +44,14 @@ pub enum Lod {
 impl Lod {
     /// `--lod auto` with the default `--lod-pixels` 1.
     pub const AUTO: Lod = Lod::Auto { pixels: 1.0 };
+
+    /// The level a frame is told to draw everywhere, if any (`None` for an automatic cut).
+    pub fn forced(self) -> Option<usize> {
+        match self {
+            Lod::Level(n) => Some(n),
+            Lod::Auto { .. } => None,
+        }
+    }
 }
 
 /// A brick of some level.

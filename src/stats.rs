@@ -1,6 +1,5 @@
 //! A frame's statistics, as `--stats` writes them (the contract's fields and a few more).
 
-use crate::lod::Lod;
 use serde::Serialize;
 
 /// Counters and timings of one frame.
@@ -91,15 +90,21 @@ impl FrameStats {
     }
 
     /// Fills `level_bricks` and `level` from the levels of the bricks placed, for a store of
-    /// `levels` levels and the frame's `lod`.
-    pub fn count_levels(&mut self, levels: usize, placed: impl Iterator<Item = u8>, lod: Lod) {
+    /// `levels` levels; `forced` is the level a frame was told to draw (`Lod::Level`), which
+    /// `level` reports as it is, and `None` for an automatic cut (`level`: the finest drawn).
+    pub fn count_levels(
+        &mut self,
+        levels: usize,
+        placed: impl Iterator<Item = u8>,
+        forced: Option<usize>,
+    ) {
         self.level_bricks = vec![0; levels.max(1)];
         for l in placed {
             self.level_bricks[l as usize] += 1;
         }
-        self.level = match lod {
-            Lod::Level(n) => n,
-            Lod::Auto { .. } => self.level_bricks.iter().position(|&n| n > 0).unwrap_or(0),
+        self.level = match forced {
+            Some(n) => n,
+            None => self.level_bricks.iter().position(|&n| n > 0).unwrap_or(0),
         };
     }
 

@@ -112,7 +112,7 @@ impl Renderer {
         stats.count_levels(
             self.store.levels(),
             ordered.bricks.iter().map(|b| b.level),
-            s.lod,
+            s.lod.forced(),
         );
         let rays_key = reuse::key(&(camera, delta));
         let rays = match spare.rays.take() {

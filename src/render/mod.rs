@@ -179,7 +179,11 @@ impl Renderer {
         stats.bricks_empty = ordered.total - ordered.kept;
         stats.bricks_clipped = ordered.clipped;
         let bricks = ordered.bricks;
-        stats.count_levels(self.store.levels(), bricks.iter().map(|b| b.level), s.lod);
+        stats.count_levels(
+            self.store.levels(),
+            bricks.iter().map(|b| b.level),
+            s.lod.forced(),
+        );
         let mut tiles = match spare.tiles.take() {
             Some(mut t) if t.size() == (camera.width, camera.height) => {
                 t.reset();
