@@ -47,7 +47,7 @@ pub fn supersampled_size(
 /// Panics if the image's sides are not multiples of `n` (`n` ≥ 1).
 pub fn box_filter(img: &Image, n: usize) -> Image {
     assert!(
-        n >= 1 && img.width % n == 0 && img.height % n == 0,
+        n >= 1 && img.width.is_multiple_of(n) && img.height.is_multiple_of(n),
         "a {}x{} image is not {n}x{n} blocks",
         img.width,
         img.height
