@@ -2,7 +2,7 @@
 //! `commands/` owns, and the dispatch. The flags keep the project contract's spellings;
 //! additions are marked `[pofvol]` in their help. docs/GUIDE.md is the user's reference.
 
-use crate::commands::{compare, demo, pof, render, store, sweep, synth, tf};
+use crate::commands::{compare, demo, pof, render, store, sweep, synth, tf, view};
 use clap::{Parser, Subcommand};
 use pofvol::Result;
 
@@ -57,10 +57,42 @@ pub enum Command {
     Tf(tf::TfArgs),
     /// Synthesise a small phantom, convert, precompute POFs and render it with culling.
     Demo(demo::DemoArgs),
+    /// An interactive viewer in the browser: prints a local URL and serves until Ctrl-C.
+    View(view::ViewArgs),
+}
+
+impl Command {
+    /// Whether the command writes files (and so has temporaries to remove on a signal).
+    fn writes(&self) -> bool {
+        match self {
+            Command::Convert(_)
+            | Command::Export(_)
+            | Command::Synth(_)
+            | Command::Pyramid(_)
+            | Command::Pof(_)
+            | Command::Render(_)
+            | Command::Sweep(_)
+            | Command::Tf(_)
+            | Command::Demo(_) => true,
+            Command::Info(_) | Command::Verify(_) | Command::Compare(_) => false,
+        }
+    }
 }
 
 /// Runs one parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
+    if crate::cluster::transport().is_some()
+        && !matches!(cli.command, Command::Render(_) | Command::Pof(_))
+    {
+        return Err(pofvol::error::Error::new(
+            "mpirun",
+            "only `render` and `pof` run across MPI ranks; run this command as one process",
+        ));
+    }
+    if cli.command.writes() {
+        crate::interrupt::remove_temporaries_on_signal()
+            .map_err(|e| pofvol::error::Error::new("signals", format!("cannot be caught: {e}")))?;
+    }
     match cli.command {
         Command::Convert(a) => store::convert(a),
         Command::Info(a) => store::info(a),
@@ -74,5 +106,6 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Sweep(a) => sweep::sweep(a),
         Command::Demo(a) => demo::demo(a),
         Command::Tf(a) => tf::tf(a),
+        Command::View(a) => view::view(a),
     }
 }

@@ -3,13 +3,17 @@
 //! on a terminal and one stats line per frame.
 
 use super::frame_sink::FrameSink;
+use super::output_guard::Kind;
 use super::render::RenderArgs;
-use super::util::{check_output, in_pool, progress_bar};
+use super::render_ranks::add_rank_fields;
+use super::util::{in_pool, progress_bar};
 use pofvol::camera::{Camera, Projection};
 use pofvol::camera_path::{parse_frame_range, CameraPath};
+use pofvol::distributed::split::Split;
 use pofvol::error::{Error, Result};
 use pofvol::orientation::place_camera;
 use pofvol::scene::Scene;
+use pofvol::sort_last_frame::render_sort_last;
 
 /// Renders the run `a.orbit` or `a.path` names.
 pub fn movie(a: RenderArgs) -> Result<()> {
@@ -48,7 +52,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
     let settings = a.settings()?;
     let mut path = match (&a.path, a.orbit) {
         (Some(p), _) => CameraPath::load(p)?,
-        (None, Some(n)) => CameraPath::orbit(a.theta, a.phi, n)?,
+        (None, Some(n)) => CameraPath::orbit(a.theta(), a.phi(), n)?,
         (None, None) => unreachable!("movie runs only with --orbit or --path"),
     };
     if let Some(fps) = a.fps {
@@ -61,10 +65,37 @@ pub fn movie(a: RenderArgs) -> Result<()> {
         path.fps = fps;
     }
     let range = parse_frame_range(a.frame_range.as_deref(), path.views.len())?;
-    if let Some(s) = &a.stats {
-        check_output("--stats", s)?;
-    }
-    let scene: Scene = settings.open()?;
+    let pof = a.pof_path();
+    let name = a.output.to_string_lossy();
+    let ext = a
+        .output
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    let plan = a.plan(&pof);
+    // A %d pattern names many files, each written as a PNG; one file has a kind (any other
+    // name is refused by the frame sink, with the choices).
+    let plan = match ext.as_deref() {
+        _ if name.contains('%') => plan,
+        Some("mp4") => plan.output("-o", &a.output, Kind::Mp4),
+        Some("png" | "apng") => plan.output("-o", &a.output, Kind::Png),
+        _ => plan,
+    };
+    plan.output_opt("--stats", a.stats.as_deref(), Kind::Json)
+        .check()?;
+    // Under mpirun every rank renders its bricks of each frame and rank 0 writes the movie
+    // (and says the warnings).
+    let ranks = crate::cluster::transport();
+    let scene: Scene = match ranks {
+        Some(t) => super::render_ranks::open_everywhere(t, &settings)?,
+        None => {
+            let scene = settings.open()?;
+            for w in &scene.warnings {
+                eprintln!("pofvol: warning: {w}");
+            }
+            scene
+        }
+    };
+    let split = ranks.map(|t| Split::new(scene.renderer.store(), t.size(), settings.curve));
     for (i, v) in path.views.iter().enumerate() {
         if let Some(k) = &v.k {
             scene.tf.check_weights(k).map_err(|m| {
@@ -75,7 +106,15 @@ pub fn movie(a: RenderArgs) -> Result<()> {
             })?;
         }
     }
-    let mut sink = FrameSink::open(&a.output, range.len(), settings.size, path.fps)?;
+    let mut sink = match crate::cluster::is_root() {
+        true => Some(FrameSink::open(
+            &a.output,
+            range.len(),
+            settings.size,
+            path.fps,
+        )?),
+        false => None,
+    };
     let bar = progress_bar(range.len() as u64, "frames");
     let (w, h) = (scene.camera.width, scene.camera.height);
     let extent = scene.renderer.extent();
@@ -100,11 +139,32 @@ pub fn movie(a: RenderArgs) -> Result<()> {
                 v.zoom.unwrap_or(settings.zoom),
             )?;
             let k = v.k.as_ref().unwrap_or(&scene.k);
-            let before = scene.renderer.cache_counters();
-            let (image, mut stats) = scene.renderer.render(&camera, k, &scene.settings)?;
-            let after = scene.renderer.cache_counters();
-            stats.cache_hits = after.hits - before.hits;
-            stats.cache_misses = after.misses - before.misses;
+            let (image, mut stats, mut line) = match (ranks, &split) {
+                (Some(t), Some(split)) => {
+                    let f =
+                        render_sort_last(&scene.renderer, t, split, &camera, k, &scene.settings)
+                            .map_err(crate::cluster::settled)?;
+                    let mut line = serde_json::Value::Object(Default::default());
+                    add_rank_fields(&mut line, &f, t.size());
+                    (f.image, f.stats, line)
+                }
+                _ => {
+                    let before = scene.renderer.cache_counters();
+                    let (image, mut stats) = scene.renderer.render(&camera, k, &scene.settings)?;
+                    let after = scene.renderer.cache_counters();
+                    stats.cache_hits = after.hits - before.hits;
+                    stats.cache_misses = after.misses - before.misses;
+                    (
+                        Some(image),
+                        stats,
+                        serde_json::Value::Object(Default::default()),
+                    )
+                }
+            };
+            // Only rank 0 (or the one process) has the image, and writes.
+            let (Some(image), Some(sink)) = (image, sink.as_mut()) else {
+                continue;
+            };
             stats.finish();
             if !image.all_finite() {
                 return Err(Error::new(
@@ -113,12 +173,21 @@ pub fn movie(a: RenderArgs) -> Result<()> {
                 ));
             }
             sink.push(i, &scene.finish(image))?;
+            let fields = std::mem::take(&mut line);
             let mut line = serde_json::to_value(&stats).expect("stats serialise");
+            if let serde_json::Value::Object(extra) = fields {
+                for (key, value) in extra {
+                    line[key] = value;
+                }
+            }
             line["frame"] = i.into();
             line["theta"] = v.theta.into();
             line["phi"] = v.phi.into();
             line["k"] = k.clone().into();
             line["cull"] = scene.settings.cull.name().into();
+            if ranks.is_some() {
+                super::render_ranks::note_cull(&mut line, &scene);
+            }
             line["step"] = scene.settings.step.into();
             line["caster"] = scene.settings.caster.name().into();
             lines.push(serde_json::to_string(&line).expect("JSON values serialise"));
@@ -129,15 +198,21 @@ pub fn movie(a: RenderArgs) -> Result<()> {
     let lines = match run {
         Ok(lines) => lines,
         Err(e) => {
-            sink.abort();
+            if let Some(sink) = sink {
+                sink.abort();
+            }
             return Err(e);
         }
+    };
+    crate::cluster::rounds_done();
+    let Some(sink) = sink else {
+        return Ok(());
     };
     sink.finish()?;
     bar.finish_and_clear();
     let secs = t_run.elapsed().as_secs_f64();
     use std::io::IsTerminal;
-    if std::io::stderr().is_terminal() {
+    if a.summary || (!a.quiet && std::io::stderr().is_terminal()) {
         eprintln!(
             "{} frames in {secs:.2} s ({:.2} frames/s) → {}",
             lines.len(),
