@@ -85,7 +85,7 @@ pub fn render_ranks(
     }
     summary::describe(&mut v, settings, &scene);
     note_cull(&mut v, &scene);
-    write_outputs(image, &v, settings, out, started)
+    write_outputs(&scene.finish(image.clone()), &v, settings, out, started)
 }
 
 /// The frame's fields of a sort-last frame: `ranks`, `rank_stats`, `recast_rounds`.
