@@ -26,8 +26,14 @@ fn scene(d: &Path) -> (PathBuf, PathBuf, PathBuf) {
     ]);
     let tf = d.join("mni.json");
     fs::write(&tf, pofvol::synth::PHANTOM_TF).unwrap();
-    let pof = d.join("victim.store.pof");
+    let before = snapshot(d);
     ok(&["pof", s(&store), "--tf", s(&tf), "--views", "4x4"]);
+    // The POF file pof wrote, whatever its name (keyed by the TF family).
+    let pof = snapshot(d)
+        .into_iter()
+        .map(|(p, _)| p)
+        .find(|p| !before.iter().any(|(b, _)| b == p))
+        .expect("pof wrote a file");
     (store, tf, pof)
 }
 
