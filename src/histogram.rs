@@ -137,7 +137,7 @@ fn ranks(p: f64, n: u64) -> (u64, u64, f64) {
 fn key_at(counts: &[u64], rank: u64) -> (usize, u64) {
     let mut below = 0;
     for (k, &c) in counts.iter().enumerate() {
-        if below + c >= rank {
+        if below + c > rank {
             return (k, below);
         }
         below += c;

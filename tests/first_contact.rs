@@ -411,7 +411,11 @@ fn pofs_that_do_not_fit_warn_and_say_so_in_the_stats() {
     assert_eq!(cull(), ("feedback".into(), pof_file.clone()));
     // Another TF family has no POFs of its own: rendered without, nothing to warn of.
     let o = render(&other);
-    assert!(o.status.success() && stderr(&o).is_empty(), "{}", stderr(&o));
+    assert!(
+        o.status.success() && stderr(&o).is_empty(),
+        "{}",
+        stderr(&o)
+    );
     assert_eq!(cull(), ("feedback".into(), serde_json::Value::Null));
     // An old store's single POF file, computed for the first TF: it does not fit the
     // other; rendered without it, and said.

@@ -100,7 +100,9 @@ fn npy_arrays_read_voxel_for_voxel() {
     npy(&p, ">u2", true, [x, y, z], &be);
     assert_eq!(convert(&p, &[]).0, le);
     // float32 in C order.
-    let f: Vec<u8> = (0..x * y * z).flat_map(|i| (i as f32 * 0.5 - 3.0).to_le_bytes()).collect();
+    let f: Vec<u8> = (0..x * y * z)
+        .flat_map(|i| (i as f32 * 0.5 - 3.0).to_le_bytes())
+        .collect();
     let p = d.join("v.npy");
     npy(&p, "<f4", false, [z, y, x], &f);
     assert_eq!(convert(&p, &[]).0, f);
@@ -144,8 +146,16 @@ fn mgz_volumes_read_with_their_orientation_and_frames() {
     assert_eq!(got, volumes[0]);
     assert_eq!(info["source_format"], "mgh");
     assert_eq!(info["spacing"], serde_json::json!([1.0, 1.0, 2.0]));
-    assert_eq!(info["orientation"]["right"], serde_json::json!([-1.0, 0.0, 0.0]), "{info}");
-    assert_eq!(info["orientation"]["superior"], serde_json::json!([0.0, 1.0, 0.0]), "{info}");
+    assert_eq!(
+        info["orientation"]["right"],
+        serde_json::json!([-1.0, 0.0, 0.0]),
+        "{info}"
+    );
+    assert_eq!(
+        info["orientation"]["superior"],
+        serde_json::json!([0.0, 1.0, 0.0]),
+        "{info}"
+    );
     let (got, info) = convert(&p, &["--t", "1"]);
     assert_eq!(got, volumes[1]);
     assert_eq!(info["source_picked"], serde_json::json!({"t": 1}), "{info}");
@@ -224,7 +234,11 @@ fn a_dicomdir_is_set_aside_and_named() {
     let disc = d.join("disc");
     fs::create_dir_all(disc.join("IMAGES")).unwrap();
     fs::write(disc.join("DICOMDIR-bigEnd"), dicomdir()).unwrap();
-    refused(&disc, &d.join("x.store"), &["DICOMDIR", "pass the folder", "IMAGES"]);
+    refused(
+        &disc,
+        &d.join("x.store"),
+        &["DICOMDIR", "pass the folder", "IMAGES"],
+    );
     // Beside a real series, it is skipped and the series converts.
     let Some(series) = common::shared_data("formats/headsq_dicom") else {
         return;

@@ -61,14 +61,24 @@ fn nifti_with(path: &Path, z: f32) {
     }
     put(&mut h, 108, &352f32.to_le_bytes());
     put(&mut h, 254, &1i16.to_le_bytes()); // sform_code
-    let srow = [[1f32, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, z, 15.0]];
+    let srow = [
+        [1f32, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, z, 15.0],
+    ];
     for (r, row) in srow.iter().enumerate() {
         for (c, v) in row.iter().enumerate() {
             put(&mut h, 280 + 16 * r + 4 * c, &v.to_le_bytes());
         }
     }
     put(&mut h, 344, b"n+1\0");
-    h.extend((0..16 * 16 * 16).map(|i| if (i / 16) % 16 > 4 && i % 16 < 6 { 120u8 } else { 0 }));
+    h.extend((0..16 * 16 * 16).map(|i| {
+        if (i / 16) % 16 > 4 && i % 16 < 6 {
+            120u8
+        } else {
+            0
+        }
+    }));
     fs::write(path, h).unwrap();
 }
 
@@ -79,7 +89,11 @@ fn orientation(store: &Path) -> serde_json::Value {
 
 fn tf(dir: &Path) -> PathBuf {
     let p = dir.join("tf.json");
-    fs::write(&p, r#"{ "bases": [ { "opacity": [[60, 0.0], [120, 0.5], [255, 0.5]] } ] }"#).unwrap();
+    fs::write(
+        &p,
+        r#"{ "bases": [ { "opacity": [[60, 0.0], [120, 0.5], [255, 0.5]] } ] }"#,
+    )
+    .unwrap();
     p
 }
 
@@ -99,7 +113,18 @@ fn a_store_copied_alone_keeps_its_orientation() {
     let o = orientation(&copy);
     assert_eq!(o["superior"], serde_json::json!([0.0, 0.0, -1.0]), "{o}");
     let png = d.join("a.png");
-    ok(&["render", s(&copy), "--tf", s(&tf(d)), "--size", "8x8", "--view", "anterior", "-o", s(&png)]);
+    ok(&[
+        "render",
+        s(&copy),
+        "--tf",
+        s(&tf(d)),
+        "--size",
+        "8x8",
+        "--view",
+        "anterior",
+        "-o",
+        s(&png),
+    ]);
     ok(&["verify", s(&copy)]);
     // `pyramid` rewrites the store and keeps it.
     ok(&["pyramid", s(&copy), "--levels", "1"]);
@@ -116,8 +141,15 @@ fn an_old_stores_side_file_is_read_and_damage_fails_info_and_verify_alike() {
     let old = d.join("old.store");
     ok(&["convert", s(&raw), "-o", s(&old), "--brick", "8"]);
     let side = pofvol::orientation::sidecar_path(&old);
-    fs::write(&side, r#"{"voxel_to_patient_ras":[[1,0,0],[0,0,1],[0,1,0]]}"#).unwrap();
-    assert_eq!(orientation(&old)["anterior"], serde_json::json!([0.0, 0.0, 1.0]));
+    fs::write(
+        &side,
+        r#"{"voxel_to_patient_ras":[[1,0,0],[0,0,1],[0,1,0]]}"#,
+    )
+    .unwrap();
+    assert_eq!(
+        orientation(&old)["anterior"],
+        serde_json::json!([0.0, 0.0, 1.0])
+    );
     fs::write(&side, "{ damaged").unwrap();
     fails(&["info", s(&old)], "orientation.json");
     fails(&["verify", s(&old)], "orientation.json");
@@ -151,7 +183,16 @@ fn a_patient_is_seen_from_the_front_by_default() {
     ok(&["convert", s(&nii), "-o", s(&store), "--brick", "8"]);
     let render = |name: &str, extra: &[&str]| {
         let out = d.join(name);
-        let mut a = vec!["render", s(&store), "--tf", s(&tf), "--size", "16x16", "-o", s(&out)];
+        let mut a = vec![
+            "render",
+            s(&store),
+            "--tf",
+            s(&tf),
+            "--size",
+            "16x16",
+            "-o",
+            s(&out),
+        ];
         a.extend_from_slice(extra);
         ok(&a);
         fs::read(out).unwrap()

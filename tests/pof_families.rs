@@ -38,7 +38,11 @@ fn scene(dir: &Path, levels: &str) -> (PathBuf, PathBuf, PathBuf) {
     for z in 0..n {
         for y in 0..n {
             for x in 0..n {
-                let r = [x, y, z].iter().map(|&c| (c as f64 - 23.5).powi(2)).sum::<f64>().sqrt();
+                let r = [x, y, z]
+                    .iter()
+                    .map(|&c| (c as f64 - 23.5).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
                 v[(z * n + y) * n + x] = if r < 8.0 {
                     220
                 } else if r < 18.0 {
@@ -52,7 +56,16 @@ fn scene(dir: &Path, levels: &str) -> (PathBuf, PathBuf, PathBuf) {
     let raw = dir.join("s_48x48x48_uint8.raw");
     fs::write(&raw, v).unwrap();
     let store = dir.join("s.store");
-    ok(&["convert", s(&raw), "-o", s(&store), "--brick", "8", "--levels", levels]);
+    ok(&[
+        "convert",
+        s(&raw),
+        "-o",
+        s(&store),
+        "--brick",
+        "8",
+        "--levels",
+        levels,
+    ]);
     let tf = |name: &str, lo: u32, hi: u32| {
         let p = dir.join(format!("{name}.json"));
         fs::write(
@@ -74,11 +87,26 @@ fn render(store: &Path, tf: &Path, lod: &str) -> (String, serde_json::Value) {
     let dir = store.parent().unwrap();
     let stats = dir.join("stats.json");
     let o = ok(&[
-        "render", s(store), "--tf", s(tf), "--size", "16x16", "--cull", "pof", "--lod", lod,
-        "-o", s(&dir.join("x.png")), "--stats", s(&stats),
+        "render",
+        s(store),
+        "--tf",
+        s(tf),
+        "--size",
+        "16x16",
+        "--cull",
+        "pof",
+        "--lod",
+        lod,
+        "-o",
+        s(&dir.join("x.png")),
+        "--stats",
+        s(&stats),
     ]);
     let v: serde_json::Value = serde_json::from_str(&fs::read_to_string(&stats).unwrap()).unwrap();
-    (String::from_utf8_lossy(&o.stderr).into_owned(), v["pof"].clone())
+    (
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+        v["pof"].clone(),
+    )
 }
 
 fn family(store: &Path, tf: &Path) -> PathBuf {
@@ -124,7 +152,9 @@ fn two_families_live_side_by_side_and_each_render_finds_its_own() {
     }
     let text = String::from_utf8(ok(&["info", s(&store)]).stdout).unwrap();
     assert!(
-        text.contains(s(&shell_file)) && text.contains(s(&core_file)) && text.contains("TF bases core"),
+        text.contains(s(&shell_file))
+            && text.contains(s(&core_file))
+            && text.contains("TF bases core"),
         "{text}"
     );
 }
@@ -148,7 +178,16 @@ fn pyramid_keeps_level_0_pofs_and_old_stores_pof_file_still_reads() {
     let mut bytes = fs::read(&raw).unwrap();
     bytes[48 * 48 * 24 + 48 * 24 + 24] = 1;
     fs::write(&raw, bytes).unwrap();
-    ok(&["convert", s(&raw), "-o", s(&store), "--brick", "8", "--levels", "0"]);
+    ok(&[
+        "convert",
+        s(&raw),
+        "-o",
+        s(&store),
+        "--brick",
+        "8",
+        "--levels",
+        "0",
+    ]);
     let v: serde_json::Value =
         serde_json::from_slice(&ok(&["info", s(&store), "--json"]).stdout).unwrap();
     assert_eq!(v["pof_files"][0]["fits_store"], false, "{v}");

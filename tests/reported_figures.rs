@@ -41,7 +41,13 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 
 /// Converts `bytes` (a raw volume of `dims` and `dtype`) and returns `info --histogram
 /// --json --bins bins`.
-fn histogram(dir: &Path, dims: [usize; 3], dtype: &str, bytes: &[u8], bins: &str) -> serde_json::Value {
+fn histogram(
+    dir: &Path,
+    dims: [usize; 3],
+    dtype: &str,
+    bytes: &[u8],
+    bins: &str,
+) -> serde_json::Value {
     let raw = dir.join(format!("v_{}x{}x{}_{dtype}.raw", dims[0], dims[1], dims[2]));
     fs::write(&raw, bytes).unwrap();
     let store = dir.join(format!("{dtype}.store"));
@@ -65,7 +71,13 @@ fn percentiles_are_the_datas_not_the_bins() {
     };
     // Mostly zeros, as an MRI head in its box is: the median is 0, whatever the bins.
     let u8s: Vec<u8> = (0..n)
-        .map(|_| if next() % 100 < 78 { 0 } else { (next() % 256) as u8 })
+        .map(|_| {
+            if next() % 100 < 78 {
+                0
+            } else {
+                (next() % 256) as u8
+            }
+        })
         .collect();
     let u16s: Vec<u16> = (0..n).map(|_| (next() % 4000) as u16).collect();
     let i16s: Vec<i16> = (0..n).map(|_| (next() % 3000) as i16 - 1024).collect();
@@ -73,7 +85,11 @@ fn percentiles_are_the_datas_not_the_bins() {
         .map(|_| (next() % 1_000_000) as f32 / 977.0 - 300.0)
         .collect();
     let cases: Vec<(&str, Vec<u8>, Vec<f64>)> = vec![
-        ("uint8", u8s.clone(), u8s.iter().map(|&v| v as f64).collect()),
+        (
+            "uint8",
+            u8s.clone(),
+            u8s.iter().map(|&v| v as f64).collect(),
+        ),
         (
             "uint16",
             u16s.iter().flat_map(|v| v.to_le_bytes()).collect(),
@@ -117,7 +133,10 @@ fn ball(dir: &Path) -> (PathBuf, PathBuf) {
     for z in 0..n {
         for y in 0..n {
             for x in 0..n {
-                let r2 = [x, y, z].iter().map(|&c| (c as f64 - 15.5).powi(2)).sum::<f64>();
+                let r2 = [x, y, z]
+                    .iter()
+                    .map(|&c| (c as f64 - 15.5).powi(2))
+                    .sum::<f64>();
                 if r2 < 100.0 {
                     v[(z * n + y) * n + x] = 100 + (x % 7) as u8;
                 }
@@ -144,7 +163,16 @@ fn compare_says_inf_for_identical_images_and_states_its_threshold() {
     let d = dir.path();
     let (store, tf) = ball(d);
     let png = d.join("a.png");
-    ok(&["render", s(&store), "--tf", s(&tf), "--size", "16x16", "-o", s(&png)]);
+    ok(&[
+        "render",
+        s(&store),
+        "--tf",
+        s(&tf),
+        "--size",
+        "16x16",
+        "-o",
+        s(&png),
+    ]);
     let text = String::from_utf8(ok(&["compare", s(&png), s(&png)]).stdout).unwrap();
     assert!(text.contains("psnr inf dB"), "{text}");
     assert!(text.contains("1/255"), "{text}");
@@ -162,25 +190,50 @@ fn stats_name_the_coarse_pofs_used_and_pof_culling_says_what_it_lacks() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let (store, tf) = ball(d);
-    ok(&["pof", s(&store), "--tf", s(&tf), "--views", "6x6", "--min-level", "1", "-q"]);
+    ok(&[
+        "pof",
+        s(&store),
+        "--tf",
+        s(&tf),
+        "--views",
+        "6x6",
+        "--min-level",
+        "1",
+        "-q",
+    ]);
     let stats = d.join("s.json");
     let png = d.join("a.png");
     let render = |lod: &str| {
         let o = pofvol()
             .args([
-                "render", s(&store), "--tf", s(&tf), "--size", "16x16", "-o", s(&png),
-                "--stats", s(&stats), "--cull", "pof", "--lod", lod,
+                "render",
+                s(&store),
+                "--tf",
+                s(&tf),
+                "--size",
+                "16x16",
+                "-o",
+                s(&png),
+                "--stats",
+                s(&stats),
+                "--cull",
+                "pof",
+                "--lod",
+                lod,
             ])
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let v: serde_json::Value = serde_json::from_str(&fs::read_to_string(&stats).unwrap()).unwrap();
+        let v: serde_json::Value =
+            serde_json::from_str(&fs::read_to_string(&stats).unwrap()).unwrap();
         (String::from_utf8_lossy(&o.stderr).into_owned(), v)
     };
     // Level 1 drawn, its POFs used: the stats name that file.
     let (e, v) = render("1");
     assert!(e.is_empty(), "{e}");
-    let pof = v["pof"].as_str().unwrap_or_else(|| panic!("pof is null: {v}"));
+    let pof = v["pof"]
+        .as_str()
+        .unwrap_or_else(|| panic!("pof is null: {v}"));
     assert!(pof.ends_with(".l1") && Path::new(pof).exists(), "{v}");
     // Level 0 drawn, which has no POFs: said, with what culls instead, and no file named.
     let (e, v) = render("0");

@@ -170,7 +170,11 @@ mod tests {
             patient_axes: None,
             ..r
         };
-        assert!(!without.to_json().as_object().unwrap().contains_key("voxel_to_patient_ras"));
+        assert!(!without
+            .to_json()
+            .as_object()
+            .unwrap()
+            .contains_key("voxel_to_patient_ras"));
         assert_eq!(SourceRecord::from_json(&without.to_json()), Some(without));
         let empty = SourceRecord::default();
         assert!(empty.is_empty());

@@ -110,7 +110,15 @@ mod tests {
         assert_eq!(parse_suffix(".l2"), Some(2));
         assert_eq!(parse_suffix("-0123456789abcdef"), Some(0));
         assert_eq!(parse_suffix("-0123456789abcdef.l3"), Some(3));
-        for other in [".l", ".l0", "-0123", "-0123456789abcdeg", ".json", ".l1.tmp-7", "x"] {
+        for other in [
+            ".l",
+            ".l0",
+            "-0123",
+            "-0123456789abcdeg",
+            ".json",
+            ".l1.tmp-7",
+            "x",
+        ] {
             assert_eq!(parse_suffix(other), None, "{other}");
         }
     }

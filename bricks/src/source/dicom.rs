@@ -286,9 +286,10 @@ fn dicom_files(dir: &Path) -> Result<DicomFiles> {
         let is_dicom = read && head.len() >= 132 && &head[128..132] == b"DICM";
         let is_directory = name == "DICOMDIR"
             || (is_dicom
-                && head
-                    .windows(DICOMDIR_CLASS.len() + 1)
-                    .any(|w| &w[..DICOMDIR_CLASS.len()] == DICOMDIR_CLASS && !w[DICOMDIR_CLASS.len()].is_ascii_digit()));
+                && head.windows(DICOMDIR_CLASS.len() + 1).any(|w| {
+                    &w[..DICOMDIR_CLASS.len()] == DICOMDIR_CLASS
+                        && !w[DICOMDIR_CLASS.len()].is_ascii_digit()
+                }));
         if is_directory {
             directories.push(path);
         } else if is_dicom {

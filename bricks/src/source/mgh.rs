@@ -61,8 +61,16 @@ impl MghSource {
             0 => Dtype::U8,
             3 => Dtype::F32,
             4 => Dtype::I16,
-            1 => return Err(bad("MGH type int32 is not supported; supported: uchar, short, float".into())),
-            c => return Err(bad(format!("MGH type {c} is not supported; supported: uchar, short, float"))),
+            1 => {
+                return Err(bad(
+                    "MGH type int32 is not supported; supported: uchar, short, float".into(),
+                ))
+            }
+            c => {
+                return Err(bad(format!(
+                    "MGH type {c} is not supported; supported: uchar, short, float"
+                )))
+            }
         };
         let ras_good = i16::from_be_bytes([h[28], h[29]]) != 0;
         let spacing = [0, 1, 2].map(|i| {

@@ -384,7 +384,10 @@ impl InputKind {
             InputKind::Mgh
         } else if lower_name.ends_with(".npy") {
             InputKind::Npy
-        } else if lower_name.ends_with(".dcm") || lower_name.ends_with(".dicom") || is_dicom_file(path) {
+        } else if lower_name.ends_with(".dcm")
+            || lower_name.ends_with(".dicom")
+            || is_dicom_file(path)
+        {
             InputKind::DicomFile
         } else if let Some(what) = unsupported_name(lower_name) {
             InputKind::Unsupported(what)
@@ -433,10 +436,7 @@ fn check_flags_apply(path: &Path, kind: InputKind, over: &SourceOverrides) -> Re
         ));
     }
     if kind != InputKind::Zarr && over.c.is_some() {
-        return Err(StoreError::new(
-            path,
-            "--c applies to OME-Zarr input only",
-        ));
+        return Err(StoreError::new(path, "--c applies to OME-Zarr input only"));
     }
     if kind != InputKind::Dicom && over.series.is_some() {
         return Err(StoreError::new(

@@ -675,7 +675,10 @@ mod tests {
             let mut src = NiftiSource::open(&p, t).unwrap();
             assert_eq!(src.info().dims, [3, 4, 5]);
             assert_eq!(read_all(&mut src).unwrap(), want, "t {t:?}");
-            assert_eq!(src.axes().unwrap().picked, vec![("t".into(), t.unwrap_or(0))]);
+            assert_eq!(
+                src.axes().unwrap().picked,
+                vec![("t".into(), t.unwrap_or(0))]
+            );
         }
         let e = NiftiSource::open(&p, Some(2)).err().unwrap();
         assert!(e.message.contains("0..1"), "{e}");

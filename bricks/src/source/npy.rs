@@ -141,7 +141,9 @@ impl Header {
                 .or_else(|| text.find(&format!("\"{key}\"")))
                 .ok_or_else(|| format!("no '{key}'"))?;
             let rest = &text[at + key.len() + 2..];
-            let colon = rest.find(':').ok_or_else(|| format!("no value for '{key}'"))?;
+            let colon = rest
+                .find(':')
+                .ok_or_else(|| format!("no value for '{key}'"))?;
             Ok(rest[colon + 1..].trim_start())
         };
         let d = value_after("descr")?;
@@ -217,7 +219,9 @@ mod tests {
         assert_eq!(dtype_of(">f4"), Some((Dtype::F32, true)));
         assert_eq!(dtype_of("|u1"), Some((Dtype::U8, false)));
         assert_eq!(dtype_of("<f8"), None);
-        assert!(Header::parse("{'descr': [('a', '<u2')], 'fortran_order': False, 'shape': (2,)}")
-            .is_err());
+        assert!(
+            Header::parse("{'descr': [('a', '<u2')], 'fortran_order': False, 'shape': (2,)}")
+                .is_err()
+        );
     }
 }

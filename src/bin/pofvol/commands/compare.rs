@@ -32,7 +32,11 @@ pub fn compare(a: CompareArgs) -> Result<()> {
     // Identical images have an infinite PSNR; the library's capped figure is for plots.
     let identical = c.rmse == 0.0;
     if a.json {
-        let psnr = if identical { json!("inf") } else { json!(c.psnr) };
+        let psnr = if identical {
+            json!("inf")
+        } else {
+            json!(c.psnr)
+        };
         let v = json!({
             "rmse": c.rmse,
             "psnr": psnr,

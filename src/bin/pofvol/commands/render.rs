@@ -74,7 +74,7 @@ pub struct RenderArgs {
     /// bound (Σ kᵢ·min Dᵢ, conservative) or sets (POF sets, aggressive).
     #[arg(long, value_enum, default_value_t = CombineArg::Bound)]
     pub pof_combine: CombineArg,
-    /// POF file [default: STORE.pof]. [pofvol]
+    /// POF file [default: the TF family's, STORE.pof-<hash>, or an old store's STORE.pof]. [pofvol]
     #[arg(long)]
     pub pof: Option<PathBuf>,
     /// Memory budget of decoded bricks, MiB.

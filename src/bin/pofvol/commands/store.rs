@@ -291,18 +291,20 @@ pub fn info(a: InfoArgs) -> Result<()> {
     // The POF files beside the store, each with the TF family it was computed for.
     let pof_files: Vec<serde_json::Value> = pofvol::pof::beside(&a.store)
         .into_iter()
-        .map(|(path, level)| match pofvol::pof::PofFileInfo::read(&path) {
-            Ok(f) => json!({
-                "path": path.display().to_string(), "level": level,
-                "tf_family": format!("{:016x}", f.family), "tf_bases": f.names,
-                "bases": f.bases, "views": format!("{}x{}", f.views.n_theta, f.views.n_phi),
-                "bricks": f.records, "fits_store": f.fits_store(&store),
-                "fits_tf": tf_family.as_ref().map(|t| f.fits_tf(t)),
-            }),
-            Err(e) => json!({
-                "path": path.display().to_string(), "level": level, "error": e.to_string(),
-            }),
-        })
+        .map(
+            |(path, level)| match pofvol::pof::PofFileInfo::read(&path) {
+                Ok(f) => json!({
+                    "path": path.display().to_string(), "level": level,
+                    "tf_family": format!("{:016x}", f.family), "tf_bases": f.names,
+                    "bases": f.bases, "views": format!("{}x{}", f.views.n_theta, f.views.n_phi),
+                    "bricks": f.records, "fits_store": f.fits_store(&store),
+                    "fits_tf": tf_family.as_ref().map(|t| f.fits_tf(t)),
+                }),
+                Err(e) => json!({
+                    "path": path.display().to_string(), "level": level, "error": e.to_string(),
+                }),
+            },
+        )
         .collect();
     v["pof_files"] = pof_files.clone().into();
     let hist = if a.histogram {
@@ -386,7 +388,11 @@ pub fn info(a: InfoArgs) -> Result<()> {
     for (i, f) in pof_files.iter().enumerate() {
         let head = if i == 0 { "pof files  " } else { "           " };
         let Some(family) = f["tf_family"].as_str() else {
-            say!("{head} {}: {}", f["path"].as_str().unwrap_or(""), f["error"].as_str().unwrap_or(""))?;
+            say!(
+                "{head} {}: {}",
+                f["path"].as_str().unwrap_or(""),
+                f["error"].as_str().unwrap_or("")
+            )?;
             continue;
         };
         let fits = match f["fits_tf"].as_bool() {
@@ -394,12 +400,19 @@ pub fn info(a: InfoArgs) -> Result<()> {
             Some(false) => ", another TF than --tf",
             None => "",
         };
-        let state = if f["fits_store"] == true { "current" } else { "stale: computed for other data" };
+        let state = if f["fits_store"] == true {
+            "current"
+        } else {
+            "stale: computed for other data"
+        };
         say!(
             "{head} {}: level {}, TF bases {} (family {family}), {} bricks, {state}{fits}",
             f["path"].as_str().unwrap_or(""),
             f["level"],
-            f["tf_bases"].as_str().filter(|n| !n.is_empty()).unwrap_or("(unnamed)"),
+            f["tf_bases"]
+                .as_str()
+                .filter(|n| !n.is_empty())
+                .unwrap_or("(unnamed)"),
             f["bricks"]
         )?;
     }
