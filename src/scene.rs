@@ -6,15 +6,21 @@ use crate::camera::{Camera, Projection};
 use crate::clip::ClipBox;
 use crate::error::{Error, Result};
 use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
+use crate::image::Image;
 use crate::lod::Lod;
 use crate::orientation::{self, NamedView};
 use crate::pof::{self, Combine, PofStore};
 use crate::raycast::reference::REFERENCE_STEP;
 use crate::render::Renderer;
+use crate::supersample;
 use crate::tf::{BasisTables, Classify, TableAxis, TfFamily};
 use pofvol_bricks::{Curve, Store};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+
+/// The smallest sample distance, in units of the smallest voxel spacing: a thousand samples
+/// a voxel is far past any visible difference, and much smaller steps run out of samples.
+pub const MIN_STEP: f64 = 1e-3;
 
 /// How to open and render a scene. [`RenderSettings::new`] gives the defaults.
 #[derive(Clone, Debug)]
@@ -59,7 +65,8 @@ pub struct RenderSettings {
     pub caster: CasterKind,
     /// Curve dealing bricks to workers; default Hilbert.
     pub curve: Curve,
-    /// Classification; default `Post` (`Pre` so far only with `reference`).
+    /// Classification; default `Auto` (resolved per frame by `tf::classify_choice::resolve`;
+    /// `Pre` so far only with `reference`: the casters classify post).
     pub classify: Classify,
     /// Level of detail; default `Lod::AUTO` (level 0 on a store without levels; the
     /// reference is always full resolution).
@@ -79,6 +86,8 @@ pub struct RenderSettings {
     pub tf_range: Option<(f64, f64)>,
     /// The clipping box, world units; default `None` (the whole volume).
     pub clip: Option<ClipBox>,
+    /// Rays per pixel along each image axis, box-filtered (`supersample`); default 1.
+    pub supersample: usize,
 }
 
 /// Everything a render needs, validated.
@@ -91,8 +100,11 @@ pub struct Scene {
     pub k: Vec<f64>,
     /// The frame settings.
     pub settings: FrameSettings,
-    /// The camera.
+    /// The camera, at the supersampled size (`supersample` times the image's each way).
     pub camera: Camera,
+    /// Rays per pixel along each axis: the frame is rendered by `camera` and
+    /// [`Scene::finish`] box-filters it down to the image's size.
+    pub supersample: usize,
     /// The finest-level POF file the frame culls with, if any (a coarse level's when level 0
     /// has none).
     pub pof_path: Option<PathBuf>,
@@ -114,7 +126,7 @@ impl RenderSettings {
             size: (512, 512),
             step: None,
             cull: None,
-            threshold: 0.95,
+            threshold: crate::frame::DEFAULT_THRESHOLD,
             combine: Combine::Bound,
             pof: None,
             cache_mb: 1024,
@@ -124,7 +136,7 @@ impl RenderSettings {
             shade: false,
             caster: CasterKind::Simd,
             curve: Curve::Hilbert,
-            classify: Classify::Post,
+            classify: Classify::Auto,
             lod: Lod::AUTO,
             lod_tolerance: None,
             up: None,
@@ -132,6 +144,7 @@ impl RenderSettings {
             zoom: 1.0,
             tf_range: None,
             clip: None,
+            supersample: 1,
         }
     }
 
@@ -143,7 +156,8 @@ impl RenderSettings {
             Some(s) => tf.parse_weights(s)?,
             None => tf.weights.clone(),
         };
-        let (w, h) = self.size;
+        let (w, h) =
+            supersample::supersampled_size("--supersample", self.supersample, self.size, MAX_SIDE)?;
         if self.threads == 0 {
             return Err(Error::new("--threads", "must be at least 1"));
         }
@@ -264,6 +278,16 @@ impl RenderSettings {
                 format!("{step} is not a positive number"),
             ));
         }
+        if step < MIN_STEP {
+            return Err(Error::new(
+                "--step",
+                format!(
+                    "{step} is below {MIN_STEP} (a voxel sampled more than {} times; the \
+                     reference uses {REFERENCE_STEP})",
+                    1.0 / MIN_STEP
+                ),
+            ));
+        }
         if !(self.threshold > 0.0 && self.threshold < 1.0) {
             return Err(Error::new(
                 "--threshold",
@@ -287,6 +311,17 @@ impl RenderSettings {
             w,
             h,
         )?;
+        if let Some(c) = &self.clip {
+            let ext = renderer.extent();
+            let meets = (0..3).all(|a| c.lo[a] <= ext[a] && c.hi[a] > 0.0);
+            if !meets {
+                warnings.push(format!(
+                    "--clip: the box misses the volume, whose world box is [0, {}] x [0, {}] x \
+                     [0, {}]: the image will be empty",
+                    ext.x, ext.y, ext.z
+                ));
+            }
+        }
         let camera = orientation::place_camera(
             camera,
             &self.store,
@@ -310,11 +345,27 @@ impl RenderSettings {
                 lod: self.lod,
                 lod_tolerance: self.lod_tolerance,
                 clip: self.clip,
+                ..FrameSettings::default()
             },
             camera,
+            supersample: self.supersample,
             pof_path,
             warnings,
         })
+    }
+}
+
+/// The largest rendered image side, pixels (supersampled included).
+pub const MAX_SIDE: usize = 16384;
+
+impl Scene {
+    /// The image of a frame rendered by this scene's camera: box-filtered to the image's
+    /// size when supersampled (unchanged otherwise).
+    pub fn finish(&self, frame: Image) -> Image {
+        match self.supersample {
+            1 => frame,
+            n => supersample::box_filter(&frame, n),
+        }
     }
 }
 

@@ -4,13 +4,16 @@ pub mod compare;
 pub mod demo;
 mod frame_sink;
 mod movie;
+mod output_guard;
 mod plot;
 pub mod pof;
 pub mod render;
+mod render_ranks;
 pub mod store;
 mod summary;
 pub mod sweep;
 pub mod synth;
 pub mod tf;
+pub mod view;
 
 mod util;
