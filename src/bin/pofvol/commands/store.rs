@@ -297,7 +297,7 @@ pub fn info(a: InfoArgs) -> Result<()> {
         .map(|o| json!({"right": o.right.to_array(), "anterior": o.anterior.to_array(), "superior": o.superior.to_array()}))
         .into();
     if let (Some(tf_path), Some(tf)) = (&a.tf, &tf_family) {
-        let tables = BasisTables::new(&tf, TableAxis::for_store(h));
+        let tables = BasisTables::new(tf, TableAxis::for_store(h));
         let nonempty = pofvol::pof::nonempty_bricks(store.level(0)?, &tables).len();
         v["tf"] = tf_path.display().to_string().into();
         v["bricks_empty_under_tf"] = (g.len() - nonempty).into();
