@@ -125,7 +125,13 @@ pub fn resolve(
         return Ok(Classify::Post);
     }
     let tables = BasisTables::new(tf, TableAxis::for_store(store.header()));
-    let entries = store.level(0)?.entries();
+    // The choice reads level 0's index; a frame that draws only coarse levels must not fail
+    // on a level-0 index it never uses (that frame's errors are its own levels'), so an
+    // unreadable level 0 leaves the choice at post.
+    let Ok(level0) = store.level(0) else {
+        return Ok(Classify::Post);
+    };
+    let entries = level0.entries();
     let brick = store.grid().brick;
     let change = |i: usize| {
         let shown = entries
