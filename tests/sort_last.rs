@@ -185,6 +185,7 @@ fn sort_last_images_equal_the_one_process_image() {
         recasts > 0,
         "no ray stopped inside a fragment: termination untested"
     );
+    assert!(skipped > 0, "no brick skipped behind stopped pixels: untested");
 }
 
 #[test]
