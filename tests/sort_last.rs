@@ -138,6 +138,9 @@ fn sort_last_images_equal_the_one_process_image() {
     let dir = tempfile::tempdir().unwrap();
     let (store, tf, pofs) = blob_scene(dir.path());
     let one = &renderers(1, &store, &tf, &pofs)[0];
+    // Bone-heavy weights: opaque cores, so that whole footprints stop and bricks behind
+    // them are skipped.
+    let k = [1.0, 20.0];
     let mut recasts = 0;
     let mut skipped = 0;
     for (theta, phi, proj) in [
@@ -148,10 +151,10 @@ fn sort_last_images_equal_the_one_process_image() {
         let cam = Camera::new(theta, phi, proj, one.extent(), 90, 70).unwrap();
         for cull in [CullMode::None, CullMode::Pof] {
             let s = settings(cull);
-            let (want, one_stats) = one.render(&cam, &tf.weights, &s).unwrap();
+            let (want, one_stats) = one.render(&cam, &k, &s).unwrap();
             for n in [1, 2, 3, 4] {
                 let rs = renderers(n, &store, &tf, &pofs);
-                let got = sort_last(&rs, &cam, &tf.weights, &s);
+                let got = sort_last(&rs, &cam, &k, &s);
                 let img = got.image.as_ref().unwrap();
                 let d = max_abs(img, &want);
                 assert!(
@@ -173,7 +176,7 @@ fn sort_last_images_equal_the_one_process_image() {
                 }
                 recasts += got.ranks.iter().map(|r| r.recast_pixels).sum::<u64>();
                 // The same bits again, warm caches and all.
-                let again = sort_last(&rs, &cam, &tf.weights, &s);
+                let again = sort_last(&rs, &cam, &k, &s);
                 assert!(
                     same_bits(img, again.image.as_ref().unwrap()),
                     "{n} processes: other bits on a second run"
@@ -185,7 +188,10 @@ fn sort_last_images_equal_the_one_process_image() {
         recasts > 0,
         "no ray stopped inside a fragment: termination untested"
     );
-    assert!(skipped > 0, "no brick skipped behind stopped pixels: untested");
+    assert!(
+        skipped > 0,
+        "no brick skipped behind stopped pixels: untested"
+    );
 }
 
 #[test]
