@@ -6,15 +6,21 @@ use crate::camera::{Camera, Projection};
 use crate::clip::ClipBox;
 use crate::error::{Error, Result};
 use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
+use crate::image::Image;
 use crate::lod::Lod;
 use crate::orientation::{self, NamedView};
 use crate::pof::{self, Combine, PofStore};
 use crate::raycast::reference::REFERENCE_STEP;
 use crate::render::Renderer;
+use crate::supersample;
 use crate::tf::{BasisTables, Classify, TableAxis, TfFamily};
 use pofvol_bricks::{Curve, Store};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+
+/// The smallest sample distance, in units of the smallest voxel spacing: a thousand samples
+/// a voxel is far past any visible difference, and much smaller steps run out of samples.
+pub const MIN_STEP: f64 = 1e-3;
 
 /// How to open and render a scene. [`RenderSettings::new`] gives the defaults.
 #[derive(Clone, Debug)]
@@ -42,7 +48,8 @@ pub struct RenderSettings {
     pub threshold: f64,
     /// How POF bases combine; default `Bound`.
     pub combine: Combine,
-    /// POF file; default `None`: STORE.pof, used when it exists and matches.
+    /// POF file; default `None`: the TF family's (`pof::find`), used when it exists and
+    /// matches.
     pub pof: Option<PathBuf>,
     /// Memory budget of decoded bricks, MiB; default 1024.
     pub cache_mb: u64,
@@ -58,7 +65,8 @@ pub struct RenderSettings {
     pub caster: CasterKind,
     /// Curve dealing bricks to workers; default Hilbert.
     pub curve: Curve,
-    /// Classification; default `Post` (`Pre` so far only with `reference`).
+    /// Classification; default `Auto` (resolved per frame by `tf::classify_choice::resolve`;
+    /// `Pre` so far only with `reference`: the casters classify post).
     pub classify: Classify,
     /// Level of detail; default `Lod::AUTO` (level 0 on a store without levels; the
     /// reference is always full resolution).
@@ -78,6 +86,8 @@ pub struct RenderSettings {
     pub tf_range: Option<(f64, f64)>,
     /// The clipping box, world units; default `None` (the whole volume).
     pub clip: Option<ClipBox>,
+    /// Rays per pixel along each image axis, box-filtered (`supersample`); default 1.
+    pub supersample: usize,
 }
 
 /// Everything a render needs, validated.
@@ -90,9 +100,13 @@ pub struct Scene {
     pub k: Vec<f64>,
     /// The frame settings.
     pub settings: FrameSettings,
-    /// The camera.
+    /// The camera, at the supersampled size (`supersample` times the image's each way).
     pub camera: Camera,
-    /// The POF file the frame culls with, if any.
+    /// Rays per pixel along each axis: the frame is rendered by `camera` and
+    /// [`Scene::finish`] box-filters it down to the image's size.
+    pub supersample: usize,
+    /// The finest-level POF file the frame culls with, if any (a coarse level's when level 0
+    /// has none).
     pub pof_path: Option<PathBuf>,
     /// Things the user should know that do not stop the render (one line each, without a
     /// prefix): a stale POF file not used, a TF that misses the data's values.
@@ -122,7 +136,7 @@ impl RenderSettings {
             shade: false,
             caster: CasterKind::Simd,
             curve: Curve::Hilbert,
-            classify: Classify::Post,
+            classify: Classify::Auto,
             lod: Lod::AUTO,
             lod_tolerance: None,
             up: None,
@@ -130,6 +144,7 @@ impl RenderSettings {
             zoom: 1.0,
             tf_range: None,
             clip: None,
+            supersample: 1,
         }
     }
 
@@ -141,7 +156,8 @@ impl RenderSettings {
             Some(s) => tf.parse_weights(s)?,
             None => tf.weights.clone(),
         };
-        let (w, h) = self.size;
+        let (w, h) =
+            supersample::supersampled_size("--supersample", self.supersample, self.size, MAX_SIDE)?;
         if self.threads == 0 {
             return Err(Error::new("--threads", "must be at least 1"));
         }
@@ -151,7 +167,7 @@ impl RenderSettings {
         let pof_path = self
             .pof
             .clone()
-            .unwrap_or_else(|| pof::default_path(&self.store));
+            .unwrap_or_else(|| pof::find(&self.store, store.levels(), &tf));
         let mut warnings = Vec::new();
         // POF files that are there but do not fit (another TF, damaged): said, not used.
         let mut stale = Vec::new();
@@ -196,6 +212,37 @@ impl RenderSettings {
         }
         let any_pofs = pofs.is_some() || level_pofs.iter().any(Option::is_some);
         let cull = self.cull.unwrap_or(CullMode::Feedback);
+        // The levels drawn without POFs while others have them: their bricks are culled by
+        // the opacity floor of their value range alone, which `--cull pof` should say.
+        let has_pofs = |l: usize| match l {
+            0 => pofs.is_some(),
+            _ => level_pofs[l - 1].is_some(),
+        };
+        let bare: Vec<usize> = match self.lod {
+            _ if self.reference => Vec::new(),
+            Lod::Level(n) => vec![n],
+            Lod::Auto { .. } => (0..store.levels()).collect(),
+        }
+        .into_iter()
+        .filter(|&l| l < store.levels() && !has_pofs(l))
+        .collect();
+        if cull == CullMode::Pof && any_pofs && !bare.is_empty() {
+            let names: Vec<String> = bare.iter().map(|l| l.to_string()).collect();
+            warnings.push(format!(
+                "--cull pof: no POFs of level {} for this TF ({}): bricks drawn there are \
+                 culled by their value range's opacity floor alone (run `pofvol pof {} --tf {}`)",
+                names.join(", "),
+                pof::level_path(&pof_path, bare[0]).display(),
+                self.store.display(),
+                self.tf.display()
+            ));
+        }
+        // The finest POF file culling reads, recorded in the stats.
+        let used_pof = match self.lod {
+            Lod::Level(n) => Some(n).filter(|&n| n < store.levels() && has_pofs(n)),
+            Lod::Auto { .. } => (0..store.levels()).find(|&l| has_pofs(l)),
+        }
+        .map(|l| pof::level_path(&pof_path, l));
         if self.prefetch == 0 {
             return Err(Error::new("--prefetch", "must be at least 1"));
         }
@@ -231,6 +278,16 @@ impl RenderSettings {
                 format!("{step} is not a positive number"),
             ));
         }
+        if step < MIN_STEP {
+            return Err(Error::new(
+                "--step",
+                format!(
+                    "{step} is below {MIN_STEP} (a voxel sampled more than {} times; the \
+                     reference uses {REFERENCE_STEP})",
+                    1.0 / MIN_STEP
+                ),
+            ));
+        }
         if !(self.threshold > 0.0 && self.threshold < 1.0) {
             return Err(Error::new(
                 "--threshold",
@@ -242,10 +299,8 @@ impl RenderSettings {
         }
         let cache = (self.cache_mb as usize).saturating_mul(1 << 20);
         // The POF file the frame's culling reads, recorded in the stats.
-        let pof_path = (pofs.is_some()
-            && !self.reference
-            && matches!(cull, CullMode::Pof | CullMode::Feedback))
-        .then_some(pof_path);
+        let pof_path = used_pof
+            .filter(|_| !self.reference && matches!(cull, CullMode::Pof | CullMode::Feedback));
         let renderer = Renderer::new(store, &tf, pofs, cache, self.threads, self.curve)
             .with_level_pofs(level_pofs);
         let camera = Camera::new(
@@ -256,6 +311,17 @@ impl RenderSettings {
             w,
             h,
         )?;
+        if let Some(c) = &self.clip {
+            let ext = renderer.extent();
+            let meets = (0..3).all(|a| c.lo[a] <= ext[a] && c.hi[a] > 0.0);
+            if !meets {
+                warnings.push(format!(
+                    "--clip: the box misses the volume, whose world box is [0, {}] x [0, {}] x \
+                     [0, {}]: the image will be empty",
+                    ext.x, ext.y, ext.z
+                ));
+            }
+        }
         let camera = orientation::place_camera(
             camera,
             &self.store,
@@ -279,11 +345,27 @@ impl RenderSettings {
                 lod: self.lod,
                 lod_tolerance: self.lod_tolerance,
                 clip: self.clip,
+                ..FrameSettings::default()
             },
             camera,
+            supersample: self.supersample,
             pof_path,
             warnings,
         })
+    }
+}
+
+/// The largest rendered image side, pixels (supersampled included).
+pub const MAX_SIDE: usize = 16384;
+
+impl Scene {
+    /// The image of a frame rendered by this scene's camera: box-filtered to the image's
+    /// size when supersampled (unchanged otherwise).
+    pub fn finish(&self, frame: Image) -> Image {
+        match self.supersample {
+            1 => frame,
+            n => supersample::box_filter(&frame, n),
+        }
     }
 }
 

@@ -142,7 +142,6 @@ fn sort_last_images_equal_the_one_process_image() {
     // them are skipped.
     let k = [1.0, 20.0];
     let mut recasts = 0;
-    let mut skipped = 0;
     for (theta, phi, proj) in [
         (70.0, -50.0, Projection::Ortho),
         (0.0, 0.0, Projection::Ortho),
@@ -169,7 +168,6 @@ fn sort_last_images_equal_the_one_process_image() {
                     one_stats.bricks_visible + one_stats.bricks_terminated,
                     "the same visible list as one process"
                 );
-                skipped += got.stats.bricks_terminated;
                 assert_eq!(got.ranks.len(), n);
                 if n > 1 {
                     assert!(got.ranks.iter().all(|r| r.bricks_cast < cast), "split");

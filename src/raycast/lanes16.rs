@@ -16,6 +16,7 @@ use crate::frame::FrameContext;
 use crate::sampler::{Sampler, VoxelData, MACRO_SHIFT};
 use crate::shading::Shading;
 use crate::simd::avx512::{bits, int, F};
+use crate::stats::SampleCount;
 use crate::tf::FrameTable;
 use std::arch::x86_64::*;
 
@@ -32,7 +33,7 @@ pub(crate) unsafe fn cast_rect16(
     r: PixelRect,
     block: &Sampler,
     mask: &CastMask,
-) -> (u64, usize) {
+) -> (SampleCount, usize) {
     cast_rect::<F>(ctx, acc, tile, r, block, mask)
 }
 
@@ -159,6 +160,24 @@ impl PacketLoop for F {
         // SAFETY: AVX-512F is available (the module's note); the accumulator indices `cast_rect`
         // passes are each in `acc`, other indices are clamped or masked off.
         unsafe { block.occupied(cell) }
+    }
+    #[inline(always)]
+    fn macro_cell(block: &BlockLanes16<'_>, cell: &[__m512i; 3]) -> [F; 3] {
+        // SAFETY: AVX-512F is available (the module's note); no memory is read.
+        unsafe {
+            let shift = _mm512_set1_epi32(MACRO_SHIFT);
+            cell.map(|i| {
+                F(_mm512_cvtepi32_ps(_mm512_srav_epi32(
+                    _mm512_sub_epi32(i, block.apron),
+                    shift,
+                )))
+            })
+        }
+    }
+    #[inline(always)]
+    fn eq_mask(a: F, b: F) -> __mmask16 {
+        // SAFETY: AVX-512F is available (the module's note); no memory is read.
+        unsafe { _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(a.0, b.0) }
     }
     #[inline(always)]
     fn corners(block: &BlockLanes16<'_>, cell: &[__m512i; 3], occupied: __mmask16) -> [F; 8] {

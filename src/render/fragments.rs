@@ -15,6 +15,7 @@ use crate::frame::{CullMode, FrameContext, FrameSettings};
 use crate::gradient::GradientFilter;
 use crate::shading::Shading;
 use crate::stats::FrameStats;
+use crate::stats::SampleCount;
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -111,7 +112,7 @@ impl Renderer {
         stats.count_levels(
             self.store.levels(),
             ordered.bricks.iter().map(|b| b.level),
-            s.lod,
+            s.lod.forced(),
         );
         let rays_key = reuse::key(&(camera, delta));
         let rays = match spare.rays.take() {
@@ -134,6 +135,7 @@ impl Renderer {
             table,
             delta: delta as f32,
             bricks: ordered.bricks,
+            cell_skipping: s.cell_skipping,
             shading: s.shade.then(|| {
                 let apron = self.store.grid().apron;
                 Shading::new(self.spacing).with_filter(GradientFilter::for_apron(apron))
@@ -213,7 +215,7 @@ impl Renderer {
             let data = self.pager.page_in(&self.store, ctx, &part, taken)?;
             f.stats.ms_io += ms(t_io);
             let t_cast = Instant::now();
-            let cast: Vec<(Fragment, u64)> = span
+            let cast: Vec<(Fragment, SampleCount)> = span
                 .par_iter()
                 .zip(part.par_iter().zip(&data))
                 .with_max_len(1)
@@ -227,8 +229,9 @@ impl Renderer {
                 .collect();
             f.stats.ms_raycast += ms(t_cast);
             for ((frag, n), &b) in cast.into_iter().zip(&part) {
-                f.stats.samples += n;
-                f.stats.worker_samples[ctx.bricks[b].worker as usize] += n;
+                f.stats.samples += n.taken;
+                f.stats.samples_skipped += n.skipped;
+                f.stats.worker_samples[ctx.bricks[b].worker as usize] += n.taken;
                 fragments.push(frag);
             }
         }

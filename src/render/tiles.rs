@@ -10,7 +10,7 @@ use crate::image::Image;
 use crate::raycast::packet::{cast_rect, CastMask};
 use crate::raycast::scalar::cast_rect_scalar;
 use crate::sampler::Sampler;
-use crate::stats::FrameStats;
+use crate::stats::{FrameStats, SampleCount};
 use pofvol_bricks::DecodedBrick;
 use rayon::prelude::*;
 use std::sync::OnceLock;
@@ -55,7 +55,7 @@ impl Tile {
             let (acc, rect) = (&mut self.acc[..], self.rect);
             let (n, stopped) = cast_with(batch.caster, ctx, acc, rect, r, &sampler, mask);
             out.total += n;
-            out.by_owner[b.worker as usize] += n;
+            out.by_owner[b.worker as usize] += n.taken;
             self.live -= stopped;
         }
     }
@@ -337,7 +337,7 @@ fn visible_cells(
         .iter()
         .map(|&(mn, mx)| -i32::from(!ctx.table.transparent(mn, mx)))
         .collect();
-    if m.iter().all(|&o| o != 0) {
+    if !ctx.cell_skipping || m.iter().all(|&o| o != 0) {
         m.clear();
     }
     let mask = CastMask::new(&brick.sampler(data, &m, padded));
@@ -355,7 +355,7 @@ fn cast_with(
     r: PixelRect,
     sampler: &Sampler,
     mask: &CastMask,
-) -> (u64, usize) {
+) -> (SampleCount, usize) {
     match caster {
         CasterKind::Scalar => cast_rect_scalar(ctx, acc, tile, r, sampler),
         CasterKind::Simd | CasterKind::Simd8 => {
@@ -375,7 +375,7 @@ fn cast_with(
 /// Casts `brick` (decoded as `data`) alone into `acc`, the accumulators of the pixels of
 /// its footprint `brick.rect` (row-major), whatever they hold: pixels that have stopped are
 /// skipped as in a tile. What a process that owns some of a frame's bricks casts
-/// (`render::fragments`). Returns the samples taken.
+/// (`render::fragments`). Returns the samples taken and skipped.
 pub(crate) fn cast_brick(
     ctx: &FrameContext,
     brick: &PlacedBrick,
@@ -383,7 +383,7 @@ pub(crate) fn cast_brick(
     padded: usize,
     caster: CasterKind,
     acc: &mut [PixelAcc],
-) -> u64 {
+) -> SampleCount {
     let (occupied, mask) = visible_cells(ctx, brick, data, padded);
     let sampler = brick.sampler(data, &occupied, padded);
     let r = brick.rect;
@@ -393,7 +393,7 @@ pub(crate) fn cast_brick(
 /// Samples taken casting, in all and by the worker owning each brick (of one tile, or of
 /// one block in a round).
 pub(crate) struct TileSamples {
-    total: u64,
+    total: SampleCount,
     by_owner: Vec<u64>,
 }
 
@@ -401,14 +401,15 @@ impl TileSamples {
     /// None yet, of `workers` workers' bricks.
     pub(crate) fn new(workers: usize) -> TileSamples {
         TileSamples {
-            total: 0,
+            total: SampleCount::default(),
             by_owner: vec![0; workers],
         }
     }
 
     /// Adds these samples to the frame's counts.
     pub(crate) fn add_to(&self, stats: &mut FrameStats) {
-        stats.samples += self.total;
+        stats.samples += self.total.taken;
+        stats.samples_skipped += self.total.skipped;
         for (w, &n) in self.by_owner.iter().enumerate() {
             stats.worker_samples[w] += n;
         }

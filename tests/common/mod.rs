@@ -224,3 +224,5 @@ pub fn level_pofs(
         })
         .collect()
 }
+
+pub mod binary;

@@ -9,6 +9,7 @@ mod clap_error;
 mod cli;
 mod cluster;
 mod commands;
+mod interrupt;
 #[cfg(feature = "mpi")]
 mod mpi_transport;
 mod out;
@@ -49,6 +50,10 @@ fn main() {
         }
     };
     if let Err(e) = cli::run(cli) {
+        if e.is_stdout_closed() && cluster::transport().is_none() {
+            // `pofvol info STORE | head`: the reader has what it wanted.
+            std::process::exit(0);
+        }
         let line = cluster::ending(e);
         drop(mpi);
         if let Some(line) = line {

@@ -4,6 +4,7 @@ pub mod compare;
 pub mod demo;
 mod frame_sink;
 mod movie;
+mod output_guard;
 mod plot;
 pub mod pof;
 pub mod render;
@@ -13,5 +14,6 @@ mod summary;
 pub mod sweep;
 pub mod synth;
 pub mod tf;
+pub mod view;
 
 mod util;

@@ -3,9 +3,10 @@
 //! on a terminal and one stats line per frame.
 
 use super::frame_sink::FrameSink;
+use super::output_guard::Kind;
 use super::render::RenderArgs;
 use super::render_ranks::add_rank_fields;
-use super::util::{check_output, in_pool, progress_bar};
+use super::util::{in_pool, progress_bar};
 use pofvol::camera::{Camera, Projection};
 use pofvol::camera_path::{parse_frame_range, CameraPath};
 use pofvol::distributed::split::Split;
@@ -51,7 +52,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
     let settings = a.settings()?;
     let mut path = match (&a.path, a.orbit) {
         (Some(p), _) => CameraPath::load(p)?,
-        (None, Some(n)) => CameraPath::orbit(a.theta, a.phi, n)?,
+        (None, Some(n)) => CameraPath::orbit(a.theta(), a.phi(), n)?,
         (None, None) => unreachable!("movie runs only with --orbit or --path"),
     };
     if let Some(fps) = a.fps {
@@ -64,14 +65,35 @@ pub fn movie(a: RenderArgs) -> Result<()> {
         path.fps = fps;
     }
     let range = parse_frame_range(a.frame_range.as_deref(), path.views.len())?;
-    if let Some(s) = &a.stats {
-        check_output("--stats", s)?;
-    }
-    // Under mpirun every rank renders its bricks of each frame and rank 0 writes the movie.
+    let pof = a.pof_path();
+    let name = a.output.to_string_lossy();
+    let ext = a
+        .output
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    let plan = a.plan(&pof);
+    // A %d pattern names many files, each written as a PNG; one file has a kind (any other
+    // name is refused by the frame sink, with the choices).
+    let plan = match ext.as_deref() {
+        _ if name.contains('%') => plan,
+        Some("mp4") => plan.output("-o", &a.output, Kind::Mp4),
+        Some("png" | "apng") => plan.output("-o", &a.output, Kind::Png),
+        _ => plan,
+    };
+    plan.output_opt("--stats", a.stats.as_deref(), Kind::Json)
+        .check()?;
+    // Under mpirun every rank renders its bricks of each frame and rank 0 writes the movie
+    // (and says the warnings).
     let ranks = crate::cluster::transport();
     let scene: Scene = match ranks {
         Some(t) => super::render_ranks::open_everywhere(t, &settings)?,
-        None => settings.open()?,
+        None => {
+            let scene = settings.open()?;
+            for w in &scene.warnings {
+                eprintln!("pofvol: warning: {w}");
+            }
+            scene
+        }
     };
     let split = ranks.map(|t| Split::new(scene.renderer.store(), t.size(), settings.curve));
     for (i, v) in path.views.iter().enumerate() {
@@ -94,7 +116,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
         false => None,
     };
     let bar = progress_bar(range.len() as u64, "frames");
-    let (w, h) = settings.size;
+    let (w, h) = (scene.camera.width, scene.camera.height);
     let extent = scene.renderer.extent();
     let spacing = scene.renderer.store().header().spacing;
     let n = scene.renderer.caches_len();
@@ -150,7 +172,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
                     format!("frame {i}: the image has non-finite pixels (not written)"),
                 ));
             }
-            sink.push(i, &image)?;
+            sink.push(i, &scene.finish(image))?;
             let fields = std::mem::take(&mut line);
             let mut line = serde_json::to_value(&stats).expect("stats serialise");
             if let serde_json::Value::Object(extra) = fields {
@@ -190,7 +212,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
     bar.finish_and_clear();
     let secs = t_run.elapsed().as_secs_f64();
     use std::io::IsTerminal;
-    if std::io::stderr().is_terminal() {
+    if a.summary || (!a.quiet && std::io::stderr().is_terminal()) {
         eprintln!(
             "{} frames in {secs:.2} s ({:.2} frames/s) → {}",
             lines.len(),

@@ -1,5 +1,6 @@
 //! `pofvol pof`.
 
+use super::output_guard::{Kind, Plan};
 use super::util::{check_output, in_pool, progress_bar, threads};
 use crate::out::say;
 use crate::values::EncodingArg;
@@ -36,7 +37,8 @@ pub struct PofArgs {
     /// Worker threads [default: all cores].
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Output POF file [default: STORE.pof beside the store]. [pofvol]
+    /// Output POF file [default: STORE.pof-<hash of the TF's bases> beside the store: one
+    /// set of files per TF family, so the POFs of another family are kept]. [pofvol]
     #[arg(short, long)]
     pub output: Option<PathBuf>,
     /// First pyramid level to compute: levels N.. of the store, each into OUTPUT.lN (level
@@ -49,6 +51,13 @@ pub struct PofArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Replace an existing output file of another kind (never a store, POF file, TF or
+    /// scan). [pofvol]
+    #[arg(long)]
+    pub force: bool,
+    /// No summary lines (errors and warnings still go to stderr).
+    #[arg(short, long, conflicts_with = "json")]
+    pub quiet: bool,
 }
 
 /// `pofvol pof`.
@@ -65,7 +74,7 @@ pub fn pof(a: PofArgs) -> Result<()> {
     let out = a
         .output
         .clone()
-        .unwrap_or_else(|| pof::default_path(&a.store));
+        .unwrap_or_else(|| pof::family_path(&a.store, &tf));
     check_output("-o", &out)?;
     let n = threads(a.threads)?;
     if a.min_level >= store.levels() {
@@ -74,6 +83,16 @@ pub fn pof(a: PofArgs) -> Result<()> {
             format!("the store has levels 0..{}", store.levels() - 1),
         ));
     }
+    let level_paths: Vec<PathBuf> = (a.min_level..store.levels())
+        .map(|level| pof::level_path(&out, level))
+        .collect();
+    let plan = Plan::new(a.force)
+        .input("STORE", &a.store)
+        .input("--tf", &a.tf);
+    level_paths
+        .iter()
+        .fold(plan, |plan, p| plan.output("-o", p, Kind::Pof))
+        .check()?;
     let mut summaries = Vec::new();
     for level in a.min_level..store.levels() {
         let bar = progress_bar(store.level_grid(level).len() as u64, "pof");
@@ -115,7 +134,7 @@ pub fn pof(a: PofArgs) -> Result<()> {
         let mut v = serde_json::to_value(first).expect("JSON");
         v["levels"] = serde_json::to_value(&summaries).expect("JSON");
         say!("{}", serde_json::to_string_pretty(&v).expect("JSON"))?;
-    } else {
+    } else if !a.quiet {
         for (level, summary) in (a.min_level..).zip(&summaries) {
             say!(
                 "{}: level {level}: {} non-empty bricks x {} views x {} bases in {:.2} s ({:.0} brick-views/s), {} bytes",

@@ -1,5 +1,6 @@
 //! `pofvol render`.
 
+use super::output_guard::{Kind, Plan};
 use super::summary::{self, ImageFormat};
 use super::util::{check_output, in_pool, parse_size, threads, write_json};
 use crate::values::{CasterArg, ClassifyArg, CombineArg, CullArg, CurveArg, ViewArg};
@@ -9,11 +10,12 @@ use pofvol::clip::ClipBox;
 use pofvol::error::{Error, Result};
 use pofvol::image::OPAQUE_BLACK;
 use pofvol::lod::Lod;
+use pofvol::orientation::NamedView;
 use pofvol::raycast::reference::{render_reference_clipped, DenseVolume};
 use pofvol::raycast::reference_preint::render_reference_preint;
 use pofvol::scene::{RenderSettings, Scene};
 use pofvol::stats::FrameStats;
-use pofvol::tf::{BasisTables, Classify, PreintBases, TableAxis};
+use pofvol::tf::{classify_choice, BasisTables, Classify, PreintBases, TableAxis};
 use serde_json::json;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -29,12 +31,14 @@ pub struct RenderArgs {
     /// Weights k0,k1,... overriding the file's (one per basis, each ≥ 0).
     #[arg(long, allow_hyphen_values = true)]
     pub k: Option<String>,
-    /// Polar angle of the eye direction from +z, degrees (docs/GUIDE.md, Camera).
-    #[arg(long, default_value_t = 90.0, allow_negative_numbers = true)]
-    pub theta: f64,
-    /// Azimuth of the eye direction from +x towards +y, degrees.
-    #[arg(long, default_value_t = -90.0, allow_negative_numbers = true)]
-    pub phi: f64,
+    /// Polar angle of the eye direction from +z, degrees (docs/GUIDE.md, Camera)
+    /// [default: 90; with no --theta, --phi, --up or --view, a store with a patient
+    /// orientation is seen from the front (--view anterior)].
+    #[arg(long, allow_negative_numbers = true)]
+    pub theta: Option<f64>,
+    /// Azimuth of the eye direction from +x towards +y, degrees [default: -90].
+    #[arg(long, allow_negative_numbers = true)]
+    pub phi: Option<f64>,
     /// View-up X Y Z (world), projected onto the image plane [default: +z; +y looking along z].
     #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"], allow_negative_numbers = true)]
     pub up: Option<Vec<f64>>,
@@ -93,9 +97,11 @@ pub struct RenderArgs {
     /// Curve dealing bricks to workers: hilbert or z. [pofvol]
     #[arg(long, value_enum, default_value_t = CurveArg::Hilbert)]
     pub curve: CurveArg,
-    /// Classification: post (each sample looked up) or pre (consecutive samples'
-    /// segment pre-integrated; so far only with --reference, unshaded).
-    #[arg(long, value_enum, default_value_t = ClassifyArg::Post)]
+    /// Classification: auto (per frame: pre where a weighted basis has an opacity peak
+    /// narrower than one step's value change, else post; the casters classify post), post
+    /// (each sample looked up) or pre (consecutive samples' segment pre-integrated; so far
+    /// only with --reference, unshaded).
+    #[arg(long, value_enum, default_value_t = ClassifyArg::Auto)]
     pub classify: ClassifyArg,
     /// Level of detail: auto (the coarsest level whose voxel spans at most --lod-pixels
     /// pixels) or N (level N everywhere; 0 is full resolution). Stores without levels: 0.
@@ -113,6 +119,11 @@ pub struct RenderArgs {
     /// the measured trade, docs/PERFORMANCE.md) [default: off]. [pofvol]
     #[arg(long, value_name = "E", allow_negative_numbers = true)]
     pub lod_tolerance: Option<f64>,
+    /// N×N rays per pixel, box-filtered in linear premultiplied RGBA (the frame is rendered
+    /// at N·W × N·H with the same camera and averaged down); with --reference, the
+    /// supersampled f64 reference. Stats count the N² rays.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub supersample: usize,
     /// Render N more warm frames after the first and report their times.
     #[arg(long, default_value_t = 0)]
     pub frames: usize,
@@ -159,15 +170,47 @@ pub struct RenderArgs {
     /// Write the frame's statistics as JSON.
     #[arg(long)]
     pub stats: Option<PathBuf>,
+    /// Replace an existing output file of another kind (never a store, POF file, TF or
+    /// scan). [pofvol]
+    #[arg(long)]
+    pub force: bool,
 }
 
+/// The camera angles without --theta/--phi: from −y, head (+z) up.
+const DEFAULT_ANGLES: (f64, f64) = (90.0, -90.0);
+
 impl RenderArgs {
+    /// `--theta`, or its default.
+    pub fn theta(&self) -> f64 {
+        self.theta.unwrap_or(DEFAULT_ANGLES.0)
+    }
+
+    /// `--phi`, or its default.
+    pub fn phi(&self) -> f64 {
+        self.phi.unwrap_or(DEFAULT_ANGLES.1)
+    }
+
+    /// `--view`, or — when no flag places the camera and the store knows its patient
+    /// orientation — the anterior view: a patient is seen from the front, whatever way the
+    /// scanner stored the axes (a NIfTI's RAS axes would put the default eye behind).
+    fn view(&self) -> Result<Option<NamedView>> {
+        if let Some(v) = self.view {
+            return Ok(Some(v.into()));
+        }
+        let placed = self.theta.is_some() || self.phi.is_some() || self.up.is_some();
+        // A store that is not a file is reported when it is opened.
+        if placed || self.orbit.is_some() || self.path.is_some() || !self.store.is_file() {
+            return Ok(None);
+        }
+        Ok(pofvol::orientation::recorded(&self.store)?.map(|_| NamedView::Anterior))
+    }
+
     /// The library's render settings for these flags.
     pub fn settings(&self) -> Result<RenderSettings> {
         Ok(RenderSettings {
             k: self.k.clone(),
-            theta: self.theta,
-            phi: self.phi,
+            theta: self.theta(),
+            phi: self.phi(),
             projection: match self.fov {
                 Some(fov) => Projection::Perspective { fov },
                 None => Projection::Ortho,
@@ -189,16 +232,45 @@ impl RenderArgs {
             lod: parse_lod(&self.lod, self.lod_pixels)?,
             lod_tolerance: self.lod_tolerance_checked()?,
             up: self.up.as_ref().map(|u| [u[0], u[1], u[2]]),
-            view: self.view.map(Into::into),
+            view: self.view()?,
             zoom: self.zoom,
             tf_range: super::tf::range_pair(&self.range),
             clip: self.clip.as_deref().map(ClipBox::from_flags).transpose()?,
+            supersample: self.supersample,
             ..RenderSettings::new(&self.store, &self.tf)
         })
     }
 }
 
 impl RenderArgs {
+    /// The POF file this render reads: `--pof`, or the one beside the store keyed by the
+    /// TF's family (the unkeyed legacy name when the TF does not load: the render then
+    /// fails on the TF anyway).
+    pub fn pof_path(&self) -> PathBuf {
+        self.pof.clone().unwrap_or_else(|| {
+            match pofvol::tf::TfFamily::load_with_range(
+                &self.tf,
+                super::tf::range_pair(&self.range),
+            ) {
+                Ok(tf) => pofvol::pof::family_path(&self.store, &tf),
+                Err(_) => pofvol::pof::legacy_path(&self.store),
+            }
+        })
+    }
+
+    /// The output rule's plan with this render's inputs declared (the store, the TF, the
+    /// POF file `pof` from `pof_path`, the camera path); the caller adds the outputs.
+    pub fn plan<'a>(&'a self, pof: &'a Path) -> Plan<'a> {
+        let plan = Plan::new(self.force)
+            .input("STORE", &self.store)
+            .input("--tf", &self.tf)
+            .input("--pof", pof);
+        match &self.path {
+            Some(p) => plan.input("--path", p),
+            None => plan,
+        }
+    }
+
     /// `--lod-tolerance`, which refines the auto cut: an error beside a forced level.
     fn lod_tolerance_checked(&self) -> Result<Option<f64>> {
         match self.lod_tolerance {
@@ -240,6 +312,12 @@ pub fn render(a: RenderArgs) -> Result<()> {
     if a.orbit.is_some() || a.path.is_some() {
         return super::movie::movie(a);
     }
+    if a.reference && a.cull.is_some() {
+        return Err(Error::new(
+            "--cull",
+            "the --reference image culls nothing (every brick, no early stop): drop one",
+        ));
+    }
     if a.frame_range.is_some() || a.fps.is_some() {
         return Err(Error::new(
             "--frame-range/--fps",
@@ -257,7 +335,16 @@ pub fn render(a: RenderArgs) -> Result<()> {
         background,
         summary: a.summary || (!a.quiet && std::io::stderr().is_terminal()),
     };
-    check_outputs(&out)?;
+    let pof = a.pof_path();
+    let image_kind = match ImageFormat::of("-o", out.image)? {
+        ImageFormat::Png => Kind::Png,
+        ImageFormat::Pfm => Kind::Pfm,
+    };
+    a.plan(&pof)
+        .output("-o", out.image, image_kind)
+        .output_opt("--float", out.float, Kind::Pfm)
+        .output_opt("--stats", out.stats, Kind::Json)
+        .check()?;
     render_to(&a.settings()?, a.frames, &out)
 }
 
@@ -278,7 +365,8 @@ fn check_outputs(out: &Outputs) -> Result<()> {
 pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Result<()> {
     check_outputs(out)?;
     let started = std::time::Instant::now();
-    if settings.classify != Classify::Post && (!settings.reference || settings.shade) {
+    let explicit_pre = !matches!(settings.classify, Classify::Post | Classify::Auto);
+    if explicit_pre && (!settings.reference || settings.shade) {
         return Err(Error::new(
             "--classify",
             "pre is implemented so far only with --reference and without --shade",
@@ -292,11 +380,30 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
         eprintln!("pofvol: warning: {w}");
     }
     let n = scene.renderer.caches_len();
+    // Auto's choice for this frame; pre-integration runs only in the unshaded reference.
+    let wanted = classify_choice::resolve(
+        settings.classify,
+        scene.renderer.store(),
+        &scene.tf,
+        &scene.k,
+        scene.settings.step,
+    )?;
+    let classify = if settings.reference && !settings.shade {
+        wanted
+    } else {
+        Classify::Post
+    };
+    if wanted != classify && out.summary {
+        eprintln!(
+            "pofvol: note: --classify auto would pre-integrate (a basis' opacity peak is \
+             narrower than one step's value change); the casters classify post"
+        );
+    }
     let (image, mut stats_json) = in_pool(n, || -> Result<_> {
         if settings.reference {
             let t = std::time::Instant::now();
             let vol = DenseVolume::load(scene.renderer.store(), &scene.tf, &scene.k)?;
-            if settings.classify != Classify::Post {
+            if classify != Classify::Post {
                 if settings.clip.is_some() {
                     return Err(Error::new(
                         "--clip",
@@ -312,10 +419,10 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
                     &scene.camera,
                     scene.renderer.spacing(),
                     scene.settings.step,
-                    settings.classify == Classify::PreAttenuated,
+                    classify == Classify::PreAttenuated,
                 );
                 let ms = t.elapsed().as_secs_f64() * 1e3;
-                let v = json!({"reference": true, "classify": format!("{:?}", settings.classify), "step": scene.settings.step, "ms_total": ms, "ms_first": ms, "threads": n});
+                let v = json!({"reference": true, "classify": classify_name(classify), "step": scene.settings.step, "ms_total": ms, "ms_first": ms, "threads": n});
                 return Ok((img, v));
             }
             let img = render_reference_clipped(
@@ -329,7 +436,7 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
                 scene.settings.clip.as_ref(),
             );
             let ms = t.elapsed().as_secs_f64() * 1e3;
-            let v = json!({"reference": true, "ms_total": ms, "ms_first": ms, "threads": n});
+            let v = json!({"reference": true, "classify": "post", "ms_total": ms, "ms_first": ms, "threads": n});
             return Ok((img, v));
         }
         let before = scene.renderer.cache_counters();
@@ -350,6 +457,7 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
         }
         let mut v = serde_json::to_value(&stats).expect("stats serialise");
         v["ms_first"] = first.into();
+        v["classify"] = classify_name(classify).into();
         if !warm.is_empty() {
             let median = |stage: fn(&FrameStats) -> f64| {
                 let mut t: Vec<f64> = warm.iter().map(stage).collect();
@@ -373,6 +481,7 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
         }
         Ok((img, v))
     })??;
+    let image = scene.finish(image);
     summary::describe(&mut stats_json, settings, &scene);
     write_outputs(&image, &stats_json, settings, out, started)
 }
@@ -408,4 +517,13 @@ pub fn write_outputs(
         );
     }
     Ok(())
+}
+
+/// The stats' name of a resolved classification.
+fn classify_name(c: Classify) -> &'static str {
+    match c {
+        Classify::Post | Classify::Auto => "post",
+        Classify::Pre => "pre",
+        Classify::PreAttenuated => "pre-attenuated",
+    }
 }

@@ -1,6 +1,7 @@
 //! `convert`, `pyramid`, `info`, `export`, `verify`: the store's own commands.
 
-use super::util::{check_output, progress_bar};
+use super::output_guard::{Kind, Plan};
+use super::util::progress_bar;
 use crate::out::say;
 use crate::values::{CurveArg, DtypeArg, NonFiniteArg};
 use clap::Args;
@@ -23,7 +24,9 @@ pub struct ConvertArgs {
     /// the pyramid's levels, else it is built, stderr says which); a .tif/.tiff multi-page or BigTIFF file, or a folder of
     /// 2-D TIFF slices in natural name order (u8/u16/i16/f32, strips or tiles); a folder of
     /// one DICOM series (order by ImagePositionPatient, spacing from PixelSpacing and the
-    /// positions, RescaleSlope/Intercept applied: CT gives HU). See docs/input-formats.md.
+    /// positions, RescaleSlope/Intercept applied: CT gives HU; pass the folder, not one
+    /// file); FreeSurfer .mgh/.mgz; NumPy .npy (3-D, C or Fortran order). MINC and other
+    /// formats not read are named as such. See docs/input-formats.md.
     pub input: PathBuf,
     /// Output store.
     #[arg(short, long)]
@@ -57,7 +60,8 @@ pub struct ConvertArgs {
     /// (0: none).
     #[arg(long, default_value = "auto")]
     pub levels: String,
-    /// OME-Zarr with a time axis: the time point to convert [default: 0].
+    /// OME-Zarr, 4-D NIfTI or multi-frame MGH: the time point (frame) to convert
+    /// [default: 0].
     #[arg(long, value_name = "N")]
     pub t: Option<u64>,
     /// OME-Zarr with a channel axis: the channel to convert [default: 0].
@@ -67,6 +71,10 @@ pub struct ConvertArgs {
     /// without it lists them) [default: the only series].
     #[arg(long, value_name = "UID")]
     pub series: Option<String>,
+    /// Replace an existing output file of another kind (never a store, POF file, TF or
+    /// scan). [pofvol]
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `pofvol pyramid`.
@@ -94,8 +102,9 @@ pub struct InfoArgs {
     /// the brick's values): the non-empty ones are those `pofvol pof` computes POFs for. [pofvol]
     #[arg(long)]
     pub tf: Option<PathBuf>,
-    /// Also read every voxel once and print the value histogram and the 1/5/50/95/99th
-    /// percentiles, to place a TF's points.
+    /// Also read every voxel and print the value histogram and the data's exact
+    /// 1/5/50/95/99th percentiles (numpy's linear rule; not the bins'), to place a TF's
+    /// points. f32 stores take a second pass.
     #[arg(long)]
     pub histogram: bool,
     /// Histogram bins (with --histogram).
@@ -114,6 +123,10 @@ pub struct ExportArgs {
     /// Half-open voxel region X0,Y0,Z0,X1,Y1,Z1 [default: the whole volume].
     #[arg(long)]
     pub region: Option<String>,
+    /// Replace an existing output file of another kind (never a store, POF file, TF or
+    /// scan). [pofvol]
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `pofvol verify`.
@@ -125,7 +138,13 @@ pub struct VerifyArgs {
 
 /// `pofvol convert`.
 pub fn convert(a: ConvertArgs) -> Result<()> {
-    check_output("-o", &a.output)?;
+    Plan::new(a.force)
+        .input("INPUT", &a.input)
+        .output("-o", &a.output, Kind::Store)
+        .check()?;
+    if let Some(s) = &a.spacing {
+        check_spacing(s)?;
+    }
     let over = SourceOverrides {
         dims: a.dims.map(|d| [d[0], d[1], d[2]]),
         dtype: a.dtype.map(Into::into),
@@ -153,7 +172,7 @@ pub fn convert(a: ConvertArgs) -> Result<()> {
         bar.set_position(done)
     })?;
     bar.finish_and_clear();
-    pofvol::orientation::write_sidecar(&a.output, src.patient_axes())?;
+    pofvol::orientation::remove_stale_sidecar(&a.output)?;
     if let Some(note) = &report.pyramid.note {
         eprintln!("pofvol: {}: {note}", a.input.display());
     }
@@ -226,13 +245,15 @@ fn describe_source(input: &std::path::Path, src: &dyn pofvol_bricks::VolumeSourc
             format!("{} {x}x{y}x{z}{halves}", l.name)
         })
         .collect();
+    let which = match src.levels().first() {
+        Some(l) => format!("; converting level {} of: {}", l.name, levels.join(", ")),
+        None => String::new(),
+    };
     // A closed stdout is reported by the summary line that follows.
     let _ = say!(
-        "{}: {}, axes {axes}; converting level {} of: {}",
+        "{}: {}, axes {axes}{which}",
         input.display(),
         src.format().name(),
-        src.levels().first().map_or("0", |l| l.name.as_str()),
-        levels.join(", ")
     );
 }
 
@@ -255,6 +276,7 @@ pub fn info(a: InfoArgs) -> Result<()> {
         .map(|l| Ok(store.level(l)?.payload_bytes()))
         .collect::<pofvol_bricks::Result<Vec<u64>>>()?;
     let record = SourceRecord::read(&a.store, h)?.unwrap_or_default();
+    let tf_family = a.tf.as_ref().map(|p| TfFamily::load(p)).transpose()?;
     let mut v = json!({
         "dims": h.dims, "dtype": h.dtype.name(), "spacing": h.spacing,
         "brick": h.brick, "apron": h.apron, "bricks_per_axis": g.counts,
@@ -270,24 +292,42 @@ pub fn info(a: InfoArgs) -> Result<()> {
         "level_payload_bytes": level_bytes,
         "source_format": h.source_format.name(),
     });
-    let orientation =
-        pofvol::orientation::read_sidecar(&a.store, glam::DVec3::from_array(h.spacing))?;
+    let orientation = pofvol::orientation::recorded(&a.store)?;
     v["orientation"] = orientation
         .map(|o| json!({"right": o.right.to_array(), "anterior": o.anterior.to_array(), "superior": o.superior.to_array()}))
         .into();
-    if let Some(tf_path) = &a.tf {
-        let tf = TfFamily::load(tf_path)?;
-        let tables = BasisTables::new(&tf, TableAxis::for_store(h));
+    if let (Some(tf_path), Some(tf)) = (&a.tf, &tf_family) {
+        let tables = BasisTables::new(tf, TableAxis::for_store(h));
         let nonempty = pofvol::pof::nonempty_bricks(store.level(0)?, &tables).len();
         v["tf"] = tf_path.display().to_string().into();
         v["bricks_empty_under_tf"] = (g.len() - nonempty).into();
         v["bricks_nonempty_under_tf"] = nonempty.into();
     }
+    // The POF files beside the store, each with the TF family it was computed for.
+    let pof_files: Vec<serde_json::Value> = pofvol::pof::beside(&a.store)
+        .into_iter()
+        .map(
+            |(path, level)| match pofvol::pof::PofFileInfo::read(&path) {
+                Ok(f) => json!({
+                    "path": path.display().to_string(), "level": level,
+                    "tf_family": format!("{:016x}", f.family), "tf_bases": f.names,
+                    "bases": f.bases, "views": format!("{}x{}", f.views.n_theta, f.views.n_phi),
+                    "bricks": f.records, "fits_store": f.fits_store(&store),
+                    "fits_tf": tf_family.as_ref().map(|t| f.fits_tf(t)),
+                }),
+                Err(e) => json!({
+                    "path": path.display().to_string(), "level": level, "error": e.to_string(),
+                }),
+            },
+        )
+        .collect();
+    v["pof_files"] = pof_files.clone().into();
     let hist = if a.histogram {
         let hist = Histogram::of_store(&store, a.bins)?;
         let pct: serde_json::Map<String, serde_json::Value> = PERCENTILES
             .iter()
-            .map(|&p| (format!("p{p}"), hist.percentile(p).into()))
+            .zip(&hist.percentiles)
+            .map(|(p, &v)| (format!("p{p}"), v.into()))
             .collect();
         v["percentiles"] = pct.into();
         v["histogram"] = json!({
@@ -357,6 +397,40 @@ pub fn info(a: InfoArgs) -> Result<()> {
         )?,
         None => say!("orientation unknown (--view needs NIfTI or DICOM input)")?,
     }
+    if pof_files.is_empty() {
+        say!("pof files   none (`pofvol pof STORE --tf TF` computes them, one set per TF)")?;
+    }
+    for (i, f) in pof_files.iter().enumerate() {
+        let head = if i == 0 { "pof files  " } else { "           " };
+        let Some(family) = f["tf_family"].as_str() else {
+            say!(
+                "{head} {}: {}",
+                f["path"].as_str().unwrap_or(""),
+                f["error"].as_str().unwrap_or("")
+            )?;
+            continue;
+        };
+        let fits = match f["fits_tf"].as_bool() {
+            Some(true) => ", fits --tf",
+            Some(false) => ", another TF than --tf",
+            None => "",
+        };
+        let state = if f["fits_store"] == true {
+            "current"
+        } else {
+            "stale: computed for other data"
+        };
+        say!(
+            "{head} {}: level {}, TF bases {} (family {family}), {} bricks, {state}{fits}",
+            f["path"].as_str().unwrap_or(""),
+            f["level"],
+            f["tf_bases"]
+                .as_str()
+                .filter(|n| !n.is_empty())
+                .unwrap_or("(unnamed)"),
+            f["bricks"]
+        )?;
+    }
     say!(
         "on disk     {} bytes ({:.2}x compression of {} raw bytes)",
         h.file_len,
@@ -366,9 +440,10 @@ pub fn info(a: InfoArgs) -> Result<()> {
     if let Some(hist) = hist {
         let pct: Vec<String> = PERCENTILES
             .iter()
-            .map(|&p| format!("{p}%: {:.1}", hist.percentile(p)))
+            .zip(&hist.percentiles)
+            .map(|(p, v)| format!("{p}%: {v}"))
             .collect();
-        say!("percentiles {}", pct.join(", "))?;
+        say!("percentiles {} (of the voxels, exact)", pct.join(", "))?;
         let most = hist.counts.iter().copied().max().unwrap_or(1).max(1);
         for (b, &c) in hist.counts.iter().enumerate() {
             // A log scale: air and background would flatten every other bar.
@@ -406,7 +481,10 @@ fn describe_record(r: &SourceRecord) -> String {
 
 /// `pofvol export`: one brick layer at a time, so memory stays bounded.
 pub fn export(a: ExportArgs) -> Result<()> {
-    check_output("-o", &a.output)?;
+    Plan::new(a.force)
+        .input("STORE", &a.store)
+        .output("-o", &a.output, Kind::Raw)
+        .check()?;
     let store = Store::open(&a.store)?;
     let h = store.header().clone();
     let g = *store.grid();
@@ -508,7 +586,11 @@ fn parse_region(r: &str, dims: [u64; 3]) -> Result<([u64; 3], [u64; 3])> {
 /// `pofvol verify`.
 pub fn verify(a: VerifyArgs) -> Result<()> {
     let store = Store::open(&a.store)?;
+    warn_of_stale_temporaries(&a.store);
     let bad = store.verify();
+    // The source record and the orientation: read as `info` and `--view` read them.
+    SourceRecord::read(&a.store, store.header())?;
+    pofvol::orientation::recorded(&a.store)?;
     if bad.is_empty() {
         say!(
             "{}: all {} bricks verified",
@@ -526,4 +608,59 @@ pub fn verify(a: VerifyArgs) -> Result<()> {
             store.grid().len()
         ),
     ))
+}
+
+/// Warns of temporaries beside `store` (of it, its POF files, its side files) that a writer
+/// killed outright left: hidden, and as large as what was being written. The next write of
+/// the same file removes them; the warning says so, and how much space they hold.
+fn warn_of_stale_temporaries(store: &std::path::Path) {
+    let Some(name) = store.file_name().and_then(|n| n.to_str()) else {
+        return;
+    };
+    let dir = store.parent().unwrap_or(std::path::Path::new(""));
+    let stale = pofvol_bricks::atomic::stale_temporaries(dir, name);
+    if stale.is_empty() {
+        return;
+    }
+    let bytes: u64 = stale
+        .iter()
+        .filter_map(|p| std::fs::metadata(p).ok())
+        .map(|m| m.len())
+        .sum();
+    let names: Vec<String> = stale.iter().map(|p| p.display().to_string()).collect();
+    eprintln!(
+        "pofvol: warning: {} temporary file(s) of {bytes} bytes left by interrupted runs \
+         (safe to delete; the next write of the same file removes them): {}",
+        stale.len(),
+        names.join(", ")
+    );
+}
+
+/// The spacings `--spacing` accepts: each in [1e-6, 1e6] world units, and at most 1000
+/// times its smallest along another axis (the sample step follows the smallest, so a larger
+/// ratio puts millions of samples on a ray).
+const SPACING_RANGE: (f64, f64) = (1e-6, 1e6);
+const SPACING_MAX_RATIO: f64 = 1e3;
+
+/// `--spacing SX SY SZ`, checked before anything is read or written.
+fn check_spacing(s: &[f64]) -> Result<()> {
+    let (lo, hi) = SPACING_RANGE;
+    if let Some(bad) = s.iter().find(|v| !(**v >= lo && **v <= hi)) {
+        return Err(Error::new(
+            "--spacing",
+            format!("{bad} is not a voxel spacing in [{lo:e}, {hi:e}] (world units)"),
+        ));
+    }
+    let (min, max) = s
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
+    if max > SPACING_MAX_RATIO * min {
+        return Err(Error::new(
+            "--spacing",
+            format!(
+                "{max} is more than {SPACING_MAX_RATIO} times {min}: give the spacings in one unit"
+            ),
+        ));
+    }
+    Ok(())
 }
