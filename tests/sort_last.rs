@@ -142,6 +142,7 @@ fn sort_last_images_equal_the_one_process_image() {
     // them are skipped.
     let k = [1.0, 20.0];
     let mut recasts = 0;
+    let mut skipped = 0;
     for (theta, phi, proj) in [
         (70.0, -50.0, Projection::Ortho),
         (0.0, 0.0, Projection::Ortho),
@@ -173,6 +174,7 @@ fn sort_last_images_equal_the_one_process_image() {
                     assert!(got.ranks.iter().all(|r| r.bricks_cast < cast), "split");
                 }
                 recasts += got.ranks.iter().map(|r| r.recast_pixels).sum::<u64>();
+                skipped += got.stats.bricks_terminated;
                 // The same bits again, warm caches and all.
                 let again = sort_last(&rs, &cam, &k, &s);
                 assert!(
