@@ -143,7 +143,12 @@ fn a_preset_renders_and_its_pofs_cull() {
         "--json",
     ]));
     let cmp: serde_json::Value = serde_json::from_str(&cmp).unwrap();
-    assert!(cmp["psnr"].as_f64().unwrap() > 35.0, "{cmp}");
+    // Identical images have no finite PSNR: `compare --json` says "inf".
+    let psnr = cmp["psnr"].as_f64().unwrap_or_else(|| {
+        assert_eq!(cmp["psnr"], "inf", "{cmp}");
+        f64::INFINITY
+    });
+    assert!(psnr > 35.0, "{cmp}");
 }
 
 #[test]
