@@ -3,17 +3,15 @@
 //! visible list without talking), culling by the POFs alone, then the owned visible bricks
 //! paged in and cast one by one; and the recasts where a ray stops inside one.
 
-use super::reuse::{self, Keyed, Ordered};
+use super::reuse::{Keyed, Ordered};
 use super::tiles::cast_brick;
-use super::{check_settings, ms, Renderer};
+use super::{check_settings, ms, FirstStage, Renderer};
 use crate::camera::Camera;
 use crate::composite::PixelAcc;
 use crate::distributed::fragment::{Fragment, Recast, Recasted};
 use crate::distributed::split::Split;
 use crate::error::{Error, Result};
 use crate::frame::{CullMode, FrameContext, FrameSettings};
-use crate::gradient::GradientFilter;
-use crate::shading::Shading;
 use crate::stats::FrameStats;
 use crate::stats::SampleCount;
 use rayon::prelude::*;
@@ -89,58 +87,15 @@ impl Renderer {
             ));
         }
         let bytes_before = self.store.bytes_read();
-        let delta = s.step * self.spacing.min_element();
         let mut spare = self.spare.lock().unwrap().take().unwrap_or_default();
-        let order_key = reuse::key(&(camera, k, s.lod, s.lod_tolerance, s.clip));
-        let ordered = match spare.order.take() {
-            Some(o) if o.key == order_key => o.value,
-            last => {
-                let buffer = last.map(|o| o.value.bricks).unwrap_or_default();
-                self.order(
-                    camera,
-                    k,
-                    s,
-                    buffer,
-                    &mut spare.placements,
-                    &mut spare.kept_ids,
-                )?
-            }
-        };
-        let mut stats = FrameStats::new(ordered.total, self.pager.workers());
-        stats.bricks_empty = ordered.total - ordered.kept;
-        stats.bricks_clipped = ordered.clipped;
-        stats.count_levels(
-            self.store.levels(),
-            ordered.bricks.iter().map(|b| b.level),
-            s.lod.forced(),
-        );
-        let rays_key = reuse::key(&(camera, delta));
-        let rays = match spare.rays.take() {
-            Some(r) if r.key == rays_key => r.value,
-            spare_rays => {
-                let mut rays = spare_rays.map(|r| r.value).unwrap_or_default();
-                rays.fill(camera, self.spacing, delta);
-                rays
-            }
-        };
-        let table_key = reuse::key(&(k, delta));
-        let table = match spare.table.take().and_then(|t| t.matching(&table_key)) {
-            Some(t) => t,
-            None => self.tables.combine(k, delta),
-        };
-        let counts = (ordered.total, ordered.kept, ordered.clipped);
-        let ctx = FrameContext {
-            camera,
-            rays,
-            table,
-            delta: delta as f32,
-            bricks: ordered.bricks,
-            cell_skipping: s.cell_skipping,
-            shading: s.shade.then(|| {
-                let apron = self.store.grid().apron;
-                Shading::new(self.spacing).with_filter(GradientFilter::for_apron(apron))
-            }),
-        };
+        let FirstStage {
+            ctx,
+            mut stats,
+            counts,
+            order_key,
+            rays_key,
+            table_key,
+        } = self.first_stage(camera, k, s, &mut spare)?;
         stats.ms_order = ms(t_start);
 
         let t_cull = Instant::now();
@@ -166,7 +121,7 @@ impl Renderer {
             }
         }
         stats.ms_cull = ms(t_cull);
-        stats.bricks_offscreen = ordered.kept - ctx.bricks.len() - ordered.clipped;
+        stats.bricks_offscreen = counts.1 - ctx.bricks.len() - counts.2;
         stats.bricks_culled_pof = ctx.bricks.len() - visible.len();
         stats.bricks_culled = stats.bricks_culled_pof;
         stats.bricks_visible = visible.len();

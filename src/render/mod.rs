@@ -68,6 +68,23 @@ pub struct Renderer {
     subtree_ranges: OnceLock<SubtreeRanges>,
 }
 
+/// What a frame's first stage gives its driver (`Renderer::first_stage`).
+pub(crate) struct FirstStage<'c> {
+    /// The frame's bricks, rays, table and shading.
+    pub ctx: FrameContext<'c>,
+    /// The stats so far: the cut's counts and levels.
+    pub stats: FrameStats,
+    /// The order stage's (total, kept, clipped), which go back with its bricks for the
+    /// next frame (`reuse::Ordered`).
+    pub counts: (usize, usize, usize),
+    /// The reuse keys of the order, the rays and the table.
+    pub order_key: String,
+    /// See `order_key`.
+    pub rays_key: String,
+    /// See `order_key`.
+    pub table_key: String,
+}
+
 impl Renderer {
     /// Opens `store` for `tf`, with `cache_bytes` of decoded bricks shared out over
     /// `threads` workers, bricks dealt along `curve`.
@@ -154,68 +171,24 @@ impl Renderer {
         let t_start = Instant::now();
         check_settings(s)?;
         let bytes_before = self.store.bytes_read();
-        let delta = s.step * self.spacing.min_element();
 
         // Stage 1, order (`order`), and the frame's rays and table: each taken from the
         // last frame where computed from the same inputs (`reuse`), bit for bit the same.
         let mut spare = self.spare.lock().unwrap().take().unwrap_or_default();
-        let order_key = reuse::key(&(camera, k, s.lod, s.lod_tolerance, s.clip));
-        let ordered = match spare.order.take() {
-            Some(o) if o.key == order_key => o.value,
-            // The last frame's bricks lend their buffer (no fresh megabytes to fault in).
-            last => {
-                let buffer = last.map(|o| o.value.bricks).unwrap_or_default();
-                self.order(
-                    camera,
-                    k,
-                    s,
-                    buffer,
-                    &mut spare.placements,
-                    &mut spare.kept_ids,
-                )?
-            }
-        };
-        let mut stats = FrameStats::new(ordered.total, self.pager.workers());
-        stats.bricks_empty = ordered.total - ordered.kept;
-        stats.bricks_clipped = ordered.clipped;
-        let bricks = ordered.bricks;
-        stats.count_levels(
-            self.store.levels(),
-            bricks.iter().map(|b| b.level),
-            s.lod.forced(),
-        );
+        let FirstStage {
+            ctx,
+            mut stats,
+            counts: (total, kept, clipped),
+            order_key,
+            rays_key,
+            table_key,
+        } = self.first_stage(camera, k, s, &mut spare)?;
         let mut tiles = match spare.tiles.take() {
             Some(mut t) if t.size() == (camera.width, camera.height) => {
                 t.reset();
                 t
             }
             _ => Tiles::new(camera.width, camera.height),
-        };
-        let rays_key = reuse::key(&(camera, delta));
-        let rays = match spare.rays.take() {
-            Some(r) if r.key == rays_key => r.value,
-            spare_rays => {
-                let mut rays = spare_rays.map(|r| r.value).unwrap_or_default();
-                rays.fill(camera, self.spacing, delta);
-                rays
-            }
-        };
-        let table_key = reuse::key(&(k, delta));
-        let table = match spare.table.take().and_then(|t| t.matching(&table_key)) {
-            Some(t) => t,
-            None => self.tables.combine(k, delta),
-        };
-        let ctx = FrameContext {
-            camera,
-            rays,
-            table,
-            delta: delta as f32,
-            bricks,
-            shading: s.shade.then(|| {
-                let apron = self.store.grid().apron;
-                Shading::new(self.spacing).with_filter(GradientFilter::for_apron(apron))
-            }),
-            cell_skipping: s.cell_skipping,
         };
 
         stats.ms_order = ms(t_start);
@@ -258,7 +231,7 @@ impl Renderer {
             }
         };
         stats.ms_cull = ms(t_cull);
-        stats.bricks_offscreen = ordered.kept - ctx.bricks.len() - stats.bricks_clipped;
+        stats.bricks_offscreen = kept - ctx.bricks.len() - clipped;
         if s.cull != CullMode::Exact {
             stats.bricks_culled_pof = ctx.bricks.len() - candidates.len();
             // Stages 3 and 4, streamed: feedback decisions, reads and casts overlapped.
@@ -293,7 +266,12 @@ impl Renderer {
             }),
             order: Some(Keyed {
                 key: order_key,
-                value: Ordered { bricks, ..ordered },
+                value: Ordered {
+                    bricks,
+                    total,
+                    kept,
+                    clipped,
+                },
             }),
             placements: spare.placements,
             kept_ids: spare.kept_ids,
@@ -388,6 +366,80 @@ impl Renderer {
             total,
             kept: ids.len(),
             clipped,
+        })
+    }
+
+    /// Stage 1 of a frame, as every frame driver starts one (`render`, `owned_frame`): the
+    /// order stage (the level-of-detail cut, placed and sorted front to back), the frame's
+    /// stats counted from it, and the context of rays, table and shading. The order, rays and
+    /// table come from `spare` (the last frame's) where their inputs repeat, bit for bit the
+    /// same.
+    pub(crate) fn first_stage<'c>(
+        &self,
+        camera: &'c Camera,
+        k: &[f64],
+        s: &FrameSettings,
+        spare: &mut FrameReuse,
+    ) -> Result<FirstStage<'c>> {
+        let delta = s.step * self.spacing.min_element();
+        let order_key = reuse::key(&(camera, k, s.lod, s.lod_tolerance, s.clip));
+        let ordered = match spare.order.take() {
+            Some(o) if o.key == order_key => o.value,
+            // The last frame's bricks lend their buffer (no fresh megabytes to fault in).
+            last => {
+                let buffer = last.map(|o| o.value.bricks).unwrap_or_default();
+                self.order(
+                    camera,
+                    k,
+                    s,
+                    buffer,
+                    &mut spare.placements,
+                    &mut spare.kept_ids,
+                )?
+            }
+        };
+        let mut stats = FrameStats::new(ordered.total, self.pager.workers());
+        stats.bricks_empty = ordered.total - ordered.kept;
+        stats.bricks_clipped = ordered.clipped;
+        stats.count_levels(
+            self.store.levels(),
+            ordered.bricks.iter().map(|b| b.level),
+            s.lod.forced(),
+        );
+        let rays_key = reuse::key(&(camera, delta));
+        let rays = match spare.rays.take() {
+            Some(r) if r.key == rays_key => r.value,
+            spare_rays => {
+                let mut rays = spare_rays.map(|r| r.value).unwrap_or_default();
+                rays.fill(camera, self.spacing, delta);
+                rays
+            }
+        };
+        let table_key = reuse::key(&(k, delta));
+        let table = match spare.table.take().and_then(|t| t.matching(&table_key)) {
+            Some(t) => t,
+            None => self.tables.combine(k, delta),
+        };
+        let counts = (ordered.total, ordered.kept, ordered.clipped);
+        let ctx = FrameContext {
+            camera,
+            rays,
+            table,
+            delta: delta as f32,
+            bricks: ordered.bricks,
+            shading: s.shade.then(|| {
+                let apron = self.store.grid().apron;
+                Shading::new(self.spacing).with_filter(GradientFilter::for_apron(apron))
+            }),
+            cell_skipping: s.cell_skipping,
+        };
+        Ok(FirstStage {
+            ctx,
+            stats,
+            counts,
+            order_key,
+            rays_key,
+            table_key,
         })
     }
 
