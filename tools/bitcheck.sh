@@ -46,14 +46,17 @@ run() { # name store extra-flags...
         echo "DIFF image: $name ($*)"
         fail=1
     fi
-    for f in $fields; do
-        a=$(python3 -c "import json,sys; print(json.dumps(json.load(open(sys.argv[1])).get(sys.argv[2])))" "$work/$name.before.json" "$f")
-        b=$(python3 -c "import json,sys; print(json.dumps(json.load(open(sys.argv[1])).get(sys.argv[2])))" "$work/$name.after.json" "$f")
-        if [ "$a" != "$b" ]; then
-            echo "DIFF $f: $name ($*): $a -> $b"
-            fail=1
-        fi
-    done
+    # One comparison of every decision stat of the two runs.
+    if ! python3 - "$work/$name.before.json" "$work/$name.after.json" "$name ($*)" $fields <<'PY'; then
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:3])
+diff = [f"DIFF {f}: {sys.argv[3]}: {a.get(f)} -> {b.get(f)}" for f in sys.argv[4:] if a.get(f) != b.get(f)]
+if diff:
+    print("\n".join(diff))
+    sys.exit(1)
+PY
+        fail=1
+    fi
 }
 
 for store in ct ph; do
