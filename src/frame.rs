@@ -134,6 +134,9 @@ pub struct FrameSettings {
     /// either way (a skipped sample is an exact no-op); only `samples` (fewer) and the time
     /// change. Default on; off is for checking exactly that.
     pub cell_skipping: bool,
+    /// Draw bricks of levels above 0 through the classified levels (`classes`) where the
+    /// renderer has them (default); off: by the means of their values, classified after.
+    pub classified_levels: bool,
 }
 
 /// The default `FrameSettings::prefetch` (measured: docs/PERFORMANCE.md).
@@ -157,6 +160,7 @@ impl Default for FrameSettings {
             lod_tolerance: None,
             clip: None,
             cell_skipping: true,
+            classified_levels: true,
         }
     }
 }
@@ -187,6 +191,9 @@ pub(crate) struct PlacedBrick {
     /// Whether the clip box trimmed its owned box (then its POF, which speaks for the whole
     /// brick, is not used: `cull::pof::brick_bound`).
     pub clipped: bool,
+    /// Whether it is drawn through the classified levels (`classes`; a coarse brick): then
+    /// neither its value range nor its level's POFs speak for what is drawn.
+    pub classified: bool,
 }
 
 impl PlacedBrick {
@@ -213,6 +220,7 @@ impl PlacedBrick {
             hi,
             hi_inclusive: [false; 3],
             clipped: false,
+            classified: false,
         }
     }
 
@@ -254,4 +262,29 @@ pub(crate) struct FrameContext<'a> {
     pub shading: Option<Shading>,
     /// Whether the casters skip samples in transparent macro cells (`FrameSettings`).
     pub cell_skipping: bool,
+    /// The classified levels and the frame's weights, where coarse bricks are drawn through
+    /// them (`PlacedBrick::classified`).
+    pub classes: Option<ClassFrame>,
+}
+
+/// The classified levels as one frame draws them.
+pub(crate) struct ClassFrame {
+    /// The file's records.
+    pub levels: std::sync::Arc<crate::classes::ClassLevels>,
+    /// The frame's weights, one per basis.
+    pub k: Vec<f32>,
+}
+
+impl ClassFrame {
+    /// The frame's 4 channels of brick `b` (`classes::frame_channels`), `None` where nothing
+    /// shows (or the record failed, which the frame reports after casting).
+    pub fn channels(&self, b: &PlacedBrick) -> Option<Vec<f32>> {
+        let level = b.level as usize;
+        let per_basis = self.levels.channels(level, b.id)?;
+        Some(crate::classes::frame_channels(
+            &per_basis,
+            self.levels.voxels(level),
+            &self.k,
+        ))
+    }
 }

@@ -4,7 +4,7 @@
 //! Modules from the bottom layer up (each imports only those before it; `tools/layers.py`
 //! checks it): `error`, `stats`,
 //! `image`, `supersample`, `camera`, `camera_path`, `clip`, `orientation`, `histogram`, `synth`, `tf`, `simd`, `rays`, `sampler`,
-//! `gradient`, `composite`, `shading`, `order`, `lod`, `lod_tolerance`, `pof`, `frame`, `distributed`, `cull`, `raycast`, `render`,
+//! `gradient`, `composite`, `shading`, `order`, `lod`, `lod_tolerance`, `pof`, `classes`, `frame`, `distributed`, `cull`, `raycast`, `render`,
 //! `sort_last_frame`, `scene`. The command line lives in
 //! the binary (`src/bin/pofvol/`), not here.
 
@@ -13,6 +13,7 @@
 
 pub mod camera;
 pub mod camera_path;
+pub mod classes;
 pub mod clip;
 pub mod composite;
 pub mod cull;

@@ -3,6 +3,7 @@
 //! `pofvol render`, `sweep` and `demo` share, so no command copies another's defaults.
 
 use crate::camera::{Camera, Projection};
+use crate::classes::ClassLevels;
 use crate::clip::ClipBox;
 use crate::error::{Error, Result};
 use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
@@ -88,6 +89,9 @@ pub struct RenderSettings {
     pub clip: Option<ClipBox>,
     /// Rays per pixel along each image axis, box-filtered (`supersample`); default 1.
     pub supersample: usize,
+    /// Draw coarse levels through the classified levels (`classes`) where they are current;
+    /// default on (off: by their value means, as stores without them are drawn).
+    pub classified_levels: bool,
 }
 
 /// Everything a render needs, validated.
@@ -145,6 +149,7 @@ impl RenderSettings {
             tf_range: None,
             clip: None,
             supersample: 1,
+            classified_levels: true,
         }
     }
 
@@ -199,6 +204,7 @@ impl RenderSettings {
                     .ok()
             })
             .collect();
+        let classes = self.classes(&store, &tf, &pof_path, &mut warnings);
         if let Some(e) = stale.first() {
             if matches!(self.cull, None | Some(CullMode::Feedback)) {
                 let more = match stale.len() {
@@ -302,7 +308,8 @@ impl RenderSettings {
         let pof_path = used_pof
             .filter(|_| !self.reference && matches!(cull, CullMode::Pof | CullMode::Feedback));
         let renderer = Renderer::new(store, &tf, pofs, cache, self.threads, self.curve)
-            .with_level_pofs(level_pofs);
+            .with_level_pofs(level_pofs)
+            .with_classes(classes);
         let camera = Camera::new(
             self.theta,
             self.phi,
@@ -345,6 +352,7 @@ impl RenderSettings {
                 lod: self.lod,
                 lod_tolerance: self.lod_tolerance,
                 clip: self.clip,
+                classified_levels: self.classified_levels,
                 ..FrameSettings::default()
             },
             camera,
@@ -352,6 +360,45 @@ impl RenderSettings {
             pof_path,
             warnings,
         })
+    }
+}
+
+impl RenderSettings {
+    /// The classified levels beside the family's POFs (`pof::classes_path` of `pof_path`),
+    /// where the frames can draw coarse levels and the file is current; missing or stale
+    /// there, one warning naming the command that adds them (coarse levels are then drawn by
+    /// their value means).
+    fn classes(
+        &self,
+        store: &Store,
+        tf: &TfFamily,
+        pof_path: &std::path::Path,
+        warnings: &mut Vec<String>,
+    ) -> Option<ClassLevels> {
+        let coarse = match self.lod {
+            Lod::Level(n) => n > 0,
+            Lod::Auto { .. } => true,
+        };
+        if !self.classified_levels || self.reference || !coarse || store.levels() < 2 {
+            return None;
+        }
+        let path = pof::classes_path(pof_path);
+        let fix = format!(
+            "coarse levels are drawn by their value means (run `pofvol pof {} --tf {}` to add them)",
+            self.store.display(),
+            self.tf.display()
+        );
+        if !path.exists() {
+            warnings.push(format!("no classified levels at {}: {fix}", path.display()));
+            return None;
+        }
+        match ClassLevels::open(&path, store, tf) {
+            Ok(c) => Some(c),
+            Err(e) => {
+                warnings.push(format!("{e}: {fix}"));
+                None
+            }
+        }
     }
 }
 

@@ -29,7 +29,8 @@ pub struct FrameStats {
     pub bricks_offscreen: usize,
     /// Non-empty bricks wholly outside the clip box (`--clip`): never culled nor read.
     pub bricks_clipped: usize,
-    /// Payload bytes read from the store file during this frame.
+    /// Payload bytes read from the store file during this frame, and from the classified
+    /// levels' file.
     pub bytes_read: u64,
     /// Decoded bricks served from the caches.
     pub cache_hits: u64,
@@ -73,6 +74,9 @@ pub struct FrameStats {
     /// The level drawn: the forced or orthographic level; with a perspective cut, or one
     /// refined by `--lod-tolerance` (orthographic too), the finest level drawn.
     pub level: usize,
+    /// Of the bricks placed on screen, those drawn through the classified levels (the
+    /// footprint's per-basis means of extinction and colour) rather than their value means.
+    pub bricks_classified: usize,
     /// Ids of the bricks read and cast, in visibility order (not written to the stats file).
     #[serde(skip)]
     pub visible_ids: Vec<u32>,

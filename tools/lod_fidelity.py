@@ -58,6 +58,9 @@ SETTINGS = [
     ("lod 1", ["--lod", "1"]),
     ("lod 2", ["--lod", "2"]),
     ("auto", ["--lod", "auto"]),
+    ("lod 1, values", ["--lod", "1", "--value-levels"]),
+    ("lod 2, values", ["--lod", "2", "--value-levels"]),
+    ("auto, values", ["--lod", "auto", "--value-levels"]),
     ("auto, E 0.1", ["--lod", "auto", "--lod-tolerance", "0.1"]),
     ("lod 0, 4x4", ["--lod", "0", "--supersample", "4"]),
 ]
@@ -82,6 +85,7 @@ def main():
     ap.add_argument("--views", type=int, default=len(VIEWS))
     ap.add_argument("--supersample", type=int, default=4)
     ap.add_argument("--scenes", default="cthead64,cthead128,phantom128,phantom256")
+    ap.add_argument("--pof-views", default="8x8")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     print(f"Against the {a.supersample}x{a.supersample}-supersampled f64 reference.\n")
@@ -93,6 +97,11 @@ def main():
         store = os.path.join(a.out, store_name + ".pvb")
         if not os.path.exists(store):
             run([a.bin] + make + ["-o", store])
+        # POFs (few views: they change culling, not the image) and the classified levels.
+        stamp = os.path.join(a.out, f"{store_name}.{os.path.basename(tf)}.pof-done")
+        if not os.path.exists(stamp):
+            out = run([a.bin, "pof", store, "--tf", tf, "--views", a.pof_views, "--json"])
+            open(stamp, "w").write(out)
         for theta, phi in VIEWS[: a.views]:
             view = ["--tf", tf, "--size", size, "--theta", str(theta), "--phi", str(phi), "-q"]
             tag0 = os.path.join(a.out, f"{name}_{theta}_{phi}")

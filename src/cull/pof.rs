@@ -239,6 +239,9 @@ pub(crate) fn brick_bound(
     let bound = match pofs.get(b.level as usize) {
         // A brick the clip box trims keeps only the floor: its POF covers the whole brick.
         _ if b.clipped => BrickBound::floor_only(lo, hi),
+        // A classified brick draws its footprint's means: neither its level's POFs nor its
+        // value range bound them, so it is credited nothing (culling stays conservative).
+        _ if b.classified => return Ok(BrickBound::floor_only(lo, hi)),
         Some(Some(p)) => p.bound(b.id, k, dir, combine, lo, hi, cur)?,
         // A level without POFs: only the value-range floor, which holds at any level.
         _ => BrickBound::floor_only(lo, hi),
@@ -463,6 +466,7 @@ mod tests {
                 bricks: c.bricks,
                 shading: None,
                 cell_skipping: true,
+                classes: None,
             };
             let (want, depth) = reference(&ctx, &c.bounds, c.threshold, &c.spacing);
             let got = pof_cull(&ctx, &c.bounds, c.threshold, &c.spacing);

@@ -16,6 +16,15 @@ pub fn family_path(store: &Path, tf: &TfFamily) -> PathBuf {
     PathBuf::from(s)
 }
 
+/// The classified coarse levels of the family whose level-0 POF file is `family`
+/// (`family_path`'s, or a `-o` name): `family.classes`. The one place that names them, so
+/// they go wherever the family's POFs go and are keyed by the same store and family.
+pub fn classes_path(family: &Path) -> PathBuf {
+    let mut s = family.as_os_str().to_owned();
+    s.push(".classes");
+    PathBuf::from(s)
+}
+
 /// The one POF file name of stores from before the keyed names: `STORE.pof`.
 pub fn legacy_path(store: &Path) -> PathBuf {
     let mut s = store.as_os_str().to_owned();

@@ -16,7 +16,7 @@ use crate::error::{Error, Result};
 use crate::tf::{BasisTables, TableAxis, TfFamily};
 use chunks::{Chunks, Run, POLY_CHUNK};
 pub use chunks::{PofCursor, CHUNK_CACHE_BYTES};
-pub use files::{beside, family_path, find, legacy_path, level_path};
+pub use files::{beside, classes_path, family_path, find, legacy_path, level_path};
 use glam::DVec3;
 use pofvol_bricks::atomic::AtomicFile;
 use pofvol_bricks::Store;

@@ -2,8 +2,10 @@
 //! SIMD ([`packet`]: packets of rays through one brick, one ray per lane; one packet loop,
 //! `kernel.rs`, over the lane primitives of 8 lanes (`lanes8.rs`) or 16 (`lanes16.rs`,
 //! AVX-512 builds)), and the f64 reference
-//! ([`reference`](mod@reference)). The SIMD casters' images are the scalar caster's, bit for bit.
+//! ([`reference`](mod@reference)); coarse bricks drawn through the classified levels have
+//! their own one-ray-at-a-time caster (`classified.rs`), which every caster kind uses. The SIMD casters' images are the scalar caster's, bit for bit.
 
+pub(crate) mod classified;
 mod kernel;
 pub(crate) mod lanes16;
 mod lanes8;

@@ -163,6 +163,7 @@ fn case<'a>(rng: &mut Rng, camera: &'a Camera, spacing: DVec3) -> Case<'a> {
             bricks,
             shading: None,
             cell_skipping: true,
+            classes: None,
         },
         bounds,
         spacing,

@@ -24,12 +24,13 @@ pub mod stream;
 pub mod tiles;
 
 use crate::camera::{Camera, Projector};
-use crate::clip::{ClipBox, Trimmed};
+use crate::classes::ClassLevels;
+use crate::clip::Trimmed;
 use crate::cull::exact::{exact_cull, OracleImage};
 use crate::cull::feedback::{FeedbackCull, PendingBounds};
 use crate::error::{Error, Result};
 pub use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
-use crate::frame::{FrameContext, PlacedBrick};
+use crate::frame::{ClassFrame, FrameContext, PlacedBrick};
 use crate::gradient::GradientFilter;
 use crate::image::Image;
 use crate::lod::{LevelBrick, Lod};
@@ -66,6 +67,8 @@ pub struct Renderer {
     /// Every brick's range with the bricks under it, built on the first frame that refines
     /// by `--lod-tolerance` (`lod_tolerance`).
     subtree_ranges: OnceLock<SubtreeRanges>,
+    /// The classified levels of this store and family, where current (`classes`).
+    classes: Option<Arc<ClassLevels>>,
 }
 
 /// What a frame's first stage gives its driver (`Renderer::first_stage`).
@@ -109,6 +112,7 @@ impl Renderer {
             spare: Mutex::new(None),
             spare_feedback: Mutex::new(None),
             subtree_ranges: OnceLock::new(),
+            classes: None,
         }
     }
 
@@ -128,6 +132,23 @@ impl Renderer {
         self.pofs.truncate(1);
         self.pofs.extend(coarse);
         self
+    }
+
+    /// Adds the classified levels (`classes`): coarse bricks are then drawn through them
+    /// unless a frame's settings say otherwise (`FrameSettings::classified_levels`).
+    pub fn with_classes(mut self, classes: Option<ClassLevels>) -> Renderer {
+        self.classes = classes.map(Arc::new);
+        self
+    }
+
+    /// Whether the classified levels are loaded.
+    pub fn has_classes(&self) -> bool {
+        self.classes.is_some()
+    }
+
+    /// The classified levels a frame of settings `s` draws coarse bricks through.
+    fn drawn_classes(&self, s: &FrameSettings) -> Option<&Arc<ClassLevels>> {
+        self.classes.as_ref().filter(|_| s.classified_levels)
     }
 
     /// Whether POFs are loaded (of any level).
@@ -170,7 +191,7 @@ impl Renderer {
     ) -> Result<(Image, FrameStats)> {
         let t_start = Instant::now();
         check_settings(s)?;
-        let bytes_before = self.store.bytes_read();
+        let bytes_before = self.bytes_read();
 
         // Stage 1, order (`order`), and the frame's rays and table: each taken from the
         // last frame where computed from the same inputs (`reuse`), bit for bit the same.
@@ -277,10 +298,18 @@ impl Renderer {
             kept_ids: spare.kept_ids,
         });
         stats.ms_composite = ms(t_comp);
-        stats.bytes_read = self.store.bytes_read() - bytes_before;
+        stats.bytes_read = self.bytes_read() - bytes_before;
         stats.cache_used_bytes += self.pager.used_bytes();
         stats.ms_total = ms(t_start);
+        if let Some(fault) = self.classes.as_ref().and_then(|c| c.take_fault()) {
+            return Err(fault);
+        }
         Ok((image, stats))
+    }
+
+    /// Bytes read from the store and the classified levels' file so far.
+    fn bytes_read(&self) -> u64 {
+        self.store.bytes_read() + self.classes.as_ref().map_or(0, |c| c.bytes_read())
     }
 
     /// Stage 1, order: the level of detail's cut, front to back (`lod`), less its empty
@@ -297,9 +326,14 @@ impl Renderer {
         placements: &mut Vec<Placement>,
         kept_ids: &mut Option<Keyed<Vec<u32>>>,
     ) -> Result<Ordered> {
-        let empty = |index: &Level, id: u32| {
-            let e = index.entry(id);
-            self.tables.empty(k, e.min, e.max)
+        let classes = self.drawn_classes(s);
+        let empty = |index: &Level, id: u32| match classes {
+            // A classified brick shows what its footprint's values show, whatever its own.
+            Some(c) if index.number() > 0 => c.empty(index.number(), id, k),
+            _ => {
+                let e = index.entry(id);
+                self.tables.empty(k, e.min, e.max)
+            }
         };
         let (ids, total) = match (s.lod, s.lod_tolerance) {
             (Lod::Auto { .. }, Some(tolerance)) => {
@@ -330,7 +364,7 @@ impl Renderer {
             _ => {
                 let keep = |index: &Level, id: u32| !empty(index, id);
                 crate::lod::cut_kept_by(&self.store, camera, self.spacing, s.lod, keep, |l| {
-                    let key = reuse::key(&(l, k));
+                    let key = reuse::key(&(l, k, classes.is_some()));
                     let ids = match kept_ids.take() {
                         Some(c) if c.key == key => c.value,
                         _ => crate::lod::kept_ids(&self.store, l, keep)?,
@@ -349,7 +383,7 @@ impl Renderer {
         // Placed in parallel (footprints of tens of thousands of bricks), kept in order.
         let projector = camera.projector();
         ids.par_iter()
-            .map(|&b| self.place(&projector, b, index(&b), s.clip.as_ref()))
+            .map(|&b| self.place(&projector, b, index(&b), s))
             .collect_into_vec(placements);
         bricks.clear();
         bricks.reserve(ids.len());
@@ -382,7 +416,14 @@ impl Renderer {
         spare: &mut FrameReuse,
     ) -> Result<FirstStage<'c>> {
         let delta = s.step * self.spacing.min_element();
-        let order_key = reuse::key(&(camera, k, s.lod, s.lod_tolerance, s.clip));
+        let order_key = reuse::key(&(
+            camera,
+            k,
+            s.lod,
+            s.lod_tolerance,
+            s.clip,
+            self.drawn_classes(s).is_some(),
+        ));
         let ordered = match spare.order.take() {
             Some(o) if o.key == order_key => o.value,
             // The last frame's bricks lend their buffer (no fresh megabytes to fault in).
@@ -406,6 +447,7 @@ impl Renderer {
             ordered.bricks.iter().map(|b| b.level),
             s.lod.forced(),
         );
+        stats.bricks_classified = ordered.bricks.iter().filter(|b| b.classified).count();
         let rays_key = reuse::key(&(camera, delta));
         let rays = match spare.rays.take() {
             Some(r) if r.key == rays_key => r.value,
@@ -432,6 +474,10 @@ impl Renderer {
                 Shading::new(self.spacing).with_filter(GradientFilter::for_apron(apron))
             }),
             cell_skipping: s.cell_skipping,
+            classes: self.drawn_classes(s).map(|levels| ClassFrame {
+                levels: levels.clone(),
+                k: k.iter().map(|&x| x as f32).collect(),
+            }),
         };
         Ok(FirstStage {
             ctx,
@@ -626,8 +672,9 @@ impl Renderer {
         camera: &Projector,
         b: LevelBrick,
         index: &Level,
-        clip: Option<&ClipBox>,
+        s: &FrameSettings,
     ) -> Placement {
+        let clip = s.clip.as_ref();
         let level = b.level as usize;
         let grid = index.grid();
         let c = grid.coords(b.id);
@@ -664,6 +711,7 @@ impl Renderer {
             hi: owned.hi,
             hi_inclusive: owned.hi_inclusive,
             clipped: owned.clipped,
+            classified: level > 0 && self.drawn_classes(s).is_some(),
         })
     }
 }

@@ -7,9 +7,10 @@ use crate::composite::PixelAcc;
 use crate::cull::feedback::CompositedImage;
 use crate::frame::{CasterKind, FrameContext, PlacedBrick};
 use crate::image::Image;
+use crate::raycast::classified::{cast_rect_classified, ClassSampler};
 use crate::raycast::packet::{cast_rect, CastMask};
 use crate::raycast::scalar::cast_rect_scalar;
-use crate::sampler::Sampler;
+use crate::sampler::{Sampler, VoxelData};
 use crate::stats::{FrameStats, SampleCount};
 use pofvol_bricks::DecodedBrick;
 use rayon::prelude::*;
@@ -48,6 +49,18 @@ impl Tile {
             let Some(r) = b.rect.intersect(&self.rect) else {
                 continue;
             };
+            if b.classified {
+                let Some(ch) = batch.channels(ctx, slot) else {
+                    continue;
+                };
+                let block = class_sampler(b, ch, batch.padded);
+                let (acc, rect) = (&mut self.acc[..], self.rect);
+                let (n, stopped) = cast_rect_classified(ctx, acc, rect, r, &block);
+                out.total += n;
+                out.by_owner[b.worker as usize] += n.taken;
+                self.live -= stopped;
+                continue;
+            }
             let (occupied, mask) = batch.cells(ctx, slot);
             let sampler = b.sampler(&batch.data[slot], occupied, batch.padded);
             // The casters skip pixels that have stopped and say how many stop here, so the
@@ -224,6 +237,7 @@ impl Tiles {
             padded,
             caster: caster.resolved(),
             cells: part.iter().map(|_| OnceLock::new()).collect(),
+            channels: part.iter().map(|_| OnceLock::new()).collect(),
             starts,
             slots,
         }
@@ -301,6 +315,9 @@ pub(crate) struct CastBatch<'a> {
     caster: CasterKind,
     /// Per slot, its visible cells (`CastBatch::cells`), computed by the first tile to cast it.
     cells: Vec<OnceLock<(Vec<i32>, CastMask)>>,
+    /// Per slot of a classified brick, the frame's channels (`ClassFrame::channels`),
+    /// likewise made by the first tile to cast it.
+    channels: Vec<OnceLock<Option<Vec<f32>>>>,
     /// Tile t's slots are `slots[starts[t]..starts[t + 1]]`.
     starts: Vec<u32>,
     slots: Vec<u32>,
@@ -320,6 +337,38 @@ impl CastBatch<'_> {
             )
         });
         (m, mask)
+    }
+
+    /// The frame's channels of classified brick `slot`, `None` where nothing shows.
+    fn channels(&self, ctx: &FrameContext, slot: usize) -> Option<&[f32]> {
+        self.channels[slot]
+            .get_or_init(|| frame_channels(ctx, &ctx.bricks[self.part[slot]]))
+            .as_deref()
+    }
+}
+
+fn frame_channels(ctx: &FrameContext, b: &PlacedBrick) -> Option<Vec<f32>> {
+    ctx.classes.as_ref().and_then(|c| c.channels(b))
+}
+
+/// The classified sampler of brick `b` over its frame channels `ch` (`p` voxels a side):
+/// the value sampler's geometry over σ, then the colour channels.
+fn class_sampler<'a>(b: &PlacedBrick, ch: &'a [f32], p: usize) -> ClassSampler<'a> {
+    let n = p * p * p;
+    ClassSampler {
+        sigma: Sampler {
+            data: VoxelData::Wide(&ch[..n]),
+            size: [p; 3],
+            base: b.base,
+            scale: b.scale,
+            apron: b.apron,
+            lo: b.lo,
+            hi: b.hi,
+            hi_inclusive: b.hi_inclusive,
+            occupied: &[],
+            cells: 1,
+        },
+        color: [&ch[n..2 * n], &ch[2 * n..3 * n], &ch[3 * n..4 * n]],
     }
 }
 
@@ -384,9 +433,16 @@ pub(crate) fn cast_brick(
     caster: CasterKind,
     acc: &mut [PixelAcc],
 ) -> SampleCount {
+    let r = brick.rect;
+    if brick.classified {
+        let Some(ch) = frame_channels(ctx, brick) else {
+            return SampleCount::default();
+        };
+        let block = class_sampler(brick, &ch, padded);
+        return cast_rect_classified(ctx, acc, r, r, &block).0;
+    }
     let (occupied, mask) = visible_cells(ctx, brick, data, padded);
     let sampler = brick.sampler(data, &occupied, padded);
-    let r = brick.rect;
     cast_with(caster.resolved(), ctx, acc, r, r, &sampler, &mask).0
 }
 

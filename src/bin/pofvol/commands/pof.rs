@@ -5,6 +5,7 @@ use super::util::{check_output, in_pool, progress_bar, threads};
 use crate::out::say;
 use crate::values::EncodingArg;
 use clap::Args;
+use pofvol::classes;
 use pofvol::distributed::exchange::{round, Transport};
 use pofvol::distributed::split::Split;
 use pofvol::error::{Error, Result};
@@ -89,8 +90,11 @@ pub fn pof(a: PofArgs) -> Result<()> {
     let plan = Plan::new(a.force)
         .input("STORE", &a.store)
         .input("--tf", &a.tf);
+    // The classified coarse levels go beside the family's POFs (a store with levels).
+    let classes_path = (store.levels() > 1).then(|| pof::classes_path(&out));
     level_paths
         .iter()
+        .chain(&classes_path)
         .fold(plan, |plan, p| plan.output("-o", p, Kind::Pof))
         .check()?;
     let mut summaries = Vec::new();
@@ -127,12 +131,32 @@ pub fn pof(a: PofArgs) -> Result<()> {
     if !crate::cluster::is_root() {
         return Ok(());
     }
+    let classes = match &classes_path {
+        Some(path) => {
+            let total = (1..store.levels())
+                .map(|l| store.level_grid(l).len() as u64)
+                .sum();
+            let bar = progress_bar(total, "classes");
+            let summary = in_pool(n, || {
+                classes::compute(&store, &tf, path, &|d, n| {
+                    bar.set_length(n);
+                    bar.set_position(d)
+                })
+            })??;
+            bar.finish_and_clear();
+            Some(summary)
+        }
+        None => None,
+    };
     // The finest level computed speaks for the command (the contract's fields); every
     // level's summary follows under "levels".
     let first = &summaries[0];
     if a.json {
         let mut v = serde_json::to_value(first).expect("JSON");
         v["levels"] = serde_json::to_value(&summaries).expect("JSON");
+        if let Some(c) = &classes {
+            v["classes"] = serde_json::to_value(c).expect("JSON");
+        }
         say!("{}", serde_json::to_string_pretty(&v).expect("JSON"))?;
     } else if !a.quiet {
         for (level, summary) in (a.min_level..).zip(&summaries) {
@@ -145,6 +169,17 @@ pub fn pof(a: PofArgs) -> Result<()> {
                 summary.seconds,
                 summary.brick_views_per_s,
                 summary.bytes
+            )?;
+        }
+        if let Some(c) = &classes {
+            say!(
+                "{}: classified levels 1..{}: {} coarse bricks ({} non-empty) in {:.2} s, {} bytes",
+                c.path,
+                store.levels() - 1,
+                c.bricks,
+                c.nonempty,
+                c.seconds,
+                c.bytes
             )?;
         }
     }

@@ -119,6 +119,11 @@ pub struct RenderArgs {
     /// the measured trade, docs/PERFORMANCE.md) [default: off]. [pofvol]
     #[arg(long, value_name = "E", allow_negative_numbers = true)]
     pub lod_tolerance: Option<f64>,
+    /// Draw coarse levels by classifying the means of their values, as stores without
+    /// classified levels are drawn, instead of through the classified levels `pofvol pof`
+    /// computes (per basis, the footprint's mean extinction and colour). [pofvol]
+    #[arg(long)]
+    pub value_levels: bool,
     /// N×N rays per pixel, box-filtered in linear premultiplied RGBA (the frame is rendered
     /// at N·W × N·H with the same camera and averaged down); with --reference, the
     /// supersampled f64 reference. Stats count the N² rays.
@@ -237,6 +242,7 @@ impl RenderArgs {
             tf_range: super::tf::range_pair(&self.range),
             clip: self.clip.as_deref().map(ClipBox::from_flags).transpose()?,
             supersample: self.supersample,
+            classified_levels: !self.value_levels,
             ..RenderSettings::new(&self.store, &self.tf)
         })
     }

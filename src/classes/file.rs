@@ -1,0 +1,374 @@
+//! The classified levels' file (`STORE.pof-<family>.classes`, `pof::classes_path`), written
+//! once by `compute` and read by the renderer brick by brick.
+//!
+//! Layout, little-endian: a header (`MAGIC`, version, bases, levels, the family's bases hash,
+//! level 0's fingerprint, then per level above 0 its dims, brick edge and apron); the records,
+//! one zstd frame per coarse brick some basis can see (f32 per-basis channels, `compute`'s
+//! order), level by level in id order; the index (per brick: offset, length, CRC-32 of the
+//! frame, and per basis the largest σ̄ᵢ in the brick); a footer (the index's offset and
+//! length, the CRC-32 of header and index, `END`). A brick no basis can see has length 0.
+//! Keyed to the store by level 0's fingerprint (what the means come from, which `pyramid`
+//! keeps) and the coarse grids, and to the family by its bases' hash (not the weights).
+
+use super::CHANNELS;
+use crate::error::{Error, Result};
+use crate::tf::TfFamily;
+use pofvol_bricks::atomic::AtomicFile;
+use pofvol_bricks::Store;
+use std::collections::HashMap;
+use std::io::{BufWriter, Write};
+use std::os::unix::fs::FileExt;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// Starts with the POF files' magic: the output guard knows it as one of them.
+const MAGIC: [u8; 8] = *b"PVPOF\0CL";
+const END: [u8; 8] = *b"PVCLEND\0";
+const VERSION: u32 = 1;
+const FOOTER: usize = 8 + 8 + 4 + 8;
+/// zstd level of the records (the store's own default).
+const ZSTD_LEVEL: i32 = 3;
+/// Decoded records the renderer keeps (each up to bases × 4 × padded³ f32).
+const CACHE_BYTES: usize = 512 << 20;
+
+/// One coarse brick's record, compressed.
+pub(crate) struct BrickRecord {
+    frame: Vec<u8>,
+    max: Vec<f32>,
+}
+
+impl BrickRecord {
+    /// The record of a brick's per-basis channels (`compute::brick_means`).
+    pub(crate) fn of(means: &[f32], bases: usize) -> BrickRecord {
+        let per = means.len() / (bases * CHANNELS);
+        let max: Vec<f32> = (0..bases)
+            .map(|i| {
+                means[i * CHANNELS * per..][..per]
+                    .iter()
+                    .fold(0f32, |m, &v| m.max(v))
+            })
+            .collect();
+        let frame = if max.iter().all(|&m| m == 0.0) {
+            Vec::new()
+        } else {
+            zstd::bulk::compress(bytemuck::cast_slice(means), ZSTD_LEVEL).expect("zstd in memory")
+        };
+        BrickRecord { frame, max }
+    }
+
+    /// Whether no basis can see the brick.
+    pub(crate) fn is_empty(&self) -> bool {
+        self.frame.is_empty()
+    }
+}
+
+/// Per brick of the index.
+#[derive(Clone, Debug)]
+struct IndexEntry {
+    offset: u64,
+    len: u32,
+    crc: u32,
+    max: Vec<f32>,
+}
+
+fn header(store: &Store, tf: &TfFamily) -> Result<Vec<u8>> {
+    let mut h = Vec::new();
+    h.extend_from_slice(&MAGIC);
+    h.extend_from_slice(&VERSION.to_le_bytes());
+    h.extend_from_slice(&(tf.bases.len() as u32).to_le_bytes());
+    h.extend_from_slice(&(store.levels() as u32).to_le_bytes());
+    h.extend_from_slice(&tf.bases_hash().to_le_bytes());
+    h.extend_from_slice(&store.level(0)?.fingerprint().to_le_bytes());
+    for l in 1..store.levels() {
+        let g = store.level_grid(l);
+        for d in g.dims {
+            h.extend_from_slice(&d.to_le_bytes());
+        }
+        h.extend_from_slice(&g.brick.to_le_bytes());
+        h.extend_from_slice(&g.apron.to_le_bytes());
+    }
+    Ok(h)
+}
+
+/// Writes a classified levels' file record by record (in `compute`'s order), atomically.
+pub(crate) struct ClassWriter {
+    path: PathBuf,
+    file: AtomicFile,
+    header: Vec<u8>,
+    bases: usize,
+    offset: u64,
+    index: Vec<IndexEntry>,
+}
+
+impl ClassWriter {
+    pub(crate) fn create(path: &Path, store: &Store, tf: &TfFamily) -> Result<ClassWriter> {
+        let header = header(store, tf)?;
+        let mut file = AtomicFile::create(path)?;
+        let io = |e: std::io::Error| Error::new(path.display(), format!("cannot write: {e}"));
+        file.file().write_all(&header).map_err(io)?;
+        Ok(ClassWriter {
+            path: path.to_path_buf(),
+            file,
+            offset: header.len() as u64,
+            header,
+            bases: tf.bases.len(),
+            index: Vec::new(),
+        })
+    }
+
+    pub(crate) fn push(&mut self, r: BrickRecord) -> Result<()> {
+        let io = |e: std::io::Error| Error::new(self.path.display(), format!("cannot write: {e}"));
+        self.file.file().write_all(&r.frame).map_err(io)?;
+        self.index.push(IndexEntry {
+            offset: self.offset,
+            len: r.frame.len() as u32,
+            crc: crc32fast::hash(&r.frame),
+            max: r.max,
+        });
+        self.offset += r.frame.len() as u64;
+        Ok(())
+    }
+
+    /// Writes index and footer and renames the file into place: its length.
+    pub(crate) fn finish(mut self) -> Result<u64> {
+        let mut index = Vec::new();
+        for e in &self.index {
+            index.extend_from_slice(&e.offset.to_le_bytes());
+            index.extend_from_slice(&e.len.to_le_bytes());
+            index.extend_from_slice(&e.crc.to_le_bytes());
+            for m in &e.max {
+                index.extend_from_slice(&m.to_le_bytes());
+            }
+        }
+        debug_assert!(self.index.iter().all(|e| e.max.len() == self.bases));
+        let mut crc = crc32fast::Hasher::new();
+        crc.update(&self.header);
+        crc.update(&index);
+        let mut footer = Vec::new();
+        footer.extend_from_slice(&self.offset.to_le_bytes());
+        footer.extend_from_slice(&(index.len() as u64).to_le_bytes());
+        footer.extend_from_slice(&crc.finalize().to_le_bytes());
+        footer.extend_from_slice(&END);
+        let path = self.path.clone();
+        let io = |e: std::io::Error| Error::new(path.display(), format!("cannot write: {e}"));
+        let mut w = BufWriter::new(self.file.file());
+        w.write_all(&index).map_err(io)?;
+        w.write_all(&footer).map_err(io)?;
+        w.flush().map_err(io)?;
+        drop(w);
+        let len = self.offset + (index.len() + footer.len()) as u64;
+        self.file.commit()?;
+        Ok(len)
+    }
+}
+
+/// A classified levels' file opened for rendering: its index in memory, records read and
+/// decoded on first use (kept up to `CACHE_BYTES`).
+pub struct ClassLevels {
+    path: PathBuf,
+    file: std::fs::File,
+    bases: usize,
+    /// Per level (index 0: level 1), per brick id.
+    index: Vec<Vec<IndexEntry>>,
+    /// Padded voxels per brick, per level (index 0: level 1).
+    voxels: Vec<usize>,
+    cache: Mutex<(HashMap<(u8, u32), Arc<Vec<f32>>>, usize)>,
+    bytes_read: AtomicU64,
+    /// The first fault met while drawing (a frame reports it after casting).
+    fault: Mutex<Option<Error>>,
+}
+
+impl ClassLevels {
+    /// Opens the file at `path` for `store` and `tf`: an error (naming the file) unless it is
+    /// whole and was computed for this store's level 0 and pyramid and this family's bases.
+    pub fn open(path: &Path, store: &Store, tf: &TfFamily) -> Result<ClassLevels> {
+        let bad = |m: &str| Error::new(path.display(), m);
+        let file = std::fs::File::open(path)
+            .map_err(|e| Error::new(path.display(), format!("cannot open: {e}")))?;
+        let len = file
+            .metadata()
+            .map_err(|e| Error::new(path.display(), format!("cannot read: {e}")))?
+            .len();
+        let read = |off: u64, n: usize| -> Result<Vec<u8>> {
+            let mut b = vec![0u8; n];
+            file.read_exact_at(&mut b, off)
+                .map_err(|e| Error::new(path.display(), format!("cannot read: {e}")))?;
+            Ok(b)
+        };
+        if len < (MAGIC.len() + FOOTER) as u64 || read(0, 8)? != MAGIC {
+            return Err(bad("not a classified levels file"));
+        }
+        let f = read(len - FOOTER as u64, FOOTER)?;
+        let u64_at = |b: &[u8], o: usize| u64::from_le_bytes(b[o..o + 8].try_into().unwrap());
+        let u32_at = |b: &[u8], o: usize| u32::from_le_bytes(b[o..o + 4].try_into().unwrap());
+        if f[20..28] != END {
+            return Err(bad("truncated (no footer): recompute it with `pofvol pof`"));
+        }
+        let (index_at, index_len, crc) = (u64_at(&f, 0), u64_at(&f, 8), u32_at(&f, 16));
+        let want = header(store, tf)?;
+        if index_at.checked_add(index_len) != Some(len - FOOTER as u64)
+            || index_at < want.len() as u64
+        {
+            return Err(bad("damaged (index out of place)"));
+        }
+        let head = read(0, want.len())?;
+        let index = read(index_at, index_len as usize)?;
+        let mut h = crc32fast::Hasher::new();
+        h.update(&head);
+        h.update(&index);
+        if h.finalize() != crc {
+            return Err(bad("damaged (checksum of header and index)"));
+        }
+        if head[8..12] != want[8..12] {
+            return Err(bad("of another format version"));
+        }
+        if head[12..16] != want[12..16] || head[20..28] != want[20..28] {
+            return Err(bad("computed for another TF family"));
+        }
+        if head != want {
+            return Err(bad("computed for another store or pyramid"));
+        }
+        let bases = tf.bases.len();
+        let entry = 16 + 4 * bases;
+        let mut levels = Vec::new();
+        let mut voxels = Vec::new();
+        let mut at = 0;
+        for l in 1..store.levels() {
+            let g = store.level_grid(l);
+            let n = g.len();
+            if index.len() < at + n * entry {
+                return Err(bad("damaged (short index)"));
+            }
+            let pv = g.padded_voxels();
+            let full = (bases * CHANNELS * pv * 4) as u64;
+            let entries: Vec<IndexEntry> = (0..n)
+                .map(|i| {
+                    let b = &index[at + i * entry..][..entry];
+                    IndexEntry {
+                        offset: u64_at(b, 0),
+                        len: u32_at(b, 8),
+                        crc: u32_at(b, 12),
+                        max: (0..bases)
+                            .map(|j| {
+                                f32::from_le_bytes(b[16 + 4 * j..20 + 4 * j].try_into().unwrap())
+                            })
+                            .collect(),
+                    }
+                })
+                .collect();
+            if entries
+                .iter()
+                .any(|e| e.offset + e.len as u64 > index_at || e.len as u64 > full + 4096)
+            {
+                return Err(bad("damaged (a record out of place)"));
+            }
+            at += n * entry;
+            levels.push(entries);
+            voxels.push(pv);
+        }
+        if at != index.len() {
+            return Err(bad("damaged (index of another length)"));
+        }
+        Ok(ClassLevels {
+            path: path.to_path_buf(),
+            file,
+            bases,
+            index: levels,
+            voxels,
+            cache: Mutex::new((HashMap::new(), 0)),
+            bytes_read: AtomicU64::new(0),
+            fault: Mutex::new(None),
+        })
+    }
+
+    /// The file's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Whether brick `id` of `level` (≥ 1) shows nothing under weights `k`: every basis of
+    /// nonzero weight has σ̄ᵢ = 0 throughout it (apron included).
+    pub fn empty(&self, level: usize, id: u32, k: &[f64]) -> bool {
+        let e = &self.index[level - 1][id as usize];
+        e.len == 0 || e.max.iter().zip(k).all(|(&m, &ki)| m == 0.0 || ki == 0.0)
+    }
+
+    /// Bytes of records read from the file so far.
+    pub fn bytes_read(&self) -> u64 {
+        self.bytes_read.load(Ordering::Relaxed)
+    }
+
+    /// The first fault met reading a record since the last call (records that fail are
+    /// drawn as nothing; the frame then fails with this).
+    pub fn take_fault(&self) -> Option<Error> {
+        self.fault.lock().unwrap().take()
+    }
+
+    /// The per-basis channels of brick `id` of `level` (≥ 1; basis-major, then channel, then
+    /// voxel), read and checked on first use; `None` for a brick no basis can see, or after a
+    /// fault (kept for `take_fault`).
+    pub fn channels(&self, level: usize, id: u32) -> Option<Arc<Vec<f32>>> {
+        let e = &self.index[level - 1][id as usize];
+        if e.len == 0 {
+            return None;
+        }
+        let key = (level as u8, id);
+        if let Some(v) = self.cache.lock().unwrap().0.get(&key) {
+            return Some(v.clone());
+        }
+        match self.read(level, e) {
+            Ok(v) => {
+                let v = Arc::new(v);
+                let mut c = self.cache.lock().unwrap();
+                let cost = v.len() * 4;
+                if c.1 + cost > CACHE_BYTES {
+                    c.0.clear();
+                    c.1 = 0;
+                }
+                c.0.insert(key, v.clone());
+                c.1 += cost;
+                Some(v)
+            }
+            Err(err) => {
+                self.fault.lock().unwrap().get_or_insert(err);
+                None
+            }
+        }
+    }
+
+    /// The number of per-basis channels a frame's weights apply to.
+    pub fn bases(&self) -> usize {
+        self.bases
+    }
+
+    /// Padded voxels of a brick of `level` (≥ 1).
+    pub fn voxels(&self, level: usize) -> usize {
+        self.voxels[level - 1]
+    }
+
+    fn read(&self, level: usize, e: &IndexEntry) -> Result<Vec<f32>> {
+        let bad = |m: String| Error::new(self.path.display(), m);
+        let mut frame = vec![0u8; e.len as usize];
+        self.file
+            .read_exact_at(&mut frame, e.offset)
+            .map_err(|err| bad(format!("cannot read a record at byte {}: {err}", e.offset)))?;
+        self.bytes_read.fetch_add(e.len as u64, Ordering::Relaxed);
+        if crc32fast::hash(&frame) != e.crc {
+            return Err(bad(format!(
+                "damaged record at byte {} (checksum)",
+                e.offset
+            )));
+        }
+        let n = self.bases * CHANNELS * self.voxels(level);
+        let bytes = zstd::bulk::decompress(&frame, n * 4)
+            .map_err(|err| bad(format!("damaged record at byte {}: {err}", e.offset)))?;
+        if bytes.len() != n * 4 {
+            return Err(bad(format!("damaged record at byte {} (length)", e.offset)));
+        }
+        Ok(bytes
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+            .collect())
+    }
+}

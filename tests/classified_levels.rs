@@ -1,0 +1,270 @@
+//! Classified coarse levels: each coarse voxel holds, per basis, the means of σᵢ and σᵢcᵢ
+//! over its level-0 footprint, so any weighting is exact without recomputing; the casters
+//! draw them alike at every width and thread count; culling stays conservative; a store
+//! without a current file renders its value pyramid with one warning.
+
+mod common;
+
+use common::*;
+use pofvol::camera::Projection;
+use pofvol::classes::{self, ClassLevels};
+use pofvol::lod::Lod;
+use pofvol::pof::{self, Encoding, PofOptions, ViewGrid};
+use pofvol::render::{CasterKind, CullMode, FrameSettings, Renderer};
+use pofvol::scene::RenderSettings;
+use pofvol::tf::{BasisTables, TableAxis, TfFamily};
+use pofvol_bricks::{Curve, Store};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+const DIMS: [u64; 3] = [40, 36, 44];
+
+/// The blob store (brick 8, levels auto), its TF and its classified levels beside it.
+fn blob_scene(dir: &Path) -> (PathBuf, PathBuf, TfFamily, PathBuf) {
+    let store = analytic_store(dir, DIMS, 8, blobs);
+    let tf_path = dir.join("blob.json");
+    std::fs::write(&tf_path, BLOB_TF).unwrap();
+    let tf = TfFamily::load(&tf_path).unwrap();
+    let classes = pof::classes_path(&pof::family_path(&store, &tf));
+    let s = Store::open(&store).unwrap();
+    assert!(s.levels() >= 3, "levels: {}", s.levels());
+    with_threads(2, || classes::compute(&s, &tf, &classes, &|_, _| {})).unwrap();
+    (store, tf_path, tf, classes)
+}
+
+fn classified_renderer(store: &Path, tf: &TfFamily, classes: &Path, threads: usize) -> Renderer {
+    let s = Store::open(store).unwrap();
+    let c = ClassLevels::open(classes, &s, tf).unwrap();
+    Renderer::new(Arc::new(s), tf, None, 256 << 20, threads, Curve::Hilbert).with_classes(Some(c))
+}
+
+fn at_level(level: usize, caster: CasterKind) -> FrameSettings {
+    FrameSettings {
+        lod: Lod::Level(level),
+        caster,
+        ..FrameSettings::default()
+    }
+}
+
+/// The weighted family's own footprint means, from the level-0 values: at extreme weights
+/// (one basis 10⁶ times the other, one basis off) the file computed once with the file's
+/// weights gives Σ kᵢσ̄ᵢ and Σ kᵢ(σᵢcᵢ)‾ equal to the means of Σ kᵢσᵢ(v) and Σ kᵢσᵢ(v)cᵢ(v)
+/// over every checked coarse voxel's level-0 voxels, to f32 rounding.
+#[test]
+fn reweighting_is_exact_without_recompute() {
+    let dir = tempfile::tempdir().unwrap();
+    let (store, _, tf, classes) = blob_scene(dir.path());
+    let s = Store::open(&store).unwrap();
+    let c = ClassLevels::open(&classes, &s, &tf).unwrap();
+    let tables = BasisTables::new(&tf, TableAxis::for_store(s.header()));
+    let value =
+        |x: u64, y: u64, z: u64| blobs(x as f64, y as f64, z as f64).clamp(0.0, 255.0) as u8;
+    for k in [[1e3f64, 1e-3], [1e-3, 50.0], [0.0, 1.0], [2.0, 0.0]] {
+        let kf = k.map(|x| x as f32);
+        let mut checked = 0;
+        for level in 1..3 {
+            let grid = *s.level_grid(level);
+            let p = grid.padded() as u64;
+            let f = 1u64 << level;
+            for id in 0..grid.len() as u32 {
+                let Some(per_basis) = c.channels(level, id) else {
+                    continue;
+                };
+                let ch = classes::frame_channels(&per_basis, c.voxels(level), &kf);
+                let o = grid.origin(grid.coords(id));
+                let a = grid.apron as u64;
+                // Every own voxel of the brick (aprons repeat them).
+                for lz in a..p - a {
+                    for ly in a..p - a {
+                        for lx in a..p - a {
+                            let g = [lx, ly, lz].map(|l| l - a);
+                            let g = [o[0] + g[0], o[1] + g[1], o[2] + g[2]];
+                            if (0..3).any(|ax| g[ax] >= grid.dims[ax]) {
+                                continue;
+                            }
+                            let mut want = [0f64; 4];
+                            let mut n = 0.0;
+                            for z in g[2] * f..((g[2] + 1) * f).min(DIMS[2]) {
+                                for y in g[1] * f..((g[1] + 1) * f).min(DIMS[1]) {
+                                    for x in g[0] * f..((g[0] + 1) * f).min(DIMS[0]) {
+                                        let e = (tables.axis.coord(value(x, y, z) as f32) + 0.5)
+                                            as usize;
+                                        for i in 0..2 {
+                                            let sig = k[i] * tables.sigma[i][e] as f64;
+                                            want[0] += sig;
+                                            for q in 0..3 {
+                                                want[q + 1] += sig * tables.color[i][e][q] as f64;
+                                            }
+                                        }
+                                        n += 1.0;
+                                    }
+                                }
+                            }
+                            let v = ((lz * p + ly) * p + lx) as usize;
+                            let pv = (p * p * p) as usize;
+                            for q in 0..4 {
+                                let w = want[q] / n;
+                                let got = ch[q * pv + v] as f64;
+                                assert!(
+                                    (got - w).abs() <= 1e-5 * w.abs().max(1e-3),
+                                    "k {k:?}, level {level}, brick {id}, voxel {g:?}, channel {q}: {got} against {w}"
+                                );
+                            }
+                            checked += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(checked > 100, "only {checked} voxels checked");
+    }
+}
+
+/// Coarse bricks drawn through the classified levels: the same bits from the scalar caster
+/// and every SIMD width, with 1 and 3 threads, shaded or not, at levels 1 and 2 and the auto
+/// cut; and not the value pyramid's image (the classified path is what draws them).
+#[test]
+fn classified_frames_are_the_same_bits_everywhere() {
+    let dir = tempfile::tempdir().unwrap();
+    let (store, _, tf, classes) = blob_scene(dir.path());
+    let one = classified_renderer(&store, &tf, &classes, 1);
+    let three = classified_renderer(&store, &tf, &classes, 3);
+    let values = renderer(&store, &tf, None, 1);
+    let k = [1.0, 1.0];
+    for (theta, phi, proj) in [
+        (60.0, 30.0, Projection::Ortho),
+        (100.0, 200.0, Projection::Perspective { fov: 35.0 }),
+    ] {
+        for lod in [Lod::Level(1), Lod::Level(2), Lod::AUTO] {
+            for shade in [false, true] {
+                let what = format!("({theta}, {phi}) {proj:?} {lod:?} shade {shade}");
+                let cam = camera(&one, theta, phi, proj, 48, 40);
+                let s = |caster| FrameSettings {
+                    shade,
+                    ..at_level(0, caster)
+                };
+                let s = |caster| FrameSettings { lod, ..s(caster) };
+                let (scalar, _) = assert_widths_match_scalar(&what, |caster| {
+                    let (img, st) = with_threads(1, || one.render(&cam, &k, &s(caster))).unwrap();
+                    (img, st.samples)
+                });
+                let threaded = with_threads(3, || three.render(&cam, &k, &s(CasterKind::Simd)))
+                    .unwrap()
+                    .0;
+                assert!(same_bits(&threaded, &scalar), "{what}: 3 threads differ");
+                if lod != Lod::AUTO {
+                    let v = render(&values, &cam, &k, &s(CasterKind::Simd));
+                    assert!(
+                        max_abs(&v, &scalar) > 1e-3,
+                        "{what}: the value pyramid's image"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// POF and feedback culling with classified coarse bricks keep every pixel within the
+/// threshold's 1 − T of the frame without culling (a classified brick's level POFs, which
+/// bound the value pyramid, are not credited to it).
+#[test]
+fn culling_stays_conservative_at_classified_levels() {
+    let dir = tempfile::tempdir().unwrap();
+    let (store, _, tf, classes) = blob_scene(dir.path());
+    let s = Store::open(&store).unwrap();
+    let opts = PofOptions {
+        views: ViewGrid::parse("8x8").unwrap(),
+        encoding: Encoding::Table,
+        sets: false,
+        subdiv: 2,
+    };
+    let base = dir.path().join("v.pof");
+    let mut pofs = level_pofs(&s, &tf, opts, &base, 0..s.levels());
+    let level0 = pofs.remove(0);
+    let c = ClassLevels::open(&classes, &s, &tf).unwrap();
+    let r = Renderer::new(Arc::new(s), &tf, level0, 256 << 20, 2, Curve::Hilbert)
+        .with_level_pofs(pofs)
+        .with_classes(Some(c));
+    // Heavy weights make the coarse bricks opaque enough that culling happens.
+    let k = [30.0, 30.0];
+    for (theta, phi) in [(60.0, 30.0), (90.0, -90.0), (150.0, 80.0)] {
+        let cam = camera(&r, theta, phi, Projection::Ortho, 48, 40);
+        for level in [1, 2] {
+            let none = r
+                .render(&cam, &k, &at_level(level, CasterKind::Simd))
+                .unwrap()
+                .0;
+            for cull in [CullMode::Pof, CullMode::Feedback] {
+                let s = FrameSettings {
+                    cull,
+                    ..at_level(level, CasterKind::Simd)
+                };
+                let (img, st) = r.render(&cam, &k, &s).unwrap();
+                let d = max_abs(&img, &none);
+                assert!(
+                    d <= (1.0 - s.threshold as f32) + 1e-4,
+                    "({theta}, {phi}) level {level} {cull:?}: off by {d}, {} culled",
+                    st.bricks_culled
+                );
+            }
+        }
+    }
+}
+
+/// A store whose classified levels are missing, or were computed for another family, renders
+/// its value pyramid (the image of `classified_levels: false`, bit for bit) with one warning
+/// naming `pofvol pof`; a current file gives no such warning and another image.
+#[test]
+fn missing_or_stale_classes_warn_and_draw_the_value_pyramid() {
+    let dir = tempfile::tempdir().unwrap();
+    let (store, tf_path, _, classes) = blob_scene(dir.path());
+    let settings = |classified| RenderSettings {
+        lod: Lod::Level(1),
+        size: (40, 40),
+        threads: 1,
+        classified_levels: classified,
+        ..RenderSettings::new(&store, &tf_path)
+    };
+    let frame = |scene: &pofvol::scene::Scene| {
+        scene
+            .renderer
+            .render(&scene.camera, &scene.k, &scene.settings)
+            .unwrap()
+            .0
+    };
+    let values = frame(&settings(false).open().unwrap());
+    let current = settings(true).open().unwrap();
+    assert!(
+        !current.warnings.iter().any(|w| w.contains("classified")),
+        "{:?}",
+        current.warnings
+    );
+    assert!(max_abs(&frame(&current), &values) > 1e-3);
+    let warned = |scene: &pofvol::scene::Scene, what: &str| {
+        let w: Vec<&String> = scene
+            .warnings
+            .iter()
+            .filter(|w| w.contains("pofvol pof"))
+            .collect();
+        assert_eq!(w.len(), 1, "{what}: {:?}", scene.warnings);
+        assert!(
+            same_bits(&frame(scene), &values),
+            "{what}: not the value pyramid"
+        );
+    };
+    // Another family's file in its place: stale.
+    let other = dir.path().join("other.json");
+    std::fs::write(&other, BLOB_TF.replace("0.08", "0.09")).unwrap();
+    let other_tf = TfFamily::load(&other).unwrap();
+    let s = Store::open(&store).unwrap();
+    with_threads(2, || classes::compute(&s, &other_tf, &classes, &|_, _| {})).unwrap();
+    warned(&settings(true).open().unwrap(), "another family's file");
+    // Damaged: a flipped byte in the index.
+    let mut bytes = std::fs::read(&classes).unwrap();
+    let n = bytes.len();
+    bytes[n - 40] ^= 1;
+    std::fs::write(&classes, &bytes).unwrap();
+    warned(&settings(true).open().unwrap(), "a damaged file");
+    std::fs::remove_file(&classes).unwrap();
+    warned(&settings(true).open().unwrap(), "no file");
+}
