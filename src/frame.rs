@@ -273,10 +273,14 @@ pub(crate) struct ClassFrame {
     pub levels: std::sync::Arc<crate::classes::ClassLevels>,
     /// The frame's weights, one per basis.
     pub k: Vec<f32>,
+    /// The world length of a level-0 voxel along a ray (the smallest spacing): a level-l
+    /// voxel's footprint is 2ˡ of them (`classes::frame_channels`' path length).
+    pub voxel: f32,
 }
 
 impl ClassFrame {
-    /// The frame's 4 channels of brick `b` (`classes::frame_channels`), `None` where nothing
+    /// The frame's 4 channels of brick `b` (`classes::frame_channels` over
+    /// `classes::VARIANCE_PATH_VOXELS` of the level's voxels), `None` where nothing
     /// shows (or the record failed, which the frame reports after casting).
     pub fn channels(&self, b: &PlacedBrick) -> Option<Vec<f32>> {
         let level = b.level as usize;
@@ -285,6 +289,7 @@ impl ClassFrame {
             &per_basis,
             self.levels.voxels(level),
             &self.k,
+            self.voxel * (1u32 << level) as f32 * crate::classes::VARIANCE_PATH_VOXELS,
         ))
     }
 }

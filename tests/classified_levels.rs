@@ -7,7 +7,7 @@ mod common;
 
 use common::*;
 use pofvol::camera::Projection;
-use pofvol::classes::{self, ClassLevels};
+use pofvol::classes::{self, ClassLevels, SUBSAMPLES};
 use pofvol::lod::Lod;
 use pofvol::pof::{self, Encoding, PofOptions, ViewGrid};
 use pofvol::render::{CasterKind, CullMode, FrameSettings, Renderer};
@@ -46,10 +46,43 @@ fn at_level(level: usize, caster: CasterKind) -> FrameSettings {
     }
 }
 
-/// The weighted family's own footprint means, from the level-0 values: at extreme weights
-/// (one basis 10⁶ times the other, one basis off) the file computed once with the file's
-/// weights gives Σ kᵢσ̄ᵢ and Σ kᵢ(σᵢcᵢ)‾ equal to the means of Σ kᵢσᵢ(v) and Σ kᵢσᵢ(v)cᵢ(v)
-/// over every checked coarse voxel's level-0 voxels, to f32 rounding.
+const SUB3: usize = SUBSAMPLES * SUBSAMPLES * SUBSAMPLES;
+
+/// The trilinear interpolant of the blob volume's u8 voxels (edges repeated) at sub-point
+/// `sub` of voxel `i`'s cell: offset −½ + (j + ½)/S per axis, X fastest.
+fn interpolated(i: [u64; 3], sub: usize) -> f32 {
+    let s = SUBSAMPLES;
+    let j = [sub % s, (sub / s) % s, sub / (s * s)];
+    let p: [f64; 3] = [0, 1, 2].map(|a| i[a] as f64 - 0.5 + (j[a] as f64 + 0.5) / s as f64);
+    let voxel = |c: [i64; 3]| {
+        let c = [0, 1, 2].map(|a| c[a].clamp(0, DIMS[a] as i64 - 1) as f64);
+        blobs(c[0], c[1], c[2]).clamp(0.0, 255.0) as u8 as f64
+    };
+    let lo = p.map(|v| v.floor());
+    let mut v = 0.0;
+    for q in 0..8 {
+        let b = [q & 1, (q >> 1) & 1, (q >> 2) & 1];
+        let w: f64 = (0..3)
+            .map(|a| {
+                if b[a] == 1 {
+                    p[a] - lo[a]
+                } else {
+                    1.0 - (p[a] - lo[a])
+                }
+            })
+            .product();
+        v += w * voxel([0, 1, 2].map(|a| lo[a] as i64 + b[a] as i64));
+    }
+    v as f32
+}
+
+/// The weighted family's own footprint statistics, from the level-0 values (classified at
+/// `SUBSAMPLES`³ points of each voxel's cell, as the casters classify the interpolant): at extreme
+/// weights (one basis 10⁶ times the other, one basis off) the file computed once with the
+/// file's weights gives Σ kᵢσ̄ᵢ and Σ kᵢ(σᵢcᵢ)‾ equal to the means of Σ kᵢσᵢ(v) and
+/// Σ kᵢσᵢ(v)cᵢ(v) over every checked coarse voxel's level-0 voxels (to 10⁻⁴ of the brick's
+/// largest weighted σ̄: the records' 16-bit quantization is at most 2/131070 of it), and the extinction drawn over a path
+/// equal to the gamma-moment formula on that footprint's own mean and variance.
 #[test]
 fn reweighting_is_exact_without_recompute() {
     let dir = tempfile::tempdir().unwrap();
@@ -57,62 +90,85 @@ fn reweighting_is_exact_without_recompute() {
     let s = Store::open(&store).unwrap();
     let c = ClassLevels::open(&classes, &s, &tf).unwrap();
     let tables = BasisTables::new(&tf, TableAxis::for_store(s.header()));
-    let value =
-        |x: u64, y: u64, z: u64| blobs(x as f64, y as f64, z as f64).clamp(0.0, 255.0) as u8;
+    let length = 3.0f32;
     for k in [[1e3f64, 1e-3], [1e-3, 50.0], [0.0, 1.0], [2.0, 0.0]] {
         let kf = k.map(|x| x as f32);
         let mut checked = 0;
         for level in 1..3 {
             let grid = *s.level_grid(level);
             let p = grid.padded() as u64;
+            let pv = (p * p * p) as usize;
             let f = 1u64 << level;
             for id in 0..grid.len() as u32 {
-                let Some(per_basis) = c.channels(level, id) else {
+                let Some(stored) = c.channels(level, id) else {
                     continue;
                 };
-                let ch = classes::frame_channels(&per_basis, c.voxels(level), &kf);
+                let means = classes::frame_channels(&stored, c.voxels(level), &kf, 0.0);
+                let drawn = classes::frame_channels(&stored, c.voxels(level), &kf, length);
                 let o = grid.origin(grid.coords(id));
                 let a = grid.apron as u64;
-                // Every own voxel of the brick (aprons repeat them).
+                // Every own voxel of the brick (aprons repeat them): (voxel, [μ, C], m2).
+                let mut wants = Vec::new();
                 for lz in a..p - a {
                     for ly in a..p - a {
                         for lx in a..p - a {
-                            let g = [lx, ly, lz].map(|l| l - a);
-                            let g = [o[0] + g[0], o[1] + g[1], o[2] + g[2]];
+                            let g = [o[0] + lx - a, o[1] + ly - a, o[2] + lz - a];
                             if (0..3).any(|ax| g[ax] >= grid.dims[ax]) {
                                 continue;
                             }
-                            let mut want = [0f64; 4];
+                            let mut want = [0f64; 5];
                             let mut n = 0.0;
                             for z in g[2] * f..((g[2] + 1) * f).min(DIMS[2]) {
                                 for y in g[1] * f..((g[1] + 1) * f).min(DIMS[1]) {
                                     for x in g[0] * f..((g[0] + 1) * f).min(DIMS[0]) {
-                                        let e = (tables.axis.coord(value(x, y, z) as f32) + 0.5)
-                                            as usize;
-                                        for i in 0..2 {
-                                            let sig = k[i] * tables.sigma[i][e] as f64;
-                                            want[0] += sig;
-                                            for q in 0..3 {
-                                                want[q + 1] += sig * tables.color[i][e][q] as f64;
+                                        for sub in 0..SUB3 {
+                                            let e =
+                                                (tables.axis.coord(interpolated([x, y, z], sub))
+                                                    + 0.5)
+                                                    as usize;
+                                            let mut total = 0.0;
+                                            for i in 0..2 {
+                                                let sig = k[i] * tables.sigma[i][e] as f64;
+                                                total += sig;
+                                                want[0] += sig;
+                                                for q in 0..3 {
+                                                    want[q + 1] +=
+                                                        sig * tables.color[i][e][q] as f64;
+                                                }
                                             }
+                                            want[4] += total * total;
+                                            n += 1.0;
                                         }
-                                        n += 1.0;
                                     }
                                 }
                             }
                             let v = ((lz * p + ly) * p + lx) as usize;
-                            let pv = (p * p * p) as usize;
-                            for q in 0..4 {
-                                let w = want[q] / n;
-                                let got = ch[q * pv + v] as f64;
-                                assert!(
-                                    (got - w).abs() <= 1e-5 * w.abs().max(1e-3),
-                                    "k {k:?}, level {level}, brick {id}, voxel {g:?}, channel {q}: {got} against {w}"
-                                );
-                            }
-                            checked += 1;
+                            wants.push((v, want.map(|w| w / n)));
                         }
                     }
+                }
+                // The quantization's scale: the brick's largest weighted σ̄, aprons included
+                // (each basis' channels are quantized to 1/65535 of their own largest).
+                let top = means[..pv].iter().fold(0f32, |m, &v| m.max(v)) as f64;
+                for (v, w) in wants {
+                    for q in 0..4 {
+                        let got = means[q * pv + v] as f64;
+                        assert!(
+                            (got - w[q]).abs() <= 1e-4 * top + 1e-7,
+                            "k {k:?}, level {level}, brick {id}, voxel {v}, channel {q}: {got} against {} (top {top}, mean {} against {})", means[v], w[0],
+                            w[q]
+                        );
+                    }
+                    let mu = w[0];
+                    let r = length as f64 * (w[4] - mu * mu).max(0.0) / mu.max(1e-30);
+                    let expect = if r > 0.0 { mu * r.ln_1p() / r } else { mu };
+                    let got = drawn[v] as f64;
+                    assert!(
+                        (got - expect).abs() <= 2e-3 * top + 1e-6,
+                        "k {k:?}, level {level}, brick {id}, voxel {v}: drawn {got} against {expect} (mean {mu})"
+                    );
+                    assert!(got <= means[v] as f64, "drawn above its own mean");
+                    checked += 1;
                 }
             }
         }

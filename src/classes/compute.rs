@@ -3,7 +3,7 @@
 //! small cache of decoded level-0 bricks per thread whatever the store's size.
 
 use super::file::{BrickRecord, ClassWriter};
-use super::CHANNELS;
+use super::{channels, CHANNELS};
 use crate::error::Result;
 use crate::sampler::VoxelData;
 use crate::tf::{BasisTables, TableAxis, TfFamily};
@@ -14,6 +14,13 @@ use std::path::Path;
 
 /// Coarse bricks computed per round (their records are written in order between rounds).
 const ROUND: usize = 256;
+/// Points per axis at which each level-0 voxel's cell is classified: the casters classify
+/// the trilinear interpolant, not the voxels, and a narrow TF band crossed between two
+/// voxels is a thin shell of the interpolant that no voxel value falls in (or a voxel
+/// falls in the band and the whole voxel would count). 2 points a side (8 per voxel) take
+/// the shell's thickness to within a quarter voxel.
+pub const SUBSAMPLES: usize = 2;
+
 /// Decoded level-0 bricks each thread keeps: neighbouring coarse bricks share the level-0
 /// bricks under their aprons.
 const CACHE_BYTES_PER_THREAD: usize = 64 << 20;
@@ -57,7 +64,7 @@ pub fn compute(
                     || BrickCache::new(CACHE_BYTES_PER_THREAD),
                     |cache, &id| {
                         let means = brick_means(store, &tables, level, id, cache)?;
-                        Ok(BrickRecord::of(&means, tables.bases()))
+                        Ok(BrickRecord::of(&means, tables.bases(), pv(store, level)))
                     },
                 )
                 .collect();
@@ -80,9 +87,15 @@ pub fn compute(
     })
 }
 
-/// The per-basis channels of coarse brick `id` of `level`, every stored voxel (apron
-/// included, basis-major, then channel, then voxel X fastest): the means over the voxel's
-/// level-0 footprint [2ˡg, 2ˡ(g + 1)) (clipped to the volume) of σᵢ(v) and σᵢ(v)cᵢ(v), each
+fn pv(store: &Store, level: usize) -> usize {
+    store.level_grid(level).padded_voxels()
+}
+
+/// The channels (`super::channels`) of coarse brick `id` of `level`, every stored voxel
+/// (apron included, channel-major, then voxel X fastest): the means over the voxel's
+/// level-0 footprint, the cells of level-0 voxels [2ˡg, 2ˡ(g + 1)) (clipped to the volume),
+/// of σᵢ(v), σᵢ(v)cᵢ(v) and σᵢ(v)σⱼ(v) at `SUBSAMPLES`³ points per cell (level-0 position
+/// i − ½ + (j + ½)/S per axis, v the trilinear value there), each
 /// level-0 value classified at the table entry nearest it, as the casters classify. Apron
 /// voxels beyond the volume repeat the edge voxel, as the store's aprons do.
 pub(crate) fn brick_means(
@@ -107,10 +120,35 @@ pub(crate) fn brick_means(
     let lo0: [i64; 3] = [0, 1, 2].map(|a| lo[a] * f);
     let hi0: [i64; 3] = [0, 1, 2].map(|a| (hi[a] * f).min(g0.dims[a] as i64));
     let b0 = g0.brick as i64;
-    let mut sums = vec![0f64; nb * CHANNELS * pv];
+    let nch = channels(nb);
+    let mut sums = vec![0f64; nch * pv];
+    let mut sig = vec![0f64; nb];
     let mut counts = vec![0u32; pv];
     let p0 = g0.padded() as i64;
     let a0 = g0.apron as i64;
+    // The sub-points of a voxel's cell: the stored voxel offsets (from the voxel) of the 8
+    // corners each interpolates, and their trilinear weights. The apron (≥ 1) holds every
+    // corner: a point lies within half a voxel of its own voxel.
+    let (sy, sz) = (p0 as isize, (p0 * p0) as isize);
+    let weights: Vec<([usize; 8], [f32; 8])> = sub_points()
+        .map(|off| {
+            let lo = off.map(|o| o.floor());
+            let fr = [0, 1, 2].map(|a| off[a] - lo[a]);
+            let base = lo[0] as isize + lo[1] as isize * sy + lo[2] as isize * sz;
+            let mut corner = [0usize; 8];
+            let mut w = [0f32; 8];
+            for q in 0..8 {
+                let b = [q & 1, (q >> 1) & 1, (q >> 2) & 1];
+                // Negative offsets wrap: added to the voxel's index with wrapping_add.
+                corner[q] =
+                    (base + b[0] as isize + b[1] as isize * sy + b[2] as isize * sz) as usize;
+                w[q] = (0..3)
+                    .map(|a| if b[a] == 1 { fr[a] } else { 1.0 - fr[a] })
+                    .product();
+            }
+            (corner, w)
+        })
+        .collect();
     for bz in lo0[2] / b0..=(hi0[2] - 1) / b0 {
         for by in lo0[1] / b0..=(hi0[1] - 1) / b0 {
             for bx in lo0[0] / b0..=(hi0[0] - 1) / b0 {
@@ -128,17 +166,34 @@ pub(crate) fn brick_means(
                         let dy = dz + (y - o0[1] + a0) * p0;
                         for x in r[0].0..r[0].1 {
                             let s = (sy + x / f - start[0]) as usize;
-                            let v = data.get((dy + x - o0[0] + a0) as usize);
-                            counts[s] += 1;
-                            let e = (tables.axis.coord(v) + 0.5) as usize;
-                            for i in 0..nb {
-                                let sigma = tables.sigma[i][e] as f64;
-                                if sigma > 0.0 {
-                                    let c = tables.color[i][e];
-                                    let at = |ch: usize| (i * CHANNELS + ch) * pv + s;
-                                    sums[at(0)] += sigma;
-                                    for ch in 0..3 {
-                                        sums[at(ch + 1)] += sigma * c[ch] as f64;
+                            let d = (dy + x - o0[0] + a0) as usize;
+                            counts[s] += SUB3 as u32;
+                            for &(corner, w) in &weights {
+                                let v = (0..8)
+                                    .map(|q| w[q] * data.get(d.wrapping_add(corner[q])))
+                                    .sum::<f32>();
+                                let e = (tables.axis.coord(v) + 0.5) as usize;
+                                let mut any = false;
+                                for i in 0..nb {
+                                    let sigma = tables.sigma[i][e] as f64;
+                                    sig[i] = sigma;
+                                    if sigma > 0.0 {
+                                        any = true;
+                                        let c = tables.color[i][e];
+                                        let at = |ch: usize| (i * CHANNELS + ch) * pv + s;
+                                        sums[at(0)] += sigma;
+                                        for ch in 0..3 {
+                                            sums[at(ch + 1)] += sigma * c[ch] as f64;
+                                        }
+                                    }
+                                }
+                                if any {
+                                    let mut m = CHANNELS * nb;
+                                    for i in 0..nb {
+                                        for j in i..nb {
+                                            sums[m * pv + s] += sig[i] * sig[j];
+                                            m += 1;
+                                        }
                                     }
                                 }
                             }
@@ -149,7 +204,7 @@ pub(crate) fn brick_means(
         }
     }
     // Means of the stored voxels inside the level; those beyond it take the edge voxel's.
-    let mut out = vec![0f32; nb * CHANNELS * pv];
+    let mut out = vec![0f32; nch * pv];
     let clamp = |a: usize, l: i64| (start[a] + l).clamp(lo[a], hi[a] - 1) - start[a];
     for lz in 0..p {
         for ly in 0..p {
@@ -157,11 +212,23 @@ pub(crate) fn brick_means(
                 let s = ((lz * p + ly) * p + lx) as usize;
                 let from = ((clamp(2, lz) * p + clamp(1, ly)) * p + clamp(0, lx)) as usize;
                 let n = counts[from].max(1) as f64;
-                for ch in 0..nb * CHANNELS {
+                for ch in 0..nch {
                     out[ch * pv + s] = (sums[ch * pv + from] / n) as f32;
                 }
             }
         }
     }
     Ok(out)
+}
+
+const SUB3: usize = SUBSAMPLES * SUBSAMPLES * SUBSAMPLES;
+
+/// The `SUBSAMPLES`³ points of a voxel's cell as offsets from the voxel: −½ + (j + ½)/S per
+/// axis, X fastest.
+fn sub_points() -> impl Iterator<Item = [f32; 3]> {
+    let at = |j: usize| -0.5 + (j as f32 + 0.5) / SUBSAMPLES as f32;
+    (0..SUB3).map(move |q| {
+        let s = SUBSAMPLES;
+        [at(q % s), at((q / s) % s), at(q / (s * s))]
+    })
 }

@@ -3,14 +3,16 @@
 //!
 //! Layout, little-endian: a header (`MAGIC`, version, bases, levels, the family's bases hash,
 //! level 0's fingerprint, then per level above 0 its dims, brick edge and apron); the records,
-//! one zstd frame per coarse brick some basis can see (f32 per-basis channels, `compute`'s
-//! order), level by level in id order; the index (per brick: offset, length, CRC-32 of the
+//! one zstd frame per coarse brick some basis can see (its `channels`, `compute`'s order:
+//! each channel's largest value in the brick as f32, then the brick's voxels as 16-bit
+//! fractions of it, an error ≤ 1/131070 of that value in half the bytes of f32, which also
+//! compress better), level by level in id order; the index (per brick: offset, length, CRC-32 of the
 //! frame, and per basis the largest σ̄ᵢ in the brick); a footer (the index's offset and
 //! length, the CRC-32 of header and index, `END`). A brick no basis can see has length 0.
 //! Keyed to the store by level 0's fingerprint (what the means come from, which `pyramid`
 //! keeps) and the coarse grids, and to the family by its bases' hash (not the weights).
 
-use super::CHANNELS;
+use super::{channels, CHANNELS};
 use crate::error::{Error, Result};
 use crate::tf::TfFamily;
 use pofvol_bricks::atomic::AtomicFile;
@@ -25,11 +27,12 @@ use std::sync::{Arc, Mutex};
 /// Starts with the POF files' magic: the output guard knows it as one of them.
 const MAGIC: [u8; 8] = *b"PVPOF\0CL";
 const END: [u8; 8] = *b"PVCLEND\0";
-const VERSION: u32 = 1;
+/// Version 2: second moments, and channels quantized to 16 bits per brick.
+const VERSION: u32 = 2;
 const FOOTER: usize = 8 + 8 + 4 + 8;
 /// zstd level of the records (the store's own default).
 const ZSTD_LEVEL: i32 = 3;
-/// Decoded records the renderer keeps (each up to bases × 4 × padded³ f32).
+/// Decoded records the renderer keeps (each `channels` × padded³ f32).
 const CACHE_BYTES: usize = 512 << 20;
 
 /// One coarse brick's record, compressed.
@@ -39,21 +42,32 @@ pub(crate) struct BrickRecord {
 }
 
 impl BrickRecord {
-    /// The record of a brick's per-basis channels (`compute::brick_means`).
-    pub(crate) fn of(means: &[f32], bases: usize) -> BrickRecord {
-        let per = means.len() / (bases * CHANNELS);
-        let max: Vec<f32> = (0..bases)
-            .map(|i| {
-                means[i * CHANNELS * per..][..per]
-                    .iter()
-                    .fold(0f32, |m, &v| m.max(v))
-            })
+    /// The record of a brick's channels (`compute::brick_means`, `pv` voxels each).
+    pub(crate) fn of(means: &[f32], bases: usize, pv: usize) -> BrickRecord {
+        let tops: Vec<f32> = means
+            .chunks_exact(pv)
+            .map(|c| c.iter().fold(0f32, |m, &v| m.max(v)))
             .collect();
-        let frame = if max.iter().all(|&m| m == 0.0) {
-            Vec::new()
-        } else {
-            zstd::bulk::compress(bytemuck::cast_slice(means), ZSTD_LEVEL).expect("zstd in memory")
-        };
+        let max: Vec<f32> = (0..bases).map(|i| tops[i * CHANNELS]).collect();
+        if max.iter().all(|&m| m == 0.0) {
+            return BrickRecord {
+                frame: Vec::new(),
+                max,
+            };
+        }
+        let mut raw: Vec<u8> = Vec::with_capacity(tops.len() * (4 + 2 * pv));
+        for t in &tops {
+            raw.extend_from_slice(&t.to_le_bytes());
+        }
+        for (c, &t) in means.chunks_exact(pv).zip(&tops) {
+            let q = if t > 0.0 { 65535.0 / t } else { 0.0 };
+            for &v in c {
+                raw.extend_from_slice(
+                    &(((v * q).round().clamp(0.0, 65535.0)) as u16).to_le_bytes(),
+                );
+            }
+        }
+        let frame = zstd::bulk::compress(&raw, ZSTD_LEVEL).expect("zstd in memory");
         BrickRecord { frame, max }
     }
 
@@ -241,7 +255,7 @@ impl ClassLevels {
                 return Err(bad("damaged (short index)"));
             }
             let pv = g.padded_voxels();
-            let full = (bases * CHANNELS * pv * 4) as u64;
+            let full = (channels(bases) * (pv * 2 + 4)) as u64;
             let entries: Vec<IndexEntry> = (0..n)
                 .map(|i| {
                     let b = &index[at + i * entry..][..entry];
@@ -305,7 +319,7 @@ impl ClassLevels {
         self.fault.lock().unwrap().take()
     }
 
-    /// The per-basis channels of brick `id` of `level` (≥ 1; basis-major, then channel, then
+    /// The channels (`classes::channels`) of brick `id` of `level` (≥ 1; channel-major, then
     /// voxel), read and checked on first use; `None` for a brick no basis can see, or after a
     /// fault (kept for `take_fault`).
     pub fn channels(&self, level: usize, id: u32) -> Option<Arc<Vec<f32>>> {
@@ -360,15 +374,22 @@ impl ClassLevels {
                 e.offset
             )));
         }
-        let n = self.bases * CHANNELS * self.voxels(level);
-        let bytes = zstd::bulk::decompress(&frame, n * 4)
+        let (nch, pv) = (channels(self.bases), self.voxels(level));
+        let len = nch * (4 + 2 * pv);
+        let bytes = zstd::bulk::decompress(&frame, len)
             .map_err(|err| bad(format!("damaged record at byte {}: {err}", e.offset)))?;
-        if bytes.len() != n * 4 {
+        if bytes.len() != len {
             return Err(bad(format!("damaged record at byte {} (length)", e.offset)));
         }
-        Ok(bytes
-            .chunks_exact(4)
-            .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
-            .collect())
+        let (tops, values) = bytes.split_at(4 * nch);
+        let mut out = Vec::with_capacity(nch * pv);
+        for (c, t) in values.chunks_exact(2 * pv).zip(tops.chunks_exact(4)) {
+            let step = f32::from_le_bytes(t.try_into().unwrap()) / 65535.0;
+            out.extend(
+                c.chunks_exact(2)
+                    .map(|q| u16::from_le_bytes([q[0], q[1]]) as f32 * step),
+            );
+        }
+        Ok(out)
     }
 }

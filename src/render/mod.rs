@@ -477,6 +477,7 @@ impl Renderer {
             classes: self.drawn_classes(s).map(|levels| ClassFrame {
                 levels: levels.clone(),
                 k: k.iter().map(|&x| x as f32).collect(),
+                voxel: self.spacing.min_element() as f32,
             }),
         };
         Ok(FirstStage {

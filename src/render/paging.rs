@@ -160,6 +160,7 @@ impl Pager {
                 level,
                 id,
                 keep: taken[w] < fits,
+                classified: ctx.bricks[b].classified,
             });
             taken[w] += 1;
         }
@@ -178,7 +179,7 @@ impl Pager {
         // flight instead of one page fault at a time.
         for r in reads
             .iter()
-            .filter(|r| !cache.contains_level(r.level as usize, r.id))
+            .filter(|r| !r.classified && !cache.contains_level(r.level as usize, r.id))
         {
             store.will_need(r.level as usize, r.id);
         }
@@ -206,6 +207,9 @@ impl Pager {
         reads
             .iter()
             .map(|r| {
+                if r.classified {
+                    return Ok((r.slot, unread()));
+                }
                 let b = cache.get_level_with(store, r.level as usize, r.id, r.keep)?;
                 Ok((r.slot, b))
             })
@@ -245,6 +249,17 @@ pub(crate) struct Read {
     pub id: u32,
     /// Whether the cache keeps it (false once the worker's share of the budget is handed out).
     pub keep: bool,
+    /// Drawn through the classified levels (`PlacedBrick::classified`): its values are not
+    /// read (the caster reads its record, `frame::ClassFrame`).
+    pub classified: bool,
+}
+
+/// What a classified brick's slot holds in place of its values (never sampled).
+fn unread() -> DecodedBrick {
+    static UNREAD: std::sync::OnceLock<DecodedBrick> = std::sync::OnceLock::new();
+    UNREAD
+        .get_or_init(|| std::sync::Arc::new(pofvol_bricks::Brick::new(vec![0.0; 8], 2, 0, None)))
+        .clone()
 }
 
 /// The decoded bricks of a part, gathered from the workers into the part's order.
