@@ -90,10 +90,18 @@ fn reweighting_is_exact_without_recompute() {
     let s = Store::open(&store).unwrap();
     let c = ClassLevels::open(&classes, &s, &tf).unwrap();
     let tables = BasisTables::new(&tf, TableAxis::for_store(s.header()));
-    let length = 3.0f32;
-    for k in [[1e3f64, 1e-3], [1e-3, 50.0], [0.0, 1.0], [2.0, 0.0]] {
+    let length = 30.0f32;
+    for k in [
+        [1e3f64, 1e-3],
+        [1e-3, 50.0],
+        [0.0, 1.0],
+        [2.0, 0.0],
+        [1.0, 1.0],
+        [3.0, 0.5],
+    ] {
         let kf = k.map(|x| x as f32);
         let mut checked = 0;
+        let mut corrected = 0f64;
         for level in 1..3 {
             let grid = *s.level_grid(level);
             let p = grid.padded() as u64;
@@ -164,15 +172,18 @@ fn reweighting_is_exact_without_recompute() {
                     let expect = if r > 0.0 { mu * r.ln_1p() / r } else { mu };
                     let got = drawn[v] as f64;
                     assert!(
-                        (got - expect).abs() <= 2e-3 * top + 1e-6,
+                        (got - expect).abs() <= 2e-3 * top + 1e-7,
                         "k {k:?}, level {level}, brick {id}, voxel {v}: drawn {got} against {expect} (mean {mu})"
                     );
                     assert!(got <= means[v] as f64, "drawn above its own mean");
+                    // The correction and its cross terms are exercised, not only the means.
+                    corrected = corrected.max((mu - expect) / top);
                     checked += 1;
                 }
             }
         }
         assert!(checked > 100, "only {checked} voxels checked");
+        eprintln!("k {k:?}: largest correction {corrected} of the brick's largest");
     }
 }
 

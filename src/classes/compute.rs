@@ -212,8 +212,19 @@ pub(crate) fn brick_means(
                 let s = ((lz * p + ly) * p + lx) as usize;
                 let from = ((clamp(2, lz) * p + clamp(1, ly)) * p + clamp(0, lx)) as usize;
                 let n = counts[from].max(1) as f64;
-                for ch in 0..nch {
-                    out[ch * pv + s] = (sums[ch * pv + from] / n) as f32;
+                let mean = |ch: usize| sums[ch * pv + from] / n;
+                for ch in 0..CHANNELS * nb {
+                    out[ch * pv + s] = mean(ch) as f32;
+                }
+                // The moments kept as covariances (σᵢσⱼ)‾ − σ̄ᵢσ̄ⱼ, in f64 here: the frame's
+                // variance is then their weighted sum, with no difference of near equals.
+                let mut m = CHANNELS * nb;
+                for i in 0..nb {
+                    for j in i..nb {
+                        let c = mean(m) - mean(i * CHANNELS) * mean(j * CHANNELS);
+                        out[m * pv + s] = if i == j { c.max(0.0) } else { c } as f32;
+                        m += 1;
+                    }
                 }
             }
         }

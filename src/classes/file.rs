@@ -4,9 +4,9 @@
 //! Layout, little-endian: a header (`MAGIC`, version, bases, levels, the family's bases hash,
 //! level 0's fingerprint, then per level above 0 its dims, brick edge and apron); the records,
 //! one zstd frame per coarse brick some basis can see (its `channels`, `compute`'s order:
-//! each channel's largest value in the brick as f32, then the brick's voxels as 16-bit
+//! each mean channel's largest value in the brick as f32, then the brick's voxels as 16-bit
 //! fractions of it, an error ≤ 1/131070 of that value in half the bytes of f32, which also
-//! compress better), level by level in id order; the index (per brick: offset, length, CRC-32 of the
+//! compress better; then the covariances in f32), level by level in id order; the index (per brick: offset, length, CRC-32 of the
 //! frame, and per basis the largest σ̄ᵢ in the brick); a footer (the index's offset and
 //! length, the CRC-32 of header and index, `END`). A brick no basis can see has length 0.
 //! Keyed to the store by level 0's fingerprint (what the means come from, which `pyramid`
@@ -27,8 +27,8 @@ use std::sync::{Arc, Mutex};
 /// Starts with the POF files' magic: the output guard knows it as one of them.
 const MAGIC: [u8; 8] = *b"PVPOF\0CL";
 const END: [u8; 8] = *b"PVCLEND\0";
-/// Version 2: second moments, and channels quantized to 16 bits per brick.
-const VERSION: u32 = 2;
+/// Version 3: covariances (f32), and the means quantized to 16 bits per brick.
+const VERSION: u32 = 3;
 const FOOTER: usize = 8 + 8 + 4 + 8;
 /// zstd level of the records (the store's own default).
 const ZSTD_LEVEL: i32 = 3;
@@ -55,17 +55,22 @@ impl BrickRecord {
                 max,
             };
         }
-        let mut raw: Vec<u8> = Vec::with_capacity(tops.len() * (4 + 2 * pv));
-        for t in &tops {
+        let mut raw: Vec<u8> = Vec::with_capacity(record_len(bases, pv));
+        for t in &tops[..CHANNELS * bases] {
             raw.extend_from_slice(&t.to_le_bytes());
         }
-        for (c, &t) in means.chunks_exact(pv).zip(&tops) {
+        for (c, &t) in means.chunks_exact(pv).zip(&tops).take(CHANNELS * bases) {
             let q = if t > 0.0 { 65535.0 / t } else { 0.0 };
             for &v in c {
                 raw.extend_from_slice(
                     &(((v * q).round().clamp(0.0, 65535.0)) as u16).to_le_bytes(),
                 );
             }
+        }
+        // The covariances in f32: 16 bits of the brick's largest would lose them where σ is
+        // small, and they set how far the drawn extinction falls below the mean.
+        for &v in &means[CHANNELS * bases * pv..] {
+            raw.extend_from_slice(&v.to_le_bytes());
         }
         let frame = zstd::bulk::compress(&raw, ZSTD_LEVEL).expect("zstd in memory");
         BrickRecord { frame, max }
@@ -75,6 +80,13 @@ impl BrickRecord {
     pub(crate) fn is_empty(&self) -> bool {
         self.frame.is_empty()
     }
+}
+
+/// Bytes of a decoded record: per mean channel its largest (f32) and 16 bits per voxel,
+/// then the moment channels in f32.
+fn record_len(bases: usize, pv: usize) -> usize {
+    let means = CHANNELS * bases;
+    means * (4 + 2 * pv) + (channels(bases) - means) * 4 * pv
 }
 
 /// Per brick of the index.
@@ -255,7 +267,7 @@ impl ClassLevels {
                 return Err(bad("damaged (short index)"));
             }
             let pv = g.padded_voxels();
-            let full = (channels(bases) * (pv * 2 + 4)) as u64;
+            let full = record_len(bases, pv) as u64;
             let entries: Vec<IndexEntry> = (0..n)
                 .map(|i| {
                     let b = &index[at + i * entry..][..entry];
@@ -375,13 +387,15 @@ impl ClassLevels {
             )));
         }
         let (nch, pv) = (channels(self.bases), self.voxels(level));
-        let len = nch * (4 + 2 * pv);
+        let len = record_len(self.bases, pv);
+        let nq = CHANNELS * self.bases;
         let bytes = zstd::bulk::decompress(&frame, len)
             .map_err(|err| bad(format!("damaged record at byte {}: {err}", e.offset)))?;
         if bytes.len() != len {
             return Err(bad(format!("damaged record at byte {} (length)", e.offset)));
         }
-        let (tops, values) = bytes.split_at(4 * nch);
+        let (tops, values) = bytes.split_at(4 * nq);
+        let (values, moments) = values.split_at(2 * pv * nq);
         let mut out = Vec::with_capacity(nch * pv);
         for (c, t) in values.chunks_exact(2 * pv).zip(tops.chunks_exact(4)) {
             let step = f32::from_le_bytes(t.try_into().unwrap()) / 65535.0;
@@ -390,6 +404,11 @@ impl ClassLevels {
                     .map(|q| u16::from_le_bytes([q[0], q[1]]) as f32 * step),
             );
         }
+        out.extend(
+            moments
+                .chunks_exact(4)
+                .map(|b| f32::from_le_bytes(b.try_into().unwrap())),
+        );
         Ok(out)
     }
 }

@@ -5,8 +5,9 @@
 //! footprint shows, not by classifying the mean of its values: a thin shell under a narrow
 //! TF band no longer averages into air. Both means are linear in the weights k, so
 //! Σ kᵢσ̄ᵢ and Σ kᵢ(σᵢcᵢ)‾ are exactly the footprint means of the weighted family: any `--k`
-//! is drawn from the same file without recomputing it (`frame_channels`). So are the second
-//! moments (σᵢσⱼ)‾ also kept, from which the frame takes the footprint's variance of σ and
+//! is drawn from the same file without recomputing it (`frame_channels`). So are the
+//! covariances of the σᵢ over the footprint also kept, from which the frame takes the
+//! footprint's variance of σ and
 //! draws less than the mean extinction where opaque and clear voxels share a footprint.
 
 mod compute;
@@ -27,15 +28,15 @@ pub const VARIANCE_PATH_VOXELS: f32 = 16.0;
 pub const CHANNELS: usize = 4;
 
 /// Channels per stored voxel for a family of `bases` bases: `CHANNELS` per basis, then the
-/// second moments (σᵢσⱼ)‾ for i ≤ j (row by row), which make the variance of any weighted
-/// σ = Σ kᵢσᵢ over the footprint a quadratic form in k.
+/// covariances (σᵢσⱼ)‾ − σ̄ᵢσ̄ⱼ for i ≤ j (row by row), which make the variance of any
+/// weighted σ = Σ kᵢσᵢ over the footprint a quadratic form in k.
 pub fn channels(bases: usize) -> usize {
     CHANNELS * bases + bases * (bases + 1) / 2
 }
 
 /// The 4 channels a frame draws a coarse brick with (channel-major, `voxels` each), from a
 /// record's channels `stored` (`channels`, channel-major) and the weights `k`: the
-/// footprint's mean μ = Σ kᵢσ̄ᵢ and variance v = Σᵢⱼ kᵢkⱼ(σᵢσⱼ)‾ − μ² of the weighted
+/// footprint's mean μ = Σ kᵢσ̄ᵢ and variance v = Σᵢⱼ kᵢkⱼ cov(σᵢ, σⱼ) of the weighted
 /// extinction give the extinction drawn, μ·ln(1 + r)/r with r = `length`·v/μ, then the
 /// colour channels Σ kᵢ(σᵢcᵢ)‾ scaled alike. That is −ln E[exp(−σL)]/L for σ gamma-
 /// distributed with that mean and variance over a path of `length` world units: a footprint
@@ -59,16 +60,16 @@ pub fn frame_channels(stored: &[f32], voxels: usize, k: &[f32], length: f32) -> 
         let mu = mean[0];
         let mut scale = 1.0;
         if length > 0.0 && mu > 0.0 {
-            let mut m2 = 0f32;
+            let mut var = 0f32;
             let mut m = CHANNELS * nb;
             for i in 0..nb {
                 for j in i..nb {
-                    let w = if i == j { 1.0 } else { 2.0 };
-                    m2 += w * k[i] * k[j] * at(m, v);
+                    let w = if i == j { 1.0 } else { 1.0 };
+                    var += w * k[i] * k[j] * at(m, v);
                     m += 1;
                 }
             }
-            let r = length * (m2 - mu * mu).max(0.0) / mu;
+            let r = length * var.max(0.0) / mu;
             if r > 0.0 {
                 scale = r.ln_1p() / r;
             }
