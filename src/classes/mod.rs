@@ -64,7 +64,7 @@ pub fn frame_channels(stored: &[f32], voxels: usize, k: &[f32], length: f32) -> 
             let mut m = CHANNELS * nb;
             for i in 0..nb {
                 for j in i..nb {
-                    let w = if i == j { 1.0 } else { 1.0 };
+                    let w = if i == j { 1.0 } else { 2.0 };
                     var += w * k[i] * k[j] * at(m, v);
                     m += 1;
                 }
