@@ -9,7 +9,7 @@
 
 use libfuzzer_sys::fuzz_target;
 
-#[path = "../../src/bin/pofvol/commands/view/message.rs"]
+#[path = "../../crates/cli/src/commands/view/message.rs"]
 #[allow(dead_code)]
 mod message;
 

@@ -9,10 +9,15 @@ use pofvol_bricks::{open_source, ConvertOptions, Curve, SourceOverrides, Store};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+/// The repository's root (this package is `crates/cli`): `tf/`, and `../shared/` beside it.
+pub fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
 /// The shared data folder, if present. Under CI (`CI=true`) it must be: a missing folder
 /// fails the test instead of letting it pass without checking anything.
 pub fn data_dir() -> Option<PathBuf> {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
+    let d = repo_root().join("../shared/data");
     require_under_ci(d.is_dir().then_some(d), "../shared/data")
 }
 
@@ -31,9 +36,7 @@ pub fn require_under_ci<T>(found: Option<T>, what: &str) -> Option<T> {
 /// `rel` under `../shared/data`, if present. Missing, it is a skip outside CI and a failure
 /// under `CI=true`, so that a CI run without the data cannot pass by testing nothing.
 pub fn shared_data(rel: &str) -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data")
-        .join(rel);
+    let p = repo_root().join("../shared/data").join(rel);
     if p.exists() {
         return Some(p);
     }
@@ -156,8 +159,7 @@ pub fn cthead(dir: &Path) -> Option<PathBuf> {
 
 /// The CThead TF family (`tf/cthead.json`).
 pub fn cthead_tf() -> TfFamily {
-    TfFamily::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tf/cthead.json"))
-        .expect("the repository's tf/cthead.json")
+    TfFamily::load(&repo_root().join("tf/cthead.json")).expect("the repository's tf/cthead.json")
 }
 
 /// The SIMD-against-scalar check, written once: renders with the scalar caster and with

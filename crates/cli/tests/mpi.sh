@@ -7,7 +7,7 @@
 # rank, and no output file. Needs Open MPI (or MPICH) and libclang (rsmpi's bindings):
 # .ci/run installs them. Builds only the binary with the `mpi` feature.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../../.." # the workspace root: this file is crates/cli/tests/mpi.sh
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 # No warnings about a container's missing network interfaces or shared memory size.
 export OMPI_MCA_btl_base_warn_component_unused=0 OMPI_MCA_btl_vader_single_copy_mechanism=none

@@ -4,6 +4,8 @@
 //! answered with errors while the server goes on serving, stale requests dropped, and
 //! SIGINT ending the server with exit 0.
 
+mod common;
+
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
 use std::path::{Path, PathBuf};
@@ -18,7 +20,7 @@ fn pofvol() -> Command {
 }
 
 fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    common::repo_root()
 }
 
 /// A 40³ synthetic head (two levels) in `dir`.

@@ -28,7 +28,7 @@ fn phantom(dir: &Path) -> PathBuf {
 }
 
 fn phantom_tf() -> TfFamily {
-    TfFamily::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tf/phantom.json")).unwrap()
+    TfFamily::load(&repo_root().join("tf/phantom.json")).unwrap()
 }
 
 /// Renders `store` with skipping on and off for every caster, shading, view and thread

@@ -230,7 +230,7 @@ fn dicom_orientation_gives_named_views() {
         "{:?}",
         axis("superior")
     );
-    let tf = Path::new(env!("CARGO_MANIFEST_DIR")).join("tf/headsq.json");
+    let tf = common::repo_root().join("tf/headsq.json");
     let png = dir.path().join("a.png");
     let out = run(&[
         "render".as_ref(),

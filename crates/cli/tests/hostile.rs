@@ -7,6 +7,8 @@
 //! Everything is driven through the real binary, as a user would; test data is generated
 //! here with a tiny xorshift RNG so no extra dependencies are needed.
 
+mod common;
+
 use std::ffi::OsStr;
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -1689,7 +1691,7 @@ fn convert_export_round_trips_dims_not_multiple_of_the_brick() {
 
 #[test]
 fn convert_export_round_trips_the_shared_data() {
-    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
+    let data = common::repo_root().join("../shared/data");
     let data = if data.is_dir() {
         data
     } else {

@@ -2,6 +2,8 @@
 //! TFs; pre-integration (in the f64 reference) under a TF with a peak narrower than one
 //! step's value change.
 
+mod common;
+
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -45,7 +47,7 @@ fn auto_is_post_under_smooth_tfs_and_pre_under_a_spike() {
     let d = dir.path();
     let store = d.join("phantom.store");
     ok(&["synth", "-o", s(&store), "--dims", "64", "64", "56"]);
-    let smooth = Path::new(env!("CARGO_MANIFEST_DIR")).join("tf/phantom.json");
+    let smooth = common::repo_root().join("tf/phantom.json");
     let spike = d.join("spike.json");
     std::fs::write(&spike, SPIKE_TF).unwrap();
     let render = |tf: &Path, extra: &[&str], name: &str| {
