@@ -6,7 +6,7 @@
 //! `image`, `supersample`, `camera`, `camera_path`, `clip`, `orientation`, `histogram`, `synth`, `tf`, `simd`, `rays`, `sampler`,
 //! `gradient`, `composite`, `shading`, `order`, `lod`, `lod_tolerance`, `pof`, `frame`, `distributed`, `cull`, `raycast`, `render`,
 //! `sort_last_frame`, `scene`. The command line lives in
-//! the binary (`src/bin/pofvol/`), not here.
+//! the binary (package `pofvol-cli`, `crates/cli/`), not here.
 
 // Numeric kernels index several arrays by the same axis or channel; iterators obscure that.
 #![allow(clippy::needless_range_loop)]

@@ -19,7 +19,7 @@ fuzz_target!(|data: &[u8]| {
     };
     for b in &tf.bases {
         // Data values are finite (stores refuse NaN/inf), so only finite values are asked;
-        // `color_at(NaN)` is a known panic, see `tests/hostile.rs`
+        // `color_at(NaN)` is a known panic, see `crates/cli/tests/hostile.rs`
         // (`basis_color_at_nan_does_not_panic`).
         for v in [-1e30, -1.0, 0.0, 0.5, 1.0, 37.0, 255.0, 4095.0, 1e30] {
             let _ = b.opacity_at(v);

@@ -23,7 +23,7 @@
 //! Each lane does the scalar caster's operations in the scalar caster's order: the same
 //! samples at the same positions (`o + n·s`), the same trilinear and table entries, the
 //! same compositing and the same stop. Images are the scalar caster's, bit for bit; the
-//! conformance test in `tests/render.rs` checks that on real data.
+//! conformance test in `crates/cli/tests/render.rs` checks that on real data.
 
 use super::kernel::{self, CellWalk, LaneRanges, PacketLoop};
 use crate::camera::PixelRect;

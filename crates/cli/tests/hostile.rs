@@ -956,7 +956,7 @@ fn convert_of_a_source_claiming_huge_dims_exits_2() {
 
 /// `export` allocates one brick layer of the output (X·Y·brick voxels) before decoding a
 /// brick, so a 100 KB store whose header claims 1024000x256x256 f32 in bricks of 256 makes
-/// it allocate 268 GB and abort (SIGABRT, exit 134). The fix belongs in src/bin/pofvol/commands/store.rs
+/// it allocate 268 GB and abort (SIGABRT, exit 134). The fix belongs in crates/cli/src/commands/store.rs
 /// (allocate fallibly, or write the layer in rows of bricks, or bound it by the file's size).
 #[test]
 fn export_of_a_store_claiming_a_huge_slice_exits_2() {
@@ -1138,7 +1138,7 @@ fn payload_that_decodes_to_the_wrong_size_names_the_brick() {
 
 /// `verify` of a store whose every brick is bad prints one line per bad brick (up to 20)
 /// plus a summary: more than the contract's three stderr lines. The fix belongs in
-/// src/bin/pofvol/commands/store.rs (e.g. list the bad bricks on stdout, or name the first few and the
+/// crates/cli/src/commands/store.rs (e.g. list the bad bricks on stdout, or name the first few and the
 /// count in one stderr line).
 #[test]
 fn verify_of_a_store_with_many_bad_bricks_prints_at_most_three_lines() {

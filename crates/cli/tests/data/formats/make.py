@@ -4,7 +4,7 @@
 
 Every voxel is a formula of its position (see `volume` below and `expected` in
 tests/formats.rs), so a test checks each voxel without a raw file beside the fixture.
-Run: pip install zarr numcodecs tifffile pydicom numpy; python3 tests/data/formats/make.py
+Run: pip install zarr numcodecs tifffile pydicom numpy; python3 crates/cli/tests/data/formats/make.py
 """
 import os
 import random
