@@ -204,7 +204,7 @@ impl RenderSettings {
                     .ok()
             })
             .collect();
-        let classes = self.classes(&store, &tf, &pof_path, &mut warnings);
+        let classes = self.classes(&store, &tf, &pof_path, pofs.is_some(), &mut warnings);
         if let Some(e) = stale.first() {
             if matches!(self.cull, None | Some(CullMode::Feedback)) {
                 let more = match stale.len() {
@@ -365,14 +365,15 @@ impl RenderSettings {
 
 impl RenderSettings {
     /// The classified levels beside the family's POFs (`pof::classes_path` of `pof_path`),
-    /// where the frames can draw coarse levels and the file is current; missing or stale
-    /// there, one warning naming the command that adds them (coarse levels are then drawn by
-    /// their value means).
+    /// where the frames can draw coarse levels and the file is current; stale there, or
+    /// missing beside the family's current POFs (`current_pofs`: an older `pof`), one warning
+    /// naming the command that adds them (coarse levels are then drawn by their value means).
     fn classes(
         &self,
         store: &Store,
         tf: &TfFamily,
         pof_path: &std::path::Path,
+        current_pofs: bool,
         warnings: &mut Vec<String>,
     ) -> Option<ClassLevels> {
         let coarse = match self.lod {
@@ -389,7 +390,11 @@ impl RenderSettings {
             self.tf.display()
         );
         if !path.exists() {
-            warnings.push(format!("no classified levels at {}: {fix}", path.display()));
+            // Said beside current POFs (an older `pof` that did not write them); a store never
+            // given `pof`, or with stale POFs, is told so by its other warnings.
+            if current_pofs {
+                warnings.push(format!("no classified levels at {}: {fix}", path.display()));
+            }
             return None;
         }
         match ClassLevels::open(&path, store, tf) {

@@ -278,9 +278,10 @@ fn culling_stays_conservative_at_classified_levels() {
     }
 }
 
-/// A store whose classified levels are missing, or were computed for another family, renders
-/// its value pyramid (the image of `classified_levels: false`, bit for bit) with one warning
-/// naming `pofvol pof`; a current file gives no such warning and another image.
+/// A store whose classified levels are stale (another family's, damaged) or missing beside
+/// its POFs renders its value pyramid (the image of `classified_levels: false`, bit for bit)
+/// with one warning naming `pofvol pof`; a current file gives no such warning and another
+/// image.
 #[test]
 fn missing_or_stale_classes_warn_and_draw_the_value_pyramid() {
     let dir = tempfile::tempdir().unwrap();
@@ -332,6 +333,17 @@ fn missing_or_stale_classes_warn_and_draw_the_value_pyramid() {
     bytes[n - 40] ^= 1;
     std::fs::write(&classes, &bytes).unwrap();
     warned(&settings(true).open().unwrap(), "a damaged file");
+    // Missing beside the family's POFs (a store whose POFs came before the classified levels).
     std::fs::remove_file(&classes).unwrap();
-    warned(&settings(true).open().unwrap(), "no file");
+    let opts = PofOptions {
+        views: ViewGrid::parse("4x4").unwrap(),
+        encoding: Encoding::Table,
+        sets: false,
+        subdiv: 1,
+    };
+    let s = Store::open(&store).unwrap();
+    let tf = TfFamily::load(&tf_path).unwrap();
+    let family = pof::family_path(&store, &tf);
+    with_threads(2, || pof::precompute(&s, &tf, opts, &family, &|_, _| {})).unwrap();
+    warned(&settings(true).open().unwrap(), "no file beside the POFs");
 }
