@@ -89,6 +89,9 @@ fn record_len(bases: usize, pv: usize) -> usize {
     means * (4 + 2 * pv) + (channels(bases) - means) * 4 * pv
 }
 
+/// Decoded records by (level, id), and the bytes they hold.
+type RecordCache = (HashMap<(u8, u32), Arc<Vec<f32>>>, usize);
+
 /// Per brick of the index.
 #[derive(Clone, Debug)]
 struct IndexEntry {
@@ -199,7 +202,7 @@ pub struct ClassLevels {
     index: Vec<Vec<IndexEntry>>,
     /// Padded voxels per brick, per level (index 0: level 1).
     voxels: Vec<usize>,
-    cache: Mutex<(HashMap<(u8, u32), Arc<Vec<f32>>>, usize)>,
+    cache: Mutex<RecordCache>,
     bytes_read: AtomicU64,
     /// The first fault met while drawing (a frame reports it after casting).
     fault: Mutex<Option<Error>>,

@@ -3,6 +3,9 @@
 //! draw them alike at every width and thread count; culling stays conservative; a store
 //! without a current file renders its value pyramid with one warning.
 
+// The oracle indexes bases, weights and channels by the same index.
+#![allow(clippy::needless_range_loop)]
+
 mod common;
 
 use common::*;
