@@ -3,8 +3,8 @@
 # past the cores) against one process — images within 1e-5 (ortho, perspective, levels of
 # detail, POF culling), the same bits on a rerun, orbit frames and POF files the same bytes —
 # and the faults: a rank seeing another store, a rank failing to read, a rank killed. Each ends
-# the job with exit 2 (mpirun's, the killed rank's signal for a kill), one line naming the
-# rank, and no output file. Needs Open MPI (or MPICH) and libclang (rsmpi's bindings):
+# the job with one line naming the rank, exit 2 on rank 0 (and mpirun's own status 2, or
+# 137, the killed rank's, for a kill), and no output file. Needs Open MPI (or MPICH) and libclang (rsmpi's bindings):
 # .ci/run installs them. Builds only the binary with the `mpi` feature.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -123,34 +123,59 @@ fault() { # name folder-of-rank-1 expected-text
 fault "another store" b "another store than rank 0's"
 fault "a corrupt brick" c "checksum"
 
-# A rank killed in the middle: the job ends (mpirun names the rank and the signal), and
-# rank 0 leaves no image and no temporary file.
-mkdir killed
-rc=0
-(cd killed && mpi 2 "$bin" render ../ph.store --tf "../$tf" --lod 0 --frames 100000 -o k.png \
-    --stats k.json 2>../killed.err) &
-job=$!
-rank1=""
-for _ in $(seq 100); do
-    sleep 0.1
-    for p in $(pgrep -f "$bin render ../ph.store" || true); do
-        if tr '\0' '\n' <"/proc/$p/environ" 2>/dev/null | grep -qx OMPI_COMM_WORLD_RANK=1; then
-            rank1=$p
-        fi
+# A rank killed in the middle of a frame (SIGKILL to its pid): mpirun ends the others
+# (SIGTERM, then SIGKILL a second later) and exits 137, the killed rank's status; rank 0
+# itself prints one line naming the rank and exits 2, leaving no image and no temporary.
+# Rank 0 runs under a wrapper that hands mpirun's SIGTERM on and records its exit status.
+# Then the same job ended by the user (SIGTERM to mpirun): no rank died, so no such line.
+cat >rank0.sh <<'EOF'
+#!/usr/bin/env bash
+trap 'kill -TERM "$child" 2>/dev/null; wait "$child"; echo $? >"$RC0"; exit 0' TERM
+"$@" &
+child=$!
+wait "$child"
+echo $? >"$RC0"
+EOF
+chmod +x rank0.sh
+ended() { # name kill-rank-1|term-mpirun; prints mpirun's exit status
+    local rc=0 cmd=(render ../ph.store --tf "../$tf" --lod 0 --frames 100000 -o k.png --stats k.json)
+    rm -rf killed && mkdir killed
+    (cd killed && RC0="$work/$1.rc0" exec mpirun --oversubscribe -np 1 ../rank0.sh "$bin" "${cmd[@]}" \
+        : -np 1 "$bin" "${cmd[@]}" 2>"../$1.err") &
+    local job=$! rank1=""
+    for _ in $(seq 100); do
+        sleep 0.1
+        for p in $(pgrep -f "$bin render ../ph.store" || true); do
+            if tr '\0' '\n' <"/proc/$p/environ" 2>/dev/null | grep -qx OMPI_COMM_WORLD_RANK=1; then
+                rank1=$p
+            fi
+        done
+        [ -n "$rank1" ] && break
     done
-    [ -n "$rank1" ] && break
-done
-sleep 1
-if [ -n "$rank1" ]; then kill -9 "$rank1"; else kill "$job"; fi
-wait "$job" || rc=$?
-if [ -n "$rank1" ] && [ "$rc" != 0 ] && [ -z "$(ls -A killed)" ] && grep -q "rank 1" killed.err; then
+    sleep 1 # mid-frame: the ranks are in their warm frames
+    if [ "$2" = kill-rank-1 ] && [ -n "$rank1" ]; then kill -9 "$rank1"; else kill -TERM "$job"; fi
+    wait "$job" || rc=$?
+    echo "$rc"
+}
+rc=$(ended killed kill-rank-1)
+rc0=$(cat killed.rc0 2>/dev/null || echo none)
+lines=$(grep -c '^pofvol:' killed.err || true)
+if [ "$rc" = 137 ] && [ "$rc0" = 2 ] && [ "$lines" = 1 ] && [ -z "$(ls -A killed)" ] &&
+    grep -q '^pofvol: rank 1: its process (pid [0-9]* on .*) ended before the job finished' killed.err; then
     ok
 else
-    fail "killed rank: exit $rc, files: $(ls -A killed), $(cat killed.err)"
+    fail "killed rank: mpirun exit $rc, rank 0 exit $rc0, $lines lines, files: $(ls -A killed), $(cat killed.err)"
+fi
+rc=$(ended termed term-mpirun)
+rc0=$(cat termed.rc0 2>/dev/null || echo none)
+if [ "$rc" != 0 ] && [ "$rc0" = 143 ] && ! grep -q '^pofvol:' termed.err && [ -z "$(ls -A killed)" ]; then
+    ok
+else
+    fail "job ended by the user: mpirun exit $rc, rank 0 exit $rc0, files: $(ls -A killed), $(cat termed.err)"
 fi
 
 # No rank but 0 wrote a file, and nothing was left behind: the folder holds what this script made.
-extra=$(ls -A | grep -v -E '^(ph\.store.*|cthead\.json|one.*|m[124].*|m_orbit|again\.pfm|a|b|c|killed|killed\.err|.*\.err)$' || true)
+extra=$(ls -A | grep -v -E '^(ph\.store.*|cthead\.json|one.*|m[124].*|m_orbit|again\.pfm|a|b|c|killed|.*\.err|.*\.rc0|rank0\.sh)$' || true)
 if [ -z "$extra" ]; then ok; else fail "unexpected files: $extra"; fi
 
 echo "mpi: $passed passed, $failed failed"

@@ -8,6 +8,8 @@ use pofvol::error::Error;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::OnceLock;
 
+/// Where every rank runs (rank 0 only), gathered once MPI is started.
+static PLACES: OnceLock<Vec<crate::peers::Place>> = OnceLock::new();
 /// The transport, once MPI is started.
 static TRANSPORT: OnceLock<Box<dyn Transport + Send + Sync>> = OnceLock::new();
 /// Whether the error being returned is already known to every rank (it came out of a
@@ -85,6 +87,7 @@ pub fn start() -> Result<Option<Guard>, Error> {
         let (universe, t) = crate::mpi_transport::start()
             .ok_or_else(|| Error::new("mpirun", "MPI did not start"))?;
         let _ = TRANSPORT.set(Box::new(t));
+        record_places();
         Ok(Some(Guard(Box::new(universe))))
     }
     #[cfg(not(feature = "mpi"))]
@@ -99,6 +102,52 @@ pub fn start() -> Result<Option<Guard>, Error> {
             ));
         }
         Ok(None)
+    }
+}
+
+/// Gathers every rank's place (host, pid) on rank 0: what it looks at when the job is ended.
+#[cfg_attr(not(feature = "mpi"), allow(dead_code))]
+fn record_places() {
+    let Some(t) = transport() else { return };
+    let all = t.gather(&crate::peers::here());
+    if t.rank() == 0 {
+        if let Some(places) = crate::peers::decode(&all) {
+            let _ = PLACES.set(places);
+        }
+    }
+}
+
+/// How this rank ends on a terminating signal (the launcher's, when a rank died, or the
+/// user's), once its temporaries are removed: the exit status, or None for 128 + signal.
+///
+/// Rank 0 looks for a peer of its host whose process is gone: when one is, the job ends
+/// because it died, and rank 0 prints one line naming it and exits 2 (peers on other hosts
+/// it cannot look at: it says so, and exits as for the signal). The other ranks wait
+/// a moment before they exit (the launcher kills them a second after its SIGTERM anyway),
+/// so that rank 0, signalled at the same time, does not see a living peer just leaving.
+pub fn ending_by_signal() -> Option<i32> {
+    let t = transport()?;
+    if t.rank() != 0 {
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        return None;
+    }
+    let places = PLACES.get()?;
+    let survey = crate::peers::survey(places, crate::peers::alive);
+    match survey.line(places) {
+        Some(line) => {
+            eprintln!("pofvol: {line}");
+            Some(2)
+        }
+        None if !survey.unseen_hosts.is_empty() => {
+            // A user's signal or a death elsewhere: which, this host cannot tell.
+            eprintln!(
+                "pofvol: mpirun: the job was ended; no rank on this host died (ranks on {} \
+                 cannot be seen from here)",
+                survey.unseen_hosts.join(", ")
+            );
+            None
+        }
+        None => None,
     }
 }
 

@@ -13,6 +13,7 @@ mod interrupt;
 #[cfg(feature = "mpi")]
 mod mpi_transport;
 mod out;
+mod peers;
 mod values;
 
 use clap::Parser;
