@@ -449,6 +449,16 @@ impl PixelRect {
         (r.x0 < r.x1 && r.y0 < r.y1).then_some(r)
     }
 
+    /// The smallest rectangle holding both.
+    pub fn union(&self, o: &PixelRect) -> PixelRect {
+        PixelRect {
+            x0: self.x0.min(o.x0),
+            y0: self.y0.min(o.y0),
+            x1: self.x1.max(o.x1),
+            y1: self.y1.max(o.y1),
+        }
+    }
+
     /// Pixels inside.
     pub fn area(&self) -> usize {
         (self.x1 - self.x0) * (self.y1 - self.y0)

@@ -8,7 +8,7 @@ use crate::camera::Camera;
 use crate::distributed::exchange::{round, RoundError, Transport};
 use crate::distributed::fragment::{
     decode_fragments, decode_recasted, decode_recasts, encode_fragments, encode_recasted,
-    encode_recasts, Fragment, Recast,
+    encode_recasts, Fragment, Recast, ASK_BYTES,
 };
 use crate::distributed::sort_last::SortLast;
 use crate::distributed::split::Split;
@@ -36,6 +36,8 @@ pub struct RankFigures {
     pub ms_composite: f64,
     /// Samples it took.
     pub samples: u64,
+    /// Fragments it sent (one per run of its own bricks consecutive in visibility order).
+    pub fragments: u64,
     /// Bytes of fragments it sent.
     pub fragment_bytes: u64,
     /// Pixels it cast again where a ray stopped inside one of its fragments.
@@ -57,7 +59,7 @@ pub struct SortLastFrame {
 }
 
 /// Renders one frame over the processes of `t`, process `t.rank()` owning its bricks of
-/// `split`.
+/// `split`. One process renders the one-process frame (`Renderer::render`).
 ///
 /// The visible list goes in batches of `prefetch` bricks per process. Each batch's
 /// fragments are composited (and its recasts resolved) before the next is cast, and process
@@ -72,6 +74,9 @@ pub fn render_sort_last(
     k: &[f64],
     s: &FrameSettings,
 ) -> std::result::Result<SortLastFrame, RoundError> {
+    if t.size() == 1 {
+        return alone(r, camera, k, s).map_err(|error| RoundError { rank: 0, error });
+    }
     let t_start = Instant::now();
     let rank = t.rank();
     let mut me = RankFigures {
@@ -113,6 +118,7 @@ pub fn render_sort_last(
                     })
                     .collect();
                 r.cast_owned(f, s, &own).map(|fragments| {
+                    me.fragments += fragments.len() as u64;
                     let mut bytes = Vec::new();
                     encode_fragments(&fragments, &mut bytes);
                     bytes
@@ -138,7 +144,7 @@ pub fn render_sort_last(
                 got.extend(decode_fragments(bytes, &format!("rank {from}"))?);
             }
             got.sort_unstable_by_key(|f| f.seq);
-            if got.iter().map(|f| f.seq).ne(expected.iter().copied()) {
+            if got.iter().flat_map(|f| f.seq..=f.last).ne(expected.iter().copied()) {
                 return Err(Error::msg(
                     "the fragments are not the batch's bricks: the processes' visible lists differ",
                 ));
@@ -234,6 +240,34 @@ pub fn render_sort_last(
     })
 }
 
+/// The frame of a job of one process: the one-process frame itself (its culling, feedback
+/// included, and its termination across bricks), with that process's figures.
+fn alone(r: &Renderer, camera: &Camera, k: &[f64], s: &FrameSettings) -> Result<SortLastFrame> {
+    let before = r.cache_counters();
+    let (image, mut stats) = r.render(camera, k, s)?;
+    let after = r.cache_counters();
+    stats.cache_hits = after.hits - before.hits;
+    stats.cache_misses = after.misses - before.misses;
+    let me = RankFigures {
+        rank: 0,
+        bricks_cast: stats.bricks_cast,
+        bytes_read: stats.bytes_read,
+        ms_io: stats.ms_io,
+        ms_cast: stats.ms_raycast,
+        ms_composite: stats.ms_composite,
+        samples: stats.samples,
+        fragments: 0,
+        fragment_bytes: 0,
+        recast_pixels: 0,
+    };
+    Ok(SortLastFrame {
+        image: Some(image),
+        stats,
+        ranks: vec![me],
+        recast_rounds: 0,
+    })
+}
+
 /// Process 0's reply to a batch's round: the pixels to recast, or (none left) which bricks
 /// of the next batch, `next..next + batch`, lie where every pixel has stopped.
 fn next_reply(
@@ -260,7 +294,7 @@ fn decode_reply(b: &[u8]) -> Result<(Vec<Recast>, Vec<bool>)> {
     let bad = || Error::msg("malformed reply of process 0");
     let n = u64::from_le_bytes(b.get(..8).ok_or_else(bad)?.try_into().unwrap()) as usize;
     let asks_end = n
-        .checked_mul(16)
+        .checked_mul(ASK_BYTES)
         .and_then(|x| x.checked_add(8))
         .ok_or_else(bad)?;
     let asks = decode_recasts(b.get(8..asks_end).ok_or_else(bad)?, "rank 0")?;

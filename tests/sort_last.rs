@@ -142,6 +142,9 @@ fn sort_last_images_equal_the_one_process_image() {
     // them are skipped.
     let k = [1.0, 20.0];
     let mut recasts = 0;
+    // Fragments sent and bricks cast by several processes: a process's consecutive bricks
+    // go in one fragment.
+    let (mut fragments, mut owned) = (0, 0);
     let mut skipped = 0;
     for (theta, phi, proj) in [
         (70.0, -50.0, Projection::Ortho),
@@ -157,6 +160,9 @@ fn sort_last_images_equal_the_one_process_image() {
                 let got = sort_last(&rs, &cam, &k, &s);
                 let img = got.image.as_ref().unwrap();
                 let d = max_abs(img, &want);
+                if n == 1 {
+                    assert!(same_bits(img, &want), "one process alone: the one-process frame");
+                }
                 assert!(
                     d <= 1e-5,
                     "({theta}, {phi}) {proj:?} {cull:?}, {n} processes: max abs {d}"
@@ -174,6 +180,10 @@ fn sort_last_images_equal_the_one_process_image() {
                     assert!(got.ranks.iter().all(|r| r.bricks_cast < cast), "split");
                 }
                 recasts += got.ranks.iter().map(|r| r.recast_pixels).sum::<u64>();
+                if n > 1 {
+                    fragments += got.ranks.iter().map(|r| r.fragments).sum::<u64>();
+                    owned += cast as u64;
+                }
                 skipped += got.stats.bricks_terminated;
                 // The same bits again, warm caches and all.
                 let again = sort_last(&rs, &cam, &k, &s);
@@ -187,6 +197,10 @@ fn sort_last_images_equal_the_one_process_image() {
     assert!(
         recasts > 0,
         "no ray stopped inside a fragment: termination untested"
+    );
+    assert!(
+        fragments < owned,
+        "no process cast consecutive bricks into one fragment: {fragments} of {owned}"
     );
     assert!(
         skipped > 0,

@@ -1,29 +1,36 @@
-//! What processes send each other in a sort-last frame: fragments (one brick's partial
-//! image), the pixels to cast again where a ray stops inside one, and what that gives; each
-//! with its byte encoding (little-endian), checked on the way in.
+//! What processes send each other in a sort-last frame: fragments (the partial image of one
+//! brick, or of a process's own bricks consecutive in visibility order), the pixels to cast
+//! again where a ray stops inside one, and what that gives; each with its byte encoding
+//! (little-endian), checked on the way in.
 
 use crate::camera::PixelRect;
 use crate::composite::PixelAcc;
 use crate::error::{Error, Result};
 
-/// One brick's partial image: the pixels of its footprint composited front to back from an
-/// empty pixel (colour 0, transmittance 1), its own samples only.
+/// The partial image of the visible bricks `seq..=last` (one process's, consecutive in
+/// visibility order): the pixels of their footprints composited front to back from an empty
+/// pixel (colour 0, transmittance 1), their own samples only, each ray stopped where its
+/// transmittance falls below the frame's threshold (it then stops there in any frame).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Fragment {
-    /// The brick's place in the frame's visible list (visibility order).
+    /// The first brick's place in the frame's visible list (visibility order).
     pub seq: u32,
-    /// Its footprint.
+    /// The last brick's (`seq` for a fragment of one brick).
+    pub last: u32,
+    /// The union of their footprints.
     pub rect: PixelRect,
     /// The footprint's accumulators, row-major.
     pub acc: Vec<PixelAcc>,
 }
 
-/// A pixel whose ray stops inside fragment `seq`: its owner casts the brick again there,
-/// starting from transmittance `t`.
+/// A pixel whose ray stops inside fragment `seq..=last`: its owner casts those bricks again
+/// there, starting from transmittance `t`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Recast {
-    /// The fragment (brick) in visibility order.
+    /// The fragment's first brick in visibility order.
     pub seq: u32,
+    /// Its last.
+    pub last: u32,
     /// The pixel.
     pub x: u32,
     pub y: u32,
@@ -41,12 +48,12 @@ pub struct Recasted {
     pub acc: PixelAcc,
 }
 
-/// Appends `fragments` to `out`: per fragment its seq, rect (x0, y0, x1, y1) as u32 and the
-/// accumulators as f32 (r, g, b, t).
+/// Appends `fragments` to `out`: per fragment its seq, last, rect (x0, y0, x1, y1) as u32
+/// and the accumulators as f32 (r, g, b, t).
 pub fn encode_fragments(fragments: &[Fragment], out: &mut Vec<u8>) {
     for f in fragments {
         let r = f.rect;
-        for v in [f.seq, r.x0 as u32, r.y0 as u32, r.x1 as u32, r.y1 as u32] {
+        for v in [f.seq, f.last, r.x0 as u32, r.y0 as u32, r.x1 as u32, r.y1 as u32] {
             out.extend_from_slice(&v.to_le_bytes());
         }
         for a in &f.acc {
@@ -62,35 +69,42 @@ pub fn decode_fragments(mut b: &[u8], from: &str) -> Result<Vec<Fragment>> {
     let bad = |m: &str| Error::new(from, format!("malformed fragments: {m}"));
     let mut out = Vec::new();
     while !b.is_empty() {
-        let [seq, x0, y0, x1, y1] = take_u32s::<5>(&mut b).ok_or_else(|| bad("truncated"))?;
-        if x1 < x0 || y1 < y0 {
-            return Err(bad("inverted rectangle"));
+        let [seq, last, x0, y0, x1, y1] =
+            take_u32s::<6>(&mut b).ok_or_else(|| bad("truncated"))?;
+        if x1 < x0 || y1 < y0 || last < seq {
+            return Err(bad("inverted rectangle or run"));
         }
         let n = (x1 - x0) as usize * (y1 - y0) as usize;
-        if b.len() < n * 16 {
+        if b.len() < n * ACC_BYTES {
             return Err(bad("truncated pixels"));
         }
-        let (px, rest) = b.split_at(n * 16);
+        let (px, rest) = b.split_at(n * ACC_BYTES);
         b = rest;
         out.push(Fragment {
             seq,
+            last,
             rect: PixelRect {
                 x0: x0 as usize,
                 y0: y0 as usize,
                 x1: x1 as usize,
                 y1: y1 as usize,
             },
-            acc: px.chunks_exact(16).map(acc_of).collect(),
+            acc: px.chunks_exact(ACC_BYTES).map(acc_of).collect(),
         });
     }
     Ok(out)
 }
 
-/// Encodes recast requests (seq, x, y as u32, t as f32).
+/// Bytes of one encoded recast request.
+pub const ASK_BYTES: usize = 20;
+/// Bytes of one encoded accumulator.
+const ACC_BYTES: usize = 16;
+
+/// Encodes recast requests (seq, last, x, y as u32, t as f32).
 pub fn encode_recasts(asks: &[Recast]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(asks.len() * 16);
+    let mut out = Vec::with_capacity(asks.len() * ASK_BYTES);
     for a in asks {
-        for v in [a.seq, a.x, a.y, a.t.to_bits()] {
+        for v in [a.seq, a.last, a.x, a.y, a.t.to_bits()] {
             out.extend_from_slice(&v.to_le_bytes());
         }
     }
@@ -99,20 +113,24 @@ pub fn encode_recasts(asks: &[Recast]) -> Vec<u8> {
 
 /// Reads what `encode_recasts` wrote.
 pub fn decode_recasts(b: &[u8], from: &str) -> Result<Vec<Recast>> {
-    if !b.len().is_multiple_of(16) {
+    if !b.len().is_multiple_of(ASK_BYTES) {
         return Err(Error::new(from, "malformed recast requests: truncated"));
     }
-    Ok(b.chunks_exact(16)
+    b.chunks_exact(ASK_BYTES)
         .map(|c| {
             let u = |i: usize| u32::from_le_bytes(c[i * 4..i * 4 + 4].try_into().unwrap());
-            Recast {
-                seq: u(0),
-                x: u(1),
-                y: u(2),
-                t: f32::from_bits(u(3)),
+            if u(1) < u(0) {
+                return Err(Error::new(from, "malformed recast requests: inverted run"));
             }
+            Ok(Recast {
+                seq: u(0),
+                last: u(1),
+                x: u(2),
+                y: u(3),
+                t: f32::from_bits(u(4)),
+            })
         })
-        .collect())
+        .collect()
 }
 
 /// Encodes recast pixels: the request, then the accumulator.
@@ -128,13 +146,13 @@ pub fn encode_recasted(done: &[Recasted]) -> Vec<u8> {
 
 /// Reads what `encode_recasted` wrote.
 pub fn decode_recasted(b: &[u8], from: &str) -> Result<Vec<Recasted>> {
-    if !b.len().is_multiple_of(32) {
+    if !b.len().is_multiple_of(ASK_BYTES + ACC_BYTES) {
         return Err(Error::new(from, "malformed recast pixels: truncated"));
     }
-    let (asks, accs) = b.split_at(b.len() / 2);
+    let (asks, accs) = b.split_at(b.len() / (ASK_BYTES + ACC_BYTES) * ASK_BYTES);
     Ok(decode_recasts(asks, from)?
         .into_iter()
-        .zip(accs.chunks_exact(16).map(acc_of))
+        .zip(accs.chunks_exact(ACC_BYTES).map(acc_of))
         .map(|(ask, acc)| Recasted { ask, acc })
         .collect())
 }
@@ -171,6 +189,7 @@ mod tests {
         let frags = vec![
             Fragment {
                 seq: 7,
+                last: 8,
                 rect: PixelRect {
                     x0: 2,
                     y0: 3,
@@ -181,6 +200,7 @@ mod tests {
             },
             Fragment {
                 seq: 9,
+                last: 9,
                 rect: PixelRect {
                     x0: 0,
                     y0: 0,
@@ -196,6 +216,7 @@ mod tests {
         assert!(decode_fragments(&b[..b.len() - 1], "test").is_err());
         let asks = vec![Recast {
             seq: 3,
+            last: 5,
             x: 10,
             y: 11,
             t: 0.25,

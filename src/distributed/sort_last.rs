@@ -1,12 +1,12 @@
 //! Compositing the fragments of every process in the frame's visibility order, per pixel,
 //! with early ray termination where the one-process frame has it.
 //!
-//! A fragment carries its brick's colour C and transmittance T from an empty pixel; over a
+//! A fragment carries its bricks' colour C and transmittance T from an empty pixel; over a
 //! pixel at (c, t), front to back, it gives (c + t·C, t·T), the one-process sums
 //! reassociated. One process stops a ray at the first sample after which t < 1/256; a
 //! fragment cannot say where that is inside it, so when t·T falls below 1/256 the pixel
-//! waits there and its owner casts the brick again for it from t (`Recast`); the pixel then
-//! goes on after that fragment (in a next pass, should the recast leave it running).
+//! waits there and its owner casts the fragment's bricks again for it from t (`Recast`); the
+//! pixel then goes on after that fragment (in a next pass, should the recast leave it running).
 
 use super::fragment::{Fragment, Recast, Recasted};
 use crate::composite::{PixelAcc, TERMINATE_BELOW};
@@ -21,7 +21,7 @@ pub struct SortLast {
     width: usize,
     height: usize,
     acc: Vec<PixelAcc>,
-    /// Per pixel, the first fragment (seq) it has still to take.
+    /// Per pixel, the first brick (seq) it has still to take.
     from: Vec<u32>,
     /// Per pixel, whether it waits for a recast.
     waiting: Vec<bool>,
@@ -44,7 +44,7 @@ impl SortLast {
     /// waiting, each from the first fragment it has not taken; returns the pixels whose ray
     /// stops inside a fragment, which then wait (in row-major order, the same every run).
     pub fn pass(&mut self, fragments: &[&Fragment]) -> Vec<Recast> {
-        debug_assert!(fragments.windows(2).all(|w| w[0].seq < w[1].seq));
+        debug_assert!(fragments.windows(2).all(|w| w[0].last < w[1].seq));
         let w = self.width;
         let bands: Vec<Vec<Recast>> = self
             .acc
@@ -73,11 +73,12 @@ impl SortLast {
                                     a.rgb[c] += a.t * b.rgb[c];
                                 }
                                 a.t = t;
-                                from[p] = f.seq + 1;
+                                from[p] = f.last + 1;
                             } else {
                                 waiting[p] = true;
                                 asks.push(Recast {
                                     seq: f.seq,
+                                    last: f.last,
                                     x: x as u32,
                                     y: y as u32,
                                     t: a.t,
@@ -103,7 +104,7 @@ impl SortLast {
                 a.rgb[c] += d.acc.rgb[c];
             }
             a.t = d.acc.t;
-            self.from[p] = d.ask.seq + 1;
+            self.from[p] = d.ask.last + 1;
             self.waiting[p] = false;
         }
     }

@@ -4,7 +4,7 @@
 //! paged in and cast one by one; and the recasts where a ray stops inside one.
 
 use super::reuse::{Keyed, Ordered};
-use super::tiles::cast_brick;
+use super::tiles::cast_run;
 use super::{check_settings, ms, FirstStage, Renderer};
 use crate::camera::Camera;
 use crate::composite::PixelAcc;
@@ -15,7 +15,9 @@ use crate::frame::{CullMode, FrameContext, FrameSettings};
 use crate::stats::FrameStats;
 use crate::stats::SampleCount;
 use rayon::prelude::*;
+use crate::camera::PixelRect;
 use std::collections::BTreeMap;
+use std::ops::Range;
 use std::time::Instant;
 
 /// One frame of a process that owns part of the bricks (`Renderer::owned_frame`).
@@ -142,8 +144,8 @@ impl Renderer {
     }
 
     /// Stages 3 and 4 for the own visible bricks `seqs` (ascending): paged in through this
-    /// process's caches in spans that fit them, each brick cast alone into its fragment
-    /// (bricks in parallel), in visibility order.
+    /// process's caches in spans that fit them, cast in runs (`runs`), each run into its
+    /// fragment (runs in parallel, and bands of rows within one), in visibility order.
     pub fn cast_owned(
         &self,
         f: &mut OwnedFrame,
@@ -163,6 +165,7 @@ impl Renderer {
         let fits = (self.pager.budget() / per_brick).max(1);
         let p = self.store.grid().padded();
         let taken = &mut f.taken;
+        let rect_of = |q: u32| ctx.bricks[f.visible[q as usize]].rect;
         let mut fragments = Vec::with_capacity(seqs.len());
         for span in seqs.chunks(fits) {
             let part: Vec<usize> = span.iter().map(|&q| f.visible[q as usize]).collect();
@@ -170,20 +173,27 @@ impl Renderer {
             let data = self.pager.page_in(&self.store, ctx, &part, taken)?;
             f.stats.ms_io += ms(t_io);
             let t_cast = Instant::now();
-            let cast: Vec<(Fragment, SampleCount)> = span
-                .par_iter()
-                .zip(part.par_iter().zip(&data))
+            let cast: Vec<(Fragment, SampleCount, usize)> = runs(span, rect_of)
+                .into_par_iter()
                 .with_max_len(1)
-                .map(|(&seq, (&b, d))| {
-                    let brick = &ctx.bricks[b];
-                    let r = brick.rect;
-                    let mut acc = vec![PixelAcc::default(); (r.x1 - r.x0) * (r.y1 - r.y0)];
-                    let n = cast_brick(ctx, brick, d, p, s.caster, &mut acc);
-                    (Fragment { seq, rect: r, acc }, n)
+                .map(|(run, rect)| {
+                    let bricks: Vec<_> = run
+                        .clone()
+                        .map(|i| (&ctx.bricks[part[i]], &data[i]))
+                        .collect();
+                    let mut acc = vec![PixelAcc::default(); rect.area()];
+                    let n = cast_run(ctx, &bricks, p, s.caster, &mut acc, rect);
+                    let frag = Fragment {
+                        seq: span[run.start],
+                        last: span[run.end - 1],
+                        rect,
+                        acc,
+                    };
+                    (frag, n, part[run.start])
                 })
                 .collect();
             f.stats.ms_raycast += ms(t_cast);
-            for ((frag, n), &b) in cast.into_iter().zip(&part) {
+            for (frag, n, b) in cast {
                 f.stats.samples += n.taken;
                 f.stats.samples_skipped += n.skipped;
                 f.stats.worker_samples[ctx.bricks[b].worker as usize] += n.taken;
@@ -200,9 +210,9 @@ impl Renderer {
         Ok(fragments)
     }
 
-    /// Casts again the own bricks of `asks` for the pixels asked, each from colour 0 and the
-    /// transmittance asked (every other pixel of the footprint stopped, so skipped): what
-    /// the one-process frame composites of the brick there, ray termination included.
+    /// Casts again the own fragments of `asks` for the pixels asked, each from colour 0 and
+    /// the transmittance asked (every other pixel of the footprint stopped, so skipped): what
+    /// the one-process frame composites of those bricks there, ray termination included.
     pub fn recast(
         &self,
         f: &mut OwnedFrame,
@@ -212,45 +222,78 @@ impl Renderer {
         let t_start = Instant::now();
         let bytes_before = self.store.bytes_read();
         let ctx = &f.ctx;
-        let mut by_seq: BTreeMap<u32, Vec<Recast>> = BTreeMap::new();
+        let mut by_run: BTreeMap<(u32, u32), Vec<Recast>> = BTreeMap::new();
         for a in asks {
-            if a.seq as usize >= f.visible.len() {
-                return Err(Error::new("recast", format!("no visible brick {}", a.seq)));
+            if a.last as usize >= f.visible.len() || !(a.seq..=a.last).all(|q| f.owns(q)) {
+                return Err(Error::new(
+                    "recast",
+                    format!("bricks {}..={} are not this process's", a.seq, a.last),
+                ));
             }
-            by_seq.entry(a.seq).or_default().push(*a);
+            by_run.entry((a.seq, a.last)).or_default().push(*a);
         }
-        let seqs: Vec<u32> = by_seq.keys().copied().collect();
-        let part: Vec<usize> = seqs.iter().map(|&q| f.visible[q as usize]).collect();
         let p = self.store.grid().padded();
         let mut taken = vec![0usize; self.pager.workers()];
         let per_brick = super::paging::Pager::brick_cost(&self.store).max(1);
         let fits = (self.pager.budget() / per_brick).max(1);
+        // Runs in groups whose bricks fit the caches together (a run fits: it came from a
+        // span that did).
+        let mut groups: Vec<Vec<(u32, u32)>> = vec![Vec::new()];
+        let mut in_group = 0;
+        for &(q0, q1) in by_run.keys() {
+            let n = (q1 - q0 + 1) as usize;
+            if in_group + n > fits && in_group > 0 {
+                groups.push(Vec::new());
+                in_group = 0;
+            }
+            groups.last_mut().expect("a group").push((q0, q1));
+            in_group += n;
+        }
         let mut out = Vec::with_capacity(asks.len());
-        for (span, bricks) in seqs.chunks(fits).zip(part.chunks(fits)) {
+        for group in groups.iter().filter(|g| !g.is_empty()) {
+            let part: Vec<usize> = group
+                .iter()
+                .flat_map(|&(q0, q1)| (q0..=q1).map(|q| f.visible[q as usize]))
+                .collect();
             let t_io = Instant::now();
-            let data = self.pager.page_in(&self.store, ctx, bricks, &mut taken)?;
+            let data = self.pager.page_in(&self.store, ctx, &part, &mut taken)?;
             f.stats.ms_io += ms(t_io);
             let t_cast = Instant::now();
-            let done: Vec<Result<Vec<Recasted>>> = span
+            let starts: Vec<usize> = group
+                .iter()
+                .scan(0, |at, &(q0, q1)| {
+                    let s = *at;
+                    *at += (q1 - q0 + 1) as usize;
+                    Some(s)
+                })
+                .collect();
+            let done: Vec<Result<Vec<Recasted>>> = group
                 .par_iter()
-                .zip(bricks.par_iter().zip(&data))
+                .zip(&starts)
                 .with_max_len(1)
-                .map(|(seq, (&b, d))| {
-                    let brick = &ctx.bricks[b];
-                    let r = brick.rect;
+                .map(|(&(q0, q1), &at)| {
+                    let n = (q1 - q0 + 1) as usize;
+                    let bricks: Vec<_> = (at..at + n)
+                        .map(|i| (&ctx.bricks[part[i]], &data[i]))
+                        .collect();
+                    let r = bricks
+                        .iter()
+                        .map(|(b, _)| b.rect)
+                        .reduce(|a, b| a.union(&b))
+                        .expect("a run has a brick");
                     let w = r.x1 - r.x0;
                     let stopped = PixelAcc {
                         rgb: [0.0; 3],
                         t: 0.0,
                     };
-                    let mut acc = vec![stopped; w * (r.y1 - r.y0)];
-                    let here = &by_seq[seq];
+                    let mut acc = vec![stopped; r.area()];
+                    let here = &by_run[&(q0, q1)];
                     let at = |a: &Recast| -> Result<usize> {
                         let (x, y) = (a.x as usize, a.y as usize);
                         if !(r.x0..r.x1).contains(&x) || !(r.y0..r.y1).contains(&y) {
                             return Err(Error::new(
                                 "recast",
-                                format!("pixel ({x}, {y}) is outside brick {}", a.seq),
+                                format!("pixel ({x}, {y}) is outside bricks {q0}..={q1}"),
                             ));
                         }
                         Ok((y - r.y0) * w + (x - r.x0))
@@ -261,7 +304,7 @@ impl Renderer {
                             t: a.t,
                         };
                     }
-                    cast_brick(ctx, brick, d, p, s.caster, &mut acc);
+                    cast_run(ctx, &bricks, p, s.caster, &mut acc, r);
                     here.iter()
                         .map(|a| {
                             Ok(Recasted {
@@ -318,5 +361,61 @@ impl Renderer {
             },
         });
         *self.spare.lock().unwrap() = Some(spare);
+    }
+}
+
+/// The runs of `seqs` (a span of one process's visible bricks, ascending) cast into one
+/// fragment each: bricks consecutive in visibility order (so no other process's brick lies
+/// between them, and a ray's termination inside the run is the one-process frame's), grown
+/// while the union of their footprints stays no larger than the footprints' areas summed
+/// (a fragment's pixels are then never more than its bricks' own). Each run as a range of
+/// indices into `seqs`, with its rectangle.
+fn runs(seqs: &[u32], rect_of: impl Fn(u32) -> PixelRect) -> Vec<(Range<usize>, PixelRect)> {
+    let mut out: Vec<(Range<usize>, PixelRect)> = Vec::new();
+    let mut areas = 0;
+    for (i, &q) in seqs.iter().enumerate() {
+        let r = rect_of(q);
+        if let Some((run, rect)) = out.last_mut() {
+            let union = rect.union(&r);
+            if seqs[run.end - 1] + 1 == q && union.area() <= areas + r.area() {
+                run.end = i + 1;
+                *rect = union;
+                areas += r.area();
+                continue;
+            }
+        }
+        out.push((i..i + 1, r));
+        areas = r.area();
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn runs_are_consecutive_and_no_larger_than_their_footprints() {
+        let r = |x0, x1| PixelRect {
+            x0,
+            y0: 0,
+            x1,
+            y1: 4,
+        };
+        // 3 and 4 overlap; 5 lies far off; 7 is not consecutive; 8 touches 7.
+        let rects = |q: u32| match q {
+            3 => r(0, 4),
+            4 => r(2, 6),
+            5 => r(20, 24),
+            7 => r(0, 4),
+            8 => r(4, 8),
+            _ => r(0, 1),
+        };
+        let got = runs(&[3, 4, 5, 7, 8], rects);
+        let ranges: Vec<_> = got.iter().map(|(run, _)| run.clone()).collect();
+        assert_eq!(ranges, vec![0..2, 2..3, 3..5]);
+        assert_eq!(got[0].1, r(0, 6));
+        assert_eq!(got[2].1, r(0, 8));
+        assert!(runs(&[], rects).is_empty());
     }
 }

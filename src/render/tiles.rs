@@ -372,22 +372,59 @@ fn cast_with(
     }
 }
 
-/// Casts `brick` (decoded as `data`) alone into `acc`, the accumulators of the pixels of
-/// its footprint `brick.rect` (row-major), whatever they hold: pixels that have stopped are
-/// skipped as in a tile. What a process that owns some of a frame's bricks casts
-/// (`render::fragments`). Returns the samples taken and skipped.
-pub(crate) fn cast_brick(
+/// Rows of a run's rectangle cast by one task (`cast_run`).
+const RUN_BAND: usize = 16;
+
+/// Casts `bricks` (each with its decoded data, in visibility order) one after another into
+/// `acc`, the accumulators of the pixels of `rect` (row-major), whatever they hold: a pixel
+/// stopped (early termination) by one brick, or before, is skipped by the next, as in a
+/// tile. Bands of rows are cast in parallel. What a process that owns some of a frame's
+/// bricks composites of its own consecutive ones (`render::fragments`). Returns the samples
+/// taken and skipped.
+pub(crate) fn cast_run(
     ctx: &FrameContext,
-    brick: &PlacedBrick,
-    data: &DecodedBrick,
+    bricks: &[(&PlacedBrick, &DecodedBrick)],
     padded: usize,
     caster: CasterKind,
     acc: &mut [PixelAcc],
+    rect: PixelRect,
 ) -> SampleCount {
-    let (occupied, mask) = visible_cells(ctx, brick, data, padded);
-    let sampler = brick.sampler(data, &occupied, padded);
-    let r = brick.rect;
-    cast_with(caster.resolved(), ctx, acc, r, r, &sampler, &mask).0
+    let caster = caster.resolved();
+    let cells: Vec<_> = bricks
+        .iter()
+        .map(|(b, d)| visible_cells(ctx, b, d, padded))
+        .collect();
+    let samplers: Vec<Sampler> = bricks
+        .iter()
+        .zip(&cells)
+        .map(|((b, d), (occupied, _))| b.sampler(d, occupied, padded))
+        .collect();
+    let w = rect.x1 - rect.x0;
+    if w == 0 {
+        return SampleCount::default();
+    }
+    acc.par_chunks_mut(w * RUN_BAND)
+        .enumerate()
+        .map(|(i, band)| {
+            let y0 = rect.y0 + i * RUN_BAND;
+            let tile = PixelRect {
+                x0: rect.x0,
+                x1: rect.x1,
+                y0,
+                y1: y0 + band.len() / w,
+            };
+            let mut n = SampleCount::default();
+            for (((b, _), sampler), (_, mask)) in bricks.iter().zip(&samplers).zip(&cells) {
+                if let Some(r) = b.rect.intersect(&tile) {
+                    n += cast_with(caster, ctx, band, tile, r, sampler, mask).0;
+                }
+            }
+            n
+        })
+        .reduce(SampleCount::default, |mut a, b| {
+            a += b;
+            a
+        })
 }
 
 /// Samples taken casting, in all and by the worker owning each brick (of one tile, or of

@@ -185,8 +185,8 @@ pub fn movie(a: RenderArgs) -> Result<()> {
             line["phi"] = v.phi.into();
             line["k"] = k.clone().into();
             line["cull"] = scene.settings.cull.name().into();
-            if ranks.is_some() {
-                super::render_ranks::note_cull(&mut line, &scene);
+            if let Some(t) = ranks {
+                super::render_ranks::note_cull(&mut line, &scene, t.size());
             }
             line["step"] = scene.settings.step.into();
             line["caster"] = scene.settings.caster.name().into();

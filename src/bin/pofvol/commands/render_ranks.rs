@@ -84,7 +84,7 @@ pub fn render_ranks(
             .expect("figures serialise");
     }
     summary::describe(&mut v, settings, &scene);
-    note_cull(&mut v, &scene);
+    note_cull(&mut v, &scene, t.size());
     write_outputs(&scene.finish(image.clone()), &v, settings, out, started)
 }
 
@@ -98,9 +98,9 @@ pub fn add_rank_fields(v: &mut serde_json::Value, f: &SortLastFrame, ranks: usiz
 }
 
 /// Across ranks, feedback culling is POF culling (no rank sees the image so far): the
-/// stats say which culling ran.
-pub fn note_cull(v: &mut serde_json::Value, scene: &Scene) {
-    if scene.settings.cull == CullMode::Feedback {
+/// stats say which culling ran. One rank renders as one process, feedback included.
+pub fn note_cull(v: &mut serde_json::Value, scene: &Scene, ranks: usize) {
+    if ranks > 1 && scene.settings.cull == CullMode::Feedback {
         v["cull_requested"] = "feedback".into();
         v["cull"] = if scene.renderer.has_pofs() {
             "pof"
