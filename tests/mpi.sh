@@ -152,7 +152,7 @@ ended() { # name kill-rank-1|term-mpirun; prints mpirun's exit status
         done
         [ -n "$rank1" ] && break
     done
-    sleep 1 # mid-frame: the ranks are in their warm frames
+    sleep 2 # mid-frame: the ranks are past MPI start, in their warm frames
     if [ "$2" = kill-rank-1 ] && [ -n "$rank1" ]; then kill -9 "$rank1"; else kill -TERM "$job"; fi
     wait "$job" || rc=$?
     echo "$rc"

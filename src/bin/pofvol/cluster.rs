@@ -128,7 +128,7 @@ fn record_places() {
 pub fn ending_by_signal() -> Option<i32> {
     let t = transport()?;
     if t.rank() != 0 {
-        std::thread::sleep(std::time::Duration::from_millis(300));
+        std::thread::sleep(std::time::Duration::from_millis(500));
         return None;
     }
     let places = PLACES.get()?;
