@@ -144,7 +144,9 @@ pub fn render_sort_last(
                 got.extend(decode_fragments(bytes, &format!("rank {from}"))?);
             }
             got.sort_unstable_by_key(|f| f.seq);
-            if got.iter().flat_map(|f| f.seq..=f.last).ne(expected.iter().copied()) {
+            let mut members: Vec<u32> = got.iter().flat_map(|f| f.members.clone()).collect();
+            members.sort_unstable();
+            if members != expected {
                 return Err(Error::msg(
                     "the fragments are not the batch's bricks: the processes' visible lists differ",
                 ));

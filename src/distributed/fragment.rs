@@ -1,36 +1,37 @@
 //! What processes send each other in a sort-last frame: fragments (the partial image of one
-//! brick, or of a process's own bricks consecutive in visibility order), the pixels to cast
-//! again where a ray stops inside one, and what that gives; each with its byte encoding
+//! brick, or of a group of a process's own bricks that composite together), the pixels to
+//! cast again where a ray stops inside one, and what that gives; each with its byte encoding
 //! (little-endian), checked on the way in.
 
 use crate::camera::PixelRect;
 use crate::composite::PixelAcc;
 use crate::error::{Error, Result};
 
-/// The partial image of the visible bricks `seq..=last` (one process's, consecutive in
-/// visibility order): the pixels of their footprints composited front to back from an empty
-/// pixel (colour 0, transmittance 1), their own samples only, each ray stopped where its
-/// transmittance falls below the frame's threshold (it then stops there in any frame).
+/// The partial image of a group of one process's visible bricks: the pixels of their
+/// footprints composited front to back, in visibility order, from an empty pixel (colour 0,
+/// transmittance 1), their own samples only, each ray stopped where its transmittance falls
+/// below the frame's threshold (it then stops there in any frame). A group is composited
+/// at its first brick's place: no other process's brick between its first and last lies,
+/// on screen, under one of its bricks behind that one (`render::fragments`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Fragment {
-    /// The first brick's place in the frame's visible list (visibility order).
+    /// The first brick's place in the frame's visible list (visibility order): the
+    /// fragment's place in the compositing.
     pub seq: u32,
-    /// The last brick's (`seq` for a fragment of one brick).
-    pub last: u32,
+    /// The places of every brick of the group, ascending (`seq` first).
+    pub members: Vec<u32>,
     /// The union of their footprints.
     pub rect: PixelRect,
     /// The footprint's accumulators, row-major.
     pub acc: Vec<PixelAcc>,
 }
 
-/// A pixel whose ray stops inside fragment `seq..=last`: its owner casts those bricks again
-/// there, starting from transmittance `t`.
+/// A pixel whose ray stops inside fragment `seq`: its owner casts the fragment's bricks
+/// again there, starting from transmittance `t`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Recast {
-    /// The fragment's first brick in visibility order.
+    /// The fragment (its first brick in visibility order).
     pub seq: u32,
-    /// Its last.
-    pub last: u32,
     /// The pixel.
     pub x: u32,
     pub y: u32,
@@ -48,12 +49,17 @@ pub struct Recasted {
     pub acc: PixelAcc,
 }
 
-/// Appends `fragments` to `out`: per fragment its seq, last, rect (x0, y0, x1, y1) as u32
-/// and the accumulators as f32 (r, g, b, t).
+/// Appends `fragments` to `out`: per fragment the count of its members, the members, its
+/// rect (x0, y0, x1, y1) as u32 and the accumulators as f32 (r, g, b, t).
 pub fn encode_fragments(fragments: &[Fragment], out: &mut Vec<u8>) {
     for f in fragments {
         let r = f.rect;
-        for v in [f.seq, f.last, r.x0 as u32, r.y0 as u32, r.x1 as u32, r.y1 as u32] {
+        debug_assert_eq!(f.members.first(), Some(&f.seq));
+        out.extend_from_slice(&(f.members.len() as u32).to_le_bytes());
+        for m in &f.members {
+            out.extend_from_slice(&m.to_le_bytes());
+        }
+        for v in [r.x0 as u32, r.y0 as u32, r.x1 as u32, r.y1 as u32] {
             out.extend_from_slice(&v.to_le_bytes());
         }
         for a in &f.acc {
@@ -69,10 +75,22 @@ pub fn decode_fragments(mut b: &[u8], from: &str) -> Result<Vec<Fragment>> {
     let bad = |m: &str| Error::new(from, format!("malformed fragments: {m}"));
     let mut out = Vec::new();
     while !b.is_empty() {
-        let [seq, last, x0, y0, x1, y1] =
-            take_u32s::<6>(&mut b).ok_or_else(|| bad("truncated"))?;
-        if x1 < x0 || y1 < y0 || last < seq {
-            return Err(bad("inverted rectangle or run"));
+        let [count] = take_u32s::<1>(&mut b).ok_or_else(|| bad("truncated"))?;
+        if count == 0 || b.len() < count as usize * 4 {
+            return Err(bad("no or truncated members"));
+        }
+        let (m, rest) = b.split_at(count as usize * 4);
+        b = rest;
+        let members: Vec<u32> = m
+            .chunks_exact(4)
+            .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
+            .collect();
+        if members.windows(2).any(|w| w[0] >= w[1]) {
+            return Err(bad("members not ascending"));
+        }
+        let [x0, y0, x1, y1] = take_u32s::<4>(&mut b).ok_or_else(|| bad("truncated"))?;
+        if x1 < x0 || y1 < y0 {
+            return Err(bad("inverted rectangle"));
         }
         let n = (x1 - x0) as usize * (y1 - y0) as usize;
         if b.len() < n * ACC_BYTES {
@@ -81,8 +99,8 @@ pub fn decode_fragments(mut b: &[u8], from: &str) -> Result<Vec<Fragment>> {
         let (px, rest) = b.split_at(n * ACC_BYTES);
         b = rest;
         out.push(Fragment {
-            seq,
-            last,
+            seq: members[0],
+            members,
             rect: PixelRect {
                 x0: x0 as usize,
                 y0: y0 as usize,
@@ -96,15 +114,15 @@ pub fn decode_fragments(mut b: &[u8], from: &str) -> Result<Vec<Fragment>> {
 }
 
 /// Bytes of one encoded recast request.
-pub const ASK_BYTES: usize = 20;
+pub const ASK_BYTES: usize = 16;
 /// Bytes of one encoded accumulator.
 const ACC_BYTES: usize = 16;
 
-/// Encodes recast requests (seq, last, x, y as u32, t as f32).
+/// Encodes recast requests (seq, x, y as u32, t as f32).
 pub fn encode_recasts(asks: &[Recast]) -> Vec<u8> {
     let mut out = Vec::with_capacity(asks.len() * ASK_BYTES);
     for a in asks {
-        for v in [a.seq, a.last, a.x, a.y, a.t.to_bits()] {
+        for v in [a.seq, a.x, a.y, a.t.to_bits()] {
             out.extend_from_slice(&v.to_le_bytes());
         }
     }
@@ -116,21 +134,17 @@ pub fn decode_recasts(b: &[u8], from: &str) -> Result<Vec<Recast>> {
     if !b.len().is_multiple_of(ASK_BYTES) {
         return Err(Error::new(from, "malformed recast requests: truncated"));
     }
-    b.chunks_exact(ASK_BYTES)
+    Ok(b.chunks_exact(ASK_BYTES)
         .map(|c| {
             let u = |i: usize| u32::from_le_bytes(c[i * 4..i * 4 + 4].try_into().unwrap());
-            if u(1) < u(0) {
-                return Err(Error::new(from, "malformed recast requests: inverted run"));
-            }
-            Ok(Recast {
+            Recast {
                 seq: u(0),
-                last: u(1),
-                x: u(2),
-                y: u(3),
-                t: f32::from_bits(u(4)),
-            })
+                x: u(1),
+                y: u(2),
+                t: f32::from_bits(u(3)),
+            }
         })
-        .collect()
+        .collect())
 }
 
 /// Encodes recast pixels: the request, then the accumulator.
@@ -189,7 +203,7 @@ mod tests {
         let frags = vec![
             Fragment {
                 seq: 7,
-                last: 8,
+                members: vec![7, 8, 12],
                 rect: PixelRect {
                     x0: 2,
                     y0: 3,
@@ -199,8 +213,8 @@ mod tests {
                 acc: (0..6).map(acc).collect(),
             },
             Fragment {
-                seq: 9,
-                last: 9,
+                seq: 13,
+                members: vec![13],
                 rect: PixelRect {
                     x0: 0,
                     y0: 0,
@@ -216,7 +230,6 @@ mod tests {
         assert!(decode_fragments(&b[..b.len() - 1], "test").is_err());
         let asks = vec![Recast {
             seq: 3,
-            last: 5,
             x: 10,
             y: 11,
             t: 0.25,

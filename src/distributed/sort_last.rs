@@ -21,7 +21,7 @@ pub struct SortLast {
     width: usize,
     height: usize,
     acc: Vec<PixelAcc>,
-    /// Per pixel, the first brick (seq) it has still to take.
+    /// Per pixel, the first fragment (seq) it has still to take.
     from: Vec<u32>,
     /// Per pixel, whether it waits for a recast.
     waiting: Vec<bool>,
@@ -44,7 +44,7 @@ impl SortLast {
     /// waiting, each from the first fragment it has not taken; returns the pixels whose ray
     /// stops inside a fragment, which then wait (in row-major order, the same every run).
     pub fn pass(&mut self, fragments: &[&Fragment]) -> Vec<Recast> {
-        debug_assert!(fragments.windows(2).all(|w| w[0].last < w[1].seq));
+        debug_assert!(fragments.windows(2).all(|w| w[0].seq < w[1].seq));
         let w = self.width;
         let bands: Vec<Vec<Recast>> = self
             .acc
@@ -73,12 +73,11 @@ impl SortLast {
                                     a.rgb[c] += a.t * b.rgb[c];
                                 }
                                 a.t = t;
-                                from[p] = f.last + 1;
+                                from[p] = f.seq + 1;
                             } else {
                                 waiting[p] = true;
                                 asks.push(Recast {
                                     seq: f.seq,
-                                    last: f.last,
                                     x: x as u32,
                                     y: y as u32,
                                     t: a.t,
@@ -104,7 +103,7 @@ impl SortLast {
                 a.rgb[c] += d.acc.rgb[c];
             }
             a.t = d.acc.t;
-            self.from[p] = d.ask.last + 1;
+            self.from[p] = d.ask.seq + 1;
             self.waiting[p] = false;
         }
     }

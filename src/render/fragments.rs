@@ -17,7 +17,6 @@ use crate::stats::SampleCount;
 use rayon::prelude::*;
 use crate::camera::PixelRect;
 use std::collections::BTreeMap;
-use std::ops::Range;
 use std::time::Instant;
 
 /// One frame of a process that owns part of the bricks (`Renderer::owned_frame`).
@@ -30,6 +29,8 @@ pub struct OwnedFrame<'c> {
     own: Vec<u32>,
     /// Bricks each worker has paged in this frame (`Pager::plan`), across `cast_owned` calls.
     taken: Vec<usize>,
+    /// The members of each fragment this process cast, by its seq (for the recasts).
+    groups: BTreeMap<u32, Vec<u32>>,
     /// This process's figures: the frame's counts, and what it read and cast.
     pub stats: FrameStats,
     /// What the order stage leaves for the next frame (`Renderer::end_owned`).
@@ -134,6 +135,7 @@ impl Renderer {
             visible,
             own,
             taken: vec![0; self.pager.workers()],
+            groups: BTreeMap::new(),
             stats,
             spare,
             order_key,
@@ -144,8 +146,8 @@ impl Renderer {
     }
 
     /// Stages 3 and 4 for the own visible bricks `seqs` (ascending): paged in through this
-    /// process's caches in spans that fit them, cast in runs (`runs`), each run into its
-    /// fragment (runs in parallel, and bands of rows within one), in visibility order.
+    /// process's caches in spans that fit them, cast in groups (`groups`), each group into its
+    /// fragment (groups in parallel, and bands of rows within one), in visibility order.
     pub fn cast_owned(
         &self,
         f: &mut OwnedFrame,
@@ -173,27 +175,28 @@ impl Renderer {
             let data = self.pager.page_in(&self.store, ctx, &part, taken)?;
             f.stats.ms_io += ms(t_io);
             let t_cast = Instant::now();
-            let cast: Vec<(Fragment, SampleCount, usize)> = runs(span, rect_of)
+            let cast: Vec<(Fragment, SampleCount, usize)> = groups(span, rect_of)
                 .into_par_iter()
                 .with_max_len(1)
-                .map(|(run, rect)| {
-                    let bricks: Vec<_> = run
-                        .clone()
-                        .map(|i| (&ctx.bricks[part[i]], &data[i]))
+                .map(|(group, rect)| {
+                    let bricks: Vec<_> = group
+                        .iter()
+                        .map(|&i| (&ctx.bricks[part[i]], &data[i]))
                         .collect();
                     let mut acc = vec![PixelAcc::default(); rect.area()];
                     let n = cast_run(ctx, &bricks, p, s.caster, &mut acc, rect);
                     let frag = Fragment {
-                        seq: span[run.start],
-                        last: span[run.end - 1],
+                        seq: span[group[0]],
+                        members: group.iter().map(|&i| span[i]).collect(),
                         rect,
                         acc,
                     };
-                    (frag, n, part[run.start])
+                    (frag, n, part[group[0]])
                 })
                 .collect();
             f.stats.ms_raycast += ms(t_cast);
             for (frag, n, b) in cast {
+                f.groups.insert(frag.seq, frag.members.clone());
                 f.stats.samples += n.taken;
                 f.stats.samples_skipped += n.skipped;
                 f.stats.worker_samples[ctx.bricks[b].worker as usize] += n.taken;
@@ -222,57 +225,58 @@ impl Renderer {
         let t_start = Instant::now();
         let bytes_before = self.store.bytes_read();
         let ctx = &f.ctx;
-        let mut by_run: BTreeMap<(u32, u32), Vec<Recast>> = BTreeMap::new();
+        let mut by_group: BTreeMap<u32, Vec<Recast>> = BTreeMap::new();
         for a in asks {
-            if a.last as usize >= f.visible.len() || !(a.seq..=a.last).all(|q| f.owns(q)) {
+            if !f.groups.contains_key(&a.seq) {
                 return Err(Error::new(
                     "recast",
-                    format!("bricks {}..={} are not this process's", a.seq, a.last),
+                    format!("no fragment {} of this process's", a.seq),
                 ));
             }
-            by_run.entry((a.seq, a.last)).or_default().push(*a);
+            by_group.entry(a.seq).or_default().push(*a);
         }
         let p = self.store.grid().padded();
         let mut taken = vec![0usize; self.pager.workers()];
         let per_brick = super::paging::Pager::brick_cost(&self.store).max(1);
         let fits = (self.pager.budget() / per_brick).max(1);
-        // Runs in groups whose bricks fit the caches together (a run fits: it came from a
-        // span that did).
-        let mut groups: Vec<Vec<(u32, u32)>> = vec![Vec::new()];
-        let mut in_group = 0;
-        for &(q0, q1) in by_run.keys() {
-            let n = (q1 - q0 + 1) as usize;
-            if in_group + n > fits && in_group > 0 {
-                groups.push(Vec::new());
-                in_group = 0;
+        // Fragments in sets whose bricks fit the caches together (a fragment fits: it came
+        // from a span that did).
+        let mut sets: Vec<Vec<u32>> = vec![Vec::new()];
+        let mut in_set = 0;
+        for &q in by_group.keys() {
+            let n = f.groups[&q].len();
+            if in_set + n > fits && in_set > 0 {
+                sets.push(Vec::new());
+                in_set = 0;
             }
-            groups.last_mut().expect("a group").push((q0, q1));
-            in_group += n;
+            sets.last_mut().expect("a set").push(q);
+            in_set += n;
         }
         let mut out = Vec::with_capacity(asks.len());
-        for group in groups.iter().filter(|g| !g.is_empty()) {
-            let part: Vec<usize> = group
+        for set in sets.iter().filter(|g| !g.is_empty()) {
+            let part: Vec<usize> = set
                 .iter()
-                .flat_map(|&(q0, q1)| (q0..=q1).map(|q| f.visible[q as usize]))
+                .flat_map(|q| f.groups[q].iter().map(|&m| f.visible[m as usize]))
                 .collect();
             let t_io = Instant::now();
             let data = self.pager.page_in(&self.store, ctx, &part, &mut taken)?;
             f.stats.ms_io += ms(t_io);
             let t_cast = Instant::now();
-            let starts: Vec<usize> = group
+            let starts: Vec<usize> = set
                 .iter()
-                .scan(0, |at, &(q0, q1)| {
+                .scan(0, |at, q| {
                     let s = *at;
-                    *at += (q1 - q0 + 1) as usize;
+                    *at += f.groups[q].len();
                     Some(s)
                 })
                 .collect();
-            let done: Vec<Result<Vec<Recasted>>> = group
+            let groups = &f.groups;
+            let done: Vec<Result<Vec<Recasted>>> = set
                 .par_iter()
                 .zip(&starts)
                 .with_max_len(1)
-                .map(|(&(q0, q1), &at)| {
-                    let n = (q1 - q0 + 1) as usize;
+                .map(|(&q0, &at)| {
+                    let n = groups[&q0].len();
                     let bricks: Vec<_> = (at..at + n)
                         .map(|i| (&ctx.bricks[part[i]], &data[i]))
                         .collect();
@@ -287,13 +291,13 @@ impl Renderer {
                         t: 0.0,
                     };
                     let mut acc = vec![stopped; r.area()];
-                    let here = &by_run[&(q0, q1)];
+                    let here = &by_group[&q0];
                     let at = |a: &Recast| -> Result<usize> {
                         let (x, y) = (a.x as usize, a.y as usize);
                         if !(r.x0..r.x1).contains(&x) || !(r.y0..r.y1).contains(&y) {
                             return Err(Error::new(
                                 "recast",
-                                format!("pixel ({x}, {y}) is outside bricks {q0}..={q1}"),
+                                format!("pixel ({x}, {y}) is outside fragment {q0}"),
                             ));
                         }
                         Ok((y - r.y0) * w + (x - r.x0))
@@ -364,28 +368,29 @@ impl Renderer {
     }
 }
 
-/// The runs of `seqs` (a span of one process's visible bricks, ascending) cast into one
-/// fragment each: bricks consecutive in visibility order (so no other process's brick lies
-/// between them, and a ray's termination inside the run is the one-process frame's), grown
-/// while the union of their footprints stays no larger than the footprints' areas summed
-/// (a fragment's pixels are then never more than its bricks' own). Each run as a range of
-/// indices into `seqs`, with its rectangle.
-fn runs(seqs: &[u32], rect_of: impl Fn(u32) -> PixelRect) -> Vec<(Range<usize>, PixelRect)> {
-    let mut out: Vec<(Range<usize>, PixelRect)> = Vec::new();
-    let mut areas = 0;
+/// The groups of `seqs` (a span of one process's visible bricks, ascending) cast into one
+/// fragment each, greedily in visibility order. A fragment is composited at its first
+/// brick's place, so a brick may join the open group only if no brick between the group's
+/// first and it that is not this span's (another process's, or skipped) overlaps it on
+/// screen: where one does, it lies in front of the brick on some ray, and the brick starts
+/// a group of its own. Within a group, a ray stops (early termination) as in one process.
+/// Each group as indices into `seqs` (ascending), with the union of its footprints.
+fn groups(seqs: &[u32], rect_of: impl Fn(u32) -> PixelRect) -> Vec<(Vec<usize>, PixelRect)> {
+    let mut out: Vec<(Vec<usize>, PixelRect)> = Vec::new();
+    // Footprints of the bricks between the open group's first and the next of `seqs`.
+    let mut between: Vec<PixelRect> = Vec::new();
     for (i, &q) in seqs.iter().enumerate() {
         let r = rect_of(q);
-        if let Some((run, rect)) = out.last_mut() {
-            let union = rect.union(&r);
-            if seqs[run.end - 1] + 1 == q && union.area() <= areas + r.area() {
-                run.end = i + 1;
-                *rect = union;
-                areas += r.area();
+        if let Some((group, rect)) = out.last_mut() {
+            between.extend((seqs[i - 1] + 1..q).map(&rect_of));
+            if between.iter().all(|b| b.intersect(&r).is_none()) {
+                group.push(i);
+                *rect = rect.union(&r);
                 continue;
             }
         }
-        out.push((i..i + 1, r));
-        areas = r.area();
+        out.push((vec![i], r));
+        between.clear();
     }
     out
 }
@@ -395,27 +400,33 @@ mod tests {
     use super::*;
 
     #[test]
-    fn runs_are_consecutive_and_no_larger_than_their_footprints() {
+    fn a_brick_joins_its_group_unless_a_brick_between_lies_over_it() {
         let r = |x0, x1| PixelRect {
             x0,
             y0: 0,
             x1,
             y1: 4,
         };
-        // 3 and 4 overlap; 5 lies far off; 7 is not consecutive; 8 touches 7.
+        // Own: 3, 4, 6, 8, 9, 11. Not own: 5 (over 0..4), 7 (over 10..12), 10 (20..22).
         let rects = |q: u32| match q {
             3 => r(0, 4),
             4 => r(2, 6),
-            5 => r(20, 24),
-            7 => r(0, 4),
-            8 => r(4, 8),
-            _ => r(0, 1),
+            5 => r(0, 4),
+            6 => r(5, 9),
+            7 => r(10, 12),
+            8 => r(0, 4),
+            9 => r(11, 13),
+            10 => r(20, 22),
+            11 => r(21, 24),
+            _ => unreachable!("brick {q}"),
         };
-        let got = runs(&[3, 4, 5, 7, 8], rects);
-        let ranges: Vec<_> = got.iter().map(|(run, _)| run.clone()).collect();
-        assert_eq!(ranges, vec![0..2, 2..3, 3..5]);
-        assert_eq!(got[0].1, r(0, 6));
-        assert_eq!(got[2].1, r(0, 8));
-        assert!(runs(&[], rects).is_empty());
+        let got = groups(&[3, 4, 6, 8, 9, 11], rects);
+        let members: Vec<_> = got.iter().map(|(g, _)| g.clone()).collect();
+        // 4 and 6 join 3 (5 lies beside 6); 5 lies over 8: a new group, which 9 joins (7,
+        // over 9, lies before that group's first); 10 lies over 11: another.
+        assert_eq!(members, vec![vec![0, 1, 2], vec![3, 4], vec![5]]);
+        assert_eq!(got[0].1, r(0, 9));
+        assert_eq!(got[1].1, r(0, 13));
+        assert!(groups(&[], rects).is_empty());
     }
 }
