@@ -161,7 +161,10 @@ fn sort_last_images_equal_the_one_process_image() {
                 let img = got.image.as_ref().unwrap();
                 let d = max_abs(img, &want);
                 if n == 1 {
-                    assert!(same_bits(img, &want), "one process alone: the one-process frame");
+                    assert!(
+                        same_bits(img, &want),
+                        "one process alone: the one-process frame"
+                    );
                 }
                 assert!(
                     d <= 1e-5,

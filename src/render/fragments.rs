@@ -7,6 +7,7 @@ use super::reuse::{Keyed, Ordered};
 use super::tiles::cast_run;
 use super::{check_settings, ms, FirstStage, Renderer};
 use crate::camera::Camera;
+use crate::camera::PixelRect;
 use crate::composite::PixelAcc;
 use crate::distributed::fragment::{Fragment, Recast, Recasted};
 use crate::distributed::split::Split;
@@ -15,7 +16,6 @@ use crate::frame::{CullMode, FrameContext, FrameSettings};
 use crate::stats::FrameStats;
 use crate::stats::SampleCount;
 use rayon::prelude::*;
-use crate::camera::PixelRect;
 use std::collections::BTreeMap;
 use std::time::Instant;
 

@@ -18,7 +18,11 @@ pub struct Place {
 
 /// This process's place, as bytes for the start's gather (pid as u32 LE, then the host).
 pub fn here() -> Vec<u8> {
-    [&std::process::id().to_le_bytes()[..], host_name().as_bytes()].concat()
+    [
+        &std::process::id().to_le_bytes()[..],
+        host_name().as_bytes(),
+    ]
+    .concat()
 }
 
 /// Every rank's place from the start's gather (in rank order); None for malformed bytes.
@@ -119,12 +123,21 @@ mod tests {
 
     #[test]
     fn names_the_gone_rank_of_this_host_only() {
-        let places = vec![at("a", 10), at("a", 11), at("b", 12), at("a", 13), at("c", 14)];
+        let places = vec![
+            at("a", 10),
+            at("a", 11),
+            at("b", 12),
+            at("a", 13),
+            at("c", 14),
+        ];
         let s = survey(&places, |pid| pid != 13);
         assert_eq!(s.gone, vec![3]);
         assert_eq!(s.unseen_hosts, vec!["b".to_string(), "c".to_string()]);
         let line = s.line(&places).unwrap();
-        assert!(line.starts_with("rank 3: its process (pid 13 on a)"), "{line}");
+        assert!(
+            line.starts_with("rank 3: its process (pid 13 on a)"),
+            "{line}"
+        );
         let none = survey(&places, |_| true);
         assert_eq!(none.line(&places), None);
         let two = survey(&places, |pid| pid == 10);
