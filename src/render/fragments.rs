@@ -373,24 +373,33 @@ impl Renderer {
 /// brick's place, so a brick may join the open group only if no brick between the group's
 /// first and it that is not this span's (another process's, or skipped) overlaps it on
 /// screen: where one does, it lies in front of the brick on some ray, and the brick starts
-/// a group of its own. Within a group, a ray stops (early termination) as in one process.
-/// Each group as indices into `seqs` (ascending), with the union of its footprints.
+/// a group of its own. A group also grows only while the union of its footprints stays no
+/// larger than their areas summed, so a fragment never holds more pixels than its bricks'
+/// own fragments would (measured: without this the fragments' bytes grew 2-7x). Within a
+/// group, a ray stops (early termination) as in one process. Each group as indices into
+/// `seqs` (ascending), with the union of its footprints.
 fn groups(seqs: &[u32], rect_of: impl Fn(u32) -> PixelRect) -> Vec<(Vec<usize>, PixelRect)> {
     let mut out: Vec<(Vec<usize>, PixelRect)> = Vec::new();
     // Footprints of the bricks between the open group's first and the next of `seqs`.
     let mut between: Vec<PixelRect> = Vec::new();
+    // The open group's footprints' areas, summed.
+    let mut areas = 0;
     for (i, &q) in seqs.iter().enumerate() {
         let r = rect_of(q);
         if let Some((group, rect)) = out.last_mut() {
             between.extend((seqs[i - 1] + 1..q).map(&rect_of));
-            if between.iter().all(|b| b.intersect(&r).is_none()) {
+            let union = rect.union(&r);
+            if union.area() <= areas + r.area() && between.iter().all(|b| b.intersect(&r).is_none())
+            {
                 group.push(i);
-                *rect = rect.union(&r);
+                *rect = union;
+                areas += r.area();
                 continue;
             }
         }
         out.push((vec![i], r));
         between.clear();
+        areas = r.area();
     }
     out
 }
@@ -407,26 +416,28 @@ mod tests {
             x1,
             y1: 4,
         };
-        // Own: 3, 4, 6, 8, 9, 11. Not own: 5 (over 0..4), 7 (over 10..12), 10 (20..22).
+        // Own: 3, 4, 6, 8, 9, 11, 12. Not own: 5 (over 0..4), 7 (3..5), 10 (20..22).
         let rects = |q: u32| match q {
             3 => r(0, 4),
             4 => r(2, 6),
             5 => r(0, 4),
             6 => r(5, 9),
-            7 => r(10, 12),
+            7 => r(3, 5),
             8 => r(0, 4),
-            9 => r(11, 13),
+            9 => r(3, 6),
             10 => r(20, 22),
             11 => r(21, 24),
+            12 => r(40, 44),
             _ => unreachable!("brick {q}"),
         };
-        let got = groups(&[3, 4, 6, 8, 9, 11], rects);
+        let got = groups(&[3, 4, 6, 8, 9, 11, 12], rects);
         let members: Vec<_> = got.iter().map(|(g, _)| g.clone()).collect();
         // 4 and 6 join 3 (5 lies beside 6); 5 lies over 8: a new group, which 9 joins (7,
-        // over 9, lies before that group's first); 10 lies over 11: another.
-        assert_eq!(members, vec![vec![0, 1, 2], vec![3, 4], vec![5]]);
+        // over 9, lies before that group's first); 10 lies over 11: another; 12 lies far
+        // off (the union would outgrow the footprints): another.
+        assert_eq!(members, vec![vec![0, 1, 2], vec![3, 4], vec![5], vec![6]]);
         assert_eq!(got[0].1, r(0, 9));
-        assert_eq!(got[1].1, r(0, 13));
+        assert_eq!(got[1].1, r(0, 6));
         assert!(groups(&[], rects).is_empty());
     }
 }
