@@ -135,20 +135,28 @@ pub fn ending_by_signal() -> Option<i32> {
     let survey = crate::peers::survey(places, crate::peers::alive);
     match survey.line(places) {
         Some(line) => {
-            eprintln!("pofvol: {line}");
+            print_line(&format!("pofvol: {line}"));
             Some(2)
         }
         None if !survey.unseen_hosts.is_empty() => {
             // A user's signal or a death elsewhere: which, this host cannot tell.
-            eprintln!(
+            print_line(&format!(
                 "pofvol: mpirun: the job was ended; no rank on this host died (ranks on {} \
                  cannot be seen from here)",
                 survey.unseen_hosts.join(", ")
-            );
+            ));
             None
         }
         None => None,
     }
+}
+
+/// Prints `line` and its newline on stderr in one write: under mpirun, stderr reaches the
+/// terminal through the launcher, which may print its own report between two writes of a
+/// line (seen in tests/mpi.sh: `eprintln!` writes a formatted line in pieces).
+pub fn print_line(line: &str) {
+    use std::io::Write;
+    let _ = std::io::stderr().write_all(format!("{line}\n").as_bytes());
 }
 
 /// Holds MPI open (`start`).

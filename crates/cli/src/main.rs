@@ -58,7 +58,7 @@ fn main() {
         let line = cluster::ending(e);
         drop(mpi);
         if let Some(line) = line {
-            eprintln!("pofvol: {line}");
+            cluster::print_line(&format!("pofvol: {line}"));
         }
         std::process::exit(2);
     }
