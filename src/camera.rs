@@ -162,6 +162,11 @@ impl Camera {
         }
     }
 
+    /// Whether the image is mirrored (`mirrored`): its right is not up × d.
+    pub fn is_mirrored(&self) -> bool {
+        self.right.dot(self.up.cross(self.d)) < 0.0
+    }
+
     /// This camera magnified `zoom` times (`--zoom`, > 0; 1 is the default fit). Perspective
     /// moves the eye in, so it must stay outside the volume's bounding sphere.
     pub fn with_zoom(self, zoom: f64) -> Result<Camera> {

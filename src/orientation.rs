@@ -41,6 +41,21 @@ pub enum NamedView {
 }
 
 impl NamedView {
+    /// Every named view.
+    pub const ALL: [NamedView; 6] = [
+        NamedView::Anterior,
+        NamedView::Posterior,
+        NamedView::Left,
+        NamedView::Right,
+        NamedView::Superior,
+        NamedView::Inferior,
+    ];
+
+    /// The view of this spelling (`name`).
+    pub fn from_name(name: &str) -> Option<NamedView> {
+        NamedView::ALL.into_iter().find(|v| v.name() == name)
+    }
+
     /// The flag spelling.
     pub fn name(self) -> &'static str {
         match self {
@@ -196,8 +211,23 @@ pub fn place_camera(
     up: Option<[f64; 3]>,
     zoom: f64,
 ) -> Result<Camera> {
+    place_camera_mirrored(camera, store, spacing, view, up, false, zoom)
+}
+
+/// [`place_camera`], the image also mirrored when `mirror` says so: a camera turned away
+/// from a named view that mirrored (an interactive viewer's) keeps showing the patient the
+/// same way round.
+pub fn place_camera_mirrored(
+    camera: Camera,
+    store: &Path,
+    spacing: [f64; 3],
+    view: Option<NamedView>,
+    up: Option<[f64; 3]>,
+    mirror: bool,
+    zoom: f64,
+) -> Result<Camera> {
     let mut camera = camera;
-    let mut mirror = false;
+    let mut mirror = mirror;
     if let Some(view) = view {
         let _ = spacing; // The store's own header gives it (`recorded`).
         let o = recorded(store)?.ok_or_else(|| {
@@ -212,7 +242,7 @@ pub fn place_camera(
         })?;
         let (d, up) = o.view(view);
         camera = camera.looking_from(d, up, "--view")?;
-        mirror = !o.keeps_handedness();
+        mirror |= !o.keeps_handedness();
     }
     if let Some(up) = up {
         camera = camera.with_up(DVec3::from_array(up), "--up")?;

@@ -112,14 +112,15 @@ fn connect(srv: &Server) -> Ws {
     ws
 }
 
-/// The next JSON text but the histogram (which comes when it is computed).
+/// The next JSON text but the histogram and the warming notice (which come when they are
+/// done).
 fn text(ws: &mut Ws) -> serde_json::Value {
     loop {
         let m: serde_json::Value = match ws.read().expect("a message") {
             Message::Text(t) => serde_json::from_str(&t).unwrap(),
             m => panic!("expected a text, got {m:?}"),
         };
-        if m["type"] != "histogram" {
+        if m["type"] != "histogram" && m["type"] != "warmed" {
             return m;
         }
     }
@@ -284,9 +285,13 @@ fn a_full_frame_is_the_png_render_writes_and_drafts_are_smaller() {
     ws.send(Message::text(request(&state, "view", "draft", 2)))
         .unwrap();
     let (meta, draft) = frame(&mut ws);
-    assert_eq!(meta["quality"], "draft");
-    let (w, hgt) = png_dims(&draft);
+    assert_eq!((&meta["quality"], &meta["format"]), (&"draft".into(), &"rgba".into()));
+    let (w, hgt) = (meta["width"].as_u64().unwrap(), meta["height"].as_u64().unwrap());
     assert!(w < 96 && hgt < 80, "draft {w}x{hgt}");
+    // Raw opaque RGBA rows: what the page puts on its canvas.
+    assert_eq!(draft.len() as u64, w * hgt * 4);
+    assert!(draft.chunks(4).all(|p| p[3] == 255));
+    assert!(draft.chunks(4).any(|p| p[..3] != [0, 0, 0]), "a blank draft");
     ws.send(Message::text(request(&state, "view", "full", 3)))
         .unwrap();
     let (_, other) = frame(&mut ws);

@@ -28,10 +28,11 @@ def pofvol_binary():
 class Server:
     """`pofvol view STORE --tf TF ARGS...` on a free port; the URL from its first line."""
 
-    def __init__(self, store, tf, args=()):
+    def __init__(self, store, tf, args=(), preexec_fn=None):
         self.proc = subprocess.Popen(
             [pofvol_binary(), "view", str(store), "--tf", str(tf), "--port", "0", *args],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True,
+            preexec_fn=preexec_fn)
         self.url = self.proc.stdout.readline().strip()
         if not self.url.startswith("http://127.0.0.1:") or "/?token=" not in self.url:
             err = self.proc.stderr.read() if self.proc.poll() is not None else ""
@@ -88,10 +89,15 @@ def render_png(store, tf, meta, out, args=()):
     clip), at the frame's size: the PNG bytes."""
     if any(meta["pan"]):
         raise ValueError("a panned view has no render flags")
+    if meta.get("view"):
+        camera = ["--view", meta["view"]]
+    elif meta.get("mirror"):
+        raise ValueError("a mirrored view turned away from a named view has no render flags")
+    else:
+        camera = ["--theta", num(meta["theta"]), "--phi", num(meta["phi"]),
+                  "--up", *[num(u) for u in meta["up"]]]
     cmd = [pofvol_binary(), "render", str(store), "--tf", str(tf), "-o", str(out),
-           "--size", f"{meta['width']}x{meta['height']}",
-           "--theta", num(meta["theta"]), "--phi", num(meta["phi"]),
-           "--up", *[num(u) for u in meta["up"]], "--zoom", num(meta["zoom"]),
+           "--size", f"{meta['width']}x{meta['height']}", *camera, "--zoom", num(meta["zoom"]),
            "--k", ",".join(num(k) for k in meta["k"]),
            "--threshold", num(meta["threshold"]), "--step", num(meta["step"]), *args]
     if meta["clip"]:

@@ -22,6 +22,7 @@ mod reuse;
 mod rounds;
 pub mod stream;
 pub mod tiles;
+mod warm;
 
 use crate::camera::{Camera, Projector};
 use crate::clip::{ClipBox, Trimmed};
@@ -39,6 +40,7 @@ use crate::shading::Shading;
 use crate::stats::FrameStats;
 use crate::tf::{BasisTables, TableAxis, TfFamily};
 pub use fragments::OwnedFrame;
+pub use warm::Warming;
 use glam::DVec3;
 use paging::Pager;
 use pofvol_bricks::{Curve, Level, Store};
@@ -153,6 +155,11 @@ impl Renderer {
     /// Counters of every worker's cache, summed.
     pub fn cache_counters(&self) -> pofvol_bricks::CacheCounters {
         self.pager.counters()
+    }
+
+    /// Decoded bytes the caches hold now.
+    pub fn cache_used_bytes(&self) -> u64 {
+        self.pager.used_bytes()
     }
 
     /// World extent of the volume's box.

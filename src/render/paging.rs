@@ -197,6 +197,37 @@ impl Pager {
         Pager::get_all(&mut self.caches[w].lock().unwrap(), store, reads)
     }
 
+    /// Worker `w` reads `ids` of `level` into its own cache while it has free room for
+    /// one more brick of `cost` bytes (nothing evicted), skipping those it holds: how many it
+    /// read, and whether it ran out of room.
+    pub(crate) fn warm_own(
+        &self,
+        w: usize,
+        store: &Store,
+        level: usize,
+        ids: &[u32],
+        cost: usize,
+    ) -> Result<(usize, bool)> {
+        let mut cache = self.caches[w].lock().unwrap();
+        let missing: Vec<u32> = ids
+            .iter()
+            .copied()
+            .filter(|&id| !cache.contains_level(level, id))
+            .collect();
+        for &id in &missing {
+            store.will_need(level, id);
+        }
+        let mut read = 0;
+        for id in missing {
+            if cache.used_bytes() + cost > cache.budget() {
+                return Ok((read, true));
+            }
+            cache.get_level_with(store, level, id, true)?;
+            read += 1;
+        }
+        Ok((read, false))
+    }
+
     /// `reads` through `cache`, in order.
     fn get_all(
         cache: &mut BrickCache,

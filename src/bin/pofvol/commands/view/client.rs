@@ -3,11 +3,11 @@
 //! answered with an error and the connection goes on. Protocol faults (a frame too large,
 //! bad framing) end the connection.
 
-use super::hub::{Hub, ReadHalf, WriteHalf};
-use super::message::{self, MAX_MESSAGE_BYTES};
+use super::hub::{Hub, Job, ReadHalf, WriteHalf};
+use super::message::{self, Incoming, MAX_MESSAGE_BYTES};
 use std::net::TcpStream;
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use tungstenite::protocol::{Role, WebSocketConfig};
 use tungstenite::{Message, WebSocket};
 
@@ -32,7 +32,14 @@ pub fn run(stream: TcpStream, rest: Vec<u8>, hub: &Hub) {
     loop {
         match reader.read() {
             Ok(Message::Text(t)) => match message::parse(t.as_bytes(), hub.bases) {
-                Ok(req) => hub.queue.push(id, req),
+                Ok(Incoming::Drawn { .. }) => hub.queue.drawn(id),
+                Ok(Incoming::Request(req)) => hub.queue.push(
+                    id,
+                    Job {
+                        req,
+                        arrived: Instant::now(),
+                    },
+                ),
                 Err(e) => hub.error(id, None, &e),
             },
             Ok(Message::Binary(_)) => hub.error(id, None, "binary messages are not understood"),

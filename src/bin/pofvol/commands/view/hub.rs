@@ -10,7 +10,17 @@ use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
+use std::time::Instant;
 use tungstenite::{Message, WebSocket};
+
+/// A request as queued: with the moment it arrived, so that a frame can say how long it
+/// waited.
+pub struct Job {
+    /// The request.
+    pub req: Request,
+    /// When its message was read.
+    pub arrived: Instant,
+}
 
 /// The server's shared state.
 pub struct Hub {
@@ -23,7 +33,7 @@ pub struct Hub {
     /// The TF family's basis count (what a request's weights must number).
     pub bases: usize,
     /// Each client's newest request.
-    pub queue: Queue<Request>,
+    pub queue: Queue<Job>,
     /// Connections open now.
     pub connections: AtomicUsize,
     /// The `histogram` message, once computed.

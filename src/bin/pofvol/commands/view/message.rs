@@ -6,16 +6,35 @@
 //! ```json
 //! {"type": "view", "seq": 7, "quality": "draft", "theta": 90, "phi": -90,
 //!  "up": [0, 0, 1], "zoom": 1, "pan": [0, 0], "k": [1, 0.5],
-//!  "threshold": 0.95, "step": 0.5, "clip": null}
+//!  "threshold": 0.95, "step": 0.5, "clip": null, "view": null, "mirror": false}
 //! ```
 //!
+//! `view` names a named view (`render --view`; it then places the camera, θ, φ and up are
+//! its own), `mirror` mirrors the image as a named view of a store whose frame flips the
+//! patient's handedness does (kept when the camera turns away from it); both may be left out.
+//!
 //! `type` is `view` (show this state; `quality` `draft` while the camera moves, `full` when
-//! it stops) or `save` (send the full-quality PNG of this state for download).
+//! it stops) or `save` (send the full-quality PNG of this state for download). A page also
+//! says when it has drawn the frames it got, `{"type": "drawn", "seq": 7}`, which paces
+//! the frames sent to it (`queue`).
 
+use pofvol::orientation::NamedView;
 use serde::Deserialize;
 
 /// The largest message accepted, bytes (a view state is a few hundred).
 pub const MAX_MESSAGE_BYTES: usize = 16 * 1024;
+
+/// A client's message.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Incoming {
+    /// A frame wanted.
+    Request(Request),
+    /// The frames sent so far are drawn (the newest of them numbered `seq`).
+    Drawn {
+        /// The newest frame drawn.
+        seq: u64,
+    },
+}
 
 /// What a client asks for.
 #[derive(Clone, Debug, PartialEq)]
@@ -70,9 +89,30 @@ pub struct ViewState {
     pub step: f64,
     /// `--clip X0 X1 Y0 Y1 Z0 Z1`, or none (the whole volume).
     pub clip: Option<[f64; 6]>,
+    /// `--view`: a named view placing the camera (θ, φ and up then its own).
+    pub view: Option<NamedView>,
+    /// The image mirrored as a named view of a handedness-flipping store is (no render flag:
+    /// false, or a named view, for a state `pofvol render` can reproduce).
+    pub mirror: bool,
 }
 
-/// The message as it arrives, before its values are checked.
+/// Any message's type, read first.
+#[derive(Deserialize)]
+struct Head {
+    #[serde(rename = "type")]
+    kind: String,
+}
+
+/// A `drawn` message.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DrawnWire {
+    #[serde(rename = "type")]
+    _kind: String,
+    seq: u64,
+}
+
+/// A `view` or `save` message as it arrives, before its values are checked.
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Wire {
@@ -93,17 +133,32 @@ struct Wire {
     step: f64,
     #[serde(default)]
     clip: Option<[f64; 6]>,
+    #[serde(default)]
+    view: Option<String>,
+    #[serde(default)]
+    mirror: bool,
 }
 
-/// Parses and checks one message for a TF family of `bases` bases: a request, or what is
-/// wrong with it (one line, for the error reply).
-pub fn parse(bytes: &[u8], bases: usize) -> Result<Request, String> {
+/// Parses and checks one message for a TF family of `bases` bases: a request or a drawn
+/// notice, or what is wrong with it (one line, for the error reply).
+pub fn parse(bytes: &[u8], bases: usize) -> Result<Incoming, String> {
     if bytes.len() > MAX_MESSAGE_BYTES {
         return Err(format!(
             "message of {} bytes; at most {MAX_MESSAGE_BYTES}",
             bytes.len()
         ));
     }
+    let head: Head = serde_json::from_slice(bytes).map_err(|e| format!("bad message: {e}"))?;
+    if head.kind == "drawn" {
+        let d: DrawnWire =
+            serde_json::from_slice(bytes).map_err(|e| format!("bad message: {e}"))?;
+        return Ok(Incoming::Drawn { seq: d.seq });
+    }
+    request(bytes, bases).map(Incoming::Request)
+}
+
+/// A `view` or `save` message, checked.
+fn request(bytes: &[u8], bases: usize) -> Result<Request, String> {
     let w: Wire = serde_json::from_slice(bytes).map_err(|e| format!("bad message: {e}"))?;
     let purpose = match w.kind.as_str() {
         "view" => Purpose::View,
@@ -163,6 +218,15 @@ pub fn parse(bytes: &[u8], bases: usize) -> Result<Request, String> {
             return Err("clip must have X0 < X1, Y0 < Y1 and Z0 < Z1".into());
         }
     }
+    let view = match w.view.as_deref() {
+        None => None,
+        Some(name) => Some(NamedView::from_name(name).ok_or_else(|| {
+            format!(
+                "view {:?} is not anterior, posterior, left, right, superior or inferior",
+                short(name)
+            )
+        })?),
+    };
     Ok(Request {
         purpose,
         seq: w.seq,
@@ -177,6 +241,8 @@ pub fn parse(bytes: &[u8], bases: usize) -> Result<Request, String> {
             threshold: w.threshold,
             step: w.step,
             clip: w.clip,
+            view,
+            mirror: w.mirror,
         },
     })
 }
@@ -190,25 +256,46 @@ fn short(s: &str) -> String {
 mod tests {
     use super::*;
 
+    /// The request a message parses to.
+    fn parse_request(bytes: &[u8], bases: usize) -> Result<Request, String> {
+        match parse(bytes, bases)? {
+            Incoming::Request(r) => Ok(r),
+            other => Err(format!("not a request: {other:?}")),
+        }
+    }
+
+    #[test]
+    fn a_drawn_notice_parses_and_is_checked() {
+        let d = parse(br#"{"type":"drawn","seq":12}"#, 2).unwrap();
+        assert_eq!(d, Incoming::Drawn { seq: 12 });
+        assert!(parse(br#"{"type":"drawn"}"#, 2).is_err());
+        assert!(parse(br#"{"type":"drawn","seq":1,"path":"/"}"#, 2).is_err());
+        assert!(parse(br#"{"type":"drawn","seq":-1}"#, 2).is_err());
+    }
+
     const GOOD: &str = r#"{"type":"view","seq":3,"quality":"draft","theta":90,"phi":-90,
         "up":[0,0,1],"zoom":1.5,"pan":[0,0],"k":[1,0.5],"threshold":0.95,"step":0.5,
         "clip":[0,10,0,10,0,10]}"#;
 
     #[test]
     fn a_good_message_parses_to_its_values() {
-        let r = parse(GOOD.as_bytes(), 2).unwrap();
+        let r = parse_request(GOOD.as_bytes(), 2).unwrap();
         assert_eq!(r.purpose, Purpose::View);
         assert_eq!(r.quality, Quality::Draft);
         assert_eq!(r.seq, 3);
         assert_eq!(r.state.k, vec![1.0, 0.5]);
         assert_eq!(r.state.zoom, 1.5);
         assert_eq!(r.state.clip, Some([0.0, 10.0, 0.0, 10.0, 0.0, 10.0]));
+        assert_eq!((r.state.view, r.state.mirror), (None, false));
+        let named = GOOD.replace("\"seq\":3", "\"seq\":3,\"view\":\"left\",\"mirror\":true");
+        let r = parse_request(named.as_bytes(), 2).unwrap();
+        assert_eq!((r.state.view, r.state.mirror), (Some(NamedView::Left), true));
     }
 
     #[test]
     fn a_save_is_always_full_quality() {
         let m = GOOD.replace("\"view\"", "\"save\"");
-        let r = parse(m.as_bytes(), 2).unwrap();
+        let r = parse_request(m.as_bytes(), 2).unwrap();
         assert_eq!((r.purpose, r.quality), (Purpose::Save, Quality::Full));
     }
 
@@ -229,6 +316,8 @@ mod tests {
             ("\"theta\":90", "\"theta\":1e999", "bad message"),
             ("\"type\":\"view\"", "\"type\":\"open\"", "unknown"),
             ("\"quality\":\"draft\"", "\"quality\":\"best\"", "quality"),
+            ("\"seq\":3", "\"seq\":3,\"view\":\"/etc\"", "view"),
+            ("\"seq\":3", "\"seq\":3,\"mirror\":1", "bad message"),
             (
                 "\"seq\":3",
                 "\"seq\":3,\"path\":\"/etc/passwd\"",
@@ -281,7 +370,7 @@ mod tests {
                 }
                 b
             };
-            if let Ok(r) = parse(&bytes, 2) {
+            if let Ok(r) = parse_request(&bytes, 2) {
                 accepted += 1;
                 let s = &r.state;
                 assert!(s.zoom > 0.0 && s.threshold > 0.0 && s.threshold < 1.0);

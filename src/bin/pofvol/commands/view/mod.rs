@@ -26,7 +26,7 @@ use pofvol::clip::ClipBox;
 use pofvol::error::{Error, Result};
 use pofvol::histogram::Histogram;
 use pofvol::lod::Lod;
-use pofvol::orientation::{self, NamedView};
+use pofvol::orientation::{self, place_camera, NamedView};
 use pofvol::scene::{RenderSettings, Scene};
 use serde_json::json;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr, TcpListener};
@@ -244,27 +244,29 @@ fn send_histogram(store: &std::path::Path, hub: &Hub) {
     hub.broadcast(&text);
 }
 
-/// The named views of a store with a patient orientation, as θ, φ and view-up (what the
-/// page's keys send); none for other stores.
+/// The named views of a store with a patient orientation, as θ, φ, view-up and mirror (what
+/// the page's keys send, with the view's name): each placed as `render --view` places it,
+/// by the one function; none for other stores.
 fn named_views(scene: &Scene, settings: &RenderSettings) -> serde_json::Value {
-    let Ok(Some(o)) = orientation::recorded(&settings.store) else {
+    let Ok(Some(_)) = orientation::recorded(&settings.store) else {
         return json!({});
     };
+    let spacing = scene.renderer.store().header().spacing;
     let mut views = serde_json::Map::new();
-    for v in [
-        NamedView::Anterior,
-        NamedView::Posterior,
-        NamedView::Left,
-        NamedView::Right,
-        NamedView::Superior,
-        NamedView::Inferior,
-    ] {
-        let (d, up) = o.view(v);
-        let c = scene.camera.clone().looking_from(d, up, "--view");
+    for v in NamedView::ALL {
+        let c = place_camera(
+            scene.camera.clone(),
+            &settings.store,
+            spacing,
+            Some(v),
+            None,
+            1.0,
+        );
         if let Ok(c) = c {
             views.insert(
                 v.name().into(),
-                json!({"theta": c.angles.0, "phi": c.angles.1, "up": c.up.to_array()}),
+                json!({"theta": c.angles.0, "phi": c.angles.1, "up": c.up.to_array(),
+                       "mirror": c.is_mirrored()}),
             );
         }
     }
@@ -316,6 +318,7 @@ fn hello(scene: &Scene, settings: &RenderSettings, title: &str) -> serde_json::V
             "pan": [0.0, 0.0], "k": scene.k, "threshold": scene.settings.threshold,
             "step": scene.settings.step,
             "clip": scene.settings.clip.map(|b| [b.lo.x, b.hi.x, b.lo.y, b.hi.y, b.lo.z, b.hi.z]),
+            "view": settings.view.map(|v| v.name()), "mirror": c.is_mirrored(),
         },
     })
 }

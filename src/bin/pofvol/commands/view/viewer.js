@@ -16,8 +16,11 @@
     last: null, // the last frame's statistics and state
     lastPng: null, // its PNG bytes (Uint8Array)
     errors: [],
-    latencies: [], // {ms, quality}: input to the first frame showing it
-    log: [], // {seq, quality, ms (render + encode), t (drawn)}: the last 2000 frames
+    latencies: [], // {ms, quality, kind}: an input (of kind orbit, pan, zoom, weight, key...) to the first frame showing it
+    // The last 2000 frames: {seq, quality, ms (render + encode), ms_queue, ms_render,
+    // ms_encode, sent, received, t} (page clock: request sent, frame text received, drawn)
+    log: [],
+    warmed: null, // the server's last "warmed" message (the full level read into its caches)
     state: null,
     hello: null,
     saves: 0,
@@ -32,7 +35,8 @@
 
   let ws = null, seq = 0, meta = null, refineTimer = null, start = null;
   let d = [0, -1, 0], up = [0, 0, 1]; // eye direction (centre to eye) and view-up, world
-  const inputs = []; // {seq, t}: inputs not yet shown
+  const inputs = []; // {seq, t, kind}: inputs not yet shown
+  const sentAt = new Map(); // seq -> when its request went out (the newest few hundred)
 
   const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
   const add = (a, b, s) => [a[0] + b[0] * s, a[1] + b[1] * s, a[2] + b[2] * s];
@@ -44,6 +48,7 @@
   };
   const orthoUp = (u) => norm(add(u, d, -dot(u, d)));
 
+  // A camera turned by hand is no longer a named view (it keeps the named view's mirror).
   function setCamera(newD, newUp) {
     d = norm(newD);
     up = orthoUp(newUp);
@@ -51,36 +56,86 @@
     s.theta = Math.acos(Math.max(-1, Math.min(1, d[2]))) * 180 / Math.PI;
     s.phi = Math.atan2(d[1], d[0]) * 180 / Math.PI;
     s.up = up.slice();
+    s.view = null;
   }
 
   function send(type, quality) {
     if (!ws || ws.readyState !== WebSocket.OPEN || !pv.state) return;
     seq += 1;
     ws.send(JSON.stringify(Object.assign({ type, seq, quality }, pv.state)));
+    sentAt.set(seq, performance.now());
+    if (sentAt.size > 500) sentAt.delete(sentAt.keys().next().value);
     return seq;
   }
 
   // An input changed the state: show a draft now (moving) or the full frame, and refine
   // once things rest.
-  function changed(moving) {
+  // `kind` names the input for the latency figures.
+  function changed(moving, kind) {
     const s = send("view", moving ? "draft" : "full");
-    if (s) inputs.push({ seq: s, t: performance.now() });
+    if (s) inputs.push({ seq: s, t: performance.now(), kind });
     clearTimeout(refineTimer);
-    if (moving) refineTimer = setTimeout(() => send("view", "full"), REFINE_AFTER_MS);
+    if (moving) refineTimer = setTimeout(refine, REFINE_AFTER_MS);
+  }
+
+  // The input rests (or was let go): the full frame of the newest state, once.
+  function refine() {
+    clearTimeout(refineTimer);
+    refineTimer = null;
+    send("view", "full");
   }
 
   function onText(m) {
     if (m.type === "hello") return onHello(m);
     if (m.type === "histogram") { pv.histogram = m; return drawHistogram(); }
     if (m.type === "error") { pv.errors.push(m.message); $("error").textContent = m.message; return; }
-    if (m.type === "frame" || m.type === "save") meta = m;
+    if (m.type === "warmed") { pv.warmed = m; return; }
+    if (m.type === "frame" || m.type === "save") { meta = m; meta.received = performance.now(); }
   }
+
+  // Tells the server this frame is handled: it paces what it sends by these.
+  function drawn(m) {
+    if (ws && ws.readyState === WebSocket.OPEN) ws.send(JSON.stringify({ type: "drawn", seq: m.seq }));
+  }
+
+  // A frame on the canvas, and the figures that go with it.
+  function shown(m, bytes) {
+    const now = performance.now();
+    while (inputs.length && inputs[0].seq <= m.seq) {
+      const i = inputs.shift();
+      pv.latencies.push({ ms: now - i.t, quality: m.quality, kind: i.kind });
+    }
+    pv.last = m;
+    pv.lastPng = m.format === "png" ? bytes : null;
+    pv.log.push({
+      seq: m.seq, quality: m.quality, ms: m.ms_render + m.ms_encode, ms_queue: m.ms_queue,
+      ms_render: m.ms_render, ms_encode: m.ms_encode, sent: sentAt.get(m.seq),
+      received: m.received, t: now,
+    });
+    if (pv.log.length > 2000) pv.log.shift();
+    pv.frames += 1;
+    if (m.quality === "draft") pv.drafts += 1; else pv.fulls += 1;
+    status(m);
+    drawn(m);
+  }
+
+  const scratch = document.createElement("canvas"); // a draft at its own size, then scaled
 
   function onBinary(buf) {
     const m = meta;
     meta = null;
     if (!m) return;
     const bytes = new Uint8Array(buf);
+    if (m.type === "frame" && m.format === "rgba") {
+      // Raw pixels: drawn at once, nothing to decode.
+      if (bytes.length !== m.width * m.height * 4) return drawn(m);
+      scratch.width = m.width;
+      scratch.height = m.height;
+      scratch.getContext("2d").putImageData(new ImageData(new Uint8ClampedArray(buf), m.width, m.height), 0, 0);
+      ctx.imageSmoothingEnabled = true;
+      ctx.drawImage(scratch, 0, 0, view.width, view.height);
+      return shown(m, bytes);
+    }
     const blob = new Blob([bytes], { type: "image/png" });
     if (m.type === "save") {
       const a = document.createElement("a");
@@ -92,24 +147,14 @@
       setTimeout(() => URL.revokeObjectURL(a.href), 10000);
       pv.saves += 1;
       pv.savedPng = bytes;
-      return;
+      return drawn(m);
     }
     createImageBitmap(blob).then((bmp) => {
       ctx.imageSmoothingEnabled = m.quality === "draft";
       ctx.drawImage(bmp, 0, 0, view.width, view.height);
       bmp.close();
-      const now = performance.now();
-      while (inputs.length && inputs[0].seq <= m.seq) {
-        pv.latencies.push({ ms: now - inputs.shift().t, quality: m.quality });
-      }
-      pv.last = m;
-      pv.lastPng = bytes;
-      pv.log.push({ seq: m.seq, quality: m.quality, ms: m.ms_render + m.ms_encode, t: now });
-      if (pv.log.length > 2000) pv.log.shift();
-      pv.frames += 1;
-      if (m.quality === "draft") pv.drafts += 1; else pv.fulls += 1;
-      status(m);
-    });
+      shown(m, bytes);
+    }, () => drawn(m));
   }
 
   function status(m) {
@@ -149,8 +194,14 @@
       pv.state.k[i] = Number(s.value);
       $(`k${i}v`).textContent = Number(s.value).toFixed(2);
     });
-    drawHistogram();
+    // Once per displayed frame however fast the slider's events come (the page's time is
+    // the frames' too).
+    if (!histogramPending) {
+      histogramPending = true;
+      requestAnimationFrame(() => { histogramPending = false; drawHistogram(); });
+    }
   }
+  let histogramPending = false;
 
   function readClip() {
     const on = $("clip-on").checked;
@@ -232,16 +283,23 @@
       pv.state.pan = [pv.state.pan[0] - dx * perPx, pv.state.pan[1] + dy * perPx];
     } else {
       const right = norm(cross(up, d));
-      const a = -dx * ORBIT_RAD_PER_PX, b = dy * ORBIT_RAD_PER_PX;
+      // A mirrored image shows `right` on the screen's left: turn the way the hand goes.
+      const a = (pv.state.mirror ? dx : -dx) * ORBIT_RAD_PER_PX, b = dy * ORBIT_RAD_PER_PX;
       // About up (horizontal drag), then about right (vertical drag).
       const nd = add(add([0, 0, 0], d, Math.cos(a)), right, Math.sin(a));
       const nd2 = add(add([0, 0, 0], nd, Math.cos(b)), up, Math.sin(b));
       const nu = add(add([0, 0, 0], up, Math.cos(b)), nd, -Math.sin(b));
       setCamera(nd2, nu);
     }
-    changed(true);
+    drag.moved = true;
+    changed(true, drag.pan ? "pan" : "orbit");
   });
-  const endDrag = () => { drag = null; };
+  // Let go after moving: the full frame now, not after the rest.
+  const endDrag = () => {
+    const moved = drag && drag.moved;
+    drag = null;
+    if (moved && refineTimer) refine();
+  };
   view.addEventListener("pointerup", endDrag);
   view.addEventListener("pointercancel", endDrag);
   view.addEventListener("wheel", (e) => {
@@ -249,7 +307,7 @@
     e.preventDefault();
     const z = pv.state.zoom * Math.exp(-e.deltaY * 0.0015);
     pv.state.zoom = Math.max(0.05, Math.min(pv.hello.zoom_max, z));
-    changed(true);
+    changed(true, "zoom");
   }, { passive: false });
 
   // Keys: named views, up axis, zoom.
@@ -264,6 +322,7 @@
       const u = key === "z" ? [0, 1, 0] : [0, 0, 1];
       d = norm(dir);
       setCamera(dir, u);
+      pv.state.mirror = false; // a world axis, as render --theta --phi shows it
     } else if (key === "u") {
       const i = UPS.findIndex((u) => dot(u, up) > 0.999);
       for (let j = 1; j <= UPS.length; j++) {
@@ -274,6 +333,9 @@
       const v = pv.hello.views[NAMED[key]];
       d = fromAngles(v.theta, v.phi);
       setCamera(d, v.up);
+      // The server places the camera as render --view does (its mirror included).
+      pv.state.view = NAMED[key];
+      pv.state.mirror = v.mirror;
     } else if (key === "+" || key === "=") {
       pv.state.zoom = Math.min(pv.hello.zoom_max, pv.state.zoom * 1.25);
     } else if (key === "-") {
@@ -282,25 +344,26 @@
       return reset();
     } else return;
     e.preventDefault();
-    changed(false);
+    changed(false, "key");
   });
 
   function reset() {
     pv.state = Object.assign(JSON.parse(JSON.stringify(start)), { k: pv.state.k, threshold: pv.state.threshold, step: pv.state.step, clip: pv.state.clip });
     d = fromAngles(start.theta, start.phi);
     up = orthoUp(start.up);
-    changed(false);
+    changed(false, "key");
   }
 
   document.querySelectorAll("input[data-basis]").forEach((s) => {
     // While the slider moves: drafts (then the full frame once it rests); let go: full.
-    s.addEventListener("input", () => { readWeights(); changed(true); });
-    s.addEventListener("change", () => { readWeights(); changed(false); });
+    // Nothing recomputed but the frame: the server recombines its table for the weights.
+    s.addEventListener("input", () => { readWeights(); changed(true, "weight"); });
+    s.addEventListener("change", () => { readWeights(); refine(); });
   });
-  $("threshold").addEventListener("change", (e) => { pv.state.threshold = Number(e.target.value); changed(false); });
-  $("step").addEventListener("change", (e) => { pv.state.step = Number(e.target.value); changed(false); });
+  $("threshold").addEventListener("change", (e) => { pv.state.threshold = Number(e.target.value); changed(false, "threshold"); });
+  $("step").addEventListener("change", (e) => { pv.state.step = Number(e.target.value); changed(false, "step"); });
   ["clip-on", "clip0", "clip1", "clip2", "clip3", "clip4", "clip5"].forEach((id) =>
-    $(id).addEventListener("change", () => { readClip(); changed(false); }));
+    $(id).addEventListener("change", () => { readClip(); changed(false, "clip"); }));
   $("save").addEventListener("click", () => send("save", "full"));
   $("reset").addEventListener("click", reset);
 
