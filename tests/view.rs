@@ -2,7 +2,10 @@
 //! the WebSocket upgrade (401 without, 403 wrong), loopback by default, frames over the
 //! WebSocket, a full-quality frame the same PNG as `pofvol render`'s, hostile messages
 //! answered with errors while the server goes on serving, stale requests dropped, and
-//! SIGINT ending the server with exit 0.
+//! SIGINT ending the server with exit 0; a named view of a store whose frame flips the
+//! patient's handedness placed (and mirrored) as `render --view` places it.
+
+mod common;
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
@@ -48,11 +51,15 @@ impl Drop for Server {
 }
 
 fn start(store: &Path, extra: &[&str]) -> Server {
+    start_with_tf(store, &repo().join("tf/phantom.json"), extra)
+}
+
+fn start_with_tf(store: &Path, tf: &Path, extra: &[&str]) -> Server {
     let mut child = pofvol()
         .arg("view")
         .arg(store)
         .arg("--tf")
-        .arg(repo().join("tf/phantom.json"))
+        .arg(tf)
         .args(["--port", "0", "--threads", "2"])
         .args(if extra.contains(&"--size") {
             &[][..]
@@ -488,4 +495,98 @@ fn bad_flags_fail_before_the_url_is_printed() {
     let o = run(&["--port", &port]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--port"));
+}
+
+/// A lopsided ball stored LAS (i towards the patient's left): its named views are mirrored
+/// by `render --view`, and the viewer's must be the same frames.
+#[test]
+fn a_named_view_is_placed_and_mirrored_as_render_view_places_it() {
+    use common::binary::{ok, s, write_nifti_u8};
+    const N: usize = 20;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mut voxels = vec![0u8; N * N * N];
+    for k in 0..N {
+        for j in 0..N {
+            for i in 0..N {
+                let r2 = |x: f64, y: f64, z: f64| {
+                    (i as f64 - x).powi(2) + (j as f64 - y).powi(2) + (k as f64 - z).powi(2)
+                };
+                // A ball, and a bright lump off its centre on every axis: no view is symmetric.
+                if r2(9.5, 9.5, 9.5) < 49.0 {
+                    voxels[(k * N + j) * N + i] = 60;
+                }
+                if r2(4.0, 6.0, 13.0) < 9.0 {
+                    voxels[(k * N + j) * N + i] = 200;
+                }
+            }
+        }
+    }
+    let far = (N - 1) as f32;
+    let nii = d.join("las.nii");
+    write_nifti_u8(
+        &nii,
+        [N; 3],
+        &voxels,
+        [
+            [-1.0, 0.0, 0.0, far],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+        ],
+    );
+    let store = d.join("las.store");
+    ok(&["convert", s(&nii), "-o", s(&store), "--brick", "8"]);
+    let tf = d.join("tf.json");
+    std::fs::write(
+        &tf,
+        r#"{ "bases": [
+            { "name": "ball", "opacity": [[40, 0.0], [60, 0.2], [80, 0.0]],
+              "color": [[40, 0.2, 0.5, 0.9], [80, 0.2, 0.5, 0.9]] },
+            { "name": "lump", "opacity": [[150, 0.0], [200, 0.9], [255, 0.9]],
+              "color": [[150, 1.0, 0.8, 0.3], [255, 1.0, 0.8, 0.3]] } ] }"#,
+    )
+    .unwrap();
+    let srv = start_with_tf(&store, &tf, &["--size", "40x32"]);
+    let mut ws = connect(&srv);
+    let h = hello(&mut ws);
+    for view in ["anterior", "left", "superior"] {
+        let v = &h["views"][view];
+        assert_eq!(v["mirror"], true, "{view} of a LAS store: {v}");
+        // What the page sends for the key: the view's name, angles, up and mirror.
+        let mut state = h["state"].clone();
+        for key in ["theta", "phi", "up", "mirror"] {
+            state[key] = v[key].clone();
+        }
+        state["view"] = view.into();
+        ws.send(Message::text(request(&state, "view", "full", 1)))
+            .unwrap();
+        let (meta, png) = frame(&mut ws);
+        assert_eq!((&meta["view"], &meta["mirror"]), (&view.into(), &true.into()));
+        let out = d.join(format!("{view}.png"));
+        ok(&[
+            "render",
+            s(&store),
+            "--tf",
+            s(&tf),
+            "--view",
+            view,
+            "--size",
+            "40x32",
+            "--threads",
+            "2",
+            "-o",
+            s(&out),
+        ]);
+        assert!(
+            png == std::fs::read(&out).unwrap(),
+            "the viewer's {view} view differs from render --view {view}"
+        );
+        // The mirror is what makes it render's: the same angles unmirrored differ.
+        state["view"] = serde_json::Value::Null;
+        state["mirror"] = false.into();
+        ws.send(Message::text(request(&state, "view", "full", 2)))
+            .unwrap();
+        let (_, plain) = frame(&mut ws);
+        assert!(plain != png, "{view}: the mirror changed nothing");
+    }
 }

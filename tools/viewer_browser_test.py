@@ -70,6 +70,27 @@ def main():
             check("the refined still after a drag is render's PNG, bit for bit",
                   png1 == vs.render_png(store, tf, still, tmp / "r1.png"))
 
+            # A slider dragged: raw-pixel drafts while it moves, the full frame when let go.
+            drafts = page.evaluate("window.pofvol.drafts")
+            page.eval_on_selector("#k0", """async (el) => {
+                for (let i = 1; i <= 12; i++) {
+                    el.value = String(0.1 * i);
+                    el.dispatchEvent(new Event('input', {bubbles: true}));
+                    await new Promise((r) => setTimeout(r, 30));
+                }
+                el.dispatchEvent(new Event('change', {bubbles: true}));
+            }""")
+            dragged = vs.wait_refined(page)
+            check("a dragged slider shows drafts", page.evaluate("window.pofvol.drafts") > drafts)
+            check("drafts come as raw RGBA pixels",
+                  page.evaluate("window.pofvol.log.some(l => l.quality === 'draft') &&"
+                                " window.pofvol.log.every(l => l.format ==="
+                                " (l.quality === 'draft' ? 'rgba' : 'png'))"))
+            check("let go, the slider's full frame has its last weight",
+                  abs(dragged["k"][0] - 1.2) < 1e-9, dragged["k"])
+            check("the server says it read the full frame's level into its caches",
+                  page.evaluate("window.pofvol.warmed !== null"))
+
             vs.set_slider(page, "#k0", 0.05)
             weighted = vs.wait_refined(page)
             png2 = vs.last_png(page)

@@ -190,19 +190,11 @@ impl RenderArgs {
         self.phi.unwrap_or(DEFAULT_ANGLES.1)
     }
 
-    /// `--view`, or — when no flag places the camera and the store knows its patient
-    /// orientation — the anterior view: a patient is seen from the front, whatever way the
-    /// scanner stored the axes (a NIfTI's RAS axes would put the default eye behind).
+    /// The named view to start from (`starting_view`); a turntable or path places its own.
     fn view(&self) -> Result<Option<NamedView>> {
-        if let Some(v) = self.view {
-            return Ok(Some(v.into()));
-        }
         let placed = self.theta.is_some() || self.phi.is_some() || self.up.is_some();
-        // A store that is not a file is reported when it is opened.
-        if placed || self.orbit.is_some() || self.path.is_some() || !self.store.is_file() {
-            return Ok(None);
-        }
-        Ok(pofvol::orientation::recorded(&self.store)?.map(|_| NamedView::Anterior))
+        let moving = self.orbit.is_some() || self.path.is_some();
+        starting_view(self.view.map(Into::into), placed || moving, &self.store)
     }
 
     /// The library's render settings for these flags.
@@ -281,6 +273,25 @@ impl RenderArgs {
             t => Ok(t),
         }
     }
+}
+
+/// The named view a render (or the viewer) starts from: `--view`, or — when no flag
+/// places the camera (`placed`) and the store knows its patient orientation — the anterior
+/// view: a patient is seen from the front, whatever way the scanner stored the axes (a
+/// NIfTI's RAS axes would put the default eye behind).
+pub fn starting_view(
+    view: Option<NamedView>,
+    placed: bool,
+    store: &Path,
+) -> Result<Option<NamedView>> {
+    if view.is_some() {
+        return Ok(view);
+    }
+    // A store that is not a file is reported when it is opened.
+    if placed || !store.is_file() {
+        return Ok(None);
+    }
+    Ok(pofvol::orientation::recorded(store)?.map(|_| NamedView::Anterior))
 }
 
 /// `--lod auto|N` with `--lod-pixels P`.

@@ -15,7 +15,7 @@ mod queue;
 mod signals;
 mod token;
 
-use super::render::parse_lod;
+use super::render::{parse_lod, starting_view};
 use super::util::{in_pool, parse_size, threads};
 use crate::out::say;
 use crate::values::{CullArg, ViewArg};
@@ -154,7 +154,11 @@ impl ViewArgs {
             shade: self.shade,
             lod,
             up: self.up.as_ref().map(|u| [u[0], u[1], u[2]]),
-            view: self.view.map(Into::into),
+            view: starting_view(
+                self.view.map(Into::into),
+                self.theta.is_some() || self.phi.is_some() || self.up.is_some(),
+                &self.store,
+            )?,
             zoom: self.zoom.unwrap_or(base.zoom),
             tf_range: super::tf::range_pair(&self.range),
             clip: self.clip.as_deref().map(ClipBox::from_flags).transpose()?,

@@ -17,7 +17,7 @@
     lastPng: null, // its PNG bytes (Uint8Array)
     errors: [],
     latencies: [], // {ms, quality, kind}: an input (of kind orbit, pan, zoom, weight, key...) to the first frame showing it
-    // The last 2000 frames: {seq, quality, ms (render + encode), ms_queue, ms_render,
+    // The last 2000 frames: {seq, quality, format, ms (render + encode), ms_queue, ms_render,
     // ms_encode, sent, received, t} (page clock: request sent, frame text received, drawn)
     log: [],
     warmed: null, // the server's last "warmed" message (the full level read into its caches)
@@ -108,7 +108,7 @@
     pv.last = m;
     pv.lastPng = m.format === "png" ? bytes : null;
     pv.log.push({
-      seq: m.seq, quality: m.quality, ms: m.ms_render + m.ms_encode, ms_queue: m.ms_queue,
+      seq: m.seq, quality: m.quality, format: m.format, ms: m.ms_render + m.ms_encode, ms_queue: m.ms_queue,
       ms_render: m.ms_render, ms_encode: m.ms_encode, sent: sentAt.get(m.seq),
       received: m.received, t: now,
     });
