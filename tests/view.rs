@@ -292,13 +292,22 @@ fn a_full_frame_is_the_png_render_writes_and_drafts_are_smaller() {
     ws.send(Message::text(request(&state, "view", "draft", 2)))
         .unwrap();
     let (meta, draft) = frame(&mut ws);
-    assert_eq!((&meta["quality"], &meta["format"]), (&"draft".into(), &"rgba".into()));
-    let (w, hgt) = (meta["width"].as_u64().unwrap(), meta["height"].as_u64().unwrap());
+    assert_eq!(
+        (&meta["quality"], &meta["format"]),
+        (&"draft".into(), &"rgba".into())
+    );
+    let (w, hgt) = (
+        meta["width"].as_u64().unwrap(),
+        meta["height"].as_u64().unwrap(),
+    );
     assert!(w < 96 && hgt < 80, "draft {w}x{hgt}");
     // Raw opaque RGBA rows: what the page puts on its canvas.
     assert_eq!(draft.len() as u64, w * hgt * 4);
     assert!(draft.chunks(4).all(|p| p[3] == 255));
-    assert!(draft.chunks(4).any(|p| p[..3] != [0, 0, 0]), "a blank draft");
+    assert!(
+        draft.chunks(4).any(|p| p[..3] != [0, 0, 0]),
+        "a blank draft"
+    );
     ws.send(Message::text(request(&state, "view", "full", 3)))
         .unwrap();
     let (_, other) = frame(&mut ws);
@@ -482,6 +491,15 @@ fn bad_flags_fail_before_the_url_is_printed() {
         (&["--port", "0", "--threshold", "1.5"][..], "--threshold"),
         (&["--port", "0", "--k", "1"][..], "weight"),
         (&["--bind", "not-an-address"][..], "--bind"),
+        // render's own checks, through the one declaration of the scene flags.
+        (
+            &["--port", "0", "--lod", "2", "--lod-tolerance", "0.1"][..],
+            "--lod-tolerance",
+        ),
+        (
+            &["--port", "0", "--theta", "10", "--view", "left"][..],
+            "--view",
+        ),
     ] {
         let o = run(extra);
         let e = String::from_utf8_lossy(&o.stderr);
@@ -561,7 +579,10 @@ fn a_named_view_is_placed_and_mirrored_as_render_view_places_it() {
         ws.send(Message::text(request(&state, "view", "full", 1)))
             .unwrap();
         let (meta, png) = frame(&mut ws);
-        assert_eq!((&meta["view"], &meta["mirror"]), (&view.into(), &true.into()));
+        assert_eq!(
+            (&meta["view"], &meta["mirror"]),
+            (&view.into(), &true.into())
+        );
         let out = d.join(format!("{view}.png"));
         ok(&[
             "render",

@@ -40,7 +40,6 @@ use crate::shading::Shading;
 use crate::stats::FrameStats;
 use crate::tf::{BasisTables, TableAxis, TfFamily};
 pub use fragments::OwnedFrame;
-pub use warm::Warming;
 use glam::DVec3;
 use paging::Pager;
 use pofvol_bricks::{Curve, Level, Store};
@@ -51,6 +50,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
 use stream::BrickStream;
 use tiles::Tiles;
+pub use warm::Warming;
 
 /// A store opened for rendering with one TF family: tables, POFs, worker caches.
 pub struct Renderer {

@@ -8,7 +8,9 @@ mod output_guard;
 mod plot;
 pub mod pof;
 pub mod render;
+
 mod render_ranks;
+pub mod scene_args;
 pub mod store;
 mod summary;
 pub mod sweep;

@@ -37,7 +37,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
     }
     // A named view fixes the direction every frame would take; a background needs the
     // frame writers to composite (they write the image over black).
-    if a.view.is_some() {
+    if a.scene.view.is_some() {
         return Err(Error::new(
             "--view",
             "fixes the direction: not with --orbit or --path (give --theta/--phi and --up)",
@@ -52,7 +52,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
     let settings = a.settings()?;
     let mut path = match (&a.path, a.orbit) {
         (Some(p), _) => CameraPath::load(p)?,
-        (None, Some(n)) => CameraPath::orbit(a.theta(), a.phi(), n)?,
+        (None, Some(n)) => CameraPath::orbit(a.scene.theta(), a.scene.phi(), n)?,
         (None, None) => unreachable!("movie runs only with --orbit or --path"),
     };
     if let Some(fps) = a.fps {

@@ -11,8 +11,8 @@ use pofvol::camera::Camera;
 use pofvol::clip::ClipBox;
 use pofvol::error::{Error, Result};
 use pofvol::image::Image;
-use pofvol::render::Warming;
 use pofvol::orientation::place_camera_mirrored;
+use pofvol::render::Warming;
 use pofvol::scene::{RenderSettings, Scene};
 use pofvol::stats::FrameStats;
 use serde_json::json;
@@ -158,8 +158,7 @@ pub fn camera(
     )?;
     let spacing = scene.renderer.store().header().spacing;
     let up = if s.view.is_some() { None } else { Some(s.up) };
-    let mut c =
-        place_camera_mirrored(c, &settings.store, spacing, s.view, up, s.mirror, s.zoom)?;
+    let mut c = place_camera_mirrored(c, &settings.store, spacing, s.view, up, s.mirror, s.zoom)?;
     if s.pan != [0.0, 0.0] {
         // Perpendicular to the view: the sample planes stay where they are.
         c.center += c.right * s.pan[0] + c.up * s.pan[1];

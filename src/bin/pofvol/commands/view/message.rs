@@ -289,7 +289,10 @@ mod tests {
         assert_eq!((r.state.view, r.state.mirror), (None, false));
         let named = GOOD.replace("\"seq\":3", "\"seq\":3,\"view\":\"left\",\"mirror\":true");
         let r = parse_request(named.as_bytes(), 2).unwrap();
-        assert_eq!((r.state.view, r.state.mirror), (Some(NamedView::Left), true));
+        assert_eq!(
+            (r.state.view, r.state.mirror),
+            (Some(NamedView::Left), true)
+        );
     }
 
     #[test]

@@ -15,22 +15,18 @@ mod queue;
 mod signals;
 mod token;
 
-use super::render::{parse_lod, starting_view};
-use super::util::{in_pool, parse_size, threads};
+use super::scene_args::SceneArgs;
+use super::util::in_pool;
 use crate::out::say;
-use crate::values::{CullArg, ViewArg};
 use clap::Args;
 use hub::Hub;
 use pofvol::camera::Projection;
-use pofvol::clip::ClipBox;
 use pofvol::error::{Error, Result};
 use pofvol::histogram::Histogram;
-use pofvol::lod::Lod;
 use pofvol::orientation::{self, place_camera, NamedView};
 use pofvol::scene::{RenderSettings, Scene};
 use serde_json::json;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr, TcpListener};
-use std::path::PathBuf;
 use std::sync::Arc;
 
 /// Histogram bins the page draws.
@@ -39,15 +35,12 @@ const HISTOGRAM_BINS: usize = 128;
 /// the background (~1 GiB of 16-bit voxels: a few seconds of both cores).
 const HISTOGRAM_MAX_VOXELS: u64 = 1 << 29;
 
-/// `pofvol view`. The camera, size, culling and level flags are `pofvol render`'s, with
-/// its defaults.
+/// `pofvol view`: `pofvol render`'s scene flags (the same declaration) and the server's.
 #[derive(Args, Debug, Clone)]
 pub struct ViewArgs {
-    /// The store.
-    pub store: PathBuf,
-    /// Transfer-function family (JSON, or a ParaView preset).
-    #[arg(long)]
-    pub tf: PathBuf,
+    /// The store, TF, starting camera and frame settings, as for render.
+    #[command(flatten)]
+    pub scene: SceneArgs,
     /// Port to listen on; 0 picks a free one.
     #[arg(long, default_value_t = 0)]
     pub port: u16,
@@ -58,120 +51,13 @@ pub struct ViewArgs {
     /// Open the page in the default browser (xdg-open).
     #[arg(long)]
     pub open: bool,
-    /// Starting weights k0,k1,... [default: the file's].
-    #[arg(long, allow_hyphen_values = true)]
-    pub k: Option<String>,
-    /// Starting polar angle, degrees [default: render's].
-    #[arg(long, allow_negative_numbers = true)]
-    pub theta: Option<f64>,
-    /// Starting azimuth, degrees [default: render's].
-    #[arg(long, allow_negative_numbers = true)]
-    pub phi: Option<f64>,
-    /// Starting view-up X Y Z.
-    #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"], allow_negative_numbers = true)]
-    pub up: Option<Vec<f64>>,
-    /// A named starting view (stores with a patient orientation).
-    #[arg(long, value_enum, conflicts_with_all = ["theta", "phi", "up"])]
-    pub view: Option<ViewArg>,
-    /// Starting magnification.
-    #[arg(long, allow_negative_numbers = true)]
-    pub zoom: Option<f64>,
-    /// Perspective with this vertical field of view, degrees [default: orthographic].
-    #[arg(long, allow_negative_numbers = true)]
-    pub fov: Option<f64>,
-    /// Full-quality frame size WxH [default: render's].
-    #[arg(long)]
-    pub size: Option<String>,
-    /// Starting sample distance, smallest voxel spacings.
-    #[arg(long, allow_negative_numbers = true)]
-    pub step: Option<f64>,
-    /// Culling, as for render.
-    #[arg(long, value_enum)]
-    pub cull: Option<CullArg>,
-    /// Starting opacity threshold for culling.
-    #[arg(long, allow_negative_numbers = true)]
-    pub threshold: Option<f64>,
-    /// POF file [default: STORE.pof].
-    #[arg(long)]
-    pub pof: Option<PathBuf>,
-    /// Memory budget of decoded bricks, MiB [default: render's].
-    #[arg(long)]
-    pub cache_mb: Option<u64>,
-    /// Worker threads [default: all cores].
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Level of detail: auto or N, as for render.
-    #[arg(long)]
-    pub lod: Option<String>,
-    /// With --lod auto: the largest on-screen size of a drawn voxel, pixels.
-    #[arg(long, allow_negative_numbers = true)]
-    pub lod_pixels: Option<f64>,
-    /// Gradient shading.
-    #[arg(long)]
-    pub shade: bool,
-    /// With a ParaView preset as --tf: map its colour positions onto LO..HI.
-    #[arg(long, num_args = 2, value_names = ["LO", "HI"], allow_negative_numbers = true)]
-    pub range: Option<Vec<f64>>,
-    /// Starting clip box X0 X1 Y0 Y1 Z0 Z1, world units.
-    #[arg(long, num_args = 6, value_names = ["X0", "X1", "Y0", "Y1", "Z0", "Z1"], allow_negative_numbers = true)]
-    pub clip: Option<Vec<f64>>,
-}
-
-impl ViewArgs {
-    /// The render settings: each flag given, else [`RenderSettings::new`]'s default.
-    fn settings(&self) -> Result<RenderSettings> {
-        let base = RenderSettings::new(&self.store, &self.tf);
-        let lod = match (&self.lod, self.lod_pixels) {
-            (None, None) => base.lod,
-            (lod, pixels) => {
-                let default_pixels = match Lod::AUTO {
-                    Lod::Auto { pixels } => pixels,
-                    Lod::Level(_) => 1.0,
-                };
-                parse_lod(
-                    lod.as_deref().unwrap_or("auto"),
-                    pixels.unwrap_or(default_pixels),
-                )?
-            }
-        };
-        Ok(RenderSettings {
-            k: self.k.clone(),
-            theta: self.theta.unwrap_or(base.theta),
-            phi: self.phi.unwrap_or(base.phi),
-            projection: self
-                .fov
-                .map_or(Projection::Ortho, |fov| Projection::Perspective { fov }),
-            size: match &self.size {
-                Some(s) => parse_size("--size", s)?,
-                None => base.size,
-            },
-            step: self.step,
-            cull: self.cull.map(Into::into),
-            threshold: self.threshold.unwrap_or(base.threshold),
-            pof: self.pof.clone(),
-            cache_mb: self.cache_mb.unwrap_or(base.cache_mb),
-            threads: threads(self.threads)?,
-            shade: self.shade,
-            lod,
-            up: self.up.as_ref().map(|u| [u[0], u[1], u[2]]),
-            view: starting_view(
-                self.view.map(Into::into),
-                self.theta.is_some() || self.phi.is_some() || self.up.is_some(),
-                &self.store,
-            )?,
-            zoom: self.zoom.unwrap_or(base.zoom),
-            tf_range: super::tf::range_pair(&self.range),
-            clip: self.clip.as_deref().map(ClipBox::from_flags).transpose()?,
-            ..base
-        })
-    }
 }
 
 /// `pofvol view`: serves until a signal ends it (exit 0).
 pub fn view(a: ViewArgs) -> Result<()> {
     // Before any thread exists, so that every thread inherits the mask.
     signals::exit_zero_on_signals()?;
-    let settings = a.settings()?;
+    let settings = a.scene.settings(false)?;
     let scene = settings.open()?;
     for w in &scene.warnings {
         eprintln!("pofvol: warning: {w}");
