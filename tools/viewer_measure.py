@@ -118,13 +118,13 @@ def drive(page, kind, seconds):
     t0 = time.time()
     last = page.evaluate(DRIVE, [kind, seconds * 1000])
     t1 = time.time()
+    draft = page.evaluate("window.pofvol.last")
     released = page.evaluate(RELEASE[kind]) if kind in RELEASE else None
     f1 = page.evaluate("window.pofvol.frames")
     s1 = page.evaluate("window.pofvol.sent()")
     lat = page.evaluate(f"window.pofvol.latencies.slice({l0})"
                         ".filter(l => l.quality === 'draft').map(l => l.ms)")
     log = page.evaluate(f"window.pofvol.log.slice({g0}).filter(l => l.quality === 'draft')")
-    draft = page.evaluate("window.pofvol.last")
     still = vs.wait_refined(page, timeout=300_000)
     drawn = page.evaluate("window.pofvol.log[window.pofvol.log.length - 1].t")
     out = {
