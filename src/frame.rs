@@ -45,6 +45,18 @@ pub enum CasterKind {
     Scalar,
 }
 
+/// What a culling mode does with the POFs: where a scene looks for them, what it says when
+/// they are missing or stale.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PofUse {
+    /// Reads none.
+    Ignored,
+    /// Culls with them where they exist; without them the image alone decides.
+    WhereFound,
+    /// Culls with nothing else: a frame without them is refused.
+    Required,
+}
+
 impl CullMode {
     /// The contract's spelling (`--cull`, the stats' `cull`).
     pub const fn name(self) -> &'static str {
@@ -53,6 +65,15 @@ impl CullMode {
             CullMode::Pof => "pof",
             CullMode::Feedback => "feedback",
             CullMode::Exact => "exact",
+        }
+    }
+
+    /// What this mode does with the POFs.
+    pub const fn pof_use(self) -> PofUse {
+        match self {
+            CullMode::None | CullMode::Exact => PofUse::Ignored,
+            CullMode::Feedback => PofUse::WhereFound,
+            CullMode::Pof => PofUse::Required,
         }
     }
 }

@@ -5,7 +5,7 @@
 use crate::camera::{Camera, Projection};
 use crate::clip::ClipBox;
 use crate::error::{Error, Result};
-use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
+use crate::frame::{CasterKind, CullMode, FrameSettings, PofUse, DEFAULT_PREFETCH};
 use crate::image::Image;
 use crate::lod::Lod;
 use crate::orientation::{self, NamedView};
@@ -168,6 +168,7 @@ impl RenderSettings {
             .pof
             .clone()
             .unwrap_or_else(|| pof::find(&self.store, store.levels(), &tf));
+        let cull = self.cull.unwrap_or(CullMode::Feedback);
         let mut warnings = Vec::new();
         // POF files that are there but do not fit (another TF, damaged): said, not used.
         let mut stale = Vec::new();
@@ -176,7 +177,9 @@ impl RenderSettings {
                 Ok(p) => Some(p),
                 // Explicitly asked-for POFs must be right; the default file may just be stale:
                 // say so, and render without culling (the image is right, only slower).
-                Err(e) if self.pof.is_some() || self.cull == Some(CullMode::Pof) => return Err(e),
+                Err(e) if self.pof.is_some() || cull.pof_use() == PofUse::Required => {
+                    return Err(e)
+                }
                 Err(e) => {
                     stale.push(e);
                     None
@@ -200,7 +203,7 @@ impl RenderSettings {
             })
             .collect();
         if let Some(e) = stale.first() {
-            if matches!(self.cull, None | Some(CullMode::Feedback)) {
+            if cull.pof_use() == PofUse::WhereFound {
                 let more = match stale.len() {
                     1 => String::new(),
                     n => format!(" (and {} more POF files)", n - 1),
@@ -211,7 +214,6 @@ impl RenderSettings {
             }
         }
         let any_pofs = pofs.is_some() || level_pofs.iter().any(Option::is_some);
-        let cull = self.cull.unwrap_or(CullMode::Feedback);
         // The levels drawn without POFs while others have them: their bricks are culled by
         // the opacity floor of their value range alone, which `--cull pof` should say.
         let has_pofs = |l: usize| match l {
@@ -226,7 +228,7 @@ impl RenderSettings {
         .into_iter()
         .filter(|&l| l < store.levels() && !has_pofs(l))
         .collect();
-        if cull == CullMode::Pof && any_pofs && !bare.is_empty() {
+        if cull.pof_use() == PofUse::Required && any_pofs && !bare.is_empty() {
             let names: Vec<String> = bare.iter().map(|l| l.to_string()).collect();
             warnings.push(format!(
                 "--cull pof: no POFs of level {} for this TF ({}): bricks drawn there are \
@@ -246,7 +248,7 @@ impl RenderSettings {
         if self.prefetch == 0 {
             return Err(Error::new("--prefetch", "must be at least 1"));
         }
-        if cull == CullMode::Pof && !any_pofs {
+        if cull.pof_use() == PofUse::Required && !any_pofs {
             return Err(Error::new(
                 "--cull pof",
                 format!(
@@ -299,8 +301,7 @@ impl RenderSettings {
         }
         let cache = (self.cache_mb as usize).saturating_mul(1 << 20);
         // The POF file the frame's culling reads, recorded in the stats.
-        let pof_path = used_pof
-            .filter(|_| !self.reference && matches!(cull, CullMode::Pof | CullMode::Feedback));
+        let pof_path = used_pof.filter(|_| !self.reference && cull.pof_use() != PofUse::Ignored);
         let renderer = Renderer::new(store, &tf, pofs, cache, self.threads, self.curve)
             .with_level_pofs(level_pofs);
         let camera = Camera::new(

@@ -1,7 +1,7 @@
 //! Feedback culling's verdicts pinned to their definition (`cull::feedback`): a plain
 //! sequential reference over the whole image, compared with the decision tiles driven by the
-//! frame's rounds (`rounds::Plan`, as `stream_feedback` runs them), on many small random
-//! frames.
+//! frame's rounds (`rounds::Plan`, as the streaming loop runs them for `culling::feedback`),
+//! on many small random frames.
 
 use super::rounds::{Plan, Step};
 use crate::camera::{Camera, PixelRect, Projection};
@@ -265,7 +265,7 @@ fn reference(c: &Case) -> Vec<Vec<bool>> {
     verdicts
 }
 
-/// The decision tiles as the frame drives them (`stream_feedback`, `rounds::round`): round
+/// The decision tiles as the frame drives them (`render::streaming`, `rounds::round`): round
 /// by round (`Plan`: a second batch cast in a round when `ready`, a coin toss here), each
 /// tile doing the round's steps on its own image (`images[c]`, c the batches it has cast);
 /// a brick is kept when any tile keeps it.

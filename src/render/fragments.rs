@@ -3,6 +3,7 @@
 //! visible list without talking), culling by the POFs alone, then the owned visible bricks
 //! paged in and cast one by one; and the recasts where a ray stops inside one.
 
+use super::culling::{driver, Driver, Prepass};
 use super::reuse::{Keyed, Ordered};
 use super::tiles::cast_brick;
 use super::{check_settings, ms, FirstStage, Renderer};
@@ -11,7 +12,7 @@ use crate::composite::PixelAcc;
 use crate::distributed::fragment::{Fragment, Recast, Recasted};
 use crate::distributed::split::Split;
 use crate::error::{Error, Result};
-use crate::frame::{CullMode, FrameContext, FrameSettings};
+use crate::frame::{FrameContext, FrameSettings};
 use crate::stats::FrameStats;
 use crate::stats::SampleCount;
 use rayon::prelude::*;
@@ -80,12 +81,12 @@ impl Renderer {
     ) -> Result<OwnedFrame<'c>> {
         let t_start = Instant::now();
         check_settings(s)?;
-        if s.cull == CullMode::Exact {
+        let Driver::Streamed(mut culler) = driver(s.cull, self, s) else {
             return Err(Error::new(
                 "--cull exact",
                 "the oracle is sequential over the whole image: not across processes",
             ));
-        }
+        };
         let bytes_before = self.store.bytes_read();
         let mut spare = self.spare.lock().unwrap().take().unwrap_or_default();
         let FirstStage {
@@ -99,20 +100,9 @@ impl Renderer {
         stats.ms_order = ms(t_start);
 
         let t_cull = Instant::now();
-        let visible: Vec<usize> = match s.cull {
-            CullMode::Pof | CullMode::Feedback if self.has_pofs() => {
-                let bounds =
-                    crate::cull::pof::brick_bounds(&ctx, &self.pofs, k, s.combine, &self.spacing)?;
-                crate::cull::pof::pof_cull(&ctx, &bounds, s.threshold, &self.spacing)
-            }
-            CullMode::Pof => {
-                return Err(Error::new(
-                    "--cull pof",
-                    "no POFs for this store and TF: run `pofvol pof` first",
-                ))
-            }
-            _ => (0..ctx.bricks.len()).collect(),
-        };
+        // The culler's pre-pass alone: its per-batch decisions would read an image that no
+        // process holds whole.
+        let visible = culler.prepass(&Prepass::new(self, &ctx, k, s))?;
         let mut own = Vec::new();
         for (seq, &b) in visible.iter().enumerate() {
             let pb = &ctx.bricks[b];

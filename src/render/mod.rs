@@ -2,8 +2,9 @@
 //!
 //! 1. **order** — weights → empty-brick skip → front-to-back order (`order`) → bricks placed
 //!    on screen, the [`FrameContext`](crate::frame) built;
-//! 2. **cull** — POFs only, no voxel touched (`cull::pof`), or the exact oracle
-//!    (`cull::exact`) → the visible list;
+//! 2. **cull** — a culler's pre-pass, POFs only, no voxel touched (`culling`), and its
+//!    per-batch decisions in the streaming loop (`streaming`); or the exact oracle, a driver
+//!    of its own (`oracle`);
 //! 3. **page in** — per-worker caches, static Hilbert-curve ownership ([`paging`]), in spans
 //!    that fit the caches;
 //! 4. **cast** — per screen tile, brick by brick in visibility order ([`tiles`], casters in
@@ -14,19 +15,21 @@
 //! above it; a new stage (a reader ahead of the casters, a feedback pass between cull and
 //! cast) slots in between two of these.
 
+mod culling;
 #[cfg(test)]
 mod feedback_verdicts;
 mod fragments;
+mod oracle;
 pub mod paging;
 mod reuse;
 mod rounds;
 pub mod stream;
+mod streaming;
 pub mod tiles;
 
 use crate::camera::{Camera, Projector};
 use crate::clip::{ClipBox, Trimmed};
-use crate::cull::exact::{exact_cull, OracleImage};
-use crate::cull::feedback::{FeedbackCull, PendingBounds};
+use crate::cull::feedback::FeedbackCull;
 use crate::error::{Error, Result};
 pub use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
 use crate::frame::{FrameContext, PlacedBrick};
@@ -38,16 +41,15 @@ use crate::pof::PofStore;
 use crate::shading::Shading;
 use crate::stats::FrameStats;
 use crate::tf::{BasisTables, TableAxis, TfFamily};
+use culling::{driver, Driver, Prepass};
 pub use fragments::OwnedFrame;
 use glam::DVec3;
 use paging::Pager;
 use pofvol_bricks::{Curve, Level, Store};
 use rayon::prelude::*;
 use reuse::{FrameReuse, Keyed, Ordered};
-use rounds::{Plan, Verdict};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
-use stream::BrickStream;
 use tiles::Tiles;
 
 /// A store opened for rendering with one TF family: tables, POFs, worker caches.
@@ -168,8 +170,19 @@ impl Renderer {
         k: &[f64],
         s: &FrameSettings,
     ) -> Result<(Image, FrameStats)> {
-        let t_start = Instant::now();
         check_settings(s)?;
+        self.render_driven(camera, k, s, driver(s.cull, self, s))
+    }
+
+    /// `render`, stages 2–4 run by `driver` (checked settings).
+    fn render_driven(
+        &self,
+        camera: &Camera,
+        k: &[f64],
+        s: &FrameSettings,
+        driver: Driver,
+    ) -> Result<(Image, FrameStats)> {
+        let t_start = Instant::now();
         let bytes_before = self.store.bytes_read();
 
         // Stage 1, order (`order`), and the frame's rays and table: each taken from the
@@ -193,53 +206,22 @@ impl Renderer {
 
         stats.ms_order = ms(t_start);
 
-        // Stage 2, cull: POFs alone (pof, and feedback's first pass), or the oracle. The
-        // bounds are computed once, for POF culling and feedback's pending credits alike.
+        // Stage 2, cull: the culler's pre-pass (POFs alone, before a voxel is read), then
+        // stages 3 and 4 streamed, its decisions, reads and casts overlapped; or the oracle,
+        // which casts while it culls.
         let t_cull = Instant::now();
-        let bounds = match s.cull {
-            CullMode::Pof | CullMode::Feedback if self.has_pofs() => Some(
-                crate::cull::pof::brick_bounds(&ctx, &self.pofs, k, s.combine, &self.spacing)?,
-            ),
-            _ => None,
-        };
-        let candidates: Vec<usize> = match (s.cull, &bounds) {
-            (CullMode::None, _) | (CullMode::Feedback, None) => (0..ctx.bricks.len()).collect(),
-            (CullMode::Pof | CullMode::Feedback, Some(b)) => {
-                crate::cull::pof::pof_cull(&ctx, b, s.threshold, &self.spacing)
-            }
-            (CullMode::Pof, None) => {
-                return Err(Error::new(
-                    "--cull pof",
-                    "no POFs for this store and TF: run `pofvol pof` first",
-                ))
-            }
-            (CullMode::Exact, _) => {
-                // The oracle renders while it culls (stages 3 and 4 per brick, in order).
-                let mut oracle = Oracle {
-                    renderer: self,
-                    ctx: &ctx,
-                    caster: s.caster,
-                    tiles: &mut tiles,
-                    stats: &mut stats,
-                    taken: vec![0; self.pager.workers()],
-                };
-                let vis = exact_cull(&ctx, s.threshold, &mut oracle)?;
-                stats.visible_ids = vis.iter().map(|&b| ctx.bricks[b].id).collect();
-                stats.bricks_cast = vis.len();
-                stats.bricks_culled_feedback = ctx.bricks.len() - vis.len();
-                vis
-            }
-        };
-        stats.ms_cull = ms(t_cull);
         stats.bricks_offscreen = kept - ctx.bricks.len() - clipped;
-        if s.cull != CullMode::Exact {
-            stats.bricks_culled_pof = ctx.bricks.len() - candidates.len();
-            // Stages 3 and 4, streamed: feedback decisions, reads and casts overlapped.
-            let pending = bounds.as_deref().map(|bounds| PendingBounds {
-                bounds,
-                spacing: self.spacing,
-            });
-            self.stream_frame(&ctx, &candidates, s, pending, &mut tiles, &mut stats)?;
+        match driver {
+            Driver::Oracle => {
+                self.cast_exact(&ctx, s, &mut tiles, &mut stats)?;
+                stats.ms_cull = ms(t_cull);
+            }
+            Driver::Streamed(mut culler) => {
+                let candidates = culler.prepass(&Prepass::new(self, &ctx, k, s))?;
+                stats.ms_cull = ms(t_cull);
+                stats.bricks_culled_pof = ctx.bricks.len() - candidates.len();
+                self.stream(&ctx, &candidates, &mut *culler, s, &mut tiles, &mut stats)?;
+            }
         }
         stats.bricks_visible = stats.bricks_cast;
         stats.bricks_culled =
@@ -443,181 +425,6 @@ impl Renderer {
         })
     }
 
-    /// Stages 3 and 4 of a frame whose `candidates` (indices into ctx.bricks, visibility
-    /// order) survived POF culling: batches decided (feedback culling, or only early
-    /// termination), read by the reader stage one batch ahead, and cast in order.
-    ///
-    /// Batches: with `feedback`, `prefetch` candidates each, whatever the caches hold (so
-    /// that the culling, which changes the image, is the same on every frame and for every
-    /// thread count: `stream_feedback`); otherwise the spans of `Pager::spans` (a warm frame
-    /// is one span cast over all tiles at once, and skipping terminated bricks is exact).
-    /// Batch n is decided once batch n − 2 is cast, then read while batch n − 1 is cast.
-    fn stream_frame(
-        &self,
-        ctx: &FrameContext,
-        candidates: &[usize],
-        s: &FrameSettings,
-        pending: Option<PendingBounds>,
-        tiles: &mut Tiles,
-        stats: &mut FrameStats,
-    ) -> Result<()> {
-        let workers = self.pager.workers();
-        let per_brick = Pager::brick_cost(&self.store).max(1);
-        let fits = (self.pager.budget() / per_brick).max(workers).max(1);
-        // Two batches are in flight at once: together they fit the caches.
-        let prefetch = s.prefetch.clamp(1, (fits / 2).max(1));
-        if s.cull == CullMode::Feedback {
-            let batches: Vec<&[usize]> = candidates.chunks(prefetch).collect();
-            return self.stream_feedback(ctx, &batches, s, pending, tiles, stats);
-        }
-        let batches = self.pager.spans(ctx, candidates, prefetch, fits);
-        // Which of batch n to read; the rest terminated.
-        let decide = |n: usize, tiles: &Tiles, stats: &mut FrameStats| -> Vec<usize> {
-            let t = Instant::now();
-            let mut kept = Vec::with_capacity(batches[n].len());
-            for &b in batches[n] {
-                if tiles.all_done(ctx.bricks[b].rect) {
-                    stats.bricks_terminated += 1;
-                } else {
-                    kept.push(b);
-                }
-            }
-            stats
-                .visible_ids
-                .extend(kept.iter().map(|&b| ctx.bricks[b].id));
-            stats.ms_cull += ms(t);
-            kept
-        };
-        let p = self.store.grid().padded();
-        let mut taken = vec![0usize; workers];
-        std::thread::scope(|scope| -> Result<()> {
-            let mut stream = BrickStream::start(scope, &self.pager, &self.store);
-            let mut ahead = std::collections::VecDeque::new();
-            let mut ask =
-                |n: usize, stream: &mut BrickStream, tiles: &Tiles, stats: &mut FrameStats| {
-                    let kept = decide(n, tiles, stats);
-                    let plan = self.pager.plan(&self.store, ctx, &kept, &mut taken);
-                    stream.request(n, kept.len(), plan);
-                    kept
-                };
-            for n in 0..batches.len().min(2) {
-                ahead.push_back(ask(n, &mut stream, tiles, stats));
-            }
-            for n in 0..batches.len() {
-                let part = ahead
-                    .pop_front()
-                    .expect("each batch asked for before it is cast");
-                let data = stream.collect(n)?;
-                if !part.is_empty() {
-                    let t_cast = Instant::now();
-                    tiles.cast(ctx, &part, &data, p, s.caster, stats);
-                    stats.ms_raycast += ms(t_cast);
-                    stats.bricks_cast += part.len();
-                }
-                drop(data);
-                if n + 2 < batches.len() {
-                    ahead.push_back(ask(n + 2, &mut stream, tiles, stats));
-                }
-            }
-            stats.ms_io += stream.ms_read();
-            stats.ms_io_wait += stream.ms_waited();
-            Ok(())
-        })
-    }
-
-    /// `stream_frame` under feedback culling: `batches` decided by `cull::feedback` in
-    /// rounds fused with casting (`rounds`). Batches 0 and 1 are decided against the empty
-    /// image; each round then casts the next batch, and the one after it too if its bricks
-    /// are in hand (every batch of a warm frame), each tile deciding batch m + 2 as soon as
-    /// it has cast batch m. Which batches share a round depends on timing; the verdicts
-    /// never do (`rounds`).
-    fn stream_feedback(
-        &self,
-        ctx: &FrameContext,
-        batches: &[&[usize]],
-        s: &FrameSettings,
-        pending: Option<PendingBounds>,
-        tiles: &mut Tiles,
-        stats: &mut FrameStats,
-    ) -> Result<()> {
-        let spare = self.spare_feedback.lock().unwrap().take();
-        let (w, h) = (ctx.camera.width, ctx.camera.height);
-        let mut feedback = FeedbackCull::reuse(spare, w, h, s.threshold);
-        let p = self.store.grid().padded();
-        let mut taken = vec![0usize; self.pager.workers()];
-        std::thread::scope(|scope| -> Result<()> {
-            let mut stream = BrickStream::start(scope, &self.pager, &self.store);
-            // The kept bricks of the batches decided and asked for, not yet cast, in order.
-            let mut ahead = std::collections::VecDeque::new();
-            // Counts batch n's verdict by cause and asks the readers for its kept bricks.
-            let mut settle =
-                |n: usize, v: Verdict, stream: &mut BrickStream, stats: &mut FrameStats| {
-                    let t = Instant::now();
-                    let mut kept = Vec::with_capacity(v.keep.len());
-                    for (slot, &b) in batches[n].iter().enumerate() {
-                        if v.keep[slot] {
-                            kept.push(b);
-                        } else if v.terminated[slot] {
-                            stats.bricks_terminated += 1;
-                        } else {
-                            stats.bricks_culled_feedback += 1;
-                        }
-                    }
-                    stats
-                        .visible_ids
-                        .extend(kept.iter().map(|&b| ctx.bricks[b].id));
-                    let plan = self.pager.plan(&self.store, ctx, &kept, &mut taken);
-                    stream.request(n, kept.len(), plan);
-                    stats.ms_cull += ms(t);
-                    kept
-                };
-            let mut plan = Plan::first(batches.len());
-            loop {
-                let Plan { cast, decide } = &plan;
-                let data = cast
-                    .iter()
-                    .map(|&n| stream.collect(n))
-                    .collect::<Result<Vec<_>>>()?;
-                let parts: Vec<Vec<usize>> = cast
-                    .iter()
-                    .map(|_| {
-                        ahead
-                            .pop_front()
-                            .expect("each batch asked for before it is cast")
-                    })
-                    .collect();
-                let t_prep = Instant::now();
-                let casts: Vec<_> = parts
-                    .iter()
-                    .zip(&data)
-                    .map(|(part, d)| tiles.prepare(ctx, part, d, p, s.caster))
-                    .collect();
-                stats.ms_raycast += ms(t_prep);
-                let decides: Vec<_> = decide
-                    .iter()
-                    .map(|&n| feedback.batch(n, batches[n], pending.as_ref()))
-                    .collect();
-                let steps = plan.steps();
-                let verdicts =
-                    rounds::round(ctx, tiles, &mut feedback, &casts, &decides, &steps, stats);
-                stats.bricks_cast += parts.iter().map(Vec::len).sum::<usize>();
-                drop(casts);
-                drop(data);
-                for (&n, v) in decide.iter().zip(verdicts) {
-                    ahead.push_back(settle(n, v, &mut stream, stats));
-                }
-                match plan.next(batches.len(), |n| stream.ready(n)) {
-                    Some(following) => plan = following,
-                    None => break,
-                }
-            }
-            stats.ms_io += stream.ms_read();
-            stats.ms_io_wait += stream.ms_waited();
-            *self.spare_feedback.lock().unwrap() = Some(feedback);
-            Ok(())
-        })
-    }
-
     /// Where brick `b` lies on screen, which samples it owns (its drawn box, `lod`, trimmed
     /// to the clip box: the one place rays are clipped to it) and how its sampler reads them
     /// (`index`: its level's).
@@ -676,36 +483,6 @@ pub(crate) enum Placement {
     Clipped,
     /// Outside the image.
     OffScreen,
-}
-
-/// The exact oracle's image: the frame's tiles, each kept brick paged in and cast as the
-/// oracle decides.
-struct Oracle<'r, 'f> {
-    renderer: &'r Renderer,
-    ctx: &'f FrameContext<'f>,
-    caster: CasterKind,
-    tiles: &'f mut Tiles,
-    stats: &'f mut FrameStats,
-    taken: Vec<usize>,
-}
-
-impl OracleImage for Oracle<'_, '_> {
-    fn transmittance(&self, i: usize, j: usize) -> f32 {
-        self.tiles.acc(i, j).t
-    }
-
-    fn cast(&mut self, b: usize) -> Result<()> {
-        let r = self.renderer;
-        let t_io = Instant::now();
-        let data = r.pager.page_in(&r.store, self.ctx, &[b], &mut self.taken)?;
-        self.stats.ms_io += ms(t_io);
-        let t_cast = Instant::now();
-        let p = r.store.grid().padded();
-        self.tiles
-            .cast(self.ctx, &[b], &data, p, self.caster, self.stats);
-        self.stats.ms_raycast += ms(t_cast);
-        Ok(())
-    }
 }
 
 /// Refuses settings no frame can take.

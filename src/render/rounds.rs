@@ -1,4 +1,6 @@
-//! A feedback frame's rounds: casting fused with deciding, per decision tile.
+//! The streaming loop's rounds (`render::streaming`): which batches a round casts and which it
+//! decides (`Plan`, the same for every culler), and feedback's round (`round`), casting fused
+//! with deciding per decision tile.
 //!
 //! Batch n is decided against the image after batches ..n − 2 (`cull::feedback`), and a
 //! tile's verdicts read only that tile's pixels. So once a decision tile has cast batch m it
@@ -11,6 +13,7 @@
 //! The verdicts are those of deciding batch by batch over the whole image: each tile does the
 //! same steps on the same pixels in the same order.
 
+use super::culling::{Fate, Verdict};
 use super::tiles::{CastBatch, TileBlock, TileSamples, Tiles, TILE};
 use crate::cull::feedback::{Batch, DecisionTile, FeedbackCull, DECISION_TILE};
 use crate::frame::FrameContext;
@@ -21,7 +24,7 @@ use std::time::{Duration, Instant};
 
 /// One step of a round, done by every decision tile in order.
 #[derive(Clone, Copy, Debug)]
-pub(super) enum Step {
+pub(crate) enum Step {
     /// Cast `casts[i]`.
     Cast(usize),
     /// Decide `decides[i]`.
@@ -91,15 +94,6 @@ impl Plan {
     }
 }
 
-/// A decided batch, per slot.
-pub(super) struct Verdict {
-    /// Whether some tile keeps the brick.
-    pub keep: Vec<bool>,
-    /// For a brick not kept: whether every pixel it covers had stopped (early ray
-    /// termination) when it was decided.
-    pub terminated: Vec<bool>,
-}
-
 /// A tile kept the brick.
 const KEPT: u8 = 1;
 /// The brick covers a pixel of the tile that has not stopped.
@@ -117,7 +111,7 @@ struct TileRound {
 /// Runs `steps` over every decision tile of the frame in parallel and returns the verdicts
 /// of `decides`, in order; samples go to `stats`, and the round's wall time to `ms_raycast`
 /// and `ms_cull` in proportion to the time the tiles spent casting and deciding.
-pub(super) fn round(
+pub(crate) fn round(
     ctx: &FrameContext,
     tiles: &mut Tiles,
     feedback: &mut FeedbackCull,
@@ -228,11 +222,15 @@ pub(super) fn round(
     }
     let verdicts = (0..decides.len())
         .map(|k| {
+            // Kept where some tile keeps it; terminated where every pixel it covers had
+            // stopped when it was decided; culled by the image otherwise.
             let said = &any[firsts[k]..firsts[k + 1]];
-            Verdict {
-                keep: said.iter().map(|&f| f & KEPT != 0).collect(),
-                terminated: said.iter().map(|&f| f & (KEPT | LIVE) == 0).collect(),
-            }
+            let fate = |&f: &u8| match f {
+                _ if f & KEPT != 0 => Fate::Kept,
+                _ if f & LIVE == 0 => Fate::Terminated,
+                _ => Fate::Culled,
+            };
+            Verdict(said.iter().map(fate).collect())
         })
         .collect();
     let wall = t0.elapsed().as_secs_f64() * 1e3;

@@ -156,6 +156,16 @@ impl Tiles {
         stats: &mut FrameStats,
     ) {
         let batch = self.prepare(ctx, part, data, padded, caster);
+        self.cast_prepared(ctx, &batch, stats);
+    }
+
+    /// Casts `batch` (`prepare`d) as `cast` does.
+    pub(crate) fn cast_prepared(
+        &mut self,
+        ctx: &FrameContext,
+        batch: &CastBatch,
+        stats: &mut FrameStats,
+    ) {
         let workers = stats.worker_samples.len();
         let per_tile: Vec<TileSamples> = self
             .tiles
@@ -166,7 +176,7 @@ impl Tiles {
             .with_max_len(1)
             .map(|(ti, tile)| {
                 let mut out = TileSamples::new(workers);
-                tile.cast(ti, ctx, &batch, &mut out);
+                tile.cast(ti, ctx, batch, &mut out);
                 out
             })
             .collect();
@@ -307,6 +317,11 @@ pub(crate) struct CastBatch<'a> {
 }
 
 impl CastBatch<'_> {
+    /// Whether it has no brick.
+    pub(crate) fn is_empty(&self) -> bool {
+        self.part.is_empty()
+    }
+
     /// Which macro cells of brick `slot` this frame's table can see (`visible_cells`): once
     /// per brick, by the first tile that casts it (not in a pass of its own before the tiles
     /// start: one barrier less per batch).

@@ -1,0 +1,29 @@
+//! POF culling (`--cull pof`, the paper's): the candidates are what the POFs alone keep,
+//! before a voxel is read; then early ray termination, as `termination`.
+
+use super::termination::termination_round;
+use super::{Culler, Prepass, Round, Schedule, Verdict};
+use crate::error::{Error, Result};
+
+/// Culling by the POFs alone.
+pub(crate) struct PofOnly;
+
+impl Culler for PofOnly {
+    fn prepass(&mut self, pre: &Prepass) -> Result<Vec<usize>> {
+        match pre.bounds()? {
+            Some(bounds) => Ok(pre.pof_cull(&bounds)),
+            None => Err(Error::new(
+                "--cull pof",
+                "no POFs for this store and TF: run `pofvol pof` first",
+            )),
+        }
+    }
+
+    fn schedule(&self) -> Schedule {
+        Schedule::CacheSpans
+    }
+
+    fn round(&mut self, round: Round) -> Vec<Verdict> {
+        termination_round(round)
+    }
+}
