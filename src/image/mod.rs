@@ -1,4 +1,5 @@
-//! Float RGBA images: what the renderer produces, and how they go to and come from disk.
+//! Float RGBA images: what the renderer produces, and how they go to and come from disk
+//! (`png_file`, `pfm_file`) and compare (`metrics`).
 //!
 //! Two formats, chosen for two jobs:
 //!
@@ -12,9 +13,14 @@
 //! fault, never a panic, and no buffer is sized from a header before the header has been
 //! checked against the file's length.
 
-use pofvol_bricks::atomic::write_atomic;
+mod metrics;
+mod pfm_file;
+mod png_file;
+
+pub use metrics::{compare, Comparison, PSNR_CAP};
+use pfm_file::read_pfm;
+use png_file::{read_png, PNG_MAGIC};
 use pofvol_bricks::StoreError;
-use std::io;
 use std::path::Path;
 
 /// The most pixels an image read from disk may have (2^28, 4 GiB of `[f32; 4]`).
@@ -23,24 +29,8 @@ use std::path::Path;
 /// refused before anything is allocated for it.
 pub const MAX_PIXELS: u64 = 1 << 28;
 
-/// The PSNR reported for identical images, and the most ever reported.
-///
-/// Identical images have an infinite PSNR, which JSON cannot hold; capping it keeps the
-/// `compare` output valid JSON, and no real difference comes near it (999 dB is an RMSE of
-/// 1e-50, far below `f32` resolution).
-pub const PSNR_CAP: f64 = 999.0;
-
 /// The default PNG background: opaque black (the contract's "over black").
 pub const OPAQUE_BLACK: [f32; 4] = [0.0, 0.0, 0.0, 1.0];
-
-/// The PNG file signature.
-const PNG_MAGIC: &[u8; 8] = b"\x89PNG\r\n\x1a\n";
-
-/// The most a deflate stream can expand: a 258-byte match coded in 2 bits.
-///
-/// Bounds how much pixel data a PNG of a given length can really hold, so that a header
-/// claiming a huge image in a small (truncated or forged) file is refused before allocation.
-const DEFLATE_MAX_RATIO: u64 = 1032;
 
 /// A float RGBA image: linear, premultiplied colour, alpha = accumulated opacity; top row first.
 ///
@@ -88,85 +78,6 @@ impl Image {
             self.height
         );
         self.pixels[y * self.width + x]
-    }
-
-    /// Writes the image as an 8-bit RGB PNG, atomically: the image over black, which is
-    /// [`Image::write_png_over`] with [`OPAQUE_BLACK`].
-    pub fn write_png(&self, path: &Path) -> Result<(), StoreError> {
-        self.write_png_over(path, OPAQUE_BLACK)
-    }
-
-    /// Writes the image composited over `background` (linear RGBA, straight, each in [0, 1])
-    /// as an 8-bit PNG, atomically.
-    ///
-    /// The colour is premultiplied, so over an opaque background B the result is
-    /// c + (1 − α)·B, written as RGB (over black: the colour itself). With a background alpha
-    /// A < 1 the result is the premultiplied c + (1 − α)·A·B with alpha α + (1 − α)·A,
-    /// written as RGBA with straight colour (divided by that alpha); A = 0 gives the image's
-    /// own alpha, transparent where no ray met anything. Each channel is clamped to [0, 1] and
-    /// rounded to the nearest of the 256 levels; NaN becomes 0. No gamma is applied (see the
-    /// module notes).
-    pub fn write_png_over(&self, path: &Path, background: [f32; 4]) -> Result<(), StoreError> {
-        let (w, h) = self.checked_dims(path)?;
-        let [br, bg, bb, ba] = background;
-        let opaque = ba >= 1.0;
-        let mut data = Vec::with_capacity(self.pixels.len() * if opaque { 3 } else { 4 });
-        for p in &self.pixels {
-            let t = 1.0 - p[3].clamp(0.0, 1.0);
-            let rgb = [p[0] + t * ba * br, p[1] + t * ba * bg, p[2] + t * ba * bb];
-            if opaque {
-                data.extend(rgb.iter().map(|&v| to_u8(v)));
-            } else {
-                let alpha = p[3].clamp(0.0, 1.0) + t * ba;
-                let inv = if alpha > 0.0 { 1.0 / alpha } else { 0.0 };
-                data.extend(rgb.iter().map(|&v| to_u8(v * inv)));
-                data.push(to_u8(alpha));
-            }
-        }
-        write_atomic(path, |out| {
-            let mut encoder = png::Encoder::new(out, w, h);
-            encoder.set_color(if opaque {
-                png::ColorType::Rgb
-            } else {
-                png::ColorType::Rgba
-            });
-            encoder.set_depth(png::BitDepth::Eight);
-            let mut writer = encoder.write_header().map_err(png_to_io)?;
-            writer.write_image_data(&data).map_err(png_to_io)?;
-            writer.finish().map_err(png_to_io)
-        })
-    }
-
-    /// The 8-bit RGB bytes the PNG holds, row by row from the top: each channel clamped to
-    /// [0, 1] and rounded to the nearest of 256 levels, NaN as 0, alpha dropped.
-    pub fn rgb8(&self) -> Vec<u8> {
-        let mut data = Vec::with_capacity(self.pixels.len() * 3);
-        for p in &self.pixels {
-            data.extend(p[..3].iter().map(|&v| to_u8(v)));
-        }
-        data
-    }
-
-    /// Writes the image as a colour PFM, atomically: exact `f32` RGB, alpha dropped.
-    ///
-    /// The layout is `"PF\n{w} {h}\n-1.0\n"` then little-endian `f32` RGB triples, bottom row
-    /// first, as the format requires (the negative scale marks little-endian).
-    pub fn write_pfm(&self, path: &Path) -> Result<(), StoreError> {
-        self.checked_dims(path)?;
-        write_atomic(path, |out| {
-            write!(out, "PF\n{} {}\n-1.0\n", self.width, self.height)?;
-            let mut row = Vec::with_capacity(self.width * 12);
-            for y in (0..self.height).rev() {
-                row.clear();
-                for p in &self.pixels[y * self.width..(y + 1) * self.width] {
-                    for v in &p[..3] {
-                        row.extend_from_slice(&v.to_le_bytes());
-                    }
-                }
-                out.write_all(&row)?;
-            }
-            Ok(())
-        })
     }
 
     /// Reads a PNG or PFM image, telling them apart by the file's first bytes, not its name.
@@ -230,23 +141,8 @@ impl Image {
     }
 }
 
-/// One channel as an 8-bit level: clamped to [0, 1], rounded to nearest.
-fn to_u8(v: f32) -> u8 {
-    // `as` saturates and maps NaN to 0, so NaN needs no special case.
-    (v.clamp(0.0, 1.0) * 255.0).round() as u8
-}
-
-/// Turns a PNG encoder error into the I/O error `write_atomic` expects, keeping a real I/O
-/// error as it is so that its kind survives.
-fn png_to_io(e: png::EncodingError) -> io::Error {
-    match e {
-        png::EncodingError::IoError(e) => e,
-        other => io::Error::other(other.to_string()),
-    }
-}
-
 /// Checks that a `width` x `height` image is within [`MAX_PIXELS`]; returns the pixel count.
-fn checked_pixels(width: u64, height: u64) -> Result<usize, String> {
+pub(super) fn checked_pixels(width: u64, height: u64) -> Result<usize, String> {
     if width == 0 || height == 0 {
         return Err(format!("empty {width}x{height} image"));
     }
@@ -256,267 +152,6 @@ fn checked_pixels(width: u64, height: u64) -> Result<usize, String> {
             "{width}x{height} image is larger than the limit of {MAX_PIXELS} pixels"
         )),
     }
-}
-
-/// Decodes a whole PNG file held in memory; errors are the fault alone, without the path.
-fn read_png(bytes: &[u8]) -> Result<Image, String> {
-    // The decoder's own limit covers its chunk and row buffers (not the frame, which is
-    // checked below). Chunk buffers only grow with data really present; the default 64 MiB
-    // would refuse a row of a wide but accepted image, so allow one of the widest.
-    let limits = png::Limits {
-        bytes: MAX_PIXELS as usize * 8,
-    };
-    let mut decoder = png::Decoder::new_with_limits(bytes, limits);
-    // Text and ICC chunks are ignored anyway; skipping them avoids inflating their
-    // compressed payloads for nothing.
-    decoder.set_ignore_text_chunk(true);
-    decoder.set_ignore_iccp_chunk(true);
-    // EXPAND turns palettes into RGB and sub-byte grey into 8-bit levels scaled to full range;
-    // 16-bit samples stay 16-bit so that no precision is lost.
-    decoder.set_transformations(png::Transformations::EXPAND);
-
-    let header = decoder.read_header_info().map_err(|e| e.to_string())?;
-    let (width, height) = (header.width, header.height);
-    let n = checked_pixels(width.into(), height.into())?;
-    // The size of the (filtered, uncompressed) pixel data the header promises, without
-    // interlacing, which only adds to it: more than the file could inflate to means the file
-    // is truncated or lying, and is refused before the frame buffer is allocated.
-    let bits = u64::from(header.color_type.samples() as u8) * u64::from(header.bit_depth as u8);
-    let row_bytes = 1 + (u64::from(width) * bits).div_ceil(8);
-    let promised = row_bytes * u64::from(height);
-    if promised > (bytes.len() as u64).saturating_mul(DEFLATE_MAX_RATIO) {
-        return Err(format!(
-            "header claims a {width}x{height} image, more than the file's {} bytes can hold",
-            bytes.len()
-        ));
-    }
-
-    let mut reader = decoder.read_info().map_err(|e| e.to_string())?;
-    let mut buf = vec![0u8; reader.output_buffer_size()];
-    let frame = reader.next_frame(&mut buf).map_err(|e| e.to_string())?;
-    let channels = frame.color_type.samples();
-    let sixteen = match frame.bit_depth {
-        png::BitDepth::Eight => false,
-        png::BitDepth::Sixteen => true,
-        // EXPAND promises 8 or 16 bits; anything else would be a decoder change to report
-        // rather than misread.
-        d => return Err(format!("unexpected decoded bit depth {d:?}")),
-    };
-    let sample_bytes = if sixteen { 2 } else { 1 };
-    let (w, h) = (width as usize, height as usize);
-    if frame.width as usize != w
-        || frame.height as usize != h
-        || frame.line_size < w * channels * sample_bytes
-        || buf.len() < frame.line_size * h
-    {
-        return Err("decoded frame does not match the header".into());
-    }
-
-    let mut pixels = Vec::with_capacity(n);
-    for row in buf.chunks_exact(frame.line_size).take(h) {
-        for px in row[..w * channels * sample_bytes].chunks_exact(channels * sample_bytes) {
-            let sample = |i: usize| -> f32 {
-                if sixteen {
-                    f32::from(u16::from_be_bytes([px[2 * i], px[2 * i + 1]])) / 65535.0
-                } else {
-                    f32::from(px[i]) / 255.0
-                }
-            };
-            // Grey (with or without alpha) has one colour sample; RGB(A) has three. Alpha, the
-            // last sample when present, is ignored.
-            let rgb = if channels < 3 {
-                let g = sample(0);
-                [g, g, g]
-            } else {
-                [sample(0), sample(1), sample(2)]
-            };
-            pixels.push([rgb[0], rgb[1], rgb[2], 1.0]);
-        }
-    }
-    Ok(Image {
-        width: w,
-        height: h,
-        pixels,
-    })
-}
-
-/// Decodes a whole PFM file held in memory (its magic already checked); errors are the fault
-/// alone, without the path.
-fn read_pfm(bytes: &[u8]) -> Result<Image, String> {
-    let channels = if bytes[1] == b'F' { 3 } else { 1 };
-    let mut pos = 2;
-    let width = header_token(bytes, &mut pos, "width")?;
-    let height = header_token(bytes, &mut pos, "height")?;
-    let scale = header_token(bytes, &mut pos, "scale")?;
-    let parse_dim = |s: &str, what: &str| {
-        s.parse::<u64>()
-            .map_err(|_| format!("{what} '{s}' is not a whole number"))
-    };
-    let (width, height) = (parse_dim(&width, "width")?, parse_dim(&height, "height")?);
-    let scale = scale
-        .parse::<f64>()
-        .ok()
-        .filter(|s| s.is_finite() && *s != 0.0)
-        .ok_or_else(|| format!("scale '{scale}' is not a non-zero number"))?;
-    let little_endian = scale < 0.0;
-    let n = checked_pixels(width, height)?;
-
-    // Exactly one whitespace byte ends the header; the data may start with any byte.
-    match bytes.get(pos) {
-        Some(c) if c.is_ascii_whitespace() => pos += 1,
-        _ => return Err("header ends without the whitespace before the pixel data".into()),
-    }
-    let needed = n * channels * 4;
-    let mut data = &bytes[pos..];
-    // Tolerate a CRLF header (a text-mode writer on Windows): the LF would otherwise be taken
-    // for the first data byte and the file rejected as one byte too long.
-    if data.len() == needed + 1 && bytes[pos - 1] == b'\r' && data[0] == b'\n' {
-        data = &data[1..];
-    }
-    if data.len() < needed {
-        return Err(format!(
-            "truncated: a {width}x{height} image needs {needed} bytes of pixel data, the file has {}",
-            data.len()
-        ));
-    }
-    if data.len() > needed {
-        return Err(format!(
-            "{} bytes after the pixel data of a {width}x{height} image",
-            data.len() - needed
-        ));
-    }
-
-    let value = |b: &[u8]| {
-        let b = [b[0], b[1], b[2], b[3]];
-        if little_endian {
-            f32::from_le_bytes(b)
-        } else {
-            f32::from_be_bytes(b)
-        }
-    };
-    let (w, h) = (width as usize, height as usize);
-    let mut pixels = vec![[0.0, 0.0, 0.0, 1.0]; n];
-    // The file's first row is the image's bottom row.
-    for (file_row, row) in data.chunks_exact(w * channels * 4).enumerate() {
-        let y = h - 1 - file_row;
-        for (x, px) in row.chunks_exact(channels * 4).enumerate() {
-            let out = &mut pixels[y * w + x];
-            if channels == 3 {
-                *out = [value(&px[0..4]), value(&px[4..8]), value(&px[8..12]), 1.0];
-            } else {
-                let g = value(px);
-                *out = [g, g, g, 1.0];
-            }
-        }
-    }
-    Ok(Image {
-        width: w,
-        height: h,
-        pixels,
-    })
-}
-
-/// Reads the next whitespace-separated PFM header token at `*pos`, moving `*pos` past it.
-fn header_token(bytes: &[u8], pos: &mut usize, what: &str) -> Result<String, String> {
-    // A real token is a few characters; the bound keeps an error message about a garbage
-    // file from quoting megabytes of it.
-    const MAX_TOKEN: usize = 64;
-    while bytes.get(*pos).is_some_and(|c| c.is_ascii_whitespace()) {
-        *pos += 1;
-    }
-    let start = *pos;
-    while bytes.get(*pos).is_some_and(|c| !c.is_ascii_whitespace()) {
-        *pos += 1;
-        if *pos - start > MAX_TOKEN {
-            return Err(format!("header {what} is not a number (too long)"));
-        }
-    }
-    if start == *pos {
-        return Err(format!("header ends before the {what}"));
-    }
-    Ok(String::from_utf8_lossy(&bytes[start..*pos]).into_owned())
-}
-
-/// Differences of two images' RGB (alpha ignored), as the CLI's `compare` prints them.
-#[derive(Clone, Copy, Debug, serde::Serialize)]
-pub struct Comparison {
-    /// Root mean square difference over all RGB channel values.
-    pub rmse: f64,
-    /// Peak signal-to-noise ratio in dB for a peak of 1.0: `20 log10(1 / rmse)`, at most
-    /// [`PSNR_CAP`] (which identical images get).
-    pub psnr: f64,
-    /// The largest absolute difference of any one channel value.
-    pub max_abs: f64,
-    /// Pixels with any channel differing by more than 1/255 (one 8-bit level).
-    pub pixels_off: u64,
-    /// Pixels compared: the pixel count of either image.
-    pub pixels: u64,
-}
-
-/// Compares the RGB of two images of the same size; alpha is ignored.
-///
-/// RMSE is over all RGB channel values; PSNR is `20 log10(1 / rmse)` (peak 1.0), capped at
-/// [`PSNR_CAP`] so that identical images give a finite number; `max_abs` is over channels;
-/// `pixels_off` counts pixels where any channel differs by more than 1/255. Empty images
-/// compare as identical. A NaN in either image makes the statistics NaN (and counts its
-/// pixel as off) rather than hiding it. Fails if the sizes differ, naming both.
-pub fn compare(a: &Image, b: &Image) -> Result<Comparison, String> {
-    if (a.width, a.height) != (b.width, b.height) {
-        return Err(format!(
-            "image sizes differ: {}x{} vs {}x{}",
-            a.width, a.height, b.width, b.height
-        ));
-    }
-    for img in [a, b] {
-        if img.width.checked_mul(img.height) != Some(img.pixels.len()) {
-            return Err(format!(
-                "a {}x{} image holds {} pixels",
-                img.width,
-                img.height,
-                img.pixels.len()
-            ));
-        }
-    }
-    // Slightly above one level, so that two 8-bit images one level apart (whose f32 values
-    // differ by 1/255 give or take rounding) do not count as off.
-    let threshold = 1.0 / 255.0 + 1e-6;
-    let mut sum_sq = 0.0f64;
-    let mut max_abs = 0.0f64;
-    let mut pixels_off = 0u64;
-    for (p, q) in a.pixels.iter().zip(&b.pixels) {
-        let mut off = false;
-        for c in 0..3 {
-            let d = (f64::from(p[c]) - f64::from(q[c])).abs();
-            sum_sq += d * d;
-            // `f64::max` drops NaN; keep it, so a broken image cannot look like a match.
-            max_abs = if d.is_nan() || max_abs.is_nan() {
-                f64::NAN
-            } else {
-                max_abs.max(d)
-            };
-            off |= d > threshold || d.is_nan();
-        }
-        pixels_off += u64::from(off);
-    }
-    let pixels = a.pixels.len() as u64;
-    let rmse = if pixels == 0 {
-        0.0
-    } else {
-        (sum_sq / (3 * pixels) as f64).sqrt()
-    };
-    // `f64::min` would turn a NaN into the cap, reporting a broken image as identical.
-    let psnr = if rmse.is_nan() {
-        f64::NAN
-    } else {
-        (20.0 * (1.0 / rmse).log10()).min(PSNR_CAP)
-    };
-    Ok(Comparison {
-        rmse,
-        psnr,
-        max_abs,
-        pixels_off,
-        pixels,
-    })
 }
 
 #[cfg(test)]
