@@ -53,7 +53,7 @@ impl Culler for EveryOther {
     }
 }
 
-/// The frame's counts add up (`tests/feedback.rs`'s identities).
+/// The frame's counts add up (`crates/cli/tests/feedback.rs`'s identities).
 fn check_counts(st: &FrameStats) {
     assert_eq!(
         st.bricks_total,
