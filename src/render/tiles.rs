@@ -169,6 +169,16 @@ impl Tiles {
         stats: &mut FrameStats,
     ) {
         let batch = self.prepare(ctx, part, data, padded, caster);
+        self.cast_prepared(ctx, &batch, stats);
+    }
+
+    /// Casts `batch` (`prepare`d) as `cast` does.
+    pub(crate) fn cast_prepared(
+        &mut self,
+        ctx: &FrameContext,
+        batch: &CastBatch,
+        stats: &mut FrameStats,
+    ) {
         let workers = stats.worker_samples.len();
         let per_tile: Vec<TileSamples> = self
             .tiles
@@ -179,7 +189,7 @@ impl Tiles {
             .with_max_len(1)
             .map(|(ti, tile)| {
                 let mut out = TileSamples::new(workers);
-                tile.cast(ti, ctx, &batch, &mut out);
+                tile.cast(ti, ctx, batch, &mut out);
                 out
             })
             .collect();
@@ -324,6 +334,11 @@ pub(crate) struct CastBatch<'a> {
 }
 
 impl CastBatch<'_> {
+    /// Whether it has no brick.
+    pub(crate) fn is_empty(&self) -> bool {
+        self.part.is_empty()
+    }
+
     /// Which macro cells of brick `slot` this frame's table can see (`visible_cells`): once
     /// per brick, by the first tile that casts it (not in a pass of its own before the tiles
     /// start: one barrier less per batch).
@@ -421,29 +436,80 @@ fn cast_with(
     }
 }
 
-/// Casts `brick` (decoded as `data`) alone into `acc`, the accumulators of the pixels of
-/// its footprint `brick.rect` (row-major), whatever they hold: pixels that have stopped are
-/// skipped as in a tile. What a process that owns some of a frame's bricks casts
-/// (`render::fragments`). Returns the samples taken and skipped.
-pub(crate) fn cast_brick(
+/// Rows of a run's rectangle cast by one task (`cast_run`).
+const RUN_BAND: usize = 16;
+
+/// Casts `bricks` (each with its decoded data, in visibility order) one after another into
+/// `acc`, the accumulators of the pixels of `rect` (row-major), whatever they hold: a pixel
+/// stopped (early termination) by one brick, or before, is skipped by the next, as in a
+/// tile. Bands of rows are cast in parallel. What a process that owns some of a frame's
+/// bricks composites of its own consecutive ones (`render::fragments`). Returns the samples
+/// taken and skipped.
+pub(crate) fn cast_run(
     ctx: &FrameContext,
-    brick: &PlacedBrick,
-    data: &DecodedBrick,
+    bricks: &[(&PlacedBrick, &DecodedBrick)],
     padded: usize,
     caster: CasterKind,
     acc: &mut [PixelAcc],
+    rect: PixelRect,
 ) -> SampleCount {
-    let r = brick.rect;
-    if brick.classified {
-        let Some(ch) = frame_channels(ctx, brick) else {
-            return SampleCount::default();
-        };
-        let block = class_sampler(brick, &ch, padded);
-        return cast_rect_classified(ctx, acc, r, r, &block).0;
+    let caster = caster.resolved();
+    // Classified bricks draw their frame channels (`ClassFrame::channels`), not their values
+    // (which are not read); the others their values, through their visible cells.
+    let cells: Vec<Option<(Vec<i32>, CastMask)>> = bricks
+        .iter()
+        .map(|(b, d)| (!b.classified).then(|| visible_cells(ctx, b, d, padded)))
+        .collect();
+    let samplers: Vec<Option<Sampler>> = bricks
+        .iter()
+        .zip(&cells)
+        .map(|((b, d), c)| {
+            c.as_ref()
+                .map(|(occupied, _)| b.sampler(d, occupied, padded))
+        })
+        .collect();
+    let channels: Vec<Option<Vec<f32>>> = bricks
+        .iter()
+        .map(|(b, _)| {
+            if b.classified {
+                frame_channels(ctx, b)
+            } else {
+                None
+            }
+        })
+        .collect();
+    let w = rect.x1 - rect.x0;
+    if w == 0 {
+        return SampleCount::default();
     }
-    let (occupied, mask) = visible_cells(ctx, brick, data, padded);
-    let sampler = brick.sampler(data, &occupied, padded);
-    cast_with(caster.resolved(), ctx, acc, r, r, &sampler, &mask).0
+    acc.par_chunks_mut(w * RUN_BAND)
+        .enumerate()
+        .map(|(i, band)| {
+            let y0 = rect.y0 + i * RUN_BAND;
+            let tile = PixelRect {
+                x0: rect.x0,
+                x1: rect.x1,
+                y0,
+                y1: y0 + band.len() / w,
+            };
+            let mut n = SampleCount::default();
+            for (j, (b, _)) in bricks.iter().enumerate() {
+                let Some(r) = b.rect.intersect(&tile) else {
+                    continue;
+                };
+                if let Some(ch) = &channels[j] {
+                    let block = class_sampler(b, ch, padded);
+                    n += cast_rect_classified(ctx, band, tile, r, &block).0;
+                } else if let (Some(sampler), Some((_, mask))) = (&samplers[j], &cells[j]) {
+                    n += cast_with(caster, ctx, band, tile, r, sampler, mask).0;
+                }
+            }
+            n
+        })
+        .reduce(SampleCount::default, |mut a, b| {
+            a += b;
+            a
+        })
 }
 
 /// Samples taken casting, in all and by the worker owning each brick (of one tile, or of
