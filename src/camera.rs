@@ -186,6 +186,57 @@ impl Camera {
         Ok(Camera { zoom, ..self })
     }
 
+    /// This camera framed on the world box [lo, hi] (`--fit`: the data a TF can see)
+    /// instead of the volume's bounding sphere: the centre moves to the box's, R becomes the
+    /// box's half-diagonal (so P₀'s plane stays in front of it), and the zoom grows until
+    /// the box's eight corners just fill the image along its tighter axis (times the zoom
+    /// the camera had). Perspective: the eye comes as close as that needs, but stays
+    /// outside the box's bounding sphere. The direction, up and image are kept.
+    pub fn fitted_to(self, lo: DVec3, hi: DVec3) -> Result<Camera> {
+        let center = (lo + hi) * 0.5;
+        let radius = ((hi - lo).length() * 0.5).max(0.5);
+        let aspect = self.width as f64 / self.height as f64;
+        let corners = (0..8).map(|c| {
+            DVec3::new(
+                if c & 1 == 0 { lo.x } else { hi.x },
+                if c & 2 == 0 { lo.y } else { hi.y },
+                if c & 4 == 0 { lo.z } else { hi.z },
+            ) - center
+        });
+        let fit = match self.projection {
+            Projection::Ortho => {
+                // The half-height that holds every corner: |up| ≤ hh, |right| ≤ hh·W/H.
+                let hh = corners
+                    .map(|q| q.dot(self.up).abs().max(q.dot(self.right).abs() / aspect))
+                    .fold(0.0, f64::max);
+                radius / hh.max(radius * 1e-6)
+            }
+            Projection::Perspective { fov } => {
+                // A corner at depth (dist − q·d) in front of the eye projects inside when
+                // dist ≥ q·d + |q·up| / tan(fov/2) (and the same across, over tan·W/H).
+                let (tan, sin) = (
+                    (fov.to_radians() * 0.5).tan(),
+                    (fov.to_radians() * 0.5).sin(),
+                );
+                let dist = corners
+                    .map(|q| {
+                        let across = q.dot(self.up).abs().max(q.dot(self.right).abs() / aspect);
+                        q.dot(self.d) + across / tan
+                    })
+                    .fold(0.0, f64::max);
+                // The eye must stay outside the box's sphere (`with_zoom`'s limit).
+                let dist = dist.max(radius * (1.0 + 1e-6));
+                radius / (sin * dist)
+            }
+        };
+        Camera {
+            center,
+            radius,
+            ..self
+        }
+        .with_zoom(fit * self.zoom)
+    }
+
     /// Distance from the centre to the eye (perspective): R / (sin(fov/2)·zoom).
     fn eye_distance(&self, fov: f64) -> f64 {
         self.radius / ((fov.to_radians() * 0.5).sin() * self.zoom)
@@ -491,6 +542,51 @@ mod tests {
                 "{proj:?}"
             );
             assert!(((r.origin - c.center).dot(c.d) - c.radius).abs() < 1e-9);
+        }
+    }
+
+    /// A fitted camera shows the whole box, filling the image along its tighter axis
+    /// (perspective: unless the eye would have to enter the box's sphere), keeps its view
+    /// direction and up, puts P₀'s plane in front of the box, and scales with --zoom.
+    #[test]
+    fn fitted_cameras_fill_the_image_with_the_box() {
+        let ext = DVec3::new(200.0, 180.0, 400.0);
+        let boxes = [
+            (DVec3::new(10.0, 20.0, 300.0), DVec3::new(40.0, 45.0, 390.0)),
+            (DVec3::new(60.0, 10.0, 0.0), DVec3::new(140.0, 170.0, 400.0)),
+            (DVec3::new(0.0, 0.0, 0.0), DVec3::new(200.0, 180.0, 400.0)),
+        ];
+        for proj in [Projection::Ortho, Projection::Perspective { fov: 30.0 }] {
+            for (t, p) in [(90.0, -90.0), (37.0, 211.0), (0.0, 0.0)] {
+                for &(lo, hi) in &boxes {
+                    let c = Camera::new(t, p, proj, ext, 320, 200).unwrap();
+                    let f = c.clone().fitted_to(lo, hi).unwrap();
+                    assert_eq!((f.d, f.up), (c.d, c.up));
+                    let what = format!("{proj:?} ({t}, {p}) box {lo} {hi}");
+                    let (x0, y0, x1, y1) = f.projector().corner_bounds(lo, hi);
+                    let eps = 1e-6;
+                    assert!(x0 >= -eps && y0 >= -eps, "{what}: {x0} {y0}");
+                    assert!(x1 <= 320.0 + eps && y1 <= 200.0 + eps, "{what}: {x1} {y1}");
+                    let fill = ((x1 - x0) / 320.0).max((y1 - y0) / 200.0);
+                    let most = 1.0 / (15f64.to_radians().sin());
+                    if proj == Projection::Ortho || f.zoom < 0.999 * most {
+                        assert!(fill > 0.999, "{what}: fills {fill}");
+                    }
+                    // Every corner lies behind P₀'s plane, (x − C)·d ≤ R.
+                    for k in 0..8 {
+                        let q = DVec3::new(
+                            if k & 1 == 0 { lo.x } else { hi.x },
+                            if k & 2 == 0 { lo.y } else { hi.y },
+                            if k & 4 == 0 { lo.z } else { hi.z },
+                        );
+                        assert!((q - f.center).dot(f.d) <= f.radius + 1e-9, "{what}");
+                    }
+                    if proj == Projection::Ortho {
+                        let z = c.with_zoom(2.0).unwrap().fitted_to(lo, hi).unwrap();
+                        assert!((z.zoom - 2.0 * f.zoom).abs() < 1e-9 * z.zoom, "{what}");
+                    }
+                }
+            }
         }
     }
 

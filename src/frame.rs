@@ -134,10 +134,19 @@ pub struct FrameSettings {
     /// either way (a skipped sample is an exact no-op); only `samples` (fewer) and the time
     /// change. Default on; off is for checking exactly that.
     pub cell_skipping: bool,
+    /// Per-pixel jitter of each ray's first sample (`sample_phase`): a fraction of a step
+    /// hashed from the pixel, so rays no longer all start on one plane (whose sampling shows
+    /// as rings on surfaces). Bit-reproducible: the phase depends on the pixel alone.
+    /// Default off (`DEFAULT_JITTER`).
+    pub jitter: bool,
 }
 
 /// The default `FrameSettings::prefetch` (measured: docs/PERFORMANCE.md).
 pub const DEFAULT_PREFETCH: usize = 64;
+
+/// Whether rays' first samples are jittered by default (`FrameSettings::jitter`), the one
+/// place this default is written (measured: docs/PERFORMANCE.md).
+pub const DEFAULT_JITTER: bool = false;
 
 /// The opacity at which a pixel counts as opaque for culling (`threshold`): the one place
 /// this default is written.
@@ -157,6 +166,7 @@ impl Default for FrameSettings {
             lod_tolerance: None,
             clip: None,
             cell_skipping: true,
+            jitter: DEFAULT_JITTER,
         }
     }
 }

@@ -3,7 +3,7 @@
 //!
 //! Modules from the bottom layer up (each imports only those before it; `tools/layers.py`
 //! checks it): `error`, `stats`,
-//! `image`, `supersample`, `camera`, `camera_path`, `clip`, `orientation`, `histogram`, `synth`, `tf`, `simd`, `rays`, `sampler`,
+//! `image`, `supersample`, `camera`, `camera_path`, `clip`, `orientation`, `histogram`, `synth`, `tf`, `occupied_box`, `simd`, `sample_phase`, `rays`, `sampler`,
 //! `gradient`, `composite`, `shading`, `order`, `lod`, `lod_tolerance`, `pof`, `frame`, `distributed`, `cull`, `raycast`, `render`,
 //! `sort_last_frame`, `scene`. The command line lives in
 //! the binary (`src/bin/pofvol/`), not here.
@@ -24,12 +24,14 @@ pub mod histogram;
 pub mod image;
 pub mod lod;
 pub mod lod_tolerance;
+pub mod occupied_box;
 pub mod order;
 pub mod orientation;
 pub mod pof;
 pub mod raycast;
 pub mod rays;
 pub mod render;
+pub mod sample_phase;
 pub mod sampler;
 pub mod scene;
 pub mod shading;

@@ -3,6 +3,7 @@
 //! reference caster.
 
 use crate::camera::{Camera, Ray};
+use crate::sample_phase::first_sample_phase;
 use glam::DVec3;
 use wide::{f32x8, CmpEq, CmpGt, CmpLt};
 
@@ -162,10 +163,11 @@ impl RayLanes {
     }
 }
 
-/// The voxel-unit rays of every pixel of a camera, row by row.
-pub fn pixel_rays(camera: &Camera, spacing: DVec3, delta: f64) -> Vec<VoxelRay> {
+/// The voxel-unit rays of every pixel of a camera, row by row, as a frame casts them
+/// (`jitter`: `FrameSettings::jitter`).
+pub fn pixel_rays(camera: &Camera, spacing: DVec3, delta: f64, jitter: bool) -> Vec<VoxelRay> {
     let mut rays = PixelRays::default();
-    rays.fill(camera, spacing, delta);
+    rays.fill(camera, spacing, delta, jitter);
     (0..camera.width * camera.height)
         .map(|p| rays.get(p))
         .collect()
@@ -185,12 +187,15 @@ pub(crate) struct PixelRays {
 }
 
 impl PixelRays {
-    /// The rays of `camera`, bit for bit `VoxelRay::new(&camera.ray(i, j), …)`.
-    pub(crate) fn fill(&mut self, camera: &Camera, spacing: DVec3, delta: f64) {
+    /// The rays of `camera`, bit for bit `VoxelRay::new(&camera.ray(i, j), …)`; with
+    /// `jitter`, each ray's origin moves `first_sample_phase(i, j)` of a step along it
+    /// (`jittered`), so every caster, and culling, sees the same jittered rays.
+    pub(crate) fn fill(&mut self, camera: &Camera, spacing: DVec3, delta: f64, jitter: bool) {
         use rayon::prelude::*;
         let (w, n) = (camera.width.max(1), camera.width * camera.height);
         let inv_spacing = spacing.recip();
         let (cols, rows) = camera.pixel_offsets();
+        let dir = -camera.d;
         match camera.ortho_columns(&cols) {
             // Orthographic rays share one direction (its step and inverse are computed
             // once) and the column part of their origins.
@@ -204,9 +209,9 @@ impl PixelRays {
                     .enumerate()
                     .for_each(|(j, row)| {
                         let up = camera.up * rows[j];
-                        for (r, &c) in row.iter_mut().zip(&columns) {
-                            // camera.ray(i, j).origin, bit for bit.
-                            let o = (c + up) * inv_spacing;
+                        for (i, (r, &c)) in row.iter_mut().zip(&columns).enumerate() {
+                            // camera.ray(i, j).origin, bit for bit (without jitter).
+                            let o = jittered(c + up, dir, delta, jitter, i, j) * inv_spacing;
                             *r = [o.x as f32, o.y as f32, o.z as f32];
                         }
                     });
@@ -221,11 +226,9 @@ impl PixelRays {
                     .for_each(|(j, row)| {
                         for (i, r) in row.iter_mut().enumerate() {
                             // camera.ray(i, j), without recomputing the offsets per pixel.
-                            *r = VoxelRay::new(
-                                &camera.ray_screen(cols[i], rows[j]),
-                                inv_spacing,
-                                delta,
-                            );
+                            let ray = camera.ray_screen(cols[i], rows[j]);
+                            let origin = jittered(ray.origin, ray.dir, delta, jitter, i, j);
+                            *r = VoxelRay::new(&Ray { origin, ..ray }, inv_spacing, delta);
                         }
                     });
             }
@@ -299,6 +302,19 @@ impl PixelRays {
             Some(_) => (bytemuck::cast_slice(&self.origins), 3),
             None => (bytemuck::cast_slice(&self.rays), 9),
         }
+    }
+}
+
+/// P₀ of pixel (i, j)'s ray (`origin`, direction `dir`, world units) moved its phase of a
+/// step `delta` along the ray when `jitter` is on; unchanged (the same bits) when off.
+/// Moving by less than a step keeps the ray's first sample in front of the volume: P₀'s
+/// plane is tangent to the bounding sphere.
+#[inline]
+fn jittered(origin: DVec3, dir: DVec3, delta: f64, jitter: bool, i: usize, j: usize) -> DVec3 {
+    if jitter {
+        origin + dir * (first_sample_phase(i, j) * delta)
+    } else {
+        origin
     }
 }
 
@@ -408,6 +424,42 @@ mod tests {
         assert!(hits > 1000 && zeros > 1000, "{hits} hits, {zeros} misses");
     }
 
+    /// Jittered rays keep the camera ray's step and direction; each origin lies its pixel's
+    /// phase of a step along the ray from P₀ (so the samples are the camera ray's lattice
+    /// shifted by less than one step), and the phases differ from pixel to pixel.
+    #[test]
+    fn jittered_rays_start_their_phase_of_a_step_along_the_ray() {
+        use crate::camera::Projection;
+        let spacing = DVec3::new(1.0, 0.9, 2.0);
+        let extent = DVec3::new(63.0, 40.0, 30.0) * spacing;
+        let delta = 0.5;
+        for proj in [Projection::Ortho, Projection::Perspective { fov: 35.0 }] {
+            let cam = Camera::new(63.0, 21.0, proj, extent, 37, 23).unwrap();
+            let mut rays = PixelRays::default();
+            rays.fill(&cam, spacing, delta, true);
+            let mut phases = std::collections::HashSet::new();
+            for j in 0..cam.height {
+                for i in 0..cam.width {
+                    let plain = VoxelRay::new(&cam.ray(i, j), spacing.recip(), delta);
+                    let got = rays.get(j * cam.width + i);
+                    assert_eq!(got.s.map(f32::to_bits), plain.s.map(f32::to_bits));
+                    let u = first_sample_phase(i, j);
+                    phases.insert(u.to_bits());
+                    let want = plain.at(u as f32);
+                    for a in 0..3 {
+                        let tol = 1e-4 * (1.0 + want[a].abs());
+                        assert!((got.o[a] - want[a]).abs() < tol, "{proj:?} ({i}, {j})");
+                    }
+                }
+            }
+            assert!(
+                phases.len() > 37 * 23 * 9 / 10,
+                "{} distinct phases",
+                phases.len()
+            );
+        }
+    }
+
     #[test]
     fn pixel_rays_are_the_cameras_rays_bit_for_bit() {
         use crate::camera::Projection;
@@ -420,7 +472,7 @@ mod tests {
         ] {
             let cam = Camera::new(t, p, proj, extent, 37, 23).unwrap();
             let mut rays = PixelRays::default();
-            rays.fill(&cam, spacing, 0.5);
+            rays.fill(&cam, spacing, 0.5, false);
             let shared = rays.shared().copied();
             assert_eq!(shared.is_some(), proj == Projection::Ortho);
             for j in 0..cam.height {

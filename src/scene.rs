@@ -5,15 +5,18 @@
 use crate::camera::{Camera, Projection};
 use crate::clip::ClipBox;
 use crate::error::{Error, Result};
-use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
+use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_JITTER, DEFAULT_PREFETCH};
+use crate::gradient::GradientFilter;
 use crate::image::Image;
 use crate::lod::Lod;
+use crate::occupied_box::occupied_box;
 use crate::orientation::{self, NamedView};
 use crate::pof::{self, Combine, PofStore};
 use crate::raycast::reference::REFERENCE_STEP;
 use crate::render::Renderer;
 use crate::supersample;
 use crate::tf::{BasisTables, Classify, TableAxis, TfFamily};
+use glam::DVec3;
 use pofvol_bricks::{Curve, Store};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -88,6 +91,12 @@ pub struct RenderSettings {
     pub clip: Option<ClipBox>,
     /// Rays per pixel along each image axis, box-filtered (`supersample`); default 1.
     pub supersample: usize,
+    /// Per-pixel jitter of the first sample (`FrameSettings::jitter`, also the
+    /// reference's); default [`DEFAULT_JITTER`].
+    pub jitter: bool,
+    /// Frame the camera on the data the TF can see (`Camera::fitted_to` of
+    /// `occupied_box`, inside the clip box), not the volume's bounding sphere; default off.
+    pub fit: bool,
 }
 
 /// Everything a render needs, validated.
@@ -145,6 +154,8 @@ impl RenderSettings {
             tf_range: None,
             clip: None,
             supersample: 1,
+            jitter: DEFAULT_JITTER,
+            fit: false,
         }
     }
 
@@ -297,6 +308,9 @@ impl RenderSettings {
         if let Some(w) = tf_range_warning(&store, &tf, &k, &self.tf, &self.store) {
             warnings.push(w);
         }
+        if let Some(w) = self.shade_apron_warning(&store) {
+            warnings.push(w);
+        }
         let cache = (self.cache_mb as usize).saturating_mul(1 << 20);
         // The POF file the frame's culling reads, recorded in the stats.
         let pof_path = used_pof
@@ -330,6 +344,10 @@ impl RenderSettings {
             self.up,
             self.zoom,
         )?;
+        let camera = match self.fitted_box(&renderer, &k)? {
+            Some((lo, hi)) => camera.fitted_to(lo, hi)?,
+            None => camera,
+        };
         Ok(Scene {
             renderer,
             tf,
@@ -345,12 +363,42 @@ impl RenderSettings {
                 lod: self.lod,
                 lod_tolerance: self.lod_tolerance,
                 clip: self.clip,
+                jitter: self.jitter,
                 ..FrameSettings::default()
             },
             camera,
             supersample: self.supersample,
             pof_path,
             warnings,
+        })
+    }
+}
+
+impl RenderSettings {
+    /// With `shade`, on a store whose apron is too thin for central differences: its
+    /// gradients are each cell's own (`GradientFilter::for_apron`), which on smooth data
+    /// (MRI above all) shows the voxel grid as a crosshatch. One line naming the fix.
+    fn shade_apron_warning(&self, store: &Store) -> Option<String> {
+        let apron = store.grid().apron;
+        (self.shade && GradientFilter::for_apron(apron) == GradientFilter::Cell).then(|| {
+            format!(
+                "--shade: {} has an apron of {apron}, so it shades with per-cell gradients                  (a voxel crosshatch on smooth data such as MRI); convert (or synth) it with                  --apron 2 for smooth shading",
+                self.store.display()
+            )
+        })
+    }
+
+    /// With `fit`, the world box to frame: the TF's occupied box inside the clip box;
+    /// `None` without `fit` or when nothing is left (the image is empty anyway, and the
+    /// TF-range or clip warning says why).
+    fn fitted_box(&self, renderer: &Renderer, k: &[f64]) -> Result<Option<(DVec3, DVec3)>> {
+        if !self.fit {
+            return Ok(None);
+        }
+        let b = occupied_box(renderer.store(), renderer.tables(), k, renderer.spacing())?;
+        Ok(match (b, &self.clip) {
+            (Some((lo, hi)), Some(c)) => c.intersect(lo, hi),
+            (b, _) => b,
         })
     }
 }

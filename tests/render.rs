@@ -20,6 +20,7 @@ fn whole_volume_image(
     k: &[f64],
     cam: &pofvol::camera::Camera,
     step: f64,
+    jitter: bool,
 ) -> pofvol::image::Image {
     let g = *store.grid();
     let d = g.dims.map(|v| v as usize);
@@ -68,7 +69,7 @@ fn whole_volume_image(
     let spacing = glam::DVec3::from_array(store.header().spacing);
     let delta = step * spacing.min_element();
     let table = BasisTables::new(tf, TableAxis::for_store(store.header())).combine(k, delta);
-    let rays = pixel_rays(cam, spacing, delta);
+    let rays = pixel_rays(cam, spacing, delta, jitter);
     let mut img = pofvol::image::Image::new(cam.width, cam.height);
     for (px, ray) in img.pixels.iter_mut().zip(&rays) {
         let mut acc = PixelAcc::default();
@@ -88,6 +89,8 @@ fn settings(caster: CasterKind, cull: CullMode, step: f64) -> FrameSettings {
     }
 }
 
+/// Every ray's samples lie on one lattice through the bricks (none twice, none missed at a
+/// brick face), also when the first sample's phase is jittered per pixel.
 #[test]
 fn bricked_image_equals_whole_volume_image() {
     let dir = tempfile::tempdir().unwrap();
@@ -103,25 +106,27 @@ fn bricked_image_equals_whole_volume_image() {
             (140.0, -100.0, Projection::Perspective { fov: 35.0 }),
         ] {
             let cam = camera(&r, t, p, proj, 64, 48);
-            let whole = whole_volume_image(&store, &tf, &tf.weights, &cam, 0.5);
-            let lit = whole.pixels.iter().filter(|p| p[3] > 0.2).count();
-            assert!(lit > 200, "the scene must show something ({lit} pixels)");
-            for caster in [CasterKind::Scalar]
-                .into_iter()
-                .chain(CasterKind::simd_widths())
-            {
-                let img = render(
-                    &r,
-                    &cam,
-                    &tf.weights,
-                    &settings(caster, CullMode::None, 0.5),
-                );
-                let e = max_abs(&img, &whole);
-                // Same samples, same order: only the local-coordinate rounding differs.
-                assert!(
-                    e < 2e-4,
-                    "brick {brick}, view ({t},{p}) {proj:?}, {caster:?}: max abs {e}"
-                );
+            for jitter in [false, true] {
+                let whole = whole_volume_image(&store, &tf, &tf.weights, &cam, 0.5, jitter);
+                let lit = whole.pixels.iter().filter(|p| p[3] > 0.2).count();
+                assert!(lit > 200, "the scene must show something ({lit} pixels)");
+                for caster in [CasterKind::Scalar]
+                    .into_iter()
+                    .chain(CasterKind::simd_widths())
+                {
+                    let s = FrameSettings {
+                        jitter,
+                        ..settings(caster, CullMode::None, 0.5)
+                    };
+                    let img = render(&r, &cam, &tf.weights, &s);
+                    let e = max_abs(&img, &whole);
+                    // Same samples, same order: only the local-coordinate rounding differs.
+                    assert!(
+                        e < 2e-4,
+                        "brick {brick}, view ({t},{p}) {proj:?}, {caster:?}, jitter {jitter}: \
+                         max abs {e}"
+                    );
+                }
             }
         }
     }
@@ -392,7 +397,16 @@ fn preintegrated_reference_converges_to_the_post_reference() {
     let axis = TableAxis::for_store(store.header());
     let table = PreintBases::new(&BasisTables::new(&tf, axis)).combine(&tf.weights);
     let psnr = |step: f64, attenuated: bool| {
-        let img = render_reference_preint(&vol, &table, axis, &cam, r.spacing(), step, attenuated);
+        let img = render_reference_preint(
+            &vol,
+            &table,
+            axis,
+            &cam,
+            r.spacing(),
+            step,
+            attenuated,
+            false,
+        );
         compare(&img, &truth).unwrap().psnr
     };
     let (coarse, fine) = (psnr(0.5, false), psnr(1.0 / 16.0, false));

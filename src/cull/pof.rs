@@ -454,7 +454,7 @@ mod tests {
         for case in 0..240 {
             let c = random_case(&mut g, case);
             let mut rays = PixelRays::default();
-            rays.fill(&c.camera, c.spacing, c.delta);
+            rays.fill(&c.camera, c.spacing, c.delta, false);
             let ctx = FrameContext {
                 camera: &c.camera,
                 rays,

@@ -9,6 +9,7 @@ use crate::error::Result;
 use crate::gradient::{central, stencil_of, GradientFilter};
 use crate::image::Image;
 use crate::rays::slab;
+use crate::sample_phase::first_sample_phase;
 use crate::tf::{BasisTables, TableAxis, TfFamily};
 use glam::DVec3;
 use pofvol_bricks::Store;
@@ -143,18 +144,46 @@ pub fn render_reference_clipped(
     shade: bool,
     clip: Option<&ClipBox>,
 ) -> Image {
+    render_reference_jittered(vol, tf, k, camera, spacing, step, shade, clip, false)
+}
+
+/// `render_reference_clipped`, with `jitter`: each ray's first segment is the pixel's phase
+/// (`first_sample_phase`) of a step long, and the midpoint segments follow it, as the
+/// casters' jittered rays start their sample grids that phase of a step past P₀.
+#[allow(clippy::too_many_arguments)]
+pub fn render_reference_jittered(
+    vol: &DenseVolume,
+    tf: &TfFamily,
+    k: &[f64],
+    camera: &Camera,
+    spacing: DVec3,
+    step: f64,
+    shade: bool,
+    clip: Option<&ClipBox>,
+    jitter: bool,
+) -> Image {
     let sh = super::Shading::new(spacing);
     let h = step * spacing.min_element();
     let (lo, hi) = (DVec3::ZERO, vol.world_hi(spacing));
     let Some((lo, hi)) = clip.map_or(Some((lo, hi)), |c| c.intersect(lo, hi)) else {
         return Image::new(camera.width, camera.height);
     };
-    trace_box(camera, lo, hi, |ray, t0, t1| {
+    trace_box(camera, lo, hi, jitter, |ray, t0, t1, phase| {
         let (mut c, mut t) = ([0f64; 3], 1f64);
-        let segments = ((t1 - t0) / h).ceil() as usize;
-        for m in 0..segments {
+        // With a phase, a first segment [t0, t0 + phase·h] (clipped to the ray's exit), and
+        // the rest from its end; without, the rest is every segment.
+        let first = (phase > 0.0).then(|| (t0, (phase * h).min(t1 - t0)));
+        let t0 = first.map_or(t0, |(a, len)| a + len);
+        let segments = if t1 > t0 {
+            ((t1 - t0) / h).ceil() as usize
+        } else {
+            0
+        };
+        let rest = (0..segments).map(|m| {
             let a = t0 + m as f64 * h;
-            let len = (t1 - a).min(h);
+            (a, (t1 - a).min(h))
+        });
+        for (a, len) in first.into_iter().chain(rest) {
             let q = (ray.origin + ray.dir * (a + 0.5 * len)) / spacing;
             if vol.empty_at(q) {
                 continue;
@@ -202,14 +231,16 @@ pub fn render_reference_clipped(
     })
 }
 
-/// The image of `pixel(ray, t0, t1)` for every pixel whose ray meets the world box
-/// [lo, hi] over [t0, t1]; pixels whose rays miss it stay transparent. Image order, rows
-/// in parallel: the loop both f64 references share.
+/// The image of `pixel(ray, t0, t1, phase)` for every pixel whose ray meets the world box
+/// [lo, hi] over [t0, t1]; pixels whose rays miss it stay transparent. `phase` is the
+/// pixel's `first_sample_phase` with `jitter`, else 0. Image order, rows in parallel: the
+/// loop both f64 references share.
 pub(crate) fn trace_box(
     camera: &Camera,
     lo: DVec3,
     hi: DVec3,
-    pixel: impl Fn(&Ray, f64, f64) -> [f32; 4] + Sync,
+    jitter: bool,
+    pixel: impl Fn(&Ray, f64, f64, f64) -> [f32; 4] + Sync,
 ) -> Image {
     let mut img = Image::new(camera.width, camera.height);
     img.pixels
@@ -219,7 +250,12 @@ pub(crate) fn trace_box(
             for (i, px) in row.iter_mut().enumerate() {
                 let ray = camera.ray(i, j);
                 if let Some((t0, t1)) = slab(ray.origin, ray.dir, lo, hi) {
-                    *px = pixel(&ray, t0, t1);
+                    let phase = if jitter {
+                        first_sample_phase(i, j)
+                    } else {
+                        0.0
+                    };
+                    *px = pixel(&ray, t0, t1, phase);
                 }
             }
         });

@@ -16,7 +16,9 @@ const SUB_SEGMENTS: usize = 64;
 
 /// Renders the pre-integrated reference image at `step` (units of the smallest spacing);
 /// `table` is the frame's pre-integration table on `axis`; `attenuated`: colour with
-/// self-attenuation.
+/// self-attenuation; `jitter`: the first segment is the pixel's phase of a step long (as
+/// `render_reference_jittered`).
+#[allow(clippy::too_many_arguments)]
 pub fn render_reference_preint(
     vol: &DenseVolume,
     table: &PreintTable,
@@ -25,16 +27,20 @@ pub fn render_reference_preint(
     spacing: DVec3,
     step: f64,
     attenuated: bool,
+    jitter: bool,
 ) -> Image {
     let h = step * spacing.min_element();
     let hi = vol.world_hi(spacing);
     let coord = |v: f64| (v - axis.lo as f64) * axis.scale as f64;
-    super::reference::trace_box(camera, DVec3::ZERO, hi, |ray, t0, t1| {
+    super::reference::trace_box(camera, DVec3::ZERO, hi, jitter, |ray, t0, t1, phase| {
         let at = |a: f64| coord(vol.sample_gradient((ray.origin + ray.dir * a) / spacing).0);
         let (mut c, mut t) = ([0f64; 3], 1f64);
         let (mut a, mut u) = (t0, at(t0));
+        // The first segment is the phase of a step long (with jitter), the others a step.
+        let mut len = if phase > 0.0 { phase * h } else { h };
         while a < t1 {
-            let b = (a + h).min(t1);
+            let b = (a + len).min(t1);
+            len = h;
             let ub = at(b);
             let s = if attenuated {
                 table.segment_attenuated(u, ub, b - a, SUB_SEGMENTS)

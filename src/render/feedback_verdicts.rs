@@ -55,7 +55,7 @@ fn case<'a>(rng: &mut Rng, camera: &'a Camera, spacing: DVec3) -> Case<'a> {
     let (w, h) = (camera.width, camera.height);
     let delta = 0.5 * spacing.min_element();
     let mut rays = PixelRays::default();
-    rays.fill(camera, spacing, delta);
+    rays.fill(camera, spacing, delta, false);
     // Never read by feedback culling; a frame context needs one.
     let tf = TfFamily::parse(r#"{"bases": [{"opacity": [[0, 0], [255, 0.5]]}]}"#).unwrap();
     let axis = TableAxis {

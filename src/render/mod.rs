@@ -406,12 +406,12 @@ impl Renderer {
             ordered.bricks.iter().map(|b| b.level),
             s.lod.forced(),
         );
-        let rays_key = reuse::key(&(camera, delta));
+        let rays_key = reuse::key(&(camera, delta, s.jitter));
         let rays = match spare.rays.take() {
             Some(r) if r.key == rays_key => r.value,
             spare_rays => {
                 let mut rays = spare_rays.map(|r| r.value).unwrap_or_default();
-                rays.fill(camera, self.spacing, delta);
+                rays.fill(camera, self.spacing, delta, s.jitter);
                 rays
             }
         };

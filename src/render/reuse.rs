@@ -54,7 +54,7 @@ pub(crate) struct FrameReuse {
     /// and fault in every frame).
     pub tiles: Option<Tiles>,
     /// Its rays: the buffers are reused by any frame, refilled unless the key (camera,
-    /// step) is the same.
+    /// step, jitter) is the same.
     pub rays: Option<Keyed<PixelRays>>,
     /// Its table, key (weights, step).
     pub table: Option<Keyed<FrameTable>>,

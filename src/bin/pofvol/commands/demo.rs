@@ -6,6 +6,7 @@ use crate::out::say;
 use clap::Args;
 use pofvol::error::{Error, Result};
 use pofvol::frame::CullMode;
+use pofvol::lod::Lod;
 use pofvol::pof::{self, Encoding, PofOptions, ViewGrid};
 use pofvol::scene::RenderSettings;
 use pofvol::synth::{PhantomSource, PHANTOM_TF};
@@ -106,6 +107,9 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         phi: -90.0,
         step: Some(0.25),
         cull: Some(CullMode::Pof),
+        // Full resolution, which auto picks anyway for this size: the POFs are level 0's
+        // (and `--cull pof` would warn about the levels it has none for).
+        lod: Lod::Level(0),
         cache_mb: 256,
         shade: true,
         ..RenderSettings::new(&store_path, &tf_path)

@@ -11,7 +11,7 @@ use pofvol::error::{Error, Result};
 use pofvol::image::OPAQUE_BLACK;
 use pofvol::lod::Lod;
 use pofvol::orientation::NamedView;
-use pofvol::raycast::reference::{render_reference_clipped, DenseVolume};
+use pofvol::raycast::reference::{render_reference_jittered, DenseVolume};
 use pofvol::raycast::reference_preint::render_reference_preint;
 use pofvol::scene::{RenderSettings, Scene};
 use pofvol::stats::FrameStats;
@@ -124,6 +124,16 @@ pub struct RenderArgs {
     /// supersampled f64 reference. Stats count the N² rays.
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub supersample: usize,
+    /// Start each ray's samples a per-pixel fraction of a step past the common plane (a hash
+    /// of the pixel: the same bits every run, every caster and thread count): breaks the
+    /// rings that samples starting on one plane draw on surfaces into fine noise. [pofvol]
+    #[arg(long)]
+    pub jitter: bool,
+    /// Frame the camera on the part of the volume the TF can see (its non-empty bricks,
+    /// inside --clip) instead of the whole volume's bounding sphere; --zoom then magnifies
+    /// that. [pofvol]
+    #[arg(long, conflicts_with_all = ["orbit", "path"])]
+    pub fit: bool,
     /// Render N more warm frames after the first and report their times.
     #[arg(long, default_value_t = 0)]
     pub frames: usize,
@@ -237,6 +247,8 @@ impl RenderArgs {
             tf_range: super::tf::range_pair(&self.range),
             clip: self.clip.as_deref().map(ClipBox::from_flags).transpose()?,
             supersample: self.supersample,
+            jitter: self.jitter,
+            fit: self.fit,
             ..RenderSettings::new(&self.store, &self.tf)
         })
     }
@@ -420,12 +432,13 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
                     scene.renderer.spacing(),
                     scene.settings.step,
                     classify == Classify::PreAttenuated,
+                    scene.settings.jitter,
                 );
                 let ms = t.elapsed().as_secs_f64() * 1e3;
                 let v = json!({"reference": true, "classify": classify_name(classify), "step": scene.settings.step, "ms_total": ms, "ms_first": ms, "threads": n});
                 return Ok((img, v));
             }
-            let img = render_reference_clipped(
+            let img = render_reference_jittered(
                 &vol,
                 &scene.tf,
                 &scene.k,
@@ -434,6 +447,7 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
                 scene.settings.step,
                 scene.settings.shade,
                 scene.settings.clip.as_ref(),
+                scene.settings.jitter,
             );
             let ms = t.elapsed().as_secs_f64() * 1e3;
             let v = json!({"reference": true, "classify": "post", "ms_total": ms, "ms_first": ms, "threads": n});

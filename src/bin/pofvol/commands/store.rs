@@ -45,7 +45,7 @@ pub struct ConvertArgs {
     pub brick: u32,
     /// Apron voxels stored around each brick: 2 gives `--shade` its smooth central-difference
     /// gradients (docs/GUIDE.md), at ~1.4x the decoded size of 1. [pofvol]
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = ConvertOptions::default().apron)]
     pub apron: u32,
     /// zstd compression level (1–22).
     #[arg(long, default_value_t = 3)]

@@ -76,6 +76,7 @@ pub fn describe(v: &mut Value, settings: &RenderSettings, scene: &Scene) {
     }
     v["step"] = s.step.into();
     v["shade"] = s.shade.into();
+    v["jitter"] = s.jitter.into();
     if settings.reference {
         v["cull"] = "none".into();
         v["caster"] = "reference".into();

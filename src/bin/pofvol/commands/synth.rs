@@ -31,6 +31,11 @@ pub struct SynthArgs {
     /// Brick edge when writing a store.
     #[arg(long, default_value_t = 16)]
     pub brick: u32,
+    /// Apron voxels stored around each brick when writing a store: 2 gives `--shade` its
+    /// smooth central-difference gradients (docs/GUIDE.md), at ~1.4x the decoded size of 1.
+    /// [pofvol]
+    #[arg(long, default_value_t = ConvertOptions::default().apron)]
+    pub apron: u32,
     /// Resolution levels beside level 0 when writing a store: auto or N (0: none).
     #[arg(long, default_value = "auto")]
     pub levels: String,
@@ -57,6 +62,7 @@ pub fn synth(a: SynthArgs) -> Result<()> {
     } else {
         let opts = ConvertOptions {
             brick: a.brick,
+            apron: a.apron,
             levels: super::store::parse_levels(&a.levels)?,
             ..ConvertOptions::default()
         };
