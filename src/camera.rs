@@ -567,7 +567,19 @@ mod tests {
                     let eps = 1e-6;
                     assert!(x0 >= -eps && y0 >= -eps, "{what}: {x0} {y0}");
                     assert!(x1 <= 320.0 + eps && y1 <= 200.0 + eps, "{what}: {x1} {y1}");
-                    let fill = ((x1 - x0) / 320.0).max((y1 - y0) / 200.0);
+                    // The farthest corner from the image centre reaches an edge (perspective
+                    // projects the near side larger, so only one side need touch).
+                    let fill = (0..8)
+                        .map(|k| {
+                            let q = DVec3::new(
+                                if k & 1 == 0 { lo.x } else { hi.x },
+                                if k & 2 == 0 { lo.y } else { hi.y },
+                                if k & 4 == 0 { lo.z } else { hi.z },
+                            );
+                            let (x, y) = f.project(q);
+                            ((x - 160.0).abs() / 160.0).max((y - 100.0).abs() / 100.0)
+                        })
+                        .fold(0.0, f64::max);
                     let most = 1.0 / (15f64.to_radians().sin());
                     if proj == Projection::Ortho || f.zoom < 0.999 * most {
                         assert!(fill > 0.999, "{what}: fills {fill}");

@@ -382,7 +382,9 @@ impl RenderSettings {
         let apron = store.grid().apron;
         (self.shade && GradientFilter::for_apron(apron) == GradientFilter::Cell).then(|| {
             format!(
-                "--shade: {} has an apron of {apron}, so it shades with per-cell gradients                  (a voxel crosshatch on smooth data such as MRI); convert (or synth) it with                  --apron 2 for smooth shading",
+                "--shade: {} has an apron of {apron}, so it shades with per-cell gradients \
+                 (a voxel crosshatch on smooth data such as MRI); convert (or synth) it with \
+                 --apron 2 for smooth shading",
                 self.store.display()
             )
         })

@@ -53,6 +53,7 @@ fn shading_a_thin_apron_says_how_to_shade_smoothly() {
         lines[0].contains("--shade") && lines[0].contains(s(&thin)),
         "{warned}"
     );
+    assert!(!lines[0].contains("  "), "one line of prose: {warned}");
     assert!(
         !render(&thin, false).contains("apron"),
         "no --shade, no warning"

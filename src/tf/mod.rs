@@ -3,7 +3,8 @@
 //! one frame samples (`frame_table.rs`); pre-integration's cumulative tables (`preint.rs`);
 //! ParaView colour-map presets read as a family of one basis (`paraview.rs`); how far the
 //! classification bends over a value range, for the level of detail (`bend.rs`); what
-//! `Classify::Auto` chooses per basis and frame (`classify_choice.rs`).
+//! `Classify::Auto` chooses per basis and frame (`classify_choice.rs`); a starting family
+//! placed on a volume's histogram (`starting.rs`).
 //!
 //! A basis' extinction is σᵢ(v) = −ln(1 − aᵢ(v)) per unit world length; the member with
 //! weights kᵢ has σ(v) = Σ kᵢσᵢ(v) and colour Σ kᵢσᵢcᵢ / Σ kᵢσᵢ (the contract).
@@ -17,11 +18,13 @@ pub mod classify_choice;
 mod frame_table;
 pub mod paraview;
 mod preint;
+mod starting;
 mod tables;
 
 pub use bend::Bend;
 pub use frame_table::FrameTable;
 pub use preint::{Classify, PreintBases, PreintTable};
+pub use starting::starting_family;
 pub use tables::{BasisTables, RangeMin, TableAxis, F32_TABLE_BINS, MIN_INTEGER_ENTRIES};
 
 /// Most bases a family may have.
