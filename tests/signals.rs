@@ -1,7 +1,7 @@
 //! SIGINT, SIGTERM and SIGHUP sent to the real binary while it writes: it exits with
 //! 128 + the signal, leaves no hidden temporary (`.NAME.tmp-PID`) and no output under the
 //! requested name. Temporaries of a writer killed outright are reported by `verify` and
-//! removed by the next write of the same file.
+//! `info` and removed by the next write of the same file.
 
 mod common;
 
@@ -158,14 +158,19 @@ fn temporaries_of_dead_writers_are_reported_and_then_removed() {
     // A live process's temporary (this test's own PID) is never touched.
     let live = d.join(format!(".v.store.tmp-{}", std::process::id()));
     std::fs::write(&live, b"in progress").unwrap();
-    let o = run(&["verify", s(&store)]);
-    assert!(o.status.success());
-    let e = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        e.contains("warning") && e.contains(".v.store.tmp-2147483646") && e.contains("4096"),
-        "{e}"
-    );
-    assert!(!e.contains(&format!("tmp-{}", std::process::id())), "{e}");
+    for command in ["verify", "info"] {
+        let o = run(&[command, s(&store)]);
+        assert!(o.status.success());
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            e.contains("warning") && e.contains(".v.store.tmp-2147483646") && e.contains("4096"),
+            "{command}: {e}"
+        );
+        assert!(
+            !e.contains(&format!("tmp-{}", std::process::id())),
+            "{command}: {e}"
+        );
+    }
     // The next write of the store removes the dead writer's temporary, not the live one.
     ok(&["synth", "-o", s(&store), "--dims", "16", "16", "16"]);
     assert!(!stale.exists());

@@ -260,6 +260,7 @@ fn describe_source(input: &std::path::Path, src: &dyn pofvol_bricks::VolumeSourc
 /// `pofvol info`.
 pub fn info(a: InfoArgs) -> Result<()> {
     let store = Store::open(&a.store)?;
+    warn_of_stale_temporaries(&a.store);
     let h = store.header();
     let g = store.grid();
     if !(1..=100_000).contains(&a.bins) {
