@@ -162,6 +162,11 @@ impl Camera {
         }
     }
 
+    /// Whether the image is mirrored (`mirrored`): its right is not up × d.
+    pub fn is_mirrored(&self) -> bool {
+        self.right.dot(self.up.cross(self.d)) < 0.0
+    }
+
     /// This camera magnified `zoom` times (`--zoom`, > 0; 1 is the default fit). Perspective
     /// moves the eye in, so it must stay outside the volume's bounding sphere.
     pub fn with_zoom(self, zoom: f64) -> Result<Camera> {
@@ -498,6 +503,16 @@ impl PixelRect {
             y1: self.y1.min(o.y1),
         };
         (r.x0 < r.x1 && r.y0 < r.y1).then_some(r)
+    }
+
+    /// The smallest rectangle holding both.
+    pub fn union(&self, o: &PixelRect) -> PixelRect {
+        PixelRect {
+            x0: self.x0.min(o.x0),
+            y0: self.y0.min(o.y0),
+            x1: self.x1.max(o.x1),
+            y1: self.y1.max(o.y1),
+        }
     }
 
     /// Pixels inside.

@@ -1,12 +1,12 @@
 //! Compositing the fragments of every process in the frame's visibility order, per pixel,
 //! with early ray termination where the one-process frame has it.
 //!
-//! A fragment carries its brick's colour C and transmittance T from an empty pixel; over a
+//! A fragment carries its bricks' colour C and transmittance T from an empty pixel; over a
 //! pixel at (c, t), front to back, it gives (c + t·C, t·T), the one-process sums
 //! reassociated. One process stops a ray at the first sample after which t < 1/256; a
 //! fragment cannot say where that is inside it, so when t·T falls below 1/256 the pixel
-//! waits there and its owner casts the brick again for it from t (`Recast`); the pixel then
-//! goes on after that fragment (in a next pass, should the recast leave it running).
+//! waits there and its owner casts the fragment's bricks again for it from t (`Recast`); the
+//! pixel then goes on after that fragment (in a next pass, should the recast leave it running).
 
 use super::fragment::{Fragment, Recast, Recasted};
 use crate::composite::{PixelAcc, TERMINATE_BELOW};

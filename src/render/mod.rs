@@ -26,6 +26,7 @@ mod rounds;
 pub mod stream;
 mod streaming;
 pub mod tiles;
+mod warm;
 
 use crate::camera::{Camera, Projector};
 use crate::clip::{ClipBox, Trimmed};
@@ -51,6 +52,7 @@ use reuse::{FrameReuse, Keyed, Ordered};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
 use tiles::Tiles;
+pub use warm::Warming;
 
 /// A store opened for rendering with one TF family: tables, POFs, worker caches.
 pub struct Renderer {
@@ -155,6 +157,11 @@ impl Renderer {
     /// Counters of every worker's cache, summed.
     pub fn cache_counters(&self) -> pofvol_bricks::CacheCounters {
         self.pager.counters()
+    }
+
+    /// Decoded bytes the caches hold now.
+    pub fn cache_used_bytes(&self) -> u64 {
+        self.pager.used_bytes()
     }
 
     /// World extent of the volume's box.
