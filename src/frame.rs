@@ -158,10 +158,19 @@ pub struct FrameSettings {
     /// Draw bricks of levels above 0 through the classified levels (`classes`) where the
     /// renderer has them (default); off: by the means of their values, classified after.
     pub classified_levels: bool,
+    /// Per-pixel jitter of each ray's first sample (`sample_phase`): a fraction of a step
+    /// hashed from the pixel, so rays no longer all start on one plane (whose sampling shows
+    /// as rings on surfaces). Bit-reproducible: the phase depends on the pixel alone.
+    /// Default off (`DEFAULT_JITTER`).
+    pub jitter: bool,
 }
 
 /// The default `FrameSettings::prefetch` (measured: docs/PERFORMANCE.md).
 pub const DEFAULT_PREFETCH: usize = 64;
+
+/// Whether rays' first samples are jittered by default (`FrameSettings::jitter`), the one
+/// place this default is written (measured: docs/PERFORMANCE.md).
+pub const DEFAULT_JITTER: bool = false;
 
 /// The opacity at which a pixel counts as opaque for culling (`threshold`): the one place
 /// this default is written.
@@ -182,6 +191,7 @@ impl Default for FrameSettings {
             clip: None,
             cell_skipping: true,
             classified_levels: true,
+            jitter: DEFAULT_JITTER,
         }
     }
 }

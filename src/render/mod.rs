@@ -437,12 +437,12 @@ impl Renderer {
             s.lod.forced(),
         );
         stats.bricks_classified = ordered.bricks.iter().filter(|b| b.classified).count();
-        let rays_key = reuse::key(&(camera, delta));
+        let rays_key = reuse::key(&(camera, delta, s.jitter));
         let rays = match spare.rays.take() {
             Some(r) if r.key == rays_key => r.value,
             spare_rays => {
                 let mut rays = spare_rays.map(|r| r.value).unwrap_or_default();
-                rays.fill(camera, self.spacing, delta);
+                rays.fill(camera, self.spacing, delta, s.jitter);
                 rays
             }
         };

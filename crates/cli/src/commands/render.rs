@@ -9,7 +9,7 @@ use pofvol::error::{Error, Result};
 use pofvol::image::OPAQUE_BLACK;
 use pofvol::lod::Lod;
 use pofvol::orientation::NamedView;
-use pofvol::raycast::reference::{render_reference_clipped, DenseVolume};
+use pofvol::raycast::reference::{render_reference_jittered, DenseVolume};
 use pofvol::raycast::reference_preint::render_reference_preint;
 use pofvol::scene::{RenderSettings, Scene};
 use pofvol::stats::FrameStats;
@@ -32,6 +32,16 @@ pub struct RenderArgs {
     /// supersampled f64 reference. Stats count the N² rays.
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub supersample: usize,
+    /// Start each ray's samples a per-pixel fraction of a step past the common plane (a hash
+    /// of the pixel: the same bits every run, every caster and thread count): breaks the
+    /// rings that samples starting on one plane draw on surfaces into fine noise. [pofvol]
+    #[arg(long)]
+    pub jitter: bool,
+    /// Frame the camera on the part of the volume the TF can see (its non-empty bricks,
+    /// inside --clip) instead of the whole volume's bounding sphere; --zoom then magnifies
+    /// that. [pofvol]
+    #[arg(long, conflicts_with_all = ["orbit", "path"])]
+    pub fit: bool,
     /// Render N more warm frames after the first and report their times.
     #[arg(long, default_value_t = 0)]
     pub frames: usize,
@@ -83,6 +93,8 @@ impl RenderArgs {
         Ok(RenderSettings {
             reference: self.reference,
             supersample: self.supersample,
+            jitter: self.jitter,
+            fit: self.fit,
             ..self.scene.settings(moving)?
         })
     }
@@ -262,12 +274,13 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
                     scene.renderer.spacing(),
                     scene.settings.step,
                     classify == Classify::PreAttenuated,
+                    scene.settings.jitter,
                 );
                 let ms = t.elapsed().as_secs_f64() * 1e3;
                 let v = json!({"reference": true, "classify": classify_name(classify), "step": scene.settings.step, "ms_total": ms, "ms_first": ms, "threads": n});
                 return Ok((img, v));
             }
-            let img = render_reference_clipped(
+            let img = render_reference_jittered(
                 &vol,
                 &scene.tf,
                 &scene.k,
@@ -276,6 +289,7 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
                 scene.settings.step,
                 scene.settings.shade,
                 scene.settings.clip.as_ref(),
+                scene.settings.jitter,
             );
             let ms = t.elapsed().as_secs_f64() * 1e3;
             let v = json!({"reference": true, "classify": "post", "ms_total": ms, "ms_first": ms, "threads": n});

@@ -45,7 +45,7 @@ pub struct ConvertArgs {
     pub brick: u32,
     /// Apron voxels stored around each brick: 2 gives `--shade` its smooth central-difference
     /// gradients (docs/GUIDE.md), at ~1.4x the decoded size of 1. [pofvol]
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = ConvertOptions::default().apron)]
     pub apron: u32,
     /// zstd compression level (1–22).
     #[arg(long, default_value_t = 3)]
@@ -260,6 +260,7 @@ fn describe_source(input: &std::path::Path, src: &dyn pofvol_bricks::VolumeSourc
 /// `pofvol info`.
 pub fn info(a: InfoArgs) -> Result<()> {
     let store = Store::open(&a.store)?;
+    warn_of_stale_temporaries(&a.store);
     let h = store.header();
     let g = store.grid();
     if !(1..=100_000).contains(&a.bins) {
