@@ -43,7 +43,9 @@ pub struct PofArgs {
     #[arg(short, long)]
     pub output: Option<PathBuf>,
     /// First pyramid level to compute: levels N.. of the store, each into OUTPUT.lN (level
-    /// 0 into OUTPUT itself). Default 0: every level.
+    /// 0 into OUTPUT itself). Default 0: every level. Above 0 the classified coarse levels
+    /// are not computed: they are made from level 0, the read this option is there to skip
+    /// (coarse levels are then drawn by their value means).
     #[arg(long, default_value_t = 0)]
     pub min_level: usize,
     /// With a ParaView preset as --tf: map its colour positions onto LO..HI. [pofvol]
@@ -90,8 +92,9 @@ pub fn pof(a: PofArgs) -> Result<()> {
     let plan = Plan::new(a.force)
         .input("STORE", &a.store)
         .input("--tf", &a.tf);
-    // The classified coarse levels go beside the family's POFs (a store with levels).
-    let classes_path = (store.levels() > 1).then(|| pof::classes_path(&out));
+    // The classified coarse levels go beside the family's POFs (a store with levels, when
+    // level 0 is read anyway: they are computed from it).
+    let classes_path = (store.levels() > 1 && a.min_level == 0).then(|| pof::classes_path(&out));
     level_paths
         .iter()
         .chain(&classes_path)
