@@ -201,6 +201,12 @@ fn stats_name_the_coarse_pofs_used_and_pof_culling_says_what_it_lacks() {
         "1",
         "-q",
     ]);
+    // The classified levels are computed from level 0, the read `--min-level 1` skips.
+    let classes = fs::read_dir(d)
+        .unwrap()
+        .filter(|e| e.as_ref().unwrap().path().extension() == Some("classes".as_ref()))
+        .count();
+    assert_eq!(classes, 0, "pof --min-level 1 wrote classified levels");
     let stats = d.join("s.json");
     let png = d.join("a.png");
     let render = |lod: &str| {
