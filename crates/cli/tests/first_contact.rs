@@ -4,6 +4,8 @@
 //! camera's `--up`, `--zoom` and `--background` do what the guide says; stats say what they
 //! describe; `info --histogram` counts every voxel once.
 
+mod common;
+
 use std::ffi::OsStr;
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -753,33 +755,12 @@ fn background_and_alpha() {
 /// A NIfTI-1 file of the scene's voxels whose sform says k runs towards the feet
 /// (srow_z = [0, 0, −1]) and j towards the front: superior is world −z.
 fn nifti_of(raw: &Path, out: &Path) {
-    let voxels = fs::read(raw).unwrap();
-    let mut h = vec![0u8; 352];
-    let put = |h: &mut Vec<u8>, o: usize, b: &[u8]| h[o..o + b.len()].copy_from_slice(b);
-    put(&mut h, 0, &348i32.to_le_bytes());
-    for (i, d) in [3i16, 32, 32, 32, 1, 1, 1, 1].iter().enumerate() {
-        put(&mut h, 40 + 2 * i, &d.to_le_bytes());
-    }
-    put(&mut h, 70, &2i16.to_le_bytes()); // uint8
-    put(&mut h, 72, &8i16.to_le_bytes());
-    for i in 0..8 {
-        put(&mut h, 76 + 4 * i, &1f32.to_le_bytes());
-    }
-    put(&mut h, 108, &352f32.to_le_bytes());
-    put(&mut h, 254, &1i16.to_le_bytes()); // sform_code
     let srow = [
         [1f32, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
         [0.0, 0.0, -1.0, 31.0],
     ];
-    for (r, row) in srow.iter().enumerate() {
-        for (c, v) in row.iter().enumerate() {
-            put(&mut h, 280 + 16 * r + 4 * c, &v.to_le_bytes());
-        }
-    }
-    put(&mut h, 344, b"n+1\0");
-    h.extend_from_slice(&voxels);
-    fs::write(out, h).unwrap();
+    common::binary::write_nifti_u8(out, [32, 32, 32], &fs::read(raw).unwrap(), srow);
 }
 
 #[test]

@@ -2,29 +2,12 @@
 //! views; an old store's side file is still read; and a damaged orientation, in the store
 //! or in the side file, fails `info` and `verify` alike.
 
+mod common;
+
+use common::binary::{ok, run, s, write_nifti_u8};
 use std::ffi::OsStr;
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-
-fn run<S: AsRef<OsStr>>(args: &[S]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pofvol"))
-        .stdin(Stdio::null())
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn ok<S: AsRef<OsStr>>(args: &[S]) -> Output {
-    let o = run(args);
-    assert!(
-        o.status.success(),
-        "{:?}: {}",
-        args.iter().map(|a| a.as_ref()).collect::<Vec<_>>(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
 
 /// Exit 2 and one line on stderr that mentions `what`.
 fn fails<S: AsRef<OsStr>>(args: &[S], what: &str) {
@@ -33,10 +16,6 @@ fn fails<S: AsRef<OsStr>>(args: &[S], what: &str) {
     assert_eq!(o.status.code(), Some(2), "{e}");
     assert_eq!(e.lines().count(), 1, "{e}");
     assert!(e.contains(what), "{what:?} in {e}");
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// A 16³ u8 NIfTI-1 whose sform stores the slices head first (k towards the feet):
@@ -48,38 +27,21 @@ fn nifti(path: &Path) {
 /// A 16³ u8 NIfTI-1 with sform diag(1, 1, `z`): RAS for `z` = 1. Its voxels: a block at
 /// low x (the patient's right) and y > 4, so front and back views differ.
 fn nifti_with(path: &Path, z: f32) {
-    let mut h = vec![0u8; 352];
-    let put = |h: &mut Vec<u8>, o: usize, b: &[u8]| h[o..o + b.len()].copy_from_slice(b);
-    put(&mut h, 0, &348i32.to_le_bytes());
-    for (i, d) in [3i16, 16, 16, 16, 1, 1, 1, 1].iter().enumerate() {
-        put(&mut h, 40 + 2 * i, &d.to_le_bytes());
-    }
-    put(&mut h, 70, &2i16.to_le_bytes()); // uint8
-    put(&mut h, 72, &8i16.to_le_bytes());
-    for i in 0..8 {
-        put(&mut h, 76 + 4 * i, &1f32.to_le_bytes());
-    }
-    put(&mut h, 108, &352f32.to_le_bytes());
-    put(&mut h, 254, &1i16.to_le_bytes()); // sform_code
+    let voxels: Vec<u8> = (0..16 * 16 * 16)
+        .map(|i| {
+            if (i / 16) % 16 > 4 && i % 16 < 6 {
+                120
+            } else {
+                0
+            }
+        })
+        .collect();
     let srow = [
         [1f32, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
         [0.0, 0.0, z, 15.0],
     ];
-    for (r, row) in srow.iter().enumerate() {
-        for (c, v) in row.iter().enumerate() {
-            put(&mut h, 280 + 16 * r + 4 * c, &v.to_le_bytes());
-        }
-    }
-    put(&mut h, 344, b"n+1\0");
-    h.extend((0..16 * 16 * 16).map(|i| {
-        if (i / 16) % 16 > 4 && i % 16 < 6 {
-            120u8
-        } else {
-            0
-        }
-    }));
-    fs::write(path, h).unwrap();
+    write_nifti_u8(path, [16, 16, 16], &voxels, srow);
 }
 
 fn orientation(store: &Path) -> serde_json::Value {
