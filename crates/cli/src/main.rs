@@ -55,11 +55,12 @@ fn main() {
             // `pofvol info STORE | head`: the reader has what it wanted.
             std::process::exit(0);
         }
-        let line = cluster::ending(e);
-        drop(mpi);
-        if let Some(line) = line {
+        // Rank 0 prints before MPI ends: once a rank has left MPI and exited 2, mpirun may
+        // end the job (SIGTERM) at any moment, and the line must be out by then.
+        if let Some(line) = cluster::ending(e) {
             cluster::print_line(&format!("pofvol: {line}"));
         }
+        drop(mpi);
         std::process::exit(2);
     }
     drop(mpi);
