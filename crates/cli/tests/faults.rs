@@ -7,6 +7,8 @@
 
 mod common;
 
+use common::binary::pofvol;
+
 use common::*;
 use pofvol::camera::Projection;
 use pofvol::pof::{self, Encoding, PofOptions, PofStore, ViewGrid};
@@ -14,7 +16,7 @@ use pofvol::render::{CullMode, FrameSettings, Renderer};
 use pofvol::tf::TfFamily;
 use pofvol_bricks::{Curve, Store};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -200,12 +202,6 @@ fn a_store_and_pof_file_replaced_during_a_run_are_never_mixed_into_a_frame() {
     // ...and new POFs are refused for the store opened before them.
     let err = PofStore::open(&pof_path, &old_store, &tf).err().unwrap();
     assert!(err.to_string().contains("another store"), "{err}");
-}
-
-fn pofvol() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_pofvol"));
-    c.stdin(Stdio::null());
-    c
 }
 
 /// CPU time the process has used so far, in clock ticks (0 once it is gone).

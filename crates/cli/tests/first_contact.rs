@@ -6,42 +6,15 @@
 
 mod common;
 
+use common::binary::{ok, pofvol, read_pfm, run, s, show};
+
 use std::ffi::OsStr;
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-
-fn pofvol() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_pofvol"));
-    c.stdin(Stdio::null());
-    c
-}
-
-fn run<S: AsRef<OsStr>>(args: &[S]) -> Output {
-    pofvol()
-        .args(args)
-        .output()
-        .expect("the pofvol binary runs")
-}
+use std::process::{Output, Stdio};
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn show<S: AsRef<OsStr>>(args: &[S], o: &Output) -> String {
-    format!(
-        "{:?}\nstatus {:?}\nstderr:\n{}",
-        args.iter().map(|a| a.as_ref()).collect::<Vec<_>>(),
-        o.status,
-        stderr(o)
-    )
-}
-
-/// Runs a command that must succeed; returns its output.
-fn ok<S: AsRef<OsStr>>(args: &[S]) -> Output {
-    let o = run(args);
-    assert!(o.status.success(), "expected success: {}", show(args, &o));
-    o
 }
 
 /// Runs a command that must fail the contract's way (exit 2, 1 to 3 lines, no panic) and
@@ -64,10 +37,6 @@ fn fails<S: AsRef<OsStr>>(args: &[S], mention: &[&str]) -> String {
         assert!(e.contains(m), "stderr should mention {m:?}: {shown}");
     }
     e
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// A 32³ u8 volume: a faint blue ball (value 100) in the middle and a bright yellow blob
@@ -120,25 +89,6 @@ fn read_png(path: &Path) -> (usize, usize, usize, Vec<u8>) {
     let ch = info.color_type.samples();
     buf.truncate(info.buffer_size());
     (info.width as usize, info.height as usize, ch, buf)
-}
-
-/// Reads a PFM written by pofvol (little-endian, bottom row first) as top-row-first RGB.
-fn read_pfm(path: &Path) -> (usize, usize, Vec<[f32; 3]>) {
-    let b = fs::read(path).unwrap();
-    let text = String::from_utf8_lossy(&b[..b.len().min(64)]).into_owned();
-    let mut parts = text.split_whitespace();
-    assert_eq!(parts.next(), Some("PF"));
-    let w: usize = parts.next().unwrap().parse().unwrap();
-    let h: usize = parts.next().unwrap().parse().unwrap();
-    let data = &b[b.len() - w * h * 12..];
-    let mut px = vec![[0f32; 3]; w * h];
-    for (i, c) in data.chunks_exact(12).enumerate() {
-        let (row, col) = (h - 1 - i / w, i % w);
-        for (k, v) in c.chunks_exact(4).enumerate() {
-            px[row * w + col][k] = f32::from_le_bytes(v.try_into().unwrap());
-        }
-    }
-    (w, h, px)
 }
 
 /// The brightness-weighted mean pixel position (x, y) of an image.

@@ -9,24 +9,17 @@
 
 mod common;
 
+use common::binary::run;
+
 use pofvol_bricks::{open_source, SourceOverrides};
 use std::ffi::OsStr;
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/data/formats")
         .join(name)
-}
-
-fn run<S: AsRef<OsStr>>(args: &[S]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pofvol"))
-        .stdin(Stdio::null())
-        .args(args)
-        .output()
-        .expect("the pofvol binary runs")
 }
 
 /// Converts `input` (with `flags`) and exports it; returns the voxels and the spacing.

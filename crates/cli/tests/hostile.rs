@@ -9,10 +9,12 @@
 
 mod common;
 
+use common::binary::{ok, pofvol, run};
+
 use std::ffi::OsStr;
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 // ---------------------------------------------------------------------------------------
@@ -51,32 +53,6 @@ impl Rng {
     fn bytes(&mut self, n: usize) -> Vec<u8> {
         (0..n).map(|_| self.next() as u8).collect()
     }
-}
-
-fn pofvol() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_pofvol"));
-    c.stdin(Stdio::null());
-    c
-}
-
-fn run<S: AsRef<OsStr>>(args: &[S]) -> Output {
-    pofvol()
-        .args(args)
-        .output()
-        .expect("the pofvol binary runs")
-}
-
-/// Runs a command that must succeed; panics with its stderr otherwise.
-fn ok<S: AsRef<OsStr>>(args: &[S]) -> Output {
-    let out = run(args);
-    assert!(
-        out.status.success(),
-        "expected success for {:?}\nstatus {:?}\nstderr:\n{}",
-        args.iter().map(|a| a.as_ref()).collect::<Vec<_>>(),
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
 }
 
 /// Runs a command that must fail the contract's way: exit status exactly 2, 1 to 3

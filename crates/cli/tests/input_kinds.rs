@@ -4,30 +4,11 @@
 
 mod common;
 
-use std::ffi::OsStr;
+use common::binary::{ok, run, s};
+
 use std::fs;
 use std::io::Write;
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
-
-fn run<S: AsRef<OsStr>>(args: &[S]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pofvol"))
-        .stdin(Stdio::null())
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn ok<S: AsRef<OsStr>>(args: &[S]) -> Output {
-    let o = run(args);
-    assert!(
-        o.status.success(),
-        "{:?}: {}",
-        args.iter().map(|a| a.as_ref()).collect::<Vec<_>>(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
 
 /// Exit 2, one line on stderr mentioning every word of `words`, and no store written.
 fn refused(input: &Path, out: &Path, words: &[&str]) {
@@ -39,10 +20,6 @@ fn refused(input: &Path, out: &Path, words: &[&str]) {
         assert!(e.contains(w), "{w:?} in {e}");
     }
     assert!(!out.exists());
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// Converts `input` (with `extra` flags) and returns the store's level 0 as exported raw

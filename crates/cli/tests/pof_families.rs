@@ -2,33 +2,11 @@
 //! first's, each render finds its own family's files, `info` lists every file and the TF
 //! it fits, `pyramid` leaves level-0 POFs valid, and an old store's `STORE.pof` still reads.
 
-use std::ffi::OsStr;
+mod common;
+
+use common::binary::{ok, s};
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-
-fn run<S: AsRef<OsStr>>(args: &[S]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pofvol"))
-        .stdin(Stdio::null())
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn ok<S: AsRef<OsStr>>(args: &[S]) -> Output {
-    let o = run(args);
-    assert!(
-        o.status.success(),
-        "{:?}: {}",
-        args.iter().map(|a| a.as_ref()).collect::<Vec<_>>(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 /// A 48³ u8 volume, a shell (150) around a core (220), with `levels` levels; two TFs of
 /// different bases (one sees the shell, the other the core).

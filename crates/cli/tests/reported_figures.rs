@@ -4,32 +4,13 @@
 //! name the coarse POF file culling used, `--cull pof` says when a drawn level has no POFs,
 //! `pof -q` is quiet, and a reader that closes the pipe early ends pofvol quietly.
 
-use std::ffi::OsStr;
+mod common;
+
+use common::binary::{ok, pofvol, s};
 use std::fs;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-
-fn pofvol() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_pofvol"));
-    c.stdin(Stdio::null());
-    c
-}
-
-fn ok<S: AsRef<OsStr>>(args: &[S]) -> Output {
-    let o = pofvol().args(args).output().unwrap();
-    assert!(
-        o.status.success(),
-        "{:?}: {}",
-        args.iter().map(|a| a.as_ref()).collect::<Vec<_>>(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+use std::process::Stdio;
 
 /// numpy.percentile(values, p) (the "linear" rule) of `sorted`.
 fn percentile(sorted: &[f64], p: f64) -> f64 {

@@ -7,18 +7,14 @@
 
 mod common;
 
+use common::binary::pofvol;
+
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 use tungstenite::{Message, WebSocket};
-
-fn pofvol() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_pofvol"));
-    c.stdin(Stdio::null());
-    c
-}
 
 fn repo() -> PathBuf {
     common::repo_root()
