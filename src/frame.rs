@@ -310,17 +310,10 @@ pub(crate) struct ClassFrame {
 }
 
 impl ClassFrame {
-    /// The frame's 4 channels of brick `b` (`classes::frame_channels` over
-    /// `classes::VARIANCE_PATH_VOXELS` of the level's voxels), `None` where nothing
-    /// shows (or the record failed, which the frame reports after casting).
-    pub fn channels(&self, b: &PlacedBrick) -> Option<Vec<f32>> {
-        let level = b.level as usize;
-        let per_basis = self.levels.channels(level, b.id)?;
-        Some(crate::classes::frame_channels(
-            &per_basis,
-            self.levels.voxels(level),
-            &self.k,
-            self.voxel * (1u32 << level) as f32 * crate::classes::VARIANCE_PATH_VOXELS,
-        ))
+    /// Brick `b` as the frame's weights draw it (`ClassLevels::weighted`), `None` where
+    /// nothing shows (or the record failed, which the frame reports after casting).
+    pub fn brick(&self, b: &PlacedBrick) -> Option<std::sync::Arc<crate::classes::WeightedBrick>> {
+        self.levels
+            .weighted(b.level as usize, b.id, &self.k, self.voxel)
     }
 }

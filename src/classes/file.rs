@@ -12,7 +12,8 @@
 //! Keyed to the store by level 0's fingerprint (what the means come from, which `pyramid`
 //! keeps) and the coarse grids, and to the family by its bases' hash (not the weights).
 
-use super::{channels, CHANNELS};
+use super::weighted::{WeightedBrick, WeightedCache};
+use super::{channels, CHANNELS, VARIANCE_PATH_VOXELS};
 use crate::error::{Error, Result};
 use crate::tf::TfFamily;
 use pofvol_bricks::atomic::AtomicFile;
@@ -202,7 +203,12 @@ pub struct ClassLevels {
     index: Vec<Vec<IndexEntry>>,
     /// Padded voxels per brick, per level (index 0: level 1).
     voxels: Vec<usize>,
+    /// Stored voxels per axis of a brick, and of them the apron before its own, per level
+    /// (index 0: level 1).
+    sides: Vec<(usize, usize)>,
     cache: Mutex<RecordCache>,
+    /// The records combined under the last frame's weights.
+    weighted: WeightedCache,
     bytes_read: AtomicU64,
     /// The first fault met while drawing (a frame reports it after casting).
     fault: Mutex<Option<Error>>,
@@ -262,6 +268,7 @@ impl ClassLevels {
         let entry = 16 + 4 * bases;
         let mut levels = Vec::new();
         let mut voxels = Vec::new();
+        let mut sides = Vec::new();
         let mut at = 0;
         for l in 1..store.levels() {
             let g = store.level_grid(l);
@@ -295,6 +302,7 @@ impl ClassLevels {
             at += n * entry;
             levels.push(entries);
             voxels.push(pv);
+            sides.push((g.padded(), g.apron as usize));
         }
         if at != index.len() {
             return Err(bad("damaged (index of another length)"));
@@ -305,7 +313,9 @@ impl ClassLevels {
             bases,
             index: levels,
             voxels,
+            sides,
             cache: Mutex::new((HashMap::new(), 0)),
+            weighted: WeightedCache::default(),
             bytes_read: AtomicU64::new(0),
             fault: Mutex::new(None),
         })
@@ -364,6 +374,29 @@ impl ClassLevels {
                 None
             }
         }
+    }
+
+    /// Brick `id` of `level` (≥ 1) as weights `k` draw it (`WeightedBrick::new`) where a
+    /// level-0 voxel is `voxel` world units along a ray: the variance acts over
+    /// `VARIANCE_PATH_VOXELS` of the level's voxels. Made once while the weights and voxel
+    /// stay; `None` where nothing shows, or after a fault (kept for `take_fault`).
+    pub fn weighted(
+        &self,
+        level: usize,
+        id: u32,
+        k: &[f32],
+        voxel: f32,
+    ) -> Option<Arc<WeightedBrick>> {
+        let key: Vec<u32> = k.iter().chain([&voxel]).map(|x| x.to_bits()).collect();
+        let (side, apron) = self.sides[level - 1];
+        let length = voxel * (1u32 << level) as f32 * VARIANCE_PATH_VOXELS;
+        self.weighted.get(&key, level, id, || {
+            if self.index[level - 1][id as usize].len == 0 {
+                return Some(None);
+            }
+            let stored = self.channels(level, id)?;
+            Some(WeightedBrick::new(&stored, side, apron, k, length))
+        })
     }
 
     /// The number of per-basis channels a frame's weights apply to.

@@ -12,9 +12,11 @@
 
 mod compute;
 mod file;
+mod weighted;
 
 pub use compute::{compute, ClassSummary, SUBSAMPLES};
 pub use file::ClassLevels;
+pub use weighted::WeightedBrick;
 
 /// The path, in voxels of the level drawn, over which a coarse voxel's variance of σ is
 /// taken to act (`frame_channels`' `length` is this many of its voxels): the pixel's rays

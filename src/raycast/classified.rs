@@ -12,43 +12,46 @@ use crate::rays::VoxelRay;
 use crate::sampler::{trilinear, Sampler};
 use crate::shading::Shading;
 use crate::stats::SampleCount;
+use wide::f32x4;
 
-/// A classified coarse brick as one frame draws it.
+/// A classified coarse brick as one frame draws it (`classes::WeightedBrick`).
 #[derive(Clone, Copy)]
 pub(crate) struct ClassSampler<'a> {
-    /// The frame's σ per stored voxel, with the brick's geometry (position, ownership).
-    pub sigma: Sampler<'a>,
-    /// The frame's Σ kᵢ(σᵢcᵢ)‾ per colour channel, laid out as `sigma`'s data.
-    pub color: [&'a [f32]; 3],
+    /// The brick's geometry (position, ownership, macro cells and which of them can
+    /// attenuate); its `data` is not read: the voxels are `voxels`.
+    pub geometry: Sampler<'a>,
+    /// (σ, σr, σg, σb) per stored voxel, laid out as `geometry`'s voxels.
+    pub voxels: &'a [[f32; 4]],
 }
 
 impl ClassSampler<'_> {
-    /// The sample at position p: (transmittance, premultiplied r, g, b) over `delta` world
-    /// units, and the gradient of σ (stored-voxel units) for shading.
-    #[inline]
-    fn sample(&self, p: [f32; 3], delta: f32) -> ([f32; 4], [f32; 3]) {
-        let (i, f) = self.sigma.locate(p);
-        let (sigma, g) = trilinear(&self.sigma.corners(i), f);
-        if sigma <= 0.0 {
-            return ([1.0, 0.0, 0.0, 0.0], g);
-        }
-        let sy = self.sigma.size[0];
-        let sz = sy * self.sigma.size[1];
+    /// The 8 corners of stored cell `i` (X fastest), each its four channels.
+    #[inline(always)]
+    fn corners(&self, i: [usize; 3]) -> [f32x4; 8] {
+        let sy = self.geometry.size[0];
+        let sz = sy * self.geometry.size[1];
         let b = i[0] + i[1] * sy + i[2] * sz;
-        let at = [0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1];
-        let c = self.color.map(|ch| trilinear(&at.map(|o| ch[b + o]), f).0);
-        let alpha = -(-sigma * delta).exp_m1();
-        let trans = (-sigma * delta).exp();
-        (
-            [
-                trans,
-                alpha * c[0] / sigma,
-                alpha * c[1] / sigma,
-                alpha * c[2] / sigma,
-            ],
-            g,
-        )
+        [0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1]
+            .map(|o| f32x4::from(self.voxels[b + o]))
     }
+}
+
+/// The sample of interpolated channels `v` = (σ, σr, σg, σb) over `delta` world units:
+/// (transmittance, premultiplied r, g, b), the table's formula on the footprint's means.
+#[inline(always)]
+fn optical(v: [f32; 4], delta: f32) -> [f32; 4] {
+    let sigma = v[0];
+    if sigma <= 0.0 {
+        return [1.0, 0.0, 0.0, 0.0];
+    }
+    let alpha = -(-sigma * delta).exp_m1();
+    let trans = (-sigma * delta).exp();
+    [
+        trans,
+        alpha * v[1] / sigma,
+        alpha * v[2] / sigma,
+        alpha * v[3] / sigma,
+    ]
 }
 
 /// Composites the samples in [n0, n1) that `block` owns into `acc`, stopping once the ray
@@ -68,17 +71,27 @@ pub(crate) fn cast_classified(
             break;
         }
         let p = ray.at(n as f32);
-        if !block.sigma.owns(p) {
+        let g = &block.geometry;
+        if !g.owns(p) {
+            continue;
+        }
+        let (i, f) = g.locate(p);
+        if !g.occupied_cell(i) {
+            // σ = 0 at every voxel the sample reads: an exact no-op.
+            count.skipped += 1;
             continue;
         }
         count.taken += 1;
-        let (e, g) = block.sample(p, delta);
+        let c = block.corners(i);
+        let f = f.map(f32x4::splat);
         match shading {
-            None => composite(acc, e),
+            None => composite(acc, optical(trilinear(&c, f).0.to_array(), delta)),
             Some(sh) => {
-                // Lit by the gradient of what is drawn, at the level's own spacing.
-                let (factor, spec) = sh.light(g, ray.light(sh.spacing));
-                composite_shaded(acc, e, factor, spec);
+                // Lit by the gradient of what is drawn (σ), at the level's own spacing.
+                let (v, gr) = trilinear(&c, f);
+                let gr = gr.map(|d| d.to_array()[0]);
+                let (factor, spec) = sh.light(gr, ray.light(sh.spacing));
+                composite_shaded(acc, optical(v.to_array(), delta), factor, spec);
             }
         }
     }
@@ -103,7 +116,7 @@ pub(crate) fn cast_rect_classified(
                 continue;
             }
             let ray = &ctx.rays.get(j * ctx.camera.width + i);
-            let (n0, n1) = ray.sample_range(block.sigma.lo, block.sigma.hi);
+            let (n0, n1) = ray.sample_range(block.geometry.lo, block.geometry.hi);
             n += cast_classified(ray, n0, n1, block, ctx.delta, ctx.shading.as_ref(), pixel);
             stopped += usize::from(pixel.done());
         }

@@ -3,6 +3,7 @@
 //! ray order whatever the thread count.
 
 use crate::camera::PixelRect;
+use crate::classes::WeightedBrick;
 use crate::composite::PixelAcc;
 use crate::cull::feedback::CompositedImage;
 use crate::frame::{CasterKind, FrameContext, PlacedBrick};
@@ -14,7 +15,7 @@ use crate::sampler::{Sampler, VoxelData};
 use crate::stats::{FrameStats, SampleCount};
 use pofvol_bricks::DecodedBrick;
 use rayon::prelude::*;
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 use wide::f32x8;
 
 /// Edge of a screen tile in pixels: the unit of parallel casting.
@@ -50,10 +51,10 @@ impl Tile {
                 continue;
             };
             if b.classified {
-                let Some(ch) = batch.channels(ctx, slot) else {
+                let Some(w) = batch.weighted(ctx, slot) else {
                     continue;
                 };
-                let block = class_sampler(b, ch, batch.padded);
+                let block = class_sampler(b, w, batch.padded);
                 let (acc, rect) = (&mut self.acc[..], self.rect);
                 let (n, stopped) = cast_rect_classified(ctx, acc, rect, r, &block);
                 out.total += n;
@@ -247,7 +248,7 @@ impl Tiles {
             padded,
             caster: caster.resolved(),
             cells: part.iter().map(|_| OnceLock::new()).collect(),
-            channels: part.iter().map(|_| OnceLock::new()).collect(),
+            weighted: part.iter().map(|_| OnceLock::new()).collect(),
             starts,
             slots,
         }
@@ -325,9 +326,9 @@ pub(crate) struct CastBatch<'a> {
     caster: CasterKind,
     /// Per slot, its visible cells (`CastBatch::cells`), computed by the first tile to cast it.
     cells: Vec<OnceLock<(Vec<i32>, CastMask)>>,
-    /// Per slot of a classified brick, the frame's channels (`ClassFrame::channels`),
-    /// likewise made by the first tile to cast it.
-    channels: Vec<OnceLock<Option<Vec<f32>>>>,
+    /// Per slot of a classified brick, the brick as the frame's weights draw it
+    /// (`ClassFrame::brick`), likewise fetched by the first tile to cast it.
+    weighted: Vec<OnceLock<Option<Arc<WeightedBrick>>>>,
     /// Tile t's slots are `slots[starts[t]..starts[t + 1]]`.
     starts: Vec<u32>,
     slots: Vec<u32>,
@@ -354,25 +355,24 @@ impl CastBatch<'_> {
         (m, mask)
     }
 
-    /// The frame's channels of classified brick `slot`, `None` where nothing shows.
-    fn channels(&self, ctx: &FrameContext, slot: usize) -> Option<&[f32]> {
-        self.channels[slot]
-            .get_or_init(|| frame_channels(ctx, &ctx.bricks[self.part[slot]]))
+    /// Classified brick `slot` as the frame's weights draw it, `None` where nothing shows.
+    fn weighted(&self, ctx: &FrameContext, slot: usize) -> Option<&WeightedBrick> {
+        self.weighted[slot]
+            .get_or_init(|| weighted_brick(ctx, &ctx.bricks[self.part[slot]]))
             .as_deref()
     }
 }
 
-fn frame_channels(ctx: &FrameContext, b: &PlacedBrick) -> Option<Vec<f32>> {
-    ctx.classes.as_ref().and_then(|c| c.channels(b))
+fn weighted_brick(ctx: &FrameContext, b: &PlacedBrick) -> Option<Arc<WeightedBrick>> {
+    ctx.classes.as_ref().and_then(|c| c.brick(b))
 }
 
-/// The classified sampler of brick `b` over its frame channels `ch` (`p` voxels a side):
-/// the value sampler's geometry over σ, then the colour channels.
-fn class_sampler<'a>(b: &PlacedBrick, ch: &'a [f32], p: usize) -> ClassSampler<'a> {
-    let n = p * p * p;
+/// The classified sampler of brick `b` drawn as `w` (`p` voxels a side): the value
+/// sampler's geometry and macro cells over `w`'s voxels.
+fn class_sampler<'a>(b: &PlacedBrick, w: &'a WeightedBrick, p: usize) -> ClassSampler<'a> {
     ClassSampler {
-        sigma: Sampler {
-            data: VoxelData::Wide(&ch[..n]),
+        geometry: Sampler {
+            data: VoxelData::Wide(&[]),
             size: [p; 3],
             base: b.base,
             scale: b.scale,
@@ -380,10 +380,10 @@ fn class_sampler<'a>(b: &PlacedBrick, ch: &'a [f32], p: usize) -> ClassSampler<'
             lo: b.lo,
             hi: b.hi,
             hi_inclusive: b.hi_inclusive,
-            occupied: &[],
-            cells: 1,
+            occupied: &w.occupied,
+            cells: w.cells,
         },
-        color: [&ch[n..2 * n], &ch[2 * n..3 * n], &ch[3 * n..4 * n]],
+        voxels: &w.voxels,
     }
 }
 
@@ -454,7 +454,7 @@ pub(crate) fn cast_run(
     rect: PixelRect,
 ) -> SampleCount {
     let caster = caster.resolved();
-    // Classified bricks draw their frame channels (`ClassFrame::channels`), not their values
+    // Classified bricks draw their weighted voxels (`ClassFrame::brick`), not their values
     // (which are not read); the others their values, through their visible cells.
     let cells: Vec<Option<(Vec<i32>, CastMask)>> = bricks
         .iter()
@@ -468,15 +468,9 @@ pub(crate) fn cast_run(
                 .map(|(occupied, _)| b.sampler(d, occupied, padded))
         })
         .collect();
-    let channels: Vec<Option<Vec<f32>>> = bricks
+    let weighted: Vec<Option<Arc<WeightedBrick>>> = bricks
         .iter()
-        .map(|(b, _)| {
-            if b.classified {
-                frame_channels(ctx, b)
-            } else {
-                None
-            }
-        })
+        .map(|(b, _)| b.classified.then(|| weighted_brick(ctx, b)).flatten())
         .collect();
     let w = rect.x1 - rect.x0;
     if w == 0 {
@@ -497,8 +491,8 @@ pub(crate) fn cast_run(
                 let Some(r) = b.rect.intersect(&tile) else {
                     continue;
                 };
-                if let Some(ch) = &channels[j] {
-                    let block = class_sampler(b, ch, padded);
+                if let Some(w) = &weighted[j] {
+                    let block = class_sampler(b, w, padded);
                     n += cast_rect_classified(ctx, band, tile, r, &block).0;
                 } else if let (Some(sampler), Some((_, mask))) = (&samplers[j], &cells[j]) {
                     n += cast_with(caster, ctx, band, tile, r, sampler, mask).0;
