@@ -2,12 +2,13 @@
 //! sample the trilinear interpolants of the frame's σ = Σ kᵢσ̄ᵢ and of its Σ kᵢ(σᵢcᵢ)‾ give
 //! the sample's transmittance exp(−σΔ) and premultiplied colour (1 − exp(−σΔ))·(σc)/σ, the
 //! table's formula on the footprint's means. One ray at a time, and every caster kind casts
-//! these bricks with it, so SIMD and scalar frames agree bit for bit; the sample positions
-//! and ownership are the value sampler's (`Sampler` over the σ channel).
+//! these bricks with it, so SIMD and scalar frames agree bit for bit; ownership is the value
+//! sampler's, and a brick of level l takes one of every 2ˡ grid samples (`coarse_steps`).
 
 use crate::camera::PixelRect;
 use crate::composite::{composite, composite_shaded, PixelAcc};
 use crate::frame::FrameContext;
+use crate::raycast::coarse_steps::segments;
 use crate::rays::VoxelRay;
 use crate::sampler::{trilinear, Sampler};
 use crate::shading::Shading;
@@ -22,6 +23,8 @@ pub(crate) struct ClassSampler<'a> {
     pub geometry: Sampler<'a>,
     /// (σ, σr, σg, σb) per stored voxel, laid out as `geometry`'s voxels.
     pub voxels: &'a [[f32; 4]],
+    /// Grid samples per sample taken: 2ˡ at level l (`coarse_steps`).
+    pub stride: u32,
 }
 
 impl ClassSampler<'_> {
@@ -54,27 +57,24 @@ fn optical(v: [f32; 4], delta: f32) -> [f32; 4] {
     ]
 }
 
-/// Composites the samples in [n0, n1) that `block` owns into `acc`, stopping once the ray
-/// is done: the samples taken.
+/// Composites the samples of `ray` that `block` owns into `acc`, one per `block.stride`
+/// grid samples (`coarse_steps::segments`), stopping once the ray is done: the samples
+/// taken, and those skipped where σ = 0 (each counted once per segment).
 pub(crate) fn cast_classified(
     ray: &VoxelRay,
-    n0: u32,
-    n1: u32,
     block: &ClassSampler,
     delta: f32,
     shading: Option<&Shading>,
     acc: &mut PixelAcc,
 ) -> SampleCount {
     let mut count = SampleCount::default();
-    for n in n0..n1 {
+    let g = &block.geometry;
+    let (n0, n1) = g.owned_samples(ray);
+    for (n, len) in segments(n0, n1, block.stride) {
         if acc.done() {
             break;
         }
         let p = ray.at(n as f32);
-        let g = &block.geometry;
-        if !g.owns(p) {
-            continue;
-        }
         let (i, f) = g.locate(p);
         if !g.occupied_cell(i) {
             // σ = 0 at every voxel the sample reads: an exact no-op.
@@ -84,14 +84,15 @@ pub(crate) fn cast_classified(
         count.taken += 1;
         let c = block.corners(i);
         let f = f.map(f32x4::splat);
+        let length = delta * len as f32;
         match shading {
-            None => composite(acc, optical(trilinear(&c, f).0.to_array(), delta)),
+            None => composite(acc, optical(trilinear(&c, f).0.to_array(), length)),
             Some(sh) => {
                 // Lit by the gradient of what is drawn (σ), at the level's own spacing.
                 let (v, gr) = trilinear(&c, f);
                 let gr = gr.map(|d| d.to_array()[0]);
                 let (factor, spec) = sh.light(gr, ray.light(sh.spacing));
-                composite_shaded(acc, optical(v.to_array(), delta), factor, spec);
+                composite_shaded(acc, optical(v.to_array(), length), factor, spec);
             }
         }
     }
@@ -116,8 +117,7 @@ pub(crate) fn cast_rect_classified(
                 continue;
             }
             let ray = &ctx.rays.get(j * ctx.camera.width + i);
-            let (n0, n1) = ray.sample_range(block.geometry.lo, block.geometry.hi);
-            n += cast_classified(ray, n0, n1, block, ctx.delta, ctx.shading.as_ref(), pixel);
+            n += cast_classified(ray, block, ctx.delta, ctx.shading.as_ref(), pixel);
             stopped += usize::from(pixel.done());
         }
     }

@@ -6,6 +6,7 @@
 //! their own one-ray-at-a-time caster (`classified.rs`), which every caster kind uses. The SIMD casters' images are the scalar caster's, bit for bit.
 
 pub(crate) mod classified;
+pub(crate) mod coarse_steps;
 mod kernel;
 pub(crate) mod lanes16;
 mod lanes8;

@@ -384,6 +384,7 @@ fn class_sampler<'a>(b: &PlacedBrick, w: &'a WeightedBrick, p: usize) -> ClassSa
             cells: w.cells,
         },
         voxels: &w.voxels,
+        stride: 1 << b.level,
     }
 }
 
