@@ -4,9 +4,10 @@
 //! Layout, little-endian: a header (`MAGIC`, version, bases, levels, the family's bases hash,
 //! level 0's fingerprint, then per level above 0 its dims, brick edge and apron); the records,
 //! one zstd frame per coarse brick some basis can see (its `channels`, `compute`'s order:
-//! each mean channel's largest value in the brick as f32, then the brick's voxels as 16-bit
-//! fractions of it, an error ≤ 1/131070 of that value in half the bytes of f32, which also
-//! compress better; then the covariances in f32), level by level in id order; the index (per brick: offset, length, CRC-32 of the
+//! each channel's scale in the brick as f32, then per channel the brick's voxels as 16-bit
+//! fractions of it: the means unsigned of their largest, an error ≤ 1/131070 of that value
+//! in half the bytes of f32, which also compress better; the covariances signed of their
+//! largest magnitude), level by level in id order; the index (per brick: offset, length, CRC-32 of the
 //! frame, and per basis the largest σ̄ᵢ in the brick); a footer (the index's offset and
 //! length, the CRC-32 of header and index, `END`). A brick no basis can see has length 0.
 //! Keyed to the store by level 0's fingerprint (what the means come from, which `pyramid`
@@ -28,8 +29,9 @@ use std::sync::{Arc, Mutex};
 /// Starts with the POF files' magic: the output guard knows it as one of them.
 const MAGIC: [u8; 8] = *b"PVPOF\0CL";
 const END: [u8; 8] = *b"PVCLEND\0";
-/// Version 3: covariances (f32), and the means quantized to 16 bits per brick.
-const VERSION: u32 = 3;
+/// Version 4: the means quantized to 16 bits of their brick's largest, the covariances to
+/// signed 16 bits of their largest magnitude (version 3 kept them in f32).
+const VERSION: u32 = 4;
 const FOOTER: usize = 8 + 8 + 4 + 8;
 /// zstd level of the records (the store's own default).
 const ZSTD_LEVEL: i32 = 3;
@@ -56,22 +58,40 @@ impl BrickRecord {
                 max,
             };
         }
+        let nq = CHANNELS * bases;
+        // The covariances' scale: their largest magnitude (they may be negative).
+        let tops: Vec<f32> = tops[..nq]
+            .iter()
+            .copied()
+            .chain(
+                means[nq * pv..]
+                    .chunks_exact(pv)
+                    .map(|c| c.iter().fold(0f32, |m, &v| m.max(v.abs()))),
+            )
+            .collect();
         let mut raw: Vec<u8> = Vec::with_capacity(record_len(bases, pv));
-        for t in &tops[..CHANNELS * bases] {
+        for t in &tops {
             raw.extend_from_slice(&t.to_le_bytes());
         }
-        for (c, &t) in means.chunks_exact(pv).zip(&tops).take(CHANNELS * bases) {
-            let q = if t > 0.0 { 65535.0 / t } else { 0.0 };
-            for &v in c {
-                raw.extend_from_slice(
-                    &(((v * q).round().clamp(0.0, 65535.0)) as u16).to_le_bytes(),
-                );
+        for (ch, (c, &t)) in means.chunks_exact(pv).zip(&tops).enumerate() {
+            if ch < nq {
+                let q = if t > 0.0 { 65535.0 / t } else { 0.0 };
+                for &v in c {
+                    raw.extend_from_slice(
+                        &(((v * q).round().clamp(0.0, 65535.0)) as u16).to_le_bytes(),
+                    );
+                }
+            } else {
+                // Signed 16-bit fractions of the largest: a small variance beside the brick's
+                // largest rounds towards 0, which draws that voxel nearer its mean (measured:
+                // docs/PERFORMANCE.md).
+                let q = if t > 0.0 { 32767.0 / t } else { 0.0 };
+                for &v in c {
+                    raw.extend_from_slice(
+                        &(((v * q).round().clamp(-32767.0, 32767.0)) as i16).to_le_bytes(),
+                    );
+                }
             }
-        }
-        // The covariances in f32: 16 bits of the brick's largest would lose them where σ is
-        // small, and they set how far the drawn extinction falls below the mean.
-        for &v in &means[CHANNELS * bases * pv..] {
-            raw.extend_from_slice(&v.to_le_bytes());
         }
         let frame = zstd::bulk::compress(&raw, ZSTD_LEVEL).expect("zstd in memory");
         BrickRecord { frame, max }
@@ -83,11 +103,10 @@ impl BrickRecord {
     }
 }
 
-/// Bytes of a decoded record: per mean channel its largest (f32) and 16 bits per voxel,
-/// then the moment channels in f32.
+/// Bytes of a decoded record: per channel its scale (f32), then per channel 16 bits per
+/// voxel.
 fn record_len(bases: usize, pv: usize) -> usize {
-    let means = CHANNELS * bases;
-    means * (4 + 2 * pv) + (channels(bases) - means) * 4 * pv
+    channels(bases) * (4 + 2 * pv)
 }
 
 /// Decoded records by (level, id), and the bytes they hold.
@@ -430,21 +449,28 @@ impl ClassLevels {
         if bytes.len() != len {
             return Err(bad(format!("damaged record at byte {} (length)", e.offset)));
         }
-        let (tops, values) = bytes.split_at(4 * nq);
-        let (values, moments) = values.split_at(2 * pv * nq);
+        let (tops, values) = bytes.split_at(4 * nch);
         let mut out = Vec::with_capacity(nch * pv);
-        for (c, t) in values.chunks_exact(2 * pv).zip(tops.chunks_exact(4)) {
-            let step = f32::from_le_bytes(t.try_into().unwrap()) / 65535.0;
-            out.extend(
-                c.chunks_exact(2)
-                    .map(|q| u16::from_le_bytes([q[0], q[1]]) as f32 * step),
-            );
+        for (ch, (c, t)) in values
+            .chunks_exact(2 * pv)
+            .zip(tops.chunks_exact(4))
+            .enumerate()
+        {
+            let top = f32::from_le_bytes(t.try_into().unwrap());
+            if ch < nq {
+                let step = top / 65535.0;
+                out.extend(
+                    c.chunks_exact(2)
+                        .map(|q| u16::from_le_bytes([q[0], q[1]]) as f32 * step),
+                );
+            } else {
+                let step = top / 32767.0;
+                out.extend(
+                    c.chunks_exact(2)
+                        .map(|q| i16::from_le_bytes([q[0], q[1]]) as f32 * step),
+                );
+            }
         }
-        out.extend(
-            moments
-                .chunks_exact(4)
-                .map(|b| f32::from_le_bytes(b.try_into().unwrap())),
-        );
         Ok(out)
     }
 }
