@@ -13,11 +13,12 @@ to lod 0, the warm median and its ratio, and the PSNR; then each setting's mean 
 mean gain over lod 0 per scene.
 
     tools/lod_fidelity.py --bin target/release/pofvol --out /tmp/lodfid [--frames 4]
-        [--scenes cthead64,cthead128,phantom128,phantom256,chest64,chest128] [--views 4]
+        [--scenes cthead64,cthead128,headsq64,headsq128,phantom128,phantom256,chest64,chest128]
+        [--views 4]
         [--supersample 4]
 
 Stores are made in OUT the first time (CThead converted with spacing 1 1 2 and `--levels
-auto`; the phantom by `synth --dims 512 512 1728 --levels auto`; the LIDC chest with spacing
+auto`; VTK's headsq MRI head (the raw file, spacing 3.2 3.2 1.5, tf/headsq.json); the phantom by `synth --dims 512 512 1728 --levels auto`; the LIDC chest with spacing
 1.41 1.41 2.5 and tf/chest.json). CThead and the phantom use ../shared/peers/tf/cthead.json. Settings run in sequence
 on a machine shared with other work: read the time ratios as one run's.
 """
@@ -38,6 +39,11 @@ PHANTOM = ("phantom", ["synth", "--dims", "512", "512", "1728", "--levels", "aut
 CHEST = ("chest", ["convert", os.path.join(SHARED, "data", "lidc_chest_256x256x133_uint8.raw.gz"),
                    "--spacing", "1.41", "1.41", "2.5", "--levels", "auto"])
 CHEST_TF = os.path.join(ROOT, "tf", "chest.json")
+# The MRI head: VTK's headsq (64x64x93, 3.2 x 3.2 x 1.5 mm).
+HEADSQ = ("headsq", ["convert", os.path.join(SHARED, "data", "headsq_64x64x93_uint16.raw"),
+                     "--dims", "64", "64", "93", "--dtype", "u16",
+                     "--spacing", "3.2", "3.2", "1.5", "--levels", "auto"])
+HEADSQ_TF = os.path.join(ROOT, "tf", "headsq.json")
 
 # The four views of every scene: the issue's (60°, 30°) first, then three spread around.
 VIEWS = [(60, 30), (90, -90), (75, 250), (120, 160)]
@@ -46,6 +52,8 @@ VIEWS = [(60, 30), (90, -90), (75, 250), (120, 160)]
 SCENES = {
     "cthead64": (CTHEAD, "64x64", TF),
     "cthead128": (CTHEAD, "128x128", TF),
+    "headsq64": (HEADSQ, "64x64", HEADSQ_TF),
+    "headsq128": (HEADSQ, "128x128", HEADSQ_TF),
     "phantom128": (PHANTOM, "128x128", TF),
     "phantom256": (PHANTOM, "256x256", TF),
     "chest64": (CHEST, "64x64", CHEST_TF),
@@ -84,7 +92,8 @@ def main():
     ap.add_argument("--frames", type=int, default=4)
     ap.add_argument("--views", type=int, default=len(VIEWS))
     ap.add_argument("--supersample", type=int, default=4)
-    ap.add_argument("--scenes", default="cthead64,cthead128,phantom128,phantom256")
+    ap.add_argument("--scenes",
+                    default="cthead64,cthead128,headsq64,headsq128,phantom128,phantom256")
     ap.add_argument("--pof-views", default="8x8")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
