@@ -350,3 +350,70 @@ fn missing_or_stale_classes_warn_and_draw_the_value_pyramid() {
     with_threads(2, || pof::precompute(&s, &tf, opts, &family, &|_, _| {})).unwrap();
     warned(&settings(true).open().unwrap(), "no file beside the POFs");
 }
+
+/// Coarse steps keep the optical depth: in a uniform medium (every footprint's σ its own
+/// value, no variance) a classified level l takes one sample per 2ˡ steps over the length
+/// of the steps it stands for, so levels 1 and 2, and a perspective frame mixing levels
+/// brick by brick (seams between levels on every ray), draw level 0's image: a crack or a
+/// double sample at a seam, or a segment composited over the wrong length, would show as a
+/// brighter or darker band.
+#[test]
+fn coarse_steps_keep_the_optical_depth_across_levels() {
+    let dir = tempfile::tempdir().unwrap();
+    // 130: both bases see it, at an opacity that leaves most rays unsaturated.
+    let store = analytic_store(dir.path(), DIMS, 8, |_, _, _| 130.0);
+    let tf_path = dir.path().join("blob.json");
+    std::fs::write(&tf_path, BLOB_TF).unwrap();
+    let tf = TfFamily::load(&tf_path).unwrap();
+    let classes = pof::classes_path(&pof::family_path(&store, &tf));
+    let s = Store::open(&store).unwrap();
+    with_threads(2, || classes::compute(&s, &tf, &classes, &|_, _| {})).unwrap();
+    let r = classified_renderer(&store, &tf, &classes, 2);
+    let k = [1.0, 1.0];
+    for (theta, phi, proj, lods) in [
+        (
+            60.0,
+            30.0,
+            Projection::Ortho,
+            vec![Lod::Level(1), Lod::Level(2)],
+        ),
+        (
+            100.0,
+            200.0,
+            Projection::Perspective { fov: 60.0 },
+            vec![Lod::Auto { pixels: 2.0 }],
+        ),
+    ] {
+        let cam = camera(&r, theta, phi, proj, 48, 40);
+        let fine = render(&r, &cam, &k, &at_level(0, CasterKind::Simd));
+        let (_, t) = fine
+            .pixels
+            .iter()
+            .fold((0f32, 1f32), |(a, b), p| (a.max(p[3]), b.min(1.0 - p[3])));
+        assert!(
+            t < 0.9 && t > 0.01,
+            "the medium's opacity: min transmittance {t}"
+        );
+        for lod in lods {
+            let s = FrameSettings {
+                lod,
+                ..at_level(0, CasterKind::Simd)
+            };
+            let (img, st) = r.render(&cam, &k, &s).unwrap();
+            assert!(
+                st.bricks_classified > 0,
+                "{lod:?}: nothing drawn classified"
+            );
+            if matches!(lod, Lod::Auto { .. }) {
+                let levels = st.level_bricks.iter().filter(|&&n| n > 0).count();
+                assert!(
+                    levels >= 2,
+                    "{lod:?}: one level only ({:?})",
+                    st.level_bricks
+                );
+            }
+            let d = max_abs(&img, &fine);
+            assert!(d < 2e-3, "{proj:?} {lod:?}: {d} from level 0's image");
+        }
+    }
+}
