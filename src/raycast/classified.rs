@@ -34,8 +34,18 @@ impl ClassSampler<'_> {
         let sy = self.geometry.size[0];
         let sz = sy * self.geometry.size[1];
         let b = i[0] + i[1] * sy + i[2] * sz;
-        [0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1]
-            .map(|o| f32x4::from(self.voxels[b + o]))
+        // Spelled out: `array::map` over the offsets is not inlined (a call per sample).
+        let v = |o: usize| f32x4::from(self.voxels[b + o]);
+        [
+            v(0),
+            v(1),
+            v(sy),
+            v(sy + 1),
+            v(sz),
+            v(sz + 1),
+            v(sy + sz),
+            v(sy + sz + 1),
+        ]
     }
 }
 
@@ -47,8 +57,10 @@ fn optical(v: [f32; 4], delta: f32) -> [f32; 4] {
     if sigma <= 0.0 {
         return [1.0, 0.0, 0.0, 0.0];
     }
-    let alpha = -(-sigma * delta).exp_m1();
+    // One exponential a sample (the sample's opacity loses nothing an 8-bit or 16-bit
+    // image shows: 1 − e^(−x) rounds to within 2⁻²⁴/x of itself).
     let trans = (-sigma * delta).exp();
+    let alpha = 1.0 - trans;
     [
         trans,
         alpha * v[1] / sigma,
