@@ -3,6 +3,7 @@
 //! P₀ + nΔ·dir anchored on the plane at distance R in front of the centre.
 
 use crate::error::{Error, Result};
+use crate::setting::Setting;
 use glam::DVec3;
 
 /// How rays leave the image.
@@ -65,24 +66,30 @@ impl Camera {
         height: usize,
     ) -> Result<Camera> {
         if !theta.is_finite() {
-            return Err(Error::new(
-                "--theta",
+            return Err(Error::setting(
+                Setting::Theta,
                 format!("{theta} is not a finite angle"),
             ));
         }
         if !phi.is_finite() {
-            return Err(Error::new("--phi", format!("{phi} is not a finite angle")));
+            return Err(Error::setting(
+                Setting::Phi,
+                format!("{phi} is not a finite angle"),
+            ));
         }
         if let Projection::Perspective { fov } = projection {
             if !(fov > 0.0 && fov < 180.0) {
-                return Err(Error::new(
-                    "--fov",
+                return Err(Error::setting(
+                    Setting::Fov,
                     format!("{fov} is not in (0, 180) degrees"),
                 ));
             }
         }
         if width == 0 || height == 0 {
-            return Err(Error::new("--size", "width and height must be at least 1"));
+            return Err(Error::setting(
+                Setting::Size,
+                "width and height must be at least 1",
+            ));
         }
         let (t, p) = (theta.to_radians(), phi.to_radians());
         let d = DVec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos()).normalize();
@@ -112,10 +119,13 @@ impl Camera {
 
     /// The camera of `new` (same image, projection and box) looking from the unit direction
     /// `d` (centre to eye, world) with view-up `up` projected onto the image plane
-    /// (`--view`): θ and φ become those of `d`. `flag` names the option for errors.
-    pub fn looking_from(self, d: DVec3, up: DVec3, flag: &str) -> Result<Camera> {
+    /// (a named view): θ and φ become those of `d`. `setting` is the one errors blame.
+    pub fn looking_from(self, d: DVec3, up: DVec3, setting: Setting) -> Result<Camera> {
         if !(d.is_finite() && d.length() > 1e-9) {
-            return Err(Error::new(flag, "the view direction is not a direction"));
+            return Err(Error::setting(
+                setting,
+                "the view direction is not a direction",
+            ));
         }
         let d = d.normalize();
         let theta = d.z.clamp(-1.0, 1.0).acos().to_degrees();
@@ -125,24 +135,24 @@ impl Camera {
             angles: (theta, phi),
             ..self
         }
-        .with_up(up, flag)
+        .with_up(up, setting)
     }
 
     /// This camera with view-up `up` (world, `--up X Y Z`), projected onto the image plane:
     /// the image's top points as near to `up` as the view allows. An error when `up` is not
     /// a direction or is (nearly) along the view direction.
-    pub fn with_up(self, up: DVec3, flag: &str) -> Result<Camera> {
+    pub fn with_up(self, up: DVec3, setting: Setting) -> Result<Camera> {
         if !(up.is_finite() && up.length() > 1e-12) {
-            return Err(Error::new(
-                flag,
+            return Err(Error::setting(
+                setting,
                 "the view-up is not a direction (zero or not finite)",
             ));
         }
         let u = up.normalize();
         let along = u.dot(self.d);
         if along.abs() > 0.999 {
-            return Err(Error::new(
-                flag,
+            return Err(Error::setting(
+                setting,
                 "the view-up is along the view direction; give one across it",
             ));
         }
@@ -171,16 +181,16 @@ impl Camera {
     /// moves the eye in, so it must stay outside the volume's bounding sphere.
     pub fn with_zoom(self, zoom: f64) -> Result<Camera> {
         if !(zoom > 0.0 && zoom.is_finite() && zoom <= 1e6) {
-            return Err(Error::new(
-                "--zoom",
+            return Err(Error::setting(
+                Setting::Zoom,
                 format!("{zoom} is not a positive factor"),
             ));
         }
         if let Projection::Perspective { fov } = self.projection {
             let most = 1.0 / (fov.to_radians() * 0.5).sin();
             if zoom >= most {
-                return Err(Error::new(
-                    "--zoom",
+                return Err(Error::setting(
+                    Setting::Zoom,
                     format!(
                         "{zoom} puts the eye inside the volume's bounding sphere; with --fov {fov} \
                          it must be below {most:.3} (use --ortho to zoom further)"

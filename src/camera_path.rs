@@ -8,6 +8,7 @@
 //! docs/GUIDE.md ("Camera paths").
 
 use crate::error::{Error, Result};
+use crate::setting::Setting;
 use serde::Deserialize;
 use std::path::Path;
 
@@ -71,8 +72,8 @@ impl CameraPath {
     /// 360°/n) from (θ, φ). Frame n would be frame 0 again, so the loop closes exactly.
     pub fn orbit(theta: f64, phi: f64, n: usize) -> Result<CameraPath> {
         if n == 0 || n > MAX_FRAMES {
-            return Err(Error::new(
-                "--orbit",
+            return Err(Error::setting(
+                Setting::Orbit,
                 format!("{n} frames: need 1..={MAX_FRAMES}"),
             ));
         }
@@ -276,7 +277,7 @@ impl MonotoneCubic {
 /// (`A..`: to the end).
 pub fn parse_frame_range(s: Option<&str>, n: usize) -> Result<std::ops::Range<usize>> {
     let Some(s) = s else { return Ok(0..n) };
-    let bad = |why: &str| Error::new("--frame-range", format!("'{s}': {why}"));
+    let bad = |why: &str| Error::setting(Setting::FrameRange, format!("'{s}': {why}"));
     let (a, b) = s.split_once("..").ok_or_else(|| bad("not A..B"))?;
     let a: usize = a
         .trim()

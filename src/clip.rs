@@ -11,6 +11,7 @@
 //! each sample to exactly one of them.
 
 use crate::error::{Error, Result};
+use crate::setting::Setting;
 use glam::DVec3;
 
 /// An axis-aligned box in world units.
@@ -36,15 +37,21 @@ impl ClipBox {
     /// The box of `--clip X0 X1 Y0 Y1 Z0 Z1`: finite, X0 < X1, Y0 < Y1, Z0 < Z1.
     pub fn from_flags(v: &[f64]) -> Result<ClipBox> {
         if v.len() != 6 {
-            return Err(Error::new("--clip", "takes six numbers: X0 X1 Y0 Y1 Z0 Z1"));
+            return Err(Error::setting(
+                Setting::Clip,
+                "takes six numbers: X0 X1 Y0 Y1 Z0 Z1",
+            ));
         }
         if v.iter().any(|x| !x.is_finite()) {
-            return Err(Error::new("--clip", "the bounds must be finite numbers"));
+            return Err(Error::setting(
+                Setting::Clip,
+                "the bounds must be finite numbers",
+            ));
         }
         for (a, name) in ["X", "Y", "Z"].iter().enumerate() {
             if v[2 * a] >= v[2 * a + 1] {
-                return Err(Error::new(
-                    "--clip",
+                return Err(Error::setting(
+                    Setting::Clip,
                     format!(
                         "{name}0 = {} is not below {name}1 = {}",
                         v[2 * a],

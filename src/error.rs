@@ -1,40 +1,153 @@
 //! The one error path: every failure a user can cause ends as an `Error`, printed as one
 //! line and exit status 2. Exit status 1 is left to internal bugs (panics).
 
+use crate::setting::Setting;
 use std::fmt;
 
-/// A failure caused by input: a file, a flag, a value. Its `Display` is the whole message:
-/// the file or flag first, then what is wrong.
+/// One line for a user: what it is about (a file, or a [`Setting`] with the value given),
+/// then what is wrong. A setting is kept by name, not as text, so a front end says it in its
+/// own terms ([`Message::line`]); `Display` says it as the library names it.
+#[derive(Clone, Debug)]
+pub struct Message {
+    /// A file or a place ("rank 1"), said first.
+    place: Option<String>,
+    /// The setting at fault, and the value it was given where the line quotes it.
+    setting: Option<(Setting, Option<String>)>,
+    /// What is wrong.
+    detail: String,
+}
+
+impl Message {
+    /// A line about `place` (a file path, or a thing such as "stdout").
+    pub fn new(place: impl fmt::Display, detail: impl fmt::Display) -> Message {
+        Message {
+            place: Some(place.to_string()),
+            setting: None,
+            detail: detail.to_string(),
+        }
+    }
+
+    /// A line that already says what it is about.
+    pub fn text(detail: impl Into<String>) -> Message {
+        Message {
+            place: None,
+            setting: None,
+            detail: detail.into(),
+        }
+    }
+
+    /// A line about `setting`.
+    pub fn setting(setting: Setting, detail: impl fmt::Display) -> Message {
+        Message {
+            place: None,
+            setting: Some((setting, None)),
+            detail: detail.to_string(),
+        }
+    }
+
+    /// A line about `place` (a file) caused by `setting`: `detail` reads on from the
+    /// setting's name ("FILE: range 1 0: need …").
+    pub fn setting_in(
+        place: impl fmt::Display,
+        setting: Setting,
+        detail: impl fmt::Display,
+    ) -> Message {
+        Message {
+            place: Some(place.to_string()),
+            setting: Some((setting, None)),
+            detail: detail.to_string(),
+        }
+    }
+
+    /// A line about `setting` given `value` ("cull pof: …").
+    pub fn setting_value(
+        setting: Setting,
+        value: impl fmt::Display,
+        detail: impl fmt::Display,
+    ) -> Message {
+        Message {
+            place: None,
+            setting: Some((setting, Some(value.to_string()))),
+            detail: detail.to_string(),
+        }
+    }
+
+    /// The setting the line is about, if any.
+    pub fn setting_at_fault(&self) -> Option<Setting> {
+        self.setting.as_ref().map(|s| s.0)
+    }
+
+    /// The line, with the setting said by `name`: "SETTING[ VALUE]: DETAIL", or, after a
+    /// file, "FILE: SETTING[ VALUE] DETAIL" (the detail reads on from the setting).
+    pub fn line(&self, name: impl Fn(Setting) -> String) -> String {
+        let setting = self.setting.as_ref().map(|(s, v)| match v {
+            Some(v) => format!("{} {v}", name(*s)),
+            None => name(*s),
+        });
+        match (&self.place, setting) {
+            (None, None) => self.detail.clone(),
+            (Some(p), None) => format!("{p}: {}", self.detail),
+            (None, Some(s)) => format!("{s}: {}", self.detail),
+            (Some(p), Some(s)) => format!("{p}: {s} {}", self.detail),
+        }
+    }
+}
+
+impl fmt::Display for Message {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.line(|s| s.name().to_string()))
+    }
+}
+
+/// A failure caused by input: a file, a setting, a value. Its [`Message`] is the whole
+/// line: the file or setting first, then what is wrong.
 #[derive(Debug)]
 pub struct Error {
-    message: String,
+    message: Message,
     /// Whether this is standard output closed by its reader (`pofvol info | head`): a
     /// normal end for a command whose output nobody reads any more, not a failure.
     stdout_closed: bool,
 }
 
 impl Error {
-    /// An error about `subject` (a file path or a flag such as `--theta`).
+    /// An error about `subject` (a file path, or a thing such as "stdout").
     pub fn new(subject: impl fmt::Display, message: impl fmt::Display) -> Error {
-        Error {
-            message: format!("{subject}: {message}"),
-            stdout_closed: false,
-        }
+        Message::new(subject, message).into()
     }
 
     /// An error whose message already names its subject.
     pub fn msg(message: impl Into<String>) -> Error {
-        Error {
-            message: message.into(),
-            stdout_closed: false,
-        }
+        Message::text(message).into()
+    }
+
+    /// An error caused by `setting`.
+    pub fn setting(setting: Setting, message: impl fmt::Display) -> Error {
+        Message::setting(setting, message).into()
+    }
+
+    /// An error about `place` (a file) caused by `setting` ([`Message::setting_in`]).
+    pub fn setting_in(
+        place: impl fmt::Display,
+        setting: Setting,
+        message: impl fmt::Display,
+    ) -> Error {
+        Message::setting_in(place, setting, message).into()
+    }
+
+    /// An error caused by `setting` given `value` ("cull pof: …").
+    pub fn setting_value(
+        setting: Setting,
+        value: impl fmt::Display,
+        message: impl fmt::Display,
+    ) -> Error {
+        Message::setting_value(setting, value, message).into()
     }
 
     /// Standard output was closed by its reader (EPIPE): the command stops, and the
     /// process ends quietly with exit status 0.
     pub fn stdout_closed() -> Error {
         Error {
-            message: "stdout: closed by its reader".into(),
+            message: Message::text("stdout: closed by its reader"),
             stdout_closed: true,
         }
     }
@@ -43,11 +156,37 @@ impl Error {
     pub fn is_stdout_closed(&self) -> bool {
         self.stdout_closed
     }
+
+    /// The error's line.
+    pub fn message(&self) -> &Message {
+        &self.message
+    }
+
+    /// This error with its setting said by `name` (a front end's term for it) and kept as
+    /// text from here on.
+    pub fn named(self, name: impl Fn(Setting) -> String) -> Error {
+        match self.message.setting {
+            None => self,
+            Some(_) => Error {
+                message: Message::text(self.message.line(name)),
+                ..self
+            },
+        }
+    }
+}
+
+impl From<Message> for Error {
+    fn from(message: Message) -> Error {
+        Error {
+            message,
+            stdout_closed: false,
+        }
+    }
 }
 
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.message)
+        self.message.fmt(f)
     }
 }
 
@@ -55,7 +194,12 @@ impl std::error::Error for Error {}
 
 impl From<pofvol_bricks::StoreError> for Error {
     fn from(e: pofvol_bricks::StoreError) -> Error {
-        Error::msg(e.to_string())
+        Message {
+            place: Some(e.path.display().to_string()),
+            setting: e.setting.map(|s| (Setting::Store(s), None)),
+            detail: e.message,
+        }
+        .into()
     }
 }
 

@@ -2,7 +2,7 @@
 //! functions (Gao, Huang, Shen, Kohl). See ARCHITECTURE.md for the frame pipeline.
 //!
 //! Modules from the bottom layer up (each imports only those before it; `tools/layers.py`
-//! checks it): `error`, `stats`,
+//! checks it): `setting`, `error`, `stats`,
 //! `image`, `supersample`, `camera`, `camera_path`, `clip`, `orientation`, `histogram`, `synth`, `tf`, `occupied_box`, `simd`, `sample_phase`, `rays`, `sampler`,
 //! `gradient`, `composite`, `shading`, `order`, `lod`, `lod_tolerance`, `pof`, `classes`, `frame`, `distributed`, `cull`, `raycast`, `render`,
 //! `sort_last_frame`, `scene`. The command line lives in
@@ -35,6 +35,7 @@ pub mod render;
 pub mod sample_phase;
 pub mod sampler;
 pub mod scene;
+pub mod setting;
 pub mod shading;
 pub mod simd;
 pub mod sort_last_frame;

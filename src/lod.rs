@@ -22,6 +22,7 @@
 use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
 use crate::order::front_to_back_edge;
+use crate::setting::Setting;
 use glam::DVec3;
 use pofvol_bricks::{BrickGrid, Level, Store};
 use rayon::prelude::*;
@@ -202,16 +203,16 @@ pub fn level_indices<'s>(
 fn single_level(store: &Store, camera: &Camera, spacing: DVec3, lod: Lod) -> Result<Option<usize>> {
     let levels = store.levels();
     match lod {
-        Lod::Level(n) if n >= levels => Err(Error::new(
-            "--lod",
+        Lod::Level(n) if n >= levels => Err(Error::setting(
+            Setting::Lod,
             format!(
                 "level {n} does not exist: the store has levels 0..{} (run `pofvol pyramid` for more)",
                 levels - 1
             ),
         )),
         Lod::Level(n) => Ok(Some(n)),
-        Lod::Auto { pixels } if !(pixels > 0.0 && pixels.is_finite()) => Err(Error::new(
-            "--lod-pixels",
+        Lod::Auto { pixels } if !(pixels > 0.0 && pixels.is_finite()) => Err(Error::setting(
+            Setting::LodPixels,
             format!("{pixels} is not a positive number"),
         )),
         Lod::Auto { pixels } => match (camera.projection, camera.eye()) {

@@ -23,6 +23,7 @@
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::lod::{refine_cut, LevelBrick};
+use crate::setting::Setting;
 use crate::tf::{BasisTables, Bend};
 use glam::DVec3;
 use pofvol_bricks::Store;
@@ -166,8 +167,8 @@ pub fn refine_by_tf(
 ) -> Result<Vec<LevelBrick>> {
     let e = tolerance.bend;
     if !(e >= 0.0 && e.is_finite()) {
-        return Err(Error::new(
-            "--lod-tolerance",
+        return Err(Error::setting(
+            Setting::LodTolerance,
             format!("{e} is not a number ≥ 0"),
         ));
     }

@@ -8,6 +8,7 @@
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
+use crate::setting::Setting;
 use glam::{DMat3, DVec3};
 use std::path::{Path, PathBuf};
 
@@ -231,8 +232,9 @@ pub fn place_camera_mirrored(
     if let Some(view) = view {
         let _ = spacing; // The store's own header gives it (`recorded`).
         let o = recorded(store)?.ok_or_else(|| {
-            Error::new(
-                format!("--view {}", view.name()),
+            Error::setting_value(
+                Setting::View,
+                view.name(),
                 format!(
                     "{} has no patient orientation (only NIfTI and DICOM input record one); \
                      use --theta, --phi and --up instead",
@@ -241,11 +243,11 @@ pub fn place_camera_mirrored(
             )
         })?;
         let (d, up) = o.view(view);
-        camera = camera.looking_from(d, up, "--view")?;
+        camera = camera.looking_from(d, up, Setting::View)?;
         mirror |= !o.keeps_handedness();
     }
     if let Some(up) = up {
-        camera = camera.with_up(DVec3::from_array(up), "--up")?;
+        camera = camera.with_up(DVec3::from_array(up), Setting::Up)?;
     }
     if mirror {
         camera = camera.mirrored();

@@ -5,7 +5,7 @@
 use crate::camera::{Camera, Projection};
 use crate::classes::ClassLevels;
 use crate::clip::ClipBox;
-use crate::error::{Error, Result};
+use crate::error::{Error, Message, Result};
 use crate::frame::{CasterKind, CullMode, FrameSettings, PofUse, DEFAULT_JITTER, DEFAULT_PREFETCH};
 use crate::gradient::GradientFilter;
 use crate::image::Image;
@@ -15,6 +15,7 @@ use crate::orientation::{self, NamedView};
 use crate::pof::{self, Combine, PofStore};
 use crate::raycast::reference::REFERENCE_STEP;
 use crate::render::Renderer;
+use crate::setting::Setting;
 use crate::supersample;
 use crate::tf::{BasisTables, Classify, TableAxis, TfFamily};
 use glam::DVec3;
@@ -123,7 +124,7 @@ pub struct Scene {
     pub pof_path: Option<PathBuf>,
     /// Things the user should know that do not stop the render (one line each, without a
     /// prefix): a stale POF file not used, a TF that misses the data's values.
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Message>,
 }
 
 impl RenderSettings {
@@ -172,13 +173,17 @@ impl RenderSettings {
             Some(s) => tf.parse_weights(s)?,
             None => tf.weights.clone(),
         };
-        let (w, h) =
-            supersample::supersampled_size("--supersample", self.supersample, self.size, MAX_SIDE)?;
+        let (w, h) = supersample::supersampled_size(
+            Setting::Supersample,
+            self.supersample,
+            self.size,
+            MAX_SIDE,
+        )?;
         if self.threads == 0 {
-            return Err(Error::new("--threads", "must be at least 1"));
+            return Err(Error::setting(Setting::Threads, "must be at least 1"));
         }
         if self.cache_mb == 0 {
-            return Err(Error::new("--cache-mb", "must be at least 1"));
+            return Err(Error::setting(Setting::CacheBudget, "must be at least 1"));
         }
         let pof_path = self
             .pof
@@ -225,9 +230,9 @@ impl RenderSettings {
                     1 => String::new(),
                     n => format!(" (and {} more POF files)", n - 1),
                 };
-                warnings.push(format!(
+                warnings.push(Message::text(format!(
                     "{e}{more}: not using them (culling by the image alone, slower)"
-                ));
+                )));
             }
         }
         let any_pofs = pofs.is_some() || level_pofs.iter().any(Option::is_some);
@@ -247,13 +252,17 @@ impl RenderSettings {
         .collect();
         if cull.pof_use() == PofUse::Required && any_pofs && !bare.is_empty() {
             let names: Vec<String> = bare.iter().map(|l| l.to_string()).collect();
-            warnings.push(format!(
-                "--cull pof: no POFs of level {} for this TF ({}): bricks drawn there are \
-                 culled by their value range's opacity floor alone (run `pofvol pof {} --tf {}`)",
-                names.join(", "),
-                pof::level_path(&pof_path, bare[0]).display(),
-                self.store.display(),
-                self.tf.display()
+            warnings.push(Message::setting_value(
+                Setting::Cull,
+                "pof",
+                format!(
+                    "no POFs of level {} for this TF ({}): bricks drawn there are culled by \
+                     their value range's opacity floor alone (run `pofvol pof {} --tf {}`)",
+                    names.join(", "),
+                    pof::level_path(&pof_path, bare[0]).display(),
+                    self.store.display(),
+                    self.tf.display()
+                ),
             ));
         }
         // The finest POF file culling reads, recorded in the stats.
@@ -263,11 +272,12 @@ impl RenderSettings {
         }
         .map(|l| pof::level_path(&pof_path, l));
         if self.prefetch == 0 {
-            return Err(Error::new("--prefetch", "must be at least 1"));
+            return Err(Error::setting(Setting::Prefetch, "must be at least 1"));
         }
         if cull.pof_use() == PofUse::Required && !any_pofs {
-            return Err(Error::new(
-                "--cull pof",
+            return Err(Error::setting_value(
+                Setting::Cull,
+                "pof",
                 format!(
                     "no POFs at {}: run `pofvol pof {} --tf {}` first",
                     pof_path.display(),
@@ -277,14 +287,15 @@ impl RenderSettings {
             ));
         }
         if self.combine == Combine::Sets && !pofs.as_ref().is_some_and(|p| p.has_sets()) {
-            return Err(Error::new(
-                "--pof-combine sets",
+            return Err(Error::setting_value(
+                Setting::PofCombine,
+                "sets",
                 "the POFs were computed without --sets",
             ));
         }
         if !self.caster.is_built() {
-            return Err(Error::new(
-                "--caster",
+            return Err(Error::setting(
+                Setting::Caster,
                 format!("{} is not in this build", self.caster.name()),
             ));
         }
@@ -292,14 +303,14 @@ impl RenderSettings {
             .step
             .unwrap_or(if self.reference { REFERENCE_STEP } else { 0.5 });
         if !(step > 0.0 && step.is_finite() && step <= 1e4) {
-            return Err(Error::new(
-                "--step",
+            return Err(Error::setting(
+                Setting::Step,
                 format!("{step} is not a positive number"),
             ));
         }
         if step < MIN_STEP {
-            return Err(Error::new(
-                "--step",
+            return Err(Error::setting(
+                Setting::Step,
                 format!(
                     "{step} is below {MIN_STEP} (a voxel sampled more than {} times; the \
                      reference uses {REFERENCE_STEP})",
@@ -308,13 +319,13 @@ impl RenderSettings {
             ));
         }
         if !(self.threshold > 0.0 && self.threshold < 1.0) {
-            return Err(Error::new(
-                "--threshold",
+            return Err(Error::setting(
+                Setting::Threshold,
                 format!("{} is not in (0, 1)", self.threshold),
             ));
         }
         if let Some(w) = tf_range_warning(&store, &tf, &k, &self.tf, &self.store) {
-            warnings.push(w);
+            warnings.push(Message::text(w));
         }
         if let Some(w) = self.shade_apron_warning(&store) {
             warnings.push(w);
@@ -337,10 +348,13 @@ impl RenderSettings {
             let ext = renderer.extent();
             let meets = (0..3).all(|a| c.lo[a] <= ext[a] && c.hi[a] > 0.0);
             if !meets {
-                warnings.push(format!(
-                    "--clip: the box misses the volume, whose world box is [0, {}] x [0, {}] x \
-                     [0, {}]: the image will be empty",
-                    ext.x, ext.y, ext.z
+                warnings.push(Message::setting(
+                    Setting::Clip,
+                    format!(
+                        "the box misses the volume, whose world box is [0, {}] x [0, {}] x \
+                         [0, {}]: the image will be empty",
+                        ext.x, ext.y, ext.z
+                    ),
                 ));
             }
         }
@@ -394,7 +408,7 @@ impl RenderSettings {
         tf: &TfFamily,
         pof_path: &std::path::Path,
         current_pofs: bool,
-        warnings: &mut Vec<String>,
+        warnings: &mut Vec<Message>,
     ) -> Option<ClassLevels> {
         let coarse = match self.lod {
             Lod::Level(n) => n > 0,
@@ -413,14 +427,17 @@ impl RenderSettings {
             // Said beside current POFs (an older `pof` that did not write them); a store never
             // given `pof`, or with stale POFs, is told so by its other warnings.
             if current_pofs {
-                warnings.push(format!("no classified levels at {}: {fix}", path.display()));
+                warnings.push(Message::new(
+                    format_args!("no classified levels at {}", path.display()),
+                    &fix,
+                ));
             }
             return None;
         }
         match ClassLevels::open(&path, store, tf) {
             Ok(c) => Some(c),
             Err(e) => {
-                warnings.push(format!("{e}: {fix}"));
+                warnings.push(Message::text(format!("{e}: {fix}")));
                 None
             }
         }
@@ -429,14 +446,17 @@ impl RenderSettings {
     /// With `shade`, on a store whose apron is too thin for central differences: its
     /// gradients are each cell's own (`GradientFilter::for_apron`), which on smooth data
     /// (MRI above all) shows the voxel grid as a crosshatch. One line naming the fix.
-    fn shade_apron_warning(&self, store: &Store) -> Option<String> {
+    fn shade_apron_warning(&self, store: &Store) -> Option<Message> {
         let apron = store.grid().apron;
         (self.shade && GradientFilter::for_apron(apron) == GradientFilter::Cell).then(|| {
-            format!(
-                "--shade: {} has an apron of {apron}, so it shades with per-cell gradients \
+            Message::setting(
+                Setting::Shade,
+                format!(
+                    "{} has an apron of {apron}, so it shades with per-cell gradients \
                  (a voxel crosshatch on smooth data such as MRI); convert (or synth) it with \
                  --apron 2 for smooth shading",
-                self.store.display()
+                    self.store.display()
+                ),
             )
         })
     }

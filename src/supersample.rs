@@ -10,28 +10,29 @@
 
 use crate::error::{Error, Result};
 use crate::image::Image;
+use crate::setting::Setting;
 
 /// The largest N: 16×16 = 256 rays per pixel.
 pub const MAX_SUPERSAMPLE: usize = 16;
 
 /// Checks `n` (1 ..= [`MAX_SUPERSAMPLE`]) and that the supersampled image's sides stay within
-/// `max_side` pixels; returns the supersampled size. `flag` names the setting in errors.
+/// `max_side` pixels; returns the supersampled size. `setting` is the one errors blame.
 pub fn supersampled_size(
-    flag: &str,
+    setting: Setting,
     n: usize,
     size: (usize, usize),
     max_side: usize,
 ) -> Result<(usize, usize)> {
     if !(1..=MAX_SUPERSAMPLE).contains(&n) {
-        return Err(Error::new(
-            flag,
+        return Err(Error::setting(
+            setting,
             format!("{n} is not in 1..={MAX_SUPERSAMPLE}"),
         ));
     }
     let (w, h) = (size.0 * n, size.1 * n);
     if w > max_side || h > max_side {
-        return Err(Error::new(
-            flag,
+        return Err(Error::setting(
+            setting,
             format!(
                 "{n} makes the rendered image {w}x{h}, beyond {max_side} pixels a side; \
                  use a smaller N or --size"
@@ -96,11 +97,13 @@ mod tests {
     #[test]
     fn supersampled_size_is_checked() {
         assert_eq!(
-            supersampled_size("n", 3, (10, 20), 16384).unwrap(),
+            supersampled_size(Setting::Supersample, 3, (10, 20), 16384).unwrap(),
             (30, 60)
         );
-        assert!(supersampled_size("n", 0, (10, 20), 16384).is_err());
-        assert!(supersampled_size("n", MAX_SUPERSAMPLE + 1, (1, 1), 16384).is_err());
-        assert!(supersampled_size("n", 4, (5000, 10), 16384).is_err());
+        assert!(supersampled_size(Setting::Supersample, 0, (10, 20), 16384).is_err());
+        assert!(
+            supersampled_size(Setting::Supersample, MAX_SUPERSAMPLE + 1, (1, 1), 16384).is_err()
+        );
+        assert!(supersampled_size(Setting::Supersample, 4, (5000, 10), 16384).is_err());
     }
 }

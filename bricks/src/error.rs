@@ -1,5 +1,6 @@
 //! The one error type of the store: what went wrong, and with which file.
 
+use crate::setting::StoreSetting;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -10,6 +11,8 @@ use std::path::{Path, PathBuf};
 pub struct StoreError {
     /// The file the fault is in (the store, the source volume, or an output).
     pub path: PathBuf,
+    /// The setting at fault, if one is (said before `message`, which then reads on from it).
+    pub setting: Option<StoreSetting>,
     /// What is wrong, in words a user can act on.
     pub message: String,
 }
@@ -19,7 +22,29 @@ impl StoreError {
     pub fn new(path: impl AsRef<Path>, message: impl Into<String>) -> StoreError {
         StoreError {
             path: path.as_ref().to_path_buf(),
+            setting: None,
             message: message.into(),
+        }
+    }
+
+    /// Makes an error about `path` caused by `setting`: `message` reads on from the
+    /// setting's name ("dims 1x2x3 disagree with the header's …").
+    pub fn setting(
+        path: impl AsRef<Path>,
+        setting: StoreSetting,
+        message: impl Into<String>,
+    ) -> StoreError {
+        StoreError {
+            setting: Some(setting),
+            ..StoreError::new(path, message)
+        }
+    }
+
+    /// The error's line with each setting said by `name` (a front end's own term for it).
+    pub fn line(&self, name: impl Fn(StoreSetting) -> String) -> String {
+        match self.setting {
+            Some(s) => format!("{}: {} {}", self.path.display(), name(s), self.message),
+            None => format!("{}: {}", self.path.display(), self.message),
         }
     }
 
@@ -31,7 +56,7 @@ impl StoreError {
 
 impl fmt::Display for StoreError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {}", self.path.display(), self.message)
+        f.write_str(&self.line(|s| s.name().to_string()))
     }
 }
 

@@ -16,6 +16,7 @@ mod layer;
 pub mod level;
 pub mod pyramid;
 pub mod reader;
+pub mod setting;
 pub mod source;
 pub mod source_record;
 pub mod stored_levels;
@@ -30,6 +31,7 @@ pub use grid::BrickGrid;
 pub use level::Level;
 pub use pyramid::Placement;
 pub use reader::{PayloadReader, Store};
+pub use setting::StoreSetting;
 pub use source::{
     open_source, SourceAxes, SourceFormat, SourceInfo, SourceLevel, SourceOverrides, VolumeSource,
 };

@@ -21,6 +21,7 @@ use crate::grid::BrickGrid;
 use crate::layer::{value_range, LayerView, SliceWindow};
 use crate::pyramid::{auto_levels, level_dims, Halver};
 use crate::reader::Store;
+use crate::setting::StoreSetting;
 use crate::source::VolumeSource;
 use crate::source_record::SourceRecord;
 use crate::stored_levels::{plan, PyramidPlan};
@@ -74,7 +75,7 @@ impl Levels {
             Levels::Auto => Ok(most),
             Levels::Extra(n) if (n as usize) < most => Ok(n as usize + 1),
             Levels::Extra(n) => Err(format!(
-                "--levels {n}: this volume halves to one brick after {} levels",
+                "{n}: this volume halves to one brick after {} levels",
                 most - 1
             )),
         }
@@ -206,9 +207,10 @@ pub(crate) fn write_store(
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<ConvertReport> {
     if opts.brick < 2 || opts.brick > MAX_BRICK {
-        return Err(StoreError::new(
+        return Err(StoreError::setting(
             target,
-            format!("--brick must be in 2..={MAX_BRICK}"),
+            StoreSetting::BrickEdge,
+            format!("must be in 2..={MAX_BRICK}"),
         ));
     }
     if opts.apron > MAX_APRON || opts.apron >= opts.brick {
@@ -218,7 +220,11 @@ pub(crate) fn write_store(
         ));
     }
     if !(1..=22).contains(&opts.level) {
-        return Err(StoreError::new(target, "--level must be in 1..=22"));
+        return Err(StoreError::setting(
+            target,
+            StoreSetting::ZstdLevel,
+            "must be in 1..=22",
+        ));
     }
     let info = src.info().clone();
     let source_format = src.format();
@@ -233,7 +239,7 @@ pub(crate) fn write_store(
     let n_levels = opts
         .levels
         .resolve(info.dims, opts.brick)
-        .map_err(|m| StoreError::new(target, m))?;
+        .map_err(|m| StoreError::setting(target, StoreSetting::Levels, m))?;
     let dims_of_levels = level_dims(info.dims, n_levels);
     let pyramid = plan(src.levels(), n_levels);
     // Levels 1..=stored stream from the source's own levels; the rest are halved.

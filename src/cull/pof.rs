@@ -350,7 +350,9 @@ mod tests {
             let axes = [DVec3::X, DVec3::Y, DVec3::Z];
             let a = g.below(3);
             let d = axes[a] * g.pick(&[1.0, -1.0]);
-            camera = camera.looking_from(d, axes[(a + 1) % 3], "--view").unwrap();
+            camera = camera
+                .looking_from(d, axes[(a + 1) % 3], crate::setting::Setting::View)
+                .unwrap();
         }
         let delta = g.pick(&[0.5, 1.0, 0.37]) * spacing.min_element();
         let n = g.pick(&[1, 10, 40, 80]);

@@ -8,6 +8,7 @@ use super::format::{
 use super::precompute::{brick_pof, BrickGeometry, RangeMin};
 use super::{poly, ViewGrid};
 use crate::error::{Error, Result};
+use crate::setting::Setting;
 use crate::tf::{BasisTables, TableAxis, TfFamily};
 use glam::DVec3;
 use pofvol_bricks::atomic::AtomicFile;
@@ -131,8 +132,8 @@ pub fn precompute_level_shared(
     share: &dyn RecordShare,
 ) -> Result<PofSummary> {
     if !(1..=MAX_SUBDIV).contains(&opts.subdiv) {
-        return Err(Error::new(
-            "--subdiv",
+        return Err(Error::setting(
+            Setting::Subdiv,
             format!(
                 "{} is not in 1..={MAX_SUBDIV} (sub-footprints per side)",
                 opts.subdiv

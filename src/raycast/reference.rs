@@ -39,7 +39,10 @@ impl DenseVolume {
             .and_then(|v| v.checked_mul(dims[2]))
             .filter(|&v| v <= 1 << 31)
             .ok_or_else(|| {
-                crate::error::Error::new("--reference", "the volume is too large to hold whole")
+                crate::error::Error::setting(
+                    crate::setting::Setting::Reference,
+                    "the volume is too large to hold whole",
+                )
             })?;
         let mut values = vec![0f32; n];
         let p = g.padded();

@@ -14,6 +14,7 @@ use crate::distributed::fragment::{Fragment, Recast, Recasted};
 use crate::distributed::split::Split;
 use crate::error::{Error, Result};
 use crate::frame::{FrameContext, FrameSettings};
+use crate::setting::Setting;
 use crate::stats::FrameStats;
 use crate::stats::SampleCount;
 use rayon::prelude::*;
@@ -85,8 +86,9 @@ impl Renderer {
         let t_start = Instant::now();
         check_settings(s)?;
         let Driver::Streamed(mut culler) = driver(s.cull, self, s) else {
-            return Err(Error::new(
-                "--cull exact",
+            return Err(Error::setting_value(
+                Setting::Cull,
+                "exact",
                 "the oracle is sequential over the whole image: not across processes",
             ));
         };

@@ -40,6 +40,7 @@ use crate::image::Image;
 use crate::lod::{LevelBrick, Lod};
 use crate::lod_tolerance::SubtreeRanges;
 use crate::pof::PofStore;
+use crate::setting::Setting;
 use crate::shading::Shading;
 use crate::stats::FrameStats;
 use crate::tf::{BasisTables, TableAxis, TfFamily};
@@ -544,20 +545,20 @@ pub(crate) enum Placement {
 /// Refuses settings no frame can take.
 fn check_settings(s: &FrameSettings) -> Result<()> {
     if !(s.step > 0.0 && s.step.is_finite()) {
-        return Err(Error::new(
-            "--step",
+        return Err(Error::setting(
+            Setting::Step,
             format!("{} is not a positive number", s.step),
         ));
     }
     if !(s.threshold > 0.0 && s.threshold < 1.0) {
-        return Err(Error::new(
-            "--threshold",
+        return Err(Error::setting(
+            Setting::Threshold,
             format!("{} is not in (0, 1)", s.threshold),
         ));
     }
     if !s.caster.is_built() {
-        return Err(Error::new(
-            "--caster",
+        return Err(Error::setting(
+            Setting::Caster,
             format!("{} is not in this build", s.caster.name()),
         ));
     }

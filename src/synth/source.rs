@@ -3,6 +3,8 @@
 
 use super::Phantom;
 use crate::error::{Error, Result};
+use crate::setting::Setting;
+use pofvol_bricks::StoreSetting;
 use pofvol_bricks::{Dtype, SourceFormat, SourceInfo, VolumeSource};
 
 /// The phantom as a volume source: slices generated on demand, in parallel rows.
@@ -17,10 +19,16 @@ impl PhantomSource {
     /// A phantom of `dims` in `dtype` (u16, or u8 = u16 / 16).
     pub fn new(dims: [u64; 3], dtype: Dtype, seed: u64) -> Result<PhantomSource> {
         if !matches!(dtype, Dtype::U8 | Dtype::U16) {
-            return Err(Error::new("--dtype", "synth writes u8 or u16"));
+            return Err(Error::setting(
+                Setting::Store(StoreSetting::Dtype),
+                "synth writes u8 or u16",
+            ));
         }
         if dims.iter().any(|&d| d == 0 || d > 1 << 20) {
-            return Err(Error::new("--dims", "each dim must be in 1..=1048576"));
+            return Err(Error::setting(
+                Setting::Store(StoreSetting::Dims),
+                "each dim must be in 1..=1048576",
+            ));
         }
         Ok(PhantomSource {
             phantom: Phantom::new(dims, seed),

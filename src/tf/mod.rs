@@ -10,6 +10,7 @@
 //! weights kᵢ has σ(v) = Σ kᵢσᵢ(v) and colour Σ kᵢσᵢcᵢ / Σ kᵢσᵢ (the contract).
 
 use crate::error::{Error, Result};
+use crate::setting::Setting;
 use serde::Deserialize;
 use std::path::Path;
 
@@ -125,10 +126,24 @@ impl TfFamily {
     pub fn load_with_range(path: &Path, range: Option<(f64, f64)>) -> Result<TfFamily> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| Error::new(path.display(), format!("cannot read TF file: {e}")))?;
+        if let Some((lo, hi)) = range {
+            if !paraview::is_preset(&text) {
+                return Err(Error::setting_in(
+                    path.display(),
+                    Setting::TfRange,
+                    "applies to ParaView presets; this is a pofvol TF file",
+                ));
+            }
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(Error::setting_in(
+                    path.display(),
+                    Setting::TfRange,
+                    format!("{lo} {hi}: need finite LO < HI"),
+                ));
+            }
+        }
         let tf = if paraview::is_preset(&text) {
             paraview::parse_preset(&text, range)
-        } else if range.is_some() {
-            Err("--range applies to ParaView presets; this is a pofvol TF file".into())
         } else {
             TfFamily::parse(&text)
         };
@@ -231,12 +246,12 @@ impl TfFamily {
             .map(|x| x.trim().parse::<f64>())
             .collect::<std::result::Result<_, _>>()
             .map_err(|_| {
-                Error::new(
-                    "--k",
+                Error::setting(
+                    Setting::Weights,
                     format!("'{s}' is not a comma-separated list of numbers"),
                 )
             })?;
-        check_weights(&w, self.bases.len()).map_err(|m| Error::new("--k", m))?;
+        check_weights(&w, self.bases.len()).map_err(|m| Error::setting(Setting::Weights, m))?;
         Ok(w)
     }
 

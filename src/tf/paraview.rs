@@ -236,9 +236,7 @@ impl Preset {
         let map: Box<dyn Fn(f64) -> f64> = match range {
             None => Box::new(|x| x),
             Some((lo, hi)) => {
-                if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                    return Err(format!("--range {lo} {hi}: need finite LO < HI"));
-                }
+                // `lo < hi`, both finite: `TfFamily::load_with_range` checked.
                 if x1 <= x0 {
                     return Err("the preset's positions span nothing: cannot map a range".into());
                 }

@@ -7,6 +7,7 @@ use super::raw::read_exact_or_short;
 use super::{validate_info, SourceAxes, SourceInfo, VolumeSource};
 use crate::dtype::Dtype;
 use crate::error::{Result, StoreError};
+use crate::setting::StoreSetting;
 use std::fs::File;
 use std::io::{self, BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -94,9 +95,10 @@ impl MghSource {
         validate_info(path, &info)?;
         let frame = t.unwrap_or(0);
         if frame >= frames {
-            return Err(StoreError::new(
+            return Err(StoreError::setting(
                 path,
-                format!("--t {frame}: the file has frames 0..{}", frames - 1),
+                StoreSetting::TimePoint,
+                format!("{frame}: the file has frames 0..{}", frames - 1),
             ));
         }
         let volume = info.volume_bytes().unwrap_or(u64::MAX);

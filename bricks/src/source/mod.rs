@@ -23,6 +23,7 @@ pub use store::StoreSource;
 
 use crate::dtype::Dtype;
 use crate::error::{Result, StoreError};
+use crate::setting::StoreSetting;
 use std::path::Path;
 
 /// What a source says about its volume.
@@ -310,10 +311,11 @@ pub fn open_source(path: &Path, over: &SourceOverrides) -> Result<Box<dyn Volume
     let info = src.info().clone();
     if let Some(d) = over.dims {
         if d != info.dims {
-            return Err(StoreError::new(
+            return Err(StoreError::setting(
                 path,
+                StoreSetting::Dims,
                 format!(
-                    "--dims {}x{}x{} disagree with the header's {}x{}x{}",
+                    "{}x{}x{} disagree with the header's {}x{}x{}",
                     d[0], d[1], d[2], info.dims[0], info.dims[1], info.dims[2]
                 ),
             ));
@@ -323,7 +325,7 @@ pub fn open_source(path: &Path, over: &SourceOverrides) -> Result<Box<dyn Volume
         if t != info.dtype {
             return Err(StoreError::new(
                 path,
-                format!("--dtype {t} disagrees with the header's {}", info.dtype),
+                format!("{t} disagrees with the header's {}", info.dtype),
             ));
         }
     }
@@ -434,18 +436,24 @@ fn unsupported_name(lower_name: &str) -> Option<&'static str> {
 fn check_flags_apply(path: &Path, kind: InputKind, over: &SourceOverrides) -> Result<()> {
     let takes_t = matches!(kind, InputKind::Zarr | InputKind::Nifti | InputKind::Mgh);
     if !takes_t && over.t.is_some() {
-        return Err(StoreError::new(
+        return Err(StoreError::setting(
             path,
-            "--t applies to OME-Zarr, NIfTI and MGH input only",
+            StoreSetting::TimePoint,
+            "applies to OME-Zarr, NIfTI and MGH input only",
         ));
     }
     if kind != InputKind::Zarr && over.c.is_some() {
-        return Err(StoreError::new(path, "--c applies to OME-Zarr input only"));
+        return Err(StoreError::setting(
+            path,
+            StoreSetting::Channel,
+            "applies to OME-Zarr input only",
+        ));
     }
     if kind != InputKind::Dicom && over.series.is_some() {
-        return Err(StoreError::new(
+        return Err(StoreError::setting(
             path,
-            "--series applies to a folder of DICOM files only",
+            StoreSetting::Series,
+            "applies to a folder of DICOM files only",
         ));
     }
     Ok(())

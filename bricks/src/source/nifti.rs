@@ -9,6 +9,7 @@ use super::raw::read_exact_or_short;
 use super::{validate_info, SourceAxes, SourceInfo, VolumeSource};
 use crate::dtype::Dtype;
 use crate::error::{Result, StoreError};
+use crate::setting::StoreSetting;
 use std::fs::File;
 use std::io::{self, BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -142,9 +143,10 @@ impl NiftiSource {
         let (dims, times) = dims_of(path, &h.dim)?;
         let time = t.unwrap_or(0);
         if time >= times {
-            return Err(StoreError::new(
+            return Err(StoreError::setting(
                 path,
-                format!("--t {time}: the file has time points 0..{}", times - 1),
+                StoreSetting::TimePoint,
+                format!("{time}: the file has time points 0..{}", times - 1),
             ));
         }
         let spacing = [1, 2, 3].map(|i| {

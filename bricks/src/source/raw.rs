@@ -2,6 +2,7 @@
 
 use super::{validate_info, SourceInfo, SourceOverrides, VolumeSource};
 use crate::error::{Result, StoreError};
+use crate::setting::StoreSetting;
 use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -32,18 +33,20 @@ impl RawSource {
         // either could give a wrong image whose length still fits.
         if let Some((dims, dtype)) = from_name {
             if let Some(d) = over.dims.filter(|&d| d != dims) {
-                return Err(StoreError::new(
+                return Err(StoreError::setting(
                     path,
+                    StoreSetting::Dims,
                     format!(
-                        "--dims {} {} {} contradicts the file name's {}x{}x{}; rename the file or drop --dims",
+                        "{} {} {} contradicts the file name's {}x{}x{}; rename the file or drop it",
                         d[0], d[1], d[2], dims[0], dims[1], dims[2]
                     ),
                 ));
             }
             if let Some(t) = over.dtype.filter(|&t| t != dtype) {
-                return Err(StoreError::new(
+                return Err(StoreError::setting(
                     path,
-                    format!("--dtype {t} contradicts the file name's {dtype}; rename the file or drop --dtype"),
+                    StoreSetting::Dtype,
+                    format!("{t} contradicts the file name's {dtype}; rename the file or drop it"),
                 ));
             }
         }

@@ -10,6 +10,7 @@
 use super::{one_line, validate_info, SourceAxes, SourceInfo, SourceLevel, VolumeSource};
 use crate::dtype::Dtype;
 use crate::error::{Result, StoreError};
+use crate::setting::StoreSetting;
 use serde_json::{Map, Value};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -102,17 +103,18 @@ impl ZarrSource {
         let dtype = zarr_dtype(&array_path, &array)?;
 
         let mut fixed = vec![0u64; shape.len()];
-        for (flag, axis, pick, what) in [
-            ("--t", axes.t, t, "time points"),
-            ("--c", axes.c, c, "channels"),
+        for (setting, axis, pick, what) in [
+            (StoreSetting::TimePoint, axes.t, t, "time points"),
+            (StoreSetting::Channel, axes.c, c, "channels"),
         ] {
             let pick_value = pick.unwrap_or(0);
             match axis {
                 Some(a) if pick_value >= shape[a] => {
-                    return Err(StoreError::new(
+                    return Err(StoreError::setting(
                         &array_path,
+                        setting,
                         format!(
-                            "{flag} {pick_value} is out of range: the image has {} {what} \
+                            "{pick_value} is out of range: the image has {} {what} \
                              (0..={})",
                             shape[a],
                             shape[a] - 1
@@ -121,9 +123,10 @@ impl ZarrSource {
                 }
                 Some(a) => fixed[a] = pick_value,
                 None if pick_value > 0 => {
-                    return Err(StoreError::new(
+                    return Err(StoreError::setting(
                         &array_path,
-                        format!("{flag} {pick_value}: the image has no such axis"),
+                        setting,
+                        format!("{pick_value}: the image has no such axis"),
                     ))
                 }
                 None => {}

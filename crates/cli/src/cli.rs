@@ -94,7 +94,8 @@ pub fn run(cli: Cli) -> Result<()> {
         crate::interrupt::remove_temporaries_on_signal()
             .map_err(|e| pofvol::error::Error::new("signals", format!("cannot be caught: {e}")))?;
     }
-    match cli.command {
+    // The library's errors name settings; from here on they name this binary's flags.
+    let done = match cli.command {
         Command::Convert(a) => store::convert(a),
         Command::Info(a) => store::info(a),
         Command::Export(a) => store::export(a),
@@ -108,5 +109,6 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Demo(a) => demo::demo(a),
         Command::Tf(a) => tf::tf(a),
         Command::View(a) => view::view(a),
-    }
+    };
+    done.map_err(crate::setting_flags::named)
 }

@@ -45,6 +45,7 @@ pub fn ending(e: Error) -> Option<Error> {
     let Some(t) = transport() else {
         return Some(e);
     };
+    let e = crate::setting_flags::named(e);
     let e = if SETTLED.load(Ordering::SeqCst) {
         e
     } else {

@@ -14,6 +14,7 @@ mod interrupt;
 mod mpi_transport;
 mod out;
 mod peers;
+mod setting_flags;
 mod values;
 
 use clap::Parser;

@@ -306,15 +306,19 @@ fn missing_or_stale_classes_warn_and_draw_the_value_pyramid() {
     let values = frame(&settings(false).open().unwrap());
     let current = settings(true).open().unwrap();
     assert!(
-        !current.warnings.iter().any(|w| w.contains("classified")),
+        !current
+            .warnings
+            .iter()
+            .any(|w| w.to_string().contains("classified")),
         "{:?}",
         current.warnings
     );
     assert!(max_abs(&frame(&current), &values) > 1e-3);
     let warned = |scene: &pofvol::scene::Scene, what: &str| {
-        let w: Vec<&String> = scene
+        let w: Vec<String> = scene
             .warnings
             .iter()
+            .map(ToString::to_string)
             .filter(|w| w.contains("pofvol pof"))
             .collect();
         assert_eq!(w.len(), 1, "{what}: {:?}", scene.warnings);

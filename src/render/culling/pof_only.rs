@@ -4,6 +4,7 @@
 use super::termination::termination_round;
 use super::{Culler, Prepass, Round, Schedule, Verdict};
 use crate::error::{Error, Result};
+use crate::setting::Setting;
 
 /// Culling by the POFs alone.
 pub(crate) struct PofOnly;
@@ -12,8 +13,9 @@ impl Culler for PofOnly {
     fn prepass(&mut self, pre: &Prepass) -> Result<Vec<usize>> {
         match pre.bounds()? {
             Some(bounds) => Ok(pre.pof_cull(&bounds)),
-            None => Err(Error::new(
-                "--cull pof",
+            None => Err(Error::setting_value(
+                Setting::Cull,
+                "pof",
                 "no POFs for this store and TF: run `pofvol pof` first",
             )),
         }

@@ -89,9 +89,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
         Some(t) => super::render_ranks::open_everywhere(t, &settings)?,
         None => {
             let scene = settings.open()?;
-            for w in &scene.warnings {
-                eprintln!("pofvol: warning: {w}");
-            }
+            crate::setting_flags::print_warnings(&scene.warnings);
             scene
         }
     };

@@ -225,7 +225,7 @@ impl RecordShare for RankShare<'_> {
     }
 
     fn gather(&self, mine: Result<Vec<(u32, Vec<u8>)>>, slab_len: usize) -> Result<Vec<Vec<u8>>> {
-        let mine = mine.map(|recs| {
+        let mine = mine.map_err(crate::setting_flags::named).map(|recs| {
             let mut b = Vec::new();
             for (place, r) in recs {
                 b.extend_from_slice(&place.to_le_bytes());

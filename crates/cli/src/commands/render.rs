@@ -230,9 +230,7 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
         return super::render_ranks::render_ranks(t, settings, frames, out, started);
     }
     let scene: Scene = settings.open()?;
-    for w in &scene.warnings {
-        eprintln!("pofvol: warning: {w}");
-    }
+    crate::setting_flags::print_warnings(&scene.warnings);
     let n = scene.renderer.caches_len();
     // Auto's choice for this frame; pre-integration runs only in the unshaded reference.
     let wanted = classify_choice::resolve(

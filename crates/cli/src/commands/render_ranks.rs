@@ -26,9 +26,7 @@ pub fn render_ranks(
 ) -> Result<()> {
     let scene = open_everywhere(t, settings)?;
     if cluster::is_root() {
-        for w in &scene.warnings {
-            eprintln!("pofvol: warning: {w}");
-        }
+        crate::setting_flags::print_warnings(&scene.warnings);
     }
     let split = Split::new(scene.renderer.store(), t.size(), settings.curve);
     let n = scene.renderer.caches_len();
@@ -123,7 +121,7 @@ pub fn open_everywhere(t: &dyn Transport, settings: &RenderSettings) -> Result<S
     let scene = settings.open();
     let mine = scene
         .as_ref()
-        .map_err(|e| Error::msg(e.to_string()))
+        .map_err(|e| Error::msg(crate::setting_flags::line(e.message())))
         .map(|s| {
             let store = s.renderer.store();
             let base = s

@@ -28,6 +28,7 @@ use crate::out::say;
 use clap::Args;
 use pofvol::camera::{Camera, Projection};
 use pofvol::error::{Error, Result};
+
 use pofvol::frame::{CasterKind, CullMode};
 use pofvol::image::{compare, Image};
 use pofvol::lod::Lod;
@@ -248,7 +249,12 @@ impl Row {
 pub fn sweep(a: SweepArgs) -> Result<()> {
     let (w, h) = parse_size("--size", &a.size)?;
     let ss = a.reference_supersample;
-    let (ref_w, ref_h) = supersampled_size("--reference-supersample", ss, (w, h), MAX_SIDE)?;
+    let (ref_w, ref_h) = supersampled_size(
+        pofvol::setting::Setting::ReferenceSupersample,
+        ss,
+        (w, h),
+        MAX_SIDE,
+    )?;
     let n = threads(a.threads)?;
     if a.views == 0 {
         return Err(Error::new("--views", "must be at least 1"));

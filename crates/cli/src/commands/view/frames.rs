@@ -64,7 +64,11 @@ pub fn render_loop(scene: &Scene, settings: &RenderSettings, hub: &Hub) {
                     Quality::Full => warm.after_full(stats.level, &req.state.k),
                 }
             }
-            Err(e) => hub.error(client, Some(req.seq), &e.to_string()),
+            Err(e) => hub.error(
+                client,
+                Some(req.seq),
+                &crate::setting_flags::line(e.message()),
+            ),
         }
     }
 }

@@ -59,9 +59,7 @@ pub fn view(a: ViewArgs) -> Result<()> {
     signals::exit_zero_on_signals()?;
     let settings = a.scene.settings(false)?;
     let scene = settings.open()?;
-    for w in &scene.warnings {
-        eprintln!("pofvol: warning: {w}");
-    }
+    crate::setting_flags::print_warnings(&scene.warnings);
     let listener = TcpListener::bind(SocketAddr::new(a.bind, a.port)).map_err(|e| {
         Error::new(
             format!("--bind {} --port {}", a.bind, a.port),
