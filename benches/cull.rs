@@ -65,7 +65,7 @@ fn bench_cull(c: &mut Criterion) {
         cull,
         threshold: 0.95,
         caster: CasterKind::Simd,
-        ..FrameSettings::default()
+        ..FrameSettings::plain()
     };
     let (pof, none) = (settings(CullMode::Pof), settings(CullMode::None));
     let frame = |s: &FrameSettings| {

@@ -55,7 +55,7 @@ fn bench_frames(c: &mut Criterion) {
                 step: 0.5,
                 cull: CullMode::None,
                 caster,
-                ..FrameSettings::default()
+                ..FrameSettings::plain()
             };
             let frame = || {
                 pool.install(|| renderer.render(&camera, &k, &settings))

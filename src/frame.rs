@@ -6,10 +6,12 @@
 
 use crate::camera::{Camera, PixelRect};
 use crate::clip::ClipBox;
+use crate::error::{Error, Result};
 use crate::lod::Lod;
 use crate::pof::Combine;
 use crate::rays::PixelRays;
 use crate::sampler::{Sampler, VoxelData};
+use crate::setting::Setting;
 use crate::shading::Shading;
 use crate::tf::FrameTable;
 use pofvol_bricks::Brick;
@@ -116,17 +118,20 @@ impl CasterKind {
     }
 }
 
-/// Per-frame settings. `FrameSettings::default()` is a plain frame (no culling, full
-/// resolution: what the conformance tests compare); a `Scene`'s settings
-/// (`scene::RenderSettings::new`) are the command line's defaults (feedback culling where it
-/// can, automatic levels), resolved against the store and its POFs.
+/// Per-frame settings. `FrameSettings::default()` holds every frame default, the one place
+/// they are written (`scene::RenderSettings::new` takes its own from it): feedback culling,
+/// automatic levels. [`FrameSettings::plain`] is a frame without either (no culling, full
+/// resolution: what the conformance tests compare). [`FrameSettings::check`] is the one
+/// check of the values.
 #[derive(Clone, Debug)]
 pub struct FrameSettings {
-    /// Sample distance in units of the smallest spacing; default 0.5.
+    /// Sample distance in units of the smallest spacing, in [`MIN_STEP`] ..= [`MAX_STEP`];
+    /// default [`DEFAULT_STEP`].
     pub step: f64,
-    /// Culling; default `None` (the command line's default is `Feedback`).
+    /// Culling; default `Feedback`.
     pub cull: CullMode,
-    /// Opacity at which a pixel counts as opaque for culling; default 0.95.
+    /// Opacity at which a pixel counts as opaque for culling, in (0, 1); default
+    /// [`DEFAULT_THRESHOLD`].
     pub threshold: f64,
     /// How POF bases combine; default `Bound`.
     pub combine: Combine,
@@ -139,8 +144,7 @@ pub struct FrameSettings {
     /// culling decides a batch this many bricks ahead of the image. Default
     /// [`DEFAULT_PREFETCH`]; clamped to half of what the caches hold.
     pub prefetch: usize,
-    /// Level of detail; default `Lod::Level(0)`, full resolution (the command line's
-    /// default is `Lod::AUTO`).
+    /// Level of detail; default `Lod::AUTO` (level 0 on a store without levels).
     pub lod: Lod,
     /// With `Lod::Auto`: the TF-aware refinement's tolerance (`lod_tolerance`, the
     /// `--lod-tolerance` flag): bricks whose classification bends by more than this are
@@ -176,23 +180,86 @@ pub const DEFAULT_JITTER: bool = false;
 /// this default is written.
 pub const DEFAULT_THRESHOLD: f64 = 0.95;
 
+/// The default sample distance (`FrameSettings::step`), in units of the smallest spacing.
+pub const DEFAULT_STEP: f64 = 0.5;
+
+/// The f64 reference's default sample distance: a sixteenth of a voxel.
+pub const REFERENCE_STEP: f64 = 1.0 / 16.0;
+
+/// The smallest sample distance, in units of the smallest voxel spacing: a thousand samples
+/// a voxel is far past any visible difference, and much smaller steps run out of samples.
+pub const MIN_STEP: f64 = 1e-3;
+
+/// The largest sample distance: far beyond any volume's side, in voxels.
+pub const MAX_STEP: f64 = 1e4;
+
 impl Default for FrameSettings {
     fn default() -> FrameSettings {
         FrameSettings {
-            step: 0.5,
-            cull: CullMode::None,
+            step: DEFAULT_STEP,
+            cull: CullMode::Feedback,
             threshold: DEFAULT_THRESHOLD,
             combine: Combine::Bound,
             caster: CasterKind::Simd,
             shade: false,
             prefetch: DEFAULT_PREFETCH,
-            lod: Lod::Level(0),
+            lod: Lod::AUTO,
             lod_tolerance: None,
             clip: None,
             cell_skipping: true,
             classified_levels: true,
             jitter: DEFAULT_JITTER,
         }
+    }
+}
+
+impl FrameSettings {
+    /// The defaults without culling, at full resolution: a frame whose every brick is cast
+    /// at level 0 (what the conformance tests compare).
+    pub fn plain() -> FrameSettings {
+        FrameSettings {
+            cull: CullMode::None,
+            lod: Lod::Level(0),
+            ..FrameSettings::default()
+        }
+    }
+
+    /// Refuses values no frame can take: the one check of them, for a scene and for a
+    /// frame rendered directly.
+    pub fn check(&self) -> Result<()> {
+        let step = self.step;
+        if !(step > 0.0 && step.is_finite() && step <= MAX_STEP) {
+            return Err(Error::setting(
+                Setting::Step,
+                format!("{step} is not a positive number"),
+            ));
+        }
+        if step < MIN_STEP {
+            return Err(Error::setting(
+                Setting::Step,
+                format!(
+                    "{step} is below {MIN_STEP} (a voxel sampled more than {} times; the \
+                     reference uses {REFERENCE_STEP})",
+                    1.0 / MIN_STEP
+                ),
+            ));
+        }
+        if !(self.threshold > 0.0 && self.threshold < 1.0) {
+            return Err(Error::setting(
+                Setting::Threshold,
+                format!("{} is not in (0, 1)", self.threshold),
+            ));
+        }
+        if !self.caster.is_built() {
+            return Err(Error::setting(
+                Setting::Caster,
+                format!("{} is not in this build", self.caster.name()),
+            ));
+        }
+        if self.prefetch == 0 {
+            return Err(Error::setting(Setting::Prefetch, "must be at least 1"));
+        }
+        Ok(())
     }
 }
 

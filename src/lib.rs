@@ -2,7 +2,7 @@
 //! functions (Gao, Huang, Shen, Kohl). See ARCHITECTURE.md for the frame pipeline.
 //!
 //! Modules from the bottom layer up (each imports only those before it; `tools/layers.py`
-//! checks it): `setting`, `error`, `stats`,
+//! checks it): `setting`, `error`, `threads`, `stats`,
 //! `image`, `supersample`, `camera`, `camera_path`, `clip`, `orientation`, `histogram`, `synth`, `tf`, `occupied_box`, `simd`, `sample_phase`, `rays`, `sampler`,
 //! `gradient`, `composite`, `shading`, `order`, `lod`, `lod_tolerance`, `pof`, `classes`, `frame`, `distributed`, `cull`, `raycast`, `render`,
 //! `sort_last_frame`, `scene`. The command line lives in
@@ -43,5 +43,6 @@ pub mod stats;
 pub mod supersample;
 pub mod synth;
 pub mod tf;
+pub mod threads;
 
 pub use error::{Error, Result};

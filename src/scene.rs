@@ -6,14 +6,13 @@ use crate::camera::{Camera, Projection};
 use crate::classes::ClassLevels;
 use crate::clip::ClipBox;
 use crate::error::{Error, Message, Result};
-use crate::frame::{CasterKind, CullMode, FrameSettings, PofUse, DEFAULT_JITTER, DEFAULT_PREFETCH};
+use crate::frame::{CasterKind, CullMode, FrameSettings, PofUse, REFERENCE_STEP};
 use crate::gradient::GradientFilter;
 use crate::image::Image;
 use crate::lod::Lod;
 use crate::occupied_box::occupied_box;
 use crate::orientation::{self, NamedView};
 use crate::pof::{self, Combine, PofStore};
-use crate::raycast::reference::REFERENCE_STEP;
 use crate::render::Renderer;
 use crate::setting::Setting;
 use crate::supersample;
@@ -23,11 +22,10 @@ use pofvol_bricks::{Curve, Store};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// The smallest sample distance, in units of the smallest voxel spacing: a thousand samples
-/// a voxel is far past any visible difference, and much smaller steps run out of samples.
-pub const MIN_STEP: f64 = 1e-3;
+pub use crate::frame::MIN_STEP;
 
-/// How to open and render a scene. [`RenderSettings::new`] gives the defaults.
+/// How to open and render a scene. [`RenderSettings::new`] gives the defaults: the frame's
+/// from `FrameSettings::default()`, the one place they are written.
 #[derive(Clone, Debug)]
 pub struct RenderSettings {
     /// The store.
@@ -44,12 +42,14 @@ pub struct RenderSettings {
     pub projection: Projection,
     /// Image width and height; default 512 × 512.
     pub size: (usize, usize),
-    /// Sample distance in units of the smallest spacing; default `None`: 0.5, or
-    /// [`REFERENCE_STEP`] for the reference.
+    /// Sample distance in units of the smallest spacing; default `None`: the frame's
+    /// default (`frame::DEFAULT_STEP`), or [`REFERENCE_STEP`] for the reference.
     pub step: Option<f64>,
-    /// Culling; default `None`: `Feedback` (with POF bounds when POFs exist).
+    /// Culling; default `None`: the frame's default, `Feedback` (with POF bounds when POFs
+    /// exist).
     pub cull: Option<CullMode>,
-    /// Opacity beyond which a pixel counts as opaque for culling; default 0.95.
+    /// Opacity beyond which a pixel counts as opaque for culling; default
+    /// `frame::DEFAULT_THRESHOLD`.
     pub threshold: f64,
     /// How POF bases combine; default `Bound`.
     pub combine: Combine,
@@ -58,7 +58,7 @@ pub struct RenderSettings {
     pub pof: Option<PathBuf>,
     /// Memory budget of decoded bricks, MiB; default 1024.
     pub cache_mb: u64,
-    /// Lookahead of the streaming frame, bricks; default [`DEFAULT_PREFETCH`].
+    /// Lookahead of the streaming frame, bricks; default `frame::DEFAULT_PREFETCH`.
     pub prefetch: usize,
     /// Worker threads; default all cores.
     pub threads: usize,
@@ -97,7 +97,7 @@ pub struct RenderSettings {
     /// default on (off: by their value means, as stores without them are drawn).
     pub classified_levels: bool,
     /// Per-pixel jitter of the first sample (`FrameSettings::jitter`, also the
-    /// reference's); default [`DEFAULT_JITTER`].
+    /// reference's); default `frame::DEFAULT_JITTER`.
     pub jitter: bool,
     /// Frame the camera on the data the TF can see (`Camera::fitted_to` of
     /// `occupied_box`, inside the clip box), not the volume's bounding sphere; default off.
@@ -130,6 +130,7 @@ pub struct Scene {
 impl RenderSettings {
     /// The defaults (see each field) for `store` and `tf`.
     pub fn new(store: impl Into<PathBuf>, tf: impl Into<PathBuf>) -> RenderSettings {
+        let frame = FrameSettings::default();
         RenderSettings {
             store: store.into(),
             tf: tf.into(),
@@ -140,27 +141,27 @@ impl RenderSettings {
             size: (512, 512),
             step: None,
             cull: None,
-            threshold: crate::frame::DEFAULT_THRESHOLD,
-            combine: Combine::Bound,
+            threshold: frame.threshold,
+            combine: frame.combine,
             pof: None,
             cache_mb: 1024,
-            prefetch: DEFAULT_PREFETCH,
-            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            prefetch: frame.prefetch,
+            threads: crate::threads::all_cores(),
             reference: false,
-            shade: false,
-            caster: CasterKind::Simd,
+            shade: frame.shade,
+            caster: frame.caster,
             curve: Curve::Hilbert,
             classify: Classify::Auto,
-            lod: Lod::AUTO,
-            lod_tolerance: None,
+            lod: frame.lod,
+            lod_tolerance: frame.lod_tolerance,
             up: None,
             view: None,
             zoom: 1.0,
             tf_range: None,
-            clip: None,
+            clip: frame.clip,
             supersample: 1,
-            classified_levels: true,
-            jitter: DEFAULT_JITTER,
+            classified_levels: frame.classified_levels,
+            jitter: frame.jitter,
             fit: false,
         }
     }
@@ -179,9 +180,7 @@ impl RenderSettings {
             self.size,
             MAX_SIDE,
         )?;
-        if self.threads == 0 {
-            return Err(Error::setting(Setting::Threads, "must be at least 1"));
-        }
+        crate::threads::worker_threads(Some(self.threads))?;
         if self.cache_mb == 0 {
             return Err(Error::setting(Setting::CacheBudget, "must be at least 1"));
         }
@@ -189,7 +188,8 @@ impl RenderSettings {
             .pof
             .clone()
             .unwrap_or_else(|| pof::find(&self.store, store.levels(), &tf));
-        let cull = self.cull.unwrap_or(CullMode::Feedback);
+        let defaults = FrameSettings::default();
+        let cull = self.cull.unwrap_or(defaults.cull);
         let mut warnings = Vec::new();
         // POF files that are there but do not fit (another TF, damaged): said, not used.
         let mut stale = Vec::new();
@@ -271,9 +271,6 @@ impl RenderSettings {
             Lod::Auto { .. } => (0..store.levels()).find(|&l| has_pofs(l)),
         }
         .map(|l| pof::level_path(&pof_path, l));
-        if self.prefetch == 0 {
-            return Err(Error::setting(Setting::Prefetch, "must be at least 1"));
-        }
         if cull.pof_use() == PofUse::Required && !any_pofs {
             return Err(Error::setting_value(
                 Setting::Cull,
@@ -293,37 +290,26 @@ impl RenderSettings {
                 "the POFs were computed without --sets",
             ));
         }
-        if !self.caster.is_built() {
-            return Err(Error::setting(
-                Setting::Caster,
-                format!("{} is not in this build", self.caster.name()),
-            ));
-        }
-        let step = self
-            .step
-            .unwrap_or(if self.reference { REFERENCE_STEP } else { 0.5 });
-        if !(step > 0.0 && step.is_finite() && step <= 1e4) {
-            return Err(Error::setting(
-                Setting::Step,
-                format!("{step} is not a positive number"),
-            ));
-        }
-        if step < MIN_STEP {
-            return Err(Error::setting(
-                Setting::Step,
-                format!(
-                    "{step} is below {MIN_STEP} (a voxel sampled more than {} times; the \
-                     reference uses {REFERENCE_STEP})",
-                    1.0 / MIN_STEP
-                ),
-            ));
-        }
-        if !(self.threshold > 0.0 && self.threshold < 1.0) {
-            return Err(Error::setting(
-                Setting::Threshold,
-                format!("{} is not in (0, 1)", self.threshold),
-            ));
-        }
+        let settings = FrameSettings {
+            step: self.step.unwrap_or(if self.reference {
+                REFERENCE_STEP
+            } else {
+                defaults.step
+            }),
+            cull,
+            threshold: self.threshold,
+            combine: self.combine,
+            caster: self.caster,
+            shade: self.shade,
+            prefetch: self.prefetch,
+            lod: self.lod,
+            lod_tolerance: self.lod_tolerance,
+            clip: self.clip,
+            classified_levels: self.classified_levels,
+            jitter: self.jitter,
+            ..defaults
+        };
+        settings.check()?;
         if let Some(w) = tf_range_warning(&store, &tf, &k, &self.tf, &self.store) {
             warnings.push(Message::text(w));
         }
@@ -374,21 +360,7 @@ impl RenderSettings {
             renderer,
             tf,
             k,
-            settings: FrameSettings {
-                step,
-                cull,
-                threshold: self.threshold,
-                combine: self.combine,
-                caster: self.caster,
-                shade: self.shade,
-                prefetch: self.prefetch,
-                lod: self.lod,
-                lod_tolerance: self.lod_tolerance,
-                clip: self.clip,
-                classified_levels: self.classified_levels,
-                jitter: self.jitter,
-                ..FrameSettings::default()
-            },
+            settings,
             camera,
             supersample: self.supersample,
             pof_path,

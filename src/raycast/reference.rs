@@ -16,7 +16,7 @@ use pofvol_bricks::Store;
 use rayon::prelude::*;
 
 /// Default reference step, in units of the smallest spacing.
-pub const REFERENCE_STEP: f64 = 1.0 / 16.0;
+pub use crate::frame::REFERENCE_STEP;
 
 /// A volume held whole, with which bricks are empty under the frame's weights.
 pub struct DenseVolume {

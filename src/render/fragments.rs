@@ -6,7 +6,7 @@
 use super::culling::{driver, Driver, Prepass};
 use super::reuse::{Keyed, Ordered};
 use super::tiles::cast_run;
-use super::{check_settings, ms, FirstStage, Renderer};
+use super::{ms, FirstStage, Renderer};
 use crate::camera::Camera;
 use crate::camera::PixelRect;
 use crate::composite::PixelAcc;
@@ -84,7 +84,7 @@ impl Renderer {
         part: usize,
     ) -> Result<OwnedFrame<'c>> {
         let t_start = Instant::now();
-        check_settings(s)?;
+        s.check()?;
         let Driver::Streamed(mut culler) = driver(s.cull, self, s) else {
             return Err(Error::setting_value(
                 Setting::Cull,

@@ -32,7 +32,7 @@ use crate::camera::{Camera, Projector};
 use crate::classes::ClassLevels;
 use crate::clip::Trimmed;
 use crate::cull::feedback::FeedbackCull;
-use crate::error::{Error, Result};
+use crate::error::Result;
 pub use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
 use crate::frame::{ClassFrame, FrameContext, PlacedBrick};
 use crate::gradient::GradientFilter;
@@ -40,7 +40,6 @@ use crate::image::Image;
 use crate::lod::{LevelBrick, Lod};
 use crate::lod_tolerance::SubtreeRanges;
 use crate::pof::PofStore;
-use crate::setting::Setting;
 use crate::shading::Shading;
 use crate::stats::FrameStats;
 use crate::tf::{BasisTables, TableAxis, TfFamily};
@@ -199,7 +198,7 @@ impl Renderer {
         k: &[f64],
         s: &FrameSettings,
     ) -> Result<(Image, FrameStats)> {
-        check_settings(s)?;
+        s.check()?;
         self.render_driven(camera, k, s, driver(s.cull, self, s))
     }
 
@@ -540,29 +539,6 @@ pub(crate) enum Placement {
     Clipped,
     /// Outside the image.
     OffScreen,
-}
-
-/// Refuses settings no frame can take.
-fn check_settings(s: &FrameSettings) -> Result<()> {
-    if !(s.step > 0.0 && s.step.is_finite()) {
-        return Err(Error::setting(
-            Setting::Step,
-            format!("{} is not a positive number", s.step),
-        ));
-    }
-    if !(s.threshold > 0.0 && s.threshold < 1.0) {
-        return Err(Error::setting(
-            Setting::Threshold,
-            format!("{} is not in (0, 1)", s.threshold),
-        ));
-    }
-    if !s.caster.is_built() {
-        return Err(Error::setting(
-            Setting::Caster,
-            format!("{} is not in this build", s.caster.name()),
-        ));
-    }
-    Ok(())
 }
 
 fn ms(t: Instant) -> f64 {

@@ -18,7 +18,7 @@ fn a_warmed_level_serves_the_next_frame_without_reads_and_the_same_bits() {
     let store = analytic_store(dir.path(), [48, 40, 56], 8, blobs);
     let tf = TfFamily::parse(BLOB_TF).unwrap();
     let k = [1.0, 0.7];
-    let s = FrameSettings::default();
+    let s = FrameSettings::plain();
     let cold = renderer(&store, &tf, None, 2);
     let warm = renderer(&store, &tf, None, 2);
     with_threads(2, || {

@@ -45,7 +45,7 @@ fn at_level(level: usize, caster: CasterKind) -> FrameSettings {
     FrameSettings {
         lod: Lod::Level(level),
         caster,
-        ..FrameSettings::default()
+        ..FrameSettings::plain()
     }
 }
 

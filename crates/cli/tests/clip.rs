@@ -22,7 +22,7 @@ fn settings(caster: CasterKind, cull: CullMode, clip: Option<ClipBox>) -> FrameS
         caster,
         cull,
         clip,
-        ..FrameSettings::default()
+        ..FrameSettings::plain()
     }
 }
 
@@ -190,7 +190,7 @@ fn pof_culling_stays_conservative_inside_a_clip() {
     with_threads(2, || pof::precompute(&s, &tf, opts, &out, &|_, _| {})).unwrap();
     PofStore::open(&out, &s, &tf).unwrap();
     let r = renderer(&path, &tf, Some(&out), 2);
-    let threshold = FrameSettings::default().threshold as f32;
+    let threshold = FrameSettings::plain().threshold as f32;
     // Clips at y ≥ 12 leave the wall's bricks only their empty back half: credited their
     // POF (half a brick of wall per unit chord), they would cull what now shows through.
     // Clips across x leave the wall's inner bricks wholly inside, whose POFs do cull.

@@ -58,7 +58,7 @@ fn skipping_changes_no_bit(store: &Path, tf: &TfFamily, size: usize) {
                             caster,
                             shade,
                             cell_skipping,
-                            ..FrameSettings::default()
+                            ..FrameSettings::plain()
                         };
                         let (on, son) = r.render(&cam, &tf.weights, &frame(true)).unwrap();
                         let (off, soff) = r.render(&cam, &tf.weights, &frame(false)).unwrap();

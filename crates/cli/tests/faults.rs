@@ -66,7 +66,7 @@ fn uncached(store: &Path, tf: &TfFamily, pof: Option<&Path>) -> Renderer {
 fn settings(cull: CullMode) -> FrameSettings {
     FrameSettings {
         cull,
-        ..FrameSettings::default()
+        ..FrameSettings::plain()
     }
 }
 

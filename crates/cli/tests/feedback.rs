@@ -18,7 +18,7 @@ fn feedback(prefetch: usize, threshold: f64) -> FrameSettings {
         caster: CasterKind::Simd,
         threshold,
         prefetch,
-        ..FrameSettings::default()
+        ..FrameSettings::plain()
     }
 }
 
@@ -144,7 +144,7 @@ fn feedback_on_an_opaque_block_reads_what_the_oracle_reads() {
     let s = |cull, prefetch| FrameSettings {
         cull,
         prefetch,
-        ..FrameSettings::default()
+        ..FrameSettings::plain()
     };
     let (_, ex) = r.render(&cam, &[1.0], &s(CullMode::Exact, 1)).unwrap();
     let (_, none) = r.render(&cam, &[1.0], &s(CullMode::None, 1)).unwrap();

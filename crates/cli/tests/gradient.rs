@@ -42,7 +42,7 @@ fn shaded(caster: CasterKind) -> FrameSettings {
         cull: CullMode::None,
         caster,
         shade: true,
-        ..FrameSettings::default()
+        ..FrameSettings::plain()
     }
 }
 

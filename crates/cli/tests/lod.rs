@@ -17,7 +17,7 @@ fn settings(caster: CasterKind, lod: Lod) -> FrameSettings {
         cull: CullMode::None,
         caster,
         lod,
-        ..FrameSettings::default()
+        ..FrameSettings::plain()
     }
 }
 

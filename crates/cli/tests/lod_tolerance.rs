@@ -258,7 +258,7 @@ fn a_tolerance_brings_auto_closer_to_full_resolution() {
             cull: CullMode::None,
             lod,
             lod_tolerance,
-            ..FrameSettings::default()
+            ..FrameSettings::plain()
         };
         let auto = Lod::Auto { pixels: 4.0 };
         let full = render(&r, &cam, &tf.weights, &s(Lod::Level(0), None));
@@ -330,7 +330,7 @@ fn pof_culling_stays_within_the_threshold_on_refined_cuts() {
             threshold,
             lod: Lod::Auto { pixels: 4.0 },
             lod_tolerance: Some(0.1),
-            ..FrameSettings::default()
+            ..FrameSettings::plain()
         };
         let (none, _) = r.render(&cam, &tf.weights, &s(CullMode::None)).unwrap();
         let (img, st) = r.render(&cam, &tf.weights, &s(CullMode::Pof)).unwrap();

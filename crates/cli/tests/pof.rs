@@ -225,7 +225,7 @@ fn culling_error(
                 threshold,
                 prefetch,
                 caster: CasterKind::Simd,
-                ..FrameSettings::default()
+                ..FrameSettings::plain()
             };
             let (none, _) = r.render(&cam, k, &s(CullMode::None)).unwrap();
             let (pofimg, st) = r.render(&cam, k, &s(CullMode::Pof)).unwrap();
@@ -335,7 +335,7 @@ fn feedback_credits_cull_nothing_a_translucent_medium_still_shows() {
                     threshold,
                     prefetch,
                     caster: CasterKind::Simd,
-                    ..FrameSettings::default()
+                    ..FrameSettings::plain()
                 };
                 let (none, _) = r.render(&cam, &[1.0], &s(CullMode::None)).unwrap();
                 let (fb, st) = r.render(&cam, &[1.0], &s(CullMode::Feedback)).unwrap();
@@ -414,7 +414,7 @@ fn culled_bricks_are_never_read_and_new_weights_touch_no_stored_file() {
         let cam = camera(&r, t, p, Projection::Ortho, 96, 96);
         let settings = FrameSettings {
             cull: CullMode::Pof,
-            ..FrameSettings::default()
+            ..FrameSettings::plain()
         };
         let (_, st) = r.render(&cam, &k, &settings).unwrap();
         assert!(st.bricks_culled > 0, "the opaque block must cull");
@@ -480,7 +480,7 @@ fn pof_culling_stays_within_the_threshold_at_every_level() {
             let s = |cull| FrameSettings {
                 cull,
                 lod,
-                ..FrameSettings::default()
+                ..FrameSettings::plain()
             };
             let (none, _) = r.render(&cam, &[1.0], &s(CullMode::None)).unwrap();
             let (img, st) = r.render(&cam, &[1.0], &s(CullMode::Pof)).unwrap();

@@ -85,7 +85,7 @@ fn settings(caster: CasterKind, cull: CullMode, step: f64) -> FrameSettings {
         step,
         cull,
         caster,
-        ..FrameSettings::default()
+        ..FrameSettings::plain()
     }
 }
 

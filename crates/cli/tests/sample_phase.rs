@@ -54,7 +54,7 @@ fn frame(caster: CasterKind, cull: CullMode, step: f64, jitter: bool) -> FrameSe
         caster,
         shade: true,
         jitter,
-        ..FrameSettings::default()
+        ..FrameSettings::plain()
     }
 }
 

@@ -90,7 +90,7 @@ fn settings(cull: CullMode) -> FrameSettings {
         caster: CasterKind::Simd,
         // Small batches: many rounds, bricks skipped behind pixels stopped by earlier ones.
         prefetch: 3,
-        ..FrameSettings::default()
+        ..FrameSettings::plain()
     }
 }
 

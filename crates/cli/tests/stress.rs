@@ -23,7 +23,7 @@ fn frame(step: f64, caster: CasterKind) -> FrameSettings {
         step,
         caster,
         cull: CullMode::None,
-        ..FrameSettings::default()
+        ..FrameSettings::plain()
     }
 }
 

@@ -92,7 +92,7 @@ fn a_culler_written_outside_the_loop_plugs_into_it() {
     // `--cull none`, small batches: several rounds per frame.
     let s = FrameSettings {
         prefetch: 4,
-        ..FrameSettings::default()
+        ..FrameSettings::plain()
     };
     let k = &tf.weights;
     let frame = |culler: EveryOther| -> (Image, FrameStats) {

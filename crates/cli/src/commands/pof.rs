@@ -1,7 +1,7 @@
 //! `pofvol pof`.
 
 use super::output_guard::{Kind, Plan};
-use super::util::{check_output, in_pool, progress_bar, threads};
+use super::util::{check_output, in_pool, progress_bar};
 use crate::out::say;
 use crate::values::EncodingArg;
 use clap::Args;
@@ -11,6 +11,7 @@ use pofvol::distributed::split::Split;
 use pofvol::error::{Error, Result};
 use pofvol::pof::{self, AllHere, Encoding, PofOptions, RecordShare, ViewGrid};
 use pofvol::tf::TfFamily;
+use pofvol::threads::worker_threads;
 use pofvol_bricks::Store;
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -79,7 +80,7 @@ pub fn pof(a: PofArgs) -> Result<()> {
         .clone()
         .unwrap_or_else(|| pof::family_path(&a.store, &tf));
     check_output("-o", &out)?;
-    let n = threads(a.threads)?;
+    let n = worker_threads(a.threads)?;
     if a.min_level >= store.levels() {
         return Err(Error::new(
             "--min-level",

@@ -3,13 +3,14 @@
 //! own flags), so that the two commands take the same spellings, defaults and checks.
 
 use super::render::{parse_lod, starting_view};
-use super::util::{parse_size, threads};
+use super::util::parse_size;
 use crate::values::{CasterArg, ClassifyArg, CombineArg, CullArg, CurveArg, ViewArg};
 use clap::Args;
 use pofvol::camera::Projection;
 use pofvol::clip::ClipBox;
 use pofvol::error::{Error, Result};
 use pofvol::scene::RenderSettings;
+use pofvol::threads::worker_threads;
 use std::path::PathBuf;
 
 /// The store, TF family, camera and frame flags.
@@ -158,7 +159,7 @@ impl SceneArgs {
             pof: self.pof.clone(),
             cache_mb: self.cache_mb,
             prefetch: self.prefetch,
-            threads: threads(self.threads)?,
+            threads: worker_threads(self.threads)?,
             shade: self.shade,
             caster: self.caster.into(),
             curve: self.curve.into(),

@@ -23,11 +23,12 @@
 //! size, seed, reference step).
 
 use super::plot::plot;
-use super::util::{in_pool, parse_size, progress_bar, threads};
+use super::util::{in_pool, parse_size, progress_bar};
 use crate::out::say;
 use clap::Args;
 use pofvol::camera::{Camera, Projection};
 use pofvol::error::{Error, Result};
+use pofvol::threads::worker_threads;
 
 use pofvol::frame::{CasterKind, CullMode};
 use pofvol::image::{compare, Image};
@@ -255,7 +256,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         (w, h),
         MAX_SIDE,
     )?;
-    let n = threads(a.threads)?;
+    let n = worker_threads(a.threads)?;
     if a.views == 0 {
         return Err(Error::new("--views", "must be at least 1"));
     }

@@ -46,16 +46,6 @@ pub fn parse_size(flag: &str, s: &str) -> Result<(usize, usize)> {
     Ok((w, h))
 }
 
-/// The thread count: the flag, or all cores; 0 is refused.
-pub fn threads(flag: Option<usize>) -> Result<usize> {
-    match flag {
-        Some(0) => Err(Error::new("--threads", "must be at least 1")),
-        Some(n) if n > 1024 => Err(Error::new("--threads", "at most 1024")),
-        Some(n) => Ok(n),
-        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
-    }
-}
-
 /// Runs `f` in a rayon pool of `n` threads.
 pub fn in_pool<T: Send>(n: usize, f: impl FnOnce() -> T + Send) -> Result<T> {
     let pool = rayon::ThreadPoolBuilder::new()

@@ -207,8 +207,10 @@ fn request(bytes: &[u8], bases: usize) -> Result<Request, String> {
     if !(w.threshold > 0.0 && w.threshold < 1.0) {
         return Err(format!("threshold {} is not in (0, 1)", w.threshold));
     }
-    if !(w.step > 0.0 && w.step <= 1e4) {
-        return Err(format!("step {} is not in (0, 1e4]", w.step));
+    // The frame's own bounds (`FrameSettings::check`), refused here as a bad message.
+    let (lo, hi) = (pofvol::frame::MIN_STEP, pofvol::frame::MAX_STEP);
+    if !(w.step >= lo && w.step <= hi) {
+        return Err(format!("step {} is not in [{lo}, {hi}]", w.step));
     }
     if let Some(c) = &w.clip {
         if c.iter().any(|v| !v.is_finite()) {
