@@ -114,6 +114,10 @@ pub struct Scene {
     pub k: Vec<f64>,
     /// The frame settings.
     pub settings: FrameSettings,
+    /// Whether frames are the f64 reference's (`Scene::render_frame`), not the casters'.
+    pub reference: bool,
+    /// The classification asked for (resolved per frame by `Scene::render_frame`).
+    pub classify: Classify,
     /// The camera, at the supersampled size (`supersample` times the image's each way).
     pub camera: Camera,
     /// Rays per pixel along each axis: the frame is rendered by `camera` and
@@ -181,6 +185,14 @@ impl RenderSettings {
             MAX_SIDE,
         )?;
         crate::threads::worker_threads(Some(self.threads))?;
+        let explicit_pre = !matches!(self.classify, Classify::Post | Classify::Auto);
+        if explicit_pre && (!self.reference || self.shade) {
+            return Err(Error::setting_value(
+                Setting::Classify,
+                "pre",
+                "only the unshaded reference renderer pre-integrates so far",
+            ));
+        }
         if self.cache_mb == 0 {
             return Err(Error::setting(Setting::CacheBudget, "must be at least 1"));
         }
@@ -361,6 +373,8 @@ impl RenderSettings {
             tf,
             k,
             settings,
+            reference: self.reference,
+            classify: self.classify,
             camera,
             supersample: self.supersample,
             pof_path,

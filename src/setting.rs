@@ -58,6 +58,8 @@ pub enum Setting {
     Shade,
     /// The f64 reference renderer.
     Reference,
+    /// Classification, post or pre-integrated.
+    Classify,
     /// The level of detail.
     Lod,
     /// The auto level's pixels per voxel.
@@ -97,6 +99,7 @@ impl Setting {
             Setting::ReferenceSupersample => "reference supersample",
             Setting::Shade => "shade",
             Setting::Reference => "reference",
+            Setting::Classify => "classify",
             Setting::Lod => "level of detail",
             Setting::LodPixels => "LOD pixels",
             Setting::LodTolerance => "LOD tolerance",

@@ -245,11 +245,7 @@ pub fn render_sort_last(
 /// The frame of a job of one process: the one-process frame itself (its culling, feedback
 /// included, and its termination across bricks), with that process's figures.
 fn alone(r: &Renderer, camera: &Camera, k: &[f64], s: &FrameSettings) -> Result<SortLastFrame> {
-    let before = r.cache_counters();
-    let (image, mut stats) = r.render(camera, k, s)?;
-    let after = r.cache_counters();
-    stats.cache_hits = after.hits - before.hits;
-    stats.cache_misses = after.misses - before.misses;
+    let (image, stats) = r.render(camera, k, s)?;
     let me = RankFigures {
         rank: 0,
         bricks_cast: stats.bricks_cast,

@@ -191,7 +191,8 @@ impl Renderer {
         DVec3::new(d[0] as f64 - 1.0, d[1] as f64 - 1.0, d[2] as f64 - 1.0) * self.spacing
     }
 
-    /// Renders one frame with weights `k`.
+    /// Renders one frame with weights `k`; its stats complete (cache counts and the
+    /// workers' imbalance included).
     pub fn render(
         &self,
         camera: &Camera,
@@ -199,7 +200,13 @@ impl Renderer {
         s: &FrameSettings,
     ) -> Result<(Image, FrameStats)> {
         s.check()?;
-        self.render_driven(camera, k, s, driver(s.cull, self, s))
+        let before = self.cache_counters();
+        let (image, mut stats) = self.render_driven(camera, k, s, driver(s.cull, self, s))?;
+        let after = self.cache_counters();
+        stats.cache_hits = after.hits - before.hits;
+        stats.cache_misses = after.misses - before.misses;
+        stats.finish();
+        Ok((image, stats))
     }
 
     /// `render`, stages 2–4 run by `driver` (checked settings).

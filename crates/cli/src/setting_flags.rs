@@ -33,6 +33,7 @@ pub fn flag(s: Setting) -> &'static str {
         Setting::ReferenceSupersample => "--reference-supersample",
         Setting::Shade => "--shade",
         Setting::Reference => "--reference",
+        Setting::Classify => "--classify",
         Setting::Lod => "--lod",
         Setting::LodPixels => "--lod-pixels",
         Setting::LodTolerance => "--lod-tolerance",

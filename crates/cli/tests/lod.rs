@@ -147,7 +147,11 @@ fn level_zero_is_full_resolution_and_missing_levels_are_errors() {
     let Err(e) = r.render(&cam, &tf.weights, &forced) else {
         panic!("level 99 does not exist");
     };
-    assert!(e.to_string().contains("--lod"), "{e}");
+    assert_eq!(
+        e.message().setting_at_fault(),
+        Some(pofvol::setting::Setting::Lod),
+        "{e}"
+    );
 }
 
 /// `cut_kept` (which drops bricks before sorting a one-level cut) keeps exactly the bricks

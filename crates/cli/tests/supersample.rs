@@ -113,8 +113,12 @@ fn supersample_out_of_range_is_refused() {
             supersample: n,
             ..base.clone()
         };
-        let e = s.open().err().expect("refused").to_string();
-        assert!(e.contains("--supersample"), "{e}");
+        let e = s.open().err().expect("refused");
+        assert_eq!(
+            e.message().setting_at_fault(),
+            Some(pofvol::setting::Setting::Supersample),
+            "{e}"
+        );
     }
     let s = RenderSettings {
         supersample: 16,
@@ -141,4 +145,39 @@ fn a_bad_supersample_exits_2_with_one_line_and_no_output() {
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     assert!(err.contains("--supersample"), "{err}");
     assert!(!out.exists());
+}
+
+/// `Scene::render_frame` renders by the renderer the settings ask for (the same bits as
+/// calling it directly, box-filtered) and returns complete stats: cache counts that add up
+/// to the bricks cast, hits on the warm frames, and the workers' imbalance.
+#[test]
+fn a_scene_frame_is_its_renderer_with_complete_stats() {
+    use pofvol::scene_frame::FrameReport;
+    let dir = tempfile::tempdir().unwrap();
+    for reference in [false, true] {
+        let settings = RenderSettings {
+            supersample: 2,
+            ..scene_settings(dir.path(), reference)
+        };
+        let scene = settings.open().unwrap();
+        let got = scene.render_frame(2).unwrap();
+        assert!(
+            same_bits(&got.image, &frame(&settings)),
+            "reference {reference}"
+        );
+        match got.report {
+            FrameReport::Reference { .. } => assert!(reference),
+            FrameReport::Cast { first, warm } => {
+                assert!(!reference);
+                assert!(first.cache_misses > 0, "{first:?}");
+                assert_eq!(
+                    first.cache_hits + first.cache_misses,
+                    first.bricks_cast as u64
+                );
+                assert!(first.imbalance >= 1.0, "{first:?}");
+                assert_eq!(warm.len(), 2);
+                assert!(warm.iter().all(|w| w.cache_hits > 0 && w.imbalance >= 1.0));
+            }
+        }
+    }
 }

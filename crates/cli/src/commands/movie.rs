@@ -147,11 +147,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
                     (f.image, f.stats, line)
                 }
                 _ => {
-                    let before = scene.renderer.cache_counters();
-                    let (image, mut stats) = scene.renderer.render(&camera, k, &scene.settings)?;
-                    let after = scene.renderer.cache_counters();
-                    stats.cache_hits = after.hits - before.hits;
-                    stats.cache_misses = after.misses - before.misses;
+                    let (image, stats) = scene.renderer.render(&camera, k, &scene.settings)?;
                     (
                         Some(image),
                         stats,

@@ -9,12 +9,7 @@ use pofvol::error::{Error, Result};
 use pofvol::image::OPAQUE_BLACK;
 use pofvol::lod::Lod;
 use pofvol::orientation::NamedView;
-use pofvol::raycast::reference::{render_reference_jittered, DenseVolume};
-use pofvol::raycast::reference_preint::render_reference_preint;
 use pofvol::scene::{RenderSettings, Scene};
-use pofvol::stats::FrameStats;
-use pofvol::tf::{classify_choice, BasisTables, Classify, PreintBases, TableAxis};
-use serde_json::json;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
@@ -219,125 +214,22 @@ fn check_outputs(out: &Outputs) -> Result<()> {
 pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Result<()> {
     check_outputs(out)?;
     let started = std::time::Instant::now();
-    let explicit_pre = !matches!(settings.classify, Classify::Post | Classify::Auto);
-    if explicit_pre && (!settings.reference || settings.shade) {
-        return Err(Error::new(
-            "--classify",
-            "pre is implemented so far only with --reference and without --shade",
-        ));
-    }
     if let Some(t) = crate::cluster::transport() {
         return super::render_ranks::render_ranks(t, settings, frames, out, started);
     }
     let scene: Scene = settings.open()?;
     crate::setting_flags::print_warnings(&scene.warnings);
     let n = scene.renderer.caches_len();
-    // Auto's choice for this frame; pre-integration runs only in the unshaded reference.
-    let wanted = classify_choice::resolve(
-        settings.classify,
-        scene.renderer.store(),
-        &scene.tf,
-        &scene.k,
-        scene.settings.step,
-    )?;
-    let classify = if settings.reference && !settings.shade {
-        wanted
-    } else {
-        Classify::Post
-    };
-    if wanted != classify && out.summary {
+    let frame = in_pool(n, || scene.render_frame(frames))??;
+    if frame.classify_wanted != frame.report.classify() && out.summary {
         eprintln!(
             "pofvol: note: --classify auto would pre-integrate (a basis' opacity peak is \
              narrower than one step's value change); the casters classify post"
         );
     }
-    let (image, mut stats_json) = in_pool(n, || -> Result<_> {
-        if settings.reference {
-            let t = std::time::Instant::now();
-            let vol = DenseVolume::load(scene.renderer.store(), &scene.tf, &scene.k)?;
-            if classify != Classify::Post {
-                if settings.clip.is_some() {
-                    return Err(Error::new(
-                        "--clip",
-                        "not yet with --classify pre (the post-classified reference clips)",
-                    ));
-                }
-                let axis = TableAxis::for_store(scene.renderer.store().header());
-                let table = PreintBases::new(&BasisTables::new(&scene.tf, axis)).combine(&scene.k);
-                let img = render_reference_preint(
-                    &vol,
-                    &table,
-                    axis,
-                    &scene.camera,
-                    scene.renderer.spacing(),
-                    scene.settings.step,
-                    classify == Classify::PreAttenuated,
-                    scene.settings.jitter,
-                );
-                let ms = t.elapsed().as_secs_f64() * 1e3;
-                let v = json!({"reference": true, "classify": classify_name(classify), "step": scene.settings.step, "ms_total": ms, "ms_first": ms, "threads": n});
-                return Ok((img, v));
-            }
-            let img = render_reference_jittered(
-                &vol,
-                &scene.tf,
-                &scene.k,
-                &scene.camera,
-                scene.renderer.spacing(),
-                scene.settings.step,
-                scene.settings.shade,
-                scene.settings.clip.as_ref(),
-                scene.settings.jitter,
-            );
-            let ms = t.elapsed().as_secs_f64() * 1e3;
-            let v = json!({"reference": true, "classify": "post", "ms_total": ms, "ms_first": ms, "threads": n});
-            return Ok((img, v));
-        }
-        let before = scene.renderer.cache_counters();
-        let (img, mut stats) = scene
-            .renderer
-            .render(&scene.camera, &scene.k, &scene.settings)?;
-        let after = scene.renderer.cache_counters();
-        stats.cache_hits = after.hits - before.hits;
-        stats.cache_misses = after.misses - before.misses;
-        stats.finish();
-        let first = stats.ms_total;
-        let mut warm = Vec::new();
-        for _ in 0..frames {
-            let (_, s) = scene
-                .renderer
-                .render(&scene.camera, &scene.k, &scene.settings)?;
-            warm.push(s);
-        }
-        let mut v = serde_json::to_value(&stats).expect("stats serialise");
-        v["ms_first"] = first.into();
-        v["classify"] = classify_name(classify).into();
-        if !warm.is_empty() {
-            let median = |stage: fn(&FrameStats) -> f64| {
-                let mut t: Vec<f64> = warm.iter().map(stage).collect();
-                t.sort_by(f64::total_cmp);
-                t[t.len() / 2]
-            };
-            let times: Vec<f64> = warm.iter().map(|s| s.ms_total).collect();
-            v["frames"] = warm.len().into();
-            v["ms_median"] = median(|s| s.ms_total).into();
-            v["ms_min"] = times.iter().copied().fold(f64::INFINITY, f64::min).into();
-            v["ms_max"] = times.iter().copied().fold(0.0, f64::max).into();
-            // Where a warm frame's time goes: each stage's median over the warm frames.
-            v["warm_stages"] = json!({
-                "ms_order": median(|s| s.ms_order),
-                "ms_cull": median(|s| s.ms_cull),
-                "ms_io": median(|s| s.ms_io),
-                "ms_io_wait": median(|s| s.ms_io_wait),
-                "ms_raycast": median(|s| s.ms_raycast),
-                "ms_composite": median(|s| s.ms_composite),
-            });
-        }
-        Ok((img, v))
-    })??;
-    let image = scene.finish(image);
+    let mut stats_json = frame.report.to_json(n);
     summary::describe(&mut stats_json, settings, &scene);
-    write_outputs(&image, &stats_json, settings, out, started)
+    write_outputs(&frame.image, &stats_json, settings, out, started)
 }
 
 /// Writes a rendered frame's outputs (image, PFM, stats) and prints the summary line.
@@ -371,13 +263,4 @@ pub fn write_outputs(
         );
     }
     Ok(())
-}
-
-/// The stats' name of a resolved classification.
-fn classify_name(c: Classify) -> &'static str {
-    match c {
-        Classify::Post | Classify::Auto => "post",
-        Classify::Pre => "pre",
-        Classify::PreAttenuated => "pre-attenuated",
-    }
 }

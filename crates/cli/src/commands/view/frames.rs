@@ -210,12 +210,7 @@ fn frame(
         .as_ref()
         .map(|c| ClipBox::from_flags(c))
         .transpose()?;
-    let before = scene.renderer.cache_counters();
-    let (image, mut stats) = scene.renderer.render(&camera, &s.k, &fs)?;
-    let after = scene.renderer.cache_counters();
-    stats.cache_hits = after.hits - before.hits;
-    stats.cache_misses = after.misses - before.misses;
-    stats.finish();
+    let (image, stats) = scene.renderer.render(&camera, &s.k, &fs)?;
     if !image.all_finite() {
         return Err(Error::new(
             "frame",
