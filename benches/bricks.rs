@@ -119,7 +119,7 @@ fn decode(c: &mut Criterion) {
             group.bench_function(BenchmarkId::new(label.as_str(), format!("b{brick}")), |b| {
                 b.iter(|| {
                     for id in 0..n {
-                        store.read_brick_bytes(id, &mut buf).expect("decode");
+                        store.read_brick_bytes(0, id, &mut buf).expect("decode");
                         black_box(&buf);
                     }
                 })
@@ -138,7 +138,7 @@ fn decode(c: &mut Criterion) {
             b.iter(|| {
                 for id in 0..n {
                     store
-                        .read_brick_f32(id, &mut raw, &mut vals)
+                        .read_brick_f32(0, id, &mut raw, &mut vals)
                         .expect("decode");
                     black_box(&vals);
                 }

@@ -102,7 +102,7 @@ fn fold_voxels<T: Send>(
                     add(&mut acc, e.min, owned);
                     return Ok((acc, raw, vals));
                 }
-                store.read_brick_f32(id, &mut raw, &mut vals)?;
+                store.read_brick_f32(0, id, &mut raw, &mut vals)?;
                 let o = grid.origin(grid.coords(id));
                 for z in r[2].0..r[2].1 {
                     for y in r[1].0..r[1].1 {

@@ -214,7 +214,7 @@ impl BrickCache {
             self.counters.bytes_read += e.len as u64;
         }
         let mut values = Vec::new();
-        store.read_level_brick_f32(level, id, &mut self.scratch, &mut values)?;
+        store.read_brick_f32(level, id, &mut self.scratch, &mut values)?;
         let g = store.grid();
         let narrow = store.header().dtype.narrow_offset();
         let brick = Arc::new(Brick::of_level(

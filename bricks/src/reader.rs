@@ -215,17 +215,6 @@ impl Store {
         }
     }
 
-    /// Decodes brick `id` of level 0 into `out` as little-endian voxels of the stored type,
-    /// apron included (X fastest), after checking its checksum and decoded size.
-    pub fn read_brick_bytes(&self, id: u32, out: &mut Vec<u8>) -> Result<()> {
-        self.read_level_brick_bytes(0, id, out)
-    }
-
-    /// Decodes brick `id` of level 0 as f32 values (exact for every stored type).
-    pub fn read_brick_f32(&self, id: u32, scratch: &mut Vec<u8>, out: &mut Vec<f32>) -> Result<()> {
-        self.read_level_brick_f32(0, id, scratch, out)
-    }
-
     /// The checksum-verified compressed payload of brick `id` of `level`, without decoding.
     pub fn read_payload(&self, level: usize, id: u32, out: &mut Vec<u8>) -> Result<()> {
         self.with_payload(level, id, |payload| {
@@ -282,7 +271,7 @@ impl Store {
 
     /// Decodes brick `id` of `level` into `out` as little-endian voxels of the stored type,
     /// apron included (X fastest), after checking its checksum and decoded size.
-    pub fn read_level_brick_bytes(&self, level: usize, id: u32, out: &mut Vec<u8>) -> Result<()> {
+    pub fn read_brick_bytes(&self, level: usize, id: u32, out: &mut Vec<u8>) -> Result<()> {
         self.with_payload(level, id, |payload| self.decode(level, id, payload, out))
     }
 
@@ -316,14 +305,14 @@ impl Store {
     }
 
     /// Decodes brick `id` of `level` as f32 values (exact for every stored type).
-    pub fn read_level_brick_f32(
+    pub fn read_brick_f32(
         &self,
         level: usize,
         id: u32,
         scratch: &mut Vec<u8>,
         out: &mut Vec<f32>,
     ) -> Result<()> {
-        self.read_level_brick_bytes(level, id, scratch)?;
+        self.read_brick_bytes(level, id, scratch)?;
         self.header.dtype.to_f32(scratch, out);
         Ok(())
     }
@@ -343,7 +332,7 @@ impl Store {
         faults.extend(
             all.into_par_iter()
                 .map_init(Vec::new, |buf, (l, id)| {
-                    self.read_level_brick_bytes(l, id, buf).err()
+                    self.read_brick_bytes(l, id, buf).err()
                 })
                 .flatten()
                 .collect::<Vec<_>>(),

@@ -85,9 +85,7 @@ fn every_level_holds_the_documented_means_and_its_index_the_bricks_ranges() {
         let p = g.padded();
         let a = g.apron as i64;
         for id in 0..g.len() as u32 {
-            store
-                .read_level_brick_f32(l, id, &mut bytes, &mut vals)
-                .unwrap();
+            store.read_brick_f32(l, id, &mut bytes, &mut vals).unwrap();
             let e = level.entry(id);
             let (mn, mx) = vals
                 .iter()
@@ -173,7 +171,7 @@ fn a_version_1_store_opens_with_one_level_and_holds_its_volume() {
     let p = g.padded();
     let mut bytes = Vec::new();
     for id in 0..g.len() as u32 {
-        store.read_brick_bytes(id, &mut bytes).unwrap();
+        store.read_brick_bytes(0, id, &mut bytes).unwrap();
         let r = g.voxel_range(g.coords(id));
         for z in r[2].0..r[2].1 {
             for y in r[1].0..r[1].1 {
@@ -194,8 +192,8 @@ fn a_version_1_store_opens_with_one_level_and_holds_its_volume() {
     assert_eq!(up.levels(), 3);
     for id in 0..g.len() as u32 {
         let (mut a, mut b) = (Vec::new(), Vec::new());
-        store.read_brick_bytes(id, &mut a).unwrap();
-        up.read_brick_bytes(id, &mut b).unwrap();
+        store.read_brick_bytes(0, id, &mut a).unwrap();
+        up.read_brick_bytes(0, id, &mut b).unwrap();
         assert_eq!(a, b);
     }
 }
@@ -213,9 +211,7 @@ fn the_cache_keeps_bricks_of_different_levels_apart() {
     let b1 = cache.get_level(&store, 1, 0).unwrap();
     assert!(cache.contains(0) && cache.contains_level(1, 0) && !cache.contains_level(2, 0));
     let (mut bytes, mut vals) = (Vec::new(), Vec::new());
-    store
-        .read_level_brick_f32(1, 0, &mut bytes, &mut vals)
-        .unwrap();
+    store.read_brick_f32(1, 0, &mut bytes, &mut vals).unwrap();
     let narrow = |b: &pofvol_bricks::Brick| match &b.voxels {
         pofvol_bricks::Voxels::Narrow { values, .. } => values.clone(),
         pofvol_bricks::Voxels::Wide(_) => unreachable!("u16 store"),

@@ -145,7 +145,7 @@ fuzz_target!(|data: &[u8]| {
         let mut buf = Vec::new();
         let mut vals = Vec::new();
         for id in 0..store.grid().len() as u32 {
-            if store.read_brick_f32(id, &mut buf, &mut vals).is_ok() {
+            if store.read_brick_f32(0, id, &mut buf, &mut vals).is_ok() {
                 // A brick that decodes must have exactly the stored size.
                 assert_eq!(buf.len(), store.brick_bytes());
             }

@@ -53,9 +53,9 @@ fuzz_target!(|data: &[u8]| {
     if let Ok(store) = Store::open(path) {
         let mut buf = Vec::new();
         for id in 0..store.grid().len() as u32 {
-            let _ = store.read_brick_bytes(id, &mut buf);
+            let _ = store.read_brick_bytes(0, id, &mut buf);
         }
         // One past the end must be an error, not a panic.
-        let _ = store.read_brick_bytes(store.grid().len() as u32, &mut buf);
+        let _ = store.read_brick_bytes(0, store.grid().len() as u32, &mut buf);
     }
 });

@@ -170,7 +170,7 @@ pub fn precompute_level_shared(
             .map_init(
                 || (Vec::new(), Vec::new()),
                 |(raw, vals), &id| {
-                    store.read_level_brick_f32(level, id, raw, vals)?;
+                    store.read_brick_f32(level, id, raw, vals)?;
                     let c = grid.coords(id);
                     let ob = crate::lod::drawn_box(store, level, c);
                     let o = grid.origin(c);

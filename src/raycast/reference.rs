@@ -56,7 +56,7 @@ impl DenseVolume {
             empty[id as usize] = tables.empty(k, e.min, e.max);
             let c = g.coords(id);
             let r = g.voxel_range(c);
-            store.read_brick_f32(id, &mut raw, &mut vals)?;
+            store.read_brick_f32(0, id, &mut raw, &mut vals)?;
             let o = g.origin(c).map(|v| v as usize);
             for z in r[2].0 as usize..r[2].1 as usize {
                 for y in r[1].0 as usize..r[1].1 as usize {

@@ -54,7 +54,7 @@ impl<'a> StoreSource<'a> {
             .par_iter()
             .map(|&c| {
                 let mut buf = Vec::new();
-                store.read_brick_bytes(g.id(c), &mut buf)?;
+                store.read_brick_bytes(0, g.id(c), &mut buf)?;
                 Ok(buf)
             })
             .collect();

@@ -126,7 +126,7 @@ fn a_store_truncated_between_frames_is_an_error_naming_the_file_and_the_brick() 
     let last = (0..s.grid().len() as u32)
         .max_by_key(|&id| s.entry(id).unwrap().offset)
         .unwrap();
-    let err = s.read_brick_f32(last, &mut raw, &mut vals).unwrap_err();
+    let err = s.read_brick_f32(0, last, &mut raw, &mut vals).unwrap_err();
     assert_names_file_and_brick(&err.to_string(), &store);
     assert!(err.to_string().contains(&format!("brick {last}")), "{err}");
 }

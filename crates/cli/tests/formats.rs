@@ -304,7 +304,7 @@ fn level_voxels(path: &Path, l: usize) -> (Vec<u8>, [u64; 3]) {
     let mut out = vec![0u8; (d[0] * d[1] * d[2]) as usize * s];
     let mut buf = Vec::new();
     for id in 0..g.len() as u32 {
-        store.read_level_brick_bytes(l, id, &mut buf).unwrap();
+        store.read_brick_bytes(l, id, &mut buf).unwrap();
         let o = g.origin(g.coords(id));
         for z in o[2]..(o[2] + b).min(d[2]) {
             for y in o[1]..(o[1] + b).min(d[1]) {

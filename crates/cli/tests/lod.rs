@@ -43,7 +43,7 @@ fn coarse_bricks_sample_their_level_where_its_voxels_lie() {
         for id in 0..grid.len() as u32 {
             let c = grid.coords(id);
             store
-                .read_level_brick_f32(level, id, &mut raw, &mut vals)
+                .read_brick_f32(level, id, &mut raw, &mut vals)
                 .unwrap();
             let (base, scale) = sampler_transform(&grid, level, c);
             let b = drawn_box(&store, level, c);

@@ -52,7 +52,7 @@ fn violations(store_path: &Path, tf: &TfFamily, pofs: &PofStore, seed: u64) -> (
     let (mut bad, mut checked, mut claimed) = (0, 0, 0.0);
     for _ in 0..120 {
         let id = ids[(rng.next_u64() % ids.len() as u64) as usize];
-        store.read_brick_f32(id, &mut raw, &mut vals).unwrap();
+        store.read_brick_f32(0, id, &mut raw, &mut vals).unwrap();
         let c = g.coords(id);
         let ob = g.owned_box(c);
         let o = g.origin(c);

@@ -32,7 +32,7 @@ fn whole_volume_image(
     for id in 0..g.len() as u32 {
         let c = g.coords(id);
         let r = g.voxel_range(c);
-        store.read_brick_f32(id, &mut raw, &mut vals).unwrap();
+        store.read_brick_f32(0, id, &mut raw, &mut vals).unwrap();
         let o = g.origin(c);
         for z in r[2].0..r[2].1 {
             for y in r[1].0..r[1].1 {

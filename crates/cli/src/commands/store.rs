@@ -527,7 +527,7 @@ pub fn export(a: ExportArgs) -> Result<()> {
                 .par_iter()
                 .map(|&c| {
                     let mut buf = Vec::new();
-                    store.read_brick_bytes(g.id(c), &mut buf)?;
+                    store.read_brick_bytes(0, g.id(c), &mut buf)?;
                     Ok((c, buf))
                 })
                 .collect();
