@@ -1,4 +1,4 @@
-//! Brick store throughput (issue 2, "Measure").
+//! Brick store throughput: encode, decode and read a brick.
 //!
 //! - `decode/<dataset>_<dtype>/b<B>`: `Store::read_brick_bytes` over every brick of a store,
 //!   on one core (the bench thread, no pool), for brick sizes 16 and 32. Unit:

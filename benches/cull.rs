@@ -1,4 +1,4 @@
-//! POF culling cost and benefit (issues 4 and 5, via issue 7's benches).
+//! POF culling: what the culling pass costs and what it saves the frame.
 //!
 //! - `cull_pass_<dataset>/pof`: the culling pass alone, i.e. `FrameStats::ms_cull` of frames
 //!   rendered with `cull: Pof` (criterion `iter_custom` adds up that time, not the whole

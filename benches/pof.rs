@@ -1,4 +1,4 @@
-//! POF precompute throughput (issue 4, "Measure").
+//! POF precompute throughput.
 //!
 //! `precompute/<encoding>_s<subdiv>/<views>`: one `pof::precompute` of every brick that is
 //! non-empty under some basis, all bases, on a rayon pool of 2 threads, including writing the

@@ -1,4 +1,4 @@
-//! Ray-casting throughput (issue 6, "Measure").
+//! Ray-casting throughput of each caster.
 //!
 //! `frame512_<dataset>/<caster>/<N>t`: one warm 512×512 orthographic frame (front view,
 //! θ = 90°, φ = −90°) at step 0.5, no culling, with the SIMD or the scalar caster, on a rayon

@@ -135,27 +135,13 @@ fn simd_and_scalar_give_the_same_bits_when_clipped() {
     let c = clip(BOX);
     for proj in [Projection::Ortho, Projection::Perspective { fov: 40.0 }] {
         let cam = camera(&r, 75.0, -50.0, proj, 37, 29);
-        let render = |caster| {
-            with_threads(2, || {
+        assert_widths_match_scalar(&format!("{proj:?}"), |caster| {
+            let (img, s) = with_threads(2, || {
                 r.render(&cam, &k, &settings(caster, CullMode::None, Some(c)))
             })
-            .unwrap()
-        };
-        let (scalar, ss) = render(CasterKind::Scalar);
-        for w in CasterKind::simd_widths() {
-            let (simd, st) = render(w);
-            assert_eq!(st.samples, ss.samples, "{w:?} {proj:?}");
-            let bits = |i: &Image| {
-                i.pixels
-                    .iter()
-                    .map(|p| p.map(f32::to_bits))
-                    .collect::<Vec<_>>()
-            };
-            assert!(
-                bits(&simd) == bits(&scalar),
-                "{w:?} {proj:?}: images differ"
-            );
-        }
+            .unwrap();
+            (img, s.samples)
+        });
     }
 }
 

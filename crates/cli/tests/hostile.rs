@@ -1365,7 +1365,7 @@ const CLAP_REFUSED: &[(&[&str], &str)] = &[
     (&["--size"], "--size"),
 ];
 
-/// The contract's "one clear line" (issue 8: at most three) holds for clap's errors too.
+/// The contract's "one clear line" (at most three) holds for clap's errors too.
 /// Today main.rs calls `Cli::parse()`, whose errors are clap's 4–7 line usage text with
 /// blank lines; the fix belongs in src/main.rs (`Cli::try_parse()`, print the error's first
 /// line plus a "see --help" hint, exit 2; keep `--help`/`--version` as they are).

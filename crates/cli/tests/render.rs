@@ -190,28 +190,15 @@ fn simd_caster_matches_scalar_on_real_data() {
     ] {
         let (t, p) = rng.view();
         let cam = camera(&r, t, p, proj, 128, 128);
-        let run = |caster| {
-            r.render(&cam, &tf.weights, &settings(caster, CullMode::None, 0.5))
-                .unwrap()
-        };
-        let (a, sa) = run(CasterKind::Scalar);
-        for simd in CasterKind::simd_widths() {
-            let (b, sb) = run(simd);
-            // The same samples: those the SIMD caster skips (outside the occupied box, or
-            // in transparent cells) count as skipped exactly where the scalar caster skips
-            // them, and the rest as taken.
-            assert_eq!(
-                (sa.samples, sa.samples_skipped),
-                (sb.samples, sb.samples_skipped),
-                "{proj:?} ({t:.1}, {p:.1}) {simd:?}: sample counts"
-            );
-            // Each SIMD lane does the scalar caster's operations in its order: the same bits.
-            assert!(
-                same_bits(&a, &b),
-                "{proj:?} ({t:.1}, {p:.1}): {simd:?} differs from scalar by {}",
-                max_abs(&a, &b)
-            );
-        }
+        // Each SIMD lane does the scalar caster's operations in its order: the same bits,
+        // and the same samples (those the SIMD caster skips, outside the occupied box or in
+        // transparent cells, count as skipped exactly where the scalar caster skips them).
+        assert_widths_match_scalar(&format!("{proj:?} ({t:.1}, {p:.1})"), |caster| {
+            let (img, s) = r
+                .render(&cam, &tf.weights, &settings(caster, CullMode::None, 0.5))
+                .unwrap();
+            (img, (s.samples, s.samples_skipped))
+        });
     }
 }
 
