@@ -34,8 +34,9 @@ pub(crate) struct Trimmed {
 }
 
 impl ClipBox {
-    /// The box of `--clip X0 X1 Y0 Y1 Z0 Z1`: finite, X0 < X1, Y0 < Y1, Z0 < Z1.
-    pub fn from_flags(v: &[f64]) -> Result<ClipBox> {
+    /// The box of six bounds X0 X1 Y0 Y1 Z0 Z1 (world units): finite, X0 < X1, Y0 < Y1,
+    /// Z0 < Z1.
+    pub fn from_bounds(v: &[f64]) -> Result<ClipBox> {
         if v.len() != 6 {
             return Err(Error::setting(
                 Setting::Clip,
@@ -122,15 +123,15 @@ mod tests {
 
     #[test]
     fn flags_are_checked() {
-        assert!(ClipBox::from_flags(&[0.0, 1.0, 0.0, 1.0, 0.0, 1.0]).is_ok());
-        assert!(ClipBox::from_flags(&[0.0, 1.0, 2.0, 1.0, 0.0, 1.0]).is_err());
-        assert!(ClipBox::from_flags(&[0.0, f64::NAN, 0.0, 1.0, 0.0, 1.0]).is_err());
-        assert!(ClipBox::from_flags(&[0.0, 1.0]).is_err());
+        assert!(ClipBox::from_bounds(&[0.0, 1.0, 0.0, 1.0, 0.0, 1.0]).is_ok());
+        assert!(ClipBox::from_bounds(&[0.0, 1.0, 2.0, 1.0, 0.0, 1.0]).is_err());
+        assert!(ClipBox::from_bounds(&[0.0, f64::NAN, 0.0, 1.0, 0.0, 1.0]).is_err());
+        assert!(ClipBox::from_bounds(&[0.0, 1.0]).is_err());
     }
 
     #[test]
     fn a_face_between_bricks_gives_each_sample_to_one() {
-        let c = ClipBox::from_flags(&[0.0, 8.0, 0.0, 100.0, 0.0, 100.0]).unwrap();
+        let c = ClipBox::from_bounds(&[0.0, 8.0, 0.0, 100.0, 0.0, 100.0]).unwrap();
         let one = DVec3::ONE;
         // The brick ending at the face keeps its (exclusive) face; the next is dropped.
         let a = c.trim(one, [0.0; 3], [8.0; 3], [false; 3]).unwrap();

@@ -14,7 +14,7 @@ use pofvol::tf::TfFamily;
 use pofvol_bricks::Store;
 
 fn clip(v: [f64; 6]) -> ClipBox {
-    ClipBox::from_flags(&v).unwrap()
+    ClipBox::from_bounds(&v).unwrap()
 }
 
 fn settings(caster: CasterKind, cull: CullMode, clip: Option<ClipBox>) -> FrameSettings {

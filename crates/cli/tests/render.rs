@@ -428,7 +428,7 @@ fn a_frame_is_the_same_whatever_frame_came_before() {
     let store = analytic_store(dir.path(), [37, 29, 45], 8, blobs);
     let tf = TfFamily::parse(BLOB_TF).unwrap();
     let warm = renderer(&store, &tf, None, 2);
-    let clip = pofvol::clip::ClipBox::from_flags(&[3.0, 30.0, 0.0, 20.0, 5.0, 40.0]).unwrap();
+    let clip = pofvol::clip::ClipBox::from_bounds(&[3.0, 30.0, 0.0, 20.0, 5.0, 40.0]).unwrap();
     let base = settings(CasterKind::Simd, CullMode::None, 0.5);
     let scenes: Vec<Scene> = vec![
         (

@@ -171,7 +171,7 @@ impl SceneArgs {
             view: starting_view(self.view.map(Into::into), placed || moving, &self.store)?,
             zoom: self.zoom,
             tf_range: super::tf::range_pair(&self.range),
-            clip: self.clip.as_deref().map(ClipBox::from_flags).transpose()?,
+            clip: self.clip.as_deref().map(ClipBox::from_bounds).transpose()?,
             ..RenderSettings::new(&self.store, &self.tf)
         })
     }

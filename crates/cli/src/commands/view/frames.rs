@@ -208,7 +208,7 @@ fn frame(
     fs.clip = s
         .clip
         .as_ref()
-        .map(|c| ClipBox::from_flags(c))
+        .map(|c| ClipBox::from_bounds(c))
         .transpose()?;
     let (image, stats) = scene.renderer.render(&camera, &s.k, &fs)?;
     if !image.all_finite() {
