@@ -9,14 +9,17 @@ the sphere (the same draw as tools/vs_vtk.sh), at SIZE²:
 2. VTK (../shared/peers/vtk_render.py, vtkFixedPointVolumeRayCastMapper, 2 threads, median
    of --frames warm frames) at step 0.5: its PSNR against the judge fixes the error to meet;
 3. pofvol with its defaults (feedback culling, `--lod auto`, `--classify auto`) at each of
-   --steps, median of --frames warm frames: its fastest step whose PSNR is at least VTK's.
+   --steps and --thresholds (the opacity at which a ray stops and culling starts: the
+   default 0.95 may change a pixel by 0.05, VTK stops at 0.992), median of --frames warm
+   frames: its fastest setting whose PSNR is at least VTK's.
 
 VTK and pofvol runs alternate within a view, so a busy minute hits both. The ratio of a view
 is VTK's median ms over pofvol's at its fastest step meeting VTK's dB; the summary prints each
 dataset's median ratio and the median over all views, and the same-step (0.5) ratio beside it.
 
     tools/vs_vtk_equal_error.py [--views 8] [--seed 1] [--size 512] [--frames 10]
-        [--datasets cthead,chest,phantom] [--steps 0.5,0.75,1,1.25,1.5,2] [--out DIR]
+        [--datasets cthead,chest,phantom] [--steps 0.5,0.75,1,1.25,1.5,2]
+        [--thresholds 0.95,0.99] [--out DIR]
 
 Needs the peer harness (bash ../shared/peers/setup.sh: venv in ~/.cache/pofvol-peers,
 PEERS_VENV overrides) and a release build (`cargo build --release`). Writes DIR/equal_error.csv.
@@ -77,6 +80,7 @@ def main():
     ap.add_argument("--ref-step", default="0.125")
     ap.add_argument("--vtk-step", default="0.5")
     ap.add_argument("--steps", default="0.5,0.75,1,1.25,1.5,2")
+    ap.add_argument("--thresholds", default="0.95,0.99")
     ap.add_argument("--datasets", default="cthead,chest,phantom")
     ap.add_argument("--out", default=None)
     a = ap.parse_args()
@@ -84,7 +88,7 @@ def main():
                       "bin", "python")
     if not os.path.exists(py):
         sys.exit(f"vs_vtk_equal_error: {py}: no peer venv (bash ../shared/peers/setup.sh)")
-    steps = [s for s in a.steps.split(",")]
+    settings = [(s, t) for t in a.thresholds.split(",") for s in a.steps.split(",")]
     size = f"{a.size}x{a.size}"
     work = tempfile.mkdtemp(prefix="eqerr-")
     out = a.out or work
@@ -115,10 +119,11 @@ def main():
                 ms = json.loads(o.strip().splitlines()[-1])["median_ms"]
                 return ms, psnr(a.bin, img, ref)
 
-            def ours(step):
+            def ours(step, threshold):
                 img = os.path.join(work, "p.pfm")
                 st = os.path.join(work, "p.json")
-                run([a.bin, "render", store, "--tf", tf, *cam, "--step", step, "--frames",
+                run([a.bin, "render", store, "--tf", tf, *cam, "--step", step, "--threshold",
+                     threshold, "--frames",
                      str(a.frames), "-o", os.path.join(work, "p.png"), "--float", img,
                      "--stats", st])
                 with open(st) as f:
@@ -127,16 +132,16 @@ def main():
 
             vtk_ms, vtk_db = vtk()
             cands = []
-            for i, step in enumerate(steps):
-                ms, db, samples = ours(step)
-                cands.append((step, ms, db, samples))
-                if i == len(steps) // 2:
+            for i, (step, threshold) in enumerate(settings):
+                ms, db, samples = ours(step, threshold)
+                cands.append((f"{step}@T{threshold}", ms, db, samples, float(step)))
+                if i == len(settings) // 2:
                     # A second VTK run mid-way: the two medians bracket the minutes ours ran in.
                     vtk_ms = statistics.median([vtk_ms, vtk()[0]])
             meeting = [c for c in cands if c[2] >= vtk_db]
             best = min(meeting, key=lambda c: c[1]) if meeting else None
-            same = next(c for c in cands if float(c[0]) == float(a.vtk_step)) \
-                if any(float(c[0]) == float(a.vtk_step) for c in cands) else None
+            # The same step at the default threshold (the first of --thresholds).
+            same = next((c for c in cands if c[4] == float(a.vtk_step)), None)
             row = {
                 "dataset": name, "view": vi, "theta": theta, "phi": phi,
                 "vtk_ms": round(vtk_ms, 2), "vtk_db": round(vtk_db, 2),
