@@ -32,7 +32,7 @@ use crate::camera::{Camera, Projector};
 use crate::classes::ClassLevels;
 use crate::clip::Trimmed;
 use crate::cull::feedback::FeedbackCull;
-use crate::error::{Error, Result};
+use crate::error::Result;
 pub use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
 use crate::frame::{ClassFrame, FrameContext, PlacedBrick};
 use crate::gradient::GradientFilter;
@@ -198,7 +198,7 @@ impl Renderer {
         k: &[f64],
         s: &FrameSettings,
     ) -> Result<(Image, FrameStats)> {
-        check_settings(s)?;
+        s.check()?;
         self.render_driven(camera, k, s, driver(s.cull, self, s))
     }
 
@@ -539,29 +539,6 @@ pub(crate) enum Placement {
     Clipped,
     /// Outside the image.
     OffScreen,
-}
-
-/// Refuses settings no frame can take.
-fn check_settings(s: &FrameSettings) -> Result<()> {
-    if !(s.step > 0.0 && s.step.is_finite()) {
-        return Err(Error::new(
-            "--step",
-            format!("{} is not a positive number", s.step),
-        ));
-    }
-    if !(s.threshold > 0.0 && s.threshold < 1.0) {
-        return Err(Error::new(
-            "--threshold",
-            format!("{} is not in (0, 1)", s.threshold),
-        ));
-    }
-    if !s.caster.is_built() {
-        return Err(Error::new(
-            "--caster",
-            format!("{} is not in this build", s.caster.name()),
-        ));
-    }
-    Ok(())
 }
 
 fn ms(t: Instant) -> f64 {
