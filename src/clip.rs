@@ -11,6 +11,7 @@
 //! each sample to exactly one of them.
 
 use crate::error::{Error, Result};
+use crate::setting::Setting;
 use glam::DVec3;
 
 /// An axis-aligned box in world units.
@@ -33,18 +34,25 @@ pub(crate) struct Trimmed {
 }
 
 impl ClipBox {
-    /// The box of `--clip X0 X1 Y0 Y1 Z0 Z1`: finite, X0 < X1, Y0 < Y1, Z0 < Z1.
-    pub fn from_flags(v: &[f64]) -> Result<ClipBox> {
+    /// The box of six bounds X0 X1 Y0 Y1 Z0 Z1 (world units): finite, X0 < X1, Y0 < Y1,
+    /// Z0 < Z1.
+    pub fn from_bounds(v: &[f64]) -> Result<ClipBox> {
         if v.len() != 6 {
-            return Err(Error::new("--clip", "takes six numbers: X0 X1 Y0 Y1 Z0 Z1"));
+            return Err(Error::setting(
+                Setting::Clip,
+                "takes six numbers: X0 X1 Y0 Y1 Z0 Z1",
+            ));
         }
         if v.iter().any(|x| !x.is_finite()) {
-            return Err(Error::new("--clip", "the bounds must be finite numbers"));
+            return Err(Error::setting(
+                Setting::Clip,
+                "the bounds must be finite numbers",
+            ));
         }
         for (a, name) in ["X", "Y", "Z"].iter().enumerate() {
             if v[2 * a] >= v[2 * a + 1] {
-                return Err(Error::new(
-                    "--clip",
+                return Err(Error::setting(
+                    Setting::Clip,
                     format!(
                         "{name}0 = {} is not below {name}1 = {}",
                         v[2 * a],
@@ -115,15 +123,15 @@ mod tests {
 
     #[test]
     fn flags_are_checked() {
-        assert!(ClipBox::from_flags(&[0.0, 1.0, 0.0, 1.0, 0.0, 1.0]).is_ok());
-        assert!(ClipBox::from_flags(&[0.0, 1.0, 2.0, 1.0, 0.0, 1.0]).is_err());
-        assert!(ClipBox::from_flags(&[0.0, f64::NAN, 0.0, 1.0, 0.0, 1.0]).is_err());
-        assert!(ClipBox::from_flags(&[0.0, 1.0]).is_err());
+        assert!(ClipBox::from_bounds(&[0.0, 1.0, 0.0, 1.0, 0.0, 1.0]).is_ok());
+        assert!(ClipBox::from_bounds(&[0.0, 1.0, 2.0, 1.0, 0.0, 1.0]).is_err());
+        assert!(ClipBox::from_bounds(&[0.0, f64::NAN, 0.0, 1.0, 0.0, 1.0]).is_err());
+        assert!(ClipBox::from_bounds(&[0.0, 1.0]).is_err());
     }
 
     #[test]
     fn a_face_between_bricks_gives_each_sample_to_one() {
-        let c = ClipBox::from_flags(&[0.0, 8.0, 0.0, 100.0, 0.0, 100.0]).unwrap();
+        let c = ClipBox::from_bounds(&[0.0, 8.0, 0.0, 100.0, 0.0, 100.0]).unwrap();
         let one = DVec3::ONE;
         // The brick ending at the face keeps its (exclusive) face; the next is dropped.
         let a = c.trim(one, [0.0; 3], [8.0; 3], [false; 3]).unwrap();

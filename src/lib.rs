@@ -2,10 +2,10 @@
 //! functions (Gao, Huang, Shen, Kohl). See ARCHITECTURE.md for the frame pipeline.
 //!
 //! Modules from the bottom layer up (each imports only those before it; `tools/layers.py`
-//! checks it): `error`, `stats`,
+//! checks it): `setting`, `error`, `threads`, `stats`,
 //! `image`, `supersample`, `camera`, `camera_path`, `clip`, `orientation`, `histogram`, `synth`, `tf`, `occupied_box`, `simd`, `sample_phase`, `rays`, `sampler`,
 //! `gradient`, `composite`, `shading`, `order`, `lod`, `lod_tolerance`, `pof`, `classes`, `frame`, `distributed`, `cull`, `raycast`, `render`,
-//! `sort_last_frame`, `scene`. The command line lives in
+//! `sort_last_frame`, `scene`, `scene_frame`. The command line lives in
 //! the binary (package `pofvol-cli`, `crates/cli/`), not here.
 
 // Numeric kernels index several arrays by the same axis or channel; iterators obscure that.
@@ -35,6 +35,8 @@ pub mod render;
 pub mod sample_phase;
 pub mod sampler;
 pub mod scene;
+pub mod scene_frame;
+pub mod setting;
 pub mod shading;
 pub mod simd;
 pub mod sort_last_frame;
@@ -42,5 +44,6 @@ pub mod stats;
 pub mod supersample;
 pub mod synth;
 pub mod tf;
+pub mod threads;
 
 pub use error::{Error, Result};

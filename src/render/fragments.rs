@@ -6,7 +6,7 @@
 use super::culling::{driver, Driver, Prepass};
 use super::reuse::{Keyed, Ordered};
 use super::tiles::cast_run;
-use super::{check_settings, ms, FirstStage, Renderer};
+use super::{ms, FirstStage, Renderer};
 use crate::camera::Camera;
 use crate::camera::PixelRect;
 use crate::composite::PixelAcc;
@@ -14,6 +14,7 @@ use crate::distributed::fragment::{Fragment, Recast, Recasted};
 use crate::distributed::split::Split;
 use crate::error::{Error, Result};
 use crate::frame::{FrameContext, FrameSettings};
+use crate::setting::Setting;
 use crate::stats::FrameStats;
 use crate::stats::SampleCount;
 use rayon::prelude::*;
@@ -83,10 +84,11 @@ impl Renderer {
         part: usize,
     ) -> Result<OwnedFrame<'c>> {
         let t_start = Instant::now();
-        check_settings(s)?;
+        s.check()?;
         let Driver::Streamed(mut culler) = driver(s.cull, self, s) else {
-            return Err(Error::new(
-                "--cull exact",
+            return Err(Error::setting_value(
+                Setting::Cull,
+                "exact",
                 "the oracle is sequential over the whole image: not across processes",
             ));
         };

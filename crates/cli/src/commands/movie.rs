@@ -89,9 +89,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
         Some(t) => super::render_ranks::open_everywhere(t, &settings)?,
         None => {
             let scene = settings.open()?;
-            for w in &scene.warnings {
-                eprintln!("pofvol: warning: {w}");
-            }
+            crate::setting_flags::print_warnings(&scene.warnings);
             scene
         }
     };
@@ -149,11 +147,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
                     (f.image, f.stats, line)
                 }
                 _ => {
-                    let before = scene.renderer.cache_counters();
-                    let (image, mut stats) = scene.renderer.render(&camera, k, &scene.settings)?;
-                    let after = scene.renderer.cache_counters();
-                    stats.cache_hits = after.hits - before.hits;
-                    stats.cache_misses = after.misses - before.misses;
+                    let (image, stats) = scene.renderer.render(&camera, k, &scene.settings)?;
                     (
                         Some(image),
                         stats,
