@@ -38,8 +38,8 @@ pub enum FrameReport {
     /// By the casters: the first frame's stats (complete: cache counts and imbalance
     /// included), then those of the warm frames rendered after it.
     Cast {
-        /// The first frame.
-        first: FrameStats,
+        /// The first frame (boxed: the stats are far larger than the reference's figures).
+        first: Box<FrameStats>,
         /// The warm frames.
         warm: Vec<FrameStats>,
     },
@@ -70,7 +70,7 @@ impl FrameReport {
                 json!({"reference": true, "classify": classify, "step": step, "ms_total": ms, "ms_first": ms, "threads": threads})
             }
             FrameReport::Cast { first, warm } => {
-                let mut v = serde_json::to_value(first).expect("stats serialise");
+                let mut v = serde_json::to_value(&**first).expect("stats serialise");
                 v["ms_first"] = first.ms_total.into();
                 v["classify"] = classify.into();
                 if !warm.is_empty() {
@@ -140,6 +140,7 @@ impl Scene {
                         .map(|(_, s)| s)
                 })
                 .collect::<Result<Vec<_>>>()?;
+            let first = Box::new(first);
             (image, FrameReport::Cast { first, warm })
         };
         Ok(SceneFrame {
