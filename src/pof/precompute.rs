@@ -200,7 +200,7 @@ pub fn brick_pof(
             if !batch.is_empty() {
                 credit(&mut batch, &mut depths);
             }
-            let out = Store {
+            let out = ViewSlot {
                 table: &mut table,
                 sets: set_vals.as_mut(),
                 ns,
@@ -221,7 +221,7 @@ pub fn brick_pof(
                     (oi, oj),
                     sets,
                 );
-                let out = Store {
+                let out = ViewSlot {
                     table: &mut table,
                     sets: set_vals.as_mut(),
                     ns,
@@ -240,7 +240,7 @@ pub fn brick_pof(
 }
 
 /// Where a view's minima go in the brick's POF arrays.
-struct Store<'a> {
+struct ViewSlot<'a> {
     table: &'a mut [f32],
     sets: Option<&'a mut Vec<f32>>,
     ns: usize,
@@ -249,7 +249,7 @@ struct Store<'a> {
     n_phi: usize,
 }
 
-impl Store<'_> {
+impl ViewSlot<'_> {
     fn put(self, i: usize, j: usize, best: &[f32], best_set: &[f32]) {
         let (ns, p, nv) = (self.ns, self.p, self.nv);
         let view = i * self.n_phi + j;
