@@ -11,7 +11,7 @@ use crate::pof::Combine;
 use crate::rays::PixelRays;
 use crate::sampler::{Sampler, VoxelData};
 use crate::shading::Shading;
-use crate::tf::FrameTable;
+use crate::tf::{Classify, FrameTable};
 use pofvol_bricks::Brick;
 
 /// Which bricks a frame culls.
@@ -163,6 +163,11 @@ pub struct FrameSettings {
     /// as rings on surfaces). Bit-reproducible: the phase depends on the pixel alone.
     /// Default off (`DEFAULT_JITTER`).
     pub jitter: bool,
+    /// How the casters classify: post, pre-integrated, or chosen per frame (`Auto`,
+    /// `tf::classify_choice::resolve`). `PreAttenuated` is drawn as `Pre` (the casters have
+    /// no self-attenuation). Coarse bricks drawn through the classified levels stay post.
+    /// Default post: what the conformance tests compare.
+    pub classify: Classify,
 }
 
 /// The default `FrameSettings::prefetch` (measured: docs/PERFORMANCE.md).
@@ -192,6 +197,7 @@ impl Default for FrameSettings {
             cell_skipping: true,
             classified_levels: true,
             jitter: DEFAULT_JITTER,
+            classify: Classify::Post,
         }
     }
 }

@@ -70,7 +70,7 @@ pub struct RenderSettings {
     /// Curve dealing bricks to workers; default Hilbert.
     pub curve: Curve,
     /// Classification; default `Auto` (resolved per frame by `tf::classify_choice::resolve`;
-    /// `Pre` so far only with `reference`: the casters classify post).
+    /// the casters pre-integrate where it resolves to `Pre`, `FrameSettings::classify`).
     pub classify: Classify,
     /// Level of detail; default `Lod::AUTO` (level 0 on a store without levels; the
     /// reference is always full resolution).
@@ -373,6 +373,7 @@ impl RenderSettings {
                 clip: self.clip,
                 classified_levels: self.classified_levels,
                 jitter: self.jitter,
+                classify: self.classify,
                 ..FrameSettings::default()
             },
             camera,

@@ -6,7 +6,7 @@ and a thin skin spike (written to OUT/sharp.json). For N seeded random views it 
 judge (`pofvol render --reference`, post-classified at step 1/16) and measures against it
 (`pofvol compare --json`): the f64 reference post-classified at steps 0.25/0.5/1 and
 pre-integrated at 0.5/1/2, and the casters (the default `--classify auto`, and post) at
-steps 0.25/0.5/1 with their warm frame time (the median of --frames warm frames, --cull
+steps 0.25/0.5/1 (and 2), and pre at 0.5/1/2, with their warm frame time (the median of --frames warm frames, --cull
 none) and samples; a caster row's classify reads REQUESTED->USED (from the stats).
 
     tools/sharp_tf_psnr.py --bin target/release/pofvol --out /tmp/sharp [--views 4]
@@ -42,7 +42,9 @@ SHARP_TF = {
 
 JUDGE_STEP = 1.0 / 16.0
 REFERENCE = [("post", 0.25), ("post", 0.5), ("post", 1.0), ("pre", 0.5), ("pre", 1.0), ("pre", 2.0)]
-CASTERS = [("auto", 0.25), ("auto", 0.5), ("auto", 1.0), ("post", 0.25), ("post", 0.5), ("post", 1.0)]
+CASTERS = [("auto", 0.25), ("auto", 0.5), ("auto", 1.0), ("auto", 2.0),
+           ("post", 0.25), ("post", 0.5), ("post", 1.0),
+           ("pre", 0.5), ("pre", 1.0), ("pre", 2.0)]
 
 
 def run(cmd):

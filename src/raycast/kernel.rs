@@ -6,14 +6,15 @@
 //! scalar caster's operations in the scalar caster's order, so images are the scalar
 //! caster's, bit for bit.
 
+use super::segment::{segment, End};
 use crate::composite::{PixelAcc, TERMINATE_BELOW};
 use crate::gradient::{central, face_corners, GradientFilter, Stencil};
 use crate::sampler::{trilinear, Sampler};
 use crate::shading::Shading;
 use crate::simd::Lanes;
 use crate::stats::SampleCount;
-use crate::tf::FrameTable;
-use std::ops::{BitAnd, Div, Not};
+use crate::tf::{FrameTable, SegmentTable};
+use std::ops::{BitAnd, BitOr, Div, Not};
 
 /// Each lane's samples through one block: those it owns, [owned.0, owned.1), and of
 /// those the ones it steps through, [cast.0, cast.1) (the rest lie outside the block's
@@ -45,7 +46,10 @@ pub(crate) trait PacketLoop: Lanes + Div<Output = Self> {
     /// What every ray through one block needs, in this width's registers.
     type Block<'a>;
     /// A lane mask.
-    type Mask: Copy + BitAnd<Output = Self::Mask> + Not<Output = Self::Mask>;
+    type Mask: Copy
+        + BitAnd<Output = Self::Mask>
+        + BitOr<Output = Self::Mask>
+        + Not<Output = Self::Mask>;
     /// Each lane's voxel cell (integer lanes).
     type Cell: Copy;
 
@@ -103,6 +107,9 @@ pub(crate) trait PacketLoop: Lanes + Div<Output = Self> {
     /// The table entries (transmittance, r, g, b) nearest `value` (as
     /// `FrameTable::index`), read at least in the lanes of `occupied`.
     fn entries(block: &Self::Block<'_>, value: Self, occupied: Self::Mask) -> [Self; 4];
+    /// `records[i]` as 4 channels in every lane, `i` an integer as a float, read at least
+    /// in the lanes of `m` (indices clamped into `records`).
+    fn records(records: &[[f32; 4]], i: Self, m: Self::Mask) -> [Self; 4];
     /// The voxels at stored (x, y, z) and (x + 1, y, z) of every lane, where x is the
     /// lane's cell x + `d[0]` clamped to [0, size − 2], y and z its cell's + `d[1]`, `d[2]`
     /// clamped to [0, size − 1]: the reads of the central-difference stencil
@@ -147,13 +154,39 @@ fn stencil<L: PacketLoop>(block: &L::Block<'_>, cell: &L::Cell, occupied: L::Mas
 /// no-ops (transmittance 1, no colour) that the scalar caster also reads nothing for.
 /// Returns the samples taken and skipped (as the scalar caster counts them) and the pixels
 /// that stopped.
+///
+/// With `pre` (a pre-integrating frame), each sample taken draws the segment from the
+/// sample before it, as the scalar caster (`scalar::cast_scalar_pre`, whose note says what
+/// is read and why passing the rest is exact).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn cast_packet<L: PacketLoop>(
     block: &L::Block<'_>,
     o: [L; 3],
     s: [L; 3],
     ranges: LaneRanges<L>,
     walk: Option<&CellWalk<L>>,
+    pre: Option<&SegmentTable>,
+    accs: &[usize],
+    acc: &mut [PixelAcc],
+) -> (SampleCount, usize) {
+    match pre {
+        None => cast_packet_as::<L, false>(block, o, s, ranges, walk, None, accs, acc),
+        Some(t) => cast_packet_as::<L, true>(block, o, s, ranges, walk, Some(t), accs, acc),
+    }
+}
+
+/// [`cast_packet`], post-classified or (`PRE`) pre-integrated through `pre`: one loop, the
+/// choice made at compile time, so the post loop is what it was.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn cast_packet_as<L: PacketLoop, const PRE: bool>(
+    block: &L::Block<'_>,
+    o: [L; 3],
+    s: [L; 3],
+    ranges: LaneRanges<L>,
+    walk: Option<&CellWalk<L>>,
+    pre: Option<&SegmentTable>,
     accs: &[usize],
     acc: &mut [PixelAcc],
 ) -> (SampleCount, usize) {
@@ -184,19 +217,32 @@ pub(crate) fn cast_packet<L: PacketLoop>(
     let mut going = inrange & !L::lt(t, stop);
     // Software-pipelined: each step reads the next step's corners before it composites its
     // own, so the reads are in flight while the compositing waits.
-    let front = |nf: L, inrange: L::Mask| {
+    // `occupied`: the lanes that read this step's sample; with `PRE`, those whose cell can
+    // attenuate (`cells`) or whose last step's could (`force`), see `scalar::cast_scalar_pre`.
+    let front = |nf: L, inrange: L::Mask, force: L::Mask| {
         // o + n·s, separately rounded, as VoxelRay::at.
         let p = [0, 1, 2].map(|a| o[a] + nf * s[a]);
         let (fr, cell) = L::locate(block, &p);
-        let occupied = L::occupied(block, &cell) & inrange;
+        let cells = L::occupied(block, &cell) & inrange;
+        let occupied = if PRE {
+            (cells | force) & inrange
+        } else {
+            cells
+        };
         let c = if L::any(occupied) {
             L::corners(block, &cell, occupied)
         } else {
             [zero; 8]
         };
-        (fr, occupied, c, cell)
+        (fr, occupied, c, cell, cells)
     };
-    let (mut fr, mut occupied, mut c, mut cell) = front(nf, inrange);
+    let none = !lanes & lanes;
+    // With `PRE`: every lane reads its first sample; the front end of each lane's next
+    // segment and its sample number (−2: none yet).
+    let (mut fr, mut occupied, mut c, mut cell, mut cells) =
+        front(nf, inrange, if PRE { lanes } else { none });
+    let mut front_end: Option<End<L>> = None;
+    let mut front_n = L::splat(-2.0);
     let wide_filter = shading.is_some_and(|sh| sh.filter == GradientFilter::Central);
     while L::any(going) {
         // A step where no lane reads (every lane in a transparent cell): each lane leaves
@@ -207,12 +253,35 @@ pub(crate) fn cast_packet<L: PacketLoop>(
             _ => nf + one,
         };
         let next_inrange = L::lt(next_nf, to) & lanes;
-        let next = front(next_nf, next_inrange);
+        // A jump is taken only where no lane reads, so no cell before it can attenuate.
+        let next = front(next_nf, next_inrange, if PRE { cells } else { none });
         if L::any(occupied) {
             // The same trilinear as the scalar caster, in lanes (the gradient is dropped
             // by the compiler when not shading).
             let (value, grad) = trilinear(&c, fr);
-            let e = L::entries(block, value, occupied);
+            let e = match pre {
+                Some(table) if PRE => {
+                    let record = |m: L::Mask| move |i: L| L::records(&table.records, i, m);
+                    let back = End::at(table, value, record(occupied));
+                    // Lanes whose sample before was not read: read it now, from this block.
+                    let before = nf - one;
+                    let stale = occupied & going & !L::eq_mask(front_n, before);
+                    let mut from = front_end.unwrap_or(back);
+                    if L::any(stale) {
+                        let p = [0, 1, 2].map(|a| o[a] + before * s[a]);
+                        let (ffr, fcell) = L::locate(block, &p);
+                        // As `scalar::value_at`: the nearest point of the stored voxels.
+                        let ffr = ffr.map(|x| x.max(zero).min(one));
+                        let fc = L::corners(block, &fcell, stale);
+                        let fresh = End::at(table, trilinear(&fc, ffr).0, record(stale));
+                        from = select_end::<L>(stale, &fresh, &from);
+                    }
+                    front_end = Some(select_end::<L>(occupied, &back, &from));
+                    front_n = L::select(occupied, nf, front_n);
+                    segment(&from, &back)
+                }
+                _ => L::entries(block, value, occupied),
+            };
             let colour = match (shading, light) {
                 (Some(sh), Some(light)) => {
                     // The wider filter's reads only where a sample shows (a transparent
@@ -239,7 +308,7 @@ pub(crate) fn cast_packet<L: PacketLoop>(
         }
         nf = next_nf;
         inrange = next_inrange;
-        (fr, occupied, c, cell) = next;
+        (fr, occupied, c, cell, cells) = next;
         going = inrange & !L::lt(t, stop);
     }
     L::store_acc([rgb[0], rgb[1], rgb[2], t], accs, acc);
@@ -259,6 +328,16 @@ pub(crate) fn cast_packet<L: PacketLoop>(
         skipped: passed - taken,
     };
     (count, L::count(stopped))
+}
+
+/// `a` in the lanes of `m`, `b` in the others, for every part of a segment's end.
+#[inline(always)]
+fn select_end<L: PacketLoop>(m: L::Mask, a: &End<L>, b: &End<L>) -> End<L> {
+    End {
+        u: L::select(m, a.u, b.u),
+        cum: [0, 1, 2, 3].map(|c| L::select(m, a.cum[c], b.cum[c])),
+        cell: [0, 1, 2, 3].map(|c| L::select(m, a.cell[c], b.cell[c])),
+    }
 }
 
 /// The next sample of each lane of `lanes` (in a transparent macro cell at sample `nf`,

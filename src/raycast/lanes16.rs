@@ -192,6 +192,16 @@ impl PacketLoop for F {
         unsafe { block.entries(value, occupied) }.map(F)
     }
     #[inline(always)]
+    fn records(records: &[[f32; 4]], i: F, m: __mmask16) -> [F; 4] {
+        // SAFETY: AVX-512F is available (the module's note); each index is clamped into
+        // `records` here.
+        unsafe {
+            let top = _mm512_set1_ps((records.len() - 1) as f32);
+            let i = _mm512_min_ps(_mm512_max_ps(i.0, _mm512_setzero_ps()), top);
+            gather_quads(records, _mm512_cvttps_epi32(i), m).map(F)
+        }
+    }
+    #[inline(always)]
     fn pair(
         block: &BlockLanes16<'_>,
         cell: &[__m512i; 3],
@@ -474,7 +484,6 @@ impl<'a> BlockLanes16<'a> {
         // into the block or the table, or masked off (the comments at each).
         unsafe {
             let zero = _mm512_setzero_ps();
-            let one = _mm512_set1_ps(1.0);
             // Nearest table entry, as FrameTable::index; clamped to [0, len − 1] first.
             let [tlo, tscale, tmax] = self.table_axis;
             let u = _mm512_min_ps(
@@ -482,32 +491,47 @@ impl<'a> BlockLanes16<'a> {
                 tmax,
             );
             let ei = _mm512_cvttps_epi32(_mm512_add_ps(u, _mm512_set1_ps(0.5)));
-            // Each entry is (t, r, g, b): two 64-bit gathers per 8 lanes fetch (t, r) and
-            // (g, b), half the loads of four 32-bit gathers, then the pairs are unzipped.
-            let ptr = self.table.entries.as_ptr() as *const f64;
-            let halves = [
-                _mm512_castsi512_si256(ei),
-                _mm512_extracti64x4_epi64::<1>(ei),
-            ];
-            let masks = [occupied as u8, (occupied >> 8) as u8];
-            let pair = |h: usize, off: i32| {
-                let q = _mm256_add_epi32(_mm256_slli_epi32::<1>(halves[h]), _mm256_set1_epi32(off));
-                _mm512_castpd_ps(_mm512_mask_i32gather_pd::<8>(
-                    _mm512_castps_pd(one),
-                    masks[h],
-                    q,
-                    ptr,
-                ))
-            };
-            let even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
-            let odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
-            let (tr, gb) = ([pair(0, 0), pair(1, 0)], [pair(0, 1), pair(1, 1)]);
-            [
-                _mm512_permutex2var_ps(tr[0], even, tr[1]),
-                _mm512_permutex2var_ps(tr[0], odd, tr[1]),
-                _mm512_permutex2var_ps(gb[0], even, gb[1]),
-                _mm512_permutex2var_ps(gb[0], odd, gb[1]),
-            ]
+            // SAFETY: u is clamped to [0.5, len − 0.5] above, so ei is in the table.
+            gather_quads(&self.table.entries, ei, occupied)
         }
+    }
+}
+
+/// `quads[ei]` as four channels in lanes `m` (1 in the others): each entry (a, b, c, d) by
+/// two 64-bit gathers per 8 lanes, (a, b) and (c, d), half the loads of four 32-bit
+/// gathers, then the pairs unzipped.
+///
+/// # Safety
+///
+/// AVX-512F is available; every lane of `ei` in `m` is in `0..quads.len()`.
+#[inline(always)]
+unsafe fn gather_quads(quads: &[[f32; 4]], ei: __m512i, m: __mmask16) -> [__m512; 4] {
+    // SAFETY: AVX-512F is available and the lanes read are in `quads` (this fn's contract).
+    unsafe {
+        let one = _mm512_set1_ps(1.0);
+        let ptr = quads.as_ptr() as *const f64;
+        let halves = [
+            _mm512_castsi512_si256(ei),
+            _mm512_extracti64x4_epi64::<1>(ei),
+        ];
+        let masks = [m as u8, (m >> 8) as u8];
+        let pair = |h: usize, off: i32| {
+            let q = _mm256_add_epi32(_mm256_slli_epi32::<1>(halves[h]), _mm256_set1_epi32(off));
+            _mm512_castpd_ps(_mm512_mask_i32gather_pd::<8>(
+                _mm512_castps_pd(one),
+                masks[h],
+                q,
+                ptr,
+            ))
+        };
+        let even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+        let odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
+        let (tr, gb) = ([pair(0, 0), pair(1, 0)], [pair(0, 1), pair(1, 1)]);
+        [
+            _mm512_permutex2var_ps(tr[0], even, tr[1]),
+            _mm512_permutex2var_ps(tr[0], odd, tr[1]),
+            _mm512_permutex2var_ps(gb[0], even, gb[1]),
+            _mm512_permutex2var_ps(gb[0], odd, gb[1]),
+        ]
     }
 }

@@ -122,6 +122,13 @@ impl PacketLoop for f32x8 {
         block.entries(value)
     }
     #[inline(always)]
+    fn records(records: &[[f32; 4]], i: f32x8, _m: f32x8) -> [f32x8; 4] {
+        let top = f32x8::splat((records.len() - 1) as f32);
+        let i = i.max(f32x8::ZERO).min(top).trunc_int();
+        // SAFETY: each index is clamped into `records` just above (unmasked: every lane reads).
+        unsafe { gather_entries(records, i) }
+    }
+    #[inline(always)]
     fn pair(
         block: &BlockLanes8<'_>,
         cell: &[i32x8; 3],

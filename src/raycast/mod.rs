@@ -13,6 +13,7 @@ pub mod packet;
 pub mod reference;
 pub mod reference_preint;
 pub mod scalar;
+mod segment;
 
 pub use crate::composite::{composite, composite_shaded, PixelAcc, TERMINATE_BELOW};
 pub use crate::rays::{pixel_rays, VoxelRay};

@@ -81,7 +81,10 @@ pub(crate) fn cast_rect<L: PacketLoop>(
     let (floats, stride) = ctx.rays.floats();
     assert!(r.x1 <= ctx.camera.width && r.y1 * ctx.camera.width * stride <= floats.len());
     let lanes = L::block(block, mask.bits, &ctx.table, ctx.shading.as_ref());
-    let occupied = mask.occupied;
+    // Pre-integrated, no sample is cut off outside the box of occupied cells: the first one
+    // a block owns begins a segment from the block before, which may attenuate.
+    let pre = ctx.table.pre.as_ref();
+    let occupied = if pre.is_some() { None } else { mask.occupied };
     let (mut taken, mut stopped) = (SampleCount::default(), 0);
     let mut cast = |rays: &[usize], accs: &[usize], acc: &mut [PixelAcc]| {
         let packet = Packet { rays, accs };
@@ -180,7 +183,8 @@ fn cast_packet<L: PacketLoop>(
         scale: L::splat(block.scale),
         apron: L::splat(block.apron as f32),
     });
-    kernel::cast_packet::<L>(lanes, o, st, ranges, walk.as_ref(), packet.accs, acc)
+    let pre = ctx.table.pre.as_ref();
+    kernel::cast_packet::<L>(lanes, o, st, ranges, walk.as_ref(), pre, packet.accs, acc)
 }
 
 /// Each lane's owned samples [n_lo, n_hi) of `block`, exactly (empty where `want` is

@@ -42,7 +42,9 @@ use crate::lod_tolerance::SubtreeRanges;
 use crate::pof::PofStore;
 use crate::shading::Shading;
 use crate::stats::FrameStats;
-use crate::tf::{BasisTables, TableAxis, TfFamily};
+use crate::tf::{
+    classify_choice, BasisTables, Classify, PreintBases, SegmentTable, TableAxis, TfFamily,
+};
 use culling::{driver, Driver, Prepass};
 pub use fragments::OwnedFrame;
 use glam::DVec3;
@@ -73,6 +75,10 @@ pub struct Renderer {
     subtree_ranges: OnceLock<SubtreeRanges>,
     /// The classified levels of this store and family, where current (`classes`).
     classes: Option<Arc<ClassLevels>>,
+    /// The TF family (what `Classify::Auto` reads its peaks from).
+    tf: TfFamily,
+    /// The family's per-basis cumulative integrals, built on the first pre-integrated frame.
+    preint: OnceLock<PreintBases>,
 }
 
 /// What a frame's first stage gives its driver (`Renderer::first_stage`).
@@ -117,7 +123,15 @@ impl Renderer {
             spare_feedback: Mutex::new(None),
             subtree_ranges: OnceLock::new(),
             classes: None,
+            tf: tf.clone(),
+            preint: OnceLock::new(),
         }
+    }
+
+    /// How the casters classify a frame under weights `k` and settings `s`: `s.classify`
+    /// with `Auto` resolved (`classify_choice::resolve`), so `Post` or a pre-integrating one.
+    pub fn classification(&self, k: &[f64], s: &FrameSettings) -> Result<Classify> {
+        classify_choice::resolve(s.classify, &self.store, &self.tf, k, s.step)
     }
 
     /// The store.
@@ -316,12 +330,20 @@ impl Renderer {
         kept_ids: &mut Option<Keyed<Vec<u32>>>,
     ) -> Result<Ordered> {
         let classes = self.drawn_classes(s);
+        // Pre-integrated, a segment with both ends in a brick's range reads the table up to
+        // the entry after its top's (`SegmentTable`): one entry more must be transparent.
+        let pre = self.classification(k, s)? != Classify::Post;
+        let above = if pre {
+            1.0 / self.tables.axis.scale
+        } else {
+            0.0
+        };
         let empty = |index: &Level, id: u32| match classes {
             // A classified brick shows what its footprint's values show, whatever its own.
             Some(c) if index.number() > 0 => c.empty(index.number(), id, k),
             _ => {
                 let e = index.entry(id);
-                self.tables.empty(k, e.min, e.max)
+                self.tables.empty(k, e.min, e.max + above)
             }
         };
         let (ids, total) = match (s.lod, s.lod_tolerance) {
@@ -408,6 +430,8 @@ impl Renderer {
         let order_key = reuse::key(&(
             camera,
             k,
+            s.classify,
+            s.step,
             s.lod,
             s.lod_tolerance,
             s.clip,
@@ -446,9 +470,15 @@ impl Renderer {
                 rays
             }
         };
-        let table_key = reuse::key(&(k, delta));
+        let pre = self.classification(k, s)? != Classify::Post;
+        let table_key = reuse::key(&(k, delta, pre));
         let table = match spare.table.take().and_then(|t| t.matching(&table_key)) {
             Some(t) => t,
+            None if pre => {
+                let preint = self.preint.get_or_init(|| PreintBases::new(&self.tables));
+                let segments = SegmentTable::new(&preint.combine(k), self.tables.axis, delta);
+                self.tables.combine(k, delta).with_pre(segments)
+            }
             None => self.tables.combine(k, delta),
         };
         let counts = (ordered.total, ordered.kept, ordered.clipped);
@@ -462,7 +492,9 @@ impl Renderer {
                 let apron = self.store.grid().apron;
                 Shading::new(self.spacing).with_filter(GradientFilter::for_apron(apron))
             }),
-            cell_skipping: s.cell_skipping,
+            // Pre-integrated cells are passed only while a step stays within one cell of the
+            // last (`scalar::cast_scalar_pre`): cells are 4 voxels, a step at most `step`.
+            cell_skipping: s.cell_skipping && !(pre && s.step > pofvol_bricks::MACRO as f64),
             classes: self.drawn_classes(s).map(|levels| ClassFrame {
                 levels: levels.clone(),
                 k: k.iter().map(|&x| x as f32).collect(),

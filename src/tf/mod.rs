@@ -18,12 +18,14 @@ pub mod classify_choice;
 mod frame_table;
 pub mod paraview;
 mod preint;
+mod segment_table;
 mod starting;
 mod tables;
 
 pub use bend::Bend;
 pub use frame_table::FrameTable;
 pub use preint::{Classify, PreintBases, PreintTable};
+pub use segment_table::SegmentTable;
 pub use starting::starting_family;
 pub use tables::{BasisTables, RangeMin, TableAxis, F32_TABLE_BINS, MIN_INTEGER_ENTRIES};
 

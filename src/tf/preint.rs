@@ -32,11 +32,13 @@ pub enum Classify {
     /// Per frame, `Pre` where a weighted basis has an opacity peak narrower than the value
     /// change of one step, else `Post` (`classify_choice::resolve`).
     Auto,
-    /// The segment between consecutive samples pre-integrated ([`PreintTable::segment`]);
-    /// so far only in the f64 reference (`raycast::reference_preint`).
+    /// The segment between consecutive samples pre-integrated: in the casters through the
+    /// frame's f32 [`SegmentTable`](super::SegmentTable), in the f64 reference
+    /// (`raycast::reference_preint`) by [`PreintTable::segment`].
     Pre,
     /// `Pre` with self-attenuation within each segment ([`PreintTable::segment_attenuated`]),
-    /// for measurement in the f64 reference.
+    /// for measurement in the f64 reference only (the casters would need a 2D table: they
+    /// draw it as `Pre`).
     PreAttenuated,
 }
 
@@ -109,8 +111,8 @@ impl PreintBases {
 /// their cumulative integrals (F, G_r, G_g, G_b), in f64.
 #[derive(Clone, Debug)]
 pub struct PreintTable {
-    sigma: Vec<[f64; 4]>,
-    cum: Vec<[f64; 4]>,
+    pub(super) sigma: Vec<[f64; 4]>,
+    pub(super) cum: Vec<[f64; 4]>,
 }
 
 impl PreintTable {

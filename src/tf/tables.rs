@@ -188,6 +188,7 @@ impl BasisTables {
             entries,
             opaque_prefix,
             depth: std::sync::OnceLock::new(),
+            pre: None,
         }
     }
 }

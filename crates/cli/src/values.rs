@@ -161,8 +161,8 @@ impl From<NonFiniteArg> for NonFinite {
 /// `--classify`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum ClassifyArg {
-    /// Per frame: pre where a weighted basis has an opacity peak narrower than the value
-    /// change of one step (with --reference; the casters classify post), else post.
+    /// Per frame: pre where a weighted basis has an opacity peak narrower than a quarter of
+    /// the value change of one step, else post.
     Auto,
     /// Each sample looked up in the frame's table.
     Post,

@@ -13,7 +13,7 @@ use pofvol::raycast::reference::{render_reference_jittered, DenseVolume};
 use pofvol::raycast::reference_preint::render_reference_preint;
 use pofvol::scene::{RenderSettings, Scene};
 use pofvol::stats::FrameStats;
-use pofvol::tf::{classify_choice, BasisTables, Classify, PreintBases, TableAxis};
+use pofvol::tf::{BasisTables, Classify, PreintBases, TableAxis};
 use serde_json::json;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -219,11 +219,16 @@ fn check_outputs(out: &Outputs) -> Result<()> {
 pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Result<()> {
     check_outputs(out)?;
     let started = std::time::Instant::now();
-    let explicit_pre = !matches!(settings.classify, Classify::Post | Classify::Auto);
-    if explicit_pre && (!settings.reference || settings.shade) {
+    if settings.classify == Classify::PreAttenuated && (!settings.reference || settings.shade) {
         return Err(Error::new(
             "--classify",
-            "pre is implemented so far only with --reference and without --shade",
+            "pre-attenuated is implemented only with --reference and without --shade",
+        ));
+    }
+    if settings.classify == Classify::Pre && settings.reference && settings.shade {
+        return Err(Error::new(
+            "--classify",
+            "pre with --reference is implemented only without --shade",
         ));
     }
     if let Some(t) = crate::cluster::transport() {
@@ -234,23 +239,17 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
         eprintln!("pofvol: warning: {w}");
     }
     let n = scene.renderer.caches_len();
-    // Auto's choice for this frame; pre-integration runs only in the unshaded reference.
-    let wanted = classify_choice::resolve(
-        settings.classify,
-        scene.renderer.store(),
-        &scene.tf,
-        &scene.k,
-        scene.settings.step,
-    )?;
-    let classify = if settings.reference && !settings.shade {
-        wanted
-    } else {
+    // Auto's choice for this frame (the renderer's); the shaded reference is post only.
+    let wanted = scene.renderer.classification(&scene.k, &scene.settings)?;
+    let classify = if settings.reference && settings.shade {
         Classify::Post
+    } else {
+        wanted
     };
     if wanted != classify && out.summary {
         eprintln!(
             "pofvol: note: --classify auto would pre-integrate (a basis' opacity peak is \
-             narrower than one step's value change); the casters classify post"
+             narrower than one step's value change); the shaded reference classifies post"
         );
     }
     let (image, mut stats_json) = in_pool(n, || -> Result<_> {

@@ -1,0 +1,197 @@
+//! A pre-integrated segment through the frame's [`SegmentTable`], written once over
+//! [`SegmentMath`] for the scalar caster (`f32`) and every SIMD width (`PacketLoop` lanes):
+//! each operation one separately rounded IEEE operation, in one order, so every caster gets
+//! the same bits. What a segment does to a ray comes back as a table entry does
+//! (transmittance, premultiplied r, g, b), so compositing and shading are post's.
+
+use super::kernel::PacketLoop;
+use crate::tf::SegmentTable;
+use std::ops::{Add, Div, Mul, Sub};
+
+/// The arithmetic a segment needs, in `f32` or in lanes.
+pub(crate) trait SegmentMath:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self>
+{
+    /// `v` in every lane.
+    fn splat(v: f32) -> Self;
+    /// Rounded down to an integer.
+    fn floor(self) -> Self;
+    /// The larger (inputs are never NaN here).
+    fn max(self, o: Self) -> Self;
+    /// The smaller (inputs are never NaN here).
+    fn min(self, o: Self) -> Self;
+    /// `t` where `a < b`, else `f`.
+    fn pick_lt(a: Self, b: Self, t: Self, f: Self) -> Self;
+}
+
+impl SegmentMath for f32 {
+    #[inline(always)]
+    fn splat(v: f32) -> f32 {
+        v
+    }
+    #[inline(always)]
+    fn floor(self) -> f32 {
+        f32::floor(self)
+    }
+    #[inline(always)]
+    fn max(self, o: f32) -> f32 {
+        f32::max(self, o)
+    }
+    #[inline(always)]
+    fn min(self, o: f32) -> f32 {
+        f32::min(self, o)
+    }
+    #[inline(always)]
+    fn pick_lt(a: f32, b: f32, t: f32, f: f32) -> f32 {
+        if a < b {
+            t
+        } else {
+            f
+        }
+    }
+}
+
+impl<L: PacketLoop> SegmentMath for L {
+    #[inline(always)]
+    fn splat(v: f32) -> L {
+        <L as crate::simd::Lanes>::splat(v)
+    }
+    #[inline(always)]
+    fn floor(self) -> L {
+        crate::simd::Lanes::floor(self)
+    }
+    #[inline(always)]
+    fn max(self, o: L) -> L {
+        crate::simd::Lanes::max(self, o)
+    }
+    #[inline(always)]
+    fn min(self, o: L) -> L {
+        crate::simd::Lanes::min(self, o)
+    }
+    #[inline(always)]
+    fn pick_lt(a: L, b: L, t: L, f: L) -> L {
+        L::select(L::lt(a, b), t, f)
+    }
+}
+
+/// One end of a segment: its table coordinate and, per channel, the cumulative integral up
+/// to it (`I(u) = F[e] + S[e]·f`) and its cell's integral `S[e]`.
+#[derive(Clone, Copy)]
+pub(crate) struct End<M> {
+    pub(crate) u: M,
+    pub(crate) cum: [M; 4],
+    pub(crate) cell: [M; 4],
+}
+
+impl<M: SegmentMath> End<M> {
+    /// The end at value `v`; `record(i)` reads `SegmentTable::records[i]` (i an integer in
+    /// range, as a float).
+    #[inline(always)]
+    pub(crate) fn at(table: &SegmentTable, v: M, record: impl Fn(M) -> [M; 4]) -> End<M> {
+        let axis = table.axis;
+        let top = M::splat((axis.len - 1) as f32);
+        // TableAxis::coord in this arithmetic (clamped to [0, len − 1]).
+        let u = ((v - M::splat(axis.lo)) * M::splat(axis.scale))
+            .max(M::splat(0.0))
+            .min(top);
+        let e = u.floor();
+        let f = u - e;
+        let at = e + e;
+        let (fe, se) = (record(at), record(at + M::splat(1.0)));
+        End {
+            u,
+            cum: [0, 1, 2, 3].map(|c| fe[c] + se[c] * f),
+            cell: se,
+        }
+    }
+}
+
+/// What the segment from `front` to `back` does to a ray: (transmittance, premultiplied
+/// r, g, b), as a post-classified table entry. Depth exactly 0 (transmittance exactly 1, no
+/// colour) where both ends lie in a run of cells whose integrals are 0.
+#[inline(always)]
+pub(crate) fn segment<M: SegmentMath>(front: &End<M>, back: &End<M>) -> [M; 4] {
+    let (zero, one) = (M::splat(0.0), M::splat(1.0));
+    let d = back.u - front.u;
+    let ad = d.max(zero - d);
+    // |d| ≥ 1: the difference quotient of the cumulative; closer, the ends' cell means.
+    let safe = M::pick_lt(ad, one, one, d);
+    let half = M::splat(0.5);
+    let mean = [0, 1, 2, 3].map(|c| {
+        let quotient = (back.cum[c] - front.cum[c]) / safe;
+        let near = half * (front.cell[c] + back.cell[c]);
+        M::pick_lt(ad, one, near, quotient).max(zero)
+    });
+    let tau = mean[0];
+    let trans = exp_neg(tau);
+    let alpha = one - trans;
+    // σ-weighted mean colour; none where there is no depth.
+    let shows = |c: usize| {
+        let ratio = (mean[c] / tau.max(M::splat(f32::MIN_POSITIVE))).min(one);
+        M::pick_lt(zero, tau, alpha * ratio, zero)
+    };
+    [trans, shows(1), shows(2), shows(3)]
+}
+
+/// e^(−x) for x ≥ 0 in separately rounded operations (relative error < 10⁻⁶), exactly 1 at
+/// x = 0: 2^(−y), y = x·log₂e, as 2^(−k) by the bits of k = ⌊y⌋ (capped at 126, so no
+/// intermediate is subnormal) times a degree-6 Taylor polynomial of 2^(−f) about f = ½.
+#[inline(always)]
+pub(crate) fn exp_neg<M: SegmentMath>(x: M) -> M {
+    let (zero, one) = (M::splat(0.0), M::splat(1.0));
+    let y = (x * M::splat(std::f32::consts::LOG2_E)).min(M::splat(126.0));
+    let k = y.floor();
+    // 2^(−(f − ½)) = e^(a), a = −(f − ½)·ln 2, |a| ≤ 0.347.
+    let a = (y - k - M::splat(0.5)) * M::splat(-std::f32::consts::LN_2);
+    let mut p = one;
+    for n in (1..=6).rev() {
+        p = one + a * M::splat(1.0 / n as f32) * p;
+    }
+    p = p * M::splat(std::f32::consts::FRAC_1_SQRT_2);
+    // 2^(−k): one factor per set bit of k (k ≤ 126 < 2⁷).
+    let mut rest = k;
+    let mut scale = one;
+    let mut factor = 0.5f32;
+    for _ in 0..7 {
+        let h = (rest * M::splat(0.5)).floor();
+        let bit = rest - (h + h);
+        scale = scale * M::pick_lt(bit, M::splat(0.5), one, M::splat(factor));
+        rest = h;
+        factor *= factor;
+    }
+    M::pick_lt(zero, x, (p * scale).min(one), one)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exp_neg_is_close_to_exp_and_exactly_one_at_zero() {
+        assert_eq!(exp_neg(0.0f32), 1.0);
+        let mut worst = 0f64;
+        for i in 0..20_000 {
+            let x = i as f32 * 0.005;
+            let got = exp_neg(x) as f64;
+            let want = (-(x as f64)).exp();
+            worst = worst.max((got - want).abs() / want);
+        }
+        assert!(worst < 1e-6, "worst relative error {worst}");
+        // Large depths: tiny, never negative, never NaN.
+        for x in [88.0f32, 200.0, 1e10, 1e30] {
+            let v = exp_neg(x);
+            assert!((0.0..1e-37).contains(&v), "{x}: {v}");
+        }
+    }
+
+    #[test]
+    fn widths_compute_the_scalar_bits() {
+        use crate::simd::Lanes;
+        let xs: Vec<f32> = (0..8).map(|i| i as f32 * 1.37 + 0.01).collect();
+        let lanes = wide::f32x8::from_lanes(&xs).to_lanes();
+        let got = exp_neg(wide::f32x8::from_lanes(&xs)).to_lanes();
+        for l in 0..8 {
+            assert_eq!(got[l].to_bits(), exp_neg(lanes[l]).to_bits(), "lane {l}");
+        }
+    }
+}
