@@ -17,7 +17,11 @@ const SUB_SEGMENTS: usize = 64;
 /// Renders the pre-integrated reference image at `step` (units of the smallest spacing);
 /// `table` is the frame's pre-integration table on `axis`; `attenuated`: colour with
 /// self-attenuation; `jitter`: the first segment is the pixel's phase of a step long (as
-/// `render_reference_jittered`).
+/// `render_reference_jittered`). `planes`: the casters' segments instead — samples where
+/// the casters take them (n steps from the ray's origin, the contract's P₀ + nΔ), each
+/// segment from the sample before (the first from outside the box, at the clamped value)
+/// and none past the last sample: what the casters compute, in f64 from the exact TF's
+/// integrals, for checking them.
 #[allow(clippy::too_many_arguments)]
 pub fn render_reference_preint(
     vol: &DenseVolume,
@@ -28,6 +32,7 @@ pub fn render_reference_preint(
     step: f64,
     attenuated: bool,
     jitter: bool,
+    planes: bool,
 ) -> Image {
     let h = step * spacing.min_element();
     let hi = vol.world_hi(spacing);
@@ -35,6 +40,21 @@ pub fn render_reference_preint(
     super::reference::trace_box(camera, DVec3::ZERO, hi, jitter, |ray, t0, t1, phase| {
         let at = |a: f64| coord(vol.sample_gradient((ray.origin + ray.dir * a) / spacing).0);
         let (mut c, mut t) = ([0f64; 3], 1f64);
+        if planes {
+            let (first, last) = ((t0 / h).ceil(), (t1 / h).floor());
+            let mut u = at((first - 1.0) * h);
+            let mut n = first;
+            while n <= last {
+                let ub = at(n * h);
+                let s = table.segment(u, ub, h);
+                for ch in 0..3 {
+                    c[ch] += t * s[1 + ch];
+                }
+                t *= s[0];
+                (u, n) = (ub, n + 1.0);
+            }
+            return [c[0] as f32, c[1] as f32, c[2] as f32, (1.0 - t) as f32];
+        }
         let (mut a, mut u) = (t0, at(t0));
         // The first segment is the phase of a step long (with jitter), the others a step.
         let mut len = if phase > 0.0 { phase * h } else { h };

@@ -98,7 +98,22 @@ fn auto_is_post_under_smooth_tfs_and_pre_under_a_spike() {
     assert!(a == p, "auto at step 2 is not the pre-integrated reference");
     let (_, fine) = render(&spike, &["--step", "0.25", "--reference"], "spike_fine");
     assert_eq!(fine, "post", "a step that resolves the spike stays post");
-    // The casters classify post: auto says so rather than failing.
-    let (_, cast) = render(&spike, &["--step", "2"], "spike_cast");
-    assert_eq!(cast, "post");
+    // The casters pre-integrate where auto chooses pre: the same bytes as --classify pre.
+    let (a, cast) = render(&spike, &["--step", "2"], "spike_cast");
+    let (p, forced) = render(
+        &spike,
+        &["--step", "2", "--classify", "pre"],
+        "spike_cast_pre",
+    );
+    let (q, _) = render(
+        &spike,
+        &["--step", "2", "--classify", "post"],
+        "spike_cast_post",
+    );
+    assert_eq!((cast.as_str(), forced.as_str()), ("pre", "pre"));
+    assert!(
+        a == p,
+        "auto at step 2 is not the pre-integrated casters' image"
+    );
+    assert!(a != q, "the pre-integrated casters drew post's image");
 }

@@ -406,6 +406,7 @@ fn preintegrated_reference_converges_to_the_post_reference() {
             step,
             attenuated,
             false,
+            false,
         );
         compare(&img, &truth).unwrap().psnr
     };

@@ -274,6 +274,7 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
                     scene.settings.step,
                     classify == Classify::PreAttenuated,
                     scene.settings.jitter,
+                    false,
                 );
                 let ms = t.elapsed().as_secs_f64() * 1e3;
                 let v = json!({"reference": true, "classify": classify_name(classify), "step": scene.settings.step, "ms_total": ms, "ms_first": ms, "threads": n});

@@ -228,3 +228,14 @@ pub fn level_pofs(
 }
 
 pub mod binary;
+
+/// Root-mean-square difference of two images' RGB channels.
+pub fn rmse(a: &pofvol::image::Image, b: &pofvol::image::Image) -> f64 {
+    let sum: f64 = a
+        .pixels
+        .iter()
+        .zip(&b.pixels)
+        .map(|(p, q)| (0..3).map(|c| ((p[c] - q[c]) as f64).powi(2)).sum::<f64>())
+        .sum();
+    (sum / (3 * a.pixels.len().max(1)) as f64).sqrt()
+}
