@@ -7,10 +7,10 @@ judge (`pofvol render --reference`, post-classified at step 1/16) and measures a
 (`pofvol compare --json`): the f64 reference post-classified at steps 0.25/0.5/1 and
 pre-integrated at 0.5/1/2, and the casters (the default `--classify auto`, and post) at
 steps 0.25/0.5/1 (and 2), and pre at 0.5/1/2, with their warm frame time (the median of --frames warm frames, --cull
-none) and samples; a caster row's classify reads REQUESTED->USED (from the stats).
+none, --lod 0 as the references) and samples; a caster row's classify reads REQUESTED->USED (from the stats).
 
     tools/sharp_tf_psnr.py --bin target/release/pofvol --out /tmp/sharp [--views 4]
-        [--seed 1] [--size 128x128] [--frames 10]
+        [--seed 1] [--size 128x128] [--frames 10] [--apron 2]
 
 Writes OUT/sharp_tf_psnr.csv (view, theta, phi, renderer, classify, step, psnr, ms, samples)
 and prints the mean PSNR (and the casters' median ms) per (renderer, classify, step).
@@ -73,11 +73,18 @@ def main():
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--size", default="128x128")
     ap.add_argument("--frames", type=int, default=10)
+    ap.add_argument("--judge-step", type=float, default=JUDGE_STEP,
+                    help="the judge's step (post-classified f64 reference; 1/16 by default; "
+                         "1/64 is converged to ~56 dB under this TF)")
+    ap.add_argument("--apron", type=int, default=2,
+                    help="the store's apron (2: a segment's front at a brick entry is read "
+                         "from the brick's own voxels at step <= 1)")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
-    store = os.path.join(a.out, "cthead.store")
+    store = os.path.join(a.out, f"cthead_apron{a.apron}.store")
     if not os.path.exists(store):
-        run([a.bin, "convert", RAW, "-o", store, "--spacing", "1", "1", "2"])
+        run([a.bin, "convert", RAW, "-o", store, "--spacing", "1", "1", "2",
+             "--apron", str(a.apron)])
     tf = os.path.join(a.out, "sharp.json")
     with open(tf, "w") as f:
         json.dump(SHARP_TF, f)
@@ -85,9 +92,9 @@ def main():
     for vi, (theta, phi) in enumerate(views(a.views, a.seed)):
         base = [a.bin, "render", store, "--tf", tf, "--theta", str(theta), "--phi", str(phi),
                 "--size", a.size, "-q"]
-        judge = os.path.join(a.out, f"judge_{vi}.pfm")
+        judge = os.path.join(a.out, f"judge_{a.size}_{theta}_{phi}_{a.judge_step}.pfm")
         if not os.path.exists(judge):
-            run(base + ["--reference", "--classify", "post", "--step", str(JUDGE_STEP),
+            run(base + ["--reference", "--classify", "post", "--step", str(a.judge_step),
                         "-o", judge])
 
         def measure(img):
@@ -101,8 +108,9 @@ def main():
         for classify, step in CASTERS:
             img = os.path.join(a.out, f"cast_{vi}_{classify}_{step}.pfm")
             st = os.path.join(a.out, "stats.json")
+            # Level 0, as the references: --lod auto would draw coarse levels at small sizes.
             run(base + ["--classify", classify, "--step", str(step), "--frames", str(a.frames),
-                        "--cull", "none", "-o", img, "--stats", st])
+                        "--cull", "none", "--lod", "0", "-o", img, "--stats", st])
             with open(st) as f:
                 s = json.load(f)
             rows.append((vi, theta, phi, "caster", f"{classify}->{s['classify']}", step,

@@ -107,6 +107,8 @@ pub(crate) trait PacketLoop: Lanes + Div<Output = Self> {
     /// The table entries (transmittance, r, g, b) nearest `value` (as
     /// `FrameTable::index`), read at least in the lanes of `occupied`.
     fn entries(block: &Self::Block<'_>, value: Self, occupied: Self::Mask) -> [Self; 4];
+    /// 2^k in every lane, for integer `k` (as a float) in [−126, 0]: exact, from the bits.
+    fn pow2(k: Self) -> Self;
     /// `records[i]` as 4 channels in every lane, `i` an integer as a float, read at least
     /// in the lanes of `m` (indices clamped into `records`).
     fn records(records: &[[f32; 4]], i: Self, m: Self::Mask) -> [Self; 4];

@@ -192,6 +192,14 @@ impl PacketLoop for F {
         unsafe { block.entries(value, occupied) }.map(F)
     }
     #[inline(always)]
+    fn pow2(k: F) -> F {
+        // SAFETY: AVX-512F is available (the module's note); no memory is read.
+        unsafe {
+            let e = _mm512_add_epi32(_mm512_cvttps_epi32(k.0), _mm512_set1_epi32(127));
+            F(_mm512_castsi512_ps(_mm512_slli_epi32::<23>(e)))
+        }
+    }
+    #[inline(always)]
     fn records(records: &[[f32; 4]], i: F, m: __mmask16) -> [F; 4] {
         // SAFETY: AVX-512F is available (the module's note); each index is clamped into
         // `records` here.

@@ -122,6 +122,10 @@ impl PacketLoop for f32x8 {
         block.entries(value)
     }
     #[inline(always)]
+    fn pow2(k: f32x8) -> f32x8 {
+        bytemuck::cast((k.trunc_int() + i32x8::splat(127)) << 23_i32)
+    }
+    #[inline(always)]
     fn records(records: &[[f32; 4]], i: f32x8, _m: f32x8) -> [f32x8; 4] {
         let top = f32x8::splat((records.len() - 1) as f32);
         let i = i.max(f32x8::ZERO).min(top).trunc_int();

@@ -111,12 +111,13 @@ mod tests {
     #[test]
     fn transparency_covers_exactly_the_cells_with_zero_integral() {
         let (t, _) = table(&[1.0, 1.0], 1.0);
-        // σ > 0 from entry 41 to 43 (the spike's cells 40..=43), and from 81 on.
+        // σ > 0 from entry 41 to 43 (cells 40..=43 have an integral), and from 81 on (cell
+        // 80 spans entries 80 and 81).
         assert!(t.transparent(0.0, 39.9));
         assert!(!t.transparent(0.0, 40.0));
         assert!(!t.transparent(43.5, 43.9));
-        assert!(t.transparent(44.0, 80.0));
-        assert!(!t.transparent(44.0, 80.5));
+        assert!(t.transparent(44.0, 79.9));
+        assert!(!t.transparent(44.0, 80.0));
         // F is one f32 over a transparent run: a segment there has no depth.
         let f = t.records[2 * 50];
         for e in 44..=79 {
