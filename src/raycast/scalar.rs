@@ -66,7 +66,7 @@ pub fn cast_scalar(
 #[inline(always)]
 fn value_at(block: &Sampler, p: [f32; 3]) -> f32 {
     let (i, f) = block.locate(p);
-    trilinear(&block.corners(i), f.map(|x| x.max(0.0).min(1.0))).0
+    trilinear(&block.corners(i), f.map(|x| x.clamp(0.0, 1.0))).0
 }
 
 /// [`cast_scalar`] pre-integrated: sample n draws the segment from sample n − 1 to n. A
