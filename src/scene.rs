@@ -5,16 +5,16 @@
 use crate::camera::{Camera, Projection};
 use crate::classes::ClassLevels;
 use crate::clip::ClipBox;
-use crate::error::{Error, Result};
-use crate::frame::{CasterKind, CullMode, FrameSettings, PofUse, DEFAULT_JITTER, DEFAULT_PREFETCH};
+use crate::error::{Error, Message, Result};
+use crate::frame::{CasterKind, CullMode, FrameSettings, PofUse, REFERENCE_STEP};
 use crate::gradient::GradientFilter;
 use crate::image::Image;
 use crate::lod::Lod;
 use crate::occupied_box::occupied_box;
 use crate::orientation::{self, NamedView};
 use crate::pof::{self, Combine, PofStore};
-use crate::raycast::reference::REFERENCE_STEP;
 use crate::render::Renderer;
+use crate::setting::Setting;
 use crate::supersample;
 use crate::tf::{BasisTables, Classify, TableAxis, TfFamily};
 use glam::DVec3;
@@ -22,11 +22,10 @@ use pofvol_bricks::{Curve, Store};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// The smallest sample distance, in units of the smallest voxel spacing: a thousand samples
-/// a voxel is far past any visible difference, and much smaller steps run out of samples.
-pub const MIN_STEP: f64 = 1e-3;
+pub use crate::frame::MIN_STEP;
 
-/// How to open and render a scene. [`RenderSettings::new`] gives the defaults.
+/// How to open and render a scene. [`RenderSettings::new`] gives the defaults: the frame's
+/// from `FrameSettings::default()`, the one place they are written.
 #[derive(Clone, Debug)]
 pub struct RenderSettings {
     /// The store.
@@ -43,12 +42,14 @@ pub struct RenderSettings {
     pub projection: Projection,
     /// Image width and height; default 512 × 512.
     pub size: (usize, usize),
-    /// Sample distance in units of the smallest spacing; default `None`: 0.5, or
-    /// [`REFERENCE_STEP`] for the reference.
+    /// Sample distance in units of the smallest spacing; default `None`: the frame's
+    /// default (`frame::DEFAULT_STEP`), or [`REFERENCE_STEP`] for the reference.
     pub step: Option<f64>,
-    /// Culling; default `None`: `Feedback` (with POF bounds when POFs exist).
+    /// Culling; default `None`: the frame's default, `Feedback` (with POF bounds when POFs
+    /// exist).
     pub cull: Option<CullMode>,
-    /// Opacity beyond which a pixel counts as opaque for culling; default 0.95.
+    /// Opacity beyond which a pixel counts as opaque for culling; default
+    /// `frame::DEFAULT_THRESHOLD`.
     pub threshold: f64,
     /// How POF bases combine; default `Bound`.
     pub combine: Combine,
@@ -57,7 +58,7 @@ pub struct RenderSettings {
     pub pof: Option<PathBuf>,
     /// Memory budget of decoded bricks, MiB; default 1024.
     pub cache_mb: u64,
-    /// Lookahead of the streaming frame, bricks; default [`DEFAULT_PREFETCH`].
+    /// Lookahead of the streaming frame, bricks; default `frame::DEFAULT_PREFETCH`.
     pub prefetch: usize,
     /// Worker threads; default all cores.
     pub threads: usize,
@@ -96,7 +97,7 @@ pub struct RenderSettings {
     /// default on (off: by their value means, as stores without them are drawn).
     pub classified_levels: bool,
     /// Per-pixel jitter of the first sample (`FrameSettings::jitter`, also the
-    /// reference's); default [`DEFAULT_JITTER`].
+    /// reference's); default `frame::DEFAULT_JITTER`.
     pub jitter: bool,
     /// Frame the camera on the data the TF can see (`Camera::fitted_to` of
     /// `occupied_box`, inside the clip box), not the volume's bounding sphere; default off.
@@ -113,6 +114,10 @@ pub struct Scene {
     pub k: Vec<f64>,
     /// The frame settings.
     pub settings: FrameSettings,
+    /// Whether frames are the f64 reference's (`Scene::render_frame`), not the casters'.
+    pub reference: bool,
+    /// The classification asked for (resolved per frame by `Scene::render_frame`).
+    pub classify: Classify,
     /// The camera, at the supersampled size (`supersample` times the image's each way).
     pub camera: Camera,
     /// Rays per pixel along each axis: the frame is rendered by `camera` and
@@ -123,12 +128,13 @@ pub struct Scene {
     pub pof_path: Option<PathBuf>,
     /// Things the user should know that do not stop the render (one line each, without a
     /// prefix): a stale POF file not used, a TF that misses the data's values.
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Message>,
 }
 
 impl RenderSettings {
     /// The defaults (see each field) for `store` and `tf`.
     pub fn new(store: impl Into<PathBuf>, tf: impl Into<PathBuf>) -> RenderSettings {
+        let frame = FrameSettings::default();
         RenderSettings {
             store: store.into(),
             tf: tf.into(),
@@ -139,27 +145,27 @@ impl RenderSettings {
             size: (512, 512),
             step: None,
             cull: None,
-            threshold: crate::frame::DEFAULT_THRESHOLD,
-            combine: Combine::Bound,
+            threshold: frame.threshold,
+            combine: frame.combine,
             pof: None,
             cache_mb: 1024,
-            prefetch: DEFAULT_PREFETCH,
-            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            prefetch: frame.prefetch,
+            threads: crate::threads::all_cores(),
             reference: false,
-            shade: false,
-            caster: CasterKind::Simd,
+            shade: frame.shade,
+            caster: frame.caster,
             curve: Curve::Hilbert,
-            classify: Classify::Auto,
-            lod: Lod::AUTO,
-            lod_tolerance: None,
+            classify: frame.classify,
+            lod: frame.lod,
+            lod_tolerance: frame.lod_tolerance,
             up: None,
             view: None,
             zoom: 1.0,
             tf_range: None,
-            clip: None,
+            clip: frame.clip,
             supersample: 1,
-            classified_levels: true,
-            jitter: DEFAULT_JITTER,
+            classified_levels: frame.classified_levels,
+            jitter: frame.jitter,
             fit: false,
         }
     }
@@ -172,19 +178,38 @@ impl RenderSettings {
             Some(s) => tf.parse_weights(s)?,
             None => tf.weights.clone(),
         };
-        let (w, h) =
-            supersample::supersampled_size("--supersample", self.supersample, self.size, MAX_SIDE)?;
-        if self.threads == 0 {
-            return Err(Error::new("--threads", "must be at least 1"));
+        let (w, h) = supersample::supersampled_size(
+            Setting::Supersample,
+            self.supersample,
+            self.size,
+            MAX_SIDE,
+        )?;
+        crate::threads::worker_threads(Some(self.threads))?;
+        // The casters pre-integrate without self-attenuation; the pre-integrated reference
+        // does not shade.
+        if self.classify == Classify::PreAttenuated && (!self.reference || self.shade) {
+            return Err(Error::setting_value(
+                Setting::Classify,
+                "pre-attenuated",
+                "only the unshaded reference renderer integrates self-attenuation",
+            ));
+        }
+        if self.classify == Classify::Pre && self.reference && self.shade {
+            return Err(Error::setting_value(
+                Setting::Classify,
+                "pre",
+                "the reference renderer pre-integrates only unshaded",
+            ));
         }
         if self.cache_mb == 0 {
-            return Err(Error::new("--cache-mb", "must be at least 1"));
+            return Err(Error::setting(Setting::CacheBudget, "must be at least 1"));
         }
         let pof_path = self
             .pof
             .clone()
             .unwrap_or_else(|| pof::find(&self.store, store.levels(), &tf));
-        let cull = self.cull.unwrap_or(CullMode::Feedback);
+        let defaults = FrameSettings::default();
+        let cull = self.cull.unwrap_or(defaults.cull);
         let mut warnings = Vec::new();
         // POF files that are there but do not fit (another TF, damaged): said, not used.
         let mut stale = Vec::new();
@@ -225,9 +250,9 @@ impl RenderSettings {
                     1 => String::new(),
                     n => format!(" (and {} more POF files)", n - 1),
                 };
-                warnings.push(format!(
+                warnings.push(Message::text(format!(
                     "{e}{more}: not using them (culling by the image alone, slower)"
-                ));
+                )));
             }
         }
         let any_pofs = pofs.is_some() || level_pofs.iter().any(Option::is_some);
@@ -247,13 +272,17 @@ impl RenderSettings {
         .collect();
         if cull.pof_use() == PofUse::Required && any_pofs && !bare.is_empty() {
             let names: Vec<String> = bare.iter().map(|l| l.to_string()).collect();
-            warnings.push(format!(
-                "--cull pof: no POFs of level {} for this TF ({}): bricks drawn there are \
-                 culled by their value range's opacity floor alone (run `pofvol pof {} --tf {}`)",
-                names.join(", "),
-                pof::level_path(&pof_path, bare[0]).display(),
-                self.store.display(),
-                self.tf.display()
+            warnings.push(Message::setting_value(
+                Setting::Cull,
+                "pof",
+                format!(
+                    "no POFs of level {} for this TF ({}): bricks drawn there are culled by \
+                     their value range's opacity floor alone (run `pofvol pof {} --tf {}`)",
+                    names.join(", "),
+                    pof::level_path(&pof_path, bare[0]).display(),
+                    self.store.display(),
+                    self.tf.display()
+                ),
             ));
         }
         // The finest POF file culling reads, recorded in the stats.
@@ -262,12 +291,10 @@ impl RenderSettings {
             Lod::Auto { .. } => (0..store.levels()).find(|&l| has_pofs(l)),
         }
         .map(|l| pof::level_path(&pof_path, l));
-        if self.prefetch == 0 {
-            return Err(Error::new("--prefetch", "must be at least 1"));
-        }
         if cull.pof_use() == PofUse::Required && !any_pofs {
-            return Err(Error::new(
-                "--cull pof",
+            return Err(Error::setting_value(
+                Setting::Cull,
+                "pof",
                 format!(
                     "no POFs at {}: run `pofvol pof {} --tf {}` first",
                     pof_path.display(),
@@ -277,44 +304,35 @@ impl RenderSettings {
             ));
         }
         if self.combine == Combine::Sets && !pofs.as_ref().is_some_and(|p| p.has_sets()) {
-            return Err(Error::new(
-                "--pof-combine sets",
+            return Err(Error::setting_value(
+                Setting::PofCombine,
+                "sets",
                 "the POFs were computed without --sets",
             ));
         }
-        if !self.caster.is_built() {
-            return Err(Error::new(
-                "--caster",
-                format!("{} is not in this build", self.caster.name()),
-            ));
-        }
-        let step = self
-            .step
-            .unwrap_or(if self.reference { REFERENCE_STEP } else { 0.5 });
-        if !(step > 0.0 && step.is_finite() && step <= 1e4) {
-            return Err(Error::new(
-                "--step",
-                format!("{step} is not a positive number"),
-            ));
-        }
-        if step < MIN_STEP {
-            return Err(Error::new(
-                "--step",
-                format!(
-                    "{step} is below {MIN_STEP} (a voxel sampled more than {} times; the \
-                     reference uses {REFERENCE_STEP})",
-                    1.0 / MIN_STEP
-                ),
-            ));
-        }
-        if !(self.threshold > 0.0 && self.threshold < 1.0) {
-            return Err(Error::new(
-                "--threshold",
-                format!("{} is not in (0, 1)", self.threshold),
-            ));
-        }
+        let settings = FrameSettings {
+            step: self.step.unwrap_or(if self.reference {
+                REFERENCE_STEP
+            } else {
+                defaults.step
+            }),
+            cull,
+            threshold: self.threshold,
+            combine: self.combine,
+            caster: self.caster,
+            shade: self.shade,
+            prefetch: self.prefetch,
+            lod: self.lod,
+            lod_tolerance: self.lod_tolerance,
+            clip: self.clip,
+            classified_levels: self.classified_levels,
+            jitter: self.jitter,
+            classify: self.classify,
+            ..defaults
+        };
+        settings.check()?;
         if let Some(w) = tf_range_warning(&store, &tf, &k, &self.tf, &self.store) {
-            warnings.push(w);
+            warnings.push(Message::text(w));
         }
         if let Some(w) = self.shade_apron_warning(&store) {
             warnings.push(w);
@@ -337,10 +355,13 @@ impl RenderSettings {
             let ext = renderer.extent();
             let meets = (0..3).all(|a| c.lo[a] <= ext[a] && c.hi[a] > 0.0);
             if !meets {
-                warnings.push(format!(
-                    "--clip: the box misses the volume, whose world box is [0, {}] x [0, {}] x \
-                     [0, {}]: the image will be empty",
-                    ext.x, ext.y, ext.z
+                warnings.push(Message::setting(
+                    Setting::Clip,
+                    format!(
+                        "the box misses the volume, whose world box is [0, {}] x [0, {}] x \
+                         [0, {}]: the image will be empty",
+                        ext.x, ext.y, ext.z
+                    ),
                 ));
             }
         }
@@ -360,22 +381,9 @@ impl RenderSettings {
             renderer,
             tf,
             k,
-            settings: FrameSettings {
-                step,
-                cull,
-                threshold: self.threshold,
-                combine: self.combine,
-                caster: self.caster,
-                shade: self.shade,
-                prefetch: self.prefetch,
-                lod: self.lod,
-                lod_tolerance: self.lod_tolerance,
-                clip: self.clip,
-                classified_levels: self.classified_levels,
-                jitter: self.jitter,
-                classify: self.classify,
-                ..FrameSettings::default()
-            },
+            settings,
+            reference: self.reference,
+            classify: self.classify,
             camera,
             supersample: self.supersample,
             pof_path,
@@ -395,7 +403,7 @@ impl RenderSettings {
         tf: &TfFamily,
         pof_path: &std::path::Path,
         current_pofs: bool,
-        warnings: &mut Vec<String>,
+        warnings: &mut Vec<Message>,
     ) -> Option<ClassLevels> {
         let coarse = match self.lod {
             Lod::Level(n) => n > 0,
@@ -414,14 +422,17 @@ impl RenderSettings {
             // Said beside current POFs (an older `pof` that did not write them); a store never
             // given `pof`, or with stale POFs, is told so by its other warnings.
             if current_pofs {
-                warnings.push(format!("no classified levels at {}: {fix}", path.display()));
+                warnings.push(Message::new(
+                    format_args!("no classified levels at {}", path.display()),
+                    &fix,
+                ));
             }
             return None;
         }
         match ClassLevels::open(&path, store, tf) {
             Ok(c) => Some(c),
             Err(e) => {
-                warnings.push(format!("{e}: {fix}"));
+                warnings.push(Message::text(format!("{e}: {fix}")));
                 None
             }
         }
@@ -430,14 +441,17 @@ impl RenderSettings {
     /// With `shade`, on a store whose apron is too thin for central differences: its
     /// gradients are each cell's own (`GradientFilter::for_apron`), which on smooth data
     /// (MRI above all) shows the voxel grid as a crosshatch. One line naming the fix.
-    fn shade_apron_warning(&self, store: &Store) -> Option<String> {
+    fn shade_apron_warning(&self, store: &Store) -> Option<Message> {
         let apron = store.grid().apron;
         (self.shade && GradientFilter::for_apron(apron) == GradientFilter::Cell).then(|| {
-            format!(
-                "--shade: {} has an apron of {apron}, so it shades with per-cell gradients \
+            Message::setting(
+                Setting::Shade,
+                format!(
+                    "{} has an apron of {apron}, so it shades with per-cell gradients \
                  (a voxel crosshatch on smooth data such as MRI); convert (or synth) it with \
                  --apron 2 for smooth shading",
-                self.store.display()
+                    self.store.display()
+                ),
             )
         })
     }

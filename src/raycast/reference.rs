@@ -16,7 +16,7 @@ use pofvol_bricks::Store;
 use rayon::prelude::*;
 
 /// Default reference step, in units of the smallest spacing.
-pub const REFERENCE_STEP: f64 = 1.0 / 16.0;
+pub use crate::frame::REFERENCE_STEP;
 
 /// A volume held whole, with which bricks are empty under the frame's weights.
 pub struct DenseVolume {
@@ -39,7 +39,10 @@ impl DenseVolume {
             .and_then(|v| v.checked_mul(dims[2]))
             .filter(|&v| v <= 1 << 31)
             .ok_or_else(|| {
-                crate::error::Error::new("--reference", "the volume is too large to hold whole")
+                crate::error::Error::setting(
+                    crate::setting::Setting::Reference,
+                    "the volume is too large to hold whole",
+                )
             })?;
         let mut values = vec![0f32; n];
         let p = g.padded();
@@ -53,7 +56,7 @@ impl DenseVolume {
             empty[id as usize] = tables.empty(k, e.min, e.max);
             let c = g.coords(id);
             let r = g.voxel_range(c);
-            store.read_brick_f32(id, &mut raw, &mut vals)?;
+            store.read_brick_f32(0, id, &mut raw, &mut vals)?;
             let o = g.origin(c).map(|v| v as usize);
             for z in r[2].0 as usize..r[2].1 as usize {
                 for y in r[1].0 as usize..r[1].1 as usize {

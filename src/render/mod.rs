@@ -32,7 +32,7 @@ use crate::camera::{Camera, Projector};
 use crate::classes::ClassLevels;
 use crate::clip::Trimmed;
 use crate::cull::feedback::FeedbackCull;
-use crate::error::{Error, Result};
+use crate::error::Result;
 pub use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
 use crate::frame::{ClassFrame, FrameContext, PlacedBrick};
 use crate::gradient::GradientFilter;
@@ -205,15 +205,22 @@ impl Renderer {
         DVec3::new(d[0] as f64 - 1.0, d[1] as f64 - 1.0, d[2] as f64 - 1.0) * self.spacing
     }
 
-    /// Renders one frame with weights `k`.
+    /// Renders one frame with weights `k`; its stats complete (cache counts and the
+    /// workers' imbalance included).
     pub fn render(
         &self,
         camera: &Camera,
         k: &[f64],
         s: &FrameSettings,
     ) -> Result<(Image, FrameStats)> {
-        check_settings(s)?;
-        self.render_driven(camera, k, s, driver(s.cull, self, s))
+        s.check()?;
+        let before = self.cache_counters();
+        let (image, mut stats) = self.render_driven(camera, k, s, driver(s.cull, self, s))?;
+        let after = self.cache_counters();
+        stats.cache_hits = after.hits - before.hits;
+        stats.cache_misses = after.misses - before.misses;
+        stats.finish();
+        Ok((image, stats))
     }
 
     /// `render`, stages 2–4 run by `driver` (checked settings).
@@ -571,29 +578,6 @@ pub(crate) enum Placement {
     Clipped,
     /// Outside the image.
     OffScreen,
-}
-
-/// Refuses settings no frame can take.
-fn check_settings(s: &FrameSettings) -> Result<()> {
-    if !(s.step > 0.0 && s.step.is_finite()) {
-        return Err(Error::new(
-            "--step",
-            format!("{} is not a positive number", s.step),
-        ));
-    }
-    if !(s.threshold > 0.0 && s.threshold < 1.0) {
-        return Err(Error::new(
-            "--threshold",
-            format!("{} is not in (0, 1)", s.threshold),
-        ));
-    }
-    if !s.caster.is_built() {
-        return Err(Error::new(
-            "--caster",
-            format!("{} is not in this build", s.caster.name()),
-        ));
-    }
-    Ok(())
 }
 
 fn ms(t: Instant) -> f64 {

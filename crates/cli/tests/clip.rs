@@ -14,7 +14,7 @@ use pofvol::tf::TfFamily;
 use pofvol_bricks::Store;
 
 fn clip(v: [f64; 6]) -> ClipBox {
-    ClipBox::from_flags(&v).unwrap()
+    ClipBox::from_bounds(&v).unwrap()
 }
 
 fn settings(caster: CasterKind, cull: CullMode, clip: Option<ClipBox>) -> FrameSettings {
@@ -22,7 +22,7 @@ fn settings(caster: CasterKind, cull: CullMode, clip: Option<ClipBox>) -> FrameS
         caster,
         cull,
         clip,
-        ..FrameSettings::default()
+        ..FrameSettings::plain()
     }
 }
 
@@ -135,27 +135,13 @@ fn simd_and_scalar_give_the_same_bits_when_clipped() {
     let c = clip(BOX);
     for proj in [Projection::Ortho, Projection::Perspective { fov: 40.0 }] {
         let cam = camera(&r, 75.0, -50.0, proj, 37, 29);
-        let render = |caster| {
-            with_threads(2, || {
+        assert_widths_match_scalar(&format!("{proj:?}"), |caster| {
+            let (img, s) = with_threads(2, || {
                 r.render(&cam, &k, &settings(caster, CullMode::None, Some(c)))
             })
-            .unwrap()
-        };
-        let (scalar, ss) = render(CasterKind::Scalar);
-        for w in CasterKind::simd_widths() {
-            let (simd, st) = render(w);
-            assert_eq!(st.samples, ss.samples, "{w:?} {proj:?}");
-            let bits = |i: &Image| {
-                i.pixels
-                    .iter()
-                    .map(|p| p.map(f32::to_bits))
-                    .collect::<Vec<_>>()
-            };
-            assert!(
-                bits(&simd) == bits(&scalar),
-                "{w:?} {proj:?}: images differ"
-            );
-        }
+            .unwrap();
+            (img, s.samples)
+        });
     }
 }
 
@@ -190,7 +176,7 @@ fn pof_culling_stays_conservative_inside_a_clip() {
     with_threads(2, || pof::precompute(&s, &tf, opts, &out, &|_, _| {})).unwrap();
     PofStore::open(&out, &s, &tf).unwrap();
     let r = renderer(&path, &tf, Some(&out), 2);
-    let threshold = FrameSettings::default().threshold as f32;
+    let threshold = FrameSettings::plain().threshold as f32;
     // Clips at y ≥ 12 leave the wall's bricks only their empty back half: credited their
     // POF (half a brick of wall per unit chord), they would cull what now shows through.
     // Clips across x leave the wall's inner bricks wholly inside, whose POFs do cull.

@@ -17,7 +17,7 @@ fn settings(caster: CasterKind, lod: Lod) -> FrameSettings {
         cull: CullMode::None,
         caster,
         lod,
-        ..FrameSettings::default()
+        ..FrameSettings::plain()
     }
 }
 
@@ -43,7 +43,7 @@ fn coarse_bricks_sample_their_level_where_its_voxels_lie() {
         for id in 0..grid.len() as u32 {
             let c = grid.coords(id);
             store
-                .read_level_brick_f32(level, id, &mut raw, &mut vals)
+                .read_brick_f32(level, id, &mut raw, &mut vals)
                 .unwrap();
             let (base, scale) = sampler_transform(&grid, level, c);
             let b = drawn_box(&store, level, c);
@@ -147,7 +147,11 @@ fn level_zero_is_full_resolution_and_missing_levels_are_errors() {
     let Err(e) = r.render(&cam, &tf.weights, &forced) else {
         panic!("level 99 does not exist");
     };
-    assert!(e.to_string().contains("--lod"), "{e}");
+    assert_eq!(
+        e.message().setting_at_fault(),
+        Some(pofvol::setting::Setting::Lod),
+        "{e}"
+    );
 }
 
 /// `cut_kept` (which drops bricks before sorting a one-level cut) keeps exactly the bricks

@@ -53,7 +53,7 @@ fn pre(step: f64, caster: CasterKind, shade: bool, cell_skipping: bool) -> Frame
         shade,
         cell_skipping,
         classify: Classify::Pre,
-        ..FrameSettings::default()
+        ..FrameSettings::plain()
     }
 }
 

@@ -32,7 +32,7 @@ fn whole_volume_image(
     for id in 0..g.len() as u32 {
         let c = g.coords(id);
         let r = g.voxel_range(c);
-        store.read_brick_f32(id, &mut raw, &mut vals).unwrap();
+        store.read_brick_f32(0, id, &mut raw, &mut vals).unwrap();
         let o = g.origin(c);
         for z in r[2].0..r[2].1 {
             for y in r[1].0..r[1].1 {
@@ -85,7 +85,7 @@ fn settings(caster: CasterKind, cull: CullMode, step: f64) -> FrameSettings {
         step,
         cull,
         caster,
-        ..FrameSettings::default()
+        ..FrameSettings::plain()
     }
 }
 
@@ -190,28 +190,15 @@ fn simd_caster_matches_scalar_on_real_data() {
     ] {
         let (t, p) = rng.view();
         let cam = camera(&r, t, p, proj, 128, 128);
-        let run = |caster| {
-            r.render(&cam, &tf.weights, &settings(caster, CullMode::None, 0.5))
-                .unwrap()
-        };
-        let (a, sa) = run(CasterKind::Scalar);
-        for simd in CasterKind::simd_widths() {
-            let (b, sb) = run(simd);
-            // The same samples: those the SIMD caster skips (outside the occupied box, or
-            // in transparent cells) count as skipped exactly where the scalar caster skips
-            // them, and the rest as taken.
-            assert_eq!(
-                (sa.samples, sa.samples_skipped),
-                (sb.samples, sb.samples_skipped),
-                "{proj:?} ({t:.1}, {p:.1}) {simd:?}: sample counts"
-            );
-            // Each SIMD lane does the scalar caster's operations in its order: the same bits.
-            assert!(
-                same_bits(&a, &b),
-                "{proj:?} ({t:.1}, {p:.1}): {simd:?} differs from scalar by {}",
-                max_abs(&a, &b)
-            );
-        }
+        // Each SIMD lane does the scalar caster's operations in its order: the same bits,
+        // and the same samples (those the SIMD caster skips, outside the occupied box or in
+        // transparent cells, count as skipped exactly where the scalar caster skips them).
+        assert_widths_match_scalar(&format!("{proj:?} ({t:.1}, {p:.1})"), |caster| {
+            let (img, s) = r
+                .render(&cam, &tf.weights, &settings(caster, CullMode::None, 0.5))
+                .unwrap();
+            (img, (s.samples, s.samples_skipped))
+        });
     }
 }
 
@@ -442,7 +429,7 @@ fn a_frame_is_the_same_whatever_frame_came_before() {
     let store = analytic_store(dir.path(), [37, 29, 45], 8, blobs);
     let tf = TfFamily::parse(BLOB_TF).unwrap();
     let warm = renderer(&store, &tf, None, 2);
-    let clip = pofvol::clip::ClipBox::from_flags(&[3.0, 30.0, 0.0, 20.0, 5.0, 40.0]).unwrap();
+    let clip = pofvol::clip::ClipBox::from_bounds(&[3.0, 30.0, 0.0, 20.0, 5.0, 40.0]).unwrap();
     let base = settings(CasterKind::Simd, CullMode::None, 0.5);
     let scenes: Vec<Scene> = vec![
         (

@@ -64,7 +64,11 @@ pub fn render_loop(scene: &Scene, settings: &RenderSettings, hub: &Hub) {
                     Quality::Full => warm.after_full(stats.level, &req.state.k),
                 }
             }
-            Err(e) => hub.error(client, Some(req.seq), &e.to_string()),
+            Err(e) => hub.error(
+                client,
+                Some(req.seq),
+                &crate::setting_flags::line(e.message()),
+            ),
         }
     }
 }
@@ -204,14 +208,9 @@ fn frame(
     fs.clip = s
         .clip
         .as_ref()
-        .map(|c| ClipBox::from_flags(c))
+        .map(|c| ClipBox::from_bounds(c))
         .transpose()?;
-    let before = scene.renderer.cache_counters();
-    let (image, mut stats) = scene.renderer.render(&camera, &s.k, &fs)?;
-    let after = scene.renderer.cache_counters();
-    stats.cache_hits = after.hits - before.hits;
-    stats.cache_misses = after.misses - before.misses;
-    stats.finish();
+    let (image, stats) = scene.renderer.render(&camera, &s.k, &fs)?;
     if !image.all_finite() {
         return Err(Error::new(
             "frame",
