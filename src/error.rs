@@ -77,8 +77,8 @@ impl Message {
         self.setting.as_ref().map(|s| s.0)
     }
 
-    /// The line, with the setting said by `name`: "SETTING[ VALUE]: DETAIL", or, after a
-    /// file, "FILE: SETTING[ VALUE] DETAIL" (the detail reads on from the setting).
+    /// The line, with the setting said by `name`: `"SETTING[ VALUE]: DETAIL"`, or, after a
+    /// file, `"FILE: SETTING[ VALUE] DETAIL"` (the detail reads on from the setting).
     pub fn line(&self, name: impl Fn(Setting) -> String) -> String {
         let setting = self.setting.as_ref().map(|(s, v)| match v {
             Some(v) => format!("{} {v}", name(*s)),

@@ -25,6 +25,8 @@ pub struct SceneFrame {
 }
 
 /// How a scene's frame was rendered.
+// One report per frame, returned once: the casters' stats need no box.
+#[allow(clippy::large_enum_variant)]
 pub enum FrameReport {
     /// By the f64 reference.
     Reference {

@@ -28,7 +28,7 @@ const CAP: f64 = 1e30;
 pub struct SegmentTable {
     /// The value axis (the frame table's).
     pub axis: TableAxis,
-    /// Record 2e is F[e], record 2e + 1 is S[e], each (σ, σr, σg, σb) times Δ.
+    /// Record 2e is `F[e]`, record 2e + 1 is `S[e]`, each (σ, σr, σg, σb) times Δ.
     pub records: Vec<[f32; 4]>,
     /// Prefix counts of entries whose S[e] is not 0.
     nonzero_prefix: Vec<u32>,
