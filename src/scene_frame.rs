@@ -25,8 +25,6 @@ pub struct SceneFrame {
 }
 
 /// How a scene's frame was rendered.
-// One report per frame, returned once: the casters' stats need no box.
-#[allow(clippy::large_enum_variant)]
 pub enum FrameReport {
     /// By the f64 reference.
     Reference {
@@ -42,8 +40,8 @@ pub enum FrameReport {
     Cast {
         /// Its classification (`Post` or `Pre`).
         classify: Classify,
-        /// The first frame.
-        first: FrameStats,
+        /// The first frame (boxed: the stats are far larger than the reference's figures).
+        first: Box<FrameStats>,
         /// The warm frames.
         warm: Vec<FrameStats>,
     },
@@ -75,7 +73,7 @@ impl FrameReport {
                 json!({"reference": true, "classify": classify, "step": step, "ms_total": ms, "ms_first": ms, "threads": threads})
             }
             FrameReport::Cast { first, warm, .. } => {
-                let mut v = serde_json::to_value(first).expect("stats serialise");
+                let mut v = serde_json::to_value(&**first).expect("stats serialise");
                 v["ms_first"] = first.ms_total.into();
                 v["classify"] = classify.into();
                 if !warm.is_empty() {
@@ -143,6 +141,7 @@ impl Scene {
                 Classify::Post | Classify::Auto => Classify::Post,
                 _ => Classify::Pre,
             };
+            let first = Box::new(first);
             (
                 image,
                 FrameReport::Cast {
