@@ -71,7 +71,7 @@ pub struct RenderSettings {
     /// Curve dealing bricks to workers; default Hilbert.
     pub curve: Curve,
     /// Classification; default `Auto` (resolved per frame by `tf::classify_choice::resolve`;
-    /// `Pre` so far only with `reference`: the casters classify post).
+    /// the casters pre-integrate where it resolves to `Pre`, `FrameSettings::classify`).
     pub classify: Classify,
     /// Level of detail; default `Lod::AUTO` (level 0 on a store without levels; the
     /// reference is always full resolution).
@@ -155,7 +155,7 @@ impl RenderSettings {
             shade: frame.shade,
             caster: frame.caster,
             curve: Curve::Hilbert,
-            classify: Classify::Auto,
+            classify: frame.classify,
             lod: frame.lod,
             lod_tolerance: frame.lod_tolerance,
             up: None,
@@ -185,12 +185,20 @@ impl RenderSettings {
             MAX_SIDE,
         )?;
         crate::threads::worker_threads(Some(self.threads))?;
-        let explicit_pre = !matches!(self.classify, Classify::Post | Classify::Auto);
-        if explicit_pre && (!self.reference || self.shade) {
+        // The casters pre-integrate without self-attenuation; the pre-integrated reference
+        // does not shade.
+        if self.classify == Classify::PreAttenuated && (!self.reference || self.shade) {
+            return Err(Error::setting_value(
+                Setting::Classify,
+                "pre-attenuated",
+                "only the unshaded reference renderer integrates self-attenuation",
+            ));
+        }
+        if self.classify == Classify::Pre && self.reference && self.shade {
             return Err(Error::setting_value(
                 Setting::Classify,
                 "pre",
-                "only the unshaded reference renderer pre-integrates so far",
+                "the reference renderer pre-integrates only unshaded",
             ));
         }
         if self.cache_mb == 0 {
@@ -319,6 +327,7 @@ impl RenderSettings {
             clip: self.clip,
             classified_levels: self.classified_levels,
             jitter: self.jitter,
+            classify: self.classify,
             ..defaults
         };
         settings.check()?;

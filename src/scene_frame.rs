@@ -9,7 +9,7 @@ use crate::raycast::reference_preint::render_reference_preint;
 use crate::scene::Scene;
 use crate::setting::Setting;
 use crate::stats::FrameStats;
-use crate::tf::{classify_choice, BasisTables, Classify, PreintBases, TableAxis};
+use crate::tf::{BasisTables, Classify, PreintBases, TableAxis};
 use serde_json::json;
 use std::time::Instant;
 
@@ -20,7 +20,7 @@ pub struct SceneFrame {
     /// How it was rendered, and its figures.
     pub report: FrameReport,
     /// The classification the scene's setting resolved to for this frame, which the frame
-    /// may not have used (`FrameReport::classify`): the casters classify post.
+    /// may not have used (`FrameReport::classify`): the shaded reference classifies post.
     pub classify_wanted: Classify,
 }
 
@@ -38,6 +38,8 @@ pub enum FrameReport {
     /// By the casters: the first frame's stats (complete: cache counts and imbalance
     /// included), then those of the warm frames rendered after it.
     Cast {
+        /// Its classification (`Post` or `Pre`).
+        classify: Classify,
         /// The first frame (boxed: the stats are far larger than the reference's figures).
         first: Box<FrameStats>,
         /// The warm frames.
@@ -49,8 +51,9 @@ impl FrameReport {
     /// The classification the frame used.
     pub fn classify(&self) -> Classify {
         match self {
-            FrameReport::Reference { classify, .. } => *classify,
-            FrameReport::Cast { .. } => Classify::Post,
+            FrameReport::Reference { classify, .. } | FrameReport::Cast { classify, .. } => {
+                *classify
+            }
         }
     }
 
@@ -69,7 +72,7 @@ impl FrameReport {
             FrameReport::Reference { step, ms, .. } => {
                 json!({"reference": true, "classify": classify, "step": step, "ms_total": ms, "ms_first": ms, "threads": threads})
             }
-            FrameReport::Cast { first, warm } => {
+            FrameReport::Cast { first, warm, .. } => {
                 let mut v = serde_json::to_value(&**first).expect("stats serialise");
                 v["ms_first"] = first.ms_total.into();
                 v["classify"] = classify.into();
@@ -114,18 +117,12 @@ impl Scene {
     /// `warm_frames` more frames after it (their stats in the report). Run it inside the
     /// thread pool the frame should use.
     pub fn render_frame(&self, warm_frames: usize) -> Result<SceneFrame> {
-        // Auto's choice for this frame; pre-integration runs only in the unshaded reference.
-        let wanted = classify_choice::resolve(
-            self.classify,
-            self.renderer.store(),
-            &self.tf,
-            &self.k,
-            self.settings.step,
-        )?;
-        let classify = if self.reference && !self.settings.shade {
-            wanted
-        } else {
+        // Auto's choice for this frame (the renderer's); the shaded reference is post only.
+        let wanted = self.renderer.classification(&self.k, &self.settings)?;
+        let classify = if self.reference && self.settings.shade {
             Classify::Post
+        } else {
+            wanted
         };
         let (image, report) = if self.reference {
             self.render_reference(classify)?
@@ -140,8 +137,19 @@ impl Scene {
                         .map(|(_, s)| s)
                 })
                 .collect::<Result<Vec<_>>>()?;
+            let classify = match classify {
+                Classify::Post | Classify::Auto => Classify::Post,
+                _ => Classify::Pre,
+            };
             let first = Box::new(first);
-            (image, FrameReport::Cast { first, warm })
+            (
+                image,
+                FrameReport::Cast {
+                    classify,
+                    first,
+                    warm,
+                },
+            )
         };
         Ok(SceneFrame {
             image: self.finish(image),
@@ -186,6 +194,7 @@ impl Scene {
                 s.step,
                 classify == Classify::PreAttenuated,
                 s.jitter,
+                false,
             )
         };
         let ms = t.elapsed().as_secs_f64() * 1e3;

@@ -167,7 +167,7 @@ fn a_scene_frame_is_its_renderer_with_complete_stats() {
         );
         match got.report {
             FrameReport::Reference { .. } => assert!(reference),
-            FrameReport::Cast { first, warm } => {
+            FrameReport::Cast { first, warm, .. } => {
                 assert!(!reference);
                 assert!(first.cache_misses > 0, "{first:?}");
                 assert_eq!(

@@ -224,7 +224,7 @@ pub fn render_to(settings: &RenderSettings, frames: usize, out: &Outputs) -> Res
     if frame.classify_wanted != frame.report.classify() && out.summary {
         eprintln!(
             "pofvol: note: --classify auto would pre-integrate (a basis' opacity peak is \
-             narrower than one step's value change); the casters classify post"
+             narrower than one step's value change); the shaded reference classifies post"
         );
     }
     let mut stats_json = frame.report.to_json(n);
