@@ -5,6 +5,7 @@
 use crate::error::{Error, Result};
 use crate::setting::Setting;
 use glam::DVec3;
+use pofvol_bricks::Wording;
 
 /// How rays leave the image.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -191,10 +192,13 @@ impl Camera {
             if zoom >= most {
                 return Err(Error::setting(
                     Setting::Zoom,
-                    format!(
-                        "{zoom} puts the eye inside the volume's bounding sphere; with --fov {fov} \
-                         it must be below {most:.3} (use --ortho to zoom further)"
-                    ),
+                    Wording::from(format!(
+                        "{zoom} puts the eye inside the volume's bounding sphere; with "
+                    ))
+                    .term(Setting::Fov)
+                    .text(format!(" {fov} it must be below {most:.3} (use "))
+                    .term(Setting::Orthographic)
+                    .text(" to zoom further)"),
                 ));
             }
         }

@@ -2,7 +2,7 @@
 //! functions (Gao, Huang, Shen, Kohl). See ARCHITECTURE.md for the frame pipeline.
 //!
 //! Modules from the bottom layer up (each imports only those before it; `tools/layers.py`
-//! checks it): `setting`, `error`, `threads`, `stats`,
+//! checks it): `setting`, `task`, `error`, `threads`, `stats`,
 //! `image`, `supersample`, `camera`, `camera_path`, `clip`, `orientation`, `histogram`, `synth`, `tf`, `occupied_box`, `simd`, `sample_phase`, `rays`, `sampler`,
 //! `gradient`, `composite`, `shading`, `order`, `lod`, `lod_tolerance`, `pof`, `classes`, `frame`, `distributed`, `cull`, `raycast`, `render`,
 //! `sort_last_frame`, `scene`, `scene_frame`. The command line lives in
@@ -43,6 +43,7 @@ pub mod sort_last_frame;
 pub mod stats;
 pub mod supersample;
 pub mod synth;
+pub mod task;
 pub mod tf;
 pub mod threads;
 

@@ -10,6 +10,7 @@ use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::setting::Setting;
 use glam::{DMat3, DVec3};
+use pofvol_bricks::Wording;
 use std::path::{Path, PathBuf};
 
 /// The world directions (unit) of the patient's +R, +A, +S axes (NIfTI's RAS+: +x towards
@@ -235,11 +236,16 @@ pub fn place_camera_mirrored(
             Error::setting_value(
                 Setting::View,
                 view.name(),
-                format!(
-                    "{} has no patient orientation (only NIfTI and DICOM input record one); \
-                     use --theta, --phi and --up instead",
+                Wording::from(format!(
+                    "{} has no patient orientation (only NIfTI and DICOM input record one); use ",
                     store.display()
-                ),
+                ))
+                .term(Setting::Theta)
+                .text(", ")
+                .term(Setting::Phi)
+                .text(" and ")
+                .term(Setting::Up)
+                .text(" instead"),
             )
         })?;
         let (d, up) = o.view(view);

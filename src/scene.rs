@@ -16,9 +16,10 @@ use crate::pof::{self, Combine, PofStore};
 use crate::render::Renderer;
 use crate::setting::Setting;
 use crate::supersample;
+use crate::task::Task;
 use crate::tf::{BasisTables, Classify, TableAxis, TfFamily};
 use glam::DVec3;
-use pofvol_bricks::{Curve, Store};
+use pofvol_bricks::{Curve, Store, StoreSetting, Wording};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -275,14 +276,14 @@ impl RenderSettings {
             warnings.push(Message::setting_value(
                 Setting::Cull,
                 "pof",
-                format!(
+                Wording::from(format!(
                     "no POFs of level {} for this TF ({}): bricks drawn there are culled by \
-                     their value range's opacity floor alone (run `pofvol pof {} --tf {}`)",
+                     their value range's opacity floor alone (run ",
                     names.join(", "),
                     pof::level_path(&pof_path, bare[0]).display(),
-                    self.store.display(),
-                    self.tf.display()
-                ),
+                ))
+                .term(self.pof_task())
+                .text(")"),
             ));
         }
         // The finest POF file culling reads, recorded in the stats.
@@ -295,19 +296,16 @@ impl RenderSettings {
             return Err(Error::setting_value(
                 Setting::Cull,
                 "pof",
-                format!(
-                    "no POFs at {}: run `pofvol pof {} --tf {}` first",
-                    pof_path.display(),
-                    self.store.display(),
-                    self.tf.display()
-                ),
+                Wording::from(format!("no POFs at {}: run ", pof_path.display()))
+                    .term(self.pof_task())
+                    .text(" first"),
             ));
         }
         if self.combine == Combine::Sets && !pofs.as_ref().is_some_and(|p| p.has_sets()) {
             return Err(Error::setting_value(
                 Setting::PofCombine,
                 "sets",
-                "the POFs were computed without --sets",
+                Wording::from("the POFs were computed without ").term(Setting::PofSets),
             ));
         }
         let settings = FrameSettings {
@@ -332,7 +330,7 @@ impl RenderSettings {
         };
         settings.check()?;
         if let Some(w) = tf_range_warning(&store, &tf, &k, &self.tf, &self.store) {
-            warnings.push(Message::text(w));
+            warnings.push(w);
         }
         if let Some(w) = self.shade_apron_warning(&store) {
             warnings.push(w);
@@ -413,18 +411,16 @@ impl RenderSettings {
             return None;
         }
         let path = pof::classes_path(pof_path);
-        let fix = format!(
-            "coarse levels are drawn by their value means (run `pofvol pof {} --tf {}` to add them)",
-            self.store.display(),
-            self.tf.display()
-        );
+        let fix = Wording::from("coarse levels are drawn by their value means (run ")
+            .term(self.pof_task())
+            .text(" to add them)");
         if !path.exists() {
             // Said beside current POFs (an older `pof` that did not write them); a store never
             // given `pof`, or with stale POFs, is told so by its other warnings.
             if current_pofs {
                 warnings.push(Message::new(
                     format_args!("no classified levels at {}", path.display()),
-                    &fix,
+                    fix,
                 ));
             }
             return None;
@@ -432,9 +428,17 @@ impl RenderSettings {
         match ClassLevels::open(&path, store, tf) {
             Ok(c) => Some(c),
             Err(e) => {
-                warnings.push(Message::text(format!("{e}: {fix}")));
+                warnings.push(Message::text(e.message().worded().text(": ").then(fix)));
                 None
             }
+        }
+    }
+
+    /// Computing the POFs of this scene's store for its TF family.
+    fn pof_task(&self) -> Task {
+        Task::Pofs {
+            store: self.store.clone(),
+            tf: self.tf.clone(),
         }
     }
 
@@ -446,12 +450,13 @@ impl RenderSettings {
         (self.shade && GradientFilter::for_apron(apron) == GradientFilter::Cell).then(|| {
             Message::setting(
                 Setting::Shade,
-                format!(
+                Wording::from(format!(
                     "{} has an apron of {apron}, so it shades with per-cell gradients \
-                 (a voxel crosshatch on smooth data such as MRI); convert (or synth) it with \
-                 --apron 2 for smooth shading",
+                 (a voxel crosshatch on smooth data such as MRI); convert (or synth) it with ",
                     self.store.display()
-                ),
+                ))
+                .term(Setting::Store(StoreSetting::Apron))
+                .text(" 2 for smooth shading"),
             )
         })
     }
@@ -493,17 +498,21 @@ fn tf_range_warning(
     k: &[f64],
     tf_path: &Path,
     store_path: &Path,
-) -> Option<String> {
+) -> Option<Message> {
     let h = store.header();
     let tables = BasisTables::new(tf, TableAxis::for_store(h));
     tables.empty(k, h.value_min, h.value_max).then(|| {
-        format!(
-            "{}: no weighted basis has opacity within the data's values {} .. {}: the image \
-             will be empty (see `pofvol info {} --histogram` to place the TF)",
+        Message::new(
             tf_path.display(),
-            h.value_min,
-            h.value_max,
-            store_path.display()
+            Wording::from(format!(
+                "no weighted basis has opacity within the data's values {} .. {}: the image \
+                 will be empty (see ",
+                h.value_min, h.value_max,
+            ))
+            .term(Task::Histogram {
+                store: store_path.to_path_buf(),
+            })
+            .text(" to place the TF)"),
         )
     })
 }

@@ -20,6 +20,8 @@ pub enum Setting {
     Phi,
     /// The perspective field of view.
     Fov,
+    /// The orthographic projection (instead of perspective).
+    Orthographic,
     /// The image size.
     Size,
     /// The magnification.
@@ -44,6 +46,8 @@ pub enum Setting {
     Cull,
     /// How POF bases combine.
     PofCombine,
+    /// POFs of the pairs of TF bases too (for combining them as sets).
+    PofSets,
     /// Worker threads.
     Threads,
     /// The decoded-brick cache's budget.
@@ -80,6 +84,7 @@ impl Setting {
             Setting::Theta => "theta",
             Setting::Phi => "phi",
             Setting::Fov => "field of view",
+            Setting::Orthographic => "orthographic projection",
             Setting::Size => "size",
             Setting::Zoom => "zoom",
             Setting::Up => "view-up",
@@ -92,6 +97,7 @@ impl Setting {
             Setting::Caster => "caster",
             Setting::Cull => "cull",
             Setting::PofCombine => "POF combine",
+            Setting::PofSets => "POF sets",
             Setting::Threads => "threads",
             Setting::CacheBudget => "cache budget",
             Setting::Prefetch => "prefetch",

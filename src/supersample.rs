@@ -11,6 +11,7 @@
 use crate::error::{Error, Result};
 use crate::image::Image;
 use crate::setting::Setting;
+use pofvol_bricks::Wording;
 
 /// The largest N: 16×16 = 256 rays per pixel.
 pub const MAX_SUPERSAMPLE: usize = 16;
@@ -33,10 +34,11 @@ pub fn supersampled_size(
     if w > max_side || h > max_side {
         return Err(Error::setting(
             setting,
-            format!(
+            Wording::from(format!(
                 "{n} makes the rendered image {w}x{h}, beyond {max_side} pixels a side; \
-                 use a smaller N or --size"
-            ),
+                 use a smaller N or "
+            ))
+            .term(Setting::Size),
         ));
     }
     Ok((w, h))

@@ -1,6 +1,7 @@
 //! The one error type of the store: what went wrong, and with which file.
 
 use crate::setting::StoreSetting;
+use crate::wording::Wording;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -13,13 +14,14 @@ pub struct StoreError {
     pub path: PathBuf,
     /// The setting at fault, if one is (said before `message`, which then reads on from it).
     pub setting: Option<StoreSetting>,
-    /// What is wrong, in words a user can act on.
-    pub message: String,
+    /// What is wrong, in words a user can act on (the settings it advises said by whoever
+    /// prints it).
+    pub message: Wording<StoreSetting>,
 }
 
 impl StoreError {
     /// Makes an error about `path`.
-    pub fn new(path: impl AsRef<Path>, message: impl Into<String>) -> StoreError {
+    pub fn new(path: impl AsRef<Path>, message: impl Into<Wording<StoreSetting>>) -> StoreError {
         StoreError {
             path: path.as_ref().to_path_buf(),
             setting: None,
@@ -32,7 +34,7 @@ impl StoreError {
     pub fn setting(
         path: impl AsRef<Path>,
         setting: StoreSetting,
-        message: impl Into<String>,
+        message: impl Into<Wording<StoreSetting>>,
     ) -> StoreError {
         StoreError {
             setting: Some(setting),
@@ -42,9 +44,10 @@ impl StoreError {
 
     /// The error's line with each setting said by `name` (a front end's own term for it).
     pub fn line(&self, name: impl Fn(StoreSetting) -> String) -> String {
+        let message = self.message.say(|s| name(*s));
         match self.setting {
-            Some(s) => format!("{}: {} {}", self.path.display(), name(s), self.message),
-            None => format!("{}: {}", self.path.display(), self.message),
+            Some(s) => format!("{}: {} {message}", self.path.display(), name(s)),
+            None => format!("{}: {message}", self.path.display()),
         }
     }
 

@@ -20,6 +20,7 @@ pub mod setting;
 pub mod source;
 pub mod source_record;
 pub mod stored_levels;
+pub mod wording;
 pub mod writer;
 
 pub use cache::{Brick, BrickCache, BrickKey, CacheCounters, DecodedBrick, Voxels, MACRO};
@@ -37,6 +38,7 @@ pub use source::{
 };
 pub use source_record::SourceRecord;
 pub use stored_levels::PyramidPlan;
+pub use wording::Wording;
 pub use writer::{
     add_levels, convert, ConvertOptions, ConvertReport, ConvertTimings, Levels, NonFinite,
 };

@@ -23,6 +23,10 @@ pub enum StoreSetting {
     BrickEdge,
     /// `ConvertOptions::level`: the zstd level.
     ZstdLevel,
+    /// `ConvertOptions::apron`: the ghost voxels around each brick.
+    Apron,
+    /// `ConvertOptions::non_finite`: what becomes of NaN and ±inf voxels.
+    NonFinite,
 }
 
 impl StoreSetting {
@@ -37,6 +41,8 @@ impl StoreSetting {
             StoreSetting::Levels => "levels",
             StoreSetting::BrickEdge => "brick edge",
             StoreSetting::ZstdLevel => "zstd level",
+            StoreSetting::Apron => "apron",
+            StoreSetting::NonFinite => "non-finite handling",
         }
     }
 }

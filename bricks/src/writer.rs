@@ -25,6 +25,7 @@ use crate::setting::StoreSetting;
 use crate::source::VolumeSource;
 use crate::source_record::SourceRecord;
 use crate::stored_levels::{plan, PyramidPlan};
+use crate::wording::Wording;
 use rayon::prelude::*;
 use std::cell::RefCell;
 use std::io::{BufWriter, Seek, SeekFrom, Write};
@@ -756,9 +757,11 @@ fn check_finite(
                 );
                 return Err(StoreError::new(
                     path,
-                    format!(
-                        "voxel ({x}, {y}, {z}) is {v}: float volumes must be finite (--non-finite zero replaces NaN by 0 and ±inf by ±max)"
-                    ),
+                    Wording::from(format!(
+                        "voxel ({x}, {y}, {z}) is {v}: float volumes must be finite ("
+                    ))
+                    .term(StoreSetting::NonFinite)
+                    .text(" zero replaces NaN by 0 and ±inf by ±max)"),
                 ));
             }
             NonFinite::Zero => {

@@ -16,9 +16,10 @@
 use super::weighted::{WeightedBrick, WeightedCache};
 use super::{channels, CHANNELS, VARIANCE_PATH_VOXELS};
 use crate::error::{Error, Result};
+use crate::task::Task;
 use crate::tf::TfFamily;
 use pofvol_bricks::atomic::AtomicFile;
-use pofvol_bricks::Store;
+use pofvol_bricks::{Store, Wording};
 use std::collections::HashMap;
 use std::io::{BufWriter, Write};
 use std::os::unix::fs::FileExt;
@@ -257,7 +258,10 @@ impl ClassLevels {
         let u64_at = |b: &[u8], o: usize| u64::from_le_bytes(b[o..o + 8].try_into().unwrap());
         let u32_at = |b: &[u8], o: usize| u32::from_le_bytes(b[o..o + 4].try_into().unwrap());
         if f[20..28] != END {
-            return Err(bad("truncated (no footer): recompute it with `pofvol pof`"));
+            return Err(Error::new(
+                path.display(),
+                Wording::from("truncated (no footer): recompute it with ").term(Task::PofsAgain),
+            ));
         }
         let (index_at, index_len, crc) = (u64_at(&f, 0), u64_at(&f, 8), u32_at(&f, 16));
         let want = header(store, tf)?;

@@ -34,7 +34,7 @@ impl RoundError {
         if self.rank == 0 {
             Error::msg(self.error.to_string())
         } else {
-            Error::new(format_args!("rank {}", self.rank), &self.error)
+            Error::new(format_args!("rank {}", self.rank), self.error.to_string())
         }
     }
 }

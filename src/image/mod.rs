@@ -390,7 +390,7 @@ mod tests {
         let missing = dir.path().join("missing.pfm");
         assert!(Image::read(&missing)
             .unwrap_err()
-            .message
+            .to_string()
             .contains("cannot read"));
     }
 
@@ -413,7 +413,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = write_bytes(&dir, "forged.png", &file);
         let err = Image::read(&path).unwrap_err();
-        assert!(err.message.contains("more than the file"), "{err}");
+        assert!(err.to_string().contains("more than the file"), "{err}");
     }
 
     /// The CRC-32 PNG chunks carry, bit by bit: tests only need it for one chunk.
@@ -443,7 +443,7 @@ mod tests {
         assert!(img
             .write_pfm(&path)
             .unwrap_err()
-            .message
+            .to_string()
             .contains("holds 3"));
         assert!(!path.exists());
     }

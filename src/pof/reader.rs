@@ -5,9 +5,10 @@ use super::chunks::{Chunks, Run, POLY_CHUNK};
 use super::format::{bf16, Encoding, HEADER_LEN, MAGIC, NO_RECORD, SLAB, VERSION};
 use super::{poly, Combine, PofCursor, ViewGrid, CHUNK_CACHE_BYTES, MAX_SUBDIV};
 use crate::error::{Error, Result};
+use crate::task::Task;
 use crate::tf::TfFamily;
 use glam::DVec3;
-use pofvol_bricks::Store;
+use pofvol_bricks::{Store, Wording};
 use std::path::Path;
 
 /// The POFs of a store, read by positioned reads a chunk at a time (`chunks.rs`): only
@@ -79,13 +80,19 @@ impl PofStore {
             || u64_at(32) != store.level_grid(level).len() as u64
             || u32_at(68) as usize != level
         {
-            return Err(bad(
-                "these POFs were computed for another store: run `pofvol pof` again",
+            return Err(Error::new(
+                path.display(),
+                Wording::from("these POFs were computed for another store: run ")
+                    .term(Task::PofsAgain)
+                    .text(" again"),
             ));
         }
         if u64_at(56) != tf.bases_hash() || u32_at(24) as usize != tf.bases.len() {
-            return Err(bad(
-                "these POFs were computed for other TF bases: run `pofvol pof` again",
+            return Err(Error::new(
+                path.display(),
+                Wording::from("these POFs were computed for other TF bases: run ")
+                    .term(Task::PofsAgain)
+                    .text(" again"),
             ));
         }
         let encoding = match u32_at(12) {

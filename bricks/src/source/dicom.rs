@@ -11,6 +11,8 @@
 use super::{one_line, validate_info, SourceInfo, VolumeSource};
 use crate::dtype::Dtype;
 use crate::error::{Result, StoreError};
+use crate::setting::StoreSetting;
+use crate::wording::Wording;
 use dicom_dictionary_std::tags;
 use dicom_object::{DefaultDicomObject, OpenFileOptions};
 use dicom_pixeldata::PixelDecoder;
@@ -120,11 +122,12 @@ impl DicomSource {
             None => {
                 return Err(StoreError::new(
                     dir,
-                    format!(
-                        "folder holds {} series; pick one with --series UID: {}",
-                        by_series.len(),
-                        listing()
-                    ),
+                    Wording::from(format!(
+                        "folder holds {} series; pick one with ",
+                        by_series.len()
+                    ))
+                    .term(StoreSetting::Series)
+                    .text(format!(" UID: {}", listing())),
                 ))
             }
         };

@@ -10,6 +10,7 @@ use super::{validate_info, SourceAxes, SourceInfo, VolumeSource};
 use crate::dtype::Dtype;
 use crate::error::{Result, StoreError};
 use crate::setting::StoreSetting;
+use crate::wording::Wording;
 use std::fs::File;
 use std::io::{self, BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -405,11 +406,13 @@ fn dims_of(path: &Path, dim: &[i64; 8]) -> Result<([u64; 3], u64)> {
             .collect();
         return Err(StoreError::new(
             path,
-            format!(
+            Wording::from(format!(
                 "NIfTI image has {rank} dimensions (sizes {}); \
-                 a 3-D volume or a 4-D series of them (pick one with --t N) is supported",
+                 a 3-D volume or a 4-D series of them (pick one with ",
                 shown.join("x")
-            ),
+            ))
+            .term(StoreSetting::TimePoint)
+            .text(" N) is supported"),
         ));
     }
     let mut out = [0u64; 3];
@@ -596,7 +599,7 @@ mod tests {
         let file = Spec::new(1, true, 4).file(&stored[..stored.len() - 1]);
         let p = write(dir.path(), "a.nii", &file);
         let e = NiftiSource::open(&p, None).err().unwrap();
-        assert!(e.message.contains("too short"), "{e}");
+        assert!(e.to_string().contains("too short"), "{e}");
         let p = write(dir.path(), "b.nii.gz", &gzip(&file));
         let mut src = NiftiSource::open(&p, None).unwrap();
         let e = read_all(&mut src).unwrap_err();
@@ -657,7 +660,7 @@ mod tests {
             let p = write(dir.path(), &format!("bad{i}.nii"), bytes);
             match NiftiSource::open(&p, None) {
                 Ok(_) => panic!("case {i} opened"),
-                Err(e) => assert!(e.message.contains(want), "case {i}: {e}"),
+                Err(e) => assert!(e.to_string().contains(want), "case {i}: {e}"),
             }
         }
         // Not gzip after all, though it starts like it.
@@ -683,7 +686,7 @@ mod tests {
             );
         }
         let e = NiftiSource::open(&p, Some(2)).err().unwrap();
-        assert!(e.message.contains("0..1"), "{e}");
+        assert!(e.to_string().contains("0..1"), "{e}");
     }
 
     /// Every prefix and many corruptions of valid files: errors, never panics.

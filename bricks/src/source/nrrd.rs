@@ -685,7 +685,7 @@ mod tests {
         file.extend(&stored[..15]);
         let p = write(dir.path(), "a.nrrd", &file);
         let e = NrrdSource::open(&p).err().unwrap();
-        assert!(e.message.contains("too short"), "{e}");
+        assert!(e.to_string().contains("too short"), "{e}");
         // Gzip: caught at read, with the file's name.
         let mut file = format!("{header}encoding: gzip\n\n").into_bytes();
         file.extend(gzip(&stored[..15]));
@@ -782,7 +782,7 @@ mod tests {
             let p = write(dir.path(), &format!("bad{i}.nrrd"), bytes);
             match NrrdSource::open(&p) {
                 Ok(_) => panic!("case {i} opened"),
-                Err(e) => assert!(e.message.contains(want), "case {i}: {e}"),
+                Err(e) => assert!(e.to_string().contains(want), "case {i}: {e}"),
             }
         }
         let p = write(dir.path(), "x.nhdr", format!("NRRD0004\n{ok}\n").as_bytes());

@@ -3,6 +3,7 @@
 use super::{validate_info, SourceInfo, SourceOverrides, VolumeSource};
 use crate::error::{Result, StoreError};
 use crate::setting::StoreSetting;
+use crate::wording::Wording;
 use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -53,13 +54,17 @@ impl RawSource {
         let dims = over.dims.or(from_name.map(|n| n.0)).ok_or_else(|| {
             StoreError::new(
                 path,
-                "dims unknown: give --dims X Y Z or name the file like name_XxYxZ_uint8.raw",
+                Wording::from("dims unknown: give ")
+                    .term(StoreSetting::Dims)
+                    .text(" X Y Z or name the file like name_XxYxZ_uint8.raw"),
             )
         })?;
         let dtype = over.dtype.or(from_name.map(|n| n.1)).ok_or_else(|| {
             StoreError::new(
                 path,
-                "dtype unknown: give --dtype or name the file like name_XxYxZ_uint8.raw",
+                Wording::from("dtype unknown: give ")
+                    .term(StoreSetting::Dtype)
+                    .text(" or name the file like name_XxYxZ_uint8.raw"),
             )
         })?;
         let info = SourceInfo {

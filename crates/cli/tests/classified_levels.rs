@@ -283,8 +283,8 @@ fn culling_stays_conservative_at_classified_levels() {
 
 /// A store whose classified levels are stale (another family's, damaged) or missing beside
 /// its POFs renders its value pyramid (the image of `classified_levels: false`, bit for bit)
-/// with one warning naming `pofvol pof`; a current file gives no such warning and another
-/// image.
+/// with one warning naming the POF precompute (`pofvol pof` in the binary's words); a current
+/// file gives no such warning and another image.
 #[test]
 fn missing_or_stale_classes_warn_and_draw_the_value_pyramid() {
     let dir = tempfile::tempdir().unwrap();
@@ -319,7 +319,7 @@ fn missing_or_stale_classes_warn_and_draw_the_value_pyramid() {
             .warnings
             .iter()
             .map(ToString::to_string)
-            .filter(|w| w.contains("pofvol pof"))
+            .filter(|w| w.contains("the POF precompute of"))
             .collect();
         assert_eq!(w.len(), 1, "{what}: {:?}", scene.warnings);
         assert!(

@@ -5,6 +5,8 @@ use super::termination::termination_round;
 use super::{Culler, Prepass, Round, Schedule, Verdict};
 use crate::error::{Error, Result};
 use crate::setting::Setting;
+use crate::task::Task;
+use pofvol_bricks::Wording;
 
 /// Culling by the POFs alone.
 pub(crate) struct PofOnly;
@@ -16,7 +18,9 @@ impl Culler for PofOnly {
             None => Err(Error::setting_value(
                 Setting::Cull,
                 "pof",
-                "no POFs for this store and TF: run `pofvol pof` first",
+                Wording::from("no POFs for this store and TF: run ")
+                    .term(Task::PofsAgain)
+                    .text(" first"),
             )),
         }
     }

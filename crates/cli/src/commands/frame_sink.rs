@@ -56,7 +56,7 @@ impl FrameSink {
         let (w, h) = (size.0 as u32, size.1 as u32);
         match ext.as_deref() {
             Some("png" | "apng") => {
-                let png_err = |e: png::EncodingError| Error::new(out.display(), e);
+                let png_err = |e: png::EncodingError| Error::new(out.display(), e.to_string());
                 let mut file = AtomicFile::create(out)?;
                 let handle = file
                     .file()
@@ -127,7 +127,7 @@ impl FrameSink {
             }
             FrameSink::Apng { target, writer, .. } => writer
                 .write_image_data(&image.rgb8())
-                .map_err(|e| Error::new(target.display(), e))?,
+                .map_err(|e| Error::new(target.display(), e.to_string()))?,
             FrameSink::Mp4 {
                 target,
                 stdin,
@@ -175,7 +175,7 @@ impl FrameSink {
             } => {
                 writer
                     .finish()
-                    .map_err(|e| Error::new(target.display(), e))?;
+                    .map_err(|e| Error::new(target.display(), e.to_string()))?;
                 Ok(file.commit()?)
             }
             FrameSink::Mp4 {

@@ -51,7 +51,7 @@ pub fn in_pool<T: Send>(n: usize, f: impl FnOnce() -> T + Send) -> Result<T> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(n)
         .build()
-        .map_err(|e| Error::new("--threads", e))?;
+        .map_err(|e| Error::new("--threads", e.to_string()))?;
     Ok(pool.install(f))
 }
 

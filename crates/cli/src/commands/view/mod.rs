@@ -68,7 +68,7 @@ pub fn view(a: ViewArgs) -> Result<()> {
     })?;
     let port = listener
         .local_addr()
-        .map_err(|e| Error::new("--port", e))?
+        .map_err(|e| Error::new("--port", e.to_string()))?
         .port();
     let token = token::Token::random()?;
     let title = settings
@@ -99,14 +99,14 @@ pub fn view(a: ViewArgs) -> Result<()> {
     std::thread::Builder::new()
         .name("view-accept".into())
         .spawn(move || http::serve(listener, accept))
-        .map_err(|e| Error::new("view", e))?;
+        .map_err(|e| Error::new("view", e.to_string()))?;
     if histogram_coming(&scene) {
         let store = settings.store.clone();
         let hist = hub.clone();
         std::thread::Builder::new()
             .name("view-histogram".into())
             .spawn(move || send_histogram(&store, &hist))
-            .map_err(|e| Error::new("view", e))?;
+            .map_err(|e| Error::new("view", e.to_string()))?;
     }
     let n = scene.renderer.caches_len();
     in_pool(n, || frames::render_loop(&scene, &settings, &hub))
