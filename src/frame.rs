@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 use crate::lod::Lod;
 use crate::pof::Combine;
 use crate::rays::PixelRays;
-use crate::sampler::{Sampler, VoxelData};
+use crate::sampler::{BrickPlacement, Sampler, VoxelData};
 use crate::setting::Setting;
 use crate::shading::Shading;
 use crate::tf::{Classify, FrameTable};
@@ -282,16 +282,9 @@ pub(crate) struct PlacedBrick {
     pub range: (f32, f32),
     /// Its footprint on screen.
     pub rect: PixelRect,
-    /// Where its sampler reads a level-0 position (`Sampler::base`, `lod::sampler_transform`).
-    pub base: [f32; 3],
-    /// See `base`: 2⁻ˡ.
-    pub scale: f32,
-    /// Stored voxels before its own (the store's apron).
-    pub apron: i32,
-    /// Its owned box, level-0 voxel units (`lod::drawn_box`).
-    pub lo: [f32; 3],
-    pub hi: [f32; 3],
-    pub hi_inclusive: [bool; 3],
+    /// Where its voxels sit among the rays' positions (`lod::sampler_transform`), and its
+    /// owned box (`lod::drawn_box`).
+    pub place: BrickPlacement,
     /// Whether the clip box trimmed its owned box (then its POF, which speaks for the whole
     /// brick, is not used: `cull::pof::brick_bound`).
     pub clipped: bool,
@@ -317,12 +310,7 @@ impl PlacedBrick {
             worker: 0,
             range,
             rect,
-            base: [0.0; 3],
-            scale: 1.0,
-            apron: 0,
-            lo,
-            hi,
-            hi_inclusive: [false; 3],
+            place: BrickPlacement::level0(lo, hi),
             clipped: false,
             classified: false,
         }
@@ -339,12 +327,7 @@ impl PlacedBrick {
         Sampler {
             data: VoxelData::of(&brick.voxels),
             size: [p; 3],
-            base: self.base,
-            scale: self.scale,
-            apron: self.apron,
-            lo: self.lo,
-            hi: self.hi,
-            hi_inclusive: self.hi_inclusive,
+            place: self.place,
             occupied,
             cells: brick.cells,
         }

@@ -12,7 +12,12 @@ pub(crate) fn covered_pixels(ctx: &FrameContext, b: &PlacedBrick) -> Vec<(usize,
     let mut out = Vec::new();
     for j in b.rect.y0..b.rect.y1 {
         for i in b.rect.x0..b.rect.x1 {
-            if ctx.rays.get(j * w + i).chord(b.lo, b.hi, ctx.delta) > 0.0 {
+            if ctx
+                .rays
+                .get(j * w + i)
+                .chord(b.place.lo, b.place.hi, ctx.delta)
+                > 0.0
+            {
                 out.push((i, j));
             }
         }

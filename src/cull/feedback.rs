@@ -229,7 +229,12 @@ impl DecisionTile {
                     // The chord first: the pending depth is the same whenever it is folded
                     // (its terms in list order), and most pixels of a footprint's rectangle
                     // that are asked about lie outside the box itself.
-                    if ctx.rays.get(j * w + i).chord(b.lo, b.hi, ctx.delta) <= 0.0 {
+                    if ctx
+                        .rays
+                        .get(j * w + i)
+                        .chord(b.place.lo, b.place.hi, ctx.delta)
+                        <= 0.0
+                    {
                         continue;
                     }
                     let p = t.pending.at(ctx, i, j, batch.bounds, sp);

@@ -116,7 +116,7 @@ impl PendingCredits {
                 if i < r.x0 || i >= r.x1 || j < r.y0 || j >= r.y1 {
                     continue;
                 }
-                let c = ray.chord(b.lo, b.hi, ctx.delta);
+                let c = ray.chord(b.place.lo, b.place.hi, ctx.delta);
                 if c <= 0.0 {
                     continue;
                 }

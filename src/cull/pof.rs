@@ -113,7 +113,7 @@ fn cull_tile(
                 let crosses = ctx
                     .rays
                     .lanes(j * w + x0 + c, n)
-                    .chord(b.lo, b.hi, ctx.delta)
+                    .chord(b.place.lo, b.place.hi, ctx.delta)
                     .cmp_gt(f32x8::splat(0.0))
                     .move_mask() as u64;
                 if (crosses << c) & left & lanes != 0 {
@@ -141,7 +141,7 @@ fn cull_tile(
                     continue;
                 }
                 let ray = ctx.rays.lanes(j * w + x, n);
-                let c = ray.chord(b.lo, b.hi, ctx.delta);
+                let c = ray.chord(b.place.lo, b.place.hi, ctx.delta);
                 let scaled = |v: [f32x8; 3]| [0, 1, 2].map(|a| v[a] * f32x8::splat(sp[a]));
                 let credit = d.credit_lanes(scaled(ray.o), scaled(ray.s), c, ctx.delta);
                 let after = credited.blend(before + credit, before);
@@ -233,8 +233,8 @@ pub(crate) fn brick_bound(
     b: &PlacedBrick,
     cur: &mut PofCursor,
 ) -> Result<BrickBound> {
-    let lo = DVec3::from_array(b.lo.map(|v| v as f64)) * *spacing;
-    let hi = DVec3::from_array(b.hi.map(|v| v as f64)) * *spacing;
+    let lo = DVec3::from_array(b.place.lo.map(|v| v as f64)) * *spacing;
+    let hi = DVec3::from_array(b.place.hi.map(|v| v as f64)) * *spacing;
     let dir = ctx.camera.view_dir_at((lo + hi) * 0.5);
     let bound = match pofs.get(b.level as usize) {
         // A brick the clip box trims keeps only the floor: its POF covers the whole brick.
@@ -297,7 +297,7 @@ mod tests {
             let covered: Vec<usize> = (y0..y1)
                 .flat_map(|j| (x0..x1).map(move |i| j * w + i))
                 .collect();
-            let chord = |p: usize| ctx.rays.get(p).chord(b.lo, b.hi, ctx.delta);
+            let chord = |p: usize| ctx.rays.get(p).chord(b.place.lo, b.place.hi, ctx.delta);
             if !covered.iter().any(|&p| depth[p] < opaque && chord(p) > 0.0) {
                 continue;
             }
@@ -496,7 +496,7 @@ mod tests {
                     .flat_map(|j| (b.rect.x0..b.rect.x1.min(w)).map(move |i| j * w + i));
                 let crossed = covered
                     .into_iter()
-                    .any(|p| ctx.rays.get(p).chord(b.lo, b.hi, ctx.delta) > 0.0);
+                    .any(|p| ctx.rays.get(p).chord(b.place.lo, b.place.hi, ctx.delta) > 0.0);
                 match (want.contains(&bi), crossed) {
                     (false, true) => occluded += 1,
                     (false, false) => missed += 1,

@@ -280,8 +280,8 @@ impl<'a> BlockLanes16<'a> {
                 block,
                 table,
                 shading,
-                base: block.base.map(|v| _mm512_set1_ps(v)),
-                scale: _mm512_set1_ps(block.scale),
+                base: block.place.base.map(|v| _mm512_set1_ps(v)),
+                scale: _mm512_set1_ps(block.place.scale),
                 maxf: block.size.map(|s| _mm512_set1_ps((s - 2) as f32)),
                 strides: [block.size[0] as i32, (block.size[0] * block.size[1]) as i32],
                 table_axis: [

@@ -178,8 +178,8 @@ impl<'a> BlockLanes8<'a> {
             block,
             table,
             shading,
-            base: block.base.map(f32x8::splat),
-            scale: f32x8::splat(block.scale),
+            base: block.place.base.map(f32x8::splat),
+            scale: f32x8::splat(block.place.scale),
             maxf: block.size.map(|s| f32x8::splat((s - 2) as f32)),
             strides: [block.size[0] as i32, (block.size[0] * block.size[1]) as i32],
             table_axis: [

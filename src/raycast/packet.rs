@@ -49,15 +49,14 @@ impl CastMask {
         CastMask {
             // Coarse levels' samples can read the apron voxel before cell 0 (their boxes start
             // up to half a coarse voxel before their first own voxel): the clamped path.
-            bits: (!block.occupied.is_empty() && block.cells <= 4 && block.scale == 1.0).then(
-                || {
+            bits: (!block.occupied.is_empty() && block.cells <= 4 && block.place.scale == 1.0)
+                .then(|| {
                     let c = block.cells;
                     block.occupied.iter().enumerate().fold(0u64, |b, (k, &o)| {
                         let (x, y, z) = (k % c, k / c % c, k / (c * c));
                         b | (u64::from(o != 0) << (x + 4 * y + 16 * z))
                     })
-                },
-            ),
+                }),
             occupied: occupied_box(block),
         }
     }
@@ -179,9 +178,9 @@ fn cast_packet<L: PacketLoop>(
     // Blocks that test cells leave transparent ones in one step.
     let walk = (!block.occupied.is_empty()).then(|| CellWalk {
         inv,
-        base: block.base.map(L::splat),
-        scale: L::splat(block.scale),
-        apron: L::splat(block.apron as f32),
+        base: block.place.base.map(L::splat),
+        scale: L::splat(block.place.scale),
+        apron: L::splat(block.place.apron as f32),
     });
     let pre = ctx.table.pre.as_ref();
     kernel::cast_packet::<L>(lanes, o, st, ranges, walk.as_ref(), pre, packet.accs, acc)
@@ -196,18 +195,18 @@ fn cast_packet<L: PacketLoop>(
 #[inline(always)]
 fn owned_ranges<L: Lanes>(block: &Sampler, o: [L; 3], s: [L; 3], inv: [L; 3], want: L) -> (L, L) {
     let (zero, one) = (L::splat(0.0), L::splat(1.0));
-    let (mut n0, mut n1) = slab_samples(o, s, inv, block.lo, block.hi, want);
+    let (mut n0, mut n1) = slab_samples(o, s, inv, block.place.lo, block.place.hi, want);
     let owns = |n: L| {
         let mut m = L::first(L::N);
         for a in 0..3 {
             let p = o[a] + n * s[a];
-            let hi = L::splat(block.hi[a]);
-            let upper = if block.hi_inclusive[a] {
+            let hi = L::splat(block.place.hi[a]);
+            let upper = if block.place.hi_inclusive[a] {
                 p.less_eq(hi)
             } else {
                 p.less(hi)
             };
-            m = m & (p.greater_eq(L::splat(block.lo[a])) & upper);
+            m = m & (p.greater_eq(L::splat(block.place.lo[a])) & upper);
         }
         m
     };
@@ -288,19 +287,22 @@ fn occupied_box(block: &Sampler) -> Option<([f32; 3], [f32; 3])> {
     // Cell k holds the samples whose lowest interpolation corner is voxel o + 4k … o + 4k + 3,
     // o = base + apron the brick's first own voxel (not `lo`, which a clip box may move).
     let m = pofvol_bricks::MACRO as f32;
-    let ap = block.apron as f32;
-    if block.scale == 1.0 {
+    let ap = block.place.apron as f32;
+    if block.place.scale == 1.0 {
         return Some((
-            [0, 1, 2].map(|a| block.base[a] + ap + m * c0[a] as f32 - 0.5),
-            [0, 1, 2].map(|a| block.base[a] + ap + m * (c1[a] + 1) as f32 + 0.5),
+            [0, 1, 2].map(|a| block.place.base[a] + ap + m * c0[a] as f32 - 0.5),
+            [0, 1, 2].map(|a| block.place.base[a] + ap + m * (c1[a] + 1) as f32 + 0.5),
         ));
     }
     // A coarse level: stored index q = p·scale − base, so p = (q + base) / scale; cell 0
     // also holds the samples reading the apron voxel before it (clamped cell index).
     let first = |a: usize| if c0[a] == 0 { 1.0 } else { 0.0 };
     Some((
-        [0, 1, 2].map(|a| (block.base[a] + ap + m * c0[a] as f32 - 0.5 - first(a)) / block.scale),
-        [0, 1, 2].map(|a| (block.base[a] + ap + m * (c1[a] + 1) as f32 + 0.5) / block.scale),
+        [0, 1, 2].map(|a| {
+            (block.place.base[a] + ap + m * c0[a] as f32 - 0.5 - first(a)) / block.place.scale
+        }),
+        [0, 1, 2]
+            .map(|a| (block.place.base[a] + ap + m * (c1[a] + 1) as f32 + 0.5) / block.place.scale),
     ))
 }
 
@@ -341,12 +343,14 @@ mod tests {
             let block = Sampler {
                 data: crate::sampler::VoxelData::Wide(&data),
                 size: [18; 3],
-                base: [15.0; 3],
-                scale: 1.0,
-                apron: 1,
-                lo: [16.0; 3],
-                hi: [32.0; 3],
-                hi_inclusive,
+                place: crate::sampler::BrickPlacement {
+                    base: [15.0; 3],
+                    scale: 1.0,
+                    apron: 1,
+                    lo: [16.0; 3],
+                    hi: [32.0; 3],
+                    hi_inclusive,
+                },
                 occupied: &[],
                 cells: 4,
             };

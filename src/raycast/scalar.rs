@@ -153,7 +153,7 @@ pub(crate) fn cast_rect_scalar(
                 continue;
             }
             let ray = &ctx.rays.get(j * ctx.camera.width + i);
-            let (n0, n1) = ray.sample_range(sampler.lo, sampler.hi);
+            let (n0, n1) = ray.sample_range(sampler.place.lo, sampler.place.hi);
             n += cast_scalar(
                 ray,
                 n0,

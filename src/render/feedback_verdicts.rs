@@ -207,7 +207,7 @@ fn reference(c: &Case) -> Vec<Vec<bool>> {
             if !keeps_in[bi].contains(&tile(i, j)) {
                 continue;
             }
-            let chord = ray.chord(b.lo, b.hi, ctx.delta);
+            let chord = ray.chord(b.place.lo, b.place.hi, ctx.delta);
             if chord <= 0.0 {
                 continue;
             }
@@ -239,7 +239,12 @@ fn reference(c: &Case) -> Vec<Vec<bool>> {
                     if tr <= t_opaque {
                         continue;
                     }
-                    if ctx.rays.get(j * w + i).chord(b.lo, b.hi, ctx.delta) <= 0.0 {
+                    if ctx
+                        .rays
+                        .get(j * w + i)
+                        .chord(b.place.lo, b.place.hi, ctx.delta)
+                        <= 0.0
+                    {
                         continue;
                     }
                     let (d_prev, d_now) = (

@@ -374,12 +374,7 @@ fn class_sampler<'a>(b: &PlacedBrick, w: &'a WeightedBrick, p: usize) -> ClassSa
         geometry: Sampler {
             data: VoxelData::Wide(&[]),
             size: [p; 3],
-            base: b.base,
-            scale: b.scale,
-            apron: b.apron,
-            lo: b.lo,
-            hi: b.hi,
-            hi_inclusive: b.hi_inclusive,
+            place: b.place,
             occupied: &w.occupied,
             cells: w.cells,
         },

@@ -50,12 +50,14 @@ fn coarse_bricks_sample_their_level_where_its_voxels_lie() {
             let s = Sampler {
                 data: VoxelData::Wide(&vals),
                 size: [grid.padded(); 3],
-                base,
-                scale,
-                apron: grid.apron as i32,
-                lo: b.map(|a| a.0 as f32),
-                hi: b.map(|a| a.1 as f32),
-                hi_inclusive: b.map(|a| a.2),
+                place: pofvol::sampler::BrickPlacement {
+                    base,
+                    scale,
+                    apron: grid.apron as i32,
+                    lo: b.map(|a| a.0 as f32),
+                    hi: b.map(|a| a.1 as f32),
+                    hi_inclusive: b.map(|a| a.2),
+                },
                 occupied: &[],
                 cells: 1,
             };

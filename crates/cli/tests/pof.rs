@@ -59,12 +59,14 @@ fn violations(store_path: &Path, tf: &TfFamily, pofs: &PofStore, seed: u64) -> (
         let block = Sampler {
             data: VoxelData::Wide(&vals),
             size: [g.padded(); 3],
-            base: [0, 1, 2].map(|a| o[a] as f32 - g.apron as f32),
-            scale: 1.0,
-            apron: g.apron as i32,
-            lo: [0, 1, 2].map(|a| ob[a].0 as f32),
-            hi: [0, 1, 2].map(|a| ob[a].1 as f32),
-            hi_inclusive: [0, 1, 2].map(|a| ob[a].2),
+            place: pofvol::sampler::BrickPlacement {
+                base: [0, 1, 2].map(|a| o[a] as f32 - g.apron as f32),
+                scale: 1.0,
+                apron: g.apron as i32,
+                lo: [0, 1, 2].map(|a| ob[a].0 as f32),
+                hi: [0, 1, 2].map(|a| ob[a].1 as f32),
+                hi_inclusive: [0, 1, 2].map(|a| ob[a].2),
+            },
             occupied: &[],
             cells: 1,
         };

@@ -57,12 +57,14 @@ fn whole_volume_image(
     let block = Sampler {
         data: VoxelData::Wide(&padded),
         size,
-        base: [-1.0; 3],
-        scale: 1.0,
-        apron: 1,
-        lo: [0.0; 3],
-        hi: [0, 1, 2].map(|a| (d[a] - 1) as f32),
-        hi_inclusive: [true; 3],
+        place: pofvol::sampler::BrickPlacement {
+            base: [-1.0; 3],
+            scale: 1.0,
+            apron: 1,
+            lo: [0.0; 3],
+            hi: [0, 1, 2].map(|a| (d[a] - 1) as f32),
+            hi_inclusive: [true; 3],
+        },
         occupied: &[],
         cells: 1,
     };
@@ -73,7 +75,7 @@ fn whole_volume_image(
     let mut img = pofvol::image::Image::new(cam.width, cam.height);
     for (px, ray) in img.pixels.iter_mut().zip(&rays) {
         let mut acc = PixelAcc::default();
-        let (n0, n1) = ray.sample_range(block.lo, block.hi);
+        let (n0, n1) = ray.sample_range(block.place.lo, block.place.hi);
         cast_scalar(ray, n0, n1, &block, &table, None, &mut acc);
         *px = [acc.rgb[0], acc.rgb[1], acc.rgb[2], 1.0 - acc.t];
     }

@@ -7,6 +7,10 @@
 //! gaps, and a bricked render composites the same samples in the same order as a render of
 //! the whole volume.
 
+mod placement;
+
+pub use placement::BrickPlacement;
+
 use crate::rays::VoxelRay;
 
 /// The voxels of a block, X fastest, apron included.
@@ -56,24 +60,8 @@ pub struct Sampler<'a> {
     pub data: VoxelData<'a>,
     /// Stored size along X, Y, Z (apron included).
     pub size: [usize; 3],
-    /// Where a position p (level-0 voxel units, as the rays give it) falls among the
-    /// stored voxels: at p·`scale` − `base`. Level 0: `scale` 1 and `base` the position of
-    /// stored voxel (0, 0, 0); a brick of level l: `scale` 2⁻ˡ (exact) and `base` its
-    /// stored voxel 0's level-l index less the level's origin (`lod::sampler_transform`).
-    pub base: [f32; 3],
-    /// See `base`: 1 at level 0, 2⁻ˡ at level l.
-    pub scale: f32,
-    /// Stored voxels before the brick's first own voxel on each axis (the store's apron):
-    /// macro cell 0 starts there.
-    pub apron: i32,
-    /// Owned positions per axis, level-0 voxel units: lo ≤ p < hi, or ≤ hi where
-    /// `hi_inclusive`. Every level's bricks are owned by their world boxes in these units,
-    /// so bricks of different levels split a ray's samples without doubles or gaps.
-    pub lo: [f32; 3],
-    /// See `lo`.
-    pub hi: [f32; 3],
-    /// Whether `hi` itself is owned (the last brick on an axis).
-    pub hi_inclusive: [bool; 3],
+    /// Where the block's voxels sit among the rays' positions, and the positions it owns.
+    pub place: BrickPlacement,
     /// Per macro cell of `pofvol_bricks::MACRO` voxels from `lo` (X fastest, `cells` per
     /// axis), −1 where a sample there can attenuate under this frame's table and 0 where it
     /// cannot (an `i32` mask, so that SIMD lanes gather it); empty: no skipping. Skipped
@@ -110,7 +98,7 @@ impl Sampler<'_> {
     /// Stored voxels before `lo` on each axis (the apron): macro cell 0 starts there.
     #[inline(always)]
     pub fn apron(&self) -> i32 {
-        self.apron
+        self.place.apron
     }
 
     /// Whether a sample interpolating from stored cell `i` (the index of its lowest corner)
@@ -128,28 +116,16 @@ impl Sampler<'_> {
         self.occupied[(m(2) * c + m(1)) * c + m(0)] != 0
     }
 
-    /// The samples [n0, n1) of `ray` this block owns, exactly. Ownership along a ray is one
-    /// interval, because each coordinate of `VoxelRay::at` is monotone in n (rounding is
-    /// monotone), so the widened range of `sample_range` is trimmed at both ends.
+    /// The samples [n0, n1) of `ray` this block owns ([`BrickPlacement::owned_samples`]).
     #[inline]
     pub fn owned_samples(&self, ray: &VoxelRay) -> (u32, u32) {
-        let (mut n0, mut n1) = ray.sample_range(self.lo, self.hi);
-        while n0 < n1 && !self.owns(ray.at(n0 as f32)) {
-            n0 += 1;
-        }
-        while n1 > n0 && !self.owns(ray.at((n1 - 1) as f32)) {
-            n1 -= 1;
-        }
-        (n0, n1)
+        self.place.owned_samples(ray)
     }
 
     /// Whether this block owns position p.
     #[inline(always)]
     pub fn owns(&self, p: [f32; 3]) -> bool {
-        (0..3).all(|a| {
-            p[a] >= self.lo[a]
-                && (p[a] < self.hi[a] || (self.hi_inclusive[a] && p[a] <= self.hi[a]))
-        })
+        self.place.owns(p)
     }
 
     /// The stored cell holding p: its lowest corner (clamped inside the block) and p's
@@ -160,7 +136,7 @@ impl Sampler<'_> {
         let mut f = [0f32; 3];
         for a in 0..3 {
             // × 1.0 at level 0 is exact: level 0 samples where it always did, bit for bit.
-            let l = p[a] * self.scale - self.base[a];
+            let l = p[a] * self.place.scale - self.place.base[a];
             let fl = l.floor().clamp(0.0, (self.size[a] - 2) as f32);
             i[a] = fl as usize;
             f[a] = l - fl;
@@ -227,12 +203,14 @@ mod tests {
         let s = Sampler {
             data: VoxelData::Wide(&data),
             size: [3, 3, 3],
-            base: [5.0, 5.0, 5.0],
-            scale: 1.0,
-            apron: 0,
-            lo: [5.0; 3],
-            hi: [7.0; 3],
-            hi_inclusive: [true; 3],
+            place: BrickPlacement {
+                base: [5.0, 5.0, 5.0],
+                scale: 1.0,
+                apron: 0,
+                lo: [5.0; 3],
+                hi: [7.0; 3],
+                hi_inclusive: [true; 3],
+            },
             occupied: &[],
             cells: 1,
         };
