@@ -343,6 +343,9 @@ impl RenderSettings {
         let renderer = Renderer::new(store, &tf, pofs, cache, self.threads, self.curve)
             .with_level_pofs(level_pofs)
             .with_classes(classes);
+        if let Some(w) = self.preint_apron_warning(&renderer, &k, &settings)? {
+            warnings.push(w);
+        }
         let camera = Camera::new(
             self.theta,
             self.phi,
@@ -454,6 +457,32 @@ impl RenderSettings {
                 ),
             )
         })
+    }
+
+    /// A frame the casters pre-integrate, on a store whose apron is thinner than 2: a
+    /// segment's front at a brick's entry through a high face lies past the stored voxels and
+    /// is read at the nearest one (docs/GUIDE.md, `--classify`), which under a spike TF shows
+    /// as seams along brick faces (measured up to 0.4 on the synth phantom). One line naming
+    /// the fix; the reference reads the whole volume and needs none.
+    fn preint_apron_warning(
+        &self,
+        renderer: &Renderer,
+        k: &[f64],
+        settings: &FrameSettings,
+    ) -> Result<Option<Message>> {
+        let apron = renderer.store().grid().apron;
+        if self.reference || apron >= 2 || renderer.classification(k, settings)? == Classify::Post {
+            return Ok(None);
+        }
+        Ok(Some(Message::setting(
+            Setting::Classify,
+            format!(
+                "{} has an apron of {apron}, so pre-integrated segments that enter a brick \
+                 through its far faces take their front from the nearest stored voxel (seams \
+                 along brick faces under a sharp TF); convert (or synth) it with --apron 2",
+                self.store.display()
+            ),
+        )))
     }
 
     /// With `fit`, the world box to frame: the TF's occupied box inside the clip box;
