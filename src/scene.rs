@@ -481,12 +481,14 @@ impl RenderSettings {
         }
         Ok(Some(Message::setting(
             Setting::Classify,
-            format!(
+            Wording::from(format!(
                 "{} has an apron of {apron}, so pre-integrated segments that enter a brick \
                  through its far faces take their front from the nearest stored voxel (seams \
-                 along brick faces under a sharp TF); convert (or synth) it with --apron 2",
+                 along brick faces under a sharp TF); convert (or synth) it with ",
                 self.store.display()
-            ),
+            ))
+            .term(Setting::Store(StoreSetting::Apron))
+            .text(" 2"),
         )))
     }
 
