@@ -6,7 +6,7 @@
 //! scalar caster's operations in the scalar caster's order, so images are the scalar
 //! caster's, bit for bit.
 
-use super::segment::{segment, End};
+use super::segment::{each4, segment, End};
 use crate::composite::{PixelAcc, TERMINATE_BELOW};
 use crate::gradient::{central, face_corners, GradientFilter, Stencil};
 use crate::sampler::{trilinear, Sampler};
@@ -109,9 +109,15 @@ pub(crate) trait PacketLoop: Lanes + Div<Output = Self> {
     fn entries(block: &Self::Block<'_>, value: Self, occupied: Self::Mask) -> [Self; 4];
     /// 2^k in every lane, for integer `k` (as a float) in [−126, 0]: exact, from the bits.
     fn pow2(k: Self) -> Self;
-    /// `records[i]` as 4 channels in every lane, `i` an integer as a float, read at least
-    /// in the lanes of `m` (indices clamped into `records`).
-    fn records(records: &[[f32; 4]], i: Self, m: Self::Mask) -> [Self; 4];
+    /// `a` where `a > b`, else `b`: the bare max instruction, one operation (no NaN test,
+    /// which `Lanes::max` pays for; the segment routine's inputs are never NaN).
+    fn max_plain(a: Self, b: Self) -> Self;
+    /// `a` where `a < b`, else `b` (as `max_plain`).
+    fn min_plain(a: Self, b: Self) -> Self;
+    /// `records[2e]` and `records[2e + 1]` as 4 channels each in every lane, `e` an integer
+    /// as a float, read at least in the lanes of `m` (indices clamped into `records`): the
+    /// two records of a segment table entry, adjacent in memory, in one read.
+    fn record_pair(records: &[[f32; 4]], e: Self, m: Self::Mask) -> [[Self; 4]; 2];
     /// The voxels at stored (x, y, z) and (x + 1, y, z) of every lane, where x is the
     /// lane's cell x + `d[0]` clamped to [0, size − 2], y and z its cell's + `d[1]`, `d[2]`
     /// clamped to [0, size − 1]: the reads of the central-difference stencil
@@ -263,7 +269,7 @@ fn cast_packet_as<L: PacketLoop, const PRE: bool>(
             let (value, grad) = trilinear(&c, fr);
             let e = match pre {
                 Some(table) if PRE => {
-                    let record = |m: L::Mask| move |i: L| L::records(&table.records, i, m);
+                    let record = |m: L::Mask| move |e: L| L::record_pair(&table.records, e, m);
                     let back = End::at(table, value, record(occupied));
                     // Lanes whose sample before was not read: read it now, from this block.
                     let before = nf - one;
@@ -337,8 +343,8 @@ fn cast_packet_as<L: PacketLoop, const PRE: bool>(
 fn select_end<L: PacketLoop>(m: L::Mask, a: &End<L>, b: &End<L>) -> End<L> {
     End {
         u: L::select(m, a.u, b.u),
-        cum: [0, 1, 2, 3].map(|c| L::select(m, a.cum[c], b.cum[c])),
-        cell: [0, 1, 2, 3].map(|c| L::select(m, a.cell[c], b.cell[c])),
+        cum: each4(|c| L::select(m, a.cum[c], b.cum[c])),
+        cell: each4(|c| L::select(m, a.cell[c], b.cell[c])),
     }
 }
 

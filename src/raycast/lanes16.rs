@@ -192,6 +192,16 @@ impl PacketLoop for F {
         unsafe { block.entries(value, occupied) }.map(F)
     }
     #[inline(always)]
+    fn max_plain(a: F, b: F) -> F {
+        // SAFETY: AVX-512F is available (the module's note); no memory is read.
+        F(unsafe { _mm512_max_ps(a.0, b.0) })
+    }
+    #[inline(always)]
+    fn min_plain(a: F, b: F) -> F {
+        // SAFETY: AVX-512F is available (the module's note); no memory is read.
+        F(unsafe { _mm512_min_ps(a.0, b.0) })
+    }
+    #[inline(always)]
     fn pow2(k: F) -> F {
         // SAFETY: AVX-512F is available (the module's note); no memory is read.
         unsafe {
@@ -200,13 +210,18 @@ impl PacketLoop for F {
         }
     }
     #[inline(always)]
-    fn records(records: &[[f32; 4]], i: F, m: __mmask16) -> [F; 4] {
-        // SAFETY: AVX-512F is available (the module's note); each index is clamped into
-        // `records` here.
+    fn record_pair(records: &[[f32; 4]], e: F, m: __mmask16) -> [[F; 4]; 2] {
+        // SAFETY: AVX-512F is available (the module's note); each pair index is clamped
+        // into `records` here, so 2e and 2e + 1 are in it.
         unsafe {
-            let top = _mm512_set1_ps((records.len() - 1) as f32);
-            let i = _mm512_min_ps(_mm512_max_ps(i.0, _mm512_setzero_ps()), top);
-            gather_quads(records, _mm512_cvttps_epi32(i), m).map(F)
+            let top = _mm512_set1_ps((records.len() / 2 - 1) as f32);
+            let e = _mm512_min_ps(_mm512_max_ps(e.0, _mm512_setzero_ps()), top);
+            let i = _mm512_slli_epi32::<1>(_mm512_cvttps_epi32(e));
+            let second = _mm512_add_epi32(i, _mm512_set1_epi32(1));
+            [
+                gather_quads(records, i, m).map(F),
+                gather_quads(records, second, m).map(F),
+            ]
         }
     }
     #[inline(always)]

@@ -7,7 +7,9 @@ use super::kernel::PacketLoop;
 use crate::composite::PixelAcc;
 use crate::sampler::{Sampler, VoxelData, MACRO_SHIFT};
 use crate::shading::Shading;
-use crate::simd::wide8::{gather, gather_entries, gather_i32, gather_pair_u16, LANES};
+use crate::simd::wide8::{
+    gather, gather_entries, gather_i32, gather_pair_u16, gather_quad_pairs, LANES,
+};
 use crate::simd::Lanes;
 use crate::tf::FrameTable;
 use wide::{f32x8, i32x8, CmpEq, CmpLt};
@@ -122,15 +124,25 @@ impl PacketLoop for f32x8 {
         block.entries(value)
     }
     #[inline(always)]
+    fn max_plain(a: f32x8, b: f32x8) -> f32x8 {
+        a.fast_max(b)
+    }
+    #[inline(always)]
+    fn min_plain(a: f32x8, b: f32x8) -> f32x8 {
+        a.fast_min(b)
+    }
+    #[inline(always)]
     fn pow2(k: f32x8) -> f32x8 {
         bytemuck::cast((k.trunc_int() + i32x8::splat(127)) << 23_i32)
     }
     #[inline(always)]
-    fn records(records: &[[f32; 4]], i: f32x8, _m: f32x8) -> [f32x8; 4] {
-        let top = f32x8::splat((records.len() - 1) as f32);
-        let i = i.max(f32x8::ZERO).min(top).trunc_int();
-        // SAFETY: each index is clamped into `records` just above (unmasked: every lane reads).
-        unsafe { gather_entries(records, i) }
+    fn record_pair(records: &[[f32; 4]], e: f32x8, _m: f32x8) -> [[f32x8; 4]; 2] {
+        let top = f32x8::splat((records.len() / 2 - 1) as f32);
+        let e = e.fast_max(f32x8::ZERO).fast_min(top).trunc_int();
+        // SAFETY: each pair index is clamped into `records` just above (unmasked: every lane
+        // reads).
+        let [a0, a1, a2, a3, b0, b1, b2, b3] = unsafe { gather_quad_pairs(records, e) };
+        [[a0, a1, a2, a3], [b0, b1, b2, b3]]
     }
     #[inline(always)]
     fn pair(

@@ -88,7 +88,7 @@ fn cast_scalar_pre(
     acc: &mut PixelAcc,
 ) -> SampleCount {
     let mut count = SampleCount::default();
-    let record = |i: f32| pre.records[i as usize];
+    let record = |e: f32| [pre.records[2 * e as usize], pre.records[2 * e as usize + 1]];
     let end = |v: f32| End::at(pre, v, record);
     // The last sample read (its number and end), and whether the last owned sample's cell
     // could attenuate (true before the first: that one is always read).

@@ -16,9 +16,10 @@ pub(crate) trait SegmentMath:
     fn splat(v: f32) -> Self;
     /// Rounded down to an integer.
     fn floor(self) -> Self;
-    /// The larger (inputs are never NaN here).
+    /// `self` where `self > o`, else `o` (inputs are never NaN here): the bare max
+    /// instruction's rule, so even which zero comes out is the same in every caster.
     fn max(self, o: Self) -> Self;
-    /// The smaller (inputs are never NaN here).
+    /// `self` where `self < o`, else `o` (as `max`).
     fn min(self, o: Self) -> Self;
     /// `t` where `a < b`, else `f`.
     fn pick_lt(a: Self, b: Self, t: Self, f: Self) -> Self;
@@ -37,11 +38,19 @@ impl SegmentMath for f32 {
     }
     #[inline(always)]
     fn max(self, o: f32) -> f32 {
-        f32::max(self, o)
+        if self > o {
+            self
+        } else {
+            o
+        }
     }
     #[inline(always)]
     fn min(self, o: f32) -> f32 {
-        f32::min(self, o)
+        if self < o {
+            self
+        } else {
+            o
+        }
     }
     #[inline(always)]
     fn pick_lt(a: f32, b: f32, t: f32, f: f32) -> f32 {
@@ -68,11 +77,11 @@ impl<L: PacketLoop> SegmentMath for L {
     }
     #[inline(always)]
     fn max(self, o: L) -> L {
-        crate::simd::Lanes::max(self, o)
+        L::max_plain(self, o)
     }
     #[inline(always)]
     fn min(self, o: L) -> L {
-        crate::simd::Lanes::min(self, o)
+        L::min_plain(self, o)
     }
     #[inline(always)]
     fn pick_lt(a: L, b: L, t: L, f: L) -> L {
@@ -94,10 +103,10 @@ pub(crate) struct End<M> {
 }
 
 impl<M: SegmentMath> End<M> {
-    /// The end at value `v`; `record(i)` reads `SegmentTable::records[i]` (i an integer in
-    /// range, as a float).
+    /// The end at value `v`; `pair(e)` reads `SegmentTable::records[2e]` and `[2e + 1]`
+    /// (e an entry in range, as a float).
     #[inline(always)]
-    pub(crate) fn at(table: &SegmentTable, v: M, record: impl Fn(M) -> [M; 4]) -> End<M> {
+    pub(crate) fn at(table: &SegmentTable, v: M, pair: impl Fn(M) -> [[M; 4]; 2]) -> End<M> {
         let axis = table.axis;
         let top = M::splat((axis.len - 1) as f32);
         // TableAxis::coord in this arithmetic (clamped to [0, len − 1]).
@@ -106,14 +115,20 @@ impl<M: SegmentMath> End<M> {
             .min(top);
         let e = u.floor();
         let f = u - e;
-        let at = e + e;
-        let (fe, se) = (record(at), record(at + M::splat(1.0)));
+        let [fe, se] = pair(e);
         End {
             u,
-            cum: [0, 1, 2, 3].map(|c| fe[c] + se[c] * f),
+            cum: each4(|c| fe[c] + se[c] * f),
             cell: se,
         }
     }
+}
+
+/// `[f(0), f(1), f(2), f(3)]`, written out: measured, `array::map` over lanes in this hot
+/// path was left an out-of-line call (`try_map`, ~6% of a pre-integrated frame).
+#[inline(always)]
+pub(crate) fn each4<T>(f: impl Fn(usize) -> T) -> [T; 4] {
+    [f(0), f(1), f(2), f(3)]
 }
 
 /// What the segment from `front` to `back` does to a ray: (transmittance, premultiplied
@@ -127,7 +142,7 @@ pub(crate) fn segment<M: SegmentMath>(front: &End<M>, back: &End<M>) -> [M; 4] {
     // |d| ≥ 1: the difference quotient of the cumulative; closer, the ends' cell means.
     let inv = one / M::pick_lt(ad, one, one, d);
     let half = M::splat(0.5);
-    let mean = [0, 1, 2, 3].map(|c| {
+    let mean = each4(|c| {
         let quotient = (back.cum[c] - front.cum[c]) * inv;
         let near = half * (front.cell[c] + back.cell[c]);
         M::pick_lt(ad, one, near, quotient).max(zero)
@@ -146,7 +161,8 @@ pub(crate) fn segment<M: SegmentMath>(front: &End<M>, back: &End<M>) -> [M; 4] {
 
 /// e^(−x) for x ≥ 0 in separately rounded operations (relative error < 10⁻⁶), exactly 1 at
 /// x = 0: 2^(−y), y = x·log₂e, as 2^(−k) from the bits, k = ⌊y⌋ capped at 126 (a normal
-/// float), times a degree-6 Taylor polynomial of 2^(−f) about f = ½.
+/// float), times a degree-6 Taylor polynomial of 2^(−f) about f = ½ (Horner's rule on the
+/// coefficients 1/n!, two operations a degree).
 #[inline(always)]
 pub(crate) fn exp_neg<M: SegmentMath>(x: M) -> M {
     let (zero, one) = (M::splat(0.0), M::splat(1.0));
@@ -154,9 +170,18 @@ pub(crate) fn exp_neg<M: SegmentMath>(x: M) -> M {
     let k = y.floor();
     // 2^(−(f − ½)) = e^(a), a = −(f − ½)·ln 2, |a| ≤ 0.347.
     let a = (y - k - M::splat(0.5)) * M::splat(-std::f32::consts::LN_2);
-    let mut p = one;
-    for n in (1..=6).rev() {
-        p = one + a * M::splat(1.0 / n as f32) * p;
+    const INV_FACTORIAL: [f32; 7] = [
+        1.0,
+        1.0,
+        0.5,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+    ];
+    let mut p = M::splat(INV_FACTORIAL[6]);
+    for c in INV_FACTORIAL[..6].iter().rev() {
+        p = p * a + M::splat(*c);
     }
     p = p * M::splat(std::f32::consts::FRAC_1_SQRT_2);
     M::pick_lt(zero, x, (p * M::pow2(zero - k)).min(one), one)

@@ -160,6 +160,63 @@ pub(crate) unsafe fn gather_pair_u16(values: &[u16], idx: i32x8) -> (f32x8, f32x
     (x0, x1)
 }
 
+/// The two quads `quads[2p[l]]` and `quads[2p[l] + 1]` of every lane as eight channels (the
+/// first quad's four, then the second's): one pair is 32 contiguous bytes, so with AVX one
+/// 16-byte load and one 16-byte insert per quad and lane pair, then an in-lane 4×4 transpose
+/// per quad (measured on AMD: cheaper than the 64-bit gathers `gather_entries` uses).
+///
+/// # Safety
+///
+/// Every lane of `p` is in `0..quads.len() / 2` (checked only in debug builds).
+#[inline(always)]
+pub(crate) unsafe fn gather_quad_pairs(quads: &[[f32; 4]], p: i32x8) -> [f32x8; 8] {
+    let ids = p.to_array();
+    debug_assert!(ids
+        .iter()
+        .all(|&i| i >= 0 && (2 * i as usize + 1) < quads.len()));
+    #[cfg(target_feature = "avx2")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: AVX2 is enabled at compile time; every lane reads the 32 bytes of
+        // quads[2p..2p + 2], inside `quads` (this fn's contract). Unaligned loads.
+        unsafe {
+            let base = quads.as_ptr() as *const f32;
+            let at = |l: usize, q: usize| base.add(8 * ids[l] as usize + 4 * q);
+            // Row l of quad q: lane l's quad in the low half, lane l + 4's in the high half.
+            // (Written out: `array::map` here was left an out-of-line call.)
+            let row = |l: usize, q: usize| {
+                _mm256_insertf128_ps::<1>(
+                    _mm256_castps128_ps256(_mm_loadu_ps(at(l, q))),
+                    _mm_loadu_ps(at(l + 4, q)),
+                )
+            };
+            let rows = |q: usize| [row(0, q), row(1, q), row(2, q), row(3, q)];
+            // The 4×4 transpose within each 128-bit half: channel c of lanes 0–3 | 4–7.
+            let transpose = |[r0, r1, r2, r3]: [__m256; 4]| {
+                let t0 = _mm256_unpacklo_ps(r0, r1);
+                let t1 = _mm256_unpackhi_ps(r0, r1);
+                let t2 = _mm256_unpacklo_ps(r2, r3);
+                let t3 = _mm256_unpackhi_ps(r2, r3);
+                [
+                    _mm256_shuffle_ps::<0b01_00_01_00>(t0, t2),
+                    _mm256_shuffle_ps::<0b11_10_11_10>(t0, t2),
+                    _mm256_shuffle_ps::<0b01_00_01_00>(t1, t3),
+                    _mm256_shuffle_ps::<0b11_10_11_10>(t1, t3),
+                ]
+            };
+            let [a0, a1, a2, a3] = transpose(rows(0));
+            let [b0, b1, b2, b3] = transpose(rows(1));
+            let v = |x: __m256| std::mem::transmute::<__m256, f32x8>(x);
+            [v(a0), v(a1), v(a2), v(a3), v(b0), v(b1), v(b2), v(b3)]
+        }
+    }
+    #[cfg(not(target_feature = "avx2"))]
+    {
+        let at = |l: usize, k: usize| quads[2 * ids[l] as usize + k / 4][k % 4];
+        std::array::from_fn(|k| f32x8::from(std::array::from_fn::<f32, LANES, _>(|l| at(l, k))))
+    }
+}
+
 /// The table entries `entries[ei[l]]` (transmittance, r, g, b) as four channels. With AVX2,
 /// 64-bit gathers fetch (t, r) and (g, b) for 4 lanes each, half the loads of four 32-bit
 /// gathers, and the pairs are unzipped by shuffles.
