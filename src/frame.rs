@@ -146,10 +146,9 @@ pub struct FrameSettings {
     pub prefetch: usize,
     /// Level of detail; default `Lod::AUTO` (level 0 on a store without levels).
     pub lod: Lod,
-    /// With `Lod::Auto`: the TF-aware refinement's tolerance (`lod_tolerance`, the
-    /// `--lod-tolerance` flag): bricks whose classification bends by more than this are
-    /// drawn one level finer, and outline bricks down to level 0 (`lod_tolerance::refine_by_tf`).
-    /// Default `None`, off (the auto cut as it is); ignored with a forced level.
+    /// With `Lod::Auto`: the tolerance of the estimated image error (the `--lod-tolerance`
+    /// flag): a brick whose estimate exceeds it is drawn finer (`lod::refine_by_error`).
+    /// Default `None`: `lod::DEFAULT_TOLERANCE`; ignored with a forced level.
     pub lod_tolerance: Option<f64>,
     /// The clipping box (`clip`): only what lies inside is rendered; default `None`, the
     /// whole volume.

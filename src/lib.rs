@@ -4,7 +4,7 @@
 //! Modules from the bottom layer up (each imports only those before it; `tools/layers.py`
 //! checks it): `setting`, `error`, `threads`, `stats`,
 //! `image`, `supersample`, `camera`, `camera_path`, `clip`, `orientation`, `histogram`, `synth`, `tf`, `occupied_box`, `simd`, `sample_phase`, `rays`, `sampler`,
-//! `gradient`, `composite`, `shading`, `order`, `lod`, `lod_tolerance`, `pof`, `classes`, `frame`, `distributed`, `cull`, `raycast`, `render`,
+//! `gradient`, `composite`, `shading`, `lod`, `pof`, `classes`, `frame`, `distributed`, `cull`, `raycast`, `render`,
 //! `sort_last_frame`, `scene`, `scene_frame`. The command line lives in
 //! the binary (package `pofvol-cli`, `crates/cli/`), not here.
 
@@ -24,9 +24,7 @@ pub mod gradient;
 pub mod histogram;
 pub mod image;
 pub mod lod;
-pub mod lod_tolerance;
 pub mod occupied_box;
-pub mod order;
 pub mod orientation;
 pub mod pof;
 pub mod raycast;

@@ -76,8 +76,8 @@ pub struct RenderSettings {
     /// Level of detail; default `Lod::AUTO` (level 0 on a store without levels; the
     /// reference is always full resolution).
     pub lod: Lod,
-    /// The TF-aware refinement of the auto cut (`FrameSettings::lod_tolerance`); default
-    /// `None`, off.
+    /// The auto cut's error tolerance (`FrameSettings::lod_tolerance`); default `None`,
+    /// `lod::DEFAULT_TOLERANCE`.
     pub lod_tolerance: Option<f64>,
     /// View-up (world); default `None`: world +z, or +y looking along z (the contract's rule).
     pub up: Option<[f64; 3]>,

@@ -71,12 +71,16 @@ pub struct FrameStats {
     /// Bricks of the frame's level-of-detail cut placed on screen (non-empty), per level:
     /// index l counts level l's (one entry per level of the store).
     pub level_bricks: Vec<usize>,
-    /// The level drawn: the forced or orthographic level; with a perspective cut, or one
-    /// refined by `--lod-tolerance` (orthographic too), the finest level drawn.
+    /// The level drawn: the forced level; with `--lod auto`, the finest level drawn.
     pub level: usize,
     /// Of the bricks placed on screen, those drawn through the classified levels (the
     /// footprint's per-basis means of extinction and colour) rather than their value means.
     pub bricks_classified: usize,
+    /// With `--lod auto`: the largest estimated image error of the bricks drawn above level 0
+    /// (`lod::estimate`, what `--lod-tolerance` bounds): the largest change to a ray's
+    /// opacity or colour one drawn voxel can make; 0 where every brick is drawn at level 0,
+    /// and with a forced level.
+    pub lod_error: f64,
     /// Ids of the bricks read and cast, in visibility order (not written to the stats file).
     #[serde(skip)]
     pub visible_ids: Vec<u32>,

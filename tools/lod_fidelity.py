@@ -8,11 +8,12 @@ SETTINGS at one ray per pixel (`--frames F` warm frames after the first) and mea
 against that reference (`pofvol compare --json`). Level 0 at one ray per pixel is the
 aliased image; `lod 0, 4x4` (level 0 supersampled by the fast caster) shows what the
 caster itself reaches with 16 rays per pixel. Prints one markdown row per (scene, view,
-setting): the levels drawn (`level_bricks`), MB read by the first frame (stats), its ratio
+setting): the levels drawn (`level_bricks`), auto's error estimate (`lod_error`), MB read by the first frame (stats), its ratio
 to lod 0, the warm median and its ratio, and the PSNR; then each setting's mean PSNR and
 mean gain over lod 0 per scene.
 
     tools/lod_fidelity.py --bin target/release/pofvol --out /tmp/lodfid [--frames 4]
+        [--tolerances 0.01,0.05]
         [--scenes cthead64,cthead128,headsq64,headsq128,phantom128,phantom256,chest64,chest128]
         [--views 4]
         [--supersample 4]
@@ -60,16 +61,18 @@ SCENES = {
     "chest128": (CHEST, "128x128", CHEST_TF),
 }
 
-# label: extra render flags (one ray per pixel unless said)
+# label: extra render flags (one ray per pixel unless said). `auto` is the error-bounded
+# rule at its default tolerance; `auto, E 1` bounds nothing (every estimate is ≤ 1), the
+# pixel cut alone, as auto was before the bound; `values` draws coarse levels from the
+# means of their values instead of the classified levels.
 SETTINGS = [
     ("lod 0", ["--lod", "0"]),
     ("lod 1", ["--lod", "1"]),
     ("lod 2", ["--lod", "2"]),
     ("auto", ["--lod", "auto"]),
-    ("lod 1, values", ["--lod", "1", "--value-levels"]),
-    ("lod 2, values", ["--lod", "2", "--value-levels"]),
+    ("auto, E 1", ["--lod", "auto", "--lod-tolerance", "1"]),
     ("auto, values", ["--lod", "auto", "--value-levels"]),
-    ("auto, E 0.1", ["--lod", "auto", "--lod-tolerance", "0.1"]),
+    ("auto, values, E 1", ["--lod", "auto", "--value-levels", "--lod-tolerance", "1"]),
     ("lod 0, 4x4", ["--lod", "0", "--supersample", "4"]),
 ]
 
@@ -95,11 +98,16 @@ def main():
     ap.add_argument("--scenes",
                     default="cthead64,cthead128,headsq64,headsq128,phantom128,phantom256")
     ap.add_argument("--pof-views", default="8x8")
+    ap.add_argument("--tolerances", default="",
+                    help="comma-separated --lod-tolerance values, each an `auto, E x` row")
     a = ap.parse_args()
+    settings = SETTINGS + [(f"auto, E {t}", ["--lod", "auto", "--lod-tolerance", t])
+                           for t in a.tolerances.split(",") if t]
     os.makedirs(a.out, exist_ok=True)
     print(f"Against the {a.supersample}x{a.supersample}-supersampled f64 reference.\n")
-    print("| scene | view | setting | level_bricks | MB read | × lod 0 | warm ms | × lod 0 | PSNR dB |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| scene | view | setting | level_bricks | lod_error | MB read | × lod 0 | warm ms "
+          "| × lod 0 | PSNR dB |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     means = {}
     for name in a.scenes.split(","):
         (store_name, make), size, tf = SCENES[name]
@@ -119,7 +127,7 @@ def main():
                 run([a.bin, "render", store] + view
                     + ["--reference", "--supersample", str(a.supersample), "-o", ref])
             base = None
-            for label, flags in SETTINGS:
+            for label, flags in settings:
                 tag = tag0 + "_" + label.replace(" ", "").replace(",", "_")
                 run([a.bin, "render", store] + view + ["--frames", str(a.frames), "-o",
                      tag + ".pfm", "--stats", tag + ".json"] + flags)
@@ -131,6 +139,7 @@ def main():
                     base = (mb, ms, db)
                 means.setdefault((name, label), []).append((db, db - base[2], mb / base[0]))
                 print(f"| {name} | ({theta}, {phi}) | {label} | {s.get('level_bricks')} | "
+                      f"{s.get('lod_error', 0):.3f} | "
                       f"{mb:.2f} | {mb / base[0]:.2f} | {ms:.1f} | {ms / base[1]:.2f} | {db:.2f} |",
                       flush=True)
     print("\n| scene | setting | mean PSNR dB | mean gain over lod 0, dB | mean bytes × lod 0 |")

@@ -38,7 +38,7 @@ pub struct OwnedFrame<'c> {
     /// What the order stage leaves for the next frame (`Renderer::end_owned`).
     spare: super::reuse::FrameReuse,
     order_key: String,
-    ordered: (usize, usize, usize),
+    ordered: (usize, usize, usize, f64),
     rays_key: String,
     table_key: String,
 }
@@ -328,7 +328,7 @@ impl Renderer {
             ctx,
             mut spare,
             order_key,
-            ordered: (total, kept, clipped),
+            ordered: (total, kept, clipped, lod_error),
             rays_key,
             table_key,
             ..
@@ -354,6 +354,7 @@ impl Renderer {
                 total,
                 kept,
                 clipped,
+                lod_error,
             },
         });
         *self.spare.lock().unwrap() = Some(spare);

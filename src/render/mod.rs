@@ -37,8 +37,8 @@ pub use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
 use crate::frame::{ClassFrame, FrameContext, PlacedBrick};
 use crate::gradient::GradientFilter;
 use crate::image::Image;
+use crate::lod::SubtreeRanges;
 use crate::lod::{LevelBrick, Lod};
-use crate::lod_tolerance::SubtreeRanges;
 use crate::pof::PofStore;
 use crate::shading::Shading;
 use crate::stats::FrameStats;
@@ -70,8 +70,8 @@ pub struct Renderer {
     spare: Mutex<Option<FrameReuse>>,
     /// The last feedback frame's culler, likewise.
     spare_feedback: Mutex<Option<FeedbackCull>>,
-    /// Every brick's range with the bricks under it, built on the first frame that refines
-    /// by `--lod-tolerance` (`lod_tolerance`).
+    /// Every brick's range with the bricks under it, built on the first frame whose auto
+    /// cut weighs a coarse brick's error (`lod::refine_by_error`).
     subtree_ranges: OnceLock<SubtreeRanges>,
     /// The classified levels of this store and family, where current (`classes`).
     classes: Option<Arc<ClassLevels>>,
@@ -87,9 +87,9 @@ pub(crate) struct FirstStage<'c> {
     pub ctx: FrameContext<'c>,
     /// The stats so far: the cut's counts and levels.
     pub stats: FrameStats,
-    /// The order stage's (total, kept, clipped), which go back with its bricks for the
+    /// The order stage's (total, kept, clipped, lod_error), which go back with its bricks for the
     /// next frame (`reuse::Ordered`).
-    pub counts: (usize, usize, usize),
+    pub counts: (usize, usize, usize, f64),
     /// The reuse keys of the order, the rays and the table.
     pub order_key: String,
     /// See `order_key`.
@@ -240,7 +240,7 @@ impl Renderer {
         let FirstStage {
             ctx,
             mut stats,
-            counts: (total, kept, clipped),
+            counts: (total, kept, clipped, lod_error),
             order_key,
             rays_key,
             table_key,
@@ -302,6 +302,7 @@ impl Renderer {
                     total,
                     kept,
                     clipped,
+                    lod_error,
                 },
             }),
             placements: spare.placements,
@@ -353,46 +354,56 @@ impl Renderer {
                 self.tables.empty(k, e.min, e.max + above)
             }
         };
-        let (ids, total) = match (s.lod, s.lod_tolerance) {
-            (Lod::Auto { .. }, Some(tolerance)) => {
-                // Refined by the TF from the whole cut, then the empty bricks dropped.
+        let keep = |index: &Level, id: u32| !empty(index, id);
+        let (ids, total, lod_error) = match s.lod {
+            // The pixel cut refined by the error bound, then the empty bricks dropped. A
+            // cut wholly at level 0 (a store without levels, a close view) has no estimate
+            // to weigh.
+            Lod::Auto { .. } => {
                 let cut = crate::lod::cut(&self.store, camera, self.spacing, s.lod)?;
-                let ranges = match self.subtree_ranges.get() {
-                    Some(r) => r,
-                    None => {
-                        let r = SubtreeRanges::new(&self.store)?;
-                        self.subtree_ranges.get_or_init(|| r)
-                    }
+                let tolerance = s.lod_tolerance.unwrap_or(crate::lod::DEFAULT_TOLERANCE);
+                let (cut, lod_error) = if cut.iter().any(|b| b.level > 0) {
+                    let ranges = match self.subtree_ranges.get() {
+                        Some(r) => r,
+                        None => {
+                            let r = SubtreeRanges::new(&self.store)?;
+                            self.subtree_ranges.get_or_init(|| r)
+                        }
+                    };
+                    crate::lod::refine_by_error(
+                        &self.store,
+                        ranges,
+                        camera,
+                        self.spacing,
+                        &self.tables,
+                        k,
+                        tolerance,
+                        cut,
+                    )?
+                } else {
+                    (cut, 0.0)
                 };
-                let cut = crate::lod_tolerance::refine_by_tf(
-                    &self.store,
-                    ranges,
-                    camera,
-                    self.spacing,
-                    &self.tables,
-                    k,
-                    crate::lod_tolerance::Tolerance::new(tolerance),
-                    cut,
-                )?;
-                crate::lod::kept(&self.store, cut, |index, id| !empty(index, id))?
+                let (ids, total) = crate::lod::kept(&self.store, cut, keep)?;
+                (ids, total, lod_error)
             }
             // The empty bricks dropped before the sort (fewer to sort, same order); those
             // of a one-level cut are the last frame's where its level and weights were the
             // same (a moving camera's), bit for bit.
-            _ => {
-                let keep = |index: &Level, id: u32| !empty(index, id);
-                crate::lod::cut_kept_by(&self.store, camera, self.spacing, s.lod, keep, |l| {
-                    let key = reuse::key(&(l, k, classes.is_some()));
-                    let ids = match kept_ids.take() {
-                        Some(c) if c.key == key => c.value,
-                        _ => crate::lod::kept_ids(&self.store, l, keep)?,
-                    };
-                    *kept_ids = Some(Keyed {
-                        key,
-                        value: ids.clone(),
-                    });
-                    Ok(ids)
-                })?
+            Lod::Level(_) => {
+                let (ids, total) =
+                    crate::lod::cut_kept_by(&self.store, camera, self.spacing, s.lod, keep, |l| {
+                        let key = reuse::key(&(l, k, classes.is_some()));
+                        let ids = match kept_ids.take() {
+                            Some(c) if c.key == key => c.value,
+                            _ => crate::lod::kept_ids(&self.store, l, keep)?,
+                        };
+                        *kept_ids = Some(Keyed {
+                            key,
+                            value: ids.clone(),
+                        });
+                        Ok(ids)
+                    })?;
+                (ids, total, 0.0)
             }
         };
         // The indices of the levels the kept bricks are drawn at (loaded above).
@@ -418,6 +429,7 @@ impl Renderer {
             total,
             kept: ids.len(),
             clipped,
+            lod_error,
         })
     }
 
@@ -462,6 +474,7 @@ impl Renderer {
         let mut stats = FrameStats::new(ordered.total, self.pager.workers());
         stats.bricks_empty = ordered.total - ordered.kept;
         stats.bricks_clipped = ordered.clipped;
+        stats.lod_error = ordered.lod_error;
         stats.count_levels(
             self.store.levels(),
             ordered.bricks.iter().map(|b| b.level),
@@ -488,7 +501,12 @@ impl Renderer {
             }
             None => self.tables.combine(k, delta),
         };
-        let counts = (ordered.total, ordered.kept, ordered.clipped);
+        let counts = (
+            ordered.total,
+            ordered.kept,
+            ordered.clipped,
+            ordered.lod_error,
+        );
         let ctx = FrameContext {
             camera,
             rays,

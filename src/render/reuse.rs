@@ -45,6 +45,9 @@ pub(crate) struct Ordered {
     pub kept: usize,
     /// Non-empty bricks wholly outside the clip box.
     pub clipped: usize,
+    /// The largest estimated error of the bricks the auto cut keeps above level 0
+    /// (`FrameStats::lod_error`).
+    pub lod_error: f64,
 }
 
 /// What the last frame left (`Renderer`): each part None until a frame leaves it.

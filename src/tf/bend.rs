@@ -1,22 +1,22 @@
-//! How far a frame's classification bends over a value range: what the level of detail's
-//! TF-aware refinement (`lod::refine_cut`, `--lod-tolerance`) weighs a coarse brick by.
+//! What one voxel of a level does to a ray under a frame's TF, per table entry, and how far
+//! apart that can be over a value range: the level of detail's error estimate
+//! (`lod::refine_by_error`) weighs a coarse brick by it.
 //!
-//! A coarse voxel holds the mean of the fine values under it, and a frame classifies that
-//! mean; the fine image classifies each fine value. Where the classification f is linear
-//! over the values' range [a, b] the two agree (the mean of f(vᵢ) is f of the mean); in
-//! general, writing f as its chord over [a, b] plus a rest g with |g| ≤ D, they differ by
-//! the mean of g(vᵢ) less g(mean), at most 2D. So D, the largest deviation of f from its
-//! chord over [a, b], bounds the classification error of a mean: 0 where the TF is
-//! constant or linear there, large where a narrow band or a kink lies inside.
+//! A coarse voxel stands for the fine values under it (their mean, or the classified means
+//! of their extinction and colour); whatever it draws, and whatever each fine voxel draws,
+//! lies between the smallest and the largest classification of the values in the brick's
+//! range. So the spread of the classification over that range bounds what a coarse voxel
+//! can be wrong by: 0 where the TF is constant there (the coarse level loses nothing),
+//! about a band's peak where a band lies inside.
 //!
-//! f is what one voxel of the level does to a ray: its opacity over `length` world units,
-//! 1 − exp(−σ(v)·length), and its premultiplied colour; D is the largest deviation of the
-//! four channels.
+//! The classification is what one voxel of the level does to a ray: its opacity over
+//! `length` world units, 1 − exp(−σ(v)·length), and its premultiplied colour; the spread is
+//! the largest of the four channels'.
 
 use super::{BasisTables, TableAxis};
 
-/// A frame's classification of one voxel `length` long, per table entry, and the chord
-/// deviation over value ranges.
+/// A frame's classification of one voxel `length` long, per table entry, and its spread
+/// over value ranges.
 #[derive(Clone, Debug)]
 pub struct Bend {
     axis: TableAxis,
@@ -47,38 +47,21 @@ impl Bend {
         }
     }
 
-    /// The largest deviation of the classification from its chord over the table entries
-    /// values in [vmin, vmax] interpolate between (0 for a range within one entry).
-    pub fn over(&self, vmin: f32, vmax: f32) -> f32 {
-        self.deviation(vmin, vmax, f32::INFINITY)
-    }
-
-    /// Whether [`Bend::over`] of [vmin, vmax] exceeds `tolerance` (stops at the first entry
-    /// that does).
-    pub fn exceeds(&self, vmin: f32, vmax: f32, tolerance: f32) -> bool {
-        self.deviation(vmin, vmax, tolerance) > tolerance
-    }
-
-    /// The chord deviation over [vmin, vmax], or the first one above `stop`.
-    fn deviation(&self, vmin: f32, vmax: f32, stop: f32) -> f32 {
+    /// How far apart the classifications of values in [vmin, vmax] can be: per channel the
+    /// largest less the smallest over the table entries those values interpolate between,
+    /// the largest of the four channels (0 where the TF is constant over the range).
+    pub fn spread(&self, vmin: f32, vmax: f32) -> f32 {
         let (a, b) = self.axis.entry_range(vmin, vmax);
-        if b <= a + 1 {
-            return 0.0;
-        }
-        let (fa, fb) = (self.classes[a], self.classes[b]);
-        let span = (b - a) as f32;
-        let mut worst = 0f32;
-        for (i, f) in self.classes[a + 1..b].iter().enumerate() {
-            let t = (i + 1) as f32 / span;
+        let a = a.min(b);
+        let mut lo = [f32::INFINITY; 4];
+        let mut hi = [f32::NEG_INFINITY; 4];
+        for f in &self.classes[a..=b] {
             for c in 0..4 {
-                let chord = fa[c] + (fb[c] - fa[c]) * t;
-                worst = worst.max((f[c] - chord).abs());
-            }
-            if worst > stop {
-                break;
+                lo[c] = lo[c].min(f[c]);
+                hi[c] = hi[c].max(f[c]);
             }
         }
-        worst
+        (0..4).map(|c| hi[c] - lo[c]).fold(0f32, f32::max)
     }
 }
 
@@ -97,15 +80,16 @@ mod tests {
         Bend::new(&BasisTables::new(&tf, axis), &tf.weights, 1.0)
     }
 
-    /// Where the opacity is constant the classification is too: no bend at all; a band
-    /// inside the range bends by about its peak opacity, one outside it not at all.
+    /// Where the opacity is constant the classification is too: no spread at all; a band
+    /// inside the range spreads by its peak opacity, one outside it not at all.
     #[test]
-    fn bends_only_where_the_tf_does() {
+    fn spreads_only_where_the_tf_changes() {
         let flat = bend(r#"{"bases": [{"opacity": [[0, 0.3], [255, 0.3]]}]}"#);
-        assert!(flat.over(10.0, 200.0) < 1e-6);
+        assert!(flat.spread(10.0, 200.0) < 1e-6);
         let band = bend(r#"{"bases": [{"opacity": [[90, 0], [100, 0.5], [110, 0]]}]}"#);
-        assert!(band.over(50.0, 150.0) > 0.45, "{}", band.over(50.0, 150.0));
-        assert_eq!(band.over(120.0, 250.0), 0.0);
-        assert_eq!(band.over(95.0, 95.5), 0.0);
+        let s = band.spread(50.0, 150.0);
+        assert!(s > 0.45 && s <= 1.0, "{s}");
+        assert_eq!(band.spread(120.0, 250.0), 0.0);
+        assert!(band.spread(95.0, 96.0) > 0.0);
     }
 }
