@@ -26,10 +26,12 @@ use crate::tf::{BasisTables, Bend};
 use glam::DVec3;
 use pofvol_bricks::Store;
 
-/// The default tolerance of the estimate: measured so that auto is never measurably worse
-/// than level 0 against the supersampled reference on CThead and headsq at 64² and 128²
-/// (docs/PERFORMANCE.md, `tools/lod_fidelity.py`).
-pub const DEFAULT_TOLERANCE: f64 = 0.02;
+/// The default tolerance of the estimate, measured against the 4×4-supersampled reference
+/// (docs/PERFORMANCE.md, `tools/lod_fidelity.py --tolerances`): on CThead at 64², 4 views,
+/// 0.3 is within 0.01 dB of level 0 in every view and 0.09 dB closer on average at 0.90× its
+/// bytes (0.02: −0.01 dB at 1.00×; 0.6: 0.88×, no closer; 1, the pixel cut alone, −0.62 dB);
+/// headsq at 64² and both at 128² draw level 0 under the pixel cut already.
+pub const DEFAULT_TOLERANCE: f64 = 0.3;
 
 /// The estimated image error of drawing brick `b` at its level: see the module's note.
 pub fn estimate(ranges: &SubtreeRanges, bend: &Bend, b: LevelBrick) -> f32 {
