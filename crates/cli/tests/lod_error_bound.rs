@@ -231,16 +231,14 @@ fn a_brick_whose_estimate_exceeds_the_tolerance_is_drawn_finer() {
 }
 
 /// Raising the tolerance never draws a level-0 region finer: per level-0 brick, the level
-/// drawn over it never falls as the tolerance rises (and it does rise somewhere).
+/// drawn over it never falls as the tolerance rises (and it does rise somewhere), under a
+/// ramp TF whose estimates differ from brick to brick.
 #[test]
 fn raising_the_tolerance_never_draws_finer() {
     let dir = tempfile::tempdir().unwrap();
     let (path, store) = coarse_scene(dir.path());
     let ranges = SubtreeRanges::new(&store).unwrap();
-    let tf = TfFamily::parse(
-        r#"{"bases": [{"opacity": [[40, 0.0], [90, 0.2], [110, 0.6], [120, 0.0], [200, 0.3]]}]}"#,
-    )
-    .unwrap();
+    let tf = TfFamily::parse(r#"{"bases": [{"opacity": [[0, 0.0], [255, 0.1]]}]}"#).unwrap();
     let g0 = store.grid();
     let drawn_level = |cut: &[LevelBrick]| {
         let mut at = vec![u8::MAX; g0.len()];
@@ -257,9 +255,30 @@ fn raising_the_tolerance_never_draws_finer() {
         }
         at
     };
+    // Tolerances between each two of the pixel cut's distinct estimates, so that every
+    // step changes some decision.
+    let tables = BasisTables::new(&tf, TableAxis::for_store(store.header()));
+    let r = renderer(&path, &tf, None, 1);
+    let voxel = r.spacing().min_element();
+    let bend2 = Bend::new(&tables, &tf.weights, voxel * 4.0);
+    let (plain, _, _) = bound_cuts(&path, &store, &ranges, &tf, 1.0);
+    let mut est: Vec<f32> = plain
+        .iter()
+        .filter(|b| {
+            let (lo, hi) = ranges.of(**b);
+            !tables.empty(&tf.weights, lo, hi)
+        })
+        .map(|b| estimate(&ranges, &bend2, *b))
+        .collect();
+    est.sort_by(f32::total_cmp);
+    est.dedup();
+    assert!(est.len() >= 4, "estimates {est:?}");
+    let mut tolerances = vec![0.0];
+    tolerances.extend(est.windows(2).map(|w| (w[0] as f64 + w[1] as f64) / 2.0));
+    tolerances.push(1.0);
     let mut last: Option<Vec<u8>> = None;
     let mut rose = false;
-    for t in [0.0, 0.01, 0.03, 0.1, 0.3, 1.0] {
+    for t in tolerances {
         let (_, refined, _) = bound_cuts(&path, &store, &ranges, &tf, t);
         let at = drawn_level(&refined);
         if let Some(prev) = &last {

@@ -93,20 +93,18 @@ pub struct SceneArgs {
     /// only with --reference, unshaded).
     #[arg(long, value_enum, default_value_t = ClassifyArg::Auto)]
     pub classify: ClassifyArg,
-    /// Level of detail: auto (the coarsest level whose voxel spans at most --lod-pixels
-    /// pixels) or N (level N everywhere; 0 is full resolution). Stores without levels: 0.
+    /// Level of detail: auto (per brick the coarsest level whose voxel spans at most
+    /// --lod-pixels pixels and whose estimated image error stays within --lod-tolerance) or
+    /// N (level N everywhere; 0 is full resolution). Stores without levels: 0.
     #[arg(long, default_value = "auto")]
     pub lod: String,
     /// With --lod auto: the largest on-screen size of a drawn voxel, pixels.
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub lod_pixels: f64,
-    /// With --lod auto: refine the cut where the TF bends inside a brick's values — a brick
-    /// is drawn one level finer than auto's while one voxel's opacity (or premultiplied
-    /// colour) departs from its chord over the full-resolution values under the brick by
-    /// more than E, and down to level 0 (while it departs by more than E/4) only where the
-    /// brick lies on the object's outline as seen (next to TF-empty bricks on a side the
-    /// view grazes: there rays run long inside a coarse, thickened band) (E ≥ 0; 0.1 is
-    /// the measured trade, docs/PERFORMANCE.md) [default: off]. [pofvol]
+    /// With --lod auto: the bound on a brick's estimated image error — the spread of what
+    /// one voxel of its level does to a ray (opacity, premultiplied colour) over the values
+    /// the brick holds; a brick over it is drawn finer (E ≥ 0; 1 bounds nothing)
+    /// [default: 0.3, measured, docs/PERFORMANCE.md]. [pofvol]
     #[arg(long, value_name = "E", allow_negative_numbers = true)]
     pub lod_tolerance: Option<f64>,
     /// Draw coarse levels by classifying the means of their values, as stores without
