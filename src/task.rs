@@ -17,6 +17,8 @@ pub enum Task {
     },
     /// Computing again the POFs of the file the message is about (its store and TF).
     PofsAgain,
+    /// Building more levels of the store the message is about.
+    Levels,
     /// The value histogram of `store`, to place a TF by.
     Histogram {
         /// The store.
@@ -34,6 +36,7 @@ impl Task {
                 tf.display()
             ),
             Task::PofsAgain => "the POF precompute".to_string(),
+            Task::Levels => "the pyramid build".to_string(),
             Task::Histogram { store } => format!("the value histogram of {}", store.display()),
         }
     }

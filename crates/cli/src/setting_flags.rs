@@ -27,6 +27,7 @@ fn command(t: &Task) -> String {
             format!("`pofvol pof {} --tf {}`", store.display(), tf.display())
         }
         Task::PofsAgain => "`pofvol pof`".to_string(),
+        Task::Levels => "`pofvol pyramid`".to_string(),
         Task::Histogram { store } => format!("`pofvol info {} --histogram`", store.display()),
     }
 }
