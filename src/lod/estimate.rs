@@ -26,12 +26,15 @@ use crate::tf::{BasisTables, Bend};
 use glam::DVec3;
 use pofvol_bricks::Store;
 
-/// The default tolerance of the estimate, measured against the 4×4-supersampled reference
-/// (docs/PERFORMANCE.md, `tools/lod_fidelity.py --tolerances`): on CThead at 64², 4 views,
-/// 0.3 is within 0.01 dB of level 0 in every view and 0.09 dB closer on average at 0.90× its
-/// bytes (0.02: −0.01 dB at 1.00×; 0.6: 0.88×, no closer; 1, the pixel cut alone, −0.62 dB);
-/// headsq at 64² and both at 128² draw level 0 under the pixel cut already.
-pub const DEFAULT_TOLERANCE: f64 = 0.3;
+/// The default tolerance of the estimate: 1, no bound (the pixel cut alone). Measured
+/// against the 4×4-supersampled reference (docs/PERFORMANCE.md, `tools/lod_fidelity.py
+/// --tolerances`): on CThead at 64², 4 views, 0.3 is within 0.01 dB of level 0 in every view
+/// and 0.09 dB closer on average at 0.90× its bytes (0.02: −0.01 dB at 1.00×; 0.6: 0.88×, no
+/// closer; 1, the pixel cut alone, −0.62 dB at 0.31×). But on the 32 GiB phantom at 512² the
+/// 0.3 bound drew 88 833 bricks against the pixel cut's 1 257, a warm frame 5× slower (853
+/// against 172 ms, quiet host): the spread estimate is too conservative to be the default,
+/// so a bound is opt-in (`--lod-tolerance`).
+pub const DEFAULT_TOLERANCE: f64 = 1.0;
 
 /// The estimated image error of drawing brick `b` at its level: see the module's note.
 pub fn estimate(ranges: &SubtreeRanges, bend: &Bend, b: LevelBrick) -> f32 {

@@ -73,6 +73,10 @@ pub struct Renderer {
     /// Every brick's range with the bricks under it, built on the first frame whose auto
     /// cut weighs a coarse brick's error (`lod::refine_by_error`).
     subtree_ranges: OnceLock<SubtreeRanges>,
+    /// The last frame's resolved classification, keyed by (classify, weights, step): the
+    /// resolution reads every level-0 brick's range (62 ms a frame on the 32 GiB phantom),
+    /// and a warm frame or an orbit keeps all three.
+    classification: Mutex<Option<Keyed<Classify>>>,
     /// The classified levels of this store and family, where current (`classes`).
     classes: Option<Arc<ClassLevels>>,
     /// The TF family (what `Classify::Auto` reads its peaks from).
@@ -122,6 +126,7 @@ impl Renderer {
             spare: Mutex::new(None),
             spare_feedback: Mutex::new(None),
             subtree_ranges: OnceLock::new(),
+            classification: Mutex::new(None),
             classes: None,
             tf: tf.clone(),
             preint: OnceLock::new(),
@@ -131,7 +136,17 @@ impl Renderer {
     /// How the casters classify a frame under weights `k` and settings `s`: `s.classify`
     /// with `Auto` resolved (`classify_choice::resolve`), so `Post` or a pre-integrating one.
     pub fn classification(&self, k: &[f64], s: &FrameSettings) -> Result<Classify> {
-        classify_choice::resolve(s.classify, &self.store, &self.tf, k, s.step)
+        let key = reuse::key(&(s.classify, k, s.step));
+        let mut last = self
+            .classification
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
+        if let Some(c) = last.as_ref().filter(|c| c.key == key) {
+            return Ok(c.value);
+        }
+        let value = classify_choice::resolve(s.classify, &self.store, &self.tf, k, s.step)?;
+        *last = Some(Keyed { key, value });
+        Ok(value)
     }
 
     /// The store.
@@ -356,10 +371,11 @@ impl Renderer {
         };
         let keep = |index: &Level, id: u32| !empty(index, id);
         let (ids, total, lod_error) = match s.lod {
-            // The pixel cut refined by the error bound, then the empty bricks dropped. A
-            // cut wholly at level 0 (a store without levels, a close view) has no estimate
-            // to weigh.
-            Lod::Auto { .. } => {
+            // The pixel cut refined by the error bound when one is asked for, then the empty
+            // bricks dropped. A cut wholly at level 0 (a store without levels, a close view)
+            // has no estimate to weigh. Without a bound (the default: see
+            // `lod::DEFAULT_TOLERANCE`) auto is the pixel cut, below.
+            Lod::Auto { .. } if s.lod_tolerance.is_some_and(|t| t < 1.0) => {
                 let cut = crate::lod::cut(&self.store, camera, self.spacing, s.lod)?;
                 let tolerance = s.lod_tolerance.unwrap_or(crate::lod::DEFAULT_TOLERANCE);
                 let (cut, lod_error) = if cut.iter().any(|b| b.level > 0) {
@@ -389,7 +405,7 @@ impl Renderer {
             // The empty bricks dropped before the sort (fewer to sort, same order); those
             // of a one-level cut are the last frame's where its level and weights were the
             // same (a moving camera's), bit for bit.
-            Lod::Level(_) => {
+            _ => {
                 let (ids, total) =
                     crate::lod::cut_kept_by(&self.store, camera, self.spacing, s.lod, keep, |l| {
                         let key = reuse::key(&(l, k, classes.is_some()));

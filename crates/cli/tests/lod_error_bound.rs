@@ -320,10 +320,10 @@ fn shell_scene(dir: &std::path::Path) -> (std::path::PathBuf, TfFamily) {
     (path, tf)
 }
 
-/// On the shell scene the default bound brings auto's image closer to full resolution than
+/// On the shell scene a bound of 0.3 brings auto's image closer to full resolution than
 /// the pixel cut alone (`--lod-tolerance 1`, which bounds nothing) by several dB, while
 /// bricks of the medium alone (a TF flat over it) stay coarse; the stats report the levels
-/// and an estimate within the tolerance.
+/// and an estimate within the tolerance. The default bounds nothing: it is the pixel cut.
 #[test]
 fn the_bound_brings_auto_closer_to_full_resolution() {
     let dir = tempfile::tempdir().unwrap();
@@ -353,7 +353,12 @@ fn the_bound_brings_auto_closer_to_full_resolution() {
                 stats.lod_error,
             )
         };
-        let ((plain, l_plain, _), (bound, l_bound, e_bound)) = (psnr(Some(1.0)), psnr(None));
+        let ((plain, l_plain, _), (bound, l_bound, e_bound)) = (psnr(Some(1.0)), psnr(Some(0.3)));
+        let (default, l_default, _) = psnr(None);
+        assert!(
+            default == plain && l_default == l_plain,
+            "the default bounds nothing: the pixel cut"
+        );
         eprintln!("({t},{p}): pixel cut {plain:.1} dB {l_plain:?}, bound {bound:.1} {l_bound:?}");
         assert!(
             l_plain[2] > 0 && l_plain[0] == 0,
@@ -364,10 +369,7 @@ fn the_bound_brings_auto_closer_to_full_resolution() {
             "the bound must refine the shell and keep the medium coarse: {l_bound:?}"
         );
         assert!(bound > plain + 6.0, "bound: {bound} dB against {plain}");
-        assert!(
-            e_bound <= pofvol::lod::DEFAULT_TOLERANCE,
-            "estimate {e_bound}"
-        );
+        assert!(e_bound <= 0.3, "estimate {e_bound}");
     }
 }
 

@@ -104,7 +104,8 @@ pub struct SceneArgs {
     /// With --lod auto: the bound on a brick's estimated image error — the spread of what
     /// one voxel of its level does to a ray (opacity, premultiplied colour) over the values
     /// the brick holds; a brick over it is drawn finer (E ≥ 0; 1 bounds nothing)
-    /// [default: 0.3, measured, docs/PERFORMANCE.md]. [pofvol]
+    /// [default: 1, no bound: the pixel cut alone; 0.3 keeps CThead at 64² within 0.01 dB
+    /// of level 0, docs/PERFORMANCE.md]. [pofvol]
     #[arg(long, value_name = "E", allow_negative_numbers = true)]
     pub lod_tolerance: Option<f64>,
     /// Draw coarse levels by classifying the means of their values, as stores without
