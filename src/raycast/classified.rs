@@ -120,18 +120,7 @@ pub(crate) fn cast_rect_classified(
     r: PixelRect,
     block: &ClassSampler,
 ) -> (SampleCount, usize) {
-    let w = tile.x1 - tile.x0;
-    let (mut n, mut stopped) = (SampleCount::default(), 0);
-    for j in r.y0..r.y1 {
-        for i in r.x0..r.x1 {
-            let pixel = &mut acc[(j - tile.y0) * w + (i - tile.x0)];
-            if pixel.done() {
-                continue;
-            }
-            let ray = &ctx.rays.get(j * ctx.camera.width + i);
-            n += cast_classified(ray, block, ctx.delta, ctx.shading.as_ref(), pixel);
-            stopped += usize::from(pixel.done());
-        }
-    }
-    (n, stopped)
+    super::scalar::each_live_pixel(ctx, acc, tile, r, |ray, pixel| {
+        cast_classified(ray, block, ctx.delta, ctx.shading.as_ref(), pixel)
+    })
 }

@@ -144,6 +144,30 @@ pub(crate) fn cast_rect_scalar(
     r: PixelRect,
     sampler: &Sampler,
 ) -> (SampleCount, usize) {
+    each_live_pixel(ctx, acc, tile, r, |ray, pixel| {
+        let (n0, n1) = ray.sample_range(sampler.place.lo, sampler.place.hi);
+        cast_scalar(
+            ray,
+            n0,
+            n1,
+            sampler,
+            &ctx.table,
+            ctx.shading.as_ref(),
+            pixel,
+        )
+    })
+}
+
+/// `cast` over each pixel of `r` (inside tile `tile`, whose accumulators are `acc`) that has
+/// not stopped, in row order: the one-ray-at-a-time loop of the scalar and classified
+/// casters. Samples counted, pixels that stopped.
+pub(crate) fn each_live_pixel(
+    ctx: &FrameContext,
+    acc: &mut [PixelAcc],
+    tile: PixelRect,
+    r: PixelRect,
+    mut cast: impl FnMut(&VoxelRay, &mut PixelAcc) -> SampleCount,
+) -> (SampleCount, usize) {
     let w = tile.x1 - tile.x0;
     let (mut n, mut stopped) = (SampleCount::default(), 0);
     for j in r.y0..r.y1 {
@@ -152,17 +176,7 @@ pub(crate) fn cast_rect_scalar(
             if pixel.done() {
                 continue;
             }
-            let ray = &ctx.rays.get(j * ctx.camera.width + i);
-            let (n0, n1) = ray.sample_range(sampler.place.lo, sampler.place.hi);
-            n += cast_scalar(
-                ray,
-                n0,
-                n1,
-                sampler,
-                &ctx.table,
-                ctx.shading.as_ref(),
-                pixel,
-            );
+            n += cast(&ctx.rays.get(j * ctx.camera.width + i), pixel);
             stopped += usize::from(pixel.done());
         }
     }
