@@ -3,24 +3,23 @@
 //! camera on the data rather than on the whole volume's bounding sphere.
 
 use crate::error::Result;
-use crate::tf::BasisTables;
+use crate::tf::Member;
 use glam::DVec3;
 use pofvol_bricks::Store;
 
 /// The world box [lo, hi] holding every sample position of the level-0 bricks that
-/// `tables` under weights `k` leave non-empty (`BasisTables::empty`); `None` when every
+/// `member` leaves non-empty (`Member::empty`); `None` when every
 /// brick is empty.
 pub fn occupied_box(
     store: &Store,
-    tables: &BasisTables,
-    k: &[f64],
+    member: Member,
     spacing: DVec3,
 ) -> Result<Option<(DVec3, DVec3)>> {
     let g = store.grid();
     let (mut lo, mut hi) = (DVec3::splat(f64::MAX), DVec3::splat(f64::MIN));
     for id in 0..g.len() as u32 {
         let e = store.entry(id)?;
-        if tables.empty(k, e.min, e.max) {
+        if member.empty(e.min, e.max) {
             continue;
         }
         // The positions the brick owns (its last cell reaches the next brick's first voxel).

@@ -499,7 +499,11 @@ impl RenderSettings {
         if !self.fit {
             return Ok(None);
         }
-        let b = occupied_box(renderer.store(), renderer.tables(), k, renderer.spacing())?;
+        let b = occupied_box(
+            renderer.store(),
+            renderer.tables().member(k),
+            renderer.spacing(),
+        )?;
         Ok(match (b, &self.clip) {
             (Some((lo, hi)), Some(c)) => c.intersect(lo, hi),
             (b, _) => b,
@@ -532,7 +536,7 @@ fn tf_range_warning(
 ) -> Option<Message> {
     let h = store.header();
     let tables = BasisTables::new(tf, TableAxis::for_store(h));
-    tables.empty(k, h.value_min, h.value_max).then(|| {
+    tables.member(k).empty(h.value_min, h.value_max).then(|| {
         Message::new(
             tf_path.display(),
             Wording::from(format!(

@@ -463,7 +463,7 @@ mod tests {
             let ctx = FrameContext {
                 camera: &c.camera,
                 rays,
-                table: tables.combine(&[1.0], c.delta),
+                table: tables.member(&[1.0]).combine(c.delta),
                 delta: c.delta as f32,
                 bricks: c.bricks,
                 shading: None,

@@ -22,7 +22,7 @@ use super::{LevelBrick, SubtreeRanges};
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::setting::Setting;
-use crate::tf::{BasisTables, Bend};
+use crate::tf::{Bend, Member};
 use glam::DVec3;
 use pofvol_bricks::Store;
 
@@ -44,17 +44,15 @@ pub fn estimate(ranges: &SubtreeRanges, bend: &Bend, b: LevelBrick) -> f32 {
 
 /// Refines `cut` (front to back, the pixel cut): a brick whose estimate exceeds `tolerance`
 /// is drawn at its children, and they are weighed in turn, down to level 0; bricks empty
-/// under weights `k` over their subtree range stay as they are (the frame drops them).
+/// under `member` over their subtree range stay as they are (the frame drops them).
 /// Returns the refined cut and the largest estimate of the bricks it keeps above level 0
 /// (0 when it keeps none).
-#[allow(clippy::too_many_arguments)]
 pub fn refine_by_error(
     store: &Store,
     ranges: &SubtreeRanges,
     camera: &Camera,
     spacing: DVec3,
-    tables: &BasisTables,
-    k: &[f64],
+    member: Member,
     tolerance: f64,
     cut: Vec<LevelBrick>,
 ) -> Result<(Vec<LevelBrick>, f64)> {
@@ -71,12 +69,12 @@ pub fn refine_by_error(
     let mut largest = 0f32;
     let mut split = |b: LevelBrick| -> Result<bool> {
         let (lo, hi) = ranges.of(b);
-        if tables.empty(k, lo, hi) {
+        if member.empty(lo, hi) {
             return Ok(false);
         }
         let level = b.level as usize;
-        let bend = bends[level]
-            .get_or_insert_with(|| Bend::new(tables, k, voxel * (1u64 << level) as f64));
+        let bend =
+            bends[level].get_or_insert_with(|| Bend::new(member, voxel * (1u64 << level) as f64));
         let e = estimate(ranges, bend, b);
         if e > t {
             return Ok(true);

@@ -59,10 +59,11 @@ pub struct PofSummary {
 /// `pofvol info STORE --tf TF` counts the same bricks.
 pub fn nonempty_bricks(level: &pofvol_bricks::Level, tables: &BasisTables) -> Vec<u32> {
     let ones = vec![1.0; tables.bases()];
+    let every_basis = tables.member(&ones);
     (0..level.grid().len() as u32)
         .filter(|&id| {
             let e = level.entry(id);
-            !tables.empty(&ones, e.min, e.max)
+            !every_basis.empty(e.min, e.max)
         })
         .collect()
 }

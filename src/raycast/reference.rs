@@ -48,12 +48,13 @@ impl DenseVolume {
         let p = g.padded();
         let a = g.apron as usize;
         let tables = BasisTables::new(tf, TableAxis::for_store(store.header()));
+        let member = tables.member(k);
         let mut raw = Vec::new();
         let mut vals = Vec::new();
         let mut empty = vec![false; g.len()];
         for id in 0..g.len() as u32 {
             let e = store.entry(id)?;
-            empty[id as usize] = tables.empty(k, e.min, e.max);
+            empty[id as usize] = member.empty(e.min, e.max);
             let c = g.coords(id);
             let r = g.voxel_range(c);
             store.read_brick_f32(0, id, &mut raw, &mut vals)?;

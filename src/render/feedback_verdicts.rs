@@ -63,7 +63,9 @@ fn case<'a>(rng: &mut Rng, camera: &'a Camera, spacing: DVec3) -> Case<'a> {
         scale: 1.0,
         len: 256,
     };
-    let table = BasisTables::new(&tf, axis).combine(&tf.weights, delta);
+    let table = BasisTables::new(&tf, axis)
+        .member(&tf.weights)
+        .combine(delta);
     let extent = camera.center * 2.0 / spacing;
     let count = 20 + rng.below(60);
     let mut bricks = Vec::with_capacity(count);

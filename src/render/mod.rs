@@ -361,12 +361,13 @@ impl Renderer {
         } else {
             0.0
         };
+        let member = self.tables.member(k);
         let empty = |index: &Level, id: u32| match classes {
             // A classified brick shows what its footprint's values show, whatever its own.
             Some(c) if index.number() > 0 => c.empty(index.number(), id, k),
             _ => {
                 let e = index.entry(id);
-                self.tables.empty(k, e.min, e.max + above)
+                member.empty(e.min, e.max + above)
             }
         };
         let keep = |index: &Level, id: u32| !empty(index, id);
@@ -391,8 +392,7 @@ impl Renderer {
                         ranges,
                         camera,
                         self.spacing,
-                        &self.tables,
-                        k,
+                        member,
                         tolerance,
                         cut,
                     )?
@@ -513,9 +513,9 @@ impl Renderer {
             None if pre => {
                 let preint = self.preint.get_or_init(|| PreintBases::new(&self.tables));
                 let segments = SegmentTable::new(&preint.combine(k), self.tables.axis, delta);
-                self.tables.combine(k, delta).with_pre(segments)
+                self.tables.member(k).combine(delta).with_pre(segments)
             }
-            None => self.tables.combine(k, delta),
+            None => self.tables.member(k).combine(delta),
         };
         let counts = (
             ordered.total,

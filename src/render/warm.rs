@@ -40,10 +40,10 @@ impl Warming {
 impl Renderer {
     /// The warming of `level` for weights `k`: its bricks that are not empty for them.
     pub fn warming(&self, level: usize, k: &[f64]) -> Result<Warming> {
-        let tables = &self.tables;
+        let member = self.tables.member(k);
         let ids = crate::lod::kept_ids(&self.store, level, |index, id| {
             let e = index.entry(id);
-            !tables.empty(k, e.min, e.max)
+            !member.empty(e.min, e.max)
         })?;
         Ok(Warming {
             level,

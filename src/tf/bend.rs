@@ -13,7 +13,7 @@
 //! `length` world units, 1 − exp(−σ(v)·length), and its premultiplied colour; the spread is
 //! the largest of the four channels'.
 
-use super::{BasisTables, TableAxis};
+use super::{Member, TableAxis};
 
 /// A frame's classification of one voxel `length` long, per table entry, and its spread
 /// over value ranges.
@@ -25,11 +25,12 @@ pub struct Bend {
 }
 
 impl Bend {
-    /// The classification of a voxel `length` world units long under weights `k`.
-    pub fn new(tables: &BasisTables, k: &[f64], length: f64) -> Bend {
-        let classes = (0..tables.axis.len)
+    /// The classification of a voxel `length` world units long under `member`.
+    pub fn new(member: Member, length: f64) -> Bend {
+        let axis = member.tables.axis;
+        let classes = (0..axis.len)
             .map(|e| {
-                let (sigma, sc) = tables.mix(k, e);
+                let (sigma, sc) = member.mix(e);
                 if sigma > 0.0 && sigma.is_finite() {
                     let alpha = -(-sigma * length).exp_m1();
                     let [r, g, b] = sc.map(|x| (alpha * x / sigma) as f32);
@@ -41,10 +42,7 @@ impl Bend {
                 }
             })
             .collect();
-        Bend {
-            axis: tables.axis,
-            classes,
-        }
+        Bend { axis, classes }
     }
 
     /// How far apart the classifications of values in [vmin, vmax] can be: per channel the
@@ -68,7 +66,7 @@ impl Bend {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tf::TfFamily;
+    use crate::tf::{BasisTables, TfFamily};
 
     fn bend(tf: &str) -> Bend {
         let tf = TfFamily::parse(tf).unwrap();
@@ -77,7 +75,7 @@ mod tests {
             scale: 1.0,
             len: 256,
         };
-        Bend::new(&BasisTables::new(&tf, axis), &tf.weights, 1.0)
+        Bend::new(BasisTables::new(&tf, axis).member(&tf.weights), 1.0)
     }
 
     /// Where the opacity is constant the classification is too: no spread at all; a band

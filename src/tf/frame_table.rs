@@ -22,6 +22,22 @@ pub struct FrameTable {
 }
 
 impl FrameTable {
+    /// The table of `entries` on `axis`, post-classified (no segment table yet).
+    pub(super) fn from_entries(axis: TableAxis, entries: Vec<[f32; 4]>) -> FrameTable {
+        let mut opaque_prefix = Vec::with_capacity(entries.len() + 1);
+        opaque_prefix.push(0u32);
+        for e in &entries {
+            opaque_prefix.push(opaque_prefix.last().unwrap() + (e[0] < 1.0) as u32);
+        }
+        FrameTable {
+            axis,
+            entries,
+            opaque_prefix,
+            depth: std::sync::OnceLock::new(),
+            pre: None,
+        }
+    }
+
     /// This table drawing segments pre-integrated through `pre` (same axis).
     pub fn with_pre(mut self, pre: SegmentTable) -> FrameTable {
         debug_assert_eq!(pre.records.len(), 2 * self.entries.len());

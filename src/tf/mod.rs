@@ -1,6 +1,7 @@
 //! The transfer-function family: bases of piecewise-linear opacity and colour, weights kᵢ
 //! (this file); the per-basis tables at the data type's resolution (`tables.rs`); the table
-//! one frame samples (`frame_table.rs`); pre-integration's cumulative tables (`preint.rs`);
+//! one frame samples (`frame_table.rs`); a member, the tables with a frame's weights
+//! (`member.rs`); pre-integration's cumulative tables (`preint.rs`);
 //! ParaView colour-map presets read as a family of one basis (`paraview.rs`); how far the
 //! classification bends over a value range, for the level of detail (`bend.rs`); what
 //! `Classify::Auto` chooses per basis and frame (`classify_choice.rs`); a starting family
@@ -17,6 +18,7 @@ use std::path::Path;
 mod bend;
 pub mod classify_choice;
 mod frame_table;
+mod member;
 pub mod paraview;
 mod preint;
 mod segment_table;
@@ -25,6 +27,7 @@ mod tables;
 
 pub use bend::Bend;
 pub use frame_table::FrameTable;
+pub use member::Member;
 pub use preint::{Classify, PreintBases, PreintTable};
 pub use segment_table::SegmentTable;
 pub use starting::starting_family;
@@ -354,18 +357,18 @@ mod tests {
             len: 3273,
         };
         let t = BasisTables::new(&tf, axis);
-        assert!(t.empty(&[1.0, 1.0], 0.0, 899.0));
-        assert!(!t.empty(&[1.0, 1.0], 0.0, 950.0));
-        assert!(t.empty(&[0.0, 1.0], 950.0, 1100.0));
-        let ft = t.combine(&[2.0, 0.5], 0.5);
+        assert!(t.member(&[1.0, 1.0]).empty(0.0, 899.0));
+        assert!(!t.member(&[1.0, 1.0]).empty(0.0, 950.0));
+        assert!(t.member(&[0.0, 1.0]).empty(950.0, 1100.0));
+        let ft = t.member(&[2.0, 0.5]).combine(0.5);
         let e = ft.lookup(1100.0);
         let sigma = 2.0 * tf.bases[0].sigma_at(1100.0);
         assert!((e[0] as f64 - (-sigma * 0.5).exp()).abs() < 1e-6);
         assert!((e[1] as f64 - (1.0 - (-sigma * 0.5).exp()) * 0.9).abs() < 1e-6);
         // Extreme weights stay finite: opaque, or transparent.
-        let hard = t.combine(&[1e30, 1e30], 0.5).lookup(2500.0);
+        let hard = t.member(&[1e30, 1e30]).combine(0.5).lookup(2500.0);
         assert!(hard.iter().all(|x| x.is_finite()) && hard[0] == 0.0);
-        let soft = t.combine(&[1e-4, 1e-4], 0.5).lookup(1100.0);
+        let soft = t.member(&[1e-4, 1e-4]).combine(0.5).lookup(1100.0);
         assert!(soft[0] < 1.0 && soft[0] > 0.99999);
     }
 }

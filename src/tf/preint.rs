@@ -328,7 +328,7 @@ mod tests {
         let (bases, tables) = family(RAMPS, 101);
         let k = [1.5, 0.25];
         let t = bases.combine(&k);
-        let post = tables.combine(&k, 0.5);
+        let post = tables.member(&k).combine(0.5);
         for e in [20usize, 45, 55, 80] {
             let s = t.segment(e as f64, e as f64, 0.5);
             let p = post.entries[e];

@@ -1,7 +1,7 @@
 //! The tables of a family on a store's value axis: per-basis extinction and colour, built
 //! once per store and family, and range minima over a table.
 
-use super::{FrameTable, TfFamily};
+use super::{Member, TfFamily};
 use pofvol_bricks::{Dtype, Header};
 
 /// Fewest table entries over an integer volume's value range.
@@ -123,73 +123,9 @@ impl BasisTables {
         p[b + 1] == p[a]
     }
 
-    /// Whether a brick of values [vmin, vmax] is empty under weights `k`.
-    pub fn empty(&self, k: &[f64], vmin: f32, vmax: f32) -> bool {
-        (0..self.bases()).all(|i| k[i] == 0.0 || self.basis_empty(i, vmin, vmax))
-    }
-
-    /// Entry `e` under weights `k`, in f64: the extinction Σ kᵢσᵢ and the
-    /// extinction-weighted colour Σ kᵢσᵢcᵢ (divide by the first for the mixed colour).
-    pub(crate) fn mix(&self, k: &[f64], e: usize) -> (f64, [f64; 3]) {
-        let mut sigma = 0f64;
-        let mut sc = [0f64; 3];
-        for i in 0..self.bases() {
-            let s = k[i] * self.sigma[i][e] as f64;
-            sigma += s;
-            for c in 0..3 {
-                sc[c] += s * self.color[i][e][c] as f64;
-            }
-        }
-        (sigma, sc)
-    }
-
-    /// The table one frame samples: weights `k`, samples `delta` world units apart.
-    ///
-    /// Each entry holds what one sample of that value does to a ray — its transmittance
-    /// exp(−σΔ) and its premultiplied colour (1 − exp(−σΔ))·c — computed in f64, so the
-    /// casters need no exp and no division per sample (VTK tabulates the same way). For
-    /// huge kᵢ the exponent saturates to an opaque sample, never ∞ or NaN.
-    pub fn combine(&self, k: &[f64], delta: f64) -> FrameTable {
-        let n = self.axis.len;
-        let mut entries = vec![[1f32, 0.0, 0.0, 0.0]; n];
-        for (e, out) in entries.iter_mut().enumerate() {
-            let (sigma, sc) = self.mix(k, e);
-            if sigma > 0.0 && sigma.is_finite() {
-                let trans = (-sigma * delta).exp();
-                let alpha = -(-sigma * delta).exp_m1();
-                *out = [
-                    trans as f32,
-                    (alpha * sc[0] / sigma) as f32,
-                    (alpha * sc[1] / sigma) as f32,
-                    (alpha * sc[2] / sigma) as f32,
-                ];
-            } else if sigma > 0.0 {
-                // σ overflowed f64: an opaque sample of the bases' mean colour.
-                let w: f64 = (0..self.bases())
-                    .filter(|&i| self.sigma[i][e] > 0.0)
-                    .count()
-                    .max(1) as f64;
-                let mut c = [0f64; 3];
-                for i in (0..self.bases()).filter(|&i| self.sigma[i][e] > 0.0) {
-                    for ch in 0..3 {
-                        c[ch] += self.color[i][e][ch] as f64 / w;
-                    }
-                }
-                *out = [0.0, c[0] as f32, c[1] as f32, c[2] as f32];
-            }
-        }
-        let mut opaque_prefix = Vec::with_capacity(n + 1);
-        opaque_prefix.push(0u32);
-        for e in &entries {
-            opaque_prefix.push(opaque_prefix.last().unwrap() + (e[0] < 1.0) as u32);
-        }
-        FrameTable {
-            axis: self.axis,
-            entries,
-            opaque_prefix,
-            depth: std::sync::OnceLock::new(),
-            pre: None,
-        }
+    /// The member of the family with weights `k`, on these tables.
+    pub fn member<'a>(&'a self, k: &'a [f64]) -> Member<'a> {
+        Member::new(self, k)
     }
 }
 

@@ -122,8 +122,7 @@ fn refined_cuts_partition_the_volume_front_to_back() {
             &ranges,
             &cam,
             r.spacing(),
-            &tables,
-            &tf.weights,
+            tables.member(&tf.weights),
             0.05,
             plain,
         )
@@ -157,8 +156,7 @@ fn bound_cuts(
         ranges,
         &cam,
         r.spacing(),
-        &tables,
-        &tf.weights,
+        tables.member(&tf.weights),
         tolerance,
         plain.clone(),
     )
@@ -187,7 +185,7 @@ fn a_brick_whose_estimate_exceeds_the_tolerance_is_drawn_finer() {
     let r = renderer(&path, &tf, None, 1);
     let voxel = r.spacing().min_element();
     let bends: Vec<Bend> = (0..store.levels())
-        .map(|l| Bend::new(&tables, &tf.weights, voxel * (1u64 << l) as f64))
+        .map(|l| Bend::new(tables.member(&tf.weights), voxel * (1u64 << l) as f64))
         .collect();
     let est = |b: &LevelBrick| estimate(&ranges, &bends[b.level as usize], *b);
     let tolerance = 0.05;
@@ -198,7 +196,7 @@ fn a_brick_whose_estimate_exceeds_the_tolerance_is_drawn_finer() {
     for b in &plain {
         let (lo, hi) = ranges.of(*b);
         if kept.contains(&(b.level, b.id)) {
-            let empty = tables.empty(&tf.weights, lo, hi);
+            let empty = tables.member(&tf.weights).empty(lo, hi);
             assert!(
                 empty || est(b) <= tolerance as f32,
                 "{b:?} kept at {}",
@@ -213,7 +211,7 @@ fn a_brick_whose_estimate_exceeds_the_tolerance_is_drawn_finer() {
     let mut kept_largest = 0f32;
     for b in refined.iter().filter(|b| b.level > 0) {
         let (lo, hi) = ranges.of(*b);
-        if !tables.empty(&tf.weights, lo, hi) {
+        if !tables.member(&tf.weights).empty(lo, hi) {
             assert!(est(b) <= tolerance as f32, "{b:?} drawn at {}", est(b));
             kept_largest = kept_largest.max(est(b));
         }
@@ -260,13 +258,13 @@ fn raising_the_tolerance_never_draws_finer() {
     let tables = BasisTables::new(&tf, TableAxis::for_store(store.header()));
     let r = renderer(&path, &tf, None, 1);
     let voxel = r.spacing().min_element();
-    let bend2 = Bend::new(&tables, &tf.weights, voxel * 4.0);
+    let bend2 = Bend::new(tables.member(&tf.weights), voxel * 4.0);
     let (plain, _, _) = bound_cuts(&path, &store, &ranges, &tf, 1.0);
     let mut est: Vec<f32> = plain
         .iter()
         .filter(|b| {
             let (lo, hi) = ranges.of(**b);
-            !tables.empty(&tf.weights, lo, hi)
+            !tables.member(&tf.weights).empty(lo, hi)
         })
         .map(|b| estimate(&ranges, &bend2, *b))
         .collect();

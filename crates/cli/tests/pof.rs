@@ -44,7 +44,7 @@ fn violations(store_path: &Path, tf: &TfFamily, pofs: &PofStore, seed: u64) -> (
     let ids: Vec<u32> = (0..g.len() as u32)
         .filter(|&id| {
             let e = store.entry(id).unwrap();
-            !tables.empty(&ones, e.min, e.max)
+            !tables.member(&ones).empty(e.min, e.max)
         })
         .collect();
     let (mut raw, mut vals) = (Vec::new(), Vec::new());
@@ -79,7 +79,7 @@ fn violations(store_path: &Path, tf: &TfFamily, pofs: &PofStore, seed: u64) -> (
             let (t, p) = (t.to_radians(), p.to_radians());
             let d = DVec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos());
             let delta = 0.5 * spacing.min_element();
-            let table = tables.combine(&k, delta);
+            let table = tables.member(&k).combine(delta);
             for combine in [Combine::Bound] {
                 // With the floor from the brick's value range, as the culling pass uses it
                 // (it also credits rays too short for the POF itself).

@@ -70,7 +70,9 @@ fn whole_volume_image(
     };
     let spacing = glam::DVec3::from_array(store.header().spacing);
     let delta = step * spacing.min_element();
-    let table = BasisTables::new(tf, TableAxis::for_store(store.header())).combine(k, delta);
+    let table = BasisTables::new(tf, TableAxis::for_store(store.header()))
+        .member(k)
+        .combine(delta);
     let rays = pixel_rays(cam, spacing, delta, jitter);
     let mut img = pofvol::image::Image::new(cam.width, cam.height);
     for (px, ray) in img.pixels.iter_mut().zip(&rays) {
