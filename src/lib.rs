@@ -5,7 +5,7 @@
 //! checks it): `setting`, `task`, `error`, `threads`, `stats`,
 //! `image`, `supersample`, `camera`, `camera_path`, `clip`, `orientation`, `histogram`, `synth`, `tf`, `occupied_box`, `simd`, `sample_phase`, `rays`, `sampler`,
 //! `gradient`, `composite`, `shading`, `lod`, `pof`, `classes`, `frame`, `distributed`, `cull`, `raycast`, `render`,
-//! `sort_last_frame`, `scene`, `scene_frame`. The command line lives in
+//! `sort_last_frame`, `scene`, `scene_frame`, `scene_ranks_frame`. The command line lives in
 //! the binary (package `pofvol-cli`, `crates/cli/`), not here.
 
 // Numeric kernels index several arrays by the same axis or channel; iterators obscure that.
@@ -34,6 +34,7 @@ pub mod sample_phase;
 pub mod sampler;
 pub mod scene;
 pub mod scene_frame;
+pub mod scene_ranks_frame;
 pub mod setting;
 pub mod shading;
 pub mod simd;

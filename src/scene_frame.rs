@@ -76,31 +76,47 @@ impl FrameReport {
                 let mut v = serde_json::to_value(&**first).expect("stats serialise");
                 v["ms_first"] = first.ms_total.into();
                 v["classify"] = classify.into();
-                if !warm.is_empty() {
-                    let median = |stage: fn(&FrameStats) -> f64| {
-                        let mut t: Vec<f64> = warm.iter().map(stage).collect();
-                        t.sort_by(f64::total_cmp);
-                        t[t.len() / 2]
-                    };
-                    let times: Vec<f64> = warm.iter().map(|s| s.ms_total).collect();
-                    v["frames"] = warm.len().into();
-                    v["ms_median"] = median(|s| s.ms_total).into();
-                    v["ms_min"] = times.iter().copied().fold(f64::INFINITY, f64::min).into();
-                    v["ms_max"] = times.iter().copied().fold(0.0, f64::max).into();
-                    // Where a warm frame's time goes: each stage's median over the warm frames.
-                    v["warm_stages"] = json!({
-                        "ms_order": median(|s| s.ms_order),
-                        "ms_cull": median(|s| s.ms_cull),
-                        "ms_io": median(|s| s.ms_io),
-                        "ms_io_wait": median(|s| s.ms_io_wait),
-                        "ms_raycast": median(|s| s.ms_raycast),
-                        "ms_composite": median(|s| s.ms_composite),
-                    });
-                }
+                add_warm_fields(&mut v, &warm.iter().collect::<Vec<_>>(), CAST_STAGES);
                 v
             }
         }
     }
+}
+
+/// A frame stage's name in `warm_stages`, and its time in a frame's stats.
+pub(crate) type Stage = (&'static str, fn(&FrameStats) -> f64);
+
+/// The stages of a frame by the casters in one process.
+const CAST_STAGES: &[Stage] = &[
+    ("ms_order", |s| s.ms_order),
+    ("ms_cull", |s| s.ms_cull),
+    ("ms_io", |s| s.ms_io),
+    ("ms_io_wait", |s| s.ms_io_wait),
+    ("ms_raycast", |s| s.ms_raycast),
+    ("ms_composite", |s| s.ms_composite),
+];
+
+/// With warm frames, their fields of a frame's stats: their count, their times' median,
+/// least and most, and where a warm frame's time goes: each of `stages`' median over them.
+pub(crate) fn add_warm_fields(v: &mut serde_json::Value, warm: &[&FrameStats], stages: &[Stage]) {
+    if warm.is_empty() {
+        return;
+    }
+    let median = |stage: fn(&FrameStats) -> f64| {
+        let mut t: Vec<f64> = warm.iter().map(|s| stage(s)).collect();
+        t.sort_by(f64::total_cmp);
+        t[t.len() / 2]
+    };
+    let times: Vec<f64> = warm.iter().map(|s| s.ms_total).collect();
+    v["frames"] = warm.len().into();
+    v["ms_median"] = median(|s| s.ms_total).into();
+    v["ms_min"] = times.iter().copied().fold(f64::INFINITY, f64::min).into();
+    v["ms_max"] = times.iter().copied().fold(0.0, f64::max).into();
+    v["warm_stages"] = stages
+        .iter()
+        .map(|&(name, stage)| (name.to_string(), median(stage).into()))
+        .collect::<serde_json::Map<_, _>>()
+        .into();
 }
 
 /// The stats' name of a resolved classification.

@@ -13,6 +13,7 @@ use crate::distributed::fragment::{
 use crate::distributed::sort_last::SortLast;
 use crate::distributed::split::Split;
 use crate::error::{Error, Result};
+use crate::frame::CullMode;
 use crate::image::Image;
 use crate::render::{FrameSettings, OwnedFrame, Renderer};
 use crate::stats::FrameStats;
@@ -58,8 +59,62 @@ pub struct SortLastFrame {
     pub recast_rounds: usize,
 }
 
+impl SortLastFrame {
+    /// The fields a sort-last frame over `ranks` processes adds to its stats: `ranks`,
+    /// `rank_stats` (every process's figures), `recast_rounds`, and the recast pixels and
+    /// fragment bytes summed over the processes.
+    pub fn rank_fields(&self, ranks: usize) -> serde_json::Map<String, serde_json::Value> {
+        let mut v = serde_json::Map::new();
+        v.insert("ranks".into(), ranks.into());
+        v.insert(
+            "rank_stats".into(),
+            serde_json::to_value(&self.ranks).expect("figures serialise"),
+        );
+        v.insert("recast_rounds".into(), self.recast_rounds.into());
+        let sum = |f: fn(&RankFigures) -> u64| self.ranks.iter().map(f).sum::<u64>();
+        v.insert("recast_pixels".into(), sum(|r| r.recast_pixels).into());
+        v.insert("fragment_bytes".into(), sum(|r| r.fragment_bytes).into());
+        v
+    }
+}
+
+/// The culling a frame over several processes runs for the one asked for: across
+/// processes feedback culling is POF culling (no process sees the image composited so far;
+/// `Renderer::owned_frame`), or none without POFs. One process renders as one, feedback
+/// included.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CullAcross {
+    /// The culling asked for.
+    pub asked: CullMode,
+    /// The culling that runs.
+    pub ran: CullMode,
+}
+
+impl CullAcross {
+    /// The culling `ranks` processes run for `asked`, on a renderer with or without POFs.
+    pub fn new(asked: CullMode, ranks: usize, has_pofs: bool) -> CullAcross {
+        let ran = match asked {
+            CullMode::Feedback if ranks > 1 && has_pofs => CullMode::Pof,
+            CullMode::Feedback if ranks > 1 => CullMode::None,
+            other => other,
+        };
+        CullAcross { asked, ran }
+    }
+
+    /// Its fields of a frame's stats: `cull`, the culling that ran (in place where the
+    /// stats name the one asked for), and where that is not the one asked for,
+    /// `cull_requested`.
+    pub fn add_to(&self, v: &mut serde_json::Value) {
+        v["cull"] = self.ran.name().into();
+        if self.ran != self.asked {
+            v["cull_requested"] = self.asked.name().into();
+        }
+    }
+}
+
 /// Renders one frame over the processes of `t`, process `t.rank()` owning its bricks of
-/// `split`. One process renders the one-process frame (`Renderer::render`).
+/// `split`. One process renders the one-process frame (`Renderer::render`). The stats are
+/// complete (`FrameStats::finish`: the imbalance across the processes).
 ///
 /// The visible list goes in batches of `prefetch` bricks per process. Each batch's
 /// fragments are composited (and its recasts resolved) before the next is cast, and process
@@ -234,6 +289,7 @@ pub fn render_sort_last(
         stats.ms_composite = ms_composite;
     }
     stats.ms_total = ms(t_start);
+    stats.finish();
     Ok(SortLastFrame {
         image,
         stats,

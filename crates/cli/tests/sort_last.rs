@@ -235,3 +235,81 @@ fn a_process_error_ends_every_process_naming_it() {
     });
     assert!(ok.iter().all(|r| r == &vec![0, 1, 2]));
 }
+
+/// A scene's frame over processes (`Scene::render_ranks`) reports as the contract's MPI
+/// stats: complete figures (the imbalance across processes filled in), one `rank_stats`
+/// entry per process, the warm frames' times, stages and bytes, and the culling that ran
+/// where it is not the one asked for (feedback is POF culling across processes).
+#[test]
+fn a_ranks_frame_reports_complete_stats_and_the_culling_that_ran() {
+    let dir = tempfile::tempdir().unwrap();
+    let (store, _, pofs) = blob_scene(dir.path());
+    let tf_path = dir.path().join("blob.json");
+    std::fs::write(&tf_path, BLOB_TF).unwrap();
+    let open = |cull| {
+        pofvol::scene::RenderSettings {
+            size: (60, 50),
+            cull: Some(cull),
+            pof: Some(pofs.clone()),
+            threads: 2,
+            ..pofvol::scene::RenderSettings::new(&store, &tf_path)
+        }
+        .open()
+        .unwrap()
+    };
+    for (n, cull, ran) in [
+        (3, CullMode::Feedback, "pof"),
+        (3, CullMode::None, "none"),
+        (1, CullMode::Feedback, "feedback"),
+    ] {
+        let scenes: Vec<_> = (0..n).map(|_| open(cull)).collect();
+        let split = Split::new(scenes[0].renderer.store(), n, Curve::Hilbert);
+        let mut out = as_processes(n, |t| {
+            let f = scenes[t.rank]
+                .render_ranks(t, &split, 2)
+                .map_err(|e| e.line());
+            let f = f.unwrap();
+            let mut v = f.to_json();
+            f.cull.add_to(&mut v);
+            v
+        });
+        let v = out.swap_remove(0);
+        let what = format!("{n} processes, {cull:?}");
+        assert_eq!(v["ranks"], n, "{what}");
+        assert_eq!(v["rank_stats"].as_array().unwrap().len(), n, "{what}");
+        assert_eq!(v["warm_rank_stats"].as_array().unwrap().len(), n, "{what}");
+        assert_eq!(v["cull"], ran, "{what}");
+        let requested = (ran != cull.name()).then_some(cull.name());
+        assert_eq!(v["cull_requested"].as_str(), requested, "{what}");
+        assert_eq!(v["frames"], 2, "{what}");
+        assert_eq!(v["warm_bytes_read"].as_array().unwrap().len(), 2, "{what}");
+        assert_eq!(v["ms_first"], v["ms_total"], "{what}");
+        let stages: Vec<&str> = v["warm_stages"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .map(|k| k.as_str())
+            .collect();
+        assert_eq!(
+            stages,
+            ["ms_order", "ms_cull", "ms_io", "ms_raycast", "ms_composite"],
+            "{what}"
+        );
+        // Complete: the imbalance is the processes' (or the one process's workers')
+        // largest sample count over their mean.
+        let w: Vec<f64> = v["worker_samples"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        let mean = w.iter().sum::<f64>() / w.len() as f64;
+        assert!(mean > 0.0, "{what}: nothing sampled");
+        let want = w.iter().copied().fold(0.0, f64::max) / mean;
+        let got = v["imbalance"].as_f64().unwrap();
+        assert!(
+            (got - want).abs() < 1e-12,
+            "{what}: imbalance {got}, want {want}"
+        );
+    }
+}

@@ -5,7 +5,6 @@
 use super::frame_sink::FrameSink;
 use super::output_guard::Kind;
 use super::render::RenderArgs;
-use super::render_ranks::add_rank_fields;
 use super::util::{in_pool, progress_bar};
 use pofvol::camera::{Camera, Projection};
 use pofvol::camera_path::{parse_frame_range, CameraPath};
@@ -13,7 +12,7 @@ use pofvol::distributed::split::Split;
 use pofvol::error::{Error, Result};
 use pofvol::orientation::place_camera;
 use pofvol::scene::Scene;
-use pofvol::sort_last_frame::render_sort_last;
+use pofvol::sort_last_frame::{render_sort_last, CullAcross};
 
 /// Renders the run `a.orbit` or `a.path` names.
 pub fn movie(a: RenderArgs) -> Result<()> {
@@ -94,6 +93,8 @@ pub fn movie(a: RenderArgs) -> Result<()> {
         }
     };
     let split = ranks.map(|t| Split::new(scene.renderer.store(), t.size(), settings.curve));
+    let processes = ranks.map_or(1, |t| t.size());
+    let cull = CullAcross::new(scene.settings.cull, processes, scene.renderer.has_pofs());
     for (i, v) in path.views.iter().enumerate() {
         if let Some(k) = &v.k {
             scene.tf.check_weights(k).map_err(|m| {
@@ -137,13 +138,12 @@ pub fn movie(a: RenderArgs) -> Result<()> {
                 v.zoom.unwrap_or(settings.zoom),
             )?;
             let k = v.k.as_ref().unwrap_or(&scene.k);
-            let (image, mut stats, mut line) = match (ranks, &split) {
+            let (image, stats, mut line) = match (ranks, &split) {
                 (Some(t), Some(split)) => {
                     let f =
                         render_sort_last(&scene.renderer, t, split, &camera, k, &scene.settings)
                             .map_err(crate::cluster::settled)?;
-                    let mut line = serde_json::Value::Object(Default::default());
-                    add_rank_fields(&mut line, &f, t.size());
+                    let line = serde_json::Value::Object(f.rank_fields(t.size()));
                     (f.image, f.stats, line)
                 }
                 _ => {
@@ -159,7 +159,6 @@ pub fn movie(a: RenderArgs) -> Result<()> {
             let (Some(image), Some(sink)) = (image, sink.as_mut()) else {
                 continue;
             };
-            stats.finish();
             if !image.all_finite() {
                 return Err(Error::new(
                     settings.store.display(),
@@ -178,10 +177,7 @@ pub fn movie(a: RenderArgs) -> Result<()> {
             line["theta"] = v.theta.into();
             line["phi"] = v.phi.into();
             line["k"] = k.clone().into();
-            line["cull"] = scene.settings.cull.name().into();
-            if let Some(t) = ranks {
-                super::render_ranks::note_cull(&mut line, &scene, t.size());
-            }
+            cull.add_to(&mut line);
             line["step"] = scene.settings.step.into();
             line["caster"] = scene.settings.caster.name().into();
             lines.push(serde_json::to_string(&line).expect("JSON values serialise"));
