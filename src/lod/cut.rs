@@ -168,43 +168,53 @@ fn octree_cut(store: &Store, camera: &Camera, spacing: DVec3, lod: Lod) -> Vec<L
         unreachable!("single_level: an octree cut is perspective auto")
     };
     let top = store.levels() - 1;
+    let octree = OctreeCut {
+        store,
+        camera,
+        spacing,
+        eye,
+        pixels,
+    };
     let mut out = Vec::new();
     for root in single(store, camera, spacing, top, all_ids(store, top)) {
         let c = store.level_grid(top).coords(root.id);
-        refine(store, camera, spacing, eye, pixels, top, c, &mut out);
+        octree.refine(top, c, &mut out);
     }
     out
 }
 
-/// Appends the cut under brick `c` of `level`, front to back: the brick itself where its
-/// nearest point to the eye wants this level or a coarser one (or it is off-screen, or at
-/// level 0), else its children in octree order (nearer side of each split plane first,
-/// which is a valid visibility order inside the brick's box).
-#[allow(clippy::too_many_arguments)]
-fn refine(
-    store: &Store,
-    camera: &Camera,
+/// A perspective camera's octree cut by distance: no voxel of a drawn brick, at its nearest
+/// point to the eye, wider on screen than `pixels`.
+struct OctreeCut<'a> {
+    store: &'a Store,
+    camera: &'a Camera,
     spacing: DVec3,
     eye: DVec3,
     pixels: f64,
-    level: usize,
-    c: [u32; 3],
-    out: &mut Vec<LevelBrick>,
-) {
-    let grid = store.level_grid(level);
-    let b = drawn_box(store, level, c);
-    let lo = DVec3::new(b[0].0, b[1].0, b[2].0) * spacing;
-    let hi = DVec3::new(b[0].1, b[1].1, b[2].1) * spacing;
-    let distance = (eye - eye.clamp(lo, hi)).length();
-    let wanted = level_for(camera.pixel_size(distance), spacing, pixels, level + 1);
-    if level == 0 || wanted >= level || camera.footprint(lo, hi).is_none() {
-        out.push(LevelBrick {
-            level: level as u8,
-            id: grid.id(c),
-        });
-        return;
-    }
-    for cc in children_front_to_back(store, camera, spacing, level, c) {
-        refine(store, camera, spacing, eye, pixels, level - 1, cc, out);
+}
+
+impl OctreeCut<'_> {
+    /// Appends the cut under brick `c` of `level`, front to back: the brick itself where
+    /// its nearest point to the eye wants this level or a coarser one (or it is off-screen,
+    /// or at level 0), else its children in octree order (nearer side of each split plane
+    /// first, which is a valid visibility order inside the brick's box).
+    fn refine(&self, level: usize, c: [u32; 3], out: &mut Vec<LevelBrick>) {
+        let (store, camera, spacing) = (self.store, self.camera, self.spacing);
+        let grid = store.level_grid(level);
+        let b = drawn_box(store, level, c);
+        let lo = DVec3::new(b[0].0, b[1].0, b[2].0) * spacing;
+        let hi = DVec3::new(b[0].1, b[1].1, b[2].1) * spacing;
+        let distance = (self.eye - self.eye.clamp(lo, hi)).length();
+        let wanted = level_for(camera.pixel_size(distance), spacing, self.pixels, level + 1);
+        if level == 0 || wanted >= level || camera.footprint(lo, hi).is_none() {
+            out.push(LevelBrick {
+                level: level as u8,
+                id: grid.id(c),
+            });
+            return;
+        }
+        for cc in children_front_to_back(store, camera, spacing, level, c) {
+            self.refine(level - 1, cc, out);
+        }
     }
 }

@@ -21,6 +21,7 @@
 
 mod boxes;
 mod cut;
+mod cutter;
 mod estimate;
 mod order;
 mod pixels;
@@ -29,6 +30,7 @@ mod refine;
 
 pub use boxes::{drawn_box, sampler_transform};
 pub use cut::{cut, cut_kept, cut_kept_by, kept, kept_ids, level_indices};
+pub use cutter::{Cutter, FrameCut, Keep};
 pub use estimate::{estimate, refine_by_error, DEFAULT_TOLERANCE};
 pub use order::{front_to_back, front_to_back_edge};
 pub use pixels::level_for;

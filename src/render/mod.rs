@@ -37,8 +37,7 @@ pub use crate::frame::{CasterKind, CullMode, FrameSettings, DEFAULT_PREFETCH};
 use crate::frame::{ClassFrame, FrameContext, PlacedBrick};
 use crate::gradient::GradientFilter;
 use crate::image::Image;
-use crate::lod::SubtreeRanges;
-use crate::lod::{LevelBrick, Lod};
+use crate::lod::{Cutter, FrameCut, Keep, LevelBrick};
 use crate::pof::PofStore;
 use crate::shading::Shading;
 use crate::stats::FrameStats;
@@ -70,9 +69,8 @@ pub struct Renderer {
     spare: Mutex<Option<FrameReuse>>,
     /// The last feedback frame's culler, likewise.
     spare_feedback: Mutex<Option<FeedbackCull>>,
-    /// Every brick's range with the bricks under it, built on the first frame whose auto
-    /// cut weighs a coarse brick's error (`lod::refine_by_error`).
-    subtree_ranges: OnceLock<SubtreeRanges>,
+    /// The level-of-detail cut and its caches.
+    cutter: Cutter,
     /// The last frame's resolved classification, keyed by (classify, weights, step): the
     /// resolution reads every level-0 brick's range (62 ms a frame on the 32 GiB phantom),
     /// and a warm frame or an orbit keeps all three.
@@ -117,6 +115,7 @@ impl Renderer {
         let tables = BasisTables::new(tf, TableAxis::for_store(h));
         let pager = Pager::new(&store, cache_bytes, threads, curve);
         let spacing = DVec3::from_array(h.spacing);
+        let cutter = Cutter::new(store.clone(), spacing);
         Renderer {
             store,
             tables,
@@ -125,7 +124,7 @@ impl Renderer {
             spacing,
             spare: Mutex::new(None),
             spare_feedback: Mutex::new(None),
-            subtree_ranges: OnceLock::new(),
+            cutter,
             classification: Mutex::new(None),
             classes: None,
             tf: tf.clone(),
@@ -321,7 +320,6 @@ impl Renderer {
                 },
             }),
             placements: spare.placements,
-            kept_ids: spare.kept_ids,
         });
         stats.ms_composite = ms(t_comp);
         stats.bytes_read = self.bytes_read() - bytes_before;
@@ -341,8 +339,7 @@ impl Renderer {
     /// Stage 1, order: the level of detail's cut, front to back (`lod`), less its empty
     /// bricks (zero extinction over their value range for every weighted basis), placed on
     /// screen (`place`). `bricks` and `placements` are buffers to fill (their contents are
-    /// dropped); `kept_ids`, the non-empty bricks of a one-level cut's level, kept for the
-    /// next frame.
+    /// dropped).
     fn order(
         &self,
         camera: &Camera,
@@ -350,7 +347,6 @@ impl Renderer {
         s: &FrameSettings,
         mut bricks: Vec<PlacedBrick>,
         placements: &mut Vec<Placement>,
-        kept_ids: &mut Option<Keyed<Vec<u32>>>,
     ) -> Result<Ordered> {
         let classes = self.drawn_classes(s);
         // Pre-integrated, a segment with both ends in a brick's range reads the table up to
@@ -370,58 +366,17 @@ impl Renderer {
                 member.empty(e.min, e.max + above)
             }
         };
-        let keep = |index: &Level, id: u32| !empty(index, id);
-        let (ids, total, lod_error) = match s.lod {
-            // The pixel cut refined by the error bound when one is asked for, then the empty
-            // bricks dropped. A cut wholly at level 0 (a store without levels, a close view)
-            // has no estimate to weigh. Without a bound (the default: see
-            // `lod::DEFAULT_TOLERANCE`) auto is the pixel cut, below.
-            Lod::Auto { .. } if s.lod_tolerance.is_some_and(|t| t < 1.0) => {
-                let cut = crate::lod::cut(&self.store, camera, self.spacing, s.lod)?;
-                let tolerance = s.lod_tolerance.unwrap_or(crate::lod::DEFAULT_TOLERANCE);
-                let (cut, lod_error) = if cut.iter().any(|b| b.level > 0) {
-                    let ranges = match self.subtree_ranges.get() {
-                        Some(r) => r,
-                        None => {
-                            let r = SubtreeRanges::new(&self.store)?;
-                            self.subtree_ranges.get_or_init(|| r)
-                        }
-                    };
-                    crate::lod::refine_by_error(
-                        &self.store,
-                        ranges,
-                        camera,
-                        self.spacing,
-                        member,
-                        tolerance,
-                        cut,
-                    )?
-                } else {
-                    (cut, 0.0)
-                };
-                let (ids, total) = crate::lod::kept(&self.store, cut, keep)?;
-                (ids, total, lod_error)
-            }
-            // The empty bricks dropped before the sort (fewer to sort, same order); those
-            // of a one-level cut are the last frame's where its level and weights were the
-            // same (a moving camera's), bit for bit.
-            _ => {
-                let (ids, total) =
-                    crate::lod::cut_kept_by(&self.store, camera, self.spacing, s.lod, keep, |l| {
-                        let key = reuse::key(&(l, k, classes.is_some()));
-                        let ids = match kept_ids.take() {
-                            Some(c) if c.key == key => c.value,
-                            _ => crate::lod::kept_ids(&self.store, l, keep)?,
-                        };
-                        *kept_ids = Some(Keyed {
-                            key,
-                            value: ids.clone(),
-                        });
-                        Ok(ids)
-                    })?;
-                (ids, total, 0.0)
-            }
+        let keep = Keep {
+            keep: |index: &Level, id: u32| !empty(index, id),
+            key: &reuse::key(&(k, classes.is_some(), pre)),
         };
+        let FrameCut {
+            bricks: ids,
+            total,
+            lod_error,
+        } = self
+            .cutter
+            .cut(camera, s.lod, s.lod_tolerance, member, keep)?;
         // The indices of the levels the kept bricks are drawn at (loaded above).
         let drawn = crate::lod::level_indices(&self.store, &ids)?;
         let index = |b: &LevelBrick| drawn[b.level as usize].expect("loaded above");
@@ -477,14 +432,7 @@ impl Renderer {
             // The last frame's bricks lend their buffer (no fresh megabytes to fault in).
             last => {
                 let buffer = last.map(|o| o.value.bricks).unwrap_or_default();
-                self.order(
-                    camera,
-                    k,
-                    s,
-                    buffer,
-                    &mut spare.placements,
-                    &mut spare.kept_ids,
-                )?
+                self.order(camera, k, s, buffer, &mut spare.placements)?
             }
         };
         let mut stats = FrameStats::new(ordered.total, self.pager.workers());

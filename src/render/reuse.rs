@@ -66,7 +66,4 @@ pub(crate) struct FrameReuse {
     pub order: Option<Keyed<Ordered>>,
     /// The order stage's buffer of placements (empty between frames).
     pub placements: Vec<Placement>,
-    /// The non-empty bricks of the last one-level cut's level, ascending (`lod::kept_ids`),
-    /// key (level, weights): what they depend on besides the store and the TF family.
-    pub kept_ids: Option<Keyed<Vec<u32>>>,
 }
