@@ -13,8 +13,8 @@
 
 use crate::format::{BrickEntry, Header, ENTRY_LEN};
 use crate::grid::BrickGrid;
+use crate::payload_reader::{read_fault, PayloadReader};
 use crate::pyramid::Placement;
-use crate::reader::{read_fault, PayloadReader};
 use std::sync::OnceLock;
 
 /// One resolution level of a store: its brick grid, world placement and (loaded on first

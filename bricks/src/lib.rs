@@ -14,6 +14,7 @@ pub mod format;
 pub mod grid;
 mod layer;
 pub mod level;
+pub mod payload_reader;
 pub mod pyramid;
 pub mod reader;
 pub mod setting;
@@ -30,8 +31,9 @@ pub use error::{Result, StoreError};
 pub use format::{BrickEntry, Header};
 pub use grid::BrickGrid;
 pub use level::Level;
+pub use payload_reader::PayloadReader;
 pub use pyramid::Placement;
-pub use reader::{PayloadReader, Store};
+pub use reader::Store;
 pub use setting::StoreSetting;
 pub use source::{
     open_source, SourceAxes, SourceFormat, SourceInfo, SourceLevel, SourceOverrides, VolumeSource,

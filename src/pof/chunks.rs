@@ -9,7 +9,7 @@
 //! unreadable) is a SIGBUS; a read is an error naming the file and the brick.
 
 use crate::error::{Error, Result};
-use pofvol_bricks::reader::read_fault;
+use pofvol_bricks::payload_reader::read_fault;
 use pofvol_bricks::PayloadReader;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
