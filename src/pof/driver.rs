@@ -181,16 +181,7 @@ pub fn precompute_level_shared(
                         base: [0, 1, 2].map(|a| o[a] as i64 - grid.apron as i64),
                         padded: grid.padded(),
                     };
-                    let pof = brick_pof(
-                        vals,
-                        &geo,
-                        spacing,
-                        &tables,
-                        &mins,
-                        opts.views,
-                        opts.subdiv,
-                        opts.sets,
-                    );
+                    let pof = brick_pof(vals, &geo, spacing, &tables, &mins, &opts);
                     let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     if n.is_multiple_of(64) {
                         progress(n, ids.len() as u64);

@@ -19,6 +19,7 @@
 //!   bound covers a tube ±1 cell wide, so no line between two rays goes unbounded), within
 //!   one voxel of the sub-footprint.
 
+use super::driver::PofOptions;
 use super::views::{footprint_uv, view_frame, ViewGrid};
 use crate::rays::slab;
 use crate::simd::wide8::gather;
@@ -68,18 +69,22 @@ pub struct BrickPof {
     pub sets: Option<Vec<f32>>,
 }
 
-/// Computes the POF of one brick from its decoded voxels, with `subdiv`² sub-footprints.
-#[allow(clippy::too_many_arguments)]
+/// Computes the POF of one brick from its decoded voxels, at `opts`' views, with its
+/// `subdiv`² sub-footprints and (with `sets`) its POF sets.
 pub fn brick_pof(
     data: &[f32],
     geo: &BrickGeometry,
     spacing: DVec3,
     tables: &BasisTables,
     mins: &[RangeMin],
-    views: ViewGrid,
-    subdiv: usize,
-    sets: bool,
+    opts: &PofOptions,
 ) -> BrickPof {
+    let PofOptions {
+        views,
+        subdiv,
+        sets,
+        ..
+    } = *opts;
     let p = tables.bases();
     let nv = views.len();
     let ns = subdiv * subdiv;
@@ -735,16 +740,13 @@ mod uniform_tests {
         };
         let sigma = -(0.5f64).ln();
         for subdiv in [1, 4] {
-            let pof = brick_pof(
-                &data,
-                &geo,
-                DVec3::ONE,
-                &tables,
-                &mins,
+            let opts = PofOptions {
                 views,
+                encoding: crate::pof::Encoding::Table,
+                sets: false,
                 subdiv,
-                false,
-            );
+            };
+            let pof = brick_pof(&data, &geo, DVec3::ONE, &tables, &mins, &opts);
             let (lo, hi) = pof
                 .table
                 .iter()
