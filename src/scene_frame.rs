@@ -4,8 +4,8 @@
 
 use crate::error::{Error, Result};
 use crate::image::Image;
-use crate::raycast::reference::{render_reference_jittered, DenseVolume};
-use crate::raycast::reference_preint::render_reference_preint;
+use crate::raycast::reference::{render_reference_jittered, DenseVolume, ReferenceShot};
+use crate::raycast::reference_preint::{render_reference_preint, PreintSegments};
 use crate::scene::Scene;
 use crate::setting::Setting;
 use crate::stats::FrameStats;
@@ -180,17 +180,15 @@ impl Scene {
         let s = &self.settings;
         let vol = DenseVolume::load(self.renderer.store(), &self.tf, &self.k)?;
         let image = if classify == Classify::Post {
-            render_reference_jittered(
-                &vol,
-                &self.tf,
-                &self.k,
-                &self.camera,
-                self.renderer.spacing(),
-                s.step,
-                s.shade,
-                s.clip.as_ref(),
-                s.jitter,
-            )
+            let shot = ReferenceShot {
+                vol: &vol,
+                tf: &self.tf,
+                k: &self.k,
+                camera: &self.camera,
+                spacing: self.renderer.spacing(),
+                step: s.step,
+            };
+            render_reference_jittered(&shot, s.shade, s.clip.as_ref(), s.jitter)
         } else {
             if s.clip.is_some() {
                 return Err(Error::setting(
@@ -208,9 +206,10 @@ impl Scene {
                 &self.camera,
                 self.renderer.spacing(),
                 s.step,
-                classify == Classify::PreAttenuated,
-                s.jitter,
-                false,
+                PreintSegments::FromEntry {
+                    attenuated: classify == Classify::PreAttenuated,
+                    jitter: s.jitter,
+                },
             )
         };
         let ms = t.elapsed().as_secs_f64() * 1e3;

@@ -122,6 +122,19 @@ impl DenseVolume {
     }
 }
 
+/// What the f64 reference draws: the volume `vol` under one member of the family `tf` (its
+/// weights `k`, applied to the exact TF), seen by `camera`, sampled every `step` units of
+/// the smallest of `spacing` (the world spacing).
+#[derive(Clone, Copy)]
+pub struct ReferenceShot<'a> {
+    pub vol: &'a DenseVolume,
+    pub tf: &'a TfFamily,
+    pub k: &'a [f64],
+    pub camera: &'a Camera,
+    pub spacing: DVec3,
+    pub step: f64,
+}
+
 /// Renders the reference image.
 pub fn render_reference(
     vol: &DenseVolume,
@@ -132,40 +145,44 @@ pub fn render_reference(
     step: f64,
     shade: bool,
 ) -> Image {
-    render_reference_clipped(vol, tf, k, camera, spacing, step, shade, None)
+    let shot = ReferenceShot {
+        vol,
+        tf,
+        k,
+        camera,
+        spacing,
+        step,
+    };
+    render_reference_clipped(&shot, shade, None)
 }
 
 /// Renders the reference image of what lies inside `clip` (default `None`: the whole
 /// volume): every ray clipped exactly to the volume's box and the clip box.
-#[allow(clippy::too_many_arguments)]
 pub fn render_reference_clipped(
-    vol: &DenseVolume,
-    tf: &TfFamily,
-    k: &[f64],
-    camera: &Camera,
-    spacing: DVec3,
-    step: f64,
+    shot: &ReferenceShot,
     shade: bool,
     clip: Option<&ClipBox>,
 ) -> Image {
-    render_reference_jittered(vol, tf, k, camera, spacing, step, shade, clip, false)
+    render_reference_jittered(shot, shade, clip, false)
 }
 
 /// `render_reference_clipped`, with `jitter`: each ray's first segment is the pixel's phase
 /// (`first_sample_phase`) of a step long, and the midpoint segments follow it, as the
 /// casters' jittered rays start their sample grids that phase of a step past P₀.
-#[allow(clippy::too_many_arguments)]
 pub fn render_reference_jittered(
-    vol: &DenseVolume,
-    tf: &TfFamily,
-    k: &[f64],
-    camera: &Camera,
-    spacing: DVec3,
-    step: f64,
+    shot: &ReferenceShot,
     shade: bool,
     clip: Option<&ClipBox>,
     jitter: bool,
 ) -> Image {
+    let ReferenceShot {
+        vol,
+        tf,
+        k,
+        camera,
+        spacing,
+        step,
+    } = *shot;
     let sh = super::Shading::new(spacing);
     let h = step * spacing.min_element();
     let (lo, hi) = (DVec3::ZERO, vol.world_hi(spacing));

@@ -14,15 +14,23 @@ use glam::DVec3;
 /// Sub-segments of each segment when integrating self-attenuation.
 const SUB_SEGMENTS: usize = 64;
 
+/// Which segments the pre-integrated reference classifies along each ray.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PreintSegments {
+    /// Segments a step long from the ray's entry (and a shorter last one at its exit);
+    /// `attenuated`: coloured with self-attenuation; `jitter`: the first segment is the
+    /// pixel's phase of a step long (as `render_reference_jittered`).
+    FromEntry { attenuated: bool, jitter: bool },
+    /// The casters' segments: samples where the casters take them (n steps from the ray's
+    /// origin, the contract's P₀ + nΔ), each segment from the sample before (the first from
+    /// outside the box, at the clamped value) and none past the last sample: what the
+    /// casters compute, in f64 from the exact TF's integrals, for checking them.
+    CasterPlanes,
+}
+
 /// Renders the pre-integrated reference image at `step` (units of the smallest spacing);
-/// `table` is the frame's pre-integration table on `axis`; `attenuated`: colour with
-/// self-attenuation; `jitter`: the first segment is the pixel's phase of a step long (as
-/// `render_reference_jittered`). `planes`: the casters' segments instead — samples where
-/// the casters take them (n steps from the ray's origin, the contract's P₀ + nΔ), each
-/// segment from the sample before (the first from outside the box, at the clamped value)
-/// and none past the last sample: what the casters compute, in f64 from the exact TF's
-/// integrals, for checking them.
-#[allow(clippy::too_many_arguments)]
+/// `table` is the frame's pre-integration table on `axis`; `segments` says which segments
+/// it classifies.
 pub fn render_reference_preint(
     vol: &DenseVolume,
     table: &PreintTable,
@@ -30,10 +38,12 @@ pub fn render_reference_preint(
     camera: &Camera,
     spacing: DVec3,
     step: f64,
-    attenuated: bool,
-    jitter: bool,
-    planes: bool,
+    segments: PreintSegments,
 ) -> Image {
+    let (attenuated, jitter, planes) = match segments {
+        PreintSegments::FromEntry { attenuated, jitter } => (attenuated, jitter, false),
+        PreintSegments::CasterPlanes => (false, false, true),
+    };
     let h = step * spacing.min_element();
     let hi = vol.world_hi(spacing);
     let coord = |v: f64| (v - axis.lo as f64) * axis.scale as f64;

@@ -8,7 +8,7 @@ use pofvol::camera::Projection;
 use pofvol::clip::ClipBox;
 use pofvol::image::{compare, Image};
 use pofvol::pof::{self, Encoding, PofOptions, PofStore, ViewGrid};
-use pofvol::raycast::reference::{render_reference_clipped, DenseVolume};
+use pofvol::raycast::reference::{render_reference_clipped, DenseVolume, ReferenceShot};
 use pofvol::render::{CasterKind, CullMode, FrameSettings};
 use pofvol::tf::TfFamily;
 use pofvol_bricks::Store;
@@ -61,11 +61,15 @@ fn clipped_render_agrees_with_the_clipped_reference() {
             )
         })
         .unwrap();
-        let reference = |clip| {
-            with_threads(2, || {
-                render_reference_clipped(&vol, &tf, &k, &cam, r.spacing(), 1.0 / 16.0, false, clip)
-            })
+        let shot = ReferenceShot {
+            vol: &vol,
+            tf: &tf,
+            k: &k,
+            camera: &cam,
+            spacing: r.spacing(),
+            step: 1.0 / 16.0,
         };
+        let reference = |clip| with_threads(2, || render_reference_clipped(&shot, false, clip));
         let want = reference(Some(&c));
         let psnr = compare(&img, &want).unwrap().psnr;
         assert!(psnr >= 40.0, "({t}, {p}, {proj:?}): {psnr:.1} dB");

@@ -8,7 +8,7 @@ mod common;
 use common::*;
 use pofvol::camera::Projection;
 use pofvol::raycast::reference::{render_reference, DenseVolume};
-use pofvol::raycast::reference_preint::render_reference_preint;
+use pofvol::raycast::reference_preint::{render_reference_preint, PreintSegments};
 use pofvol::render::{CasterKind, CullMode, FrameSettings};
 use pofvol::tf::{Classify, PreintBases, TfFamily};
 use std::path::{Path, PathBuf};
@@ -145,9 +145,10 @@ fn pre_is_near_the_f64_pre_reference_and_nearer_the_judge_than_post() {
                 &cam,
                 r.spacing(),
                 step,
-                false,
-                false,
-                false,
+                PreintSegments::FromEntry {
+                    attenuated: false,
+                    jitter: false,
+                },
             );
             let planes = render_reference_preint(
                 &vol,
@@ -156,9 +157,7 @@ fn pre_is_near_the_f64_pre_reference_and_nearer_the_judge_than_post() {
                 &cam,
                 r.spacing(),
                 step,
-                false,
-                false,
-                true,
+                PreintSegments::CasterPlanes,
             );
             let cast = render(
                 &r,

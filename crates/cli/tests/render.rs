@@ -367,7 +367,7 @@ fn the_cache_budget_holds_over_many_frames() {
 /// cells and cumulative tables add no bias of their own).
 #[test]
 fn preintegrated_reference_converges_to_the_post_reference() {
-    use pofvol::raycast::reference_preint::render_reference_preint;
+    use pofvol::raycast::reference_preint::{render_reference_preint, PreintSegments};
     use pofvol::tf::PreintBases;
     let dir = tempfile::tempdir().unwrap();
     let store_path = analytic_store(dir.path(), [40, 40, 48], 16, blobs);
@@ -395,9 +395,10 @@ fn preintegrated_reference_converges_to_the_post_reference() {
             &cam,
             r.spacing(),
             step,
-            attenuated,
-            false,
-            false,
+            PreintSegments::FromEntry {
+                attenuated,
+                jitter: false,
+            },
         );
         compare(&img, &truth).unwrap().psnr
     };

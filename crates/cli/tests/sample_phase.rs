@@ -11,7 +11,7 @@ use common::*;
 use pofvol::camera::{Camera, Projection};
 use pofvol::image::{compare, Image};
 use pofvol::raycast::reference::{
-    render_reference_clipped, render_reference_jittered, DenseVolume,
+    render_reference_clipped, render_reference_jittered, DenseVolume, ReferenceShot,
 };
 use pofvol::render::{CasterKind, CullMode, FrameSettings, Renderer};
 use pofvol::tf::TfFamily;
@@ -148,10 +148,16 @@ fn the_reference_jitters_its_first_segment() {
     let r = renderer(&store, &tf, None, 2);
     let cam = front(&r, Projection::Ortho, 48);
     let vol = DenseVolume::load(r.store(), &tf, &K).unwrap();
-    let reference = |step, jitter| {
-        render_reference_jittered(&vol, &tf, &K, &cam, r.spacing(), step, true, None, jitter)
+    let shot = |step| ReferenceShot {
+        vol: &vol,
+        tf: &tf,
+        k: &K,
+        camera: &cam,
+        spacing: r.spacing(),
+        step,
     };
-    let plain = render_reference_clipped(&vol, &tf, &K, &cam, r.spacing(), 0.5, true, None);
+    let reference = |step, jitter| render_reference_jittered(&shot(step), true, None, jitter);
+    let plain = render_reference_clipped(&shot(0.5), true, None);
     assert!(
         same_bits(&reference(0.5, false), &plain),
         "jitter off must be the reference"

@@ -4,7 +4,7 @@ mod common;
 
 use common::*;
 use pofvol::image::Image;
-use pofvol::raycast::reference::{render_reference_clipped, DenseVolume};
+use pofvol::raycast::reference::{render_reference, DenseVolume};
 use pofvol::scene::{RenderSettings, Scene};
 
 /// The frame of `settings` as `pofvol render` makes it (the reference when asked),
@@ -13,7 +13,7 @@ fn frame(settings: &RenderSettings) -> Image {
     let scene: Scene = settings.open().unwrap();
     let img = if settings.reference {
         let vol = DenseVolume::load(scene.renderer.store(), &scene.tf, &scene.k).unwrap();
-        render_reference_clipped(
+        render_reference(
             &vol,
             &scene.tf,
             &scene.k,
@@ -21,7 +21,6 @@ fn frame(settings: &RenderSettings) -> Image {
             scene.renderer.spacing(),
             scene.settings.step,
             scene.settings.shade,
-            None,
         )
     } else {
         let (img, _) = scene
