@@ -8,7 +8,7 @@ use super::columns;
 use crate::camera::PixelRect;
 use crate::error::Result;
 use crate::frame::{FrameContext, PlacedBrick};
-use crate::pof::{BrickBound, Combine, PofCursor, PofStore};
+use crate::pof::{BrickBound, PofCursor, PofStore, PofWeighting};
 use crate::rays::RayLanes;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -24,8 +24,7 @@ const CULL_TILE: usize = 64;
 pub(crate) fn brick_bounds(
     ctx: &FrameContext,
     pofs: &[Option<PofStore>],
-    k: &[f64],
-    combine: Combine,
+    w: PofWeighting,
     spacing: &DVec3,
 ) -> Result<Vec<BrickBound>> {
     ctx.bricks
@@ -34,17 +33,7 @@ pub(crate) fn brick_bounds(
         // levels' POF files would serve one level's chunk for the other's brick.
         .map_init(
             || -> Vec<PofCursor> { pofs.iter().map(|_| PofCursor::default()).collect() },
-            |curs, b| {
-                brick_bound(
-                    ctx,
-                    pofs,
-                    k,
-                    combine,
-                    spacing,
-                    b,
-                    &mut curs[b.level as usize],
-                )
-            },
+            |curs, b| brick_bound(ctx, pofs, w, spacing, b, &mut curs[b.level as usize]),
         )
         .collect()
 }
@@ -222,13 +211,12 @@ impl TileBins {
     }
 }
 
-/// Brick `b`'s POF for this frame (its view direction, weights `k`), with the floor of its
+/// Brick `b`'s POF for this frame (its view direction, weighting `w`), with the floor of its
 /// value range (`BrickBound::with_floor`): what it credits the pixels it covers.
 pub(crate) fn brick_bound(
     ctx: &FrameContext,
     pofs: &[Option<PofStore>],
-    k: &[f64],
-    combine: Combine,
+    w: PofWeighting,
     spacing: &DVec3,
     b: &PlacedBrick,
     cur: &mut PofCursor,
@@ -242,7 +230,7 @@ pub(crate) fn brick_bound(
         // A classified brick draws its footprint's means: neither its level's POFs nor its
         // value range bound them, so it is credited nothing (culling stays conservative).
         _ if b.classified => return Ok(BrickBound::floor_only(lo, hi)),
-        Some(Some(p)) => p.bound(b.id, k, dir, combine, lo, hi, cur)?,
+        Some(Some(p)) => p.bound(b.id, w, dir, lo, hi, cur)?,
         // A level without POFs: only the value-range floor, which holds at any level.
         _ => BrickBound::floor_only(lo, hi),
     };

@@ -1,28 +1,26 @@
 //! The bound maths: a brick's POF for one frame (`BrickBound`, from `PofStore::bound`), its
 //! optical depth per unit chord per sub-footprint, and what it credits a pixel's ray.
 
-use super::{precompute, views, Combine, PofCursor, PofStore};
+use super::{precompute, views, PofCursor, PofStore, PofWeighting};
 use crate::error::Result;
 use glam::DVec3;
 use wide::{f32x8, CmpLt};
 
 impl PofStore {
-    /// **The lookup culling uses**: brick `id`'s POF under weights `k`, seen along unit
+    /// **The lookup culling uses**: brick `id`'s POF under the weighting `w`, seen along unit
     /// direction `dir` (toward the eye), for its world box [lo, hi], ready to credit pixels.
     /// Errors as `depths`.
-    #[allow(clippy::too_many_arguments)]
     pub fn bound(
         &self,
         id: u32,
-        k: &[f64],
+        w: PofWeighting,
         dir: DVec3,
-        combine: Combine,
         lo: DVec3,
         hi: DVec3,
         cur: &mut PofCursor,
     ) -> Result<BrickBound> {
         let mut out = std::mem::take(&mut cur.depths);
-        let found = self.depths(id, k, dir, combine, cur, &mut out);
+        let found = self.depths(id, w, dir, cur, &mut out);
         let rho = Rho::new(out.iter().map(|&d| d.min(f32::MAX as f64) as f32));
         cur.depths = out;
         found?;
@@ -217,6 +215,8 @@ impl BrickBound {
     /// A bound of `subdiv`² sub-footprints with depths per unit chord `rho` (row-major),
     /// centred at `center` in the view frame (`right`, `up`), its cells from `uv0` on,
     /// `inv` per unit of u and v, crediting chords from `need` on: for tests of culling.
+    // Left with eight arguments: they are the bound's fields one for one (a test builds a
+    // bound field by field); a type bundling them would be `BrickBound` itself.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn of_cells(
         rho: &[f32],

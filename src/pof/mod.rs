@@ -21,6 +21,7 @@ pub mod poly;
 pub mod precompute;
 mod reader;
 pub mod views;
+mod weighting;
 
 pub use bound::BrickBound;
 pub use chunks::{PofCursor, CHUNK_CACHE_BYTES};
@@ -32,6 +33,7 @@ pub use files::{beside, classes_path, family_path, find, legacy_path, level_path
 pub use format::{Encoding, PofFileInfo};
 pub use reader::PofStore;
 pub use views::ViewGrid;
+pub use weighting::PofWeighting;
 
 /// How culling combines the bases' POFs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -20,7 +20,7 @@
 //!   one voxel of the sub-footprint.
 
 use super::driver::PofOptions;
-use super::views::{footprint_uv, view_frame, ViewGrid};
+use super::views::{footprint_uv, view_frame};
 use crate::rays::slab;
 use crate::simd::wide8::gather;
 use crate::tf::BasisTables;
@@ -221,9 +221,8 @@ pub fn brick_pof(
                     &mut best_set,
                     subdiv,
                     p,
-                    views,
-                    (i, j),
-                    (oi, oj),
+                    views.dir(i, j),
+                    views.dir(oi, oj),
                     sets,
                 );
                 let out = ViewSlot {
@@ -278,24 +277,23 @@ impl ViewSlot<'_> {
     }
 }
 
-/// Re-indexes sub-footprints from view (i, j) to its opposite: a line at (u, v) in one
-/// frame is at (u', v') in the other, found by mapping each sub-footprint's centre.
-#[allow(clippy::too_many_arguments)]
+/// Re-indexes sub-footprints from the view along direction `from` to its opposite `to`: a
+/// line at (u, v) in one frame is at (u', v') in the other, found by mapping each
+/// sub-footprint's centre.
 fn mirror_into(
     best: &mut [f32],
     best_set: &mut [f32],
     subdiv: usize,
     p: usize,
-    views: ViewGrid,
-    from: (usize, usize),
-    to: (usize, usize),
+    from: DVec3,
+    to: DVec3,
     sets: bool,
 ) {
     if subdiv == 1 {
         return;
     }
-    let (r0, u0) = view_frame(views.dir(from.0, from.1));
-    let (r1, u1) = view_frame(views.dir(to.0, to.1));
+    let (r0, u0) = view_frame(from);
+    let (r1, u1) = view_frame(to);
     let old = best.to_vec();
     let old_set = best_set.to_vec();
     for sv in 0..subdiv {
@@ -721,6 +719,7 @@ mod tests {
 #[cfg(test)]
 mod uniform_tests {
     use super::*;
+    use crate::pof::ViewGrid;
 
     /// A uniform brick of σ = −ln(0.5) seen from anywhere: every sub-footprint's minimum is
     /// σ·(shortest admitted chord) less one voxel's worth, never more than σ times any chord.

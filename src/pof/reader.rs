@@ -3,7 +3,7 @@
 
 use super::chunks::{Chunks, Run, POLY_CHUNK};
 use super::format::{bf16, Encoding, HEADER_LEN, MAGIC, NO_RECORD, SLAB, VERSION};
-use super::{poly, Combine, PofCursor, ViewGrid, CHUNK_CACHE_BYTES, MAX_SUBDIV};
+use super::{poly, Combine, PofCursor, PofWeighting, ViewGrid, CHUNK_CACHE_BYTES, MAX_SUBDIV};
 use crate::error::{Error, Result};
 use crate::task::Task;
 use crate::tf::TfFamily;
@@ -239,8 +239,8 @@ impl PofStore {
         self.subdiv
     }
 
-    /// The lookup [`PofStore::bound`] is built on: lower bounds of brick `id`'s optical depth under weights
-    /// `k`, seen along unit direction `dir` (toward the eye), one per sub-footprint (row-major
+    /// The lookup [`PofStore::bound`] is built on: lower bounds of brick `id`'s optical depth
+    /// under the weighting `w`, seen along unit direction `dir` (toward the eye), one per sub-footprint (row-major
     /// S×S over the box's footprint in `views::view_frame(dir)`), each speaking for the
     /// pixels whose ray lies in it and crosses the brick for at least
     /// `precompute::CHORD_RUN` of its smallest edge. Bricks without a record (empty under
@@ -249,12 +249,12 @@ impl PofStore {
     pub fn depths(
         &self,
         id: u32,
-        k: &[f64],
+        w: PofWeighting,
         dir: DVec3,
-        combine: Combine,
         cur: &mut PofCursor,
         out: &mut Vec<f64>,
     ) -> Result<()> {
+        let PofWeighting { k, combine } = w;
         let ns = self.subdiv * self.subdiv;
         out.clear();
         out.resize(ns, 0.0);

@@ -9,7 +9,7 @@ use common::*;
 use glam::DVec3;
 use pofvol::camera::Projection;
 use pofvol::lod::Lod;
-use pofvol::pof::{self, Combine, Encoding, PofOptions, PofStore, ViewGrid};
+use pofvol::pof::{self, Combine, Encoding, PofOptions, PofStore, PofWeighting, ViewGrid};
 use pofvol::raycast::{Sampler, VoxelData};
 use pofvol::rays::slab;
 use pofvol::render::{CasterKind, CullMode, FrameSettings, Renderer};
@@ -85,7 +85,7 @@ fn violations(store_path: &Path, tf: &TfFamily, pofs: &PofStore, seed: u64) -> (
                 // (it also credits rays too short for the POF itself).
                 let e = store.entry(id).unwrap();
                 let bound = pofs
-                    .bound(id, &k, d, combine, lo, hi, &mut near)
+                    .bound(id, PofWeighting { k: &k, combine }, d, lo, hi, &mut near)
                     .unwrap()
                     .with_floor(table.min_sample_depth(e.min, e.max), delta as f32);
                 let (right, up) = pof::views::view_frame(d);
@@ -373,12 +373,30 @@ fn equation_3_is_linear_in_k_at_the_extremes() {
         for basis in 0..2 {
             let mut k = vec![0.0; 2];
             k[basis] = 1.0;
-            pofs.depths(id, &k, d, Combine::Bound, &mut near, &mut one)
-                .unwrap();
+            pofs.depths(
+                id,
+                PofWeighting {
+                    k: &k,
+                    combine: Combine::Bound,
+                },
+                d,
+                &mut near,
+                &mut one,
+            )
+            .unwrap();
             for factor in [1e-4, 1e4, 1e30] {
                 k[basis] = factor;
-                pofs.depths(id, &k, d, Combine::Bound, &mut near, &mut scaled)
-                    .unwrap();
+                pofs.depths(
+                    id,
+                    PofWeighting {
+                        k: &k,
+                        combine: Combine::Bound,
+                    },
+                    d,
+                    &mut near,
+                    &mut scaled,
+                )
+                .unwrap();
                 for (a, b) in one.iter().zip(&scaled) {
                     assert!(b.is_finite(), "k = {factor}: depth {b}");
                     assert!(

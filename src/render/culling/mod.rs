@@ -133,7 +133,11 @@ impl<'a, 'c> Prepass<'a, 'c> {
             return Ok(None);
         }
         let s = self.settings;
-        crate::cull::pof::brick_bounds(self.ctx, &r.pofs, self.k, s.combine, &r.spacing).map(Some)
+        let w = crate::pof::PofWeighting {
+            k: self.k,
+            combine: s.combine,
+        };
+        crate::cull::pof::brick_bounds(self.ctx, &r.pofs, w, &r.spacing).map(Some)
     }
 
     /// The bricks POF culling keeps with `bounds` (`bounds`'s), in order.
