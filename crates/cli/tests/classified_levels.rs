@@ -90,10 +90,6 @@ fn interpolated(i: [u64; 3], sub: usize) -> f32 {
 fn reweighting_is_exact_without_recompute() {
     let dir = tempfile::tempdir().unwrap();
     let (store, _, tf, classes) = blob_scene(dir.path());
-    let s = Store::open(&store).unwrap();
-    let c = ClassLevels::open(&classes, &s, &tf).unwrap();
-    let tables = BasisTables::new(&tf, TableAxis::for_store(s.header()));
-    let length = 30.0f32;
     for k in [
         [1e3f64, 1e-3],
         [1e-3, 50.0],
@@ -102,92 +98,137 @@ fn reweighting_is_exact_without_recompute() {
         [1.0, 1.0],
         [3.0, 0.5],
     ] {
-        let kf = k.map(|x| x as f32);
-        let mut checked = 0;
-        let mut corrected = 0f64;
-        for level in 1..3 {
-            let grid = *s.level_grid(level);
-            let p = grid.padded() as u64;
-            let pv = (p * p * p) as usize;
-            let f = 1u64 << level;
-            for id in 0..grid.len() as u32 {
-                let Some(stored) = c.channels(level, id) else {
-                    continue;
-                };
-                let means = classes::frame_channels(&stored, c.voxels(level), &kf, 0.0);
-                let drawn = classes::frame_channels(&stored, c.voxels(level), &kf, length);
-                let o = grid.origin(grid.coords(id));
-                let a = grid.apron as u64;
-                // Every own voxel of the brick (aprons repeat them): (voxel, [μ, C], m2).
-                let mut wants = Vec::new();
-                for lz in a..p - a {
-                    for ly in a..p - a {
-                        for lx in a..p - a {
-                            let g = [o[0] + lx - a, o[1] + ly - a, o[2] + lz - a];
-                            if (0..3).any(|ax| g[ax] >= grid.dims[ax]) {
-                                continue;
-                            }
-                            let mut want = [0f64; 5];
-                            let mut n = 0.0;
-                            for z in g[2] * f..((g[2] + 1) * f).min(DIMS[2]) {
-                                for y in g[1] * f..((g[1] + 1) * f).min(DIMS[1]) {
-                                    for x in g[0] * f..((g[0] + 1) * f).min(DIMS[0]) {
-                                        for sub in 0..SUB3 {
-                                            let e =
-                                                (tables.axis.coord(interpolated([x, y, z], sub))
-                                                    + 0.5)
-                                                    as usize;
-                                            let mut total = 0.0;
-                                            for i in 0..2 {
-                                                let sig = k[i] * tables.sigma[i][e] as f64;
-                                                total += sig;
-                                                want[0] += sig;
-                                                for q in 0..3 {
-                                                    want[q + 1] +=
-                                                        sig * tables.color[i][e][q] as f64;
-                                                }
-                                            }
-                                            want[4] += total * total;
-                                            n += 1.0;
-                                        }
-                                    }
-                                }
-                            }
-                            let v = ((lz * p + ly) * p + lx) as usize;
-                            wants.push((v, want.map(|w| w / n)));
-                        }
-                    }
-                }
-                // The quantization's scale: the brick's largest weighted σ̄, aprons included
-                // (each basis' channels are quantized to 1/65535 of their own largest).
-                let top = means[..pv].iter().fold(0f32, |m, &v| m.max(v)) as f64;
-                for (v, w) in wants {
-                    for q in 0..4 {
-                        let got = means[q * pv + v] as f64;
-                        assert!(
-                            (got - w[q]).abs() <= 1e-4 * top + 1e-7,
-                            "k {k:?}, level {level}, brick {id}, voxel {v}, channel {q}: {got} against {} (top {top}, mean {} against {})", means[v], w[0],
-                            w[q]
-                        );
-                    }
-                    let mu = w[0];
-                    let r = length as f64 * (w[4] - mu * mu).max(0.0) / mu.max(1e-30);
-                    let expect = if r > 0.0 { mu * r.ln_1p() / r } else { mu };
-                    let got = drawn[v] as f64;
-                    assert!(
-                        (got - expect).abs() <= 2e-3 * top + 1e-7,
-                        "k {k:?}, level {level}, brick {id}, voxel {v}: drawn {got} against {expect} (mean {mu})"
-                    );
-                    assert!(got <= means[v] as f64, "drawn above its own mean");
-                    // The correction and its cross terms are exercised, not only the means.
-                    corrected = corrected.max((mu - expect) / top);
-                    checked += 1;
-                }
-            }
-        }
+        let (checked, corrected) = check_footprints(&store, &tf, &classes, k, 1..3, false);
         assert!(checked > 100, "only {checked} voxels checked");
         eprintln!("k {k:?}: largest correction {corrected} of the brick's largest");
     }
+}
+
+/// Bricks of an odd edge (5): a level-1 voxel's footprint straddles two level-0 bricks on
+/// every axis, so its sums come from two brick rows of the streamed pass; every stored voxel
+/// of every level still holds its own footprint's statistics.
+#[test]
+fn footprints_across_odd_bricks_are_summed_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = analytic_store(dir.path(), DIMS, 5, blobs);
+    let tf_path = dir.path().join("blob.json");
+    std::fs::write(&tf_path, BLOB_TF).unwrap();
+    let tf = TfFamily::load(&tf_path).unwrap();
+    let classes = pof::classes_path(&pof::family_path(&store, &tf));
+    let s = Store::open(&store).unwrap();
+    assert!(s.levels() >= 4, "levels: {}", s.levels());
+    with_threads(2, || classes::compute(&s, &tf, &classes, &|_, _| {})).unwrap();
+    let (checked, _) = check_footprints(&store, &tf, &classes, [3.0, 0.5], 1..4, true);
+    assert!(checked > 100, "only {checked} voxels checked");
+}
+
+/// Checks, under weights `k`, every own voxel (and with `aprons` every stored voxel: inside
+/// the level an apron holds the neighbour's statistics, beyond it the edge voxel's) of every brick of `levels`
+/// of the classified file against the footprint statistics computed here from the level-0
+/// values; returns the voxels checked and the largest variance correction seen.
+fn check_footprints(
+    store: &Path,
+    tf: &TfFamily,
+    classes: &Path,
+    k: [f64; 2],
+    levels: std::ops::Range<usize>,
+    aprons: bool,
+) -> (usize, f64) {
+    let s = Store::open(store).unwrap();
+    let c = ClassLevels::open(classes, &s, tf).unwrap();
+    let tables = BasisTables::new(tf, TableAxis::for_store(s.header()));
+    let length = 30.0f32;
+    let kf = k.map(|x| x as f32);
+    let mut checked = 0;
+    let mut corrected = 0f64;
+    for level in levels {
+        let grid = *s.level_grid(level);
+        let p = grid.padded() as u64;
+        let pv = (p * p * p) as usize;
+        let f = 1u64 << level;
+        for id in 0..grid.len() as u32 {
+            let Some(stored) = c.channels(level, id) else {
+                continue;
+            };
+            let means = classes::frame_channels(&stored, c.voxels(level), &kf, 0.0);
+            let drawn = classes::frame_channels(&stored, c.voxels(level), &kf, length);
+            let o = grid.origin(grid.coords(id));
+            let a = grid.apron as i64;
+            // Every stored voxel of the brick: (voxel, [μ, C], m2).
+            let mut wants = Vec::new();
+            for lz in 0..p {
+                for ly in 0..p {
+                    for lx in 0..p {
+                        let l = [lx, ly, lz];
+                        let own = (0..3).all(|ax| {
+                            l[ax] as i64 >= a
+                                && l[ax] < p - a as u64
+                                && o[ax] + l[ax] - (a as u64) < grid.dims[ax]
+                        });
+                        if !(own || aprons) {
+                            continue;
+                        }
+                        let g: [u64; 3] = [0, 1, 2].map(|ax| {
+                            (o[ax] as i64 + l[ax] as i64 - a).clamp(0, grid.dims[ax] as i64 - 1)
+                                as u64
+                        });
+                        let mut want = [0f64; 5];
+                        let mut n = 0.0;
+                        for z in g[2] * f..((g[2] + 1) * f).min(DIMS[2]) {
+                            for y in g[1] * f..((g[1] + 1) * f).min(DIMS[1]) {
+                                for x in g[0] * f..((g[0] + 1) * f).min(DIMS[0]) {
+                                    for sub in 0..SUB3 {
+                                        let e = (tables.axis.coord(interpolated([x, y, z], sub))
+                                            + 0.5)
+                                            as usize;
+                                        let mut total = 0.0;
+                                        for i in 0..2 {
+                                            let sig = k[i] * tables.sigma[i][e] as f64;
+                                            total += sig;
+                                            want[0] += sig;
+                                            for q in 0..3 {
+                                                want[q + 1] += sig * tables.color[i][e][q] as f64;
+                                            }
+                                        }
+                                        want[4] += total * total;
+                                        n += 1.0;
+                                    }
+                                }
+                            }
+                        }
+                        let v = ((lz * p + ly) * p + lx) as usize;
+                        wants.push((v, want.map(|w| w / n)));
+                    }
+                }
+            }
+            // The quantization's scale: the brick's largest weighted σ̄, aprons included
+            // (each basis' channels are quantized to 1/65535 of their own largest).
+            let top = means[..pv].iter().fold(0f32, |m, &v| m.max(v)) as f64;
+            for (v, w) in wants {
+                for q in 0..4 {
+                    let got = means[q * pv + v] as f64;
+                    assert!(
+                        (got - w[q]).abs() <= 1e-4 * top + 1e-7,
+                        "k {k:?}, level {level}, brick {id}, voxel {v}, channel {q}: {got} against {} (top {top}, mean {} against {})", means[v], w[0],
+                        w[q]
+                    );
+                }
+                let mu = w[0];
+                let r = length as f64 * (w[4] - mu * mu).max(0.0) / mu.max(1e-30);
+                let expect = if r > 0.0 { mu * r.ln_1p() / r } else { mu };
+                let got = drawn[v] as f64;
+                assert!(
+                    (got - expect).abs() <= 2e-3 * top + 1e-7,
+                    "k {k:?}, level {level}, brick {id}, voxel {v}: drawn {got} against {expect} (mean {mu})"
+                );
+                assert!(got <= means[v] as f64, "drawn above its own mean");
+                // The correction and its cross terms are exercised, not only the means.
+                corrected = corrected.max((mu - expect) / top);
+                checked += 1;
+            }
+        }
+    }
+    (checked, corrected)
 }
 
 /// Coarse bricks drawn through the classified levels: the same bits from the scalar caster
