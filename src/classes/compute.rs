@@ -363,7 +363,10 @@ fn level1_block(
     let mut sums = vec![0f64; nch * w[0] * w[1] * w[2]];
     let mut counts = vec![0u32; w[0] * w[1] * w[2]];
     let brick = cache.get_level(store, 0, id)?;
+    // The values once as f32 (as `VoxelData::get` gives them): the loop below then reads a
+    // plain slice, not a dtype match per corner.
     let data = VoxelData::of(&brick.voxels);
+    let values: Vec<f32> = (0..brick.voxels.len()).map(|i| data.get(i)).collect();
     let p0 = g0.padded();
     let a0 = g0.apron as usize;
     // The sub-points of a voxel's cell: the stored voxel offsets (from the voxel) of the 8
@@ -404,7 +407,7 @@ fn level1_block(
                 let at = &mut sums[s * nch..(s + 1) * nch];
                 for &(corner, w) in &weights {
                     let v = (0..8)
-                        .map(|q| w[q] * data.get(d.wrapping_add(corner[q])))
+                        .map(|q| w[q] * values[d.wrapping_add(corner[q])])
                         .sum::<f32>();
                     let e = (tables.axis.coord(v) + 0.5) as usize;
                     let mut any = false;
