@@ -166,7 +166,7 @@ impl LevelSums {
     /// whose footprints are then wholly read become complete.
     fn add_level0_row(&mut self, store: &Store, tables: &BasisTables, row: u32) -> Result<()> {
         let g0 = *store.grid();
-        let [nx, ny, _] = self.dims();
+        let nx = self.dims()[0];
         let nch = self.nch;
         let ids: Vec<u32> = (0..g0.counts[1])
             .flat_map(|y| (0..g0.counts[0]).map(move |x| g0.id([x, y, row])))
@@ -199,7 +199,6 @@ impl LevelSums {
                 }
             }
         }
-        let _ = ny;
         let read = (((row + 1) * g0.brick) as u64).min(g0.dims[2]);
         self.done = if read == g0.dims[2] {
             self.dims()[2]
