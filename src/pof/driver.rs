@@ -59,10 +59,11 @@ pub struct PofSummary {
 /// `pofvol info STORE --tf TF` counts the same bricks.
 pub fn nonempty_bricks(level: &pofvol_bricks::Level, tables: &BasisTables) -> Vec<u32> {
     let ones = vec![1.0; tables.bases()];
+    let every_basis = tables.member(&ones);
     (0..level.grid().len() as u32)
         .filter(|&id| {
             let e = level.entry(id);
-            !tables.empty(&ones, e.min, e.max)
+            !every_basis.empty(e.min, e.max)
         })
         .collect()
 }
@@ -180,16 +181,7 @@ pub fn precompute_level_shared(
                         base: [0, 1, 2].map(|a| o[a] as i64 - grid.apron as i64),
                         padded: grid.padded(),
                     };
-                    let pof = brick_pof(
-                        vals,
-                        &geo,
-                        spacing,
-                        &tables,
-                        &mins,
-                        opts.views,
-                        opts.subdiv,
-                        opts.sets,
-                    );
+                    let pof = brick_pof(vals, &geo, spacing, &tables, &mins, &opts);
                     let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     if n.is_multiple_of(64) {
                         progress(n, ids.len() as u64);
