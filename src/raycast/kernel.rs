@@ -18,11 +18,14 @@ use std::ops::{BitAnd, BitOr, Div, Not};
 
 /// Each lane's samples through one block: those it owns, [owned.0, owned.1), and of
 /// those the ones it steps through, [cast.0, cast.1) (the rest lie outside the block's
-/// occupied cells, and are counted as skipped without being stepped).
+/// occupied cells, and are counted as skipped without being stepped). Pre-integrated, a
+/// lane passes from its first sample straight to `resume` (the first in the box of occupied
+/// cells) if that is further on; post-classified, `resume` is not used.
 #[derive(Clone, Copy)]
 pub(crate) struct LaneRanges<L> {
     pub(crate) owned: (L, L),
     pub(crate) cast: (L, L),
+    pub(crate) resume: L,
 }
 
 /// What a lane needs to leave a transparent macro cell in one step (`exit_cell`): the ray's
@@ -52,6 +55,9 @@ pub(crate) trait PacketLoop: Lanes + Div<Output = Self> {
         + Not<Output = Self::Mask>;
     /// Each lane's voxel cell (integer lanes).
     type Cell: Copy;
+    /// Whether [`corners`](Self::corners) and [`record_pair`](Self::record_pair) read every
+    /// lane whatever their mask (then a lane's sample is known wherever any lane reads).
+    const READS_EVERY_LANE: bool;
 
     /// The constants for `block`; `bits` is its macro-cell mask, where it fits in 64 bits.
     fn block<'a>(
@@ -201,6 +207,7 @@ fn cast_packet_as<L: PacketLoop, const PRE: bool>(
     let LaneRanges {
         owned,
         cast: (from, to),
+        resume,
     } = ranges;
     let (zero, one) = (L::splat(0.0), L::splat(1.0));
     let stop = L::splat(TERMINATE_BELOW);
@@ -260,6 +267,9 @@ fn cast_packet_as<L: PacketLoop, const PRE: bool>(
             Some(w) if !L::any(occupied) => exit_cell::<L>(block, w, o, s, nf, &cell, to, going),
             _ => nf + one,
         };
+        // Pre-integrated, the samples before `resume` after the first are transparent
+        // segments (`LaneRanges`): past it, this is nf + 1 or the exit, unchanged.
+        let next_nf = if PRE { next_nf.max(resume) } else { next_nf };
         let next_inrange = L::lt(next_nf, to) & lanes;
         // A jump is taken only where no lane reads, so no cell before it can attenuate.
         let next = front(next_nf, next_inrange, if PRE { cells } else { none });
@@ -284,8 +294,17 @@ fn cast_packet_as<L: PacketLoop, const PRE: bool>(
                         let fresh = End::at(table, trilinear(&fc, ffr).0, record(stale));
                         from = select_end::<L>(stale, &fresh, &from);
                     }
-                    front_end = Some(select_end::<L>(occupied, &back, &from));
-                    front_n = L::select(occupied, nf, front_n);
+                    // Where the gathers read every lane, every lane in range has its
+                    // sample at nf: the next segment's front, so a lane entering an
+                    // attenuating cell next step need not read it again (an owned sample's
+                    // fractions are in [0, 1), so it is what that read would give).
+                    let known = if L::READS_EVERY_LANE {
+                        inrange
+                    } else {
+                        occupied
+                    };
+                    front_end = Some(select_end::<L>(known, &back, &from));
+                    front_n = L::select(known, nf, front_n);
                     segment(&from, &back)
                 }
                 _ => L::entries(block, value, occupied),

@@ -41,6 +41,7 @@ impl PacketLoop for F {
     type Block<'a> = BlockLanes16<'a>;
     type Mask = __mmask16;
     type Cell = [__m512i; 3];
+    const READS_EVERY_LANE: bool = false;
 
     #[inline(always)]
     fn block<'a>(

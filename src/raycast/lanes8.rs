@@ -18,6 +18,7 @@ impl PacketLoop for f32x8 {
     type Block<'a> = BlockLanes8<'a>;
     type Mask = f32x8;
     type Cell = [i32x8; 3];
+    const READS_EVERY_LANE: bool = true;
 
     #[inline(always)]
     fn block<'a>(

@@ -80,14 +80,10 @@ pub(crate) fn cast_rect<L: PacketLoop>(
     let (floats, stride) = ctx.rays.floats();
     assert!(r.x1 <= ctx.camera.width && r.y1 * ctx.camera.width * stride <= floats.len());
     let lanes = L::block(block, mask.bits, &ctx.table, ctx.shading.as_ref());
-    // Pre-integrated, no sample is cut off outside the box of occupied cells: the first one
-    // a block owns begins a segment from the block before, which may attenuate.
-    let pre = ctx.table.pre.as_ref();
-    let occupied = if pre.is_some() { None } else { mask.occupied };
     let (mut taken, mut stopped) = (SampleCount::default(), 0);
     let mut cast = |rays: &[usize], accs: &[usize], acc: &mut [PixelAcc]| {
         let packet = Packet { rays, accs };
-        let (n, s) = cast_packet::<L>(ctx, packet, acc, block, occupied.as_ref(), &lanes);
+        let (n, s) = cast_packet::<L>(ctx, packet, acc, block, mask.occupied.as_ref(), &lanes);
         taken += n;
         stopped += s;
     };
@@ -162,18 +158,32 @@ fn cast_packet<L: PacketLoop>(
     // Samples outside the box of occupied macro cells are no-ops: cast only the part of each
     // range inside it, and count the rest as taken (those before it always are; those after
     // it if the ray is still going) as skipped.
-    let (from, to) = match occupied {
+    let pre = ctx.table.pre.as_ref();
+    let (from, to, resume) = match occupied {
         Some((lo, hi)) => {
             let (c0, c1) = slab_samples(o, st, inv, *lo, *hi, n_lo.less(n_hi));
             let (c0, c1) = (c0.max(n_lo), c1.min(n_hi));
             let none = c0.greater_eq(c1);
-            (none.blend(n_hi, c0), none.blend(n_hi, c1))
+            match pre {
+                None => (none.blend(n_hi, c0), none.blend(n_hi, c1), n_lo),
+                // Pre-integrated, a segment attenuates only where one of its ends lies in the
+                // box (consecutive samples lie in the same or touching cells, and a segment
+                // between two transparent ones is transparent): the first owned sample (its
+                // segment begins in the block before), then those in the box and the one
+                // after it. Passing the samples between the first and the box is exact.
+                Some(_) => {
+                    let head = (n_lo + L::splat(1.0)).min(n_hi);
+                    let end = (c1 + L::splat(1.0)).min(n_hi);
+                    (n_lo, none.blend(head, end), none.blend(head, c0))
+                }
+            }
         }
-        None => (n_lo, n_hi),
+        None => (n_lo, n_hi, n_lo),
     };
     let ranges = LaneRanges {
         owned: (n_lo, n_hi),
         cast: (from, to),
+        resume,
     };
     // Blocks that test cells leave transparent ones in one step.
     let walk = (!block.occupied.is_empty()).then(|| CellWalk {
@@ -182,7 +192,6 @@ fn cast_packet<L: PacketLoop>(
         scale: L::splat(block.place.scale),
         apron: L::splat(block.place.apron as f32),
     });
-    let pre = ctx.table.pre.as_ref();
     kernel::cast_packet::<L>(lanes, o, st, ranges, walk.as_ref(), pre, packet.accs, acc)
 }
 
