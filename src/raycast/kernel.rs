@@ -269,7 +269,11 @@ fn cast_packet_as<L: PacketLoop, const PRE: bool>(
         };
         // Pre-integrated, the samples before `resume` after the first are transparent
         // segments (`LaneRanges`): past it, this is nf + 1 or the exit, unchanged.
-        let next_nf = if PRE { next_nf.max(resume) } else { next_nf };
+        let next_nf = if PRE {
+            L::max_plain(next_nf, resume)
+        } else {
+            next_nf
+        };
         let next_inrange = L::lt(next_nf, to) & lanes;
         // A jump is taken only where no lane reads, so no cell before it can attenuate.
         let next = front(next_nf, next_inrange, if PRE { cells } else { none });
@@ -297,14 +301,15 @@ fn cast_packet_as<L: PacketLoop, const PRE: bool>(
                     // Where the gathers read every lane, every lane in range has its
                     // sample at nf: the next segment's front, so a lane entering an
                     // attenuating cell next step need not read it again (an owned sample's
-                    // fractions are in [0, 1), so it is what that read would give).
-                    let known = if L::READS_EVERY_LANE {
-                        inrange
+                    // fractions are in [0, 1), so it is what that read would give). Lanes
+                    // out of range never read again, so they may take it too.
+                    if L::READS_EVERY_LANE {
+                        front_end = Some(back);
+                        front_n = nf;
                     } else {
-                        occupied
-                    };
-                    front_end = Some(select_end::<L>(known, &back, &from));
-                    front_n = L::select(known, nf, front_n);
+                        front_end = Some(select_end::<L>(occupied, &back, &from));
+                        front_n = L::select(occupied, nf, front_n);
+                    }
                     segment(&from, &back)
                 }
                 _ => L::entries(block, value, occupied),
