@@ -18,7 +18,7 @@ is VTK's median ms over pofvol's at its fastest step meeting VTK's dB; the summa
 dataset's median ratio and the median over all views, and the same-step (0.5) ratio beside it.
 
     tools/vs_vtk_equal_error.py [--views 8] [--seed 1] [--size 512] [--frames 10]
-        [--datasets cthead,chest,phantom] [--steps 0.5,0.75,1,1.25,1.5,2]
+        [--datasets cthead,chest,phantom] [--steps 0.5,0.6,0.75,1,1.25,1.5,2]
         [--thresholds 0.95,0.99] [--out DIR]
 
 Needs the peer harness (bash ../shared/peers/setup.sh: venv in ~/.cache/pofvol-peers,
@@ -79,7 +79,7 @@ def main():
     ap.add_argument("--frames", type=int, default=10)
     ap.add_argument("--ref-step", default="0.125")
     ap.add_argument("--vtk-step", default="0.5")
-    ap.add_argument("--steps", default="0.5,0.75,1,1.25,1.5,2")
+    ap.add_argument("--steps", default="0.5,0.6,0.75,1,1.25,1.5,2")
     ap.add_argument("--thresholds", default="0.95,0.99")
     ap.add_argument("--datasets", default="cthead,chest,phantom")
     ap.add_argument("--out", default=None)
