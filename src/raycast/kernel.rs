@@ -28,6 +28,25 @@ pub(crate) struct LaneRanges<L> {
     pub(crate) resume: L,
 }
 
+/// A packet's rays as the packet loop takes them: lane l's ray `o + n·s` and its sample
+/// ranges through the block.
+#[derive(Clone, Copy)]
+pub(crate) struct PacketRays<L> {
+    pub(crate) o: [L; 3],
+    pub(crate) s: [L; 3],
+    pub(crate) ranges: LaneRanges<L>,
+}
+
+/// The block a packet is cast through, as the packet loop reads it: the block's constants
+/// in the width's registers (its sampler, macro-cell mask and the frame's table), how a lane
+/// leaves a transparent macro cell (`walk`, blocks that test cells) and the frame's segment
+/// table (`pre`, pre-integrating frames).
+pub(crate) struct PacketBlock<'p, 'b, L: PacketLoop> {
+    pub(crate) block: &'p L::Block<'b>,
+    pub(crate) walk: Option<&'p CellWalk<L>>,
+    pub(crate) pre: Option<&'p SegmentTable>,
+}
+
 /// What a lane needs to leave a transparent macro cell in one step (`exit_cell`): the ray's
 /// 1/s (the slab test's), and where the block's macro cells lie: stored coordinate q is at
 /// position (q + `base`) / `scale`, and macro cell k of an axis starts at stored `apron` +
@@ -161,8 +180,8 @@ fn stencil<L: PacketLoop>(block: &L::Block<'_>, cell: &L::Cell, occupied: L::Mas
 }
 
 /// Composites a packet of rays through one block, one ray per lane, one sample per step:
-/// lane l takes its `ranges` of the ray `o + n·s` into `acc[accs[l]]`, for the first
-/// `accs.len()` lanes. Each lane does the scalar caster's operations in its order, so the
+/// lane l takes its `ranges` of the ray `o + n·s` (`rays`) into `acc[accs[l]]`, for the
+/// first `accs.len()` lanes. Each lane does the scalar caster's operations in its order, so the
 /// result is the scalar caster's, bit for bit. With `walk` (a block that tests cells), a
 /// lane in a transparent macro cell leaves the cell in one step: the samples it passes are
 /// no-ops (transmittance 1, no colour) that the scalar caster also reads nothing for.
@@ -173,37 +192,29 @@ fn stencil<L: PacketLoop>(block: &L::Block<'_>, cell: &L::Cell, occupied: L::Mas
 /// sample before it, as the scalar caster (`scalar::cast_scalar_pre`, whose note says what
 /// is read and why passing the rest is exact).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn cast_packet<L: PacketLoop>(
-    block: &L::Block<'_>,
-    o: [L; 3],
-    s: [L; 3],
-    ranges: LaneRanges<L>,
-    walk: Option<&CellWalk<L>>,
-    pre: Option<&SegmentTable>,
+    on: &PacketBlock<'_, '_, L>,
+    rays: PacketRays<L>,
     accs: &[usize],
     acc: &mut [PixelAcc],
 ) -> (SampleCount, usize) {
-    match pre {
-        None => cast_packet_as::<L, false>(block, o, s, ranges, walk, None, accs, acc),
-        Some(t) => cast_packet_as::<L, true>(block, o, s, ranges, walk, Some(t), accs, acc),
+    match on.pre {
+        None => cast_packet_as::<L, false>(on, rays, accs, acc),
+        Some(_) => cast_packet_as::<L, true>(on, rays, accs, acc),
     }
 }
 
 /// [`cast_packet`], post-classified or (`PRE`) pre-integrated through `pre`: one loop, the
 /// choice made at compile time, so the post loop is what it was.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn cast_packet_as<L: PacketLoop, const PRE: bool>(
-    block: &L::Block<'_>,
-    o: [L; 3],
-    s: [L; 3],
-    ranges: LaneRanges<L>,
-    walk: Option<&CellWalk<L>>,
-    pre: Option<&SegmentTable>,
+    on: &PacketBlock<'_, '_, L>,
+    rays: PacketRays<L>,
     accs: &[usize],
     acc: &mut [PixelAcc],
 ) -> (SampleCount, usize) {
+    let PacketBlock { block, walk, pre } = *on;
+    let PacketRays { o, s, ranges } = rays;
     let LaneRanges {
         owned,
         cast: (from, to),
@@ -264,7 +275,7 @@ fn cast_packet_as<L: PacketLoop, const PRE: bool>(
         // its cell in one step. Only then: measured, exits taken in steps where some lanes
         // read cost more than they save (the next step's reads wait on the exit).
         let next_nf = match walk {
-            Some(w) if !L::any(occupied) => exit_cell::<L>(block, w, o, s, nf, &cell, to, going),
+            Some(w) if !L::any(occupied) => exit_cell::<L>(block, w, &rays, nf, &cell, going),
             _ => nf + one,
         };
         // Pre-integrated, the samples before `resume` after the first are transparent
@@ -373,24 +384,24 @@ fn select_end<L: PacketLoop>(m: L::Mask, a: &End<L>, b: &End<L>) -> End<L> {
 }
 
 /// The next sample of each lane of `lanes` (in a transparent macro cell at sample `nf`,
-/// voxel cell `cell`): the first that may lie in another macro cell (or `to`), or nf + 1.
+/// voxel cell `cell`) along its ray `o + n·s` of `rays`: the first that may lie in another
+/// macro cell (or `to`, the end of the lane's cast range), or nf + 1.
 /// The exit comes from the slab test of the cell's box; it is then checked exactly: the
 /// sample before it must lie in the same macro cell, computed as every sample's is. Every
 /// coordinate of o + n·s is monotone in n, and so is each axis' macro cell, so then every
 /// sample between lies in that cell too: all transparent, none skipped that adds anything.
 /// Other lanes go to nf + 1.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn exit_cell<L: PacketLoop>(
     block: &L::Block<'_>,
     w: &CellWalk<L>,
-    o: [L; 3],
-    s: [L; 3],
+    rays: &PacketRays<L>,
     nf: L,
     cell: &L::Cell,
-    to: L,
     lanes: L::Mask,
 ) -> L {
+    let PacketRays { o, s, ranges } = *rays;
+    let to = ranges.cast.1;
     let (zero, one) = (L::splat(0.0), L::splat(1.0));
     let step = nf + one;
     let mc = L::macro_cell(block, cell);

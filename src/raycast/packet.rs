@@ -25,7 +25,7 @@
 //! same compositing and the same stop. Images are the scalar caster's, bit for bit; the
 //! conformance test in `crates/cli/tests/render.rs` checks that on real data.
 
-use super::kernel::{self, CellWalk, LaneRanges, PacketLoop};
+use super::kernel::{self, CellWalk, LaneRanges, PacketBlock, PacketLoop, PacketRays};
 use crate::camera::PixelRect;
 use crate::composite::PixelAcc;
 use crate::frame::FrameContext;
@@ -192,7 +192,13 @@ fn cast_packet<L: PacketLoop>(
         scale: L::splat(block.place.scale),
         apron: L::splat(block.place.apron as f32),
     });
-    kernel::cast_packet::<L>(lanes, o, st, ranges, walk.as_ref(), pre, packet.accs, acc)
+    let on = PacketBlock {
+        block: lanes,
+        walk: walk.as_ref(),
+        pre,
+    };
+    let rays = PacketRays { o, s: st, ranges };
+    kernel::cast_packet::<L>(&on, rays, packet.accs, acc)
 }
 
 /// Each lane's owned samples [n_lo, n_hi) of `block`, exactly (empty where `want` is
