@@ -17,7 +17,7 @@ use crate::render::Renderer;
 use crate::setting::Setting;
 use crate::supersample;
 use crate::task::Task;
-use crate::tf::{BasisTables, Classify, TableAxis, TfFamily};
+use crate::tf::{BasisTables, Classify, TableAxis, TfFamily, WeightedFamily};
 use glam::DVec3;
 use pofvol_bricks::{Curve, Store, StoreSetting, Wording};
 use std::path::{Path, PathBuf};
@@ -329,7 +329,9 @@ impl RenderSettings {
             ..defaults
         };
         settings.check()?;
-        if let Some(w) = tf_range_warning(&store, &tf, &k, &self.tf, &self.store) {
+        if let Some(w) =
+            tf_range_warning(&store, WeightedFamily::new(&tf, &k), &self.tf, &self.store)
+        {
             warnings.push(w);
         }
         if let Some(w) = self.shade_apron_warning(&store) {
@@ -525,29 +527,31 @@ impl Scene {
     }
 }
 
-/// A warning when no weighted basis of `tf` has any opacity over the store's value range:
-/// every brick is empty and the image will be black.
+/// A warning when no weighted basis of `member` has any opacity over the store's value
+/// range: every brick is empty and the image will be black.
 fn tf_range_warning(
     store: &Store,
-    tf: &TfFamily,
-    k: &[f64],
+    member: WeightedFamily,
     tf_path: &Path,
     store_path: &Path,
 ) -> Option<Message> {
     let h = store.header();
-    let tables = BasisTables::new(tf, TableAxis::for_store(h));
-    tables.member(k).empty(h.value_min, h.value_max).then(|| {
-        Message::new(
-            tf_path.display(),
-            Wording::from(format!(
-                "no weighted basis has opacity within the data's values {} .. {}: the image \
+    let tables = BasisTables::new(member.family, TableAxis::for_store(h));
+    tables
+        .member(member.weights)
+        .empty(h.value_min, h.value_max)
+        .then(|| {
+            Message::new(
+                tf_path.display(),
+                Wording::from(format!(
+                    "no weighted basis has opacity within the data's values {} .. {}: the image \
                  will be empty (see ",
-                h.value_min, h.value_max,
-            ))
-            .term(Task::Histogram {
-                store: store_path.to_path_buf(),
-            })
-            .text(" to place the TF)"),
-        )
-    })
+                    h.value_min, h.value_max,
+                ))
+                .term(Task::Histogram {
+                    store: store_path.to_path_buf(),
+                })
+                .text(" to place the TF)"),
+            )
+        })
 }

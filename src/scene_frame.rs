@@ -9,7 +9,7 @@ use crate::raycast::reference_preint::{render_reference_preint, PreintSegments};
 use crate::scene::Scene;
 use crate::setting::Setting;
 use crate::stats::FrameStats;
-use crate::tf::{BasisTables, Classify, PreintBases, TableAxis};
+use crate::tf::{BasisTables, Classify, PreintBases, TableAxis, WeightedFamily};
 use serde_json::json;
 use std::time::Instant;
 
@@ -178,12 +178,14 @@ impl Scene {
     fn render_reference(&self, classify: Classify) -> Result<(Image, FrameReport)> {
         let t = Instant::now();
         let s = &self.settings;
-        let vol = DenseVolume::load(self.renderer.store(), &self.tf, &self.k)?;
+        let vol = DenseVolume::load(
+            self.renderer.store(),
+            WeightedFamily::new(&self.tf, &self.k),
+        )?;
         let image = if classify == Classify::Post {
             let shot = ReferenceShot {
                 vol: &vol,
-                tf: &self.tf,
-                k: &self.k,
+                member: WeightedFamily::new(&self.tf, &self.k),
                 camera: &self.camera,
                 spacing: self.renderer.spacing(),
                 step: s.step,

@@ -10,7 +10,7 @@ use crate::gradient::{central, stencil_of, GradientFilter};
 use crate::image::Image;
 use crate::rays::slab;
 use crate::sample_phase::first_sample_phase;
-use crate::tf::{BasisTables, TableAxis, TfFamily};
+use crate::tf::{BasisTables, TableAxis, WeightedFamily};
 use glam::DVec3;
 use pofvol_bricks::Store;
 use rayon::prelude::*;
@@ -30,8 +30,12 @@ pub struct DenseVolume {
 }
 
 impl DenseVolume {
-    /// Decodes every brick of `store`.
-    pub fn load(store: &Store, tf: &TfFamily, k: &[f64]) -> Result<DenseVolume> {
+    /// Decodes every brick of `store` (which are empty is `member`'s question).
+    pub fn load(store: &Store, member: WeightedFamily) -> Result<DenseVolume> {
+        let WeightedFamily {
+            family: tf,
+            weights: k,
+        } = member;
         let g = *store.grid();
         let dims = g.dims.map(|d| d as usize);
         let n = dims[0]
@@ -122,14 +126,13 @@ impl DenseVolume {
     }
 }
 
-/// What the f64 reference draws: the volume `vol` under one member of the family `tf` (its
-/// weights `k`, applied to the exact TF), seen by `camera`, sampled every `step` units of
+/// What the f64 reference draws: the volume `vol` under one member of a family (`member`,
+/// its weights applied to the exact TF), seen by `camera`, sampled every `step` units of
 /// the smallest of `spacing` (the world spacing).
 #[derive(Clone, Copy)]
 pub struct ReferenceShot<'a> {
     pub vol: &'a DenseVolume,
-    pub tf: &'a TfFamily,
-    pub k: &'a [f64],
+    pub member: WeightedFamily<'a>,
     pub camera: &'a Camera,
     pub spacing: DVec3,
     pub step: f64,
@@ -138,8 +141,7 @@ pub struct ReferenceShot<'a> {
 /// Renders the reference image.
 pub fn render_reference(
     vol: &DenseVolume,
-    tf: &TfFamily,
-    k: &[f64],
+    member: WeightedFamily,
     camera: &Camera,
     spacing: DVec3,
     step: f64,
@@ -147,8 +149,7 @@ pub fn render_reference(
 ) -> Image {
     let shot = ReferenceShot {
         vol,
-        tf,
-        k,
+        member,
         camera,
         spacing,
         step,
@@ -177,8 +178,10 @@ pub fn render_reference_jittered(
 ) -> Image {
     let ReferenceShot {
         vol,
-        tf,
-        k,
+        member: WeightedFamily {
+            family: tf,
+            weights: k,
+        },
         camera,
         spacing,
         step,

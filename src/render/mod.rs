@@ -43,6 +43,7 @@ use crate::shading::Shading;
 use crate::stats::FrameStats;
 use crate::tf::{
     classify_choice, BasisTables, Classify, PreintBases, SegmentTable, TableAxis, TfFamily,
+    WeightedFamily,
 };
 use culling::{driver, Driver, Prepass};
 pub use fragments::OwnedFrame;
@@ -143,7 +144,12 @@ impl Renderer {
         if let Some(c) = last.as_ref().filter(|c| c.key == key) {
             return Ok(c.value);
         }
-        let value = classify_choice::resolve(s.classify, &self.store, &self.tf, k, s.step)?;
+        let value = classify_choice::resolve(
+            s.classify,
+            &self.store,
+            WeightedFamily::new(&self.tf, k),
+            s.step,
+        )?;
         *last = Some(Keyed { key, value });
         Ok(value)
     }

@@ -12,7 +12,7 @@
 //! plateau sees it). The shipped TFs' narrowest peaks (CThead's skin plateau: 300 values at
 //! half maximum, ~2 voxels of its boundaries' change) stay post-classified up to step 8.
 
-use super::{Basis, BasisTables, Classify, TableAxis, TfFamily};
+use super::{Basis, BasisTables, Classify, TableAxis, WeightedFamily};
 use crate::error::Result;
 use pofvol_bricks::Store;
 
@@ -78,14 +78,18 @@ pub fn change_per_voxel(ranges: impl Iterator<Item = (f32, f32)>, brick: u32) ->
     d[((d.len() - 1) as f64 * CHANGE_QUANTILE).round() as usize]
 }
 
-/// Per basis of `tf` weighted by `k`: whether it asks for pre-integration at `step` voxels
-/// a sample, given `change(i)`, the value change per voxel of the data basis i shows.
+/// Per basis of `member`'s family, under its weights: whether it asks for pre-integration
+/// at `step` voxels a sample, given `change(i)`, the value change per voxel of the data
+/// basis i shows.
 pub fn bases_wanting_pre(
-    tf: &TfFamily,
-    k: &[f64],
+    member: WeightedFamily,
     step: f64,
     change: impl Fn(usize) -> f64,
 ) -> Vec<bool> {
+    let WeightedFamily {
+        family: tf,
+        weights: k,
+    } = member;
     tf.bases
         .iter()
         .enumerate()
@@ -106,20 +110,20 @@ pub fn frame_choice(wants: &[bool]) -> Classify {
     }
 }
 
-/// `Classify::Auto` resolved for one frame of `store` under `tf`, weights `k`, at `step`
+/// `Classify::Auto` resolved for one frame of `store` under `member`, at `step`
 /// voxels (units of the smallest spacing) a sample: `Pre` where a weighted basis' narrowest
 /// peak is narrower than the value change of one step in the level-0 bricks it shows,
 /// `Post` otherwise. Other settings are returned as they are.
 pub fn resolve(
     classify: Classify,
     store: &Store,
-    tf: &TfFamily,
-    k: &[f64],
+    member: WeightedFamily,
     step: f64,
 ) -> Result<Classify> {
     if classify != Classify::Auto {
         return Ok(classify);
     }
+    let tf = member.family;
     // Most families have no peak at all: then no brick needs reading.
     if tf.bases.iter().all(|b| narrowest_peak(b).is_none()) {
         return Ok(Classify::Post);
@@ -140,12 +144,13 @@ pub fn resolve(
             .map(|e| (e.min, e.max));
         change_per_voxel(shown, brick)
     };
-    Ok(frame_choice(&bases_wanting_pre(tf, k, step, change)))
+    Ok(frame_choice(&bases_wanting_pre(member, step, change)))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::tf::TfFamily;
 
     fn basis(opacity: &[(f64, f64)]) -> Basis {
         Basis {
@@ -190,15 +195,15 @@ mod tests {
         // 120 values a voxel: the 20-wide spike is under a quarter of a step's change at
         // step 1 (30), not at step 0.5 (15).
         assert_eq!(
-            bases_wanting_pre(&tf, &[1.0, 1.0], 1.0, |_| 120.0),
+            bases_wanting_pre(WeightedFamily::new(&tf, &[1.0, 1.0]), 1.0, |_| 120.0),
             [true, false]
         );
         assert_eq!(
-            bases_wanting_pre(&tf, &[1.0, 1.0], 0.5, |_| 120.0),
+            bases_wanting_pre(WeightedFamily::new(&tf, &[1.0, 1.0]), 0.5, |_| 120.0),
             [false, false]
         );
         assert_eq!(
-            bases_wanting_pre(&tf, &[0.0, 1.0], 1.0, |_| 120.0),
+            bases_wanting_pre(WeightedFamily::new(&tf, &[0.0, 1.0]), 1.0, |_| 120.0),
             [false, false]
         );
         assert_eq!(frame_choice(&[false, true]), Classify::Pre);

@@ -24,6 +24,7 @@ mod preint;
 mod segment_table;
 mod starting;
 mod tables;
+mod weighted_family;
 
 pub use bend::Bend;
 pub use frame_table::FrameTable;
@@ -32,6 +33,7 @@ pub use preint::{Classify, PreintBases, PreintTable};
 pub use segment_table::SegmentTable;
 pub use starting::starting_family;
 pub use tables::{BasisTables, RangeMin, TableAxis, F32_TABLE_BINS, MIN_INTEGER_ENTRIES};
+pub use weighted_family::WeightedFamily;
 
 /// Most bases a family may have.
 pub const MAX_BASES: usize = 8;

@@ -10,7 +10,7 @@ use pofvol::image::{compare, Image};
 use pofvol::pof::{self, Encoding, PofOptions, PofStore, ViewGrid};
 use pofvol::raycast::reference::{render_reference_clipped, DenseVolume, ReferenceShot};
 use pofvol::render::{CasterKind, CullMode, FrameSettings};
-use pofvol::tf::TfFamily;
+use pofvol::tf::{TfFamily, WeightedFamily};
 use pofvol_bricks::Store;
 
 fn clip(v: [f64; 6]) -> ClipBox {
@@ -45,7 +45,7 @@ fn clipped_render_agrees_with_the_clipped_reference() {
     let k = tf.weights.clone();
     let r = renderer(&path, &tf, None, 2);
     let store = Store::open(&path).unwrap();
-    let vol = DenseVolume::load(&store, &tf, &k).unwrap();
+    let vol = DenseVolume::load(&store, WeightedFamily::new(&tf, &k)).unwrap();
     let c = clip(BOX);
     for (t, p, proj) in [
         (90.0, -90.0, Projection::Ortho),
@@ -63,8 +63,7 @@ fn clipped_render_agrees_with_the_clipped_reference() {
         .unwrap();
         let shot = ReferenceShot {
             vol: &vol,
-            tf: &tf,
-            k: &k,
+            member: WeightedFamily::new(&tf, &k),
             camera: &cam,
             spacing: r.spacing(),
             step: 1.0 / 16.0,

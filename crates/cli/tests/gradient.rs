@@ -10,6 +10,7 @@ use pofvol::frame::{CasterKind, CullMode, FrameSettings};
 use pofvol::image::{compare, Image};
 use pofvol::raycast::reference::{render_reference, DenseVolume, REFERENCE_STEP};
 use pofvol::tf::TfFamily;
+use pofvol::tf::WeightedFamily;
 use pofvol_bricks::{open_source, ConvertOptions, SourceOverrides, Store};
 use std::path::{Path, PathBuf};
 
@@ -71,7 +72,11 @@ fn apron_2_shades_with_central_differences_bit_for_bit_in_every_caster() {
     let tf = TfFamily::parse(BLOB_TF).unwrap();
     let r = renderer(&path, &tf, None, 2);
     let r1 = renderer(&one, &tf, None, 2);
-    let vol = DenseVolume::load(&Store::open(&path).unwrap(), &tf, &tf.weights).unwrap();
+    let vol = DenseVolume::load(
+        &Store::open(&path).unwrap(),
+        WeightedFamily::new(&tf, &tf.weights),
+    )
+    .unwrap();
     for proj in [Projection::Ortho, Projection::Perspective { fov: 40.0 }] {
         let cam = camera(&r, 55.0, 130.0, proj, 64, 64);
         let (b, ()) = assert_widths_match_scalar(&format!("{proj:?}"), |c| {
@@ -83,8 +88,7 @@ fn apron_2_shades_with_central_differences_bit_for_bit_in_every_caster() {
         // The reference shades with the same filter.
         let truth = render_reference(
             &vol,
-            &tf,
-            &tf.weights,
+            WeightedFamily::new(&tf, &tf.weights),
             &cam,
             r.spacing(),
             REFERENCE_STEP,

@@ -10,6 +10,7 @@ use pofvol::camera::Projection;
 use pofvol::raycast::reference::{render_reference, DenseVolume};
 use pofvol::raycast::reference_preint::{render_reference_preint, PreintSegments};
 use pofvol::render::{CasterKind, CullMode, FrameSettings};
+use pofvol::tf::WeightedFamily;
 use pofvol::tf::{Classify, PreintBases, TfFamily};
 use std::path::{Path, PathBuf};
 
@@ -130,12 +131,19 @@ fn pre_is_near_the_f64_pre_reference_and_nearer_the_judge_than_post() {
     let store = phantom(dir.path());
     let tf = spike_tf();
     let r = renderer(&store, &tf, None, 2);
-    let vol = DenseVolume::load(r.store(), &tf, &tf.weights).unwrap();
+    let vol = DenseVolume::load(r.store(), WeightedFamily::new(&tf, &tf.weights)).unwrap();
     let axis = r.tables().axis;
     let table = PreintBases::new(r.tables()).combine(&tf.weights);
     for (t, p) in [(60.0, 30.0), (115.0, -70.0)] {
         let cam = camera(&r, t, p, Projection::Ortho, 64, 64);
-        let judge = render_reference(&vol, &tf, &tf.weights, &cam, r.spacing(), 1.0 / 16.0, false);
+        let judge = render_reference(
+            &vol,
+            WeightedFamily::new(&tf, &tf.weights),
+            &cam,
+            r.spacing(),
+            1.0 / 16.0,
+            false,
+        );
         for step in [1.0, 2.0] {
             let what = format!("({t},{p}) step {step}");
             let reference = render_reference_preint(

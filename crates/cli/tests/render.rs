@@ -9,6 +9,7 @@ use pofvol::image::compare;
 use pofvol::raycast::reference::{render_reference, DenseVolume, REFERENCE_STEP};
 use pofvol::raycast::{cast_scalar, pixel_rays, PixelAcc, Sampler, VoxelData};
 use pofvol::render::{CasterKind, CullMode, FrameSettings};
+use pofvol::tf::WeightedFamily;
 use pofvol::tf::{BasisTables, TableAxis, TfFamily};
 use pofvol_bricks::Store;
 
@@ -214,7 +215,7 @@ fn step_half_is_within_40_db_of_the_reference() {
     };
     let tf = cthead_tf();
     let store = Store::open(&store_path).unwrap();
-    let vol = DenseVolume::load(&store, &tf, &tf.weights).unwrap();
+    let vol = DenseVolume::load(&store, WeightedFamily::new(&tf, &tf.weights)).unwrap();
     let r = renderer(&store_path, &tf, None, 2);
     let mut rng = Rng(11);
     for proj in [Projection::Ortho, Projection::Perspective { fov: 30.0 }] {
@@ -228,8 +229,7 @@ fn step_half_is_within_40_db_of_the_reference() {
         );
         let truth = render_reference(
             &vol,
-            &tf,
-            &tf.weights,
+            WeightedFamily::new(&tf, &tf.weights),
             &cam,
             r.spacing(),
             REFERENCE_STEP,
@@ -277,7 +277,7 @@ fn shading_simd_matches_scalar_and_the_reference() {
     let tf = TfFamily::parse(BLOB_TF).unwrap();
     let store = Store::open(&store_path).unwrap();
     let r = renderer(&store_path, &tf, None, 2);
-    let vol = DenseVolume::load(&store, &tf, &tf.weights).unwrap();
+    let vol = DenseVolume::load(&store, WeightedFamily::new(&tf, &tf.weights)).unwrap();
     for proj in [Projection::Ortho, Projection::Perspective { fov: 40.0 }] {
         let cam = camera(&r, 55.0, 130.0, proj, 64, 64);
         let shaded = |caster| FrameSettings {
@@ -296,8 +296,7 @@ fn shading_simd_matches_scalar_and_the_reference() {
         assert!(max_abs(&a, &plain) > 0.01, "shading must change the image");
         let truth = render_reference(
             &vol,
-            &tf,
-            &tf.weights,
+            WeightedFamily::new(&tf, &tf.weights),
             &cam,
             r.spacing(),
             REFERENCE_STEP,
@@ -373,13 +372,12 @@ fn preintegrated_reference_converges_to_the_post_reference() {
     let store_path = analytic_store(dir.path(), [40, 40, 48], 16, blobs);
     let tf = TfFamily::parse(BLOB_TF).unwrap();
     let store = Store::open(&store_path).unwrap();
-    let vol = DenseVolume::load(&store, &tf, &tf.weights).unwrap();
+    let vol = DenseVolume::load(&store, WeightedFamily::new(&tf, &tf.weights)).unwrap();
     let r = renderer(&store_path, &tf, None, 2);
     let cam = camera(&r, 60.0, 30.0, Projection::Ortho, 48, 48);
     let truth = render_reference(
         &vol,
-        &tf,
-        &tf.weights,
+        WeightedFamily::new(&tf, &tf.weights),
         &cam,
         r.spacing(),
         REFERENCE_STEP,

@@ -14,7 +14,7 @@ use pofvol::raycast::reference::{
     render_reference_clipped, render_reference_jittered, DenseVolume, ReferenceShot,
 };
 use pofvol::render::{CasterKind, CullMode, FrameSettings, Renderer};
-use pofvol::tf::TfFamily;
+use pofvol::tf::{TfFamily, WeightedFamily};
 use std::path::{Path, PathBuf};
 
 /// The synth phantom (u16, skin and skull shells; apron 2 for smooth shading), through the
@@ -147,11 +147,10 @@ fn the_reference_jitters_its_first_segment() {
     let tf = phantom_tf();
     let r = renderer(&store, &tf, None, 2);
     let cam = front(&r, Projection::Ortho, 48);
-    let vol = DenseVolume::load(r.store(), &tf, &K).unwrap();
+    let vol = DenseVolume::load(r.store(), WeightedFamily::new(&tf, &K)).unwrap();
     let shot = |step| ReferenceShot {
         vol: &vol,
-        tf: &tf,
-        k: &K,
+        member: WeightedFamily::new(&tf, &K),
         camera: &cam,
         spacing: r.spacing(),
         step,

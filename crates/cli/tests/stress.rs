@@ -9,6 +9,7 @@ use pofvol::image::{compare, Image};
 use pofvol::raycast::reference::{render_reference, DenseVolume};
 use pofvol::render::{CasterKind, CullMode, FrameSettings};
 use pofvol::tf::TfFamily;
+use pofvol::tf::WeightedFamily;
 use pofvol_bricks::Store;
 
 fn finite_and_bounded(img: &Image) -> bool {
@@ -70,11 +71,18 @@ fn rays_of_thousands_of_samples_accumulate_like_the_f64_reference() {
     });
     let tf = TfFamily::parse(r#"{"bases": [{"opacity": [[0, 0.0], [255, 0.001]], "color": [[0, 1, 0.5, 0.2], [255, 0.2, 0.5, 1]]}]}"#).unwrap();
     let store = Store::open(&store_path).unwrap();
-    let vol = DenseVolume::load(&store, &tf, &[1.0]).unwrap();
+    let vol = DenseVolume::load(&store, WeightedFamily::new(&tf, &[1.0])).unwrap();
     let r = renderer(&store_path, &tf, None, 2);
     let cam = camera(&r, 0.0, 0.0, Projection::Ortho, 128, 128);
     let img = render(&r, &cam, &[1.0], &frame(1.0 / 16.0, CasterKind::Simd));
-    let truth = render_reference(&vol, &tf, &[1.0], &cam, r.spacing(), 1.0 / 16.0, false);
+    let truth = render_reference(
+        &vol,
+        WeightedFamily::new(&tf, &[1.0]),
+        &cam,
+        r.spacing(),
+        1.0 / 16.0,
+        false,
+    );
     let c = compare(&img, &truth).unwrap();
     let lit = truth.pixels.iter().filter(|p| p[3] > 0.2).count();
     assert!(lit > 0, "the long rays must accumulate something");

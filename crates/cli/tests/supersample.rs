@@ -6,17 +6,21 @@ use common::*;
 use pofvol::image::Image;
 use pofvol::raycast::reference::{render_reference, DenseVolume};
 use pofvol::scene::{RenderSettings, Scene};
+use pofvol::tf::WeightedFamily;
 
 /// The frame of `settings` as `pofvol render` makes it (the reference when asked),
 /// finished by the scene (box-filtered when supersampled).
 fn frame(settings: &RenderSettings) -> Image {
     let scene: Scene = settings.open().unwrap();
     let img = if settings.reference {
-        let vol = DenseVolume::load(scene.renderer.store(), &scene.tf, &scene.k).unwrap();
+        let vol = DenseVolume::load(
+            scene.renderer.store(),
+            WeightedFamily::new(&scene.tf, &scene.k),
+        )
+        .unwrap();
         render_reference(
             &vol,
-            &scene.tf,
-            &scene.k,
+            WeightedFamily::new(&scene.tf, &scene.k),
             &scene.camera,
             scene.renderer.spacing(),
             scene.settings.step,

@@ -28,6 +28,7 @@ use crate::out::say;
 use clap::Args;
 use pofvol::camera::{Camera, Projection};
 use pofvol::error::{Error, Result};
+use pofvol::tf::WeightedFamily;
 use pofvol::threads::worker_threads;
 
 use pofvol::frame::{CasterKind, CullMode};
@@ -316,7 +317,10 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
     let bar = progress_bar((runs + views.len()) as u64, "sweep");
     let rows = in_pool(n, || -> Result<Vec<Row>> {
         // The reference holds the whole volume; load it once for every view.
-        let vol = DenseVolume::load(probe.renderer.store(), &probe.tf, &probe.k)?;
+        let vol = DenseVolume::load(
+            probe.renderer.store(),
+            WeightedFamily::new(&probe.tf, &probe.k),
+        )?;
         let mut rows = Vec::with_capacity(runs);
         for (vi, &(theta, phi)) in views.iter().enumerate() {
             let camera = Camera::new(theta, phi, Projection::Ortho, extent, w, h)?;
@@ -325,8 +329,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
             let reference = box_filter(
                 &render_reference(
                     &vol,
-                    &probe.tf,
-                    &probe.k,
+                    WeightedFamily::new(&probe.tf, &probe.k),
                     &ref_camera,
                     spacing,
                     REFERENCE_STEP,
