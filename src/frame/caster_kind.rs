@@ -26,27 +26,27 @@ impl CasterKind {
         }
     }
 
-    /// Whether this CPU runs the caster (only `Simd16` may be missing: it needs AVX-512F,
-    /// detected at run time).
-    pub fn is_built(self) -> bool {
+    /// Whether this CPU runs the caster. Every build compiles every width; only `Simd16`
+    /// may not run, since it needs AVX-512F (detected at run time).
+    pub fn runs_here(self) -> bool {
         match self {
             CasterKind::Simd16 => crate::simd::has_avx512(),
             _ => true,
         }
     }
 
-    /// The SIMD widths this build compiles, narrowest first: what conformance tests cover.
+    /// The SIMD widths this CPU runs, narrowest first: what conformance tests cover.
     pub fn simd_widths() -> Vec<CasterKind> {
         [CasterKind::Simd8, CasterKind::Simd16]
             .into_iter()
-            .filter(|c| c.is_built())
+            .filter(|c| c.runs_here())
             .collect()
     }
 
     /// `Simd` resolved to the width it runs at; other kinds unchanged.
     pub fn resolved(self) -> CasterKind {
         match self {
-            CasterKind::Simd if CasterKind::Simd16.is_built() => CasterKind::Simd16,
+            CasterKind::Simd if CasterKind::Simd16.runs_here() => CasterKind::Simd16,
             CasterKind::Simd => CasterKind::Simd8,
             other => other,
         }

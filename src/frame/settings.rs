@@ -146,10 +146,13 @@ impl FrameSettings {
                 format!("{} is not in (0, 1)", self.threshold),
             ));
         }
-        if !self.caster.is_built() {
+        if !self.caster.runs_here() {
             return Err(Error::setting(
                 Setting::Caster,
-                format!("{} is not in this build", self.caster.name()),
+                format!(
+                    "{} needs AVX-512F, which this CPU does not have (simd picks the widest loop it runs)",
+                    self.caster.name()
+                ),
             ));
         }
         if self.prefetch == 0 {

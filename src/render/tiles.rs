@@ -424,7 +424,7 @@ fn cast_with(
         #[cfg(target_arch = "x86_64")]
         CasterKind::Simd16 => {
             // SAFETY: a frame resolves its caster to `Simd16` only where the CPU has
-            // AVX-512F (`CasterKind::is_built`, checked when the frame is set up).
+            // AVX-512F (`CasterKind::runs_here`, checked when the frame is set up).
             unsafe { crate::raycast::lanes16::cast_rect16(ctx, acc, tile, r, sampler, mask) }
         }
         #[cfg(not(target_arch = "x86_64"))]

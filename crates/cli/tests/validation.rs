@@ -230,3 +230,32 @@ fn movie_summary_is_printed_on_request_when_stderr_is_a_pipe() {
     let e = String::from_utf8_lossy(&asked.stderr);
     assert!(e.contains("3 frames in") && e.contains("m.png"), "{e}");
 }
+
+#[test]
+fn the_sixteen_lane_caster_runs_where_the_cpu_has_avx512_and_is_refused_elsewhere() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (store, tf) = scene(d);
+    let png = d.join("x.png");
+    let args = [
+        "render",
+        s(&store),
+        "--tf",
+        s(&tf),
+        "--size",
+        "8x8",
+        "--caster",
+        "simd16",
+        "-o",
+        s(&png),
+    ];
+    if pofvol::simd::has_avx512() {
+        ok(&args);
+        assert!(png.exists());
+    } else {
+        // Every build compiles the 16-lane loop; the refusal names the CPU, not the build.
+        let e = fails(&args, &["--caster", "simd16", "AVX-512F"]);
+        assert!(!e.contains("build"), "{e}");
+        assert!(!png.exists());
+    }
+}

@@ -80,8 +80,8 @@ pub struct SceneArgs {
     /// Gradient shading (off by default).
     #[arg(long)]
     pub shade: bool,
-    /// simd (explicit SIMD, 16 AVX-512 or 8 lanes as built; simd8 and simd16 pick the
-    /// width) or scalar (the conformance reference).
+    /// simd (explicit SIMD, the widest this CPU runs: 16 AVX-512 lanes or 8; simd8 and
+    /// simd16 pick the width) or scalar (the conformance reference).
     #[arg(long, value_enum, default_value_t = CasterArg::Simd)]
     pub caster: CasterArg,
     /// Curve dealing bricks to workers: hilbert or z. [pofvol]
