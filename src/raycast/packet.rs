@@ -26,6 +26,7 @@
 //! conformance test in `crates/cli/tests/render.rs` checks that on real data.
 
 use super::kernel::{self, CellWalk, LaneRanges, PacketBlock, PacketLoop, PacketRays};
+use super::row_spans::RowSpans;
 use crate::camera::PixelRect;
 use crate::composite::PixelAcc;
 use crate::frame::FrameContext;
@@ -42,10 +43,15 @@ pub(crate) struct CastMask {
     bits: Option<u64>,
     /// The box of occupied macro cells (`occupied_box`).
     occupied: Option<([f32; 3], [f32; 3])>,
+    /// The pixels of the block's screen rectangle whose rays may reach it, row by row
+    /// (`None`: all of them).
+    spans: Option<RowSpans>,
 }
 
 impl CastMask {
-    pub(crate) fn new(block: &Sampler) -> CastMask {
+    /// What the caster derives from `block`, whose screen rectangle's pixels that can see it
+    /// are `spans`.
+    pub(crate) fn new(block: &Sampler, spans: Option<RowSpans>) -> CastMask {
         CastMask {
             // Coarse levels' samples can read the apron voxel before cell 0 (their boxes start
             // up to half a coarse voxel before their first own voxel): the clamped path.
@@ -58,6 +64,7 @@ impl CastMask {
                     })
                 }),
             occupied: occupied_box(block),
+            spans,
         }
     }
 }
@@ -93,7 +100,16 @@ pub(crate) fn cast_rect<L: PacketLoop>(
         let (mut ray_at, mut acc_at) = ([0usize; MAX_LANES], [0usize; MAX_LANES]);
         let mut n = 0;
         for q in r.y0..r.y1 {
-            for c in i..i + ncols {
+            // Only the pixels whose rays may reach the block take a lane: the others own
+            // none of its samples.
+            let (c0, c1) = match &mask.spans {
+                Some(spans) => {
+                    let (a, b) = spans.row(q);
+                    (a.max(i), b.min(i + ncols))
+                }
+                None => (i, i + ncols),
+            };
+            for c in c0..c1 {
                 let a = (q - tile.y0) * w + (c - tile.x0);
                 if !acc[a].done() {
                     (ray_at[n], acc_at[n]) = (q * ctx.camera.width + c, a);
@@ -180,6 +196,14 @@ fn cast_packet<L: PacketLoop>(
         }
         None => (n_lo, n_hi, n_lo),
     };
+    if (from.less(to) & want).none() {
+        // No lane steps (each ray misses the block's occupied cells, or the block): what the
+        // packet loop would count, without entering it. Every lane is going (`cast_rect`
+        // packs only pixels still going), so none stops, and each passes all it owns.
+        let owned = n_lo.less(n_hi) & want;
+        let skipped = L::reduce_add(owned.blend(n_hi - n_lo, L::splat(0.0))) as u64;
+        return (SampleCount { taken: 0, skipped }, 0);
+    }
     let ranges = LaneRanges {
         owned: (n_lo, n_hi),
         cast: (from, to),
