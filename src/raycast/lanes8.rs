@@ -220,9 +220,12 @@ impl<'a> BlockLanes8<'a> {
         let mut ia = [i32x8::ZERO; 3];
         for ax in 0..3 {
             let l = p[ax] * self.scale - self.base[ax];
-            let fl = l.floor().max(zero).min(self.maxf[ax]);
+            // The bare max and min: `wide`'s max and min differ from them only where their
+            // second operand is NaN, and these bounds never are; so is the truncation, whose
+            // guards (NaN, out of range) cannot fire on a value in [0, size − 2].
+            let fl = l.floor().fast_max(zero).fast_min(self.maxf[ax]);
             fr[ax] = l - fl;
-            ia[ax] = fl.trunc_int();
+            ia[ax] = fl.fast_trunc_int();
         }
         (fr, ia)
     }
@@ -320,9 +323,10 @@ impl<'a> BlockLanes8<'a> {
     fn entries(&self, value: f32x8) -> [f32x8; 4] {
         // Nearest table entry, as FrameTable::index; clamped to [0, len − 1] first.
         let [tlo, tscale, tmax] = self.table_axis;
-        let u = ((value - tlo) * tscale).max(f32x8::ZERO).min(tmax) + f32x8::splat(0.5);
+        // The bare max and min and truncation, exact here as in `locate`.
+        let u = ((value - tlo) * tscale).fast_max(f32x8::ZERO).fast_min(tmax) + f32x8::splat(0.5);
         // SAFETY: u is clamped to [0.5, len − 0.5], so its truncation is in the table
         // (`new` checks the table holds `len` entries).
-        unsafe { gather_entries(&self.table.entries, u.trunc_int()) }
+        unsafe { gather_entries(&self.table.entries, u.fast_trunc_int()) }
     }
 }
