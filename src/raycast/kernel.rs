@@ -286,8 +286,6 @@ fn cast_packet_as<L: PacketLoop, const PRE: bool>(
             next_nf
         };
         let next_inrange = L::lt(next_nf, to) & lanes;
-        // A jump is taken only where no lane reads, so no cell before it can attenuate.
-        let next = front(next_nf, next_inrange, if PRE { cells } else { none });
         if L::any(occupied) {
             // The same trilinear as the scalar caster, in lanes (the gradient is dropped
             // by the compiler when not shading).
@@ -349,6 +347,8 @@ fn cast_packet_as<L: PacketLoop, const PRE: bool>(
             taken = L::add_where(taken, take, one);
             last = L::select(take, nf, last);
         }
+        // A jump is taken only where no lane reads, so no cell before it can attenuate.
+        let next = front(next_nf, next_inrange, if PRE { cells } else { none });
         nf = next_nf;
         inrange = next_inrange;
         (fr, occupied, c, cell, cells) = next;
