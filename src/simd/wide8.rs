@@ -160,10 +160,49 @@ pub(crate) unsafe fn gather_pair_u16(values: &[u16], idx: i32x8) -> (f32x8, f32x
     (x0, x1)
 }
 
+/// Four channels of eight lanes from eight quads, `at(l)` pointing at lane l's: one 16-byte
+/// load per lane (lanes l and l + 4 share a register), then a 4×4 transpose within each
+/// 128-bit half.
+///
+/// # Safety
+///
+/// AVX2 is enabled at compile time (the caller's `cfg`), and each `at(l)`, l < 8, points at
+/// 16 readable bytes.
+#[cfg(target_feature = "avx2")]
+#[inline(always)]
+unsafe fn transposed_quads(at: impl Fn(usize) -> *const f32) -> [f32x8; 4] {
+    use std::arch::x86_64::*;
+    // SAFETY: AVX2 is enabled and every pointer is readable for 16 bytes (this fn's
+    // contract). Unaligned loads.
+    unsafe {
+        // Row l: lane l's quad in the low half, lane l + 4's in the high half.
+        // (Written out: `array::map` here was left an out-of-line call.)
+        let row = |l: usize| {
+            _mm256_insertf128_ps::<1>(
+                _mm256_castps128_ps256(_mm_loadu_ps(at(l))),
+                _mm_loadu_ps(at(l + 4)),
+            )
+        };
+        let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
+        let t0 = _mm256_unpacklo_ps(r0, r1);
+        let t1 = _mm256_unpackhi_ps(r0, r1);
+        let t2 = _mm256_unpacklo_ps(r2, r3);
+        let t3 = _mm256_unpackhi_ps(r2, r3);
+        let v = |x: __m256| std::mem::transmute::<__m256, f32x8>(x);
+        [
+            v(_mm256_shuffle_ps::<0b01_00_01_00>(t0, t2)),
+            v(_mm256_shuffle_ps::<0b11_10_11_10>(t0, t2)),
+            v(_mm256_shuffle_ps::<0b01_00_01_00>(t1, t3)),
+            v(_mm256_shuffle_ps::<0b11_10_11_10>(t1, t3)),
+        ]
+    }
+}
+
 /// The two quads `quads[2p[l]]` and `quads[2p[l] + 1]` of every lane as eight channels (the
 /// first quad's four, then the second's): one pair is 32 contiguous bytes, so with AVX one
 /// 16-byte load and one 16-byte insert per quad and lane pair, then an in-lane 4×4 transpose
-/// per quad (measured on AMD: cheaper than the 64-bit gathers `gather_entries` uses).
+/// per quad (`transposed_quads`; measured on AMD: cheaper than the 64-bit gathers
+/// `gather_entries` used to take).
 ///
 /// # Safety
 ///
@@ -176,39 +215,14 @@ pub(crate) unsafe fn gather_quad_pairs(quads: &[[f32; 4]], p: i32x8) -> [f32x8; 
         .all(|&i| i >= 0 && (2 * i as usize + 1) < quads.len()));
     #[cfg(target_feature = "avx2")]
     {
-        use std::arch::x86_64::*;
+        let base = quads.as_ptr() as *const f32;
         // SAFETY: AVX2 is enabled at compile time; every lane reads the 32 bytes of
-        // quads[2p..2p + 2], inside `quads` (this fn's contract). Unaligned loads.
-        unsafe {
-            let base = quads.as_ptr() as *const f32;
-            let at = |l: usize, q: usize| base.add(8 * ids[l] as usize + 4 * q);
-            // Row l of quad q: lane l's quad in the low half, lane l + 4's in the high half.
-            // (Written out: `array::map` here was left an out-of-line call.)
-            let row = |l: usize, q: usize| {
-                _mm256_insertf128_ps::<1>(
-                    _mm256_castps128_ps256(_mm_loadu_ps(at(l, q))),
-                    _mm_loadu_ps(at(l + 4, q)),
-                )
-            };
-            let rows = |q: usize| [row(0, q), row(1, q), row(2, q), row(3, q)];
-            // The 4×4 transpose within each 128-bit half: channel c of lanes 0–3 | 4–7.
-            let transpose = |[r0, r1, r2, r3]: [__m256; 4]| {
-                let t0 = _mm256_unpacklo_ps(r0, r1);
-                let t1 = _mm256_unpackhi_ps(r0, r1);
-                let t2 = _mm256_unpacklo_ps(r2, r3);
-                let t3 = _mm256_unpackhi_ps(r2, r3);
-                [
-                    _mm256_shuffle_ps::<0b01_00_01_00>(t0, t2),
-                    _mm256_shuffle_ps::<0b11_10_11_10>(t0, t2),
-                    _mm256_shuffle_ps::<0b01_00_01_00>(t1, t3),
-                    _mm256_shuffle_ps::<0b11_10_11_10>(t1, t3),
-                ]
-            };
-            let [a0, a1, a2, a3] = transpose(rows(0));
-            let [b0, b1, b2, b3] = transpose(rows(1));
-            let v = |x: __m256| std::mem::transmute::<__m256, f32x8>(x);
-            [v(a0), v(a1), v(a2), v(a3), v(b0), v(b1), v(b2), v(b3)]
-        }
+        // quads[2p..2p + 2], inside `quads` (this fn's contract).
+        let quad = |q: usize| unsafe {
+            transposed_quads(|l| base.add(8 * ids[l] as usize + 4 * q))
+        };
+        let ([a0, a1, a2, a3], [b0, b1, b2, b3]) = (quad(0), quad(1));
+        [a0, a1, a2, a3, b0, b1, b2, b3]
     }
     #[cfg(not(target_feature = "avx2"))]
     {
@@ -217,9 +231,10 @@ pub(crate) unsafe fn gather_quad_pairs(quads: &[[f32; 4]], p: i32x8) -> [f32x8; 
     }
 }
 
-/// The table entries `entries[ei[l]]` (transmittance, r, g, b) as four channels. With AVX2,
-/// 64-bit gathers fetch (t, r) and (g, b) for 4 lanes each, half the loads of four 32-bit
-/// gathers, and the pairs are unzipped by shuffles.
+/// The table entries `entries[ei[l]]` (transmittance, r, g, b) as four channels: with AVX2,
+/// one 16-byte load per lane and a transpose (`transposed_quads`), half the loads of
+/// 64-bit gathers of (t, r) and (g, b) (measured on AMD's Zen 2: fewer instructions and
+/// faster, `docs/PERFORMANCE.md`).
 ///
 /// # Safety
 ///
@@ -230,33 +245,10 @@ pub(crate) unsafe fn gather_entries(entries: &[[f32; 4]], ei: i32x8) -> [f32x8; 
     debug_assert!(ids.iter().all(|&i| i >= 0 && (i as usize) < entries.len()));
     #[cfg(target_feature = "avx2")]
     {
-        use std::arch::x86_64::*;
+        let base = entries.as_ptr() as *const f32;
         // SAFETY: AVX2 is enabled at compile time; every lane reads the 16 bytes of
-        // entries[ei], inside `entries` (this fn's contract). Gathers need no alignment.
-        unsafe {
-            let vi: __m256i = std::mem::transmute(ei);
-            let ptr = entries.as_ptr() as *const f64;
-            // Entry i is the 64-bit words 2i (t, r) and 2i + 1 (g, b).
-            let q = _mm256_slli_epi32::<1>(vi);
-            let halves = [_mm256_castsi256_si128(q), _mm256_extracti128_si256::<1>(q)];
-            let pair = |h: usize, off: i32| {
-                let i = _mm_add_epi32(halves[h], _mm_set1_epi32(off));
-                _mm256_castpd_ps(_mm256_i32gather_pd::<8>(ptr, i))
-            };
-            // Unzip [x0 y0 x1 y1 | x2 y2 x3 y3] and the next four lanes: the shuffle gives
-            // [x0 x1 x4 x5 | x2 x3 x6 x7], the permute puts the 64-bit quarters in order.
-            let unzip = |lo: __m256, hi: __m256| {
-                let even = _mm256_shuffle_ps::<0b10_00_10_00>(lo, hi);
-                let odd = _mm256_shuffle_ps::<0b11_01_11_01>(lo, hi);
-                let order = |v: __m256| {
-                    _mm256_castpd_ps(_mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_castps_pd(v)))
-                };
-                (order(even), order(odd))
-            };
-            let (t, r) = unzip(pair(0, 0), pair(1, 0));
-            let (g, b) = unzip(pair(0, 1), pair(1, 1));
-            [t, r, g, b].map(|v| std::mem::transmute::<__m256, f32x8>(v))
-        }
+        // entries[ei], inside `entries` (this fn's contract).
+        unsafe { transposed_quads(|l| base.add(4 * ids[l] as usize)) }
     }
     #[cfg(not(target_feature = "avx2"))]
     {
