@@ -241,8 +241,10 @@ fn cast_packet_as<L: PacketLoop, const PRE: bool>(
     let mut last = zero;
     let mut inrange = L::lt(nf, to) & lanes;
     let mut going = inrange & !L::lt(t, stop);
-    // Software-pipelined: each step reads the next step's corners before it composites its
-    // own, so the reads are in flight while the compositing waits.
+    // Each step reads the next step's corners after it composites its own: the core
+    // overlaps them all the same (they do not depend on the compositing), and only one
+    // step's corners are live at a time (read before, both steps' were, and with AVX2's 16
+    // registers most of them were spilled every step: measured, 6% more instructions).
     // `occupied`: the lanes that read this step's sample; with `PRE`, those whose cell can
     // attenuate (`cells`) or whose last step's could (`force`), see `scalar::cast_scalar_pre`.
     let front = |nf: L, inrange: L::Mask, force: L::Mask| {
