@@ -17,6 +17,11 @@ mean gain over lod 0 per scene.
         [--scenes cthead64,cthead128,headsq64,headsq128,phantom128,phantom256,chest64,chest128]
         [--views 4]
         [--supersample 4]
+        [--shade] [--settings "lod 0,lod 1,lod 2,auto"]
+
+`--shade` lights every image and the reference (`render --shade`), on stores converted with
+`--apron 2` (central-difference gradients at level 0), so use an OUT of its own; `--settings`
+runs only the named rows of SETTINGS (the first named is the ratios' base).
 
 Stores are made in OUT the first time (CThead converted with spacing 1 1 2 and `--levels
 auto`; VTK's headsq MRI head (the raw file, spacing 3.2 3.2 1.5, tf/headsq.json); the phantom by `synth --dims 512 512 1728 --levels auto`; the LIDC chest with spacing
@@ -100,9 +105,14 @@ def main():
     ap.add_argument("--pof-views", default="8x8")
     ap.add_argument("--tolerances", default="",
                     help="comma-separated --lod-tolerance values, each an `auto, E x` row")
+    ap.add_argument("--shade", action="store_true")
+    ap.add_argument("--settings", default="")
     a = ap.parse_args()
     settings = SETTINGS + [(f"auto, E {t}", ["--lod", "auto", "--lod-tolerance", t])
                            for t in a.tolerances.split(",") if t]
+    if a.settings:
+        by = dict(settings)
+        settings = [(label, by[label]) for label in a.settings.split(",")]
     os.makedirs(a.out, exist_ok=True)
     print(f"Against the {a.supersample}x{a.supersample}-supersampled f64 reference.\n")
     print("| scene | view | setting | level_bricks | lod_error | MB read | × lod 0 | warm ms "
@@ -113,7 +123,7 @@ def main():
         (store_name, make), size, tf = SCENES[name]
         store = os.path.join(a.out, store_name + ".pvb")
         if not os.path.exists(store):
-            run([a.bin] + make + ["-o", store])
+            run([a.bin] + make + ["-o", store] + (["--apron", "2"] if a.shade else []))
         # POFs (few views: they change culling, not the image) and the classified levels.
         stamp = os.path.join(a.out, f"{store_name}.{os.path.basename(tf)}.pof-done")
         if not os.path.exists(stamp):
@@ -121,6 +131,7 @@ def main():
             open(stamp, "w").write(out)
         for theta, phi in VIEWS[: a.views]:
             view = ["--tf", tf, "--size", size, "--theta", str(theta), "--phi", str(phi), "-q"]
+            view += ["--shade"] if a.shade else []
             tag0 = os.path.join(a.out, f"{name}_{theta}_{phi}")
             ref = f"{tag0}_ref{a.supersample}.pfm"
             if not os.path.exists(ref):

@@ -8,7 +8,7 @@
 //! records of the levels above 1 until level 1's are written (the file is level by level).
 
 use super::file::{BrickRecord, ClassWriter};
-use super::{channels, CHANNELS};
+use super::{normal_channel, summed_channels, CHANNELS, NORMAL_CHANNELS};
 use crate::error::Result;
 use crate::sampler::VoxelData;
 use crate::tf::{BasisTables, TableAxis, TfFamily};
@@ -55,7 +55,7 @@ pub fn compute(
 ) -> Result<ClassSummary> {
     let started = std::time::Instant::now();
     let tables = BasisTables::new(tf, TableAxis::for_store(store.header()));
-    let nch = channels(tables.bases());
+    let nch = summed_channels(tables.bases());
     let mut writer = ClassWriter::create(out, store, tf)?;
     let total: usize = (1..store.levels()).map(|l| store.level_grid(l).len()).sum();
     let (mut done, mut nonempty) = (0usize, 0usize);
@@ -276,8 +276,8 @@ impl LevelSums {
     }
 
     /// The channels (`super::channels`) of brick `c`, every stored voxel (apron included,
-    /// channel-major, then voxel X fastest): the footprint means of σᵢ, σᵢcᵢ, and the
-    /// covariances (σᵢσⱼ)‾ − σ̄ᵢσ̄ⱼ; apron voxels beyond the level repeat the edge voxel's,
+    /// channel-major, then voxel X fastest): the footprint means of σᵢ, σᵢcᵢ, the
+    /// covariances (σᵢσⱼ)‾ − σ̄ᵢσ̄ⱼ and the means of σᵢ∇v; apron voxels beyond the level repeat the edge voxel's,
     /// as the store's aprons do.
     fn brick_channels(&self, c: [u32; 3], nb: usize) -> Vec<f32> {
         let g = &self.grid;
@@ -300,6 +300,9 @@ impl LevelSums {
                     let sums = &plane.sums[v * nch..(v + 1) * nch];
                     let mean = |ch: usize| sums[ch] / n;
                     for ch in 0..CHANNELS * nb {
+                        out[ch * pv + s] = mean(ch) as f32;
+                    }
+                    for ch in normal_channel(nb, 0)..nch {
                         out[ch * pv + s] = mean(ch) as f32;
                     }
                     // The moments kept as covariances (σᵢσⱼ)‾ − σ̄ᵢσ̄ⱼ, in f64 here: the
@@ -344,7 +347,8 @@ struct Block {
 /// Level-0 brick `id`'s own voxels, each cell classified at `SUBSAMPLES`³ points (level-0
 /// position i − ½ + (j + ½)/S per axis, v the trilinear value there, classified at the table
 /// entry nearest it, as the casters classify), summed per level-1 voxel (footprint [2g,
-/// 2g + 2)) as σᵢ(v), σᵢ(v)cᵢ(v) and σᵢ(v)σⱼ(v), voxels in Z, Y, X order.
+/// 2g + 2)) as σᵢ(v), σᵢ(v)cᵢ(v), σᵢ(v)σⱼ(v) and σᵢ(v)∇v (the trilinear interpolant's
+/// gradient there, level-0 voxel units), voxels in Z, Y, X order.
 fn level1_block(
     store: &Store,
     tables: &BasisTables,
@@ -353,7 +357,7 @@ fn level1_block(
 ) -> Result<Block> {
     let g0 = *store.grid();
     let nb = tables.bases();
-    let nch = channels(nb);
+    let nch = summed_channels(nb);
     let c0 = g0.coords(id);
     let r = g0.voxel_range(c0).map(|(a, b)| (a as usize, b as usize));
     let lo = r.map(|(a, _)| a / 2);
@@ -372,23 +376,29 @@ fn level1_block(
     // corners each interpolates, and their trilinear weights. The apron (≥ 1) holds every
     // corner: a point lies within half a voxel of its own voxel.
     let (sy, sz) = (p0 as isize, (p0 * p0) as isize);
-    let weights: Vec<([usize; 8], [f32; 8])> = sub_points()
+    // Per sub-point also the weights of its gradient: ∂/∂fᵃ of the trilinear weights.
+    #[allow(clippy::type_complexity)]
+    let weights: Vec<([usize; 8], [f32; 8], [[f32; 8]; 3])> = sub_points()
         .map(|off| {
             let lo = off.map(|o| o.floor());
             let fr = [0, 1, 2].map(|a| off[a] - lo[a]);
             let base = lo[0] as isize + lo[1] as isize * sy + lo[2] as isize * sz;
             let mut corner = [0usize; 8];
             let mut w = [0f32; 8];
+            let mut dw = [[0f32; 8]; 3];
             for q in 0..8 {
                 let b = [q & 1, (q >> 1) & 1, (q >> 2) & 1];
                 // Negative offsets wrap: added to the voxel's index with wrapping_add.
                 corner[q] =
                     (base + b[0] as isize + b[1] as isize * sy + b[2] as isize * sz) as usize;
-                w[q] = (0..3)
-                    .map(|a| if b[a] == 1 { fr[a] } else { 1.0 - fr[a] })
-                    .product();
+                let along = |a: usize| if b[a] == 1 { fr[a] } else { 1.0 - fr[a] };
+                w[q] = (0..3).map(along).product();
+                for (d, dwd) in dw.iter_mut().enumerate() {
+                    let sign = if b[d] == 1 { 1.0 } else { -1.0 };
+                    dwd[q] = sign * (0..3).filter(|&a| a != d).map(along).product::<f32>();
+                }
             }
-            (corner, w)
+            (corner, w, dw)
         })
         .collect();
     let mut sig = vec![0f64; nb];
@@ -404,10 +414,9 @@ fn level1_block(
                 let d = dy + x - o0[0] + a0;
                 counts[s] += SUB3 as u32;
                 let at = &mut sums[s * nch..(s + 1) * nch];
-                for &(corner, w) in &weights {
-                    let v = (0..8)
-                        .map(|q| w[q] * values[d.wrapping_add(corner[q])])
-                        .sum::<f32>();
+                for (corner, w, dw) in &weights {
+                    let vals: [f32; 8] = std::array::from_fn(|q| values[d.wrapping_add(corner[q])]);
+                    let v = (0..8).map(|q| w[q] * vals[q]).sum::<f32>();
                     let e = (tables.axis.coord(v) + 0.5) as usize;
                     let mut any = false;
                     for i in 0..nb {
@@ -428,6 +437,15 @@ fn level1_block(
                             for j in i..nb {
                                 at[m] += sig[i] * sig[j];
                                 m += 1;
+                            }
+                        }
+                        let grad = dw.map(|g| (0..8).map(|q| g[q] * vals[q]).sum::<f32>() as f64);
+                        for (i, &sigma) in sig.iter().enumerate() {
+                            if sigma > 0.0 {
+                                let n = normal_channel(nb, i);
+                                for a in 0..NORMAL_CHANNELS {
+                                    at[n + a] += sigma * grad[a];
+                                }
                             }
                         }
                     }

@@ -14,7 +14,7 @@
 //! keeps) and the coarse grids, and to the family by its bases' hash (not the weights).
 
 use super::weighted::{WeightedBrick, WeightedCache};
-use super::{channels, CHANNELS, VARIANCE_PATH_VOXELS};
+use super::{channels, frame_normals, CHANNELS, NORMAL_CHANNELS, VARIANCE_PATH_VOXELS};
 use crate::error::{Error, Result};
 use crate::task::Task;
 use crate::tf::TfFamily;
@@ -30,24 +30,29 @@ use std::sync::{Arc, Mutex};
 /// Starts with the POF files' magic: the output guard knows it as one of them.
 const MAGIC: [u8; 8] = *b"PVPOF\0CL";
 const END: [u8; 8] = *b"PVCLEND\0";
-/// Version 4: the means quantized to 16 bits of their brick's largest, the covariances to
-/// signed 16 bits of their largest magnitude (version 3 kept them in f32).
-const VERSION: u32 = 4;
+/// Version 5: the means quantized to 16 bits of their brick's largest, the covariances to
+/// signed 16 bits of their largest magnitude, and after each record its normals in a frame
+/// of their own, signed 8 bits of their largest (version 4 had no normals; version 3 kept
+/// the channels in f32).
+const VERSION: u32 = 5;
 const FOOTER: usize = 8 + 8 + 4 + 8;
 /// zstd level of the records (the store's own default).
 const ZSTD_LEVEL: i32 = 3;
 /// Decoded records the renderer keeps (each `channels` × padded³ f32).
 const CACHE_BYTES: usize = 512 << 20;
 
-/// One coarse brick's record, compressed.
+/// One coarse brick's record, compressed: the channels a frame draws, then the normals
+/// only a shaded frame reads.
 pub(crate) struct BrickRecord {
     frame: Vec<u8>,
+    normals: Vec<u8>,
     max: Vec<f32>,
 }
 
 impl BrickRecord {
-    /// The record of a brick's channels (`compute::brick_means`, `pv` voxels each).
-    pub(crate) fn of(means: &[f32], bases: usize, pv: usize) -> BrickRecord {
+    /// The record of a brick's channels (`compute`'s `summed_channels`, `pv` voxels each).
+    pub(crate) fn of(all: &[f32], bases: usize, pv: usize) -> BrickRecord {
+        let (means, normals) = all.split_at(channels(bases) * pv);
         let tops: Vec<f32> = means
             .chunks_exact(pv)
             .map(|c| c.iter().fold(0f32, |m, &v| m.max(v)))
@@ -56,6 +61,7 @@ impl BrickRecord {
         if max.iter().all(|&m| m == 0.0) {
             return BrickRecord {
                 frame: Vec::new(),
+                normals: Vec::new(),
                 max,
             };
         }
@@ -95,7 +101,30 @@ impl BrickRecord {
             }
         }
         let frame = zstd::bulk::compress(&raw, ZSTD_LEVEL).expect("zstd in memory");
-        BrickRecord { frame, max }
+        // The normals as signed 8-bit fractions of each channel's largest magnitude: only
+        // their direction lights, and 16 bits of the fine gradients' noise would more than
+        // double the record.
+        let mut raw: Vec<u8> = Vec::with_capacity(normals_len(bases, pv));
+        let tops: Vec<f32> = normals
+            .chunks_exact(pv)
+            .map(|c| c.iter().fold(0f32, |m, &v| m.max(v.abs())))
+            .collect();
+        for t in &tops {
+            raw.extend_from_slice(&t.to_le_bytes());
+        }
+        for (c, &t) in normals.chunks_exact(pv).zip(&tops) {
+            let q = if t > 0.0 { 127.0 / t } else { 0.0 };
+            raw.extend(
+                c.iter()
+                    .map(|&v| (v * q).round().clamp(-127.0, 127.0) as i8 as u8),
+            );
+        }
+        let normals = zstd::bulk::compress(&raw, ZSTD_LEVEL).expect("zstd in memory");
+        BrickRecord {
+            frame,
+            normals,
+            max,
+        }
     }
 
     /// Whether no basis can see the brick.
@@ -110,8 +139,13 @@ fn record_len(bases: usize, pv: usize) -> usize {
     channels(bases) * (4 + 2 * pv)
 }
 
-/// Decoded records by (level, id), and the bytes they hold.
-type RecordCache = (HashMap<(u8, u32), Arc<Vec<f32>>>, usize);
+/// Bytes of a decoded normals frame: per channel its scale (f32), then 8 bits per voxel.
+fn normals_len(bases: usize, pv: usize) -> usize {
+    NORMAL_CHANNELS * bases * (4 + pv)
+}
+
+/// Decoded records by (level, id, whether the normals), and the bytes they hold.
+type RecordCache = (HashMap<(u8, u32, bool), Arc<Vec<f32>>>, usize);
 
 /// Per brick of the index.
 #[derive(Clone, Debug)]
@@ -119,7 +153,30 @@ struct IndexEntry {
     offset: u64,
     len: u32,
     crc: u32,
+    /// The normals' frame, after the record's.
+    normals_len: u32,
+    normals_crc: u32,
     max: Vec<f32>,
+}
+
+impl IndexEntry {
+    /// (offset, length, checksum) of the record's channels or of its normals.
+    fn frame(&self, normals: bool) -> (u64, u32, u32) {
+        if normals {
+            (
+                self.offset + self.len as u64,
+                self.normals_len,
+                self.normals_crc,
+            )
+        } else {
+            (self.offset, self.len, self.crc)
+        }
+    }
+}
+
+/// Bytes of an index entry of a family of `bases` bases.
+fn entry_len(bases: usize) -> usize {
+    24 + 4 * bases
 }
 
 fn header(store: &Store, tf: &TfFamily) -> Result<Vec<u8>> {
@@ -170,13 +227,16 @@ impl ClassWriter {
     pub(crate) fn push(&mut self, r: BrickRecord) -> Result<()> {
         let io = |e: std::io::Error| Error::new(self.path.display(), format!("cannot write: {e}"));
         self.file.file().write_all(&r.frame).map_err(io)?;
+        self.file.file().write_all(&r.normals).map_err(io)?;
         self.index.push(IndexEntry {
             offset: self.offset,
             len: r.frame.len() as u32,
             crc: crc32fast::hash(&r.frame),
+            normals_len: r.normals.len() as u32,
+            normals_crc: crc32fast::hash(&r.normals),
             max: r.max,
         });
-        self.offset += r.frame.len() as u64;
+        self.offset += (r.frame.len() + r.normals.len()) as u64;
         Ok(())
     }
 
@@ -187,6 +247,8 @@ impl ClassWriter {
             index.extend_from_slice(&e.offset.to_le_bytes());
             index.extend_from_slice(&e.len.to_le_bytes());
             index.extend_from_slice(&e.crc.to_le_bytes());
+            index.extend_from_slice(&e.normals_len.to_le_bytes());
+            index.extend_from_slice(&e.normals_crc.to_le_bytes());
             for m in &e.max {
                 index.extend_from_slice(&m.to_le_bytes());
             }
@@ -288,7 +350,7 @@ impl ClassLevels {
             return Err(bad("computed for another store or pyramid"));
         }
         let bases = tf.bases.len();
-        let entry = 16 + 4 * bases;
+        let entry = entry_len(bases);
         let mut levels = Vec::new();
         let mut voxels = Vec::new();
         let mut sides = Vec::new();
@@ -301,6 +363,7 @@ impl ClassLevels {
             }
             let pv = g.padded_voxels();
             let full = record_len(bases, pv) as u64;
+            let full_normals = normals_len(bases, pv) as u64;
             let entries: Vec<IndexEntry> = (0..n)
                 .map(|i| {
                     let b = &index[at + i * entry..][..entry];
@@ -308,18 +371,21 @@ impl ClassLevels {
                         offset: u64_at(b, 0),
                         len: u32_at(b, 8),
                         crc: u32_at(b, 12),
+                        normals_len: u32_at(b, 16),
+                        normals_crc: u32_at(b, 20),
                         max: (0..bases)
                             .map(|j| {
-                                f32::from_le_bytes(b[16 + 4 * j..20 + 4 * j].try_into().unwrap())
+                                f32::from_le_bytes(b[24 + 4 * j..28 + 4 * j].try_into().unwrap())
                             })
                             .collect(),
                     }
                 })
                 .collect();
-            if entries
-                .iter()
-                .any(|e| e.offset + e.len as u64 > index_at || e.len as u64 > full + 4096)
-            {
+            if entries.iter().any(|e| {
+                e.offset + e.len as u64 + e.normals_len as u64 > index_at
+                    || e.len as u64 > full + 4096
+                    || e.normals_len as u64 > full_normals + 4096
+            }) {
                 return Err(bad("damaged (a record out of place)"));
             }
             at += n * entry;
@@ -368,18 +434,18 @@ impl ClassLevels {
     }
 
     /// The channels (`classes::channels`) of brick `id` of `level` (≥ 1; channel-major, then
-    /// voxel), read and checked on first use; `None` for a brick no basis can see, or after a
-    /// fault (kept for `take_fault`).
-    pub fn channels(&self, level: usize, id: u32) -> Option<Arc<Vec<f32>>> {
+    /// voxel), or with `normals` its `NORMAL_CHANNELS` per basis, read and checked on first
+    /// use; `None` for a brick no basis can see, or after a fault (kept for `take_fault`).
+    pub fn channels(&self, level: usize, id: u32, normals: bool) -> Option<Arc<Vec<f32>>> {
         let e = &self.index[level - 1][id as usize];
         if e.len == 0 {
             return None;
         }
-        let key = (level as u8, id);
+        let key = (level as u8, id, normals);
         if let Some(v) = self.cache.lock().unwrap().0.get(&key) {
             return Some(v.clone());
         }
-        match self.read(level, e) {
+        match self.read(level, e, normals) {
             Ok(v) => {
                 let v = Arc::new(v);
                 let mut c = self.cache.lock().unwrap();
@@ -401,24 +467,36 @@ impl ClassLevels {
 
     /// Brick `id` of `level` (≥ 1) as weights `k` draw it (`WeightedBrick::new`) where a
     /// level-0 voxel is `voxel` world units along a ray: the variance acts over
-    /// `VARIANCE_PATH_VOXELS` of the level's voxels. Made once while the weights and voxel
-    /// stay; `None` where nothing shows, or after a fault (kept for `take_fault`).
+    /// `VARIANCE_PATH_VOXELS` of the level's voxels; with `shaded` its normals too. Made once
+    /// while the weights, voxel and shading stay; `None` where nothing shows, or after a
+    /// fault (kept for `take_fault`).
     pub fn weighted(
         &self,
         level: usize,
         id: u32,
         k: &[f32],
         voxel: f32,
+        shaded: bool,
     ) -> Option<Arc<WeightedBrick>> {
-        let key: Vec<u32> = k.iter().chain([&voxel]).map(|x| x.to_bits()).collect();
+        let key: Vec<u32> = k
+            .iter()
+            .chain([&voxel])
+            .map(|x| x.to_bits())
+            .chain([u32::from(shaded)])
+            .collect();
         let (side, apron) = self.sides[level - 1];
         let length = voxel * (1u32 << level) as f32 * VARIANCE_PATH_VOXELS;
         self.weighted.get(&key, level, id, || {
             if self.index[level - 1][id as usize].len == 0 {
                 return Some(None);
             }
-            let stored = self.channels(level, id)?;
-            Some(WeightedBrick::new(&stored, side, apron, k, length))
+            let stored = self.channels(level, id, false)?;
+            let brick = WeightedBrick::new(&stored, side, apron, k, length);
+            if !shaded {
+                return Some(brick);
+            }
+            let normals = self.channels(level, id, true)?;
+            Some(brick.map(|b| b.with_normals(frame_normals(&normals, side * side * side, k))))
         })
     }
 
@@ -432,28 +510,38 @@ impl ClassLevels {
         self.voxels[level - 1]
     }
 
-    fn read(&self, level: usize, e: &IndexEntry) -> Result<Vec<f32>> {
+    fn read(&self, level: usize, e: &IndexEntry, normals: bool) -> Result<Vec<f32>> {
         let bad = |m: String| Error::new(self.path.display(), m);
-        let mut frame = vec![0u8; e.len as usize];
+        let (offset, flen, fcrc) = e.frame(normals);
+        let mut frame = vec![0u8; flen as usize];
         self.file
-            .read_exact_at(&mut frame, e.offset)
-            .map_err(|err| bad(format!("cannot read a record at byte {}: {err}", e.offset)))?;
-        self.bytes_read.fetch_add(e.len as u64, Ordering::Relaxed);
-        if crc32fast::hash(&frame) != e.crc {
-            return Err(bad(format!(
-                "damaged record at byte {} (checksum)",
-                e.offset
-            )));
+            .read_exact_at(&mut frame, offset)
+            .map_err(|err| bad(format!("cannot read a record at byte {offset}: {err}")))?;
+        self.bytes_read.fetch_add(flen as u64, Ordering::Relaxed);
+        if crc32fast::hash(&frame) != fcrc {
+            return Err(bad(format!("damaged record at byte {offset} (checksum)")));
         }
-        let (nch, pv) = (channels(self.bases), self.voxels(level));
-        let len = record_len(self.bases, pv);
+        let pv = self.voxels(level);
+        let (nch, len) = if normals {
+            (NORMAL_CHANNELS * self.bases, normals_len(self.bases, pv))
+        } else {
+            (channels(self.bases), record_len(self.bases, pv))
+        };
         let nq = CHANNELS * self.bases;
         let bytes = zstd::bulk::decompress(&frame, len)
-            .map_err(|err| bad(format!("damaged record at byte {}: {err}", e.offset)))?;
+            .map_err(|err| bad(format!("damaged record at byte {offset}: {err}")))?;
         if bytes.len() != len {
-            return Err(bad(format!("damaged record at byte {} (length)", e.offset)));
+            return Err(bad(format!("damaged record at byte {offset} (length)")));
         }
         let (tops, values) = bytes.split_at(4 * nch);
+        if normals {
+            let mut out = Vec::with_capacity(nch * pv);
+            for (c, t) in values.chunks_exact(pv).zip(tops.chunks_exact(4)) {
+                let step = f32::from_le_bytes(t.try_into().unwrap()) / 127.0;
+                out.extend(c.iter().map(|&q| q as i8 as f32 * step));
+            }
+            return Ok(out);
+        }
         let mut out = Vec::with_capacity(nch * pv);
         for (ch, (c, t)) in values
             .chunks_exact(2 * pv)

@@ -9,6 +9,12 @@
 //! covariances of the σᵢ over the footprint also kept, from which the frame takes the
 //! footprint's variance of σ and
 //! draws less than the mean extinction where opaque and clear voxels share a footprint.
+//! And per basis the footprint mean of σᵢ(v)·∇v, the normal a shaded frame lights a coarse
+//! level by (`frame_normals`; kept apart, so unshaded frames do not read them): the gradient
+//! of a coarse level's own σ follows where a thin shell crosses its coarse voxels and draws
+//! terraces (wood-grain rings, in a supersampled image too), while the mean of the fine
+//! gradients where the TF shows them keeps the surface's orientation, linear in k as the
+//! rest.
 
 mod compute;
 mod file;
@@ -34,6 +40,21 @@ pub const CHANNELS: usize = 4;
 /// weighted σ = Σ kᵢσᵢ over the footprint a quadratic form in k.
 pub fn channels(bases: usize) -> usize {
     CHANNELS * bases + bases * (bases + 1) / 2
+}
+
+/// Values stored per voxel and basis for the shading normal: the three components of
+/// (σᵢ∇v)‾, ∇v in level-0 voxel units.
+pub const NORMAL_CHANNELS: usize = 3;
+
+/// Where basis `i`'s `NORMAL_CHANNELS` follow the `channels` of a family of `bases` bases
+/// (in `compute`'s sums and a record as written).
+pub fn normal_channel(bases: usize, i: usize) -> usize {
+    channels(bases) + NORMAL_CHANNELS * i
+}
+
+/// Channels `compute` sums per voxel: `channels`, then the normals.
+pub fn summed_channels(bases: usize) -> usize {
+    normal_channel(bases, bases)
 }
 
 /// The 4 channels a frame draws a coarse brick with (channel-major, `voxels` each), from a
@@ -78,6 +99,27 @@ pub fn frame_channels(stored: &[f32], voxels: usize, k: &[f32], length: f32) -> 
         }
         for ch in 0..CHANNELS {
             out[ch * voxels + v] = mean[ch] * scale;
+        }
+    }
+    out
+}
+
+/// The shading normal per voxel (three components, then 0) under weights `k`, from a
+/// record's normals `stored` (`NORMAL_CHANNELS` per basis, channel-major, `voxels` each):
+/// Σ kᵢ(σᵢ∇v)‾, unscaled (only its direction lights), exact under any k.
+pub fn frame_normals(stored: &[f32], voxels: usize, k: &[f32]) -> Vec<[f32; 4]> {
+    let mut out = vec![[0f32; 4]; voxels];
+    for (i, &ki) in k.iter().enumerate() {
+        if ki != 0.0 {
+            for (a, ch) in stored[i * NORMAL_CHANNELS * voxels..]
+                .chunks_exact(voxels)
+                .take(NORMAL_CHANNELS)
+                .enumerate()
+            {
+                for (o, &g) in out.iter_mut().zip(ch) {
+                    o[a] += ki * g;
+                }
+            }
         }
     }
     out

@@ -12,8 +12,11 @@ use std::sync::{Arc, Mutex};
 /// included) the drawn extinction σ and the three colour channels, interleaved so that one
 /// load fetches a corner's four; and per macro cell whether a sample there can attenuate.
 pub struct WeightedBrick {
-    /// (σ, σr, σg, σb) per stored voxel (`frame_channels`' four channels).
+    /// (σ, σr, σg, σb) per stored voxel (`frame_channels`' first four channels).
     pub voxels: Vec<[f32; 4]>,
+    /// The shading normal per stored voxel (`frame_normals`; three components and a 0, so
+    /// that one load fetches a corner's); empty unless made for a shaded frame.
+    pub normals: Vec<[f32; 4]>,
     /// Per macro cell (`Sampler::occupied`'s layout and meaning): −1 where some voxel a
     /// sample there interpolates has σ > 0, else 0 (every such sample is exactly σ = 0).
     pub occupied: Vec<i32>,
@@ -66,13 +69,20 @@ impl WeightedBrick {
         }
         Some(WeightedBrick {
             voxels,
+            normals: Vec::new(),
             occupied,
             cells,
         })
     }
 
+    /// This brick with its shading normals (`frame_normals`, one per stored voxel).
+    pub fn with_normals(self, normals: Vec<[f32; 4]>) -> WeightedBrick {
+        debug_assert_eq!(normals.len(), self.voxels.len());
+        WeightedBrick { normals, ..self }
+    }
+
     fn bytes(&self) -> usize {
-        self.voxels.len() * 16 + self.occupied.len() * 4
+        (self.voxels.len() + self.normals.len()) * 16 + self.occupied.len() * 4
     }
 }
 

@@ -11,6 +11,8 @@ pub(crate) struct ClassFrame {
     /// The world length of a level-0 voxel along a ray (the smallest spacing): a level-l
     /// voxel's footprint is 2ˡ of them (`classes::frame_channels`' path length).
     pub voxel: f32,
+    /// Whether the frame is shaded (its coarse bricks then carry their normals).
+    pub shaded: bool,
 }
 
 impl ClassFrame {
@@ -18,6 +20,6 @@ impl ClassFrame {
     /// nothing shows (or the record failed, which the frame reports after casting).
     pub fn brick(&self, b: &PlacedBrick) -> Option<std::sync::Arc<crate::classes::WeightedBrick>> {
         self.levels
-            .weighted(b.level as usize, b.id, &self.k, self.voxel)
+            .weighted(b.level as usize, b.id, &self.k, self.voxel, self.shaded)
     }
 }

@@ -23,19 +23,21 @@ pub(crate) struct ClassSampler<'a> {
     pub geometry: Sampler<'a>,
     /// (σ, σr, σg, σb) per stored voxel, laid out as `geometry`'s voxels.
     pub voxels: &'a [[f32; 4]],
+    /// The shading normal per stored voxel (three lanes and a 0), laid out alike.
+    pub normals: &'a [[f32; 4]],
     /// Grid samples per sample taken: 2ˡ at level l (`coarse_steps`).
     pub stride: u32,
 }
 
 impl ClassSampler<'_> {
-    /// The 8 corners of stored cell `i` (X fastest), each its four channels.
+    /// The 8 corners of stored cell `i` (X fastest) in `of` (the voxels or the normals).
     #[inline(always)]
-    fn corners(&self, i: [usize; 3]) -> [f32x4; 8] {
+    fn corners(&self, of: &[[f32; 4]], i: [usize; 3]) -> [f32x4; 8] {
         let sy = self.geometry.size[0];
         let sz = sy * self.geometry.size[1];
         let b = i[0] + i[1] * sy + i[2] * sz;
         // Spelled out: `array::map` over the offsets is not inlined (a call per sample).
-        let v = |o: usize| f32x4::from(self.voxels[b + o]);
+        let v = |o: usize| f32x4::from(of[b + o]);
         [
             v(0),
             v(1),
@@ -94,16 +96,18 @@ pub(crate) fn cast_classified(
             continue;
         }
         count.taken += 1;
-        let c = block.corners(i);
+        let c = block.corners(block.voxels, i);
         let f = f.map(f32x4::splat);
         let length = delta * len as f32;
+        let v = trilinear(&c, f).0;
         match shading {
-            None => composite(acc, optical(trilinear(&c, f).0.to_array(), length)),
+            None => composite(acc, optical(v.to_array(), length)),
             Some(sh) => {
-                // Lit by the gradient of what is drawn (σ), at the level's own spacing.
-                let (v, gr) = trilinear(&c, f);
-                let gr = gr.map(|d| d.to_array()[0]);
-                let (factor, spec) = sh.light(gr, ray.light(sh.spacing));
+                // Lit by the footprint's mean of the fine gradients where the TF shows them
+                // (`classes::frame_channels`), not by the gradient of the coarse σ, which
+                // terraces where a thin shell crosses the coarse voxels.
+                let n = trilinear(&block.corners(block.normals, i), f).0.to_array();
+                let (factor, spec) = sh.light([n[0], n[1], n[2]], ray.light(sh.spacing));
                 composite_shaded(acc, optical(v.to_array(), length), factor, spec);
             }
         }

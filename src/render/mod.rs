@@ -494,6 +494,7 @@ impl Renderer {
                 levels: levels.clone(),
                 k: k.iter().map(|&x| x as f32).collect(),
                 voxel: self.spacing.min_element() as f32,
+                shaded: s.shade,
             }),
         };
         Ok(FirstStage {

@@ -379,6 +379,7 @@ fn class_sampler<'a>(b: &PlacedBrick, w: &'a WeightedBrick, p: usize) -> ClassSa
             cells: w.cells,
         },
         voxels: &w.voxels,
+        normals: &w.normals,
         stride: 1 << b.level,
     }
 }

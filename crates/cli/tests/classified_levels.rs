@@ -1,5 +1,5 @@
-//! Classified coarse levels: each coarse voxel holds, per basis, the means of σᵢ and σᵢcᵢ
-//! over its level-0 footprint, so any weighting is exact without recomputing; the casters
+//! Classified coarse levels: each coarse voxel holds, per basis, the means of σᵢ, σᵢcᵢ and
+//! σᵢ∇v over its level-0 footprint, so any weighting is exact without recomputing; the casters
 //! draw them alike at every width and thread count; culling stays conservative; a store
 //! without a current file renders its value pyramid with one warning.
 
@@ -52,8 +52,9 @@ fn at_level(level: usize, caster: CasterKind) -> FrameSettings {
 const SUB3: usize = SUBSAMPLES * SUBSAMPLES * SUBSAMPLES;
 
 /// The trilinear interpolant of the blob volume's u8 voxels (edges repeated) at sub-point
-/// `sub` of voxel `i`'s cell: offset −½ + (j + ½)/S per axis, X fastest.
-fn interpolated(i: [u64; 3], sub: usize) -> f32 {
+/// `sub` of voxel `i`'s cell (offset −½ + (j + ½)/S per axis, X fastest), and the
+/// interpolant's gradient there (voxel units).
+fn interpolated_with_gradient(i: [u64; 3], sub: usize) -> (f32, [f64; 3]) {
     let s = SUBSAMPLES;
     let j = [sub % s, (sub / s) % s, sub / (s * s)];
     let p: [f64; 3] = [0, 1, 2].map(|a| i[a] as f64 - 0.5 + (j[a] as f64 + 0.5) / s as f64);
@@ -63,20 +64,24 @@ fn interpolated(i: [u64; 3], sub: usize) -> f32 {
     };
     let lo = p.map(|v| v.floor());
     let mut v = 0.0;
+    let mut g = [0f64; 3];
     for q in 0..8 {
         let b = [q & 1, (q >> 1) & 1, (q >> 2) & 1];
-        let w: f64 = (0..3)
-            .map(|a| {
-                if b[a] == 1 {
-                    p[a] - lo[a]
-                } else {
-                    1.0 - (p[a] - lo[a])
-                }
-            })
-            .product();
-        v += w * voxel([0, 1, 2].map(|a| lo[a] as i64 + b[a] as i64));
+        let along = |a: usize| {
+            if b[a] == 1 {
+                p[a] - lo[a]
+            } else {
+                1.0 - (p[a] - lo[a])
+            }
+        };
+        let c = voxel([0, 1, 2].map(|a| lo[a] as i64 + b[a] as i64));
+        v += (0..3).map(along).product::<f64>() * c;
+        for d in 0..3 {
+            let sign = if b[d] == 1 { 1.0 } else { -1.0 };
+            g[d] += sign * (0..3).filter(|&a| a != d).map(along).product::<f64>() * c;
+        }
     }
-    v as f32
+    (v as f32, g)
 }
 
 /// The weighted family's own footprint statistics, from the level-0 values (classified at
@@ -84,8 +89,10 @@ fn interpolated(i: [u64; 3], sub: usize) -> f32 {
 /// weights (one basis 10⁶ times the other, one basis off) the file computed once with the
 /// file's weights gives Σ kᵢσ̄ᵢ and Σ kᵢ(σᵢcᵢ)‾ equal to the means of Σ kᵢσᵢ(v) and
 /// Σ kᵢσᵢ(v)cᵢ(v) over every checked coarse voxel's level-0 voxels (to 10⁻⁴ of the brick's
-/// largest weighted σ̄: the records' 16-bit quantization is at most 2/131070 of it), and the extinction drawn over a path
-/// equal to the gamma-moment formula on that footprint's own mean and variance.
+/// largest weighted σ̄: the records' 16-bit quantization is at most 2/131070 of it), the
+/// extinction drawn over a path equal to the gamma-moment formula on that footprint's own
+/// mean and variance, and the shading normal Σ kᵢ(σᵢ∇v)‾ equal to the mean of Σ kᵢσᵢ(v)∇v
+/// (∇v the interpolant's gradient; to half a step of the normals' 8-bit quantization).
 #[test]
 fn reweighting_is_exact_without_recompute() {
     let dir = tempfile::tempdir().unwrap();
@@ -147,9 +154,11 @@ fn check_footprints(
         let pv = (p * p * p) as usize;
         let f = 1u64 << level;
         for id in 0..grid.len() as u32 {
-            let Some(stored) = c.channels(level, id) else {
+            let Some(stored) = c.channels(level, id, false) else {
                 continue;
             };
+            let stored_normals = c.channels(level, id, true).unwrap();
+            let normals = classes::frame_normals(&stored_normals, c.voxels(level), &kf);
             let means = classes::frame_channels(&stored, c.voxels(level), &kf, 0.0);
             let drawn = classes::frame_channels(&stored, c.voxels(level), &kf, length);
             let o = grid.origin(grid.coords(id));
@@ -172,15 +181,14 @@ fn check_footprints(
                             (o[ax] as i64 + l[ax] as i64 - a).clamp(0, grid.dims[ax] as i64 - 1)
                                 as u64
                         });
-                        let mut want = [0f64; 5];
+                        let mut want = [0f64; 8];
                         let mut n = 0.0;
                         for z in g[2] * f..((g[2] + 1) * f).min(DIMS[2]) {
                             for y in g[1] * f..((g[1] + 1) * f).min(DIMS[1]) {
                                 for x in g[0] * f..((g[0] + 1) * f).min(DIMS[0]) {
                                     for sub in 0..SUB3 {
-                                        let e = (tables.axis.coord(interpolated([x, y, z], sub))
-                                            + 0.5)
-                                            as usize;
+                                        let (v, grad) = interpolated_with_gradient([x, y, z], sub);
+                                        let e = (tables.axis.coord(v) + 0.5) as usize;
                                         let mut total = 0.0;
                                         for i in 0..2 {
                                             let sig = k[i] * tables.sigma[i][e] as f64;
@@ -191,6 +199,9 @@ fn check_footprints(
                                             }
                                         }
                                         want[4] += total * total;
+                                        for a in 0..3 {
+                                            want[5 + a] += total * grad[a];
+                                        }
                                         n += 1.0;
                                     }
                                 }
@@ -204,7 +215,25 @@ fn check_footprints(
             // The quantization's scale: the brick's largest weighted σ̄, aprons included
             // (each basis' channels are quantized to 1/65535 of their own largest).
             let top = means[..pv].iter().fold(0f32, |m, &v| m.max(v)) as f64;
+            // The normals' scale: per basis its largest stored component (each channel is
+            // quantized to 1/127 of its own largest magnitude, so half a step per basis).
+            let normal_tol: f64 = (0..2)
+                .map(|i| {
+                    let ch = &stored_normals[3 * i * pv..3 * (i + 1) * pv];
+                    k[i] * ch.iter().fold(0f32, |m, &x| m.max(x.abs())) as f64 / 254.0
+                })
+                .sum::<f64>()
+                * 1.01
+                + 1e-6;
             for (v, w) in wants {
+                for a in 0..3 {
+                    let got = normals[v][a] as f64;
+                    assert!(
+                        (got - w[5 + a]).abs() <= normal_tol,
+                        "k {k:?}, level {level}, brick {id}, voxel {v}, normal {a}: {got} against {} (tolerance {normal_tol})",
+                        w[5 + a]
+                    );
+                }
                 for q in 0..4 {
                     let got = means[q * pv + v] as f64;
                     assert!(
@@ -460,5 +489,58 @@ fn coarse_steps_keep_the_optical_depth_across_levels() {
             let d = max_abs(&img, &fine);
             assert!(d < 2e-3, "{proj:?} {lod:?}: {d} from level 0's image");
         }
+    }
+}
+
+/// A sphere whose value ramps from 255 inside to 0 outside over 6 voxels, under one band
+/// (a shell about 3 voxels thick): at a coarse level the shell crosses the coarse voxels,
+/// and lit by the gradient of the coarse σ it shows terraces (wood-grain rings).
+const SHELL_TF: &str = r#"{ "bases": [
+  { "name": "shell", "opacity": [[40, 0.0], [128, 0.5], [216, 0.0]], "color": [[40, 1.0, 0.9, 0.8], [216, 1.0, 0.9, 0.8]] } ],
+  "weights": [1.0] }"#;
+
+fn shell(x: f64, y: f64, z: f64) -> f64 {
+    let r = ((x - 31.5).powi(2) + (y - 31.5).powi(2) + (z - 31.5).powi(2)).sqrt();
+    (255.0 * ((26.0 - r) / 6.0 + 0.5)).clamp(0.0, 255.0)
+}
+
+/// Shaded coarse levels are lit by the footprint's mean of the fine gradients: on the shell
+/// sphere, against the 4×4-supersampled level 0 (shaded, and not), a shaded coarse level is
+/// no further from its reference than the unshaded one from its own, less 0.5 dB. Measured
+/// (48², (70°, 120°)): level 1 26.7 dB shaded against 26.2 unshaded, level 2 17.0 against
+/// 16.2; lit by the coarse σ's gradient, level 1 was 22.4 dB shaded.
+#[test]
+fn shaded_coarse_levels_keep_the_surface_orientation() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = analytic_store(dir.path(), [64, 64, 64], 8, shell);
+    let tf_path = dir.path().join("shell.json");
+    std::fs::write(&tf_path, SHELL_TF).unwrap();
+    let tf = TfFamily::load(&tf_path).unwrap();
+    let classes = pof::classes_path(&pof::family_path(&store, &tf));
+    let s = Store::open(&store).unwrap();
+    assert!(s.levels() >= 3, "levels: {}", s.levels());
+    with_threads(2, || classes::compute(&s, &tf, &classes, &|_, _| {})).unwrap();
+    let r = classified_renderer(&store, &tf, &classes, 2);
+    let (n, ss) = (48, 4);
+    let cam = camera(&r, 70.0, 120.0, Projection::Ortho, n, n);
+    let big = camera(&r, 70.0, 120.0, Projection::Ortho, n * ss, n * ss);
+    // dB of `level` against the supersampled level 0, shaded or not.
+    let db = |level: usize, shade: bool| {
+        let at = |l: usize| FrameSettings {
+            shade,
+            ..at_level(l, CasterKind::Simd)
+        };
+        let reference = pofvol::supersample::box_filter(&render(&r, &big, &[1.0], &at(0)), ss);
+        let img = render(&r, &cam, &[1.0], &at(level));
+        pofvol::image::compare(&img, &reference).unwrap().psnr
+    };
+    for level in [1, 2] {
+        let (lit, plain) = (db(level, true), db(level, false));
+        eprintln!("level {level}: {lit:.2} dB shaded, {plain:.2} dB unshaded");
+        assert!(
+            lit >= plain - 0.5,
+            "level {level}: shading costs {:.2} dB (shaded {lit:.2}, unshaded {plain:.2})",
+            plain - lit
+        );
     }
 }
