@@ -324,7 +324,10 @@ impl<'a> BlockLanes8<'a> {
         // Nearest table entry, as FrameTable::index; clamped to [0, len − 1] first.
         let [tlo, tscale, tmax] = self.table_axis;
         // The bare max and min and truncation, exact here as in `locate`.
-        let u = ((value - tlo) * tscale).fast_max(f32x8::ZERO).fast_min(tmax) + f32x8::splat(0.5);
+        let u = ((value - tlo) * tscale)
+            .fast_max(f32x8::ZERO)
+            .fast_min(tmax)
+            + f32x8::splat(0.5);
         // SAFETY: u is clamped to [0.5, len − 0.5], so its truncation is in the table
         // (`new` checks the table holds `len` entries).
         unsafe { gather_entries(&self.table.entries, u.fast_trunc_int()) }

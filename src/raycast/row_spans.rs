@@ -68,7 +68,10 @@ impl RowSpans {
         let spans = (rect.y0..rect.y1)
             .map(|j| {
                 // Pixel row j's centres lie at y = j + 0.5.
-                let (b0, b1) = (j as f64 + 0.5 - MARGIN_PIXELS, j as f64 + 0.5 + MARGIN_PIXELS);
+                let (b0, b1) = (
+                    j as f64 + 0.5 - MARGIN_PIXELS,
+                    j as f64 + 0.5 + MARGIN_PIXELS,
+                );
                 let (mut x0, mut x1) = (f64::INFINITY, f64::NEG_INFINITY);
                 for &((ax, ay), (bx, by)) in &edges {
                     if let Some((u, v)) = clip_to_band(ax, ay, bx, by, b0, b1) {
@@ -188,7 +191,12 @@ mod tests {
             let camera = camera.with_zoom(zoom).unwrap();
             let step = 0.3 + rng.unit();
             let mut rays = PixelRays::default();
-            rays.fill(&camera, spacing, step * spacing.min_element(), case % 5 == 0);
+            rays.fill(
+                &camera,
+                spacing,
+                step * spacing.min_element(),
+                case % 5 == 0,
+            );
             // A brick-sized box (voxel units) somewhere in the volume.
             let size = DVec3::splat(4.0 + 12.0 * rng.unit());
             let at = DVec3::new(rng.unit(), rng.unit(), rng.unit()) * (dims - size);
@@ -221,6 +229,9 @@ mod tests {
             }
         }
         assert!(inside > 10_000, "{inside} pixels saw a box");
-        assert!(left_out > 5_000, "the spans left out only {left_out} pixels");
+        assert!(
+            left_out > 5_000,
+            "the spans left out only {left_out} pixels"
+        );
     }
 }

@@ -218,9 +218,8 @@ pub(crate) unsafe fn gather_quad_pairs(quads: &[[f32; 4]], p: i32x8) -> [f32x8; 
         let base = quads.as_ptr() as *const f32;
         // SAFETY: AVX2 is enabled at compile time; every lane reads the 32 bytes of
         // quads[2p..2p + 2], inside `quads` (this fn's contract).
-        let quad = |q: usize| unsafe {
-            transposed_quads(|l| base.add(8 * ids[l] as usize + 4 * q))
-        };
+        let quad =
+            |q: usize| unsafe { transposed_quads(|l| base.add(8 * ids[l] as usize + 4 * q)) };
         let ([a0, a1, a2, a3], [b0, b1, b2, b3]) = (quad(0), quad(1));
         [a0, a1, a2, a3, b0, b1, b2, b3]
     }
