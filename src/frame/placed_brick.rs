@@ -1,5 +1,6 @@
 //! A brick placed on screen for one frame: what every stage after placement knows of it.
 
+use super::CellMasks;
 use crate::camera::PixelRect;
 use crate::sampler::{BrickPlacement, Sampler, VoxelData};
 use pofvol_bricks::Brick;
@@ -52,18 +53,19 @@ impl PlacedBrick {
     }
 
     /// The sampler over the decoded `brick` (`p` voxels a side, apron included), with the
-    /// frame's macro-cell mask `occupied`.
+    /// frame's macro-cell masks `cells` (`Sampler::occupied` and `entry_occupied`).
     pub(crate) fn sampler<'a>(
         &self,
         brick: &'a Brick,
-        occupied: &'a [i32],
+        cells: &'a CellMasks,
         p: usize,
     ) -> Sampler<'a> {
         Sampler {
             data: VoxelData::of(&brick.voxels),
             size: [p; 3],
             place: self.place,
-            occupied,
+            occupied: &cells.occupied,
+            entry_occupied: &cells.entry,
             cells: brick.cells,
         }
     }

@@ -367,6 +367,7 @@ mod tests {
                     hi_inclusive,
                 },
                 occupied: &[],
+                entry_occupied: &[],
                 cells: 4,
             };
             let rays: Vec<VoxelRay> = (0..L::N)

@@ -6,7 +6,7 @@ use crate::camera::PixelRect;
 use crate::classes::WeightedBrick;
 use crate::composite::PixelAcc;
 use crate::cull::feedback::CompositedImage;
-use crate::frame::{CasterKind, FrameContext, PlacedBrick};
+use crate::frame::{CasterKind, CellMasks, FrameContext, PlacedBrick};
 use crate::image::Image;
 use crate::raycast::classified::{cast_rect_classified, ClassSampler};
 use crate::raycast::packet::{cast_rect, CastMask};
@@ -62,8 +62,8 @@ impl Tile {
                 self.live -= stopped;
                 continue;
             }
-            let (occupied, mask) = batch.cells(ctx, slot);
-            let sampler = b.sampler(&batch.data[slot], occupied, batch.padded);
+            let (masks, mask) = batch.cells(ctx, slot);
+            let sampler = b.sampler(&batch.data[slot], masks, batch.padded);
             // The casters skip pixels that have stopped and say how many stop here, so the
             // tile knows when it is finished without scanning its pixels.
             let (acc, rect) = (&mut self.acc[..], self.rect);
@@ -325,7 +325,7 @@ pub(crate) struct CastBatch<'a> {
     padded: usize,
     caster: CasterKind,
     /// Per slot, its visible cells (`CastBatch::cells`), computed by the first tile to cast it.
-    cells: Vec<OnceLock<(Vec<i32>, CastMask)>>,
+    cells: Vec<OnceLock<(CellMasks, CastMask)>>,
     /// Per slot of a classified brick, the brick as the frame's weights draw it
     /// (`ClassFrame::brick`), likewise fetched by the first tile to cast it.
     weighted: Vec<OnceLock<Option<Arc<WeightedBrick>>>>,
@@ -343,7 +343,7 @@ impl CastBatch<'_> {
     /// Which macro cells of brick `slot` this frame's table can see (`visible_cells`): once
     /// per brick, by the first tile that casts it (not in a pass of its own before the tiles
     /// start: one barrier less per batch).
-    fn cells(&self, ctx: &FrameContext, slot: usize) -> (&[i32], &CastMask) {
+    fn cells(&self, ctx: &FrameContext, slot: usize) -> (&CellMasks, &CastMask) {
         let (m, mask) = self.cells[slot].get_or_init(|| {
             visible_cells(
                 ctx,
@@ -376,6 +376,7 @@ fn class_sampler<'a>(b: &PlacedBrick, w: &'a WeightedBrick, p: usize) -> ClassSa
             size: [p; 3],
             place: b.place,
             occupied: &w.occupied,
+            entry_occupied: &[],
             cells: w.cells,
         },
         voxels: &w.voxels,
@@ -384,24 +385,39 @@ fn class_sampler<'a>(b: &PlacedBrick, w: &'a WeightedBrick, p: usize) -> ClassSa
 }
 
 /// Which macro cells of `brick` (decoded as `data`) this frame's table can see (empty: no
-/// per-sample test at all, for a brick whose every cell can), and what the SIMD caster
+/// per-sample test at all, for a brick whose every cell can), for a pre-integrating frame
+/// also where the segment entering the brick can attenuate, and what the SIMD caster
 /// derives from that.
 fn visible_cells(
     ctx: &FrameContext,
     brick: &PlacedBrick,
     data: &DecodedBrick,
     padded: usize,
-) -> (Vec<i32>, CastMask) {
-    let mut m: Vec<i32> = data
-        .ranges
-        .iter()
-        .map(|&(mn, mx)| -i32::from(!ctx.table.transparent(mn, mx)))
-        .collect();
-    if !ctx.cell_skipping || m.iter().all(|&o| o != 0) {
-        m.clear();
-    }
-    let mask = CastMask::new(&brick.sampler(data, &m, padded));
-    (m, mask)
+) -> (CellMasks, CastMask) {
+    let seen = |ranges: &[(f32, f32)]| -> Vec<i32> {
+        let m: Vec<i32> = ranges
+            .iter()
+            .map(|&(mn, mx)| -i32::from(!ctx.table.transparent(mn, mx)))
+            .collect();
+        if m.iter().all(|&o| o != 0) {
+            Vec::new()
+        } else {
+            m
+        }
+    };
+    let occupied = if ctx.cell_skipping {
+        seen(&data.ranges)
+    } else {
+        Vec::new()
+    };
+    // Where every cell is seen, so is every entry (its ranges are wider).
+    let entry = match &ctx.table.pre {
+        Some(_) if !occupied.is_empty() => seen(data.entry_ranges(ctx.entry_widening)),
+        _ => Vec::new(),
+    };
+    let cells = CellMasks { occupied, entry };
+    let mask = CastMask::new(&brick.sampler(data, &cells, padded));
+    (cells, mask)
 }
 
 /// Casts one brick's samples over `r` into the accumulators `acc` of the pixels of `tile`
@@ -452,17 +468,14 @@ pub(crate) fn cast_run(
     let caster = caster.resolved();
     // Classified bricks draw their weighted voxels (`ClassFrame::brick`), not their values
     // (which are not read); the others their values, through their visible cells.
-    let cells: Vec<Option<(Vec<i32>, CastMask)>> = bricks
+    let cells: Vec<Option<(CellMasks, CastMask)>> = bricks
         .iter()
         .map(|(b, d)| (!b.classified).then(|| visible_cells(ctx, b, d, padded)))
         .collect();
     let samplers: Vec<Option<Sampler>> = bricks
         .iter()
         .zip(&cells)
-        .map(|((b, d), c)| {
-            c.as_ref()
-                .map(|(occupied, _)| b.sampler(d, occupied, padded))
-        })
+        .map(|((b, d), c)| c.as_ref().map(|(masks, _)| b.sampler(d, masks, padded)))
         .collect();
     let weighted: Vec<Option<Arc<WeightedBrick>>> = bricks
         .iter()
