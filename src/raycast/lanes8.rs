@@ -8,7 +8,8 @@ use crate::composite::PixelAcc;
 use crate::sampler::{Sampler, VoxelData, MACRO_SHIFT};
 use crate::shading::Shading;
 use crate::simd::wide8::{
-    gather, gather_entries, gather_i32, gather_pair_u16, gather_quad_pairs, LANES,
+    gather, gather_entries, gather_i32, gather_pair_rows_u16, gather_pair_u16, gather_quad_pairs,
+    LANES,
 };
 use crate::simd::Lanes;
 use crate::tf::FrameTable;
@@ -288,11 +289,12 @@ impl<'a> BlockLanes8<'a> {
             }
             VoxelData::Narrow { values, offset } => {
                 let mut c = [f32x8::ZERO; 8];
-                for (k, o) in [0, sy, sz, sy + sz].into_iter().enumerate() {
-                    // A voxel and its X neighbour (x ≤ size − 2), as VoxelData::get.
-                    // SAFETY: x ≤ size − 2, so the voxel and its neighbour are in the block,
-                    // which `values` holds (`Sampler::assert_layout` in `new`).
-                    let (x0, x1) = unsafe { gather_pair_u16(values, at(o)) };
+                // Each of the four voxels and its X neighbour (x ≤ size − 2), as
+                // VoxelData::get.
+                // SAFETY: x ≤ size − 2, so every voxel and its neighbour are in the block,
+                // which `values` holds (`Sampler::assert_layout` in `new`).
+                let pairs = unsafe { gather_pair_rows_u16(values, idx, [0, sy, sz, sy + sz]) };
+                for (k, (x0, x1)) in pairs.into_iter().enumerate() {
                     c[2 * k] = x0 + f32x8::splat(offset);
                     c[2 * k + 1] = x1 + f32x8::splat(offset);
                 }

@@ -160,6 +160,79 @@ pub(crate) unsafe fn gather_pair_u16(values: &[u16], idx: i32x8) -> (f32x8, f32x
     (x0, x1)
 }
 
+/// [`gather_pair_u16`] at `idx + offsets[k]` for k = 0..4 (a voxel cell's four X pairs) in
+/// every lane: with AVX2 one 32-bit load per lane and pair, then a 4×4 transpose per
+/// 128-bit half, as [`gather_quad_pairs`] (measured on AMD: ~10% of a frame cheaper than
+/// four 32-bit gathers, the same values).
+///
+/// # Safety
+///
+/// Every lane has `0 <= idx[l] + offsets[k]` and `idx[l] + offsets[k] + 1 < values.len()`
+/// for every k (checked only in debug builds).
+#[inline(always)]
+pub(crate) unsafe fn gather_pair_rows_u16(
+    values: &[u16],
+    idx: i32x8,
+    offsets: [i32; 4],
+) -> [(f32x8, f32x8); 4] {
+    let ids = idx.to_array();
+    debug_assert!(ids.iter().all(|&i| offsets
+        .iter()
+        .all(|&o| i + o >= 0 && ((i + o) as usize + 1) < values.len())));
+    let split = |w: i32x8| {
+        let x0 = (w & i32x8::splat(0xFFFF)).round_float();
+        let x1 = ((w >> 16_i32) & i32x8::splat(0xFFFF)).round_float();
+        (x0, x1)
+    };
+    #[cfg(target_feature = "avx2")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: AVX2 is enabled at compile time; every lane reads the 4 bytes at
+        // values[idx + offsets[k]], inside `values` (this fn's contract). Unaligned loads.
+        unsafe {
+            let base = values.as_ptr();
+            let word = |i: i32| {
+                _mm_cvtsi32_si128(std::ptr::read_unaligned(
+                    base.offset(i as isize) as *const i32
+                ))
+            };
+            // Lane l's four pairs, in order, in one 128-bit register.
+            let lane = |l: usize| {
+                let [a, b, c, d] = offsets.map(|o| word(ids[l] + o));
+                _mm_unpacklo_epi64(_mm_unpacklo_epi32(a, b), _mm_unpacklo_epi32(c, d))
+            };
+            // Row l: lane l's pairs in the low half, lane l + 4's in the high half.
+            let row = |l: usize| {
+                _mm256_castsi256_ps(_mm256_inserti128_si256::<1>(
+                    _mm256_castsi128_si256(lane(l)),
+                    lane(l + 4),
+                ))
+            };
+            let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
+            let t0 = _mm256_unpacklo_ps(r0, r1);
+            let t1 = _mm256_unpackhi_ps(r0, r1);
+            let t2 = _mm256_unpacklo_ps(r2, r3);
+            let t3 = _mm256_unpackhi_ps(r2, r3);
+            [
+                _mm256_shuffle_ps::<0b01_00_01_00>(t0, t2),
+                _mm256_shuffle_ps::<0b11_10_11_10>(t0, t2),
+                _mm256_shuffle_ps::<0b01_00_01_00>(t1, t3),
+                _mm256_shuffle_ps::<0b11_10_11_10>(t1, t3),
+            ]
+            .map(|v| split(std::mem::transmute::<__m256, i32x8>(v)))
+        }
+    }
+    #[cfg(not(target_feature = "avx2"))]
+    {
+        offsets.map(|o| {
+            split(i32x8::from(ids.map(|i| {
+                let i = (i + o) as usize;
+                values[i] as i32 | (values[i + 1] as i32) << 16
+            })))
+        })
+    }
+}
+
 /// The two quads `quads[2p[l]]` and `quads[2p[l] + 1]` of every lane as eight channels (the
 /// first quad's four, then the second's): one pair is 32 contiguous bytes, so with AVX one
 /// 16-byte load and one 16-byte insert per quad and lane pair, then an in-lane 4×4 transpose
@@ -262,5 +335,37 @@ pub(crate) unsafe fn gather_entries(entries: &[[f32; 4]], ei: i32x8) -> [f32x8; 
     {
         let e = ids.map(|i| entries[i as usize]);
         [0, 1, 2, 3].map(|ch| f32x8::from(std::array::from_fn::<f32, LANES, _>(|l| e[l][ch])))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pair_rows_are_the_pair_gathers() {
+        let values: Vec<u16> = (0..4000u32)
+            .map(|i| (i.wrapping_mul(40503) >> 3) as u16)
+            .collect();
+        let offsets = [0, 17, 289, 306];
+        for start in [0, 5, 911, 3000] {
+            let idx = i32x8::from([0, 3, 1, 7, 2, 11, 5, 9].map(|k| start + 37 * k));
+            // SAFETY: the largest index, 3000 + 37·11 + 306 + 1, is inside `values`.
+            let rows = unsafe { gather_pair_rows_u16(&values, idx, offsets) };
+            for (k, &o) in offsets.iter().enumerate() {
+                // SAFETY: as above.
+                let (x0, x1) = unsafe { gather_pair_u16(&values, idx + i32x8::splat(o)) };
+                assert_eq!(
+                    rows[k].0.to_array(),
+                    x0.to_array(),
+                    "start {start}, row {k}"
+                );
+                assert_eq!(
+                    rows[k].1.to_array(),
+                    x1.to_array(),
+                    "start {start}, row {k}"
+                );
+            }
+        }
     }
 }
