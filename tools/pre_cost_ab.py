@@ -42,6 +42,9 @@ def main():
     ap.add_argument("--frames", type=int, default=20)
     ap.add_argument("--size", default="256x256")
     ap.add_argument("--view", type=int, default=0, help="which of the tool's seeded views")
+    ap.add_argument("--threads", type=int, default=0,
+                    help="render threads (0: the binary's default); with 1 the CPU column "
+                         "is steadier on a loaded host")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     variants = []
@@ -66,6 +69,8 @@ def main():
                    "--size", a.size, "-q", "--frames", str(a.frames), "--cull", "none",
                    "--lod", "0", "--classify", classify, "--step", step,
                    "-o", os.path.join(a.out, f"{name}.pfm"), "--stats", stats]
+            if a.threads:
+                cmd += ["--threads", str(a.threads)]
             c = cpu_of(cmd)
             with open(stats) as f:
                 s = json.load(f)
