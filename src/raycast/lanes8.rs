@@ -8,7 +8,8 @@ use crate::composite::PixelAcc;
 use crate::sampler::{Sampler, VoxelData, MACRO_SHIFT};
 use crate::shading::Shading;
 use crate::simd::wide8::{
-    gather, gather_entries, gather_i32, gather_pair_u16, gather_quad_pairs, LANES,
+    gather, gather_entries, gather_i32, gather_pair_rows_u16, gather_pair_u16, gather_quad_pairs,
+    LANES,
 };
 use crate::simd::Lanes;
 use crate::tf::FrameTable;
@@ -106,6 +107,10 @@ impl PacketLoop for f32x8 {
     #[inline(always)]
     fn occupied(block: &BlockLanes8<'_>, cell: &[i32x8; 3]) -> f32x8 {
         block.occupied(cell)
+    }
+    #[inline(always)]
+    fn entry_occupied(block: &BlockLanes8<'_>, cell: &[i32x8; 3]) -> f32x8 {
+        block.in_mask(block.block.entry_occupied, cell)
     }
     #[inline(always)]
     fn macro_cell(block: &BlockLanes8<'_>, cell: &[i32x8; 3]) -> [f32x8; 3] {
@@ -249,17 +254,26 @@ impl<'a> BlockLanes8<'a> {
                     ((word >> (cell & i32x8::splat(31))) & i32x8::splat(1)).cmp_eq(i32x8::splat(1)),
                 )
             }
-            // Clamped: this gather reads memory for every lane.
-            None => {
-                let mut cell = i32x8::ZERO;
-                for (c, stride) in cells.into_iter().zip(self.cell_stride) {
-                    cell += c.max(i32x8::ZERO).min(self.cells_max) * i32x8::splat(stride);
-                }
-                // SAFETY: each axis' cell is clamped to [0, cells − 1] and `occupied` holds
-                // cells³ entries (`Sampler::assert_layout` in `new`).
-                bytemuck::cast(unsafe { gather_i32(self.block.occupied, cell) })
-            }
+            None => self.in_mask(self.block.occupied, ia),
         }
+    }
+
+    /// The lanes where `mask` (one of the sampler's per-macro-cell masks, empty: all set) is
+    /// set at the macro cell of the voxels each sample reads (`Sampler::occupied_cell`).
+    #[inline(always)]
+    fn in_mask(&self, mask: &[i32], ia: &[i32x8; 3]) -> f32x8 {
+        if mask.is_empty() {
+            return <f32x8 as Lanes>::first(LANES);
+        }
+        // Clamped: this gather reads memory for every lane.
+        let mut cell = i32x8::ZERO;
+        for (&i, stride) in ia.iter().zip(self.cell_stride) {
+            let c = (i - self.apron) >> MACRO_SHIFT;
+            cell += c.max(i32x8::ZERO).min(self.cells_max) * i32x8::splat(stride);
+        }
+        // SAFETY: each axis' cell is clamped to [0, cells − 1] and each mask holds cells³
+        // entries where not empty (`Sampler::assert_layout` in `new`).
+        bytemuck::cast(unsafe { gather_i32(mask, cell) })
     }
 
     /// The 8 corners of every lane's cell.
@@ -278,11 +292,12 @@ impl<'a> BlockLanes8<'a> {
             }
             VoxelData::Narrow { values, offset } => {
                 let mut c = [f32x8::ZERO; 8];
-                for (k, o) in [0, sy, sz, sy + sz].into_iter().enumerate() {
-                    // A voxel and its X neighbour (x ≤ size − 2), as VoxelData::get.
-                    // SAFETY: x ≤ size − 2, so the voxel and its neighbour are in the block,
-                    // which `values` holds (`Sampler::assert_layout` in `new`).
-                    let (x0, x1) = unsafe { gather_pair_u16(values, at(o)) };
+                // Each of the four voxels and its X neighbour (x ≤ size − 2), as
+                // VoxelData::get.
+                // SAFETY: x ≤ size − 2, so every voxel and its neighbour are in the block,
+                // which `values` holds (`Sampler::assert_layout` in `new`).
+                let pairs = unsafe { gather_pair_rows_u16(values, idx, [0, sy, sz, sy + sz]) };
+                for (k, (x0, x1)) in pairs.into_iter().enumerate() {
                     c[2 * k] = x0 + f32x8::splat(offset);
                     c[2 * k + 1] = x1 + f32x8::splat(offset);
                 }
