@@ -1,10 +1,9 @@
 //! An LRU cache of decoded bricks, bounded by a byte budget.
 
-use crate::cell_ranges::window_ranges;
 use crate::error::Result;
 use crate::reader::Store;
 use lru::LruCache;
-use std::sync::{Arc, OnceLock};
+use std::sync::Arc;
 
 /// Edge of a macro cell, in voxels: the unit of empty-space skipping inside a brick.
 pub const MACRO: usize = 4;
@@ -23,32 +22,6 @@ pub struct Brick {
     /// Per macro cell (X fastest), min and max of every voxel a trilinear sample in it can
     /// touch (the cell's voxels and the next one on each axis).
     pub ranges: Vec<(f32, f32)>,
-    /// Where each macro cell's voxels lie among the stored ones (the window `ranges` spans).
-    window: CellWindow,
-    /// [`Brick::entry_ranges`] for each widening 1..=`ENTRY_WIDENINGS`, made on first use.
-    entry: [OnceLock<Vec<(f32, f32)>>; ENTRY_WIDENINGS],
-}
-
-/// The widest window [`Brick::entry_ranges`] widens a cell's by (a step of up to `MACRO`
-/// voxels, the longest over which a caster passes cells, and one voxel more).
-pub const ENTRY_WIDENINGS: usize = MACRO + 1;
-
-/// Where a macro cell's voxels lie among a brick's stored ones, on each axis.
-#[derive(Clone, Copy, Debug)]
-struct CellWindow {
-    /// Stored voxels a side (the brick's edge and its apron on both sides).
-    p: usize,
-    apron: usize,
-    /// 1 where cell 0 also covers the apron voxel before it (coarse levels), else 0.
-    back: usize,
-}
-
-impl CellWindow {
-    /// Cell c's window on one axis, [first, end): its voxels and the next one.
-    fn span(&self, c: usize) -> (usize, usize) {
-        let first = self.apron + c * MACRO - if c == 0 { self.back } else { 0 };
-        (first, (self.apron + (c + 1) * MACRO + 1).min(self.p))
-    }
 }
 
 /// The values of a decoded brick.
@@ -107,13 +80,31 @@ impl Brick {
         narrow: Option<f32>,
         level: usize,
     ) -> Brick {
-        let window = CellWindow {
-            p: brick + 2 * apron,
-            apron,
-            back: usize::from(level > 0 && apron > 0),
-        };
+        let p = brick + 2 * apron;
+        let back = usize::from(level > 0 && apron > 0);
         let cells = brick.div_ceil(MACRO);
-        let ranges = window_ranges(|i| values[i], window.p, cells, |c| window.span(c));
+        let mut ranges = Vec::with_capacity(cells * cells * cells);
+        for cz in 0..cells {
+            for cy in 0..cells {
+                for cx in 0..cells {
+                    let span = |c: usize| {
+                        let first = apron + c * MACRO - if c == 0 { back } else { 0 };
+                        (first, (apron + (c + 1) * MACRO + 1).min(p))
+                    };
+                    let ((x0, x1), (y0, y1), (z0, z1)) = (span(cx), span(cy), span(cz));
+                    let (mut mn, mut mx) = (f32::INFINITY, f32::NEG_INFINITY);
+                    for z in z0..z1 {
+                        for y in y0..y1 {
+                            for &v in &values[(z * p + y) * p + x0..(z * p + y) * p + x1] {
+                                mn = mn.min(v);
+                                mx = mx.max(v);
+                            }
+                        }
+                    }
+                    ranges.push((mn, mx));
+                }
+            }
+        }
         let voxels = match narrow {
             Some(offset) => Voxels::Narrow {
                 // Exact: integer values within 65535 of the offset (Dtype::narrow_offset).
@@ -126,36 +117,7 @@ impl Brick {
             voxels,
             cells,
             ranges,
-            window,
-            entry: Default::default(),
         }
-    }
-
-    /// Per macro cell (as `ranges`), min and max of the stored voxels within `widen` of the
-    /// cell's window on each axis (clamped to the stored block): with `widen` one more than
-    /// the voxels a step moves along an axis, every voxel that the sample one step before a
-    /// sample in the cell reads, even from outside the brick, clamped to its stored voxels
-    /// as a caster reads it. What a pre-integrated segment entering the brick can span.
-    /// Made on first use for each widening (1..=`ENTRY_WIDENINGS`) and kept; not charged in
-    /// `cost` (8 bytes a cell against its 64 voxels: at most 1/16 of the brick's bytes for
-    /// each widening used).
-    pub fn entry_ranges(&self, widen: usize) -> &[(f32, f32)] {
-        assert!((1..=ENTRY_WIDENINGS).contains(&widen), "widening {widen}");
-        self.entry[widen - 1].get_or_init(|| {
-            let w = self.window;
-            let span = |c: usize| {
-                let (first, end) = w.span(c);
-                (first.saturating_sub(widen), (end + widen).min(w.p))
-            };
-            match &self.voxels {
-                Voxels::Wide(v) => window_ranges(|i| v[i], w.p, self.cells, span),
-                // value = stored + offset is monotone in the stored integer: the same min
-                // and max as over the values.
-                Voxels::Narrow { values, offset } => {
-                    window_ranges(|i| values[i] as f32 + offset, w.p, self.cells, span)
-                }
-            }
-        })
     }
 
     /// Bytes a cache holding this brick charges for it.
@@ -319,33 +281,6 @@ mod tests {
                     "brick {brick}, apron {apron}, narrow {narrow:?}"
                 );
             }
-        }
-    }
-
-    #[test]
-    fn entry_ranges_reach_the_apron_a_step_before_the_cell() {
-        // A 8³ brick with an apron of 2 (12 stored a side, 2 cells): 0 everywhere but one
-        // voxel, at stored (0, 5, 5), in the outer apron layer before cell x = 0.
-        let (brick, apron, p) = (8, 2, 12);
-        let mut values = vec![0.0f32; p * p * p];
-        values[(5 * p + 5) * p] = 7.0;
-        for narrow in [None, Some(0.0)] {
-            let b = Brick::new(values.clone(), brick, apron, narrow);
-            let cell = |x: usize, y: usize, z: usize| (z * 2 + y) * 2 + x;
-            // The cells' own windows start at stored 2: the voxel is in no range.
-            assert!(b.ranges.iter().all(|&r| r == (0.0, 0.0)));
-            // Widened by 1 they reach stored 1, not 0; by 2, stored 0, in cells x = 0 whose
-            // windows (stored 2..=6 on y and z) widened reach 5.
-            assert!(b.entry_ranges(1).iter().all(|&r| r == (0.0, 0.0)));
-            let e = b.entry_ranges(2);
-            for (x, y, z) in [(0, 0, 0), (0, 1, 0), (0, 0, 1), (0, 1, 1)] {
-                assert_eq!(e[cell(x, y, z)], (0.0, 7.0), "cell ({x}, {y}, {z})");
-            }
-            for (y, z) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                assert_eq!(e[cell(1, y, z)], (0.0, 0.0), "cell (1, {y}, {z})");
-            }
-            // Kept: asked again, the same ranges.
-            assert!(std::ptr::eq(e, b.entry_ranges(2)));
         }
     }
 }

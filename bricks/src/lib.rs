@@ -7,7 +7,6 @@
 
 pub mod atomic;
 pub mod cache;
-mod cell_ranges;
 pub mod curve;
 pub mod dtype;
 pub mod error;
@@ -25,9 +24,7 @@ pub mod stored_levels;
 pub mod wording;
 pub mod writer;
 
-pub use cache::{
-    Brick, BrickCache, BrickKey, CacheCounters, DecodedBrick, Voxels, ENTRY_WIDENINGS, MACRO,
-};
+pub use cache::{Brick, BrickCache, BrickKey, CacheCounters, DecodedBrick, Voxels, MACRO};
 pub use curve::Curve;
 pub use dtype::Dtype;
 pub use error::{Result, StoreError};

@@ -456,7 +456,6 @@ mod tests {
                 bricks: c.bricks,
                 shading: None,
                 cell_skipping: true,
-                entry_widening: 2,
                 classes: None,
             };
             let (want, depth) = reference(&ctx, &c.bounds, c.threshold, &c.spacing);

@@ -21,10 +21,6 @@ pub(crate) struct FrameContext<'a> {
     pub shading: Option<Shading>,
     /// Whether the casters skip samples in transparent macro cells (`FrameSettings`).
     pub cell_skipping: bool,
-    /// With a pre-integrating table, how far each macro cell's window is widened for the
-    /// segments that enter a block (`Brick::entry_ranges`): the voxels a step moves along
-    /// an axis, rounded up, and one more.
-    pub entry_widening: usize,
     /// The classified levels and the frame's weights, where coarse bricks are drawn through
     /// them (`PlacedBrick::classified`).
     pub classes: Option<ClassFrame>,

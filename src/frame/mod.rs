@@ -6,11 +6,10 @@
 //!
 //! One concept a file: the culling mode (`cull_mode.rs`) and what it does with the POFs
 //! (`pof_use.rs`), the caster (`caster_kind.rs`), the settings with every frame default and
-//! their check (`settings.rs`), the placed brick (`placed_brick.rs`) and its macro-cell masks (`cell_masks.rs`), the stages' shared
+//! their check (`settings.rs`), the placed brick (`placed_brick.rs`), the stages' shared
 //! context (`context.rs`) and the classified levels as a frame draws them (`class_frame.rs`).
 
 mod caster_kind;
-mod cell_masks;
 mod class_frame;
 mod context;
 mod cull_mode;
@@ -19,7 +18,6 @@ mod pof_use;
 mod settings;
 
 pub use caster_kind::CasterKind;
-pub(crate) use cell_masks::CellMasks;
 pub(crate) use class_frame::ClassFrame;
 pub(crate) use context::FrameContext;
 pub use cull_mode::CullMode;

@@ -1,6 +1,5 @@
 //! A brick placed on screen for one frame: what every stage after placement knows of it.
 
-use super::CellMasks;
 use crate::camera::PixelRect;
 use crate::sampler::{BrickPlacement, Sampler, VoxelData};
 use pofvol_bricks::Brick;
@@ -53,19 +52,18 @@ impl PlacedBrick {
     }
 
     /// The sampler over the decoded `brick` (`p` voxels a side, apron included), with the
-    /// frame's macro-cell masks `cells` (`Sampler::occupied` and `entry_occupied`).
+    /// frame's macro-cell mask `occupied`.
     pub(crate) fn sampler<'a>(
         &self,
         brick: &'a Brick,
-        cells: &'a CellMasks,
+        occupied: &'a [i32],
         p: usize,
     ) -> Sampler<'a> {
         Sampler {
             data: VoxelData::of(&brick.voxels),
             size: [p; 3],
             place: self.place,
-            occupied: &cells.occupied,
-            entry_occupied: &cells.entry,
+            occupied,
             cells: brick.cells,
         }
     }

@@ -122,9 +122,6 @@ pub(crate) trait PacketLoop: Lanes + Div<Output = Self> {
     fn locate(block: &Self::Block<'_>, p: &[Self; 3]) -> ([Self; 3], Self::Cell);
     /// The lanes whose macro cell this frame's table can see.
     fn occupied(block: &Self::Block<'_>, cell: &Self::Cell) -> Self::Mask;
-    /// The lanes whose macro cell the segment entering the block there can attenuate in
-    /// (`Sampler::entry_occupied_cell`).
-    fn entry_occupied(block: &Self::Block<'_>, cell: &Self::Cell) -> Self::Mask;
     /// Each lane's macro cell on each axis, (cell − apron) >> `MACRO_SHIFT` unclamped, as
     /// floats: what `occupied` tests is a function of these three.
     fn macro_cell(block: &Self::Block<'_>, cell: &Self::Cell) -> [Self; 3];
@@ -238,19 +235,7 @@ fn cast_packet_as<L: PacketLoop, const PRE: bool>(
     // The next step's reads depend only on the sample numbers, not on the compositing
     // (which waits on the gathers): so steps overlap. A lane that has stopped still reads
     // until its range ends, but composites nothing and counts nothing.
-    let none = !lanes & lanes;
-    // Pre-integrated, a lane reads its first owned sample only where the segment entering
-    // the block there can attenuate (`entry`); elsewhere it starts at `resume`, the samples
-    // before which are transparent segments (`LaneRanges`). So no step is spent on first
-    // samples that read nothing, and those that do are read in the same step as the other
-    // lanes' first samples in the box.
-    let (mut nf, entry) = if PRE {
-        let p = [0, 1, 2].map(|a| o[a] + from * s[a]);
-        let entry = L::entry_occupied(block, &L::locate(block, &p).1);
-        (L::select(entry, from, L::max_plain(from, resume)), entry)
-    } else {
-        (from, none)
-    };
+    let mut nf = from;
     // Samples read while going, and each lane's last one (where a lane that stops stopped).
     let mut taken = zero;
     let mut last = zero;
@@ -261,8 +246,7 @@ fn cast_packet_as<L: PacketLoop, const PRE: bool>(
     // step's corners are live at a time (read before, both steps' were, and with AVX2's 16
     // registers most of them were spilled every step: measured, 6% more instructions).
     // `occupied`: the lanes that read this step's sample; with `PRE`, those whose cell can
-    // attenuate (`cells`) or whose last step's could, or at its first owned sample whose
-    // entering segment can (`force`), see `scalar::cast_scalar_pre`.
+    // attenuate (`cells`) or whose last step's could (`force`), see `scalar::cast_scalar_pre`.
     let front = |nf: L, inrange: L::Mask, force: L::Mask| {
         // o + n·s, separately rounded, as VoxelRay::at.
         let p = [0, 1, 2].map(|a| o[a] + nf * s[a]);
@@ -280,9 +264,11 @@ fn cast_packet_as<L: PacketLoop, const PRE: bool>(
         };
         (fr, occupied, c, cell, cells)
     };
-    // With `PRE`: the front end of each lane's next segment and its sample number (−2: none
-    // yet).
-    let (mut fr, mut occupied, mut c, mut cell, mut cells) = front(nf, inrange, entry);
+    let none = !lanes & lanes;
+    // With `PRE`: every lane reads its first sample; the front end of each lane's next
+    // segment and its sample number (−2: none yet).
+    let (mut fr, mut occupied, mut c, mut cell, mut cells) =
+        front(nf, inrange, if PRE { lanes } else { none });
     let mut front_end: Option<End<L>> = None;
     let mut front_n = L::splat(-2.0);
     let wide_filter = shading.is_some_and(|sh| sh.filter == GradientFilter::Central);

@@ -163,12 +163,6 @@ impl PacketLoop for F {
         unsafe { block.occupied(cell) }
     }
     #[inline(always)]
-    fn entry_occupied(block: &BlockLanes16<'_>, cell: &[__m512i; 3]) -> __mmask16 {
-        // SAFETY: AVX-512F is available (the module's note); the gather's indices are clamped
-        // into the mask.
-        unsafe { block.in_mask(block.block.entry_occupied, cell) }
-    }
-    #[inline(always)]
     fn macro_cell(block: &BlockLanes16<'_>, cell: &[__m512i; 3]) -> [F; 3] {
         // SAFETY: AVX-512F is available (the module's note); no memory is read.
         unsafe {
@@ -360,6 +354,7 @@ impl<'a> BlockLanes16<'a> {
         // SAFETY: AVX-512F is available (the module's note); every gather index is clamped
         // into the block or the table, or masked off (the comments at each).
         unsafe {
+            let zeroi = _mm512_setzero_si512();
             if self.block.occupied.is_empty() {
                 0xFFFF
             } else {
@@ -386,38 +381,18 @@ impl<'a> BlockLanes16<'a> {
                             _mm512_and_si512(_mm512_srlv_epi32(word, at), _mm512_set1_epi32(1));
                         _mm512_test_epi32_mask(bit, bit)
                     }
-                    None => self.in_mask(self.block.occupied, ia),
+                    None => {
+                        // Clamped: this gather reads memory for every lane.
+                        let mut cell = zeroi;
+                        for (c, stride) in cells.into_iter().zip(self.cell_stride) {
+                            let c = _mm512_min_epi32(_mm512_max_epi32(c, zeroi), self.cells_max);
+                            cell = _mm512_add_epi32(cell, _mm512_mullo_epi32(c, stride));
+                        }
+                        let g = _mm512_i32gather_epi32::<4>(cell, self.block.occupied.as_ptr());
+                        _mm512_test_epi32_mask(g, g)
+                    }
                 }
             }
-        }
-    }
-
-    /// The lanes where `mask` (one of the sampler's per-macro-cell masks, empty: all set) is
-    /// set at the macro cell of the voxels each sample reads (`Sampler::occupied_cell`).
-    ///
-    /// # Safety
-    ///
-    /// AVX-512F is available.
-    #[inline(always)]
-    unsafe fn in_mask(&self, mask: &[i32], ia: &[__m512i; 3]) -> __mmask16 {
-        if mask.is_empty() {
-            return 0xFFFF;
-        }
-        // SAFETY: AVX-512F is available (the caller's contract); each axis' cell is clamped to
-        // [0, cells − 1] and each mask holds cells³ entries where not empty
-        // (`Sampler::assert_layout` in `new`), so the gather reads inside `mask`.
-        unsafe {
-            let zeroi = _mm512_setzero_si512();
-            let shift = _mm512_set1_epi32(MACRO_SHIFT);
-            // Clamped: this gather reads memory for every lane.
-            let mut cell = zeroi;
-            for (&i, stride) in ia.iter().zip(self.cell_stride) {
-                let c = _mm512_srav_epi32(_mm512_sub_epi32(i, self.apron), shift);
-                let c = _mm512_min_epi32(_mm512_max_epi32(c, zeroi), self.cells_max);
-                cell = _mm512_add_epi32(cell, _mm512_mullo_epi32(c, stride));
-            }
-            let g = _mm512_i32gather_epi32::<4>(cell, mask.as_ptr());
-            _mm512_test_epi32_mask(g, g)
         }
     }
 

@@ -109,10 +109,6 @@ impl PacketLoop for f32x8 {
         block.occupied(cell)
     }
     #[inline(always)]
-    fn entry_occupied(block: &BlockLanes8<'_>, cell: &[i32x8; 3]) -> f32x8 {
-        block.in_mask(block.block.entry_occupied, cell)
-    }
-    #[inline(always)]
     fn macro_cell(block: &BlockLanes8<'_>, cell: &[i32x8; 3]) -> [f32x8; 3] {
         cell.map(|i| ((i - block.apron) >> MACRO_SHIFT).round_float())
     }
@@ -254,26 +250,17 @@ impl<'a> BlockLanes8<'a> {
                     ((word >> (cell & i32x8::splat(31))) & i32x8::splat(1)).cmp_eq(i32x8::splat(1)),
                 )
             }
-            None => self.in_mask(self.block.occupied, ia),
+            // Clamped: this gather reads memory for every lane.
+            None => {
+                let mut cell = i32x8::ZERO;
+                for (c, stride) in cells.into_iter().zip(self.cell_stride) {
+                    cell += c.max(i32x8::ZERO).min(self.cells_max) * i32x8::splat(stride);
+                }
+                // SAFETY: each axis' cell is clamped to [0, cells − 1] and `occupied` holds
+                // cells³ entries (`Sampler::assert_layout` in `new`).
+                bytemuck::cast(unsafe { gather_i32(self.block.occupied, cell) })
+            }
         }
-    }
-
-    /// The lanes where `mask` (one of the sampler's per-macro-cell masks, empty: all set) is
-    /// set at the macro cell of the voxels each sample reads (`Sampler::occupied_cell`).
-    #[inline(always)]
-    fn in_mask(&self, mask: &[i32], ia: &[i32x8; 3]) -> f32x8 {
-        if mask.is_empty() {
-            return <f32x8 as Lanes>::first(LANES);
-        }
-        // Clamped: this gather reads memory for every lane.
-        let mut cell = i32x8::ZERO;
-        for (&i, stride) in ia.iter().zip(self.cell_stride) {
-            let c = (i - self.apron) >> MACRO_SHIFT;
-            cell += c.max(i32x8::ZERO).min(self.cells_max) * i32x8::splat(stride);
-        }
-        // SAFETY: each axis' cell is clamped to [0, cells − 1] and each mask holds cells³
-        // entries where not empty (`Sampler::assert_layout` in `new`).
-        bytemuck::cast(unsafe { gather_i32(mask, cell) })
     }
 
     /// The 8 corners of every lane's cell.

@@ -391,7 +391,6 @@ mod tests {
                     hi_inclusive,
                 },
                 occupied: &[],
-                entry_occupied: &[],
                 cells: 4,
             };
             let rays: Vec<VoxelRay> = (0..L::N)

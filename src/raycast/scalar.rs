@@ -71,12 +71,9 @@ fn value_at(block: &Sampler, p: [f32; 3]) -> f32 {
 
 /// [`cast_scalar`] pre-integrated: sample n draws the segment from sample n − 1 to n. A
 /// sample is read where its macro cell or the one before it on the ray can attenuate, and
-/// the first the block owns where the segment entering there can
-/// ([`Sampler::entry_occupied_cell`]: its cell's range widened past the reach of a step,
-/// which holds the front's value wherever it lies): a segment passed unread then has both
-/// ends in transparent cells, which touch (a step is at most one cell, `first_stage`), or
-/// both in one entry range, so its values lie in one transparent range and it is exactly
-/// transparent. The front of a segment is the
+/// always the first the block owns: a segment passed unread then has both ends in
+/// transparent cells, which touch (a step is at most one cell, `first_stage`), so its values
+/// lie in their ranges' union and it is exactly transparent. The front of a segment is the
 /// sample before where that was read, else read now from this block (`value_at`, as the
 /// SIMD caster does). That is exact where the sample before lies within the block's stored
 /// voxels: a step of at most 1 with an apron of 2 (`convert --apron 2`); with an apron of
@@ -94,9 +91,9 @@ fn cast_scalar_pre(
     let record = |e: f32| [pre.records[2 * e as usize], pre.records[2 * e as usize + 1]];
     let end = |v: f32| End::at(pre, v, record);
     // The last sample read (its number and end), and whether the last owned sample's cell
-    // could attenuate (`None` before the first: that one's entry range decides).
+    // could attenuate (true before the first: that one is always read).
     let mut front: Option<(u32, End<f32>)> = None;
-    let mut cell_before: Option<bool> = None;
+    let mut cell_before = true;
     for n in n0..n1 {
         if acc.done() {
             break;
@@ -107,8 +104,8 @@ fn cast_scalar_pre(
         }
         let (i, f) = block.locate(p);
         let occupied = block.occupied_cell(i);
-        let read = occupied || cell_before.unwrap_or_else(|| block.entry_occupied_cell(i));
-        cell_before = Some(occupied);
+        let read = occupied || cell_before;
+        cell_before = occupied;
         if !read {
             count.skipped += 1;
             continue;

@@ -165,7 +165,6 @@ fn case<'a>(rng: &mut Rng, camera: &'a Camera, spacing: DVec3) -> Case<'a> {
             bricks,
             shading: None,
             cell_skipping: true,
-            entry_widening: 2,
             classes: None,
         },
         bounds,

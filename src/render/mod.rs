@@ -490,9 +490,6 @@ impl Renderer {
             // Pre-integrated cells are passed only while a step stays within one cell of the
             // last (`scalar::cast_scalar_pre`): cells are 4 voxels, a step at most `step`.
             cell_skipping: s.cell_skipping && !(pre && s.step > pofvol_bricks::MACRO as f64),
-            // A step moves at most `step` level-0 voxels along an axis (`delta` is `step`
-            // of the finest spacing); the one more covers its rounding.
-            entry_widening: (s.step.ceil() as usize + 1).min(pofvol_bricks::ENTRY_WIDENINGS),
             classes: self.drawn_classes(s).map(|levels| ClassFrame {
                 levels: levels.clone(),
                 k: k.iter().map(|&x| x as f32).collect(),

@@ -6,7 +6,7 @@ use crate::camera::PixelRect;
 use crate::classes::WeightedBrick;
 use crate::composite::PixelAcc;
 use crate::cull::feedback::CompositedImage;
-use crate::frame::{CasterKind, CellMasks, FrameContext, PlacedBrick};
+use crate::frame::{CasterKind, FrameContext, PlacedBrick};
 use crate::image::Image;
 use crate::raycast::classified::{cast_rect_classified, ClassSampler};
 use crate::raycast::packet::{cast_rect, CastMask};
@@ -64,8 +64,8 @@ impl Tile {
                 self.live -= stopped;
                 continue;
             }
-            let (masks, mask) = batch.cells(ctx, slot);
-            let sampler = b.sampler(&batch.data[slot], masks, batch.padded);
+            let (occupied, mask) = batch.cells(ctx, slot);
+            let sampler = b.sampler(&batch.data[slot], occupied, batch.padded);
             // The casters skip pixels that have stopped and say how many stop here, so the
             // tile knows when it is finished without scanning its pixels.
             let (acc, rect) = (&mut self.acc[..], self.rect);
@@ -327,7 +327,7 @@ pub(crate) struct CastBatch<'a> {
     padded: usize,
     caster: CasterKind,
     /// Per slot, its visible cells (`CastBatch::cells`), computed by the first tile to cast it.
-    cells: Vec<OnceLock<(CellMasks, CastMask)>>,
+    cells: Vec<OnceLock<(Vec<i32>, CastMask)>>,
     /// Per slot of a classified brick, the brick as the frame's weights draw it
     /// (`ClassFrame::brick`), likewise fetched by the first tile to cast it.
     weighted: Vec<OnceLock<Option<Arc<WeightedBrick>>>>,
@@ -345,7 +345,7 @@ impl CastBatch<'_> {
     /// Which macro cells of brick `slot` this frame's table can see (`visible_cells`): once
     /// per brick, by the first tile that casts it (not in a pass of its own before the tiles
     /// start: one barrier less per batch).
-    fn cells(&self, ctx: &FrameContext, slot: usize) -> (&CellMasks, &CastMask) {
+    fn cells(&self, ctx: &FrameContext, slot: usize) -> (&[i32], &CastMask) {
         let (m, mask) = self.cells[slot].get_or_init(|| {
             visible_cells(
                 ctx,
@@ -378,7 +378,6 @@ fn class_sampler<'a>(b: &PlacedBrick, w: &'a WeightedBrick, p: usize) -> ClassSa
             size: [p; 3],
             place: b.place,
             occupied: &w.occupied,
-            entry_occupied: &[],
             cells: w.cells,
         },
         voxels: &w.voxels,
@@ -388,43 +387,28 @@ fn class_sampler<'a>(b: &PlacedBrick, w: &'a WeightedBrick, p: usize) -> ClassSa
 }
 
 /// Which macro cells of `brick` (decoded as `data`) this frame's table can see (empty: no
-/// per-sample test at all, for a brick whose every cell can), for a pre-integrating frame
-/// also where the segment entering the brick can attenuate, and what the SIMD caster
+/// per-sample test at all, for a brick whose every cell can), and what the SIMD caster
 /// derives from that.
 fn visible_cells(
     ctx: &FrameContext,
     brick: &PlacedBrick,
     data: &DecodedBrick,
     padded: usize,
-) -> (CellMasks, CastMask) {
-    let seen = |ranges: &[(f32, f32)]| -> Vec<i32> {
-        let m: Vec<i32> = ranges
-            .iter()
-            .map(|&(mn, mx)| -i32::from(!ctx.table.transparent(mn, mx)))
-            .collect();
-        if m.iter().all(|&o| o != 0) {
-            Vec::new()
-        } else {
-            m
-        }
-    };
-    let occupied = if ctx.cell_skipping {
-        seen(&data.ranges)
-    } else {
-        Vec::new()
-    };
-    // Where every cell is seen, so is every entry (its ranges are wider).
-    let entry = match &ctx.table.pre {
-        Some(_) if !occupied.is_empty() => seen(data.entry_ranges(ctx.entry_widening)),
-        _ => Vec::new(),
-    };
-    let cells = CellMasks { occupied, entry };
+) -> (Vec<i32>, CastMask) {
+    let mut m: Vec<i32> = data
+        .ranges
+        .iter()
+        .map(|&(mn, mx)| -i32::from(!ctx.table.transparent(mn, mx)))
+        .collect();
+    if !ctx.cell_skipping || m.iter().all(|&o| o != 0) {
+        m.clear();
+    }
     let spacing = ctx.rays.spacing();
     let world = |v: [f32; 3]| DVec3::from_array(v.map(f64::from)) * spacing;
     let (lo, hi) = (world(brick.place.lo), world(brick.place.hi));
     let spans = RowSpans::new(ctx.camera, spacing, lo, hi, brick.rect);
-    let mask = CastMask::new(&brick.sampler(data, &cells, padded), spans);
-    (cells, mask)
+    let mask = CastMask::new(&brick.sampler(data, &m, padded), spans);
+    (m, mask)
 }
 
 /// Casts one brick's samples over `r` into the accumulators `acc` of the pixels of `tile`
@@ -475,14 +459,17 @@ pub(crate) fn cast_run(
     let caster = caster.resolved();
     // Classified bricks draw their weighted voxels (`ClassFrame::brick`), not their values
     // (which are not read); the others their values, through their visible cells.
-    let cells: Vec<Option<(CellMasks, CastMask)>> = bricks
+    let cells: Vec<Option<(Vec<i32>, CastMask)>> = bricks
         .iter()
         .map(|(b, d)| (!b.classified).then(|| visible_cells(ctx, b, d, padded)))
         .collect();
     let samplers: Vec<Option<Sampler>> = bricks
         .iter()
         .zip(&cells)
-        .map(|((b, d), c)| c.as_ref().map(|(masks, _)| b.sampler(d, masks, padded)))
+        .map(|((b, d), c)| {
+            c.as_ref()
+                .map(|(occupied, _)| b.sampler(d, occupied, padded))
+        })
         .collect();
     let weighted: Vec<Option<Arc<WeightedBrick>>> = bricks
         .iter()

@@ -67,11 +67,6 @@ pub struct Sampler<'a> {
     /// cannot (an `i32` mask, so that SIMD lanes gather it); empty: no skipping. Skipped
     /// samples are exact no-ops (transmittance 1, no colour).
     pub occupied: &'a [i32],
-    /// Per macro cell (as `occupied`), for a pre-integrating frame: −1 where the segment
-    /// that enters the block at a sample in the cell can attenuate (its front, one step
-    /// before, lies outside the block: `Brick::entry_ranges`) and 0 where it cannot; empty:
-    /// every such segment is drawn. Passing a sample where it is 0 is an exact no-op.
-    pub entry_occupied: &'a [i32],
     /// Macro cells per axis.
     pub cells: usize,
 }
@@ -92,14 +87,12 @@ impl Sampler<'_> {
             "sampler of {:?} voxels over {len} values",
             self.size
         );
-        for mask in [self.occupied, self.entry_occupied] {
-            assert!(
-                mask.is_empty() || mask.len() >= self.cells.pow(3),
-                "occupancy of {} entries for {} cells per axis",
-                mask.len(),
-                self.cells
-            );
-        }
+        assert!(
+            self.occupied.is_empty() || self.occupied.len() >= self.cells.pow(3),
+            "occupancy of {} entries for {} cells per axis",
+            self.occupied.len(),
+            self.cells
+        );
     }
 
     /// Stored voxels before `lo` on each axis (the apron): macro cell 0 starts there.
@@ -114,28 +107,13 @@ impl Sampler<'_> {
     /// range covers them; the SIMD caster computes the same in lanes.
     #[inline(always)]
     pub fn occupied_cell(&self, i: [usize; 3]) -> bool {
-        self.in_mask(self.occupied, i)
-    }
-
-    /// Whether the segment entering the block at a sample interpolating from stored cell
-    /// `i` can attenuate ([`Sampler::entry_occupied`]; the macro cell found as in
-    /// [`Sampler::occupied_cell`]).
-    #[inline(always)]
-    pub fn entry_occupied_cell(&self, i: [usize; 3]) -> bool {
-        self.in_mask(self.entry_occupied, i)
-    }
-
-    /// Whether `mask` (one of the per-macro-cell masks; empty: all set) is set at the macro
-    /// cell of the voxels a sample interpolating from stored cell `i` reads.
-    #[inline(always)]
-    fn in_mask(&self, mask: &[i32], i: [usize; 3]) -> bool {
-        if mask.is_empty() {
+        if self.occupied.is_empty() {
             return true;
         }
         let c = self.cells;
         let a = self.apron() as usize;
         let m = |k: usize| ((i[k].saturating_sub(a)) / pofvol_bricks::MACRO).min(c - 1);
-        mask[(m(2) * c + m(1)) * c + m(0)] != 0
+        self.occupied[(m(2) * c + m(1)) * c + m(0)] != 0
     }
 
     /// The samples [n0, n1) of `ray` this block owns ([`BrickPlacement::owned_samples`]).
@@ -234,7 +212,6 @@ mod tests {
                 hi_inclusive: [true; 3],
             },
             occupied: &[],
-            entry_occupied: &[],
             cells: 1,
         };
         assert_eq!(s.sample([5.0, 5.0, 5.0]), 0.0);

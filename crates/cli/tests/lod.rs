@@ -59,7 +59,6 @@ fn coarse_bricks_sample_their_level_where_its_voxels_lie() {
                     hi_inclusive: b.map(|a| a.2),
                 },
                 occupied: &[],
-                entry_occupied: &[],
                 cells: 1,
             };
             for _ in 0..20 {

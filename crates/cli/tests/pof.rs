@@ -68,7 +68,6 @@ fn violations(store_path: &Path, tf: &TfFamily, pofs: &PofStore, seed: u64) -> (
                 hi_inclusive: [0, 1, 2].map(|a| ob[a].2),
             },
             occupied: &[],
-            entry_occupied: &[],
             cells: 1,
         };
         let lo = DVec3::new(ob[0].0, ob[1].0, ob[2].0) * spacing;

@@ -67,7 +67,6 @@ fn whole_volume_image(
             hi_inclusive: [true; 3],
         },
         occupied: &[],
-        entry_occupied: &[],
         cells: 1,
     };
     let spacing = glam::DVec3::from_array(store.header().spacing);
