@@ -2,7 +2,7 @@
 //! functions (Gao, Huang, Shen, Kohl). See ARCHITECTURE.md for the frame pipeline.
 //!
 //! Modules from the bottom layer up (each imports only those before it; `tools/layers.py`
-//! checks it): `setting`, `task`, `error`, `threads`, `stats`,
+//! checks it): `test_rng` (unit tests only), `setting`, `task`, `error`, `threads`, `stats`,
 //! `image`, `supersample`, `camera`, `camera_path`, `clip`, `orientation`, `histogram`, `synth`, `tf`, `occupied_box`, `simd`, `sample_phase`, `rays`, `sampler`,
 //! `gradient`, `composite`, `shading`, `lod`, `pof`, `classes`, `frame`, `distributed`, `cull`, `raycast`, `render`,
 //! `sort_last_frame`, `scene`, `scene_frame`, `scene_ranks_frame`. The command line lives in
@@ -43,6 +43,8 @@ pub mod stats;
 pub mod supersample;
 pub mod synth;
 pub mod task;
+#[cfg(test)]
+mod test_rng;
 pub mod tf;
 pub mod threads;
 

@@ -143,17 +143,7 @@ mod tests {
     use crate::camera::Projection;
     use crate::rays::PixelRays;
 
-    /// A small xorshift generator: seeded, so failures reproduce.
-    struct Rng(u64);
-
-    impl Rng {
-        fn unit(&mut self) -> f64 {
-            self.0 ^= self.0 << 13;
-            self.0 ^= self.0 >> 7;
-            self.0 ^= self.0 << 17;
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::test_rng::Rng;
 
     /// Every pixel with a sample inside a box (closed: more than it owns) lies in its row's
     /// span, on seeded boxes, views, projections, zooms, anisotropic spacings and jitter;

@@ -9,24 +9,9 @@ use crate::cull::feedback::{CompositedImage, FeedbackCull, PendingBounds, DECISI
 use crate::frame::{FrameContext, PlacedBrick};
 use crate::pof::BrickBound;
 use crate::rays::PixelRays;
+use crate::test_rng::Rng;
 use crate::tf::{BasisTables, TableAxis, TfFamily};
 use glam::{DVec3, Vec3};
-
-/// xorshift64: seeded, so a failure reproduces.
-struct Rng(u64);
-
-impl Rng {
-    fn unit(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        ((self.unit() * n as f64) as usize).min(n - 1)
-    }
-}
 
 /// One transmittance image, row-major.
 struct Image<'a> {
