@@ -372,13 +372,10 @@ fn level1_block(
     let values: Vec<f32> = (0..brick.voxels.len()).map(|i| data.get(i)).collect();
     let p0 = g0.padded();
     let a0 = g0.apron as usize;
-    // The sub-points of a voxel's cell: the stored voxel offsets (from the voxel) of the 8
-    // corners each interpolates, and their trilinear weights. The apron (≥ 1) holds every
-    // corner: a point lies within half a voxel of its own voxel.
+    // The sub-points of a voxel's cell (`SubPoint`), offsets from the voxel. The apron
+    // (≥ 1) holds every corner: a point lies within half a voxel of its own voxel.
     let (sy, sz) = (p0 as isize, (p0 * p0) as isize);
-    // Per sub-point also the weights of its gradient: ∂/∂fᵃ of the trilinear weights.
-    #[allow(clippy::type_complexity)]
-    let weights: Vec<([usize; 8], [f32; 8], [[f32; 8]; 3])> = sub_points()
+    let weights: Vec<SubPoint> = sub_points()
         .map(|off| {
             let lo = off.map(|o| o.floor());
             let fr = [0, 1, 2].map(|a| off[a] - lo[a]);
@@ -398,7 +395,7 @@ fn level1_block(
                     dwd[q] = sign * (0..3).filter(|&a| a != d).map(along).product::<f32>();
                 }
             }
-            (corner, w, dw)
+            SubPoint { corner, w, dw }
         })
         .collect();
     let mut sig = vec![0f64; nb];
@@ -414,7 +411,7 @@ fn level1_block(
                 let d = dy + x - o0[0] + a0;
                 counts[s] += SUB3 as u32;
                 let at = &mut sums[s * nch..(s + 1) * nch];
-                for (corner, w, dw) in &weights {
+                for SubPoint { corner, w, dw } in &weights {
                     let vals: [f32; 8] = std::array::from_fn(|q| values[d.wrapping_add(corner[q])]);
                     let v = (0..8).map(|q| w[q] * vals[q]).sum::<f32>();
                     let e = (tables.axis.coord(v) + 0.5) as usize;
@@ -459,6 +456,15 @@ fn level1_block(
         sums,
         counts,
     })
+}
+
+/// One sub-point of a voxel's cell: the stored voxel offsets of the 8 corners it
+/// interpolates, their trilinear weights, and per axis the weights of the interpolant's
+/// derivative there (∂/∂fᵃ of the trilinear weights).
+struct SubPoint {
+    corner: [usize; 8],
+    w: [f32; 8],
+    dw: [[f32; 8]; 3],
 }
 
 /// The `SUBSAMPLES`³ points of a voxel's cell as offsets from the voxel: −½ + (j + ½)/S per

@@ -491,12 +491,19 @@ impl ClassLevels {
                 return Some(None);
             }
             let stored = self.channels(level, id, false)?;
-            let brick = WeightedBrick::new(&stored, side, apron, k, length);
+            let Some(brick) = WeightedBrick::new(&stored, side, apron, k, length) else {
+                return Some(None);
+            };
             if !shaded {
-                return Some(brick);
+                return Some(Some(brick));
             }
+            // Only a brick that shows something needs its normals read.
             let normals = self.channels(level, id, true)?;
-            Some(brick.map(|b| b.with_normals(frame_normals(&normals, side * side * side, k))))
+            Some(Some(brick.with_normals(frame_normals(
+                &normals,
+                side * side * side,
+                k,
+            ))))
         })
     }
 

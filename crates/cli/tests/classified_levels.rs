@@ -22,17 +22,30 @@ use std::sync::Arc;
 
 const DIMS: [u64; 3] = [40, 36, 44];
 
-/// The blob store (brick 8, levels auto), its TF and its classified levels beside it.
-fn blob_scene(dir: &Path) -> (PathBuf, PathBuf, TfFamily, PathBuf) {
-    let store = analytic_store(dir, DIMS, 8, blobs);
-    let tf_path = dir.join("blob.json");
-    std::fs::write(&tf_path, BLOB_TF).unwrap();
+/// The store of `f` over `dims` (brick `brick`, levels auto, at least `levels` of them),
+/// the TF `tf_json` and its classified levels beside it: (store, TF file, TF, classes file).
+fn classified_scene(
+    dir: &Path,
+    dims: [u64; 3],
+    brick: u32,
+    f: impl Fn(f64, f64, f64) -> f64,
+    tf_json: &str,
+    levels: usize,
+) -> (PathBuf, PathBuf, TfFamily, PathBuf) {
+    let store = analytic_store(dir, dims, brick, f);
+    let tf_path = dir.join("tf.json");
+    std::fs::write(&tf_path, tf_json).unwrap();
     let tf = TfFamily::load(&tf_path).unwrap();
     let classes = pof::classes_path(&pof::family_path(&store, &tf));
     let s = Store::open(&store).unwrap();
-    assert!(s.levels() >= 3, "levels: {}", s.levels());
+    assert!(s.levels() >= levels, "levels: {}", s.levels());
     with_threads(2, || classes::compute(&s, &tf, &classes, &|_, _| {})).unwrap();
     (store, tf_path, tf, classes)
+}
+
+/// The blob store (brick 8), its TF and its classified levels beside it.
+fn blob_scene(dir: &Path) -> (PathBuf, PathBuf, TfFamily, PathBuf) {
+    classified_scene(dir, DIMS, 8, blobs, BLOB_TF, 3)
 }
 
 fn classified_renderer(store: &Path, tf: &TfFamily, classes: &Path, threads: usize) -> Renderer {
@@ -117,14 +130,7 @@ fn reweighting_is_exact_without_recompute() {
 #[test]
 fn footprints_across_odd_bricks_are_summed_once() {
     let dir = tempfile::tempdir().unwrap();
-    let store = analytic_store(dir.path(), DIMS, 5, blobs);
-    let tf_path = dir.path().join("blob.json");
-    std::fs::write(&tf_path, BLOB_TF).unwrap();
-    let tf = TfFamily::load(&tf_path).unwrap();
-    let classes = pof::classes_path(&pof::family_path(&store, &tf));
-    let s = Store::open(&store).unwrap();
-    assert!(s.levels() >= 4, "levels: {}", s.levels());
-    with_threads(2, || classes::compute(&s, &tf, &classes, &|_, _| {})).unwrap();
+    let (store, _, tf, classes) = classified_scene(dir.path(), DIMS, 5, blobs, BLOB_TF, 4);
     let (checked, _) = check_footprints(&store, &tf, &classes, [3.0, 0.5], 1..4, true);
     assert!(checked > 100, "only {checked} voxels checked");
 }
@@ -512,14 +518,7 @@ fn shell(x: f64, y: f64, z: f64) -> f64 {
 #[test]
 fn shaded_coarse_levels_keep_the_surface_orientation() {
     let dir = tempfile::tempdir().unwrap();
-    let store = analytic_store(dir.path(), [64, 64, 64], 8, shell);
-    let tf_path = dir.path().join("shell.json");
-    std::fs::write(&tf_path, SHELL_TF).unwrap();
-    let tf = TfFamily::load(&tf_path).unwrap();
-    let classes = pof::classes_path(&pof::family_path(&store, &tf));
-    let s = Store::open(&store).unwrap();
-    assert!(s.levels() >= 3, "levels: {}", s.levels());
-    with_threads(2, || classes::compute(&s, &tf, &classes, &|_, _| {})).unwrap();
+    let (store, _, tf, classes) = classified_scene(dir.path(), [64; 3], 8, shell, SHELL_TF, 3);
     let r = classified_renderer(&store, &tf, &classes, 2);
     let (n, ss) = (48, 4);
     let cam = camera(&r, 70.0, 120.0, Projection::Ortho, n, n);
