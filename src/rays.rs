@@ -184,8 +184,6 @@ pub(crate) struct PixelRays {
     rays: Vec<VoxelRay>,
     /// Orthographic cameras: pixel (0, 0)'s ray, whose step and inverse step every ray has.
     shared: Option<VoxelRay>,
-    /// World units per voxel unit of the rays, per axis.
-    spacing: DVec3,
 }
 
 impl PixelRays {
@@ -196,7 +194,6 @@ impl PixelRays {
         use rayon::prelude::*;
         let (w, n) = (camera.width.max(1), camera.width * camera.height);
         let inv_spacing = spacing.recip();
-        self.spacing = spacing;
         let (cols, rows) = camera.pixel_offsets();
         let dir = -camera.d;
         match camera.ortho_columns(&cols) {
@@ -289,11 +286,6 @@ impl PixelRays {
                 }
             }
         }
-    }
-
-    /// World units per voxel unit of the rays (the store's spacing), per axis.
-    pub(crate) fn spacing(&self) -> DVec3 {
-        self.spacing
     }
 
     /// For orthographic cameras, a ray with the step and inverse step every ray has.
@@ -407,14 +399,12 @@ mod tests {
                     origins: rays.iter().map(|r| r.o).collect(),
                     rays: Vec::new(),
                     shared: Some(VoxelRay::from_parts([0.0; 3], shared)),
-                    spacing: DVec3::ONE,
                 }
             } else {
                 PixelRays {
                     origins: Vec::new(),
                     rays: rays.clone(),
                     shared: None,
-                    spacing: DVec3::ONE,
                 }
             };
             let p = case % 4;

@@ -13,7 +13,6 @@ mod lanes8;
 pub mod packet;
 pub mod reference;
 pub mod reference_preint;
-pub(crate) mod row_spans;
 pub mod scalar;
 mod segment;
 

@@ -26,7 +26,6 @@
 //! conformance test in `crates/cli/tests/render.rs` checks that on real data.
 
 use super::kernel::{self, CellWalk, LaneRanges, PacketBlock, PacketLoop, PacketRays};
-use super::row_spans::RowSpans;
 use crate::camera::PixelRect;
 use crate::composite::PixelAcc;
 use crate::frame::FrameContext;
@@ -43,15 +42,10 @@ pub(crate) struct CastMask {
     bits: Option<u64>,
     /// The box of occupied macro cells (`occupied_box`).
     occupied: Option<([f32; 3], [f32; 3])>,
-    /// The pixels of the block's screen rectangle whose rays may reach it, row by row
-    /// (`None`: all of them).
-    spans: Option<RowSpans>,
 }
 
 impl CastMask {
-    /// What the caster derives from `block`, whose screen rectangle's pixels that can see it
-    /// are `spans`.
-    pub(crate) fn new(block: &Sampler, spans: Option<RowSpans>) -> CastMask {
+    pub(crate) fn new(block: &Sampler) -> CastMask {
         CastMask {
             // Coarse levels' samples can read the apron voxel before cell 0 (their boxes start
             // up to half a coarse voxel before their first own voxel): the clamped path.
@@ -64,7 +58,6 @@ impl CastMask {
                     })
                 }),
             occupied: occupied_box(block),
-            spans,
         }
     }
 }
@@ -100,16 +93,7 @@ pub(crate) fn cast_rect<L: PacketLoop>(
         let (mut ray_at, mut acc_at) = ([0usize; MAX_LANES], [0usize; MAX_LANES]);
         let mut n = 0;
         for q in r.y0..r.y1 {
-            // Only the pixels whose rays may reach the block take a lane: the others own
-            // none of its samples.
-            let (c0, c1) = match &mask.spans {
-                Some(spans) => {
-                    let (a, b) = spans.row(q);
-                    (a.max(i), b.min(i + ncols))
-                }
-                None => (i, i + ncols),
-            };
-            for c in c0..c1 {
+            for c in i..i + ncols {
                 let a = (q - tile.y0) * w + (c - tile.x0);
                 if !acc[a].done() {
                     (ray_at[n], acc_at[n]) = (q * ctx.camera.width + c, a);

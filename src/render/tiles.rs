@@ -10,11 +10,9 @@ use crate::frame::{CasterKind, FrameContext, PlacedBrick};
 use crate::image::Image;
 use crate::raycast::classified::{cast_rect_classified, ClassSampler};
 use crate::raycast::packet::{cast_rect, CastMask};
-use crate::raycast::row_spans::RowSpans;
 use crate::raycast::scalar::cast_rect_scalar;
 use crate::sampler::{Sampler, VoxelData};
 use crate::stats::{FrameStats, SampleCount};
-use glam::DVec3;
 use pofvol_bricks::DecodedBrick;
 use rayon::prelude::*;
 use std::sync::{Arc, OnceLock};
@@ -403,11 +401,7 @@ fn visible_cells(
     if !ctx.cell_skipping || m.iter().all(|&o| o != 0) {
         m.clear();
     }
-    let spacing = ctx.rays.spacing();
-    let world = |v: [f32; 3]| DVec3::from_array(v.map(f64::from)) * spacing;
-    let (lo, hi) = (world(brick.place.lo), world(brick.place.hi));
-    let spans = RowSpans::new(ctx.camera, spacing, lo, hi, brick.rect);
-    let mask = CastMask::new(&brick.sampler(data, &m, padded), spans);
+    let mask = CastMask::new(&brick.sampler(data, &m, padded));
     (m, mask)
 }
 
